@@ -1,0 +1,421 @@
+"""The stochastic strut ageing process: performance index (PI) against working hours.
+
+One hour of the process, for every truck at once (numpy arrays over trucks x struts):
+
+1. **Type I ageing** (gas diffusion, oil leakage). Within an ageing cycle that began ``tau`` hours
+   ago the loss is ``a * ((v + tau)**b - v**b)``; ``v`` is the Kijima virtual age the cycle
+   started from (0 in the source's model). Each cycle draws its own ``a`` and ``b``.
+2. **Shocks** (fatigue, elastomer damage, contamination) arrive as a homogeneous Poisson process
+   in working hours. Each opens a shock cycle whose damage grows as ``c * s**d`` with ``s`` hours
+   since it arrived, until a CM repairs it; each shock draws its own ``c`` and ``d``.
+3. **Maintenance** chosen by a policy at the end of the hour:
+   - SM (nitrogen and oil service) gives back ``CSM`` of the type I loss and starts a new ageing
+     cycle;
+   - CM (corrective repair) gives back ``CCM``, first from the pending shock damage, the rest
+     from type I loss (a major repair includes the service), clears the shocks and starts a new
+     ageing cycle (so the 40-hour service clock restarts, as in the source's Table 5.1);
+   - rebuild makes the strut new: PI = 1, virtual age 0.
+
+PI = 1 - (type I loss) - (shock loss), never below 0 and never above ``pi_max``. Maintenance is
+instantaneous in working hours: downtime is not working time (environments charge for it).
+
+The state is an explicit, copyable :class:`AgeingState`, so an environment can step it and a
+policy can read it. All randomness comes from one ``numpy.random.Generator``: shocks and the
+per-cycle parameter draws use two streams spawned from it, so the shock sequence is the same for
+every policy given the same seed (common random numbers).
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Callable
+from dataclasses import dataclass, fields
+from enum import IntEnum
+
+import numpy as np
+
+from hislo.sims.ageing_config import AgeingConfig, ParamDist
+
+HOURS_PER_DAY = 15
+DAYS_PER_YEAR = 330
+HOURS_PER_YEAR = HOURS_PER_DAY * DAYS_PER_YEAR  # 4,950 working hours: one truck year
+STRUT_LIFE_H = 7 * HOURS_PER_YEAR  # 34,650 working hours: the source's 7-year strut life
+
+_EMPTY = -1  # marks an unused shock slot
+
+
+class Maintenance(IntEnum):
+    """What is done to a truck at the end of a working hour."""
+
+    OPERATE = 0
+    SM = 1
+    CM = 2
+    REBUILD = 3
+
+
+@dataclass
+class AgeingState:
+    """Everything needed to continue the process; arrays over trucks (n) and struts (S).
+
+    Per strut (n, S): ``loss_ageing`` and ``loss_shock`` (PI points lost to each mechanism, net
+    of maintenance), ``cycle_loss_ageing`` and ``cycle_loss_shock`` (lost since the cycle began),
+    ``virtual_age_h``, this cycle's ``a`` and ``b``, ``n_shocks``, ``next_shock_h`` (age at which
+    the next shock arrives). Per shock slot (n, S, K): ``shock_age_h`` (-1 = empty), its ``c``,
+    ``d``. Per truck (n,): ``age_h`` and the hours since SM, CM and rebuild, and the counts.
+    """
+
+    loss_ageing: np.ndarray
+    cycle_loss_ageing: np.ndarray
+    loss_shock: np.ndarray
+    cycle_loss_shock: np.ndarray
+    virtual_age_h: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    n_shocks: np.ndarray
+    next_shock_h: np.ndarray
+    shock_age_h: np.ndarray
+    shock_c: np.ndarray
+    shock_d: np.ndarray
+    age_h: np.ndarray
+    hours_since_sm: np.ndarray
+    hours_since_cm: np.ndarray
+    hours_since_rebuild: np.ndarray
+    n_sm: np.ndarray
+    n_cm: np.ndarray
+    n_rebuild: np.ndarray
+
+    @property
+    def pi(self) -> np.ndarray:
+        """Performance index per truck and strut, (n, S)."""
+        return np.maximum(1.0 - self.loss_ageing - self.loss_shock, 0.0)
+
+    @property
+    def pending_shocks(self) -> np.ndarray:
+        """Unrepaired shock cycles per truck and strut, (n, S)."""
+        return (self.shock_age_h != _EMPTY).sum(axis=-1)
+
+    @property
+    def oldest_pending_shock_h(self) -> np.ndarray:
+        """Hours since the oldest unrepaired shock on any strut of each truck; -1 if none, (n,)."""
+        return self.shock_age_h.reshape(self.shock_age_h.shape[0], -1).max(axis=1)
+
+    def copy(self) -> AgeingState:
+        """A deep copy (the arrays are not shared)."""
+        return copy.deepcopy(self)
+
+    def select(self, index: int | slice | np.ndarray) -> AgeingState:
+        """The state of some trucks, as a new state (copies)."""
+        return AgeingState(**{f.name: getattr(self, f.name)[index].copy() for f in fields(self)})
+
+
+Policy = Callable[[AgeingState], np.ndarray]
+"""A maintenance policy: reads the state at the end of an hour, returns one action per truck."""
+
+
+@dataclass(frozen=True)
+class FixedSchedule:
+    """Rule-based maintenance: SM on a fixed clock, CM a fixed delay after a shock, rebuild rules.
+
+    The source's regime is ``FixedSchedule(sm_interval_h=40, cm_delay_h=12)``: SM every 40
+    working hours since the last SM or CM, CM 12 h after a shock (its ``TC``), no rebuild.
+
+    :param sm_interval_h: hours between SMs (counted from the last SM or CM); None: never.
+    :param cm_delay_h: CM this many hours after a shock arrived; None: never repair shocks.
+    :param rebuild_pi: rebuild when the lowest strut PI of a truck falls below this; None: never.
+    :param rebuild_interval_h: rebuild every this many hours since the last rebuild; None: never.
+    """
+
+    sm_interval_h: int | None = 40
+    cm_delay_h: int | None = 12
+    rebuild_pi: float | None = None
+    rebuild_interval_h: int | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("sm_interval_h", "rebuild_interval_h"):
+            v = getattr(self, name)
+            if v is not None and (int(v) != v or v < 1):
+                raise ValueError(f"`{name}` must be a positive whole number of hours, got {v}")
+        if self.cm_delay_h is not None and (
+            int(self.cm_delay_h) != self.cm_delay_h or self.cm_delay_h < 0
+        ):
+            raise ValueError(
+                f"`cm_delay_h` must be a whole number of hours >= 0, got {self.cm_delay_h}"
+            )
+        if self.rebuild_pi is not None and not 0.0 < self.rebuild_pi < 1.0:
+            raise ValueError(f"`rebuild_pi` must lie in (0, 1), got {self.rebuild_pi}")
+
+    def __call__(self, state: AgeingState) -> np.ndarray:
+        n = state.age_h.shape[0]
+        action = np.full(n, Maintenance.OPERATE, dtype=np.int8)
+        if self.sm_interval_h is not None:
+            action[state.hours_since_sm >= self.sm_interval_h] = Maintenance.SM
+        if self.cm_delay_h is not None:
+            action[state.oldest_pending_shock_h >= self.cm_delay_h] = Maintenance.CM
+        if self.rebuild_pi is not None:
+            action[state.pi.min(axis=1) < self.rebuild_pi] = Maintenance.REBUILD
+        if self.rebuild_interval_h is not None:
+            action[state.hours_since_rebuild >= self.rebuild_interval_h] = Maintenance.REBUILD
+        return action
+
+
+BASELINE_POLICY = FixedSchedule(sm_interval_h=40, cm_delay_h=12)
+"""The source's regime: SM every 40 h, CM 12 h after each shock, no rebuild."""
+
+
+class AgeingProcess:
+    """Steps an :class:`AgeingState` hour by hour for many trucks at once.
+
+    :param config: the process parameters.
+    :param rng: the only source of randomness; two streams are spawned from it (shocks, draws).
+    """
+
+    def __init__(self, config: AgeingConfig, rng: np.random.Generator) -> None:
+        self.config = config
+        self._shock_rng, self._draw_rng = rng.spawn(2)
+        # Floor of the type I loss: 0 keeps PI <= 1; negative only for better-than-new.
+        self._floor = 1.0 - config.pi_max
+
+    # -- construction -------------------------------------------------------------------------
+    def new_state(self, n_trucks: int) -> AgeingState:
+        """``n_trucks`` trucks with brand-new struts at age 0."""
+        if n_trucks < 1:
+            raise ValueError(f"`n_trucks` must be at least 1, got {n_trucks}")
+        S, K = self.config.n_struts, self.config.max_pending_shocks
+        zeros = np.zeros((n_trucks, S))
+        izeros = np.zeros(n_trucks, dtype=np.int64)
+        state = AgeingState(
+            loss_ageing=zeros.copy(),
+            cycle_loss_ageing=zeros.copy(),
+            loss_shock=zeros.copy(),
+            cycle_loss_shock=zeros.copy(),
+            virtual_age_h=zeros.copy(),
+            a=zeros.copy(),
+            b=zeros.copy(),
+            n_shocks=np.zeros((n_trucks, S), dtype=np.int64),
+            next_shock_h=self._draw_interarrival((n_trucks, S)),
+            shock_age_h=np.full((n_trucks, S, K), _EMPTY, dtype=np.int64),
+            shock_c=np.zeros((n_trucks, S, K)),
+            shock_d=np.zeros((n_trucks, S, K)),
+            age_h=izeros.copy(),
+            hours_since_sm=izeros.copy(),
+            hours_since_cm=izeros.copy(),
+            hours_since_rebuild=izeros.copy(),
+            n_sm=izeros.copy(),
+            n_cm=izeros.copy(),
+            n_rebuild=izeros.copy(),
+        )
+        self._new_ageing_cycle(state, np.ones((n_trucks, S), dtype=bool))
+        return state
+
+    # -- one hour -----------------------------------------------------------------------------
+    def advance_hour(self, state: AgeingState) -> None:
+        """Age every truck by one working hour and let shocks arrive (in place)."""
+        t0 = state.virtual_age_h + state.hours_since_sm[:, None]
+        d_ageing = state.a * ((t0 + 1.0) ** state.b - t0**state.b)
+        state.loss_ageing += d_ageing
+        state.cycle_loss_ageing += d_ageing
+
+        # Shock cycles are rare (a few trucks at a time): work on the active slots only.
+        truck, strut, slot = np.nonzero(state.shock_age_h != _EMPTY)
+        if len(truck):
+            s0 = state.shock_age_h[truck, strut, slot].astype(np.float64)
+            d = state.shock_d[truck, strut, slot]
+            d_shock = state.shock_c[truck, strut, slot] * ((s0 + 1.0) ** d - s0**d)
+            np.add.at(state.loss_shock, (truck, strut), d_shock)
+            np.add.at(state.cycle_loss_shock, (truck, strut), d_shock)
+            state.shock_age_h[truck, strut, slot] += 1
+
+        for counter in (
+            state.age_h,
+            state.hours_since_sm,
+            state.hours_since_cm,
+            state.hours_since_rebuild,
+        ):
+            counter += 1
+
+        # Shocks arriving during this hour open their cycle now; damage grows from the next hour.
+        due = state.next_shock_h <= state.age_h[:, None]
+        while due.any():
+            self._open_shocks(state, due)
+            state.next_shock_h[due] += self._draw_interarrival(int(due.sum()))
+            due = state.next_shock_h <= state.age_h[:, None]
+
+    def apply(self, state: AgeingState, actions: np.ndarray) -> None:
+        """Carry out one action per truck (in place); see :class:`Maintenance`."""
+        actions = np.asarray(actions)
+        if actions.shape != state.age_h.shape:
+            raise ValueError(
+                f"expected one action per truck, shape {state.age_h.shape}, got {actions.shape}"
+            )
+        if ((actions < Maintenance.OPERATE) | (actions > Maintenance.REBUILD)).any():
+            raise ValueError(f"actions must be 0..3 (operate, SM, CM, rebuild), got {actions}")
+        if (sm := actions == Maintenance.SM).any():
+            self._scheduled_maintenance(state, sm)
+        if (cm := actions == Maintenance.CM).any():
+            self._corrective_maintenance(state, cm)
+        if (rb := actions == Maintenance.REBUILD).any():
+            self._rebuild(state, rb)
+
+    def inject_shock(self, state: AgeingState, trucks: np.ndarray) -> None:
+        """Open a shock cycle now on every strut of the selected trucks (for scripted runs)."""
+        mask = np.zeros(state.n_shocks.shape, dtype=bool)
+        mask[np.asarray(trucks)] = True
+        self._open_shocks(state, mask)
+
+    # -- maintenance ---------------------------------------------------------------------------
+    def _scheduled_maintenance(self, state: AgeingState, trucks: np.ndarray) -> None:
+        m = np.broadcast_to(trucks[:, None], state.loss_ageing.shape)
+        sm = self.config.sm
+        if sm.mode == "renew":
+            state.loss_ageing[m] = 0.0
+            state.virtual_age_h[m] = 0.0
+        else:
+            give = self._restoration_amount(sm.mode, sm.amount, state.cycle_loss_ageing, m)
+            state.loss_ageing[m] = np.maximum(state.loss_ageing[m] - give, self._floor)
+        state.n_sm[trucks] += 1
+        self._new_ageing_cycle(state, m, keep_virtual_age=sm.mode != "renew")
+        state.hours_since_sm[trucks] = 0
+
+    def _corrective_maintenance(self, state: AgeingState, trucks: np.ndarray) -> None:
+        m = np.broadcast_to(trucks[:, None], state.loss_shock.shape)
+        cm = self.config.cm
+        if cm.mode == "renew":
+            state.loss_shock[m] = 0.0
+        else:
+            give = self._restoration_amount(cm.mode, cm.amount, state.cycle_loss_shock, m)
+            from_shock = np.minimum(give, state.loss_shock[m])
+            state.loss_shock[m] -= from_shock
+            state.loss_ageing[m] = np.maximum(
+                state.loss_ageing[m] - (give - from_shock), self._floor
+            )
+        state.cycle_loss_shock[m] = 0.0
+        state.shock_age_h[trucks] = _EMPTY
+        state.n_cm[trucks] += 1
+        self._new_ageing_cycle(state, m, keep_virtual_age=True)
+        state.hours_since_sm[trucks] = 0
+        state.hours_since_cm[trucks] = 0
+
+    def _rebuild(self, state: AgeingState, trucks: np.ndarray) -> None:
+        m = np.broadcast_to(trucks[:, None], state.loss_ageing.shape)
+        for arr in (
+            state.loss_ageing,
+            state.loss_shock,
+            state.cycle_loss_shock,
+            state.virtual_age_h,
+        ):
+            arr[m] = 0.0
+        state.shock_age_h[trucks] = _EMPTY
+        state.n_rebuild[trucks] += 1
+        self._new_ageing_cycle(state, m, keep_virtual_age=False)
+        for counter in (state.hours_since_sm, state.hours_since_cm, state.hours_since_rebuild):
+            counter[trucks] = 0
+
+    # -- helpers -------------------------------------------------------------------------------
+    def _restoration_amount(
+        self,
+        mode: str,
+        amount: ParamDist,
+        cycle_loss: np.ndarray,
+        m: np.ndarray,
+    ) -> np.ndarray:
+        draw = amount.sample(self._draw_rng, (int(m.sum()),))
+        return draw * cycle_loss[m] if mode == "relative" else draw
+
+    def _new_ageing_cycle(
+        self, state: AgeingState, m: np.ndarray, keep_virtual_age: bool = False
+    ) -> None:
+        """Start a new type I cycle where ``m``: bank the virtual age, draw this cycle's a, b."""
+        if keep_virtual_age:
+            hours = np.broadcast_to(state.hours_since_sm[:, None], m.shape)[m]
+            state.virtual_age_h[m] += self.config.virtual_age_factor * hours
+        state.cycle_loss_ageing[m] = 0.0
+        k = int(m.sum())
+        state.a[m] = self.config.a.sample(self._draw_rng, (k,))
+        state.b[m] = self.config.b.sample(self._draw_rng, (k,))
+
+    def _open_shocks(self, state: AgeingState, due: np.ndarray) -> None:
+        state.n_shocks[due] += 1
+        slots = state.shock_age_h[due]  # (k, K) copy
+        free = slots == _EMPTY
+        has_free = free.any(axis=1)
+        first = np.argmax(free, axis=1)
+        rows = np.flatnonzero(has_free)
+        slots[rows, first[rows]] = 0
+        state.shock_age_h[due] = slots
+        k = len(rows)
+        c = state.shock_c[due]
+        d = state.shock_d[due]
+        c[rows, first[rows]] = self.config.c.sample(self._draw_rng, (k,))
+        d[rows, first[rows]] = self.config.d.sample(self._draw_rng, (k,))
+        state.shock_c[due] = c
+        state.shock_d[due] = d
+
+    def _draw_interarrival(self, shape: int | tuple[int, ...]) -> np.ndarray:
+        rate = self.config.shock_rate_per_h
+        if rate == 0.0:
+            return np.full(shape, np.inf)
+        return self._shock_rng.exponential(1.0 / rate, size=shape)
+
+
+@dataclass
+class FleetHistory:
+    """Result of :func:`simulate_fleet`.
+
+    ``t_h`` (R,) are the recorded working hours; ``pi`` (R, n, S) is the PI at the end of each
+    recorded hour, after that hour's maintenance (float32 to keep 1,000 trucks x 7 years small);
+    ``final`` is the state at the end.
+    """
+
+    t_h: np.ndarray
+    pi: np.ndarray
+    final: AgeingState
+
+    def mean_pi(self) -> np.ndarray:
+        """Mean PI over trucks and struts at each recorded hour, (R,)."""
+        return self.pi.mean(axis=(1, 2), dtype=np.float64)
+
+
+def simulate_fleet(
+    n_trucks: int,
+    hours: int,
+    policy: Policy | None = None,
+    rng: np.random.Generator | int | None = None,
+    config: AgeingConfig | None = None,
+    record_every_h: int = 1,
+    progress: bool = False,
+) -> FleetHistory:
+    """Run ``n_trucks`` trucks from new for ``hours`` working hours under ``policy``.
+
+    :param n_trucks: number of trucks, simulated together as numpy arrays.
+    :param hours: working hours to simulate (34,650 for a 7-year strut life).
+    :param policy: maintenance policy; default the source's regime, :data:`BASELINE_POLICY`.
+    :param rng: a ``numpy.random.Generator`` (or a seed for one); the same seed gives the same
+        path, bit for bit.
+    :param config: process parameters; default :class:`AgeingConfig` ().
+    :param record_every_h: keep the PI every this many hours (and always hour 0).
+    :param progress: show a progress bar.
+    """
+    if hours < 0 or int(hours) != hours:
+        raise ValueError(f"`hours` must be a whole number >= 0, got {hours}")
+    if record_every_h < 1:
+        raise ValueError(f"`record_every_h` must be at least 1, got {record_every_h}")
+    generator = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    process = AgeingProcess(config or AgeingConfig(), generator)
+    policy = policy or BASELINE_POLICY
+    state = process.new_state(n_trucks)
+    record_h = np.arange(0, hours + 1, record_every_h)
+    pi = np.empty((len(record_h), n_trucks, process.config.n_struts), dtype=np.float32)
+    pi[0] = state.pi
+    r = 1
+    steps = range(1, hours + 1)
+    if progress:
+        from tqdm import tqdm
+
+        steps = tqdm(steps, desc="ageing", unit="h", mininterval=0.5, disable=None)
+    for h in steps:
+        process.advance_hour(state)
+        process.apply(state, policy(state))
+        if r < len(record_h) and h == record_h[r]:
+            pi[r] = state.pi
+            r += 1
+    return FleetHistory(t_h=record_h, pi=pi, final=state)

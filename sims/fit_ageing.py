@@ -1,0 +1,332 @@
+"""Fit the deterministic ageing model (a, b, c, d, CSM, CCM) to the PI points of a strut log.
+
+The model is the process of :mod:`hislo.sims.ageing` with every parameter fixed (the source's
+case i), evaluated in closed form at the log's event times for many parameter sets at once
+(:func:`deterministic_pi`). A log records when CMs happened, not when their shocks arrived; like
+the source (its ``TC`` = 12 h before the CM at 212 h), each shock cycle is taken to begin at the
+maintenance event before its CM.
+
+Two methods:
+
+- ``nsga2`` (the source's, with pymoo): one objective per measured point (its squared error), a
+  Pareto front, a compromise point (smallest total squared error among the physically admissible
+  points: SM does not more than undo a cycle's ageing, so PI does not rise under SM alone), and
+  95 % intervals of that point over repeated seeds (the source's section 4.2.1).
+- ``least-squares`` (scipy): a bounded trust-region fit from solution No. 36.
+
+With fewer measured points than six parameters the problem is underdetermined: many parameter
+sets fit exactly, and the answer depends on the search. The reports say so.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from hislo.sims.ageing_config import SOLUTION_36
+from hislo.sims.errors import HisloInputError
+from hislo.sims.strut_log import StrutLog
+
+FIT_PARAMS: tuple[str, ...] = ("a", "b", "c", "d", "csm", "ccm")
+Method = Literal["nsga2", "least-squares"]
+
+# Search box, in the transformed variables (log10 for the multipliers and restorations).
+# One decade either way of solution No. 36 for a, c, CSM, CCM; b and d in (1, 3.5] (eq 4.2, 4.4).
+_LOG_PARAMS = {"a", "c", "csm", "ccm"}
+_CENTRE = np.array([SOLUTION_36[n] for n in FIT_PARAMS])
+_LOWER = np.array(
+    [
+        np.log10(_CENTRE[0] / 10),
+        1.05,
+        np.log10(_CENTRE[2] / 10),
+        1.05,
+        np.log10(_CENTRE[4] / 10),
+        np.log10(_CENTRE[5] / 10),
+    ]
+)
+_UPPER = np.array(
+    [
+        np.log10(_CENTRE[0] * 10),
+        3.5,
+        np.log10(_CENTRE[2] * 10),
+        3.5,
+        np.log10(_CENTRE[4] * 10),
+        np.log10(_CENTRE[5] * 10),
+    ]
+)
+
+
+def _to_params(x: np.ndarray) -> dict[str, np.ndarray]:
+    x = np.atleast_2d(x)
+    return {
+        name: (10.0 ** x[:, j] if name in _LOG_PARAMS else x[:, j])
+        for j, name in enumerate(FIT_PARAMS)
+    }
+
+
+def _to_x(params: Mapping[str, float]) -> np.ndarray:
+    return np.array([np.log10(params[n]) if n in _LOG_PARAMS else params[n] for n in FIT_PARAMS])
+
+
+def _shock_onsets(log: StrutLog) -> np.ndarray:
+    """Per row, when the shock cycle it lies in began (NaN outside any shock cycle)."""
+    onset = np.full(len(log.t_h), np.nan)
+    last_maintenance = 0.0
+    last_row = -1
+    for i, ev in enumerate(log.event):
+        if ev == "cm":
+            onset[last_row + 1 : i + 1] = last_maintenance
+        if ev in ("sm", "cm", "rebuild"):
+            last_maintenance = float(log.t_h[i])
+            last_row = i
+    return onset
+
+
+def deterministic_pi(
+    params: Mapping[str, np.ndarray | float],
+    log: StrutLog,
+    virtual_age_factor: float = 0.0,
+    after_action: bool = False,
+) -> np.ndarray:
+    """PI at every row of ``log`` for P parameter sets at once.
+
+    :param params: ``a, b, c, d, csm, ccm``, each a scalar or an array of P values.
+    :param log: the events (their ``pi`` column is not used).
+    :param virtual_age_factor: Kijima factor q (0: the source's model).
+    :param after_action: PI just after each row's action instead of just before it.
+    :return: array (P, n_rows).
+    """
+    p = {n: np.atleast_1d(np.asarray(params[n], dtype=np.float64)) for n in FIT_PARAMS}
+    P = max(len(v) for v in p.values())
+    a, b, c, d, csm, ccm = (np.broadcast_to(p[n], (P,)) for n in FIT_PARAMS)
+    onset = _shock_onsets(log)
+    loss_ageing_base = np.zeros(P)  # type I loss when the current ageing cycle began
+    loss_shock_resid = np.zeros(P)  # shock loss left over after repairs
+    v = np.zeros(P)
+    t_cycle = 0.0
+    out = np.empty((P, len(log.t_h)))
+    with np.errstate(over="ignore", invalid="ignore"):
+        for i, (t, ev) in enumerate(zip(log.t_h, log.event, strict=True)):
+            tau = t - t_cycle
+            loss_ageing = loss_ageing_base + a * ((v + tau) ** b - v**b)
+            loss_shock = loss_shock_resid.copy()
+            if not np.isnan(onset[i]):
+                loss_shock = loss_shock + c * (t - onset[i]) ** d
+            out[:, i] = np.maximum(1.0 - loss_ageing - loss_shock, 0.0)
+            if ev == "sm":
+                loss_ageing_base = np.maximum(loss_ageing - csm, 0.0)
+            elif ev == "cm":
+                from_shock = np.minimum(ccm, loss_shock)
+                loss_shock_resid = loss_shock - from_shock
+                loss_ageing_base = np.maximum(loss_ageing - (ccm - from_shock), 0.0)
+            elif ev == "rebuild":
+                loss_ageing_base = np.zeros(P)
+                loss_shock_resid = np.zeros(P)
+                v = np.zeros(P)
+            if ev in ("sm", "cm"):
+                v = v + virtual_age_factor * tau
+            if ev in ("sm", "cm", "rebuild"):
+                t_cycle = float(t)
+            if after_action:
+                ageing_now = loss_ageing if ev == "inspect" else loss_ageing_base
+                shock_now = loss_shock_resid if ev in ("cm", "rebuild") else loss_shock
+                out[:, i] = np.maximum(1.0 - ageing_now - shock_now, 0.0)
+    return out
+
+
+@dataclass
+class AgeingFit:
+    """Result of :func:`fit_ageing`."""
+
+    method: str
+    params: dict[str, float]
+    model_pi: np.ndarray
+    fit_rows: np.ndarray
+    holdout_rows: np.ndarray
+    rmse_fit: float
+    rmse_holdout: float | None
+    ci95: dict[str, tuple[float, float]] = field(default_factory=dict)
+    pareto_size: int = 0
+    notes: list[str] = field(default_factory=list)
+
+    def to_json(self, log: StrutLog) -> dict[str, Any]:
+        """The JSON the CLI prints (``hislo fit-ageing --json``)."""
+        rows = np.concatenate([self.fit_rows, self.holdout_rows])
+        points = [
+            {
+                "t_h": float(log.t_h[i]),
+                "event": str(log.event[i]),
+                "pi": float(log.pi[i]),
+                "model": float(self.model_pi[i]),
+                "error": float(self.model_pi[i] - log.pi[i]),
+                "held_out": bool(i in set(self.holdout_rows.tolist())),
+            }
+            for i in sorted(rows.tolist())
+        ]
+        return {
+            "method": self.method,
+            "params": self.params,
+            "ci95": {k: list(v) for k, v in self.ci95.items()},
+            "points": points,
+            "rmse_fit": self.rmse_fit,
+            "rmse_holdout": self.rmse_holdout,
+            "n_fit": len(self.fit_rows),
+            "n_holdout": len(self.holdout_rows),
+            "pareto_size": self.pareto_size,
+            "notes": self.notes,
+        }
+
+
+def _rmse(err: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(err**2)))
+
+
+def _typical_sm_interval(log: StrutLog) -> float:
+    sm_times = log.t_h[(log.event == "sm") | (log.event == "cm") | (log.event == "rebuild")]
+    gaps = np.diff(np.concatenate([[0.0], sm_times]))
+    gaps = gaps[gaps > 0]
+    return float(np.median(gaps)) if len(gaps) else 40.0
+
+
+def fit_ageing(
+    log: StrutLog,
+    method: Method = "nsga2",
+    holdout_last: int = 0,
+    seed: int = 0,
+    repeats: int = 10,
+    pop_size: int = 100,
+    n_gen: int = 150,
+) -> AgeingFit:
+    """Fit a, b, c, d, CSM, CCM to the measured points of ``log``.
+
+    :param log: the strut log.
+    :param method: ``nsga2`` or ``least-squares``.
+    :param holdout_last: keep the last N measured points out of the fit and report their error.
+    :param seed: seed of the first NSGA-II run (later repeats use seed+1, ...).
+    :param repeats: NSGA-II runs for the 95 % intervals (1 gives no intervals).
+    :param pop_size: NSGA-II population.
+    :param n_gen: NSGA-II generations.
+    """
+    measured = log.measured
+    if holdout_last < 0 or holdout_last >= len(measured):
+        raise HisloInputError(
+            f"--holdout-last {holdout_last}: the log has {len(measured)} measured point(s); "
+            f"hold out between 0 and {len(measured) - 1} so at least one is left to fit"
+        )
+    if method not in ("nsga2", "least-squares"):
+        raise HisloInputError(f"unknown method {method!r}; use nsga2 or least-squares")
+    if repeats < 1:
+        raise HisloInputError(f"--repeats must be at least 1, got {repeats}")
+    fit_rows = measured[: len(measured) - holdout_last]
+    hold_rows = measured[len(measured) - holdout_last :]
+    target = log.pi[fit_rows]
+    notes: list[str] = []
+    if len(fit_rows) < len(FIT_PARAMS):
+        notes.append(
+            f"{len(fit_rows)} measured point(s) for {len(FIT_PARAMS)} parameters: the fit is "
+            "underdetermined, many parameter sets fit as well; read the intervals, not the point"
+        )
+
+    ci95: dict[str, tuple[float, float]] = {}
+    pareto_size = 0
+    if method == "least-squares":
+        best_x = _least_squares(log, fit_rows, target)
+    else:
+        ts = _typical_sm_interval(log)
+        picks: list[tuple[float, np.ndarray]] = []
+        for r in range(repeats):
+            x, sse, size = _nsga2_compromise(log, fit_rows, target, ts, seed + r, pop_size, n_gen)
+            picks.append((sse, x))
+            pareto_size = max(pareto_size, size)
+        xs = np.array([x for _, x in picks])
+        # The reported point is the medoid of the repeats' compromise points: a coherent parameter
+        # set (unlike per-parameter medians) that sits inside the intervals.
+        z = (xs - np.median(xs, axis=0)) / (_UPPER - _LOWER)
+        best_x = xs[int(np.argmin((z**2).sum(axis=1)))]
+        if repeats > 1:
+            chosen = _to_params(np.array([x for _, x in picks]))
+            ci95 = {
+                n: (float(np.percentile(v, 2.5)), float(np.percentile(v, 97.5)))
+                for n, v in chosen.items()
+            }
+    params = {n: float(v[0]) for n, v in _to_params(best_x).items()}
+    model = deterministic_pi(params, log)[0]
+    return AgeingFit(
+        method=method,
+        params=params,
+        model_pi=model,
+        fit_rows=fit_rows,
+        holdout_rows=hold_rows,
+        rmse_fit=_rmse(model[fit_rows] - target),
+        rmse_holdout=_rmse(model[hold_rows] - log.pi[hold_rows]) if len(hold_rows) else None,
+        ci95=ci95,
+        pareto_size=pareto_size,
+        notes=notes,
+    )
+
+
+def _least_squares(log: StrutLog, rows: np.ndarray, target: np.ndarray) -> np.ndarray:
+    from scipy.optimize import least_squares
+
+    def residual(x: np.ndarray) -> np.ndarray:
+        return (deterministic_pi(_to_params(x), log)[0, rows] - target) * 1e3  # in per mille
+
+    x0 = np.clip(_to_x(SOLUTION_36), _LOWER, _UPPER)
+    res = least_squares(residual, x0, bounds=(_LOWER, _UPPER), method="trf", max_nfev=2000)
+    return np.asarray(res.x)
+
+
+def _nsga2_compromise(
+    log: StrutLog,
+    rows: np.ndarray,
+    target: np.ndarray,
+    ts_h: float,
+    seed: int,
+    pop_size: int,
+    n_gen: int,
+) -> tuple[np.ndarray, float, int]:
+    from pymoo.algorithms.moo.nsga2 import NSGA2
+    from pymoo.core.problem import Problem
+    from pymoo.optimize import minimize
+
+    class _PointErrors(Problem):
+        def __init__(self) -> None:
+            super().__init__(n_var=len(FIT_PARAMS), n_obj=len(rows), xl=_LOWER, xu=_UPPER)
+
+        def _evaluate(self, X: np.ndarray, out: dict[str, Any], *args: Any, **kwargs: Any) -> None:
+            model = deterministic_pi(_to_params(X), log)[:, rows]
+            out["F"] = (model - target) ** 2
+
+    res = minimize(
+        _PointErrors(), NSGA2(pop_size=pop_size), ("n_gen", n_gen), seed=seed, verbose=False
+    )
+    X = np.atleast_2d(res.X)
+    F = np.atleast_2d(res.F)
+    if F.shape[0] != X.shape[0]:
+        F = F.T
+    p = _to_params(X)
+    admissible = p["a"] * ts_h ** p["b"] >= p["csm"]
+    candidates = np.flatnonzero(admissible) if admissible.any() else np.arange(len(X))
+    sse = F.sum(axis=1)
+    k = candidates[np.argmin(sse[candidates])]
+    return X[k], float(sse[k]), len(X)
+
+
+def pi_path(
+    params: Mapping[str, float], log: StrutLog, step_h: float = 1.0, virtual_age_factor: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """The fitted PI against hours (for plots): values just before and after every event."""
+    grid = np.arange(0.0, float(log.t_h[-1]) + step_h, step_h)
+    t = np.concatenate([grid, log.t_h])
+    ev = np.concatenate([np.full(len(grid), "inspect"), log.event])
+    # Grid points sort before an event at the same time, so each event shows its drop and jump.
+    order = np.lexsort((np.concatenate([np.zeros(len(grid)), np.ones(len(log.t_h))]), t))
+    dense = StrutLog(t_h=t[order], event=ev[order], pi=np.full(len(t), np.nan), covariates={})
+    before = deterministic_pi(params, dense, virtual_age_factor)[0]
+    after = deterministic_pi(params, dense, virtual_age_factor, after_action=True)[0]
+    times = np.repeat(dense.t_h, 2)
+    values = np.column_stack([before, after]).ravel()
+    return times, values

@@ -1,0 +1,103 @@
+"""Small I/O helpers shared by the CLI commands: atomic writes and YAML config loading."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+from pydantic import BaseModel, ValidationError
+
+from hislo.sims.errors import HisloInputError
+
+ModelT = TypeVar("ModelT", bound=BaseModel)
+
+
+def atomic_write(path: str | os.PathLike[str], write: Callable[[str], None]) -> Path:
+    """Write ``path`` through ``write(tmp_path)`` and rename it into place.
+
+    A reader never sees a half-written file and a failure leaves nothing behind.
+
+    :param path: the final file.
+    :param write: writes the whole file to the temporary path it is given.
+    :return: the final path.
+    """
+    final = Path(path)
+    final.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".tmp", dir=final.parent)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, final)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return final
+
+
+def write_json(path: str | os.PathLike[str], obj: Any) -> Path:
+    """Write ``obj`` as indented JSON, atomically."""
+
+    def _write(tmp: str) -> None:
+        with open(tmp, "w", encoding="utf-8") as fh:
+            json.dump(obj, fh, indent=2, allow_nan=False)
+            fh.write("\n")
+
+    return atomic_write(path, _write)
+
+
+def write_text(path: str | os.PathLike[str], text: str) -> Path:
+    """Write ``text`` atomically."""
+
+    def _write(tmp: str) -> None:
+        Path(tmp).write_text(text, encoding="utf-8")
+
+    return atomic_write(path, _write)
+
+
+def save_figure(path: str | os.PathLike[str], fig: Any) -> Path:
+    """Save a matplotlib figure as PNG, atomically, and close it."""
+    import matplotlib.pyplot as plt
+
+    try:
+        return atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110))
+    finally:
+        plt.close(fig)
+
+
+def format_validation_error(source: str, err: ValidationError) -> str:
+    """One line per problem, each naming the config key path, the value and the expectation."""
+    lines = []
+    for e in err.errors():
+        key = ".".join(str(p) for p in e["loc"]) or "<top level>"
+        given = e.get("input")
+        shown = "" if isinstance(given, dict) else f" (got {given!r})"
+        lines.append(f"{source}: `{key}`: {e['msg']}{shown}")
+    return "\n".join(lines)
+
+
+def load_yaml_model(path: str | os.PathLike[str], model: type[ModelT]) -> ModelT:
+    """Load a YAML file into a pydantic model, raising :class:`HisloInputError` on any problem.
+
+    :param path: the YAML file.
+    :param model: the pydantic model class (``extra="forbid"`` so a mistyped key is an error).
+    """
+    p = Path(path)
+    try:
+        raw = yaml.safe_load(p.read_text(encoding="utf-8"))
+    except FileNotFoundError as e:
+        raise HisloInputError(f"{p}: config file not found") from e
+    except yaml.YAMLError as e:
+        raise HisloInputError(f"{p}: not valid YAML: {e}") from e
+    if raw is None:
+        raw = {}
+    if not isinstance(raw, dict):
+        raise HisloInputError(f"{p}: expected a mapping of keys at the top level, got {raw!r}")
+    try:
+        return model.model_validate(raw)
+    except ValidationError as e:
+        raise HisloInputError(format_validation_error(str(p), e)) from e

@@ -1,0 +1,243 @@
+"""The stochastic ageing process: hand-computed paths, invariants, Poisson shocks, seeding."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy import stats
+
+from hislo.sims.ageing import (
+    BASELINE_POLICY,
+    HOURS_PER_YEAR,
+    STRUT_LIFE_H,
+    AgeingProcess,
+    FixedSchedule,
+    Maintenance,
+    simulate_fleet,
+)
+from hislo.sims.ageing_config import SOLUTION_36, AgeingConfig, ParamDist, Restoration
+from hislo.sims.fit_ageing import deterministic_pi
+from hislo.sims.strut_log import read_strut_log
+
+A, B, C, D, CSM, CCM = (SOLUTION_36[k] for k in ("a", "b", "c", "d", "csm", "ccm"))
+
+
+def solution_36_config(**update: object) -> AgeingConfig:
+    """Solution No. 36, deterministic, no random shocks, no virtual age."""
+    cfg = AgeingConfig(
+        sm=Restoration(amount=ParamDist(value=CSM)),
+        virtual_age_factor=0.0,
+        shock_rate_per_h=0.0,
+    ).deterministic()
+    return cfg.model_copy(update=update)
+
+
+def run_script(
+    cfg: AgeingConfig, hours: int, actions: dict[int, Maintenance], shocks_at: tuple[int, ...] = ()
+) -> dict[int, float]:
+    """Step one truck hour by hour; returns PI just before the action at every hour."""
+    process = AgeingProcess(cfg, np.random.default_rng(0))
+    state = process.new_state(1)
+    before = {}
+    for h in range(1, hours + 1):
+        process.advance_hour(state)
+        before[h] = float(state.pi[0, 0])
+        process.apply(state, np.array([actions.get(h, Maintenance.OPERATE)]))
+        if h in shocks_at:
+            process.inject_shock(state, np.array([0]))
+    return before
+
+
+def test_hand_computed_path_matches_equations_5_5_and_5_7() -> None:
+    sm = {h: Maintenance.SM for h in (40, 80, 120, 160, 200)}
+    before = run_script(solution_36_config(), 212, {**sm, 212: Maintenance.CM}, shocks_at=(200,))
+    # eq 5.5 with n = 3: PI before the 3rd SM.
+    assert before[120] == pytest.approx(1 - 3 * A * 40**B + 2 * CSM, abs=1e-13)
+    # Before the CM at 212 h: five ageing cycles and five SMs, 12 h of the sixth cycle, and a
+    # shock cycle of TC = 12 h (eq 5.7 plus the 12 h of type I ageing that eq 5.7 leaves out).
+    expected = 1 - 5 * A * 40**B + 5 * CSM - A * 12**B - C * 12**D
+    assert before[212] == pytest.approx(expected, abs=1e-13)
+
+
+def test_cm_gives_back_shock_damage_first_then_type_i_loss() -> None:
+    sm = {h: Maintenance.SM for h in range(40, 361, 40)}
+    cfg = solution_36_config()
+    process = AgeingProcess(cfg, np.random.default_rng(0))
+    state = process.new_state(1)
+    for h in range(1, 401):
+        process.advance_hour(state)
+        process.apply(state, np.array([sm.get(h, Maintenance.OPERATE)]))
+        if h == 390:
+            process.inject_shock(state, np.array([0]))
+    shock = state.loss_shock[0, 0]
+    ageing = state.loss_ageing[0, 0]
+    assert shock == pytest.approx(C * 10**D, rel=1e-12)
+    assert shock < CCM < shock + ageing  # CCM covers the shock, the rest goes to type I loss
+    process.apply(state, np.array([Maintenance.CM]))
+    assert state.loss_shock[0, 0] == 0.0
+    assert state.loss_ageing[0, 0] == pytest.approx(ageing - (CCM - shock), rel=1e-12)
+    assert state.hours_since_sm[0] == 0 and state.pending_shocks[0, 0] == 0
+
+
+def test_hourly_process_matches_closed_form_replay_on_table_5_1(table_5_1) -> None:
+    """Two algorithms for one model: hourly stepping and the closed form used for fitting."""
+    log = read_strut_log(table_5_1)
+    q = 0.05
+    cfg = solution_36_config(virtual_age_factor=q)
+    event_action = {"sm": Maintenance.SM, "cm": Maintenance.CM, "inspect": Maintenance.OPERATE}
+    actions = {int(t): event_action[e] for t, e in zip(log.t_h, log.event, strict=True)}
+    # A shock opens right after the maintenance before each CM (the replay's convention).
+    onsets = (200, 332)
+    before = run_script(cfg, int(log.t_h[-1]), actions, shocks_at=onsets)
+    replay = deterministic_pi(SOLUTION_36 | {"csm": CSM}, log, virtual_age_factor=q)[0]
+    hourly = np.array([before[int(t)] for t in log.t_h])
+    np.testing.assert_allclose(hourly, replay, rtol=0, atol=1e-13)
+
+
+def test_same_seed_same_path_bit_for_bit_and_different_seeds_differ() -> None:
+    cfg = AgeingConfig(shock_rate_per_h=0.01, independent_struts=True)
+    one = simulate_fleet(5, 2000, rng=np.random.default_rng(7), config=cfg)
+    two = simulate_fleet(5, 2000, rng=np.random.default_rng(7), config=cfg)
+    other = simulate_fleet(5, 2000, rng=np.random.default_rng(8), config=cfg)
+    assert np.array_equal(one.pi, two.pi)
+    assert np.array_equal(one.final.n_shocks, two.final.n_shocks)
+    assert not np.array_equal(one.pi, other.pi)
+
+
+def test_shock_sequence_is_common_to_policies_with_one_seed() -> None:
+    cfg = AgeingConfig(shock_rate_per_h=0.02)
+    base = simulate_fleet(20, 3000, BASELINE_POLICY, rng=3, config=cfg)
+    lazy = simulate_fleet(
+        20, 3000, FixedSchedule(sm_interval_h=80, cm_delay_h=48), rng=3, config=cfg
+    )
+    assert np.array_equal(base.final.n_shocks, lazy.final.n_shocks)
+    assert not np.array_equal(base.pi, lazy.pi)
+
+
+def test_shock_counts_follow_the_poisson_rate() -> None:
+    rate, hours, trucks = 0.005, 2000, 3000
+    cfg = AgeingConfig(shock_rate_per_h=rate)
+    history = simulate_fleet(
+        trucks,
+        hours,
+        FixedSchedule(sm_interval_h=40, cm_delay_h=0),
+        rng=11,
+        config=cfg,
+        record_every_h=hours,
+    )
+    counts = history.final.n_shocks[:, 0]
+    # Total count: exact two-sided Poisson test of the rate.
+    total, expected = counts.sum(), rate * hours * trucks
+    p_total = 2 * min(stats.poisson.cdf(total, expected), stats.poisson.sf(total - 1, expected))
+    assert p_total > 1e-3, (total, expected)
+    # Dispersion: variance/mean = 1 for Poisson (index-of-dispersion chi-square test).
+    dispersion = ((counts - counts.mean()) ** 2).sum() / counts.mean()
+    p_disp = 2 * min(stats.chi2.cdf(dispersion, trucks - 1), stats.chi2.sf(dispersion, trucks - 1))
+    assert p_disp > 1e-3, counts.var() / counts.mean()
+
+
+def test_default_calibration_follows_table_6_4() -> None:
+    history = simulate_fleet(300, STRUT_LIFE_H, rng=2024, record_every_h=HOURS_PER_YEAR)
+    mean = history.mean_pi()
+    table_6_4 = {3: 17_794_303 / 19_270_000, 5: 15_751_876 / 19_270_000, 7: 13_140_924 / 19_270_000}
+    for year, target in table_6_4.items():
+        assert mean[year] == pytest.approx(target, abs=0.015), (year, mean[year], target)
+
+
+def test_solution_36_alone_ages_linearly_and_misses_table_6_4() -> None:
+    """The claim in docs/ageing.md: without virtual age, 40-h SM gives a straight line."""
+    cfg = AgeingConfig(sm=Restoration(amount=ParamDist(value=CSM)), virtual_age_factor=0.0)
+    mean = simulate_fleet(
+        200, STRUT_LIFE_H, rng=5, config=cfg, record_every_h=HOURS_PER_YEAR
+    ).mean_pi()
+    drops = 1 - mean[1:]
+    per_year = np.diff(np.concatenate([[0.0], drops]))
+    assert per_year.max() / per_year.min() < 1.15  # linear: equal loss every year
+    assert mean[7] > 0.78  # Table 6.4 says 0.68
+
+
+@pytest.mark.parametrize(
+    ("preset", "check"),
+    [
+        ("as_good_as_new", lambda post: np.allclose(post, 1.0)),
+        ("as_bad_as_old", lambda post: np.allclose(post, post[0])),
+        ("better_than_old", lambda post: np.allclose(post, 1.0)),
+        ("worse_than_old", lambda post: np.all(np.diff(post) < 0)),
+        ("better_than_new", lambda post: post[-1] > 1.0 and np.all(post <= 1.05 + 1e-12)),
+    ],
+)
+def test_quality_presets_behave_as_their_names_say(preset, check) -> None:
+    cfg = AgeingConfig.model_validate(
+        {"preset": preset, "shock_rate_per_h": 0.0, "virtual_age_factor": 0.0}
+    ).deterministic()
+    process = AgeingProcess(cfg, np.random.default_rng(0))
+    state = process.new_state(1)
+    post_sm = []
+    for h in range(1, 40 * 12 + 1):
+        process.advance_hour(state)
+        if h % 40 == 0:
+            process.apply(state, np.array([Maintenance.SM]))
+            post_sm.append(float(state.pi[0, 0]))
+    assert check(np.array(post_sm)), post_sm
+
+
+actions_strategy = st.lists(st.sampled_from([0, 0, 0, 0, 1, 2, 3]), min_size=1, max_size=300)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    actions=actions_strategy,
+    seed=st.integers(0, 2**32 - 1),
+    independent=st.booleans(),
+    preset=st.sampled_from([None, "better_than_new", "worse_than_old", "as_good_as_new"]),
+)
+def test_process_invariants_under_random_actions(actions, seed, independent, preset) -> None:
+    raw: dict[str, object] = {"shock_rate_per_h": 0.05, "independent_struts": independent}
+    if preset:
+        raw["preset"] = preset
+    cfg = AgeingConfig.model_validate(raw)
+    process = AgeingProcess(cfg, np.random.default_rng(seed))
+    state = process.new_state(3)
+    counts = {1: 0, 2: 0, 3: 0}
+    for step, a in enumerate(actions, start=1):
+        process.advance_hour(state)
+        acts = np.array([a, 0, (a + 1) % 4])
+        process.apply(state, acts)
+        for kind in counts:
+            counts[kind] += int(acts[0] == kind)
+        pi = state.pi
+        assert np.all(np.isfinite(pi)) and np.all(pi >= 0) and np.all(pi <= cfg.pi_max + 1e-12)
+        assert state.age_h[0] == step
+        assert np.all(state.hours_since_sm <= state.hours_since_rebuild)
+        assert np.all(state.hours_since_rebuild <= state.age_h)
+        if acts[0] == Maintenance.REBUILD:
+            assert np.all(state.pi[0] == 1.0) and state.pending_shocks[0].sum() == 0
+        if acts[0] == Maintenance.CM:
+            assert state.pending_shocks[0].sum() == 0
+        if preset == "as_good_as_new" and acts[0] == Maintenance.SM:
+            assert np.all(state.loss_ageing[0] == 0.0)
+    assert (state.n_sm[0], state.n_cm[0], state.n_rebuild[0]) == (counts[1], counts[2], counts[3])
+    assert np.all(state.n_shocks >= state.pending_shocks)
+
+
+def test_state_copy_does_not_share_arrays() -> None:
+    process = AgeingProcess(AgeingConfig(), np.random.default_rng(0))
+    state = process.new_state(2)
+    twin = state.copy()
+    process.advance_hour(state)
+    assert twin.age_h[0] == 0 and state.age_h[0] == 1
+
+
+def test_bad_policy_and_process_arguments_are_rejected() -> None:
+    with pytest.raises(ValueError, match="sm_interval_h"):
+        FixedSchedule(sm_interval_h=0)
+    with pytest.raises(ValueError, match="rebuild_pi"):
+        FixedSchedule(rebuild_pi=1.2)
+    process = AgeingProcess(AgeingConfig(), np.random.default_rng(0))
+    state = process.new_state(2)
+    with pytest.raises(ValueError, match="one action per truck"):
+        process.apply(state, np.array([0]))
+    with pytest.raises(ValueError, match=r"0\.\.3"):
+        process.apply(state, np.array([0, 7]))

@@ -1,0 +1,81 @@
+"""The `hislo` command end to end, in a subprocess as a user runs it."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from tests.conftest import TABLE_5_1
+
+HISLO = [sys.executable, "-m", "hislo.agents.cli"]
+SUBCOMMANDS = ["fit-ageing", "fleet"]
+
+
+def run(*args: str, check: bool = True) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([*HISLO, *args], capture_output=True, text=True, check=check, timeout=300)
+
+
+def test_help_lists_every_subcommand() -> None:
+    out = run("--help").stdout
+    for name in SUBCOMMANDS:
+        assert name in out
+
+
+@pytest.mark.parametrize("name", SUBCOMMANDS)
+def test_subcommand_help(name) -> None:
+    assert "usage: hislo " + name in run(name, "--help").stdout
+
+
+def test_fit_ageing_end_to_end(tmp_path) -> None:
+    out_dir = tmp_path / "fit"
+    res = run(
+        "fit-ageing",
+        str(TABLE_5_1),
+        "--holdout-last",
+        "1",
+        "--repeats",
+        "2",
+        "--out",
+        str(out_dir),
+        "--json",
+    )
+    report = json.loads(res.stdout)
+    assert set(report) >= {"params", "points", "rmse_fit", "rmse_holdout"}
+    assert len(report["points"]) == 4 and report["points"][-1]["held_out"] is True
+    assert json.loads((out_dir / "fit.json").read_text())["params"] == report["params"]
+    assert (out_dir / "fit.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    table = run("fit-ageing", str(TABLE_5_1), "--method", "least-squares").stdout
+    assert "measured" in table and "0.998590" in table
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [("t_h,event,pi\n40,sm,2\n", "line 2, column pi"), ("x,y\n1,2\n", "missing column")],
+)
+def test_fit_ageing_bad_log_exits_2_and_writes_nothing(tmp_path, content, message) -> None:
+    log = tmp_path / "bad.csv"
+    log.write_text(content)
+    out_dir = tmp_path / "out"
+    res = run("fit-ageing", str(log), "--out", str(out_dir), check=False)
+    assert res.returncode == 2
+    assert message in res.stderr and str(log) in res.stderr
+    assert not out_dir.exists()
+
+
+def test_bad_arguments_exit_2() -> None:
+    assert run("fit-ageing", str(TABLE_5_1), "--holdout-last", "-1", check=False).returncode == 2
+    res = run("fit-ageing", str(TABLE_5_1), "--holdout-last", "9", check=False)
+    assert res.returncode == 2 and "hold out between 0 and 3" in res.stderr
+    assert run("fleet", "--trucks", "0", check=False).returncode == 2
+
+
+def test_fleet_json_and_bad_config(tmp_path) -> None:
+    report = json.loads(run("fleet", "--trucks", "20", "--years", "1", "--json").stdout)
+    assert report["years"][0]["pi_mean"] == 1.0 and 0.9 < report["years"][1]["pi_mean"] < 1.0
+    bad = tmp_path / "ageing.yaml"
+    bad.write_text("shock_rat: 1\n")
+    res = run("fleet", "--config", str(bad), "--years", "1", check=False)
+    assert res.returncode == 2 and "`shock_rat`" in res.stderr
