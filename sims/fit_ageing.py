@@ -237,10 +237,21 @@ def fit_ageing(
     else:
         ts = _typical_sm_interval(log)
         picks: list[tuple[float, np.ndarray]] = []
+        fallback: list[tuple[float, np.ndarray]] = []
         for r in range(repeats):
-            x, sse, size = _nsga2_compromise(log, fit_rows, target, ts, seed + r, pop_size, n_gen)
-            picks.append((sse, x))
+            x, sse, size, ok = _nsga2_compromise(
+                log, fit_rows, target, ts, seed + r, pop_size, n_gen
+            )
+            (picks if ok else fallback).append((sse, x))
             pareto_size = max(pareto_size, size)
+        if fallback:
+            notes.append(
+                f"{len(fallback)} of {repeats} NSGA-II runs found no admissible Pareto point "
+                f"(CSM <= a*{ts:g}**b) and were left out"
+            )
+        if not picks:
+            notes.append("no run found an admissible point; reporting inadmissible ones")
+            picks = fallback
         xs = np.array([x for _, x in picks])
         # The reported point is the medoid of the repeats' compromise points: a coherent parameter
         # set (unlike per-parameter medians) that sits inside the intervals.
@@ -287,18 +298,23 @@ def _nsga2_compromise(
     seed: int,
     pop_size: int,
     n_gen: int,
-) -> tuple[np.ndarray, float, int]:
+) -> tuple[np.ndarray, float, int, bool]:
     from pymoo.algorithms.moo.nsga2 import NSGA2
     from pymoo.core.problem import Problem
     from pymoo.optimize import minimize
 
     class _PointErrors(Problem):
         def __init__(self) -> None:
-            super().__init__(n_var=len(FIT_PARAMS), n_obj=len(rows), xl=_LOWER, xu=_UPPER)
+            super().__init__(
+                n_var=len(FIT_PARAMS), n_obj=len(rows), n_ieq_constr=1, xl=_LOWER, xu=_UPPER
+            )
 
         def _evaluate(self, X: np.ndarray, out: dict[str, Any], *args: Any, **kwargs: Any) -> None:
-            model = deterministic_pi(_to_params(X), log)[:, rows]
+            p = _to_params(X)
+            model = deterministic_pi(p, log)[:, rows]
             out["F"] = (model - target) ** 2
+            # Admissible: an SM does not more than undo its cycle's ageing (G <= 0), in per mille.
+            out["G"] = (p["csm"] - p["a"] * ts_h ** p["b"]) * 1e3
 
     res = minimize(
         _PointErrors(), NSGA2(pop_size=pop_size), ("n_gen", n_gen), seed=seed, verbose=False
@@ -312,7 +328,7 @@ def _nsga2_compromise(
     candidates = np.flatnonzero(admissible) if admissible.any() else np.arange(len(X))
     sse = F.sum(axis=1)
     k = candidates[np.argmin(sse[candidates])]
-    return X[k], float(sse[k]), len(X)
+    return X[k], float(sse[k]), len(X), bool(admissible.any())
 
 
 def pi_path(

@@ -35,15 +35,15 @@ def test_least_squares_fits_three_points_and_reports_the_fourth(table_5_1) -> No
 
 def test_nsga2_returns_a_front_a_compromise_and_intervals(table_5_1) -> None:
     log = read_strut_log(table_5_1)
-    fit = fit_ageing(log, method="nsga2", holdout_last=1, seed=1, repeats=4, pop_size=40, n_gen=60)
+    fit = fit_ageing(log, method="nsga2", holdout_last=1, seed=1, repeats=3)
     assert fit.pareto_size > 1
-    assert fit.rmse_fit < 2e-4
+    assert fit.rmse_fit < 1e-4  # well inside the 0.002 spread of the points
     assert set(fit.ci95) == set(FIT_PARAMS)
     for name, (lo, hi) in fit.ci95.items():
         assert 0 < lo < hi, name  # the repeats disagree: the problem is underdetermined
-    again = fit_ageing(
-        log, method="nsga2", holdout_last=1, seed=1, repeats=4, pop_size=40, n_gen=60
-    )
+    # Admissible: SM does not more than undo a 40-hour cycle's ageing.
+    assert fit.params["csm"] <= fit.params["a"] * 40 ** fit.params["b"]
+    again = fit_ageing(log, method="nsga2", holdout_last=1, seed=1, repeats=3)
     assert again.params == fit.params
 
 
