@@ -245,10 +245,187 @@ def _add_fleet(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(handler=_cmd_fleet)
 
 
+# -- wbv ---------------------------------------------------------------------------------------
+def _parse_window(text: str) -> tuple[float, float]:
+    try:
+        a, b = (float(v) for v in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected START:END in seconds, e.g. 0:10, got {text!r}"
+        ) from None
+    if not (a >= 0 and b > a):
+        raise argparse.ArgumentTypeError(f"expected 0 <= START < END, got {text!r}")
+    return a, b
+
+
+def _exposure_summary(
+    metrics: dict[str, Any], hours: float
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    from hislo.sims import wbv
+
+    a8_axis = {
+        axis: wbv.SEAT_HEALTH_FACTORS[axis] * m.aw * (hours / 8.0) ** 0.5
+        for axis, m in metrics.items()
+    }
+    vdv_axis = {
+        axis: wbv.SEAT_HEALTH_FACTORS[axis]
+        * wbv.vdv_for_exposure(m.vdv, m.duration_s, hours * 3600.0)
+        for axis, m in metrics.items()
+    }
+    a8_top = max(a8_axis, key=a8_axis.__getitem__)
+    vdv_top = max(vdv_axis, key=vdv_axis.__getitem__)
+    k_aw = wbv.SEAT_HEALTH_FACTORS[a8_top] * metrics[a8_top].aw
+    lo, hi = wbv.CAUTION_ZONE_VDV_M_S175
+    vdv_value = vdv_axis[vdv_top]
+    a8 = {
+        "value": a8_axis[a8_top],
+        "axis": a8_top,
+        "by_axis": a8_axis,
+        "exposure_hours": hours,
+        "eu_2002_44": wbv.eu_verdict(a8_axis[a8_top], "a8"),
+        "hse_points": wbv.exposure_points(a8_axis[a8_top]),
+        "caution_zone_b1": wbv.caution_zone_verdict(k_aw, hours, "B.1"),
+        "caution_zone_b2": wbv.caution_zone_verdict(k_aw, hours, "B.2"),
+    }
+    vdv8 = {
+        "value": vdv_value,
+        "axis": vdv_top,
+        "by_axis": vdv_axis,
+        "exposure_hours": hours,
+        "eu_2002_44": wbv.eu_verdict(vdv_value, "vdv"),
+        "caution_zone": "above" if vdv_value > hi else ("in" if vdv_value >= lo else "below"),
+    }
+    return a8, vdv8
+
+
+def _cmd_wbv(args: argparse.Namespace) -> int:
+    from hislo.sims import wbv
+    from hislo.sims.accel_record import read_accel_record
+
+    record = read_accel_record(args.accel, fs_hz=args.fs)
+    wanted = ["x", "y", "z"] if args.axis == "all" else [args.axis]
+    missing = [a for a in wanted if a not in record.axes]
+    if args.axis != "all" and missing:
+        raise HisloInputError(
+            f"{args.accel}: no a{args.axis} column for --axis {args.axis} "
+            f"(it has {', '.join('a' + a for a in record.axes)})"
+        )
+    axes = [a for a in wanted if a in record.axes]
+    if args.window is not None and args.window[1] > record.duration_s + 1e-9:
+        raise HisloInputError(
+            f"--window {args.window[0]:g}:{args.window[1]:g} ends after the record "
+            f"({record.duration_s:g} s)"
+        )
+    if args.window is not None and (args.window[1] - args.window[0]) < 1.0:
+        raise HisloInputError("--window must span at least 1 s (the running RMS needs it)")
+    if args.exposure_hours is not None and not (
+        wbv.CAUTION_ZONE_HOURS[0] <= args.exposure_hours <= wbv.CAUTION_ZONE_HOURS[1]
+    ):
+        raise HisloInputError(
+            f"--exposure-hours {args.exposure_hours:g}: give a daily exposure between 10 min "
+            "(0.17) and 24 h"
+        )
+    metrics = {
+        a: wbv.axis_metrics(record.axes[a], record.fs_hz, a, window_s=args.window) for a in axes
+    }
+    report: dict[str, Any] = {}
+    for a, m in metrics.items():
+        entry = m.to_json()
+        entry["comfort"] = wbv.comfort_bands(m.aw)
+        entry["fs_hz"] = record.fs_hz
+        entry["window_s"] = list(args.window) if args.window else [0.0, record.duration_s]
+        report[a] = entry
+    if args.exposure_hours is not None:
+        report["a8"], report["vdv8"] = _exposure_summary(metrics, args.exposure_hours)
+    if args.out is not None:
+        from hislo.sims.io import save_figure, write_json
+        from hislo.sims.plots import wbv_figure
+
+        fig = wbv_figure(record, metrics, args.window)
+        write_json(Path(args.out) / "wbv.json", report)
+        save_figure(Path(args.out) / "wbv.png", fig)
+    if args.json:
+        _print_json(report)
+        return 0
+    window = report[axes[0]]["window_s"]
+    print(f"wbv: {args.accel}  fs={record.fs_hz:g} Hz  window {window[0]:g}-{window[1]:g} s")
+    print(
+        f"{'axis':<4} {'weight':<6} {'RMS':>7} {'aw':>7} {'MTVV':>7} {'VDV':>7} {'crest':>6}"
+        "  comfort (ISO 2631-1 Annex C)"
+    )
+    for a, m in metrics.items():
+        print(
+            f"{a:<4} {m.weighting:<6} {m.rms:7.3f} {m.aw:7.3f} {m.mtvv:7.3f} {m.vdv:7.3f} "
+            f"{m.crest_factor:6.2f}  {' / '.join(report[a]['comfort'])}"
+        )
+    print("units: RMS, aw, MTVV in m/s^2 (RMS unweighted), VDV in m/s^1.75")
+    for a, m in metrics.items():
+        if m.needs_additional_methods:
+            print(f"{a}: RMS alone is not enough ({'; '.join(m.reasons)}): read MTVV and VDV")
+    if args.exposure_hours is not None:
+        a8, vdv8 = report["a8"], report["vdv8"]
+        print(
+            f"daily exposure {args.exposure_hours:g} h: A(8) = {a8['value']:.3f} m/s^2 "
+            f"({a8['axis']}), {a8['eu_2002_44']} (0.5 / 1.15), HSE points "
+            f"{a8['hse_points']:.0f}; caution zone: {a8['caution_zone_b1']} (B.1), "
+            f"{a8['caution_zone_b2']} (B.2)"
+        )
+        print(
+            f"                    VDV = {vdv8['value']:.2f} m/s^1.75 ({vdv8['axis']}), "
+            f"{vdv8['eu_2002_44']} (9.1 / 21); caution zone (8.5-17): {vdv8['caution_zone']}"
+        )
+    if args.out is not None:
+        print(f"wrote {Path(args.out) / 'wbv.json'} and {Path(args.out) / 'wbv.png'}")
+    return 0
+
+
+def _add_wbv(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "wbv",
+        help="score a seat accelerometer record per ISO 2631-1",
+        description=(
+            "Score a seat accelerometer record the way ISO 2631-1 does, and with the source's "
+            "unweighted RMS. ACCEL.csv: a header with t_s (s, evenly spaced) and one or more of "
+            "ax (fore-aft), ay (lateral), az (vertical) in m/s^2; without t_s give --fs. A file "
+            "without a header is read as az | t_s,az | ax,ay,az | t_s,ax,ay,az. Weightings: Wk "
+            "for z, Wd for x and y; sampling rate at least 400 Hz; at least 1 s of samples."
+        ),
+    )
+    p.add_argument("accel", type=Path, metavar="ACCEL.csv", help="the accelerometer record")
+    p.add_argument(
+        "--fs",
+        type=_positive_float,
+        metavar="HZ",
+        help="sampling rate, when the file has no t_s column",
+    )
+    p.add_argument(
+        "--axis",
+        choices=("z", "x", "y", "all"),
+        default="all",
+        help="axis to score (default: every axis in the file)",
+    )
+    p.add_argument(
+        "--window",
+        type=_parse_window,
+        metavar="A:B",
+        help="evaluate from A to B seconds (the filter runs over the whole record)",
+    )
+    p.add_argument(
+        "--exposure-hours",
+        type=_positive_float,
+        metavar="H",
+        help="daily exposure time: adds A(8), VDV for the day, EU values, caution zone",
+    )
+    p.add_argument("--out", type=Path, metavar="DIR", help="write wbv.json and wbv.png here")
+    p.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    p.set_defaults(handler=_cmd_wbv)
+
+
 # -- entry point -------------------------------------------------------------------------------
 _SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
     _add_fit_ageing,
     _add_fleet,
+    _add_wbv,
 )
 
 

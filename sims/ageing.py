@@ -28,7 +28,7 @@ every policy given the same seed (common random numbers).
 from __future__ import annotations
 
 import copy
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, fields
 from enum import IntEnum
 
@@ -407,7 +407,7 @@ def simulate_fleet(
     pi = np.empty((len(record_h), n_trucks, process.config.n_struts), dtype=np.float32)
     pi[0] = state.pi
     r = 1
-    steps = range(1, hours + 1)
+    steps: Iterable[int] = range(1, hours + 1)
     if progress:
         from tqdm import tqdm
 

@@ -50,4 +50,50 @@ def fit_ageing_figure(fit: AgeingFit, log: StrutLog) -> Any:
     return fig
 
 
-__all__ = ["fit_ageing_figure", "np"]
+def wbv_figure(record: Any, metrics: dict[str, Any], window_s: tuple[float, float] | None) -> Any:
+    """Weighted acceleration, running RMS with MTVV marked, spectrum under the weighting."""
+    from scipy import signal
+
+    from hislo.sims import wbv
+
+    fig, ax = _figure(3, height=3.0)
+    fs = record.fs_hz
+    for i, (axis, m) in enumerate(metrics.items()):
+        color = f"C{i}"
+        raw = record.axes[axis]
+        weighted = wbv.frequency_weight(raw, fs, m.weighting)
+        t = np.arange(len(raw)) / fs
+        ax[0, 0].plot(t, weighted, lw=0.6, color=color, label=f"{axis} ({m.weighting})")
+        run = wbv.running_rms(weighted, fs)
+        t_run = (np.arange(len(run)) + int(round(wbv.RUNNING_RMS_TAU_S * fs))) / fs
+        ax[1, 0].plot(t_run, run, lw=0.8, color=color, label=f"{axis} running RMS")
+        ax[1, 0].plot(
+            [m.mtvv_time_s], [m.mtvv], "v", color=color, label=f"{axis} MTVV {m.mtvv:.2f}"
+        )
+        f, pxx = signal.welch(raw - raw.mean(), fs=fs, nperseg=min(len(raw), int(8 * fs)))
+        keep = f > 0
+        ax[2, 0].loglog(f[keep], np.sqrt(pxx[keep]), lw=0.8, color=color, label=f"{axis} spectrum")
+        twin = ax[2, 0].twinx() if i == 0 else ax[2, 0].figure.axes[-1]
+        twin.semilogx(
+            f[keep],
+            wbv.weighting_gain(m.weighting, f[keep]),
+            ls="--",
+            color=color,
+            lw=0.8,
+            label=f"{m.weighting} gain",
+        )
+        twin.set_ylabel("weighting gain")
+    if window_s is not None:
+        for a in (ax[0, 0], ax[1, 0]):
+            a.axvspan(*window_s, color="0.9", zorder=0)
+    ax[0, 0].set_ylabel("weighted accel. m/s²")
+    ax[1, 0].set_ylabel("running RMS (1 s) m/s²")
+    ax[1, 0].set_xlabel("time s")
+    ax[2, 0].set_xlabel("frequency Hz")
+    ax[2, 0].set_ylabel("ASD m/s²/√Hz")
+    for a in ax[:, 0]:
+        a.grid(alpha=0.3)
+        a.legend(loc="upper right", fontsize=7)
+    ax[0, 0].set_title(f"{record.source}: ISO 2631-1 weighted seat acceleration")
+    fig.tight_layout()
+    return fig
