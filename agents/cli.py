@@ -14,6 +14,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from hislo.sims.errors import HisloInputError
 
 Handler = Callable[[argparse.Namespace], int]
@@ -421,11 +423,244 @@ def _add_wbv(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(handler=_cmd_wbv)
 
 
+# -- truck: simulate, life -----------------------------------------------------------------------
+def _truck_config(args: argparse.Namespace) -> Any:
+    from hislo.sims.truck_config import TruckConfig, load_truck_config
+
+    config = load_truck_config(args.config) if args.config is not None else TruckConfig()
+    if getattr(args, "strut_model", None):
+        config = config.model_copy(update={"strut_model": args.strut_model})
+    return config
+
+
+def _struts_from_file(path: Path, strut_model: str) -> Any:
+    import yaml
+
+    from hislo.sims.strut_models import StrutCondition
+    from hislo.sims.struts import STRUT_NAMES, StrutParameters
+
+    try:
+        raw = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except FileNotFoundError as e:
+        raise HisloInputError(f"{path}: struts file not found") from e
+    except yaml.YAMLError as e:
+        raise HisloInputError(f"{path}: not valid YAML: {e}") from e
+    if not isinstance(raw, dict):
+        raise HisloInputError(f"{path}: expected a mapping strut -> values, got {raw!r}")
+    unknown = sorted(set(raw) - set(STRUT_NAMES))
+    missing = [n for n in STRUT_NAMES if n not in raw]
+    if unknown or missing:
+        raise HisloInputError(
+            f"{path}: struts must be exactly {', '.join(STRUT_NAMES)}"
+            + (f"; unknown: {', '.join(map(str, unknown))}" if unknown else "")
+            + (f"; missing: {', '.join(missing)}" if missing else "")
+        )
+    fields = (
+        ("k_n_per_m", "c_n_s_per_m")
+        if strut_model == "linear"
+        else ("gas_mass_fraction", "oil_loss_m3", "orifice_wear")
+    )
+    values: dict[str, list[float]] = {f: [] for f in fields}
+    for name in STRUT_NAMES:
+        entry = raw[name]
+        if not isinstance(entry, dict) or set(entry) != set(fields):
+            raise HisloInputError(
+                f"{path}: `{name}` needs exactly {', '.join(fields)} for the {strut_model} "
+                f"strut model, got {entry!r}"
+            )
+        for f in fields:
+            try:
+                values[f].append(float(entry[f]))
+            except (TypeError, ValueError):
+                raise HisloInputError(
+                    f"{path}: `{name}.{f}` is not a number: {entry[f]!r}"
+                ) from None
+    try:
+        if strut_model == "linear":
+            return StrutParameters(np.array(values["k_n_per_m"]), np.array(values["c_n_s_per_m"]))
+        return StrutCondition(*(np.array(values[f]) for f in fields))
+    except ValueError as e:
+        raise HisloInputError(f"{path}: {e}") from e
+
+
+def _pi_at_age(years: float) -> float:
+    from hislo.sims.ageing import HOURS_PER_YEAR, simulate_fleet
+
+    hours = round(years * HOURS_PER_YEAR)
+    history = simulate_fleet(200, hours, rng=0, record_every_h=max(hours, 1))
+    return float(history.mean_pi()[-1])
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from hislo.sims.accel_record import write_accel_record
+    from hislo.sims.ageing import HOURS_PER_YEAR, STRUT_LIFE_H
+    from hislo.sims.strut_models import condition_from_pi
+    from hislo.sims.struts import one_to_one
+    from hislo.sims.truck import Truck
+
+    config = _truck_config(args)
+    source: dict[str, Any] = {}
+    if args.struts is not None:
+        variant = _struts_from_file(args.struts, config.strut_model)
+        source["struts_file"] = str(args.struts)
+    else:
+        if args.age_years is not None:
+            if not 0 <= args.age_years <= STRUT_LIFE_H / HOURS_PER_YEAR:
+                raise HisloInputError(
+                    f"--age-years {args.age_years:g} is beyond the configured strut life "
+                    f"({STRUT_LIFE_H / HOURS_PER_YEAR:g} years); give 0 to 7"
+                )
+            pi = _pi_at_age(args.age_years)
+            source["age_years"] = args.age_years
+        else:
+            pi = 1.0 if args.pi is None else args.pi
+            if not 0 < pi <= 1.5:
+                raise HisloInputError(f"--pi {pi:g} is outside (0, 1.5]")
+        source["pi"] = pi
+        variant = one_to_one(pi) if config.strut_model == "linear" else condition_from_pi(pi)
+    truck = Truck(config)
+    response = truck.simulate([variant])
+    metrics = response.metrics(0, config.load.window_s)
+    report = {
+        **metrics,
+        "strut_model": config.strut_model,
+        **source,
+        "window_s": config.load.window_s,
+        "fs_hz": response.fs_hz,
+    }
+    if args.out is not None:
+        from hislo.sims.io import save_figure, write_json
+        from hislo.sims.plots import seat_figure
+
+        out = Path(args.out)
+        fig = seat_figure(response, report)
+        accel = response.accel[0]
+        write_accel_record(
+            out / "seat.csv", response.t_s, {"x": accel[:, 0], "y": accel[:, 1], "z": accel[:, 2]}
+        )
+        write_json(out / "metrics.json", report)
+        save_figure(out / "seat.png", fig)
+    if args.json:
+        _print_json(report)
+        return 0
+    print(
+        f"simulate: one HISLO event, {config.strut_model} struts, "
+        + ", ".join(f"{k}={v}" for k, v in source.items())
+    )
+    for key in ("rms_vertical", "rms_fore_aft", "aw_z", "aw_x", "vdv_z", "peak_vertical"):
+        print(f"  {key:<14} {metrics[key]:8.4f}")
+    print(
+        f"  (RMS: unweighted over the first {config.load.window_s:g} s, the source's metric; "
+        "aw: ISO 2631-1)"
+    )
+    if args.out is not None:
+        print(f"wrote {Path(args.out) / 'seat.csv'} (hislo wbv reads it), metrics.json, seat.png")
+    return 0
+
+
+def _add_simulate(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "simulate",
+        help="simulate one HISLO event on the MuJoCo truck",
+        description="One HISLO event: the seat acceleration of the truck with struts given by "
+        "age (the fleet-mean PI at that age under 40-hour SM), by PI, or by a YAML "
+        "file (per strut: k_n_per_m and c_n_s_per_m for linear struts; "
+        "gas_mass_fraction, oil_loss_m3, orifice_wear for hydropneumatic ones).",
+    )
+    which = p.add_mutually_exclusive_group()
+    which.add_argument("--age-years", type=float, metavar="Y", help="truck age, 0 to 7 years")
+    which.add_argument("--pi", type=float, metavar="P", help="performance index (default 1)")
+    which.add_argument("--struts", type=Path, metavar="FILE", help="struts YAML file")
+    p.add_argument(
+        "--strut-model",
+        choices=("linear", "hydropneumatic"),
+        help="strut model (default: the config's, linear)",
+    )
+    p.add_argument("--config", type=Path, help="truck config YAML (default: built-in)")
+    p.add_argument(
+        "--out", type=Path, metavar="DIR", help="write seat.csv, metrics.json and seat.png here"
+    )
+    p.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
+    p.set_defaults(handler=_cmd_simulate)
+
+
+def _cmd_life(args: argparse.Namespace) -> int:
+    from hislo.sims.ageing import BASELINE_POLICY, HOURS_PER_YEAR, STRUT_LIFE_H
+    from hislo.sims.io import save_figure, write_json
+    from hislo.sims.life import strut_life
+    from hislo.sims.plots import life_figure
+    from hislo.sims.truck import Truck
+
+    if args.policy != "fixed-sm-40":
+        raise HisloInputError(f"--policy {args.policy!r}: only fixed-sm-40 is available here")
+    if not 0 < args.years <= STRUT_LIFE_H / HOURS_PER_YEAR:
+        raise HisloInputError(f"--years {args.years:g}: give more than 0 and at most 7")
+    config = _truck_config(args)
+    hours = round(args.years * HOURS_PER_YEAR)
+    life = strut_life(
+        Truck(config), hours, BASELINE_POLICY, rng=args.seed, exact=args.exact, progress=True
+    )
+    summary = {
+        "policy": args.policy,
+        "years": args.years,
+        "seed": args.seed,
+        "strut_model": config.strut_model,
+        **life.summary(),
+    }
+    out = Path(args.out)
+    fig = life_figure(life.table, summary)
+    from hislo.sims.io import atomic_write
+
+    atomic_write(
+        out / "life.csv", lambda tmp: life.table.to_csv(tmp, index=False, float_format="%.8g")
+    )
+    write_json(out / "life.json", summary)
+    save_figure(out / "life.png", fig)
+    print(
+        f"life: {hours} h, {config.strut_model} struts, "
+        f"{'exact' if args.exact else 'surrogate'}: seat RMS {summary['rms_vertical_start']:.3f}"
+        f" -> {summary['rms_vertical_end']:.3f} m/s^2 ({summary['rms_vertical_change']:+.1%}),"
+        f" PI {summary['pi_start']:.3f} -> {summary['pi_end']:.3f}"
+    )
+    print(f"wrote {out / 'life.csv'}, {out / 'life.json'}, {out / 'life.png'}")
+    return 0
+
+
+def _add_life(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "life",
+        help="a whole strut life: PI and seat RMS at every working hour",
+        description="Age one truck hour by hour under a policy and score a HISLO event at every "
+        "working hour (the source's Figure 7.7, computed): surrogate by default, "
+        "MuJoCo at every hour with --exact (about 10 minutes for 7 years on 2 cores).",
+    )
+    p.add_argument("--policy", default="fixed-sm-40", help="maintenance policy (fixed-sm-40)")
+    p.add_argument("--years", type=float, default=7.0, help="truck years (default 7)")
+    p.add_argument("--exact", action="store_true", help="run MuJoCo at every hour")
+    p.add_argument("--seed", type=int, default=0, help="random seed of the ageing process")
+    p.add_argument(
+        "--strut-model",
+        choices=("linear", "hydropneumatic"),
+        help="strut model (default: the config's, linear)",
+    )
+    p.add_argument("--config", type=Path, help="truck config YAML (default: built-in)")
+    p.add_argument(
+        "--out",
+        type=Path,
+        metavar="DIR",
+        required=True,
+        help="write life.csv, life.json and life.png here",
+    )
+    p.set_defaults(handler=_cmd_life)
+
+
 # -- entry point -------------------------------------------------------------------------------
 _SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
     _add_fit_ageing,
     _add_fleet,
     _add_wbv,
+    _add_simulate,
+    _add_life,
 )
 
 

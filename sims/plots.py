@@ -97,3 +97,46 @@ def wbv_figure(record: Any, metrics: dict[str, Any], window_s: tuple[float, floa
     ax[0, 0].set_title(f"{record.source}: ISO 2631-1 weighted seat acceleration")
     fig.tight_layout()
     return fig
+
+
+def seat_figure(response: Any, report: dict[str, Any]) -> Any:
+    """Seat acceleration of one HISLO event, vertical and fore-aft."""
+    fig, ax = _figure(2, height=2.8)
+    t = response.t_s
+    for row, (k, label) in enumerate(((2, "vertical z"), (0, "fore-aft x"))):
+        ax[row, 0].plot(t, response.accel[0, :, k], lw=0.7)
+        ax[row, 0].set_ylabel(f"{label} m/s²")
+        ax[row, 0].grid(alpha=0.3)
+    ax[0, 0].set_title(
+        f"seat acceleration, one HISLO event ({report['strut_model']} struts): "
+        f"RMS {report['rms_vertical']:.2f} / {report['rms_fore_aft']:.3f} m/s²"
+    )
+    ax[1, 0].set_xlabel("time from the first pass s")
+    fig.tight_layout()
+    return fig
+
+
+def life_figure(table: Any, summary: dict[str, Any]) -> Any:
+    """PI and seat RMS against working hours over a strut life (cf. the source's Figure 7.7)."""
+    fig, ax = _figure(2, height=3.0)
+    ax[0, 0].plot(table["t_h"], table["pi"], lw=0.6, color="C0")
+    ax[0, 0].set_ylabel("PI")
+    ax[1, 0].plot(table["t_h"], table["rms_vertical"], lw=0.6, color="C3", label="this model")
+    ax[1, 0].plot(
+        [0, 35_000],
+        [3.29, 4.2575],
+        ls="--",
+        color="0.4",
+        label="source, extrapolated from 600 h (Fig. 7.7)",
+    )
+    ax[1, 0].set_ylabel("seat RMS vertical m/s²")
+    ax[1, 0].set_xlabel("working hours")
+    ax[1, 0].legend(loc="best", fontsize=8)
+    for a in ax[:, 0]:
+        a.grid(alpha=0.3)
+    kind = "exact" if summary.get("exact") else "surrogate"
+    ax[0, 0].set_title(
+        f"strut life under {summary.get('policy')}: {summary.get('strut_model')} struts, {kind}"
+    )
+    fig.tight_layout()
+    return fig

@@ -1,0 +1,140 @@
+"""A whole strut life: one truck aged hour by hour, one HISLO evaluation per working hour.
+
+This is the source's Figure 7.7 computed instead of extrapolated from 600 hours: the ageing
+process gives the PI of every hour, the strut model turns it into struts, the truck (exact, or
+its surrogate) gives the seat metrics of a HISLO event at that hour.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from hislo.sims.ageing import AgeingProcess, FixedSchedule, Policy
+from hislo.sims.ageing_config import AgeingConfig
+from hislo.sims.strut_models import condition_from_pi
+from hislo.sims.struts import STRUT_NAMES, one_to_one
+from hislo.sims.surrogate import METRICS, SeatSurrogate, _exact, condition_variants
+from hislo.sims.truck import Truck
+
+
+@dataclass
+class StrutLife:
+    """Hourly history of one truck: PI, struts and seat metrics, as a table."""
+
+    table: pd.DataFrame
+    exact: bool
+
+    def summary(self) -> dict[str, object]:
+        """Start, end and change of the seat metrics, maintenance counts."""
+        t = self.table
+        first, last = t.iloc[0], t.iloc[-1]
+        out: dict[str, object] = {
+            "hours": int(t["t_h"].iloc[-1]),
+            "exact": self.exact,
+            "pi_start": float(first["pi"]),
+            "pi_end": float(last["pi"]),
+            "pi_min": float(t["pi"].min()),
+            "n_sm": int(t["sm"].sum()),
+            "n_cm": int(t["cm"].sum()),
+            "n_rebuild": int(t["rebuild"].sum()),
+        }
+        for m in METRICS:
+            out[f"{m}_start"] = float(first[m])
+            out[f"{m}_end"] = float(last[m])
+            out[f"{m}_mean"] = float(t[m].mean())
+            out[f"{m}_change"] = float(last[m] / first[m] - 1.0)
+        return out
+
+
+def age_one_truck(
+    hours: int, policy: Policy, rng: np.random.Generator, config: AgeingConfig | None = None
+) -> pd.DataFrame:
+    """PI and maintenance of one truck at the end of every working hour (before the next)."""
+    process = AgeingProcess(config or AgeingConfig(), rng)
+    state = process.new_state(1)
+    pi = np.empty((hours + 1, process.config.n_struts))
+    shock = np.empty((hours + 1, process.config.n_struts))
+    actions = np.zeros(hours + 1, dtype=np.int8)
+    pi[0], shock[0] = state.pi[0], state.loss_shock[0]
+    for h in range(1, hours + 1):
+        process.advance_hour(state)
+        act = policy(state)
+        process.apply(state, act)
+        actions[h] = act[0]
+        pi[h], shock[h] = state.pi[0], state.loss_shock[0]
+    frame = pd.DataFrame({"t_h": np.arange(hours + 1), "pi": pi.mean(axis=1)})
+    frame["loss_shock"] = shock.mean(axis=1)
+    frame["sm"] = actions == 1
+    frame["cm"] = actions == 2
+    frame["rebuild"] = actions == 3
+    return frame
+
+
+def strut_life(
+    truck: Truck,
+    hours: int,
+    policy: Policy | None = None,
+    rng: np.random.Generator | int | None = 0,
+    ageing: AgeingConfig | None = None,
+    exact: bool = False,
+    surrogate: SeatSurrogate | None = None,
+    progress: bool = False,
+) -> StrutLife:
+    """Age one truck for ``hours`` and score a HISLO event at every hour.
+
+    :param truck: the truck; its strut model decides how PI becomes struts (linear: the
+        one-to-one mapping; hydro-pneumatic: :func:`~hislo.sims.strut_models.condition_from_pi`).
+    :param hours: working hours (34,650 for 7 years).
+    :param policy: maintenance policy; default SM every 40 h, CM 12 h after a shock.
+    :param rng: generator or seed.
+    :param ageing: ageing process parameters.
+    :param exact: run the MuJoCo model at every hour instead of the surrogate.
+    :param surrogate: a prebuilt surrogate (built here when needed and not given).
+    :param progress: progress bar for the exact runs.
+    """
+    gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    frame = age_one_truck(hours, policy or FixedSchedule(), gen, ageing)
+    pi = frame["pi"].to_numpy()
+    linear = truck.config.strut_model == "linear"
+    if linear:
+        struts = one_to_one(pi[:, None])
+        for i, name in enumerate(STRUT_NAMES):
+            frame[f"k_{name}"] = struts.k_n_per_m[:, i]
+            frame[f"c_{name}"] = struts.c_n_s_per_m[:, i]
+        states = pi
+    else:
+        conds = [condition_from_pi(p, s) for p, s in zip(pi, frame["loss_shock"], strict=True)]
+        states = np.array(
+            [[c.gas_mass_fraction[0], c.oil_loss_m3[0], c.orifice_wear[0]] for c in conds]
+        )
+        frame["gas_mass_fraction"], frame["oil_loss_m3"], frame["orifice_wear"] = states.T
+    if exact:
+        variants = [one_to_one(np.array([p])) for p in pi] if linear else condition_variants(states)
+        metrics = _exact_with_progress(truck, variants, progress)
+    else:
+        table = surrogate or SeatSurrogate.build(truck)
+        metrics = table(states)
+    for m in METRICS:
+        frame[m] = metrics[m]
+    return StrutLife(table=frame, exact=exact)
+
+
+def _exact_with_progress(
+    truck: Truck,
+    variants: list,
+    progress: bool,
+    chunk: int = 512,
+) -> dict[str, np.ndarray]:
+    parts = []
+    starts: Iterable[int] = range(0, len(variants), chunk)
+    if progress:
+        from tqdm import tqdm
+
+        starts = tqdm(starts, desc="exact HISLO runs", unit=f"x{chunk}", disable=None)
+    for s in starts:
+        parts.append(_exact(truck, variants[s : s + chunk], chunk))
+    return {m: np.concatenate([p[m] for p in parts]) for m in METRICS}

@@ -1,0 +1,464 @@
+"""The MuJoCo truck: strut condition in, seat acceleration under HISLO out.
+
+``truck.xml`` (beside this file) fixes the bodies, joints and names; :class:`Truck` fills in the
+numbers from a :class:`~hislo.sims.truck_config.TruckConfig` with PyMJCF, sets the struts of each
+run, solves the static equilibrium, and simulates. :class:`TruckPhysics` is the dm_control
+``Physics`` with domain getters, for building, inspecting and rendering; batches of runs go
+through ``mujoco.rollout`` on raw ``MjModel`` copies (one per strut variant, multithreaded).
+
+One HISLO event: :mod:`.hislo_load` gives the bed force (the actuator's control), the struts come
+from :mod:`.strut_models`, the seat acceleration goes to :mod:`.wbv` for its metrics.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TypeAlias
+
+import numpy as np
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering (Mesa EGL); set before dm_control
+
+import mujoco
+from dm_control import mjcf
+from scipy import optimize
+
+from hislo.sims import wbv
+from hislo.sims.hislo_load import G_M_S2, bed_force_n, simulated_payload_kg
+from hislo.sims.strut_models import (
+    StrutCondition,
+    StrutJoint,
+    hydropneumatic_joints,
+    linear_joints,
+    size_gas_springs,
+)
+from hislo.sims.struts import (
+    NOMINAL_C_N_S_PER_M,
+    NOMINAL_STRUTS,
+    STRUT_NAMES,
+    StrutParameters,
+)
+from hislo.sims.truck_config import TruckConfig
+
+MODEL_XML = Path(__file__).with_name("truck.xml")
+StrutVariant: TypeAlias = StrutParameters | StrutCondition
+_GRAVITY = np.array([0.0, 0.0, G_M_S2])
+
+
+class TruckPhysics(mjcf.Physics):
+    """dm_control ``Physics`` of the truck, with getters named after the domain."""
+
+    def seat_accel(self) -> np.ndarray:
+        """Seat centre-of-mass acceleration in world axes, gravity removed (x, y, z), m/s^2."""
+        return np.array(self.named.data.sensordata["seat_accel"]) - _GRAVITY
+
+    def strut_stroke(self, strut: str) -> float:
+        """Compression of one strut from its design position, m."""
+        return float(self.named.data.qpos[f"strut_{strut}"][0])
+
+    def bed_load(self) -> float:
+        """Net downward force of the HISLO load on the bed, N."""
+        return float(self.named.data.ctrl["hislo"][0])
+
+    def tyre_deflection(self, corner: str) -> float:
+        """Compression of one tyre from its free radius, m."""
+        return float(
+            self.named.model.tendon_lengthspring[f"tyre_{corner}"][0]
+            - self.named.data.ten_length[f"tyre_{corner}"]
+        )
+
+
+@dataclass
+class SeatResponse:
+    """Seat acceleration of one or more HISLO events (world axes, gravity removed).
+
+    ``accel`` is (n_runs, n_steps, 3) in m/s^2 (x fore-aft, y lateral, z vertical); ``stroke``
+    is (n_runs, n_steps, 4) strut compression in m; ``t_s`` (n_steps,) from the first pass.
+    """
+
+    t_s: np.ndarray
+    accel: np.ndarray
+    stroke: np.ndarray
+    fs_hz: float
+
+    def metrics(self, run: int = 0, window_s: float | None = None) -> dict[str, float]:
+        """The source's and ISO 2631-1's seat metrics of one run (see :func:`seat_metrics`)."""
+        return seat_metrics(self.accel[run], self.fs_hz, window_s)
+
+
+def seat_metrics(
+    accel: np.ndarray, fs_hz: float, window_s: float | None = None
+) -> dict[str, float]:
+    """Seat metrics of one event: the source's unweighted RMS and the ISO 2631-1 values.
+
+    :param accel: (n, 3) seat acceleration, m/s^2, from the start of the first pass.
+    :param fs_hz: sampling rate.
+    :param window_s: length of the metric window from the start (default the whole record).
+    """
+    n = len(accel) if window_s is None else min(len(accel), int(round(window_s * fs_hz)))
+    seg = accel[:n]
+    z = wbv.axis_metrics(seg[:, 2], fs_hz, "z")
+    x = wbv.axis_metrics(seg[:, 0], fs_hz, "x")
+    return {
+        "rms_vertical": float(np.sqrt(np.mean(seg[:, 2] ** 2))),
+        "rms_fore_aft": float(np.sqrt(np.mean(seg[:, 0] ** 2))),
+        "aw_z": z.aw,
+        "aw_x": x.aw,
+        "vdv_z": z.vdv,
+        "vdv_x": x.vdv,
+        "mtvv_z": z.mtvv,
+        "crest_factor_z": z.crest_factor,
+        "peak_vertical": float(np.max(np.abs(seg[:, 2]))),
+        "peak_fore_aft": float(np.max(np.abs(seg[:, 0]))),
+    }
+
+
+class Truck:
+    """The truck of one :class:`TruckConfig`, ready to simulate HISLO events.
+
+    :param config: the truck, its load and strut model.
+    """
+
+    def __init__(self, config: TruckConfig | None = None) -> None:
+        self.config = config or TruckConfig()
+        load = self.config.load
+        self.duration_s = load.window_s
+        self.payload_kg = simulated_payload_kg(load, self.duration_s)
+        self._root = self._build_mjcf(self.payload_kg)
+        self._physics = TruckPhysics.from_mjcf_model(self._root)
+        self.dt_s = float(self._physics.model.opt.timestep)
+        self.n_steps = int(round(self.duration_s / self.dt_s))
+        self.t_s = np.arange(self.n_steps) * self.dt_s
+        self.bed_force_n = bed_force_n(load, self.t_s, self.duration_s)
+        base = self._physics.model.ptr
+        # Static strut loads of the empty truck with new linear struts: what the struts are
+        # designed for (free lengths, gas charge).
+        self.design_load_n = self._static_strut_loads(base, NOMINAL_STRUTS, 0.0)
+        self._springs = size_gas_springs(self.config.hydropneumatic, self.design_load_n)
+        # Gas curves are expanded about the middle of this event's load range.
+        mid_payload = load.initial_payload_kg + 0.5 * (self.payload_kg - load.initial_payload_kg)
+        self._expansion_load_n = self._static_strut_loads(base, NOMINAL_STRUTS, mid_payload)
+
+    # -- building ------------------------------------------------------------------------------
+    def _build_mjcf(self, payload_kg: float) -> mjcf.RootElement:
+        c = self.config
+        g, cab, ty = c.geometry, c.cab, c.tyres
+        root = mjcf.from_path(str(MODEL_XML))
+        frame = root.find("body", "frame")
+        frame.pos = [0.0, 0.0, g.cg_height_m]
+        frame.inertial.mass = g.sprung_mass_kg
+        frame.inertial.diaginertia = list(g.sprung_inertia_kg_m2)
+        wheel_z = g.tyre_radius_m - g.cg_height_m
+        for corner in STRUT_NAMES:
+            front = corner.startswith("front")
+            x = g.x_front_m if front else -g.x_rear_m
+            y = (g.y_front_m if front else g.y_rear_m) * (1 if corner.endswith("left") else -1)
+            wheel = root.find("body", f"wheel_{corner}")
+            wheel.pos = [x, y, wheel_z]
+            wheel.inertial.mass = g.unsprung_front_kg if front else g.unsprung_rear_kg
+            root.find("site", f"ground_{corner}").pos = [x, y, 0.0]
+            tyre = root.find("tendon", f"tyre_{corner}")
+            tyre.stiffness = ty.k_front_n_per_m if front else ty.k_rear_n_per_m
+            tyre.damping = ty.c_front_n_s_per_m if front else ty.c_rear_n_s_per_m
+            tyre.springlength = g.tyre_radius_m
+        landing = [c.load.landing_x_m, c.load.landing_y_m, 1.2]
+        root.find("site", "bed_landing").pos = landing
+        payload = root.find("body", "payload")
+        payload.pos = landing
+        payload.inertial.mass = max(payload_kg, 1.0)
+        cab_body = root.find("body", "cab")
+        cab_body.pos = list(cab.position_m)
+        cab_body.inertial.mass = cab.mass_kg
+        for joint, k, d in (
+            ("cab_heave", cab.k_heave_n_per_m, cab.c_heave_n_s_per_m),
+            ("cab_pitch", cab.k_pitch_n_m_per_rad, cab.c_pitch_n_m_s_per_rad),
+            ("cab_roll", cab.k_roll_n_m_per_rad, cab.c_roll_n_m_s_per_rad),
+        ):
+            j = root.find("joint", joint)
+            j.stiffness = k
+            j.damping = d
+        seat = root.find("body", "seat")
+        seat.pos = [0.0, 0.0, cab.seat_height_m]
+        seat.inertial.mass = cab.seat_mass_kg
+        seat_joint = root.find("joint", "seat_heave")
+        seat_joint.stiffness = cab.k_seat_n_per_m
+        seat_joint.damping = cab.c_seat_n_s_per_m
+        # The cab and seat springs carry their own weight at q = 0: preload them.
+        seat_joint.springref = -cab.seat_mass_kg * G_M_S2 / cab.k_seat_n_per_m
+        root.find("joint", "cab_heave").springref = (
+            -(cab.mass_kg + cab.seat_mass_kg) * G_M_S2 / cab.k_heave_n_per_m
+        )
+        return root
+
+    # -- struts --------------------------------------------------------------------------------
+    def strut_joints(
+        self, variant: StrutVariant, model_name: str | None = None
+    ) -> list[StrutJoint]:
+        """MuJoCo properties of the four struts for a variant under this truck's strut model."""
+        name = model_name or self.config.strut_model
+        if name == "linear":
+            if not isinstance(variant, StrutParameters):
+                raise ValueError("the linear strut model takes StrutParameters (k, c per strut)")
+            return linear_joints(variant, self.design_load_n)
+        if name == "hydropneumatic":
+            if not isinstance(variant, StrutCondition):
+                raise ValueError(
+                    "the hydropneumatic strut model takes a StrutCondition "
+                    "(gas, oil, orifice per strut)"
+                )
+            return hydropneumatic_joints(
+                self.config.hydropneumatic,
+                self._springs,
+                variant,
+                NOMINAL_C_N_S_PER_M,
+                self._expansion_load_n,
+            )
+        raise ValueError(f"unknown strut model {name!r}; use linear or hydropneumatic")
+
+    @staticmethod
+    def _apply_struts(model: mujoco.MjModel, joints: list[StrutJoint]) -> None:
+        for corner, sj in zip(STRUT_NAMES, joints, strict=True):
+            j = model.joint(f"strut_{corner}")
+            jid, dof, qadr = j.id, int(model.jnt_dofadr[j.id]), int(model.jnt_qposadr[j.id])
+            model.jnt_stiffness[jid] = sj.stiffness[0]
+            model.jnt_stiffnesspoly[jid] = sj.stiffness[1:]
+            model.dof_damping[dof] = sj.damping[0]
+            model.dof_dampingpoly[dof, 0] = sj.damping[1]
+            model.qpos_spring[qadr] = sj.springref
+            if sj.range_m is not None:
+                model.jnt_limited[jid] = 1
+                model.jnt_range[jid] = sj.range_m
+                model.jnt_solref[jid] = (-sj.limit_stiffness_n_per_m, -sj.limit_damping_n_s_per_m)
+            else:
+                model.jnt_limited[jid] = 0
+
+    def mj_model(
+        self, variant: StrutVariant, payload_kg: float | None = None, model_name: str | None = None
+    ) -> mujoco.MjModel:
+        """A raw ``MjModel`` with this variant's struts (a copy; the base is untouched)."""
+        if payload_kg is None or payload_kg == self.payload_kg:
+            model = copy.copy(self._physics.model.ptr)
+        else:
+            model = TruckPhysics.from_mjcf_model(self._build_mjcf(payload_kg)).model.ptr
+        self._apply_struts(model, self.strut_joints(variant, model_name))
+        return model
+
+    def physics(self, variant: StrutVariant = NOMINAL_STRUTS) -> TruckPhysics:
+        """A dm_control ``Physics`` with this variant's struts, at static equilibrium."""
+        physics = TruckPhysics.from_mjcf_model(self._root)
+        joints = self.strut_joints(variant)
+        self._apply_struts(physics.model.ptr, joints)
+        state = self.initial_state(physics.model.ptr, joints)
+        with physics.reset_context():
+            mujoco.mj_setState(
+                physics.model.ptr, physics.data.ptr, state, mujoco.mjtState.mjSTATE_FULLPHYSICS
+            )
+            physics.data.ctrl[:] = self.bed_force_n[0]
+        physics.forward()  # derived quantities (qacc, sensors) of the restored state
+        return physics
+
+    # -- equilibrium ---------------------------------------------------------------------------
+    @staticmethod
+    def _solve_equilibrium(model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        """Positions where every generalised force balances, at rest, with the current ctrl.
+
+        Bounded least squares from the current ``qpos`` (rotations within 0.3 rad, slides within
+        their ranges or 1 m): an unbounded root finder can wander off to whole turns of pitch.
+        """
+        data.qvel[:] = 0.0
+        lower = np.full(model.nq, -1.0)
+        upper = np.full(model.nq, 1.0)
+        for j in range(model.njnt):
+            adr = model.jnt_qposadr[j]
+            if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE:
+                lower[adr], upper[adr] = -0.3, 0.3
+            if model.jnt_limited[j]:
+                lower[adr], upper[adr] = model.jnt_range[j] + np.array([-0.05, 0.05])
+
+        def residual(q: np.ndarray) -> np.ndarray:
+            data.qpos[:] = q
+            mujoco.mj_forward(model, data)
+            return np.asarray(data.qacc).copy()
+
+        x0 = np.clip(np.array(data.qpos), lower + 1e-9, upper - 1e-9)
+        # Fast path: Powell's hybrid method from the seed; it converges in a few dozen
+        # evaluations when the seed is close. Otherwise the bounded solve.
+        fast = optimize.root(residual, x0, method="hybr", tol=1e-12)
+        if (
+            fast.success
+            and np.all(fast.x >= lower)
+            and np.all(fast.x <= upper)
+            and np.max(np.abs(residual(fast.x))) <= 1e-6
+        ):
+            sol = fast
+        else:
+            sol = optimize.least_squares(
+                residual,
+                x0,
+                bounds=(lower, upper),
+                xtol=1e-15,
+                ftol=1e-15,
+                gtol=1e-15,
+                max_nfev=2000,
+            )
+        worst = float(np.max(np.abs(residual(sol.x))))
+        if worst > 1e-6:
+            raise RuntimeError(
+                f"static equilibrium not found (largest acceleration {worst:.3g} "
+                f"m/s^2): {sol.message}"
+            )
+        data.qacc_warmstart[:] = 0.0
+        mujoco.mj_forward(model, data)
+
+    def _static_strut_loads(
+        self, base: mujoco.MjModel, struts: StrutParameters, payload_kg: float
+    ) -> np.ndarray:
+        model = (
+            self._physics.model.ptr
+            if payload_kg == self.payload_kg
+            else (TruckPhysics.from_mjcf_model(self._build_mjcf(max(payload_kg, 1.0))).model.ptr)
+        )
+        model = copy.copy(model)
+        k = np.asarray(struts.k_n_per_m)
+        zero = [StrutJoint((float(k[i]), 0.0, 0.0), (0.0, 0.0), 0.0) for i in range(4)]
+        self._apply_struts(model, zero)
+        data = mujoco.MjData(model)
+        # The whole payload sits in the bed: no shovel holding force.
+        data.ctrl[:] = 0.0
+        self._solve_equilibrium(model, data)
+        q = np.array(
+            [data.qpos[model.jnt_qposadr[model.joint(f"strut_{c}").id]] for c in STRUT_NAMES]
+        )
+        return k * q
+
+    def initial_state(
+        self, model: mujoco.MjModel, joints: list[StrutJoint] | None = None
+    ) -> np.ndarray:
+        """Full physics state at static equilibrium before the first pass.
+
+        :param joints: the struts in ``model``; their expected static strokes seed the solver
+            (a sagged strut sits far from the design position).
+        """
+        data = mujoco.MjData(model)
+        data.ctrl[:] = self.bed_force_n[0]
+        if joints is not None:
+            q = np.array([j.static_q_m for j in joints])
+            for corner, qi in zip(STRUT_NAMES, q, strict=True):
+                data.qpos[model.jnt_qposadr[model.joint(f"strut_{corner}").id]] = qi
+            # The frame drops by the struts' sag so the tyres keep their deflection.
+            data.qpos[model.jnt_qposadr[model.joint("frame_heave").id]] = -float(q.mean())
+        self._solve_equilibrium(model, data)
+        spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        state = np.empty(mujoco.mj_stateSize(model, spec))
+        mujoco.mj_getState(model, data, state, spec)
+        return state
+
+    # -- simulation ----------------------------------------------------------------------------
+    def simulate(
+        self, variants: Sequence[StrutVariant], nthread: int | None = None
+    ) -> SeatResponse:
+        """Simulate one HISLO event per strut variant, batched with ``mujoco.rollout``.
+
+        :param variants: strut parameters (linear) or conditions (hydropneumatic), one per run.
+        :param nthread: rollout threads (default: the CPUs available, at most one per run).
+        """
+        from mujoco import rollout
+
+        if len(variants) == 0:
+            raise ValueError("no strut variants to simulate")
+        joints = [self.strut_joints(v) for v in variants]
+        models = [self.mj_model(v) for v in variants]
+        states = np.stack([self.initial_state(m, j) for m, j in zip(models, joints, strict=True)])
+        threads = nthread or min(len(models), os.cpu_count() or 1)
+        datas = [mujoco.MjData(models[0]) for _ in range(threads)]
+        control = np.broadcast_to(
+            self.bed_force_n[None, :, None], (len(models), self.n_steps, 1)
+        ).copy()
+        state, sensordata = rollout.rollout(models, datas, states, control, nstep=self.n_steps)
+        del state
+        return self._response(models[0], sensordata)
+
+    def _response(self, model: mujoco.MjModel, sensordata: np.ndarray) -> SeatResponse:
+        adr = int(model.sensor("seat_accel").adr[0])
+        accel = sensordata[:, :, adr : adr + 3] - _GRAVITY
+        strokes = np.stack(
+            [sensordata[:, :, int(model.sensor(f"stroke_{c}").adr[0])] for c in STRUT_NAMES],
+            axis=-1,
+        )
+        return SeatResponse(t_s=self.t_s.copy(), accel=accel, stroke=strokes, fs_hz=1.0 / self.dt_s)
+
+    def simulate_stepwise(self, variant: StrutVariant) -> SeatResponse:
+        """One event stepped through dm_control's ``Physics`` (slower; for inspection, tests)."""
+        physics = self.physics(variant)
+        accel = np.empty((self.n_steps, 3))
+        stroke = np.empty((self.n_steps, 4))
+        for k in range(self.n_steps):
+            physics.data.ctrl[:] = self.bed_force_n[k]
+            # Sensors are read at the start of the step, as rollout records them.
+            physics.step()
+            accel[k] = physics.seat_accel()
+            stroke[k] = [physics.strut_stroke(c) for c in STRUT_NAMES]
+        return SeatResponse(self.t_s.copy(), accel[None], stroke[None], 1.0 / self.dt_s)
+
+    def render(
+        self,
+        variant: StrutVariant = NOMINAL_STRUTS,
+        at_s: float = 1.0,
+        height: int = 480,
+        width: int = 640,
+    ) -> np.ndarray:
+        """An ``rgb_array`` frame of the truck ``at_s`` seconds into the event (needs GL)."""
+        physics = self.physics(variant)
+        for k in range(min(self.n_steps, int(round(at_s / self.dt_s)))):
+            physics.data.ctrl[:] = self.bed_force_n[k]
+            physics.step()
+        return np.asarray(physics.render(height=height, width=width, camera_id="side"))
+
+
+def describe(truck: Truck) -> dict[str, Any]:
+    """Static facts of a truck for reports: loads, payload, step."""
+    return {
+        "design_strut_load_n": dict(zip(STRUT_NAMES, truck.design_load_n.tolist(), strict=True)),
+        "payload_kg": truck.payload_kg,
+        "timestep_s": truck.dt_s,
+        "duration_s": truck.duration_s,
+    }
+
+
+def modes(truck: Truck, variant: StrutVariant = NOMINAL_STRUTS) -> list[dict[str, Any]]:
+    """Damped natural frequencies (Hz) and damping ratios of the truck about its equilibrium.
+
+    From the discrete-time transition matrix that ``mujoco.mjd_transitionFD`` linearises, each
+    mode labelled by the joint with the largest kinetic-energy share. Overdamped modes (the
+    wheel hop under the source's heavily damped struts) have no frequency and are left out.
+    """
+    model = truck.mj_model(variant)
+    data = mujoco.MjData(model)
+    data.ctrl[:] = 0.0
+    truck._solve_equilibrium(model, data)
+    nv = model.nv
+    a = np.zeros((2 * nv, 2 * nv))
+    mujoco.mjd_transitionFD(model, data, 1e-6, True, a, None, None, None)
+    eigvals, eigvecs = np.linalg.eig(a)
+    s = np.log(eigvals.astype(complex)) / model.opt.timestep
+    mass = np.zeros((nv, nv))
+    mujoco.mj_fullM(model, data, mass)
+    out = []
+    names = [model.joint(model.dof_jntid[i]).name for i in range(nv)]
+    for lam, vec in zip(s, eigvecs.T, strict=True):
+        if lam.imag <= 0:
+            continue
+        wn = abs(lam)
+        share = np.abs(vec[:nv]) ** 2 * np.diag(mass)  # kinetic-energy share per joint
+        out.append(
+            {
+                "joint": names[int(np.argmax(share))],
+                "frequency_hz": lam.imag / (2 * np.pi),
+                "damping_ratio": -lam.real / wn,
+            }
+        )
+    return sorted(out, key=lambda m: m["frequency_hz"])

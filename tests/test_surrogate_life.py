@@ -1,0 +1,50 @@
+"""Surrogate error bound and the whole strut life."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hislo.sims.ageing import HOURS_PER_YEAR
+from hislo.sims.life import strut_life
+from hislo.sims.surrogate import SeatSurrogate
+from hislo.sims.truck import Truck
+from hislo.sims.truck_config import TruckConfig
+
+
+@pytest.fixture(scope="module")
+def truck() -> Truck:
+    return Truck()
+
+
+def test_linear_surrogate_within_0_05_percent(truck) -> None:
+    table = SeatSurrogate.build(truck)
+    assert table.validate(truck, n_states=60, seed=1) < 5e-4
+
+
+@pytest.mark.slow
+def test_hydropneumatic_surrogate_within_0_05_percent() -> None:
+    truck = Truck(TruckConfig(strut_model="hydropneumatic"))
+    table = SeatSurrogate.build(truck)
+    assert table.validate(truck, n_states=30, seed=2) < 5e-4
+
+
+def test_surrogate_refuses_states_outside_the_table(truck) -> None:
+    table = SeatSurrogate.build(truck, n_points=9, pi_min=0.6)
+    with pytest.raises(ValueError, match="outside the table"):
+        table(np.array([0.5]))
+
+
+def test_life_exact_and_surrogate_agree(truck) -> None:
+    exact = strut_life(truck, 120, rng=3, exact=True)
+    approx = strut_life(truck, 120, rng=3)
+    np.testing.assert_allclose(approx.table["rms_vertical"], exact.table["rms_vertical"], rtol=5e-4)
+    assert exact.table["sm"].sum() >= 2  # 40-hour SM (a CM restarts the clock)
+
+
+def test_life_over_a_year_records_every_hour(truck) -> None:
+    life = strut_life(truck, HOURS_PER_YEAR, rng=0)
+    assert len(life.table) == HOURS_PER_YEAR + 1
+    s = life.summary()
+    assert s["pi_end"] < 1.0 and s["n_sm"] > 100
+    assert np.all(np.isfinite(life.table["aw_z"]))

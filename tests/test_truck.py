@@ -1,0 +1,148 @@
+"""The MuJoCo truck: equilibrium, load, strut models, calibration, the 60 source runs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hislo.sims.hislo_load import G_M_S2, adams_step, bed_force_n
+from hislo.sims.hislo_runs import read_hislo_runs
+from hislo.sims.strut_models import StrutCondition, gas_force_n, hydropneumatic_joints
+from hislo.sims.struts import NOMINAL_C_N_S_PER_M, NOMINAL_STRUTS, StrutParameters, one_to_one
+from hislo.sims.truck import Truck, modes
+from hislo.sims.truck_calibration import TARGETS, new_truck_scores
+from hislo.sims.truck_config import HisloLoad, TruckConfig
+from tests.conftest import REPO
+
+RUNS = REPO / "data" / "source" / "hislo-runs.csv"
+
+
+@pytest.fixture(scope="module")
+def truck() -> Truck:
+    return Truck()
+
+
+@pytest.fixture(scope="module")
+def hydro() -> Truck:
+    return Truck(TruckConfig(strut_model="hydropneumatic"))
+
+
+def test_static_equilibrium_has_no_settling_transient(truck) -> None:
+    physics = truck.physics(one_to_one(0.7))
+    assert np.max(np.abs(physics.data.qacc)) < 1e-6
+    # With the shovel still holding the passes, the first step starts at rest.
+    physics.step()
+    assert np.max(np.abs(physics.seat_accel())) < 1e-6
+
+
+def test_struts_carry_the_sprung_weight(truck) -> None:
+    g = truck.config.geometry
+    sprung = g.sprung_mass_kg + truck.config.cab.mass_kg + truck.config.cab.seat_mass_kg
+    # Within the small tilt of the sprung mass (the cab sits off-centre).
+    assert truck.design_load_n.sum() == pytest.approx(sprung * G_M_S2, rel=1e-4)
+
+
+def test_rollout_matches_dm_control_stepping(truck) -> None:
+    variant = one_to_one(0.85)
+    batch = truck.simulate([variant])
+    stepped = truck.simulate_stepwise(variant)
+    np.testing.assert_allclose(batch.accel, stepped.accel, atol=1e-9)
+
+
+def test_bed_force_is_weight_ramp_plus_impact() -> None:
+    load = HisloLoad(n_passes=1, dump_duration_s=1.0, drop_height_m=5.0, step_s=0.01)
+    t = np.array([0.0, 0.5, 2.0])
+    f = bed_force_n(load, t, 10.0)
+    impact = load.pass_mass_kg / 1.0 * np.sqrt(2 * G_M_S2 * 5.0)
+    assert f[0] == pytest.approx(-G_M_S2 * load.pass_mass_kg)  # all still in the dipper
+    assert f[1] == pytest.approx(-G_M_S2 * load.pass_mass_kg / 2 + impact)
+    assert f[2] == pytest.approx(0.0, abs=1e-6)  # landed: its weight is the model's gravity
+    assert adams_step(np.array([0.0, 0.5, 1.0]), 0.0, 1.0).tolist() == [0.0, 0.5, 1.0]
+
+
+def test_calibrated_new_truck_scores_like_the_source() -> None:
+    scores = new_truck_scores(TruckConfig())
+    assert scores["rms_vertical_10s"] == pytest.approx(TARGETS["rms_vertical_10s"], rel=0.02)
+    assert scores["rms_fore_aft_10s"] == pytest.approx(TARGETS["rms_fore_aft_10s"], rel=0.02)
+
+
+def test_the_sixty_source_runs_through_the_linear_model(truck) -> None:
+    """What docs/truck.md reports: this model's seat RMS falls with strut age."""
+    runs = read_hislo_runs(RUNS)
+    response = truck.simulate(runs.struts())
+    sim = np.array([response.metrics(i, 10.0)["rms_vertical"] for i in range(len(runs.table))])
+    age = runs.table["age_y"].to_numpy()
+    means = {a: sim[age == a].mean() for a in (0, 3, 5, 7)}
+    assert means[0] > means[3] > means[5] > means[7]
+    source = runs.table["rms_vertical"].to_numpy()
+    assert source[age == 7].mean() > source[age == 0].mean()  # the source's trend is the other way
+    # Runs 3y-17..20: stiffer than new, damping near new: this model puts them near new.
+    late = runs.table["run_id"].isin(["3y-17", "3y-18", "3y-19", "3y-20"]).to_numpy()
+    assert np.all(np.abs(sim[late] / means[0] - 1) < 0.05)
+
+
+def test_ageing_damps_the_sprung_modes(truck) -> None:
+    aged = StrutParameters(
+        np.array([9.05e6, 9.05e6, 1.314e7, 1.314e7]), np.array([1.577e6, 1.577e6, 2.056e6, 2.056e6])
+    )
+    new = {m["joint"]: m for m in modes(truck, NOMINAL_STRUTS)}
+    old = {m["joint"]: m for m in modes(truck, aged)}
+    assert old["frame_heave"]["damping_ratio"] > new["frame_heave"]["damping_ratio"]
+    assert old["frame_pitch"]["damping_ratio"] > new["frame_pitch"]["damping_ratio"]
+
+
+def test_hydropneumatic_polynomial_follows_the_gas_law(hydro) -> None:
+    """MuJoCo's cubic spring against the polytropic law over the event's stroke range."""
+    cfg = hydro.config.hydropneumatic
+    cond = StrutCondition(np.full(4, 0.8), np.zeros(4), np.zeros(4))
+    joint = hydropneumatic_joints(
+        cfg, hydro._springs, cond, NOMINAL_C_N_S_PER_M, hydro._expansion_load_n
+    )[0]
+    q = np.linspace(joint.static_q_m - 0.015, joint.static_q_m + 0.015, 31)
+    poly = joint.force_n(q)
+    exact = gas_force_n(cfg, hydro._springs[0], 0.8, 0.0, q + cfg.design_stroke_m)
+    np.testing.assert_allclose(poly, exact, rtol=0.02)
+
+
+def test_hydropneumatic_ageing_is_physical(hydro) -> None:
+    new = StrutCondition.new()
+    gas_lost = StrutCondition(np.full(4, 0.6), np.zeros(4), np.zeros(4))
+    oil_lost = StrutCondition(np.ones(4), np.full(4, 0.003), np.zeros(4))
+    worn = StrutCondition(np.ones(4), np.zeros(4), np.full(4, 0.3))
+    r = hydro.simulate([new, gas_lost, oil_lost, worn])
+    start = r.stroke[:, 0, :]
+    assert np.all(start[1] > start[0])  # nitrogen lost: the strut sags ...
+    j_new, j_gas = hydro.strut_joints(new)[0], hydro.strut_joints(gas_lost)[0]
+    # ... and stiffens (eq 3.19): the rate where each carries its static load.
+    assert j_gas.rate_n_per_m(j_gas.static_q_m) > j_new.rate_n_per_m(j_new.static_q_m)
+    assert np.all(start[2] - start[0] > 0.05)  # oil lost: sags by about dV / A
+    assert hydro.strut_joints(worn)[0].damping[1] < hydro.strut_joints(new)[0].damping[1]
+    rms = [r.metrics(i)["rms_vertical"] for i in range(4)]
+    assert rms[1] > rms[0] and rms[3] > rms[0]
+
+
+def test_warmer_gas_is_softer() -> None:
+    base = TruckConfig(strut_model="hydropneumatic")
+    warm = base.model_copy(
+        update={
+            "hydropneumatic": base.hydropneumatic.model_copy(update={"gas_temperature_k": 343.15})
+        }
+    )
+    j_base = Truck(base).strut_joints(StrutCondition.new())[0]
+    j_warm = Truck(warm).strut_joints(StrutCondition.new())[0]
+    assert j_warm.rate_n_per_m(j_warm.static_q_m) < j_base.rate_n_per_m(j_base.static_q_m)
+
+
+def test_wrong_variant_type_is_rejected(truck, hydro) -> None:
+    with pytest.raises(ValueError, match="linear strut model takes StrutParameters"):
+        truck.strut_joints(StrutCondition.new())
+    with pytest.raises(ValueError, match="hydropneumatic strut model takes a StrutCondition"):
+        hydro.strut_joints(NOMINAL_STRUTS)
+
+
+def test_render_a_frame(truck) -> None:
+    try:
+        frame = truck.render(at_s=0.5, height=96, width=128)
+    except Exception as e:  # no GL on this machine
+        pytest.skip(f"rendering needs EGL or OSMesa: {type(e).__name__}: {e}")
+    assert frame.shape == (96, 128, 3) and frame.std() > 0
