@@ -210,35 +210,68 @@ class AgeingProcess:
     # -- one hour -----------------------------------------------------------------------------
     def advance_hour(self, state: AgeingState) -> None:
         """Age every truck by one working hour and let shocks arrive (in place)."""
-        t0 = state.virtual_age_h + state.hours_since_sm[:, None]
-        d_ageing = state.a * ((t0 + 1.0) ** state.b - t0**state.b)
-        state.loss_ageing += d_ageing
-        state.cycle_loss_ageing += d_ageing
+        self.advance(state, 1)
 
+    def advance(self, state: AgeingState, hours: int, path: bool = False) -> np.ndarray | None:
+        """Age every truck by ``hours`` working hours without maintenance (in place).
+
+        The losses have closed forms between shock arrivals, so the hours go in segments that
+        end where a shock arrives, not one by one; a shock arriving during an hour opens its
+        cycle at the end of that hour and its damage grows from the next.
+
+        :param hours: working hours to advance (>= 1).
+        :param path: return the PI at the end of every hour, shape (hours, n, S).
+        """
+        if hours < 1:
+            raise ValueError(f"`hours` must be at least 1, got {hours}")
+        pis = np.empty((hours, *state.loss_ageing.shape)) if path else None
+        done = 0
+        while done < hours:
+            # The segment runs to the hour of the next shock arrival anywhere (or the end).
+            next_arrival = np.ceil(state.next_shock_h.min()) - state.age_h.min()
+            seg = int(min(hours - done, max(1.0, next_arrival)))
+            self._age_segment(state, seg, pis[done : done + seg] if pis is not None else None)
+            done += seg
+            due = state.next_shock_h <= state.age_h[:, None]
+            while due.any():
+                self._open_shocks(state, due)
+                state.next_shock_h[due] += self._draw_interarrival(int(due.sum()))
+                due = state.next_shock_h <= state.age_h[:, None]
+        return pis
+
+    def _age_segment(self, state: AgeingState, m: int, pis: np.ndarray | None) -> None:
+        k = np.arange(1, m + 1, dtype=np.float64)[:, None, None]
+        t0 = state.virtual_age_h + state.hours_since_sm[:, None]
+        start = t0**state.b
+        ageing = state.a * ((t0 + k) ** state.b - start)  # (m, n, S), loss since segment start
+        shock = np.zeros_like(ageing) if pis is not None else None
         # Shock cycles are rare (a few trucks at a time): work on the active slots only.
         truck, strut, slot = np.nonzero(state.shock_age_h != _EMPTY)
+        d_end = np.zeros_like(state.loss_shock)
         if len(truck):
             s0 = state.shock_age_h[truck, strut, slot].astype(np.float64)
             d = state.shock_d[truck, strut, slot]
-            d_shock = state.shock_c[truck, strut, slot] * ((s0 + 1.0) ** d - s0**d)
-            np.add.at(state.loss_shock, (truck, strut), d_shock)
-            np.add.at(state.cycle_loss_shock, (truck, strut), d_shock)
-            state.shock_age_h[truck, strut, slot] += 1
-
+            c = state.shock_c[truck, strut, slot]
+            grow = c * ((s0 + k[:, :, 0]) ** d - s0**d)  # (m, active)
+            np.add.at(d_end, (truck, strut), grow[-1])
+            if shock is not None:
+                np.add.at(shock, (slice(None), truck, strut), grow)  # type: ignore[arg-type]
+            state.shock_age_h[truck, strut, slot] += m
+        if pis is not None and shock is not None:
+            pis[:] = np.maximum(
+                1.0 - (state.loss_ageing + ageing) - (state.loss_shock + shock), 0.0
+            )
+        state.loss_ageing += ageing[-1]
+        state.cycle_loss_ageing += ageing[-1]
+        state.loss_shock += d_end
+        state.cycle_loss_shock += d_end
         for counter in (
             state.age_h,
             state.hours_since_sm,
             state.hours_since_cm,
             state.hours_since_rebuild,
         ):
-            counter += 1
-
-        # Shocks arriving during this hour open their cycle now; damage grows from the next hour.
-        due = state.next_shock_h <= state.age_h[:, None]
-        while due.any():
-            self._open_shocks(state, due)
-            state.next_shock_h[due] += self._draw_interarrival(int(due.sum()))
-            due = state.next_shock_h <= state.age_h[:, None]
+            counter += m
 
     def apply(self, state: AgeingState, actions: np.ndarray) -> None:
         """Carry out one action per truck (in place); see :class:`Maintenance`."""

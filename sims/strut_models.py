@@ -233,3 +233,18 @@ def gas_force_n(
         oil_loss_m3,
         stroke_m,
     )
+
+
+def implied_damper_geometry(
+    cfg: HydropneumaticStrut, area_m2: float, c1: float, c2: float
+) -> dict[str, float]:
+    """What laminar and orifice coefficients mean physically (eq 3.22-3.25).
+
+    ``c1 = A^2 rho nu K_D`` with ``K_D = 128 l / (pi d^4)``; ``c2 = A^3 K_B`` with
+    ``K_B = 8 rho / (alpha^2 pi^2 d^4)``, so the orifice diameter is
+    ``(8 rho A^3 / (alpha^2 pi^2 c2))^(1/4)``.
+    """
+    rho, nu, alpha = cfg.oil_density_kg_m3, cfg.oil_viscosity_m2_s, cfg.discharge_coefficient
+    k_d = c1 / (area_m2**2 * rho * nu)
+    d_orifice = (8 * rho * area_m2**3 / (alpha**2 * np.pi**2 * c2)) ** 0.25
+    return {"laminar_K_D_per_m3": float(k_d), "orifice_diameter_m": float(d_orifice)}

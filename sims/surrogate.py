@@ -11,7 +11,10 @@ states; the build keeps that figure, and the tests hold it to a bound.
 
 from __future__ import annotations
 
+import hashlib
+import os
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 from scipy.interpolate import CubicSpline, RegularGridInterpolator
@@ -34,14 +37,11 @@ CONDITION_RANGES: dict[str, tuple[float, float]] = {
 
 
 def _exact(truck: Truck, variants: list, chunk: int = 256) -> dict[str, np.ndarray]:
-    out: dict[str, list[float]] = {m: [] for m in METRICS}
+    parts = []
     for start in range(0, len(variants), chunk):
         response = truck.simulate(variants[start : start + chunk])
-        for i in range(response.accel.shape[0]):
-            metrics = response.metrics(i, truck.config.load.window_s)
-            for m in METRICS:
-                out[m].append(metrics[m])
-    return {m: np.array(v) for m, v in out.items()}
+        parts.append(response.all_metrics(truck.config.load.window_s))
+    return {m: np.concatenate([p[m] for p in parts]) for m in METRICS}
 
 
 def pi_variants(pi: np.ndarray) -> list:
@@ -93,15 +93,15 @@ class SeatSurrogate:
         flat = _exact(truck, condition_variants(mesh))
         return cls("hydropneumatic", axes, {m: v.reshape(grid) for m, v in flat.items()})
 
-    def _interpolator(self, metric: str) -> object:
-        if metric not in self._interp:
+    def _interpolator(self) -> object:
+        # One interpolator over all metrics stacked on a last axis: one call per evaluation.
+        if "all" not in self._interp:
+            stacked = np.stack([self.values[m] for m in self.values], axis=-1)
             if self.strut_model == "linear":
-                self._interp[metric] = CubicSpline(self.axes[0], self.values[metric])
+                self._interp["all"] = CubicSpline(self.axes[0], stacked, axis=0)
             else:
-                self._interp[metric] = RegularGridInterpolator(
-                    self.axes, self.values[metric], method="cubic"
-                )
-        return self._interp[metric]
+                self._interp["all"] = RegularGridInterpolator(self.axes, stacked, method="cubic")
+        return self._interp["all"]
 
     def __call__(self, states: np.ndarray) -> dict[str, np.ndarray]:
         """Metrics at states: PI values (linear) or rows (gas, oil, wear) (hydro-pneumatic)."""
@@ -113,11 +113,9 @@ class SeatSurrogate:
             raise ValueError(
                 f"state outside the table ({lo} .. {hi}); rebuild it wider or run the exact model"
             )
-        out = {}
-        for m in self.values:
-            f = self._interpolator(m)
-            out[m] = np.asarray(f(pts[:, 0] if self.strut_model == "linear" else pts))  # type: ignore[operator]
-        return out
+        f = self._interpolator()
+        out = np.asarray(f(pts[:, 0] if self.strut_model == "linear" else pts))  # type: ignore[operator]
+        return {m: out[:, i] for i, m in enumerate(self.values)}
 
     def validate(self, truck: Truck, n_states: int = 200, seed: int = 0) -> float:
         """Largest relative error over all metrics at random states, against exact runs."""
@@ -131,3 +129,51 @@ class SeatSurrogate:
         approx = self(states)
         self.max_rel_error = float(max(np.max(np.abs(approx[m] / exact[m] - 1)) for m in exact))
         return self.max_rel_error
+
+
+def cache_dir() -> Path:
+    """Where built surrogates are kept: ``$HISLO_CACHE_DIR`` or ``~/.cache/hislo-gym``."""
+    return Path(os.environ.get("HISLO_CACHE_DIR", Path.home() / ".cache" / "hislo-gym"))
+
+
+_MEMORY: dict[str, SeatSurrogate] = {}
+
+
+def cached_surrogate(truck: Truck) -> SeatSurrogate:
+    """The default surrogate of ``truck``, built once per truck configuration.
+
+    Kept in memory and on disk (keyed by a hash of the configuration and this module's table
+    layout), so many environments, in many processes, build it once.
+    """
+    key = hashlib.sha256(
+        (truck.config.model_dump_json() + repr(METRICS) + repr(CONDITION_RANGES)).encode()
+    ).hexdigest()[:16]
+    if key in _MEMORY:
+        return _MEMORY[key]
+    path = cache_dir() / f"surrogate-{truck.config.strut_model}-{key}.npz"
+    table: SeatSurrogate | None = None
+    if path.exists():
+        try:
+            with np.load(path) as data:
+                axes = tuple(data[f"axis{i}"] for i in range(int(data["n_axes"])))
+                values = {m: data[f"value_{m}"] for m in METRICS}
+            table = SeatSurrogate(truck.config.strut_model, axes, values)
+        except (OSError, KeyError, ValueError):
+            table = None  # a damaged cache file is rebuilt
+    if table is None:
+        table = SeatSurrogate.build(truck)
+        arrays = {f"axis{i}": a for i, a in enumerate(table.axes)}
+        arrays |= {f"value_{m}": v for m, v in table.values.items()}
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            from hislo.sims.io import atomic_write
+
+            def _save(tmp: str) -> None:
+                with open(tmp, "wb") as fh:
+                    np.savez(fh, n_axes=np.array(len(table.axes)), **arrays)  # type: ignore[arg-type]
+
+            atomic_write(path, _save)
+        except OSError:
+            pass  # no writable cache: keep it in memory only
+    _MEMORY[key] = table
+    return table

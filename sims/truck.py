@@ -89,32 +89,52 @@ class SeatResponse:
         """The source's and ISO 2631-1's seat metrics of one run (see :func:`seat_metrics`)."""
         return seat_metrics(self.accel[run], self.fs_hz, window_s)
 
+    def all_metrics(self, window_s: float | None = None) -> dict[str, np.ndarray]:
+        """Every run's metrics at once, one array per metric (see :func:`batch_seat_metrics`)."""
+        return batch_seat_metrics(self.accel, self.fs_hz, window_s)
+
+
+def batch_seat_metrics(
+    accel: np.ndarray, fs_hz: float, window_s: float | None = None
+) -> dict[str, np.ndarray]:
+    """Seat metrics of many events: the source's unweighted RMS and the ISO 2631-1 values.
+
+    :param accel: (runs, n, 3) seat acceleration, m/s^2, from the start of the first pass.
+    :param fs_hz: sampling rate.
+    :param window_s: length of the metric window from the start (default the whole record);
+        the weighting filters run over the whole record first.
+    :return: ``rms_vertical, rms_fore_aft`` (unweighted, the source's), ``aw_z, aw_x``,
+        ``vdv_z, vdv_x``, ``mtvv_z``, ``crest_factor_z``, ``peak_vertical, peak_fore_aft``,
+        each an array over runs.
+    """
+    n = accel.shape[1] if window_s is None else min(accel.shape[1], int(round(window_s * fs_hz)))
+    wz = wbv.frequency_weight(accel[:, :, 2], fs_hz, "Wk")[:, :n]
+    wx = wbv.frequency_weight(accel[:, :, 0], fs_hz, "Wd")[:, :n]
+    seg = accel[:, :n]
+
+    def rms(x: np.ndarray) -> np.ndarray:
+        return np.sqrt(np.mean(np.square(x), axis=-1))
+
+    aw_z = rms(wz)
+    return {
+        "rms_vertical": rms(seg[:, :, 2]),
+        "rms_fore_aft": rms(seg[:, :, 0]),
+        "aw_z": aw_z,
+        "aw_x": rms(wx),
+        "vdv_z": (np.sum(wz**4, axis=-1) / fs_hz) ** 0.25,
+        "vdv_x": (np.sum(wx**4, axis=-1) / fs_hz) ** 0.25,
+        "mtvv_z": wbv.running_rms(wz, fs_hz).max(axis=-1),
+        "crest_factor_z": np.max(np.abs(wz), axis=-1) / aw_z,
+        "peak_vertical": np.max(np.abs(seg[:, :, 2]), axis=-1),
+        "peak_fore_aft": np.max(np.abs(seg[:, :, 0]), axis=-1),
+    }
+
 
 def seat_metrics(
     accel: np.ndarray, fs_hz: float, window_s: float | None = None
 ) -> dict[str, float]:
-    """Seat metrics of one event: the source's unweighted RMS and the ISO 2631-1 values.
-
-    :param accel: (n, 3) seat acceleration, m/s^2, from the start of the first pass.
-    :param fs_hz: sampling rate.
-    :param window_s: length of the metric window from the start (default the whole record).
-    """
-    n = len(accel) if window_s is None else min(len(accel), int(round(window_s * fs_hz)))
-    seg = accel[:n]
-    z = wbv.axis_metrics(seg[:, 2], fs_hz, "z")
-    x = wbv.axis_metrics(seg[:, 0], fs_hz, "x")
-    return {
-        "rms_vertical": float(np.sqrt(np.mean(seg[:, 2] ** 2))),
-        "rms_fore_aft": float(np.sqrt(np.mean(seg[:, 0] ** 2))),
-        "aw_z": z.aw,
-        "aw_x": x.aw,
-        "vdv_z": z.vdv,
-        "vdv_x": x.vdv,
-        "mtvv_z": z.mtvv,
-        "crest_factor_z": z.crest_factor,
-        "peak_vertical": float(np.max(np.abs(seg[:, 2]))),
-        "peak_fore_aft": float(np.max(np.abs(seg[:, 0]))),
-    }
+    """:func:`batch_seat_metrics` of one event, ``accel`` (n, 3), as floats."""
+    return {k: float(v[0]) for k, v in batch_seat_metrics(accel[None], fs_hz, window_s).items()}
 
 
 class Truck:

@@ -22,7 +22,7 @@
   <option timestep="0.002" integrator="implicitfast" gravity="0 0 -9.81">
     <flag contact="disable"/>
   </option>
-  <size memory="1M"/>
+  <size memory="256K"/>
 
   <default>
     <geom contype="0" conaffinity="0" rgba="0.8 0.6 0.1 1"/>

@@ -25,8 +25,9 @@ class TruckGeometry(_Strict):
     """Masses (kg), inertias (kg m^2) and positions (m, from the sprung centre of gravity)."""
 
     sprung_mass_kg: PositiveFloat = 125_000.0
-    """Frame + dump bed + engine and drive train: CAT 793D empty mass about 165 t (spec sheet
-    class value) less the unsprung corners (4 x 5 t front, 2 x 8 t rear... see below)."""
+    """Frame + dump bed + engine: a CAT 793D-class empty mass of about 165 t less the unsprung
+    corners (2 x 5 t front, 2 x 8 t rear), the cab (4 t) and about 10 t of final drives and
+    brakes carried on the rear axle (class values, assumption)."""
     sprung_inertia_kg_m2: tuple[PositiveFloat, PositiveFloat, PositiveFloat] = (4.0e5, 1.6e6, 1.7e6)
     """Roll, pitch, yaw: a 12 m x 7.6 m x 4 m box of the sprung mass."""
     cg_height_m: PositiveFloat = 2.5

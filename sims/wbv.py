@@ -20,6 +20,7 @@ window settles the filter.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Iterable
 from dataclasses import asdict, dataclass
 from typing import Literal
@@ -32,7 +33,7 @@ Axis = Literal["x", "y", "z"]
 
 BAND_LIMIT_HZ = 100.0
 MIN_FS_HZ = 4 * BAND_LIMIT_HZ  # lowest sampling rate accepted
-FILTER_FS_HZ = 4000.0  # records sampled slower are filtered at an integer multiple of their rate
+FILTER_FS_HZ = 2000.0  # records sampled slower are filtered at an integer multiple of their rate
 
 # Seat multiplying factors for health (ISO 2631-1 7.2.3; EU 2002/44/EC): 1.4 horizontal, 1 vertical.
 SEAT_HEALTH_FACTORS: dict[str, float] = {"x": 1.4, "y": 1.4, "z": 1.0}
@@ -120,9 +121,15 @@ def weighting_sos(name: Weighting, fs_hz: float) -> np.ndarray:
     """Digital second-order sections of a weighting at sampling rate ``fs_hz``.
 
     Each analog section goes through the bilinear transform with its own natural frequency
-    pre-warped, so every corner lands where the standard puts it.
+    pre-warped, so every corner lands where the standard puts it. Designs are cached: scoring
+    thousands of events at one rate designs each filter once.
     """
     check_sampling_rate(fs_hz)
+    return _weighting_sos_cached(name, float(fs_hz)).copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _weighting_sos_cached(name: str, fs_hz: float) -> np.ndarray:
     sos = []
     for b, a, w0 in _sections(name):
         # Pre-warping: choose the transform's constant so w0 maps onto itself exactly.
@@ -144,21 +151,23 @@ def check_sampling_rate(fs_hz: float) -> None:
 def frequency_weight(accel_m_s2: np.ndarray, fs_hz: float, name: Weighting) -> np.ndarray:
     """The frequency-weighted acceleration, at the record's rate (see the module note).
 
-    Below :data:`FILTER_FS_HZ` the record is first upsampled by an integer factor
+    Works along the last axis, so a batch of records (runs x samples) is weighted at once.
+    Below :data:`FILTER_FS_HZ` the records are first upsampled by an integer factor
     (``scipy.signal.resample_poly``): the bilinear transform bends the response near the
-    Nyquist frequency (21 % low at 100 Hz when sampled at 400 Hz), at 4 kHz it is within 0.5 %.
+    Nyquist frequency (21 % low at 100 Hz when sampled at 400 Hz); at 2 kHz, with the pre-warping,
+    steady sines come out within 0.9 % of the standard up to 100 Hz (0.4 % to 80 Hz).
     The weighted signal is then taken back at the record's own samples.
     """
     check_sampling_rate(fs_hz)
     x = np.asarray(accel_m_s2, dtype=np.float64)
     # The weightings block DC, so removing the first sample changes nothing but lets the filter
     # and the resampler start from rest (no step at the start; see the module note).
-    x = x - x[0]
+    x = x - x[..., :1]
     factor = max(1, int(np.ceil(FILTER_FS_HZ / fs_hz)))
     if factor > 1:
-        x = signal.resample_poly(x, factor, 1, padtype="line")
-    weighted = signal.sosfilt(weighting_sos(name, fs_hz * factor), x)
-    return weighted[::factor]
+        x = signal.resample_poly(x, factor, 1, axis=-1, padtype="line")
+    weighted = signal.sosfilt(weighting_sos(name, fs_hz * factor), x, axis=-1)
+    return weighted[..., ::factor]
 
 
 def rms(x: np.ndarray) -> float:
@@ -167,14 +176,18 @@ def rms(x: np.ndarray) -> float:
 
 
 def running_rms(aw: np.ndarray, fs_hz: float, tau_s: float = RUNNING_RMS_TAU_S) -> np.ndarray:
-    """Linear running RMS (ISO 2631-1 6.3.1): RMS of the last ``tau_s`` at each full window end."""
+    """Linear running RMS (ISO 2631-1 6.3.1): RMS of the last ``tau_s`` at each full window end.
+
+    Along the last axis (batches work too).
+    """
     n = int(round(tau_s * fs_hz))
-    if n < 1 or len(aw) < n:
+    if n < 1 or aw.shape[-1] < n:
         raise ValueError(
-            f"need at least {tau_s:g} s of samples ({n}) for the running RMS, got {len(aw)}"
+            f"need at least {tau_s:g} s of samples ({n}) for the running RMS, got {aw.shape[-1]}"
         )
-    c = np.concatenate([[0.0], np.cumsum(np.square(aw))])
-    return np.sqrt(np.maximum(c[n:] - c[:-n], 0.0) / n)
+    zero = np.zeros((*aw.shape[:-1], 1))
+    c = np.concatenate([zero, np.cumsum(np.square(aw), axis=-1)], axis=-1)
+    return np.sqrt(np.maximum(c[..., n:] - c[..., :-n], 0.0) / n)
 
 
 def vdv(aw: np.ndarray, fs_hz: float) -> float:

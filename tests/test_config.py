@@ -56,3 +56,11 @@ def test_bad_ageing_config_names_the_key(tmp_path, yaml_text, message) -> None:
 def test_preset_expands_to_restorations() -> None:
     cfg = AgeingConfig.model_validate({"preset": "better_than_new"})
     assert cfg.sm.mode == "relative" and cfg.sm.amount.value == 1.5 and cfg.pi_max == 1.05
+
+
+def test_shipped_truck_yaml_is_the_default_truck() -> None:
+    from hislo.sims.truck_config import TruckConfig, load_truck_config
+
+    shipped = _flatten(load_truck_config(REPO / "configs" / "truck.yaml").model_dump())
+    default = _flatten(TruckConfig().model_dump())
+    assert shipped == default
