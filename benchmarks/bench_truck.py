@@ -62,11 +62,12 @@ def main() -> None:
     truck = Truck(TruckConfig(strut_model=args.strut_model))
 
     if args.strut_model == "linear":
-        full, raw = batch_overhead(truck, args.events, threads)
+        sim, metrics, raw = batch_overhead(truck, args.events, threads)
         print(
             f"(a) {args.events} events, {truck.n_steps} steps each, {threads} threads: "
-            f"{full * 1e3:.1f} ms/event in all vs {raw * 1e3:.1f} ms/event raw rollout "
-            f"stepping: overhead {full / raw - 1:+.1%}"
+            f"simulate {sim * 1e3:.1f} ms/event vs raw rollout stepping {raw * 1e3:.1f} "
+            f"ms/event: overhead {sim / raw - 1:+.1%}; with the ISO 2631-1 seat metrics "
+            f"({metrics * 1e3:.1f} ms/event) {(sim + metrics) / raw - 1:+.1%}"
         )
 
     t0 = time.perf_counter()

@@ -1,0 +1,127 @@
+"""Baseline maintenance policies for ``hislo/StrutMaintenance-v0``, reading only the observation.
+
+Every policy here sees what an agent sees (the observation vector documented in the env), so a
+comparison with a learned policy is fair. Observation indices and scales are the env's.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from hislo.envs.strut_maintenance import _CM_SCALE_H, _RMS_SCALE_M_S2, _SM_SCALE_H
+from hislo.sims.ageing import HOURS_PER_YEAR, Maintenance
+
+OBS_HOURS_SINCE_SM = 0
+OBS_HOURS_SINCE_REBUILD = 2
+OBS_PENDING_SHOCKS = 3
+OBS_MEASURED_RMS = 4
+
+
+class MaintenancePolicy(Protocol):
+    """Anything with SB3's ``predict`` signature (a trained model qualifies)."""
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: object = None,
+        episode_start: object = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, object]: ...
+
+
+@dataclass(frozen=True)
+class RulePolicy:
+    """SM on a clock, CM when a shock is pending, rebuild on a clock or a measured-RMS trigger.
+
+    :param name: label in reports.
+    :param sm_interval_h: SM when the hours since SM reach this; None: never.
+    :param cm_on_shock: CM at the first epoch with a pending shock.
+    :param rebuild_interval_h: rebuild when the hours since rebuild reach this; None: never.
+    :param sm_rms_threshold_m_s2: condition-based: SM when the measured seat RMS exceeds this
+        (and at least ``min_sm_gap_h`` since the last SM).
+    """
+
+    name: str
+    sm_interval_h: float | None = 40
+    cm_on_shock: bool = True
+    rebuild_interval_h: float | None = None
+    sm_rms_threshold_m_s2: float | None = None
+    min_sm_gap_h: float = 8.0
+    horizon_h: float = 34_650
+
+    def act(self, obs: np.ndarray) -> int:
+        """The action for one observation."""
+        since_sm = obs[OBS_HOURS_SINCE_SM] * _SM_SCALE_H
+        since_rebuild = obs[OBS_HOURS_SINCE_REBUILD] * self.horizon_h
+        if self.rebuild_interval_h is not None and since_rebuild >= self.rebuild_interval_h:
+            return int(Maintenance.REBUILD)
+        if self.cm_on_shock and obs[OBS_PENDING_SHOCKS] > 0:
+            return int(Maintenance.CM)
+        if self.sm_interval_h is not None and since_sm >= self.sm_interval_h:
+            return int(Maintenance.SM)
+        if (
+            self.sm_rms_threshold_m_s2 is not None
+            and since_sm >= self.min_sm_gap_h
+            and obs[OBS_MEASURED_RMS] * _RMS_SCALE_M_S2 > self.sm_rms_threshold_m_s2
+        ):
+            return int(Maintenance.SM)
+        return int(Maintenance.OPERATE)
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: object = None,
+        episode_start: object = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, object]:
+        """SB3-style: a batch of observations (or one) to actions."""
+        obs = np.asarray(observation)
+        if obs.ndim == 1:
+            return np.array(self.act(obs)), None
+        return np.array([self.act(o) for o in obs]), None
+
+
+def fixed_sm_40() -> RulePolicy:
+    """The source's regime: SM every 40 working hours, CM at each shock, no rebuild."""
+    return RulePolicy("fixed-sm-40", sm_interval_h=40)
+
+
+def do_nothing() -> RulePolicy:
+    """Never maintain (until the struts fail)."""
+    return RulePolicy("do-nothing", sm_interval_h=None, cm_on_shock=False)
+
+
+def condition_based(threshold_m_s2: float = 3.0) -> RulePolicy:
+    """CM at each shock, SM when the measured seat RMS crosses ``threshold_m_s2``."""
+    return RulePolicy(
+        f"condition-rms-{threshold_m_s2:g}",
+        sm_interval_h=None,
+        sm_rms_threshold_m_s2=threshold_m_s2,
+    )
+
+
+def tuned_fixed(sm_interval_h: float, rebuild_years: float | None) -> RulePolicy:
+    """A fixed schedule from the grid search (``hislo.agents.evaluate.tune_fixed``)."""
+    rebuild = None if rebuild_years is None else rebuild_years * HOURS_PER_YEAR
+    label = f"tuned-fixed (SM {sm_interval_h:g} h, rebuild {rebuild_years or 'never'} y)"
+    return RulePolicy(label, sm_interval_h=sm_interval_h, rebuild_interval_h=rebuild)
+
+
+BASELINES = {
+    "fixed-sm-40": fixed_sm_40,
+    "do-nothing": do_nothing,
+    "condition-based": condition_based,
+}
+
+__all__ = [
+    "BASELINES",
+    "_CM_SCALE_H",
+    "RulePolicy",
+    "condition_based",
+    "do_nothing",
+    "fixed_sm_40",
+    "tuned_fixed",
+]

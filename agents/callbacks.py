@@ -1,0 +1,57 @@
+"""TensorBoard scalars of the maintenance environment, logged during training."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+
+
+class MaintenanceLogger(BaseCallback):
+    """Logs per-rollout means of the env's ``info``: seat RMS, costs, actions per kind, and the
+    PI at the end of each finished episode (``wbv/``, ``cost/``, ``actions/``, ``ageing/``)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._sums: dict[str, float] = defaultdict(float)
+        self._steps = 0
+        self._end_pi: list[float] = []
+
+    def _on_step(self) -> bool:
+        for info, done in zip(self.locals["infos"], self.locals["dones"], strict=True):
+            self._steps += 1
+            for key in (
+                "rms",
+                "aw",
+                "cost_sm",
+                "cost_cm",
+                "cost_rebuild",
+                "cost_downtime",
+                "cost_failure",
+                "n_sm",
+                "n_cm",
+                "n_rebuild",
+                "downtime_h",
+            ):
+                self._sums[key] += float(info.get(key, 0.0))
+            if done:
+                self._end_pi.append(float(info.get("pi", np.nan)))
+        return True
+
+    def _on_rollout_end(self) -> None:
+        n = max(self._steps, 1)
+        self.logger.record("wbv/seat_rms", self._sums["rms"] / n)
+        self.logger.record("wbv/seat_aw", self._sums["aw"] / n)
+        money = sum(
+            self._sums[k]
+            for k in ("cost_sm", "cost_cm", "cost_rebuild", "cost_downtime", "cost_failure")
+        )
+        self.logger.record("cost/maintenance_per_step", money / n)
+        for kind in ("sm", "cm", "rebuild"):
+            self.logger.record(f"actions/{kind}_per_1000_steps", 1000 * self._sums[f"n_{kind}"] / n)
+        if self._end_pi:
+            self.logger.record("ageing/pi_at_episode_end", float(np.mean(self._end_pi)))
+        self._sums.clear()
+        self._steps = 0
+        self._end_pi = []

@@ -1,0 +1,287 @@
+"""Evaluate maintenance policies on the same shock sequences (common random numbers).
+
+Episode ``i`` of every policy is reset with seed ``seed + i``: the ageing process draws its shocks
+from a stream that does not depend on the actions, so policies meet the same shocks and their
+results can be compared pair by pair.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from scipy import stats
+
+import hislo.envs  # noqa: F401  (registers the environments)
+from hislo.agents.baselines import (
+    BASELINES,
+    MaintenancePolicy,
+    RulePolicy,
+    fixed_sm_40,
+    tuned_fixed,
+)
+
+ENV_ID = "hislo.envs:hislo/StrutMaintenance-v0"
+METRICS = (
+    "total_cost",
+    "money_cost",
+    "mean_rms",
+    "mean_aw",
+    "hours_above_action",
+    "n_sm",
+    "n_cm",
+    "n_rebuild",
+    "downtime_h",
+    "failed",
+)
+REFERENCE = "fixed-sm-40"
+
+
+@dataclass
+class Episode:
+    """Totals of one episode; ``trace`` (age, PI, RMS, action per step) when kept."""
+
+    total_cost: float
+    money_cost: float
+    mean_rms: float
+    mean_aw: float
+    hours_above_action: int
+    n_sm: int
+    n_cm: int
+    n_rebuild: int
+    downtime_h: float
+    failed: bool
+    trace: dict[str, list[float]] = field(default_factory=dict)
+
+
+def run_episode(
+    env: gym.Env,
+    policy: MaintenancePolicy,
+    seed: int,
+    keep_trace: bool = False,
+) -> Episode:
+    """One episode of ``policy`` from ``reset(seed=seed)``."""
+    obs, _ = env.reset(seed=seed)
+    scale = env.unwrapped.cost_scale  # type: ignore[attr-defined]
+    ret = money = rms = aw = downtime = 0.0
+    hours = above = n_sm = n_cm = n_rb = 0
+    failed = False
+    trace: dict[str, list[float]] = {"age_h": [], "pi": [], "rms": [], "action": []}
+    done = False
+    while not done:
+        action, _ = policy.predict(obs, deterministic=True)
+        a = int(np.asarray(action).item())
+        obs, reward, term, trunc, info = env.step(a)
+        done = term or trunc
+        ret += float(reward)
+        money += (
+            info["cost_sm"]
+            + info["cost_cm"]
+            + info["cost_rebuild"]
+            + info["cost_downtime"]
+            + info["cost_failure"]
+        )
+        rms += info["rms"] * info["hours"]
+        aw += info["aw"] * info["hours"]
+        hours += info["hours"]
+        above += info["hours_above_action"]
+        downtime += info["downtime_h"]
+        n_sm += info["n_sm"]
+        n_cm += info["n_cm"]
+        n_rb += info["n_rebuild"]
+        failed = failed or term
+        if keep_trace:
+            for key, value in (
+                ("age_h", info["age_h"]),
+                ("pi", info["pi"]),
+                ("rms", info["rms"]),
+                ("action", a),
+            ):
+                trace[key].append(float(value))
+    return Episode(
+        total_cost=-ret * scale,
+        money_cost=money,
+        mean_rms=rms / max(hours, 1),
+        mean_aw=aw / max(hours, 1),
+        hours_above_action=above,
+        n_sm=n_sm,
+        n_cm=n_cm,
+        n_rebuild=n_rb,
+        downtime_h=downtime,
+        failed=failed,
+        trace=trace if keep_trace else {},
+    )
+
+
+def _ci95(x: np.ndarray) -> list[float]:
+    if len(x) < 2 or np.allclose(x, x[0]):
+        return [float(x.mean()), float(x.mean())]
+    lo, hi = stats.t.interval(0.95, len(x) - 1, loc=x.mean(), scale=stats.sem(x))
+    return [float(lo), float(hi)]
+
+
+def summarise(episodes: list[Episode]) -> dict[str, dict[str, Any]]:
+    """Mean and 95 % confidence interval (t) of every metric."""
+    out = {}
+    for m in METRICS:
+        x = np.array([float(getattr(e, m)) for e in episodes])
+        out[m] = {"mean": float(x.mean()), "ci95": _ci95(x)}
+    return out
+
+
+def paired(episodes: list[Episode], reference: list[Episode]) -> dict[str, dict[str, Any]]:
+    """Paired (episode by episode) differences to the reference policy, with 95 % intervals."""
+    out = {}
+    for m in METRICS:
+        d = np.array(
+            [
+                float(getattr(a, m)) - float(getattr(b, m))
+                for a, b in zip(episodes, reference, strict=True)
+            ]
+        )
+        ref = np.mean([float(getattr(b, m)) for b in reference])
+        out[m] = {
+            "mean_difference": float(d.mean()),
+            "ci95": _ci95(d),
+            "ratio_of_means": float((ref + d.mean()) / ref) if ref else None,
+        }
+    return out
+
+
+def make_env(env_kwargs: dict[str, Any] | None = None) -> gym.Env:
+    """The evaluation environment."""
+    return gym.make(ENV_ID, **(env_kwargs or {}))
+
+
+def tune_fixed(
+    env_kwargs: dict[str, Any] | None = None,
+    episodes: int = 4,
+    seed: int = 100_000,
+    sm_grid_h: tuple[float, ...] = (20, 40, 80, 160),
+    rebuild_grid_y: tuple[float | None, ...] = (None, 4.0, 5.5),
+) -> tuple[RulePolicy, list[dict[str, Any]]]:
+    """The best fixed schedule (SM interval x rebuild age) by mean total cost in simulation.
+
+    Uses seeds from ``seed`` upward, apart from the evaluation seeds, so the choice is not fitted
+    to the episodes it is judged on.
+    """
+    env = make_env(env_kwargs)
+    table: list[dict[str, Any]] = []
+    for sm, rb in itertools.product(sm_grid_h, rebuild_grid_y):
+        policy = tuned_fixed(sm, rb)
+        costs = [run_episode(env, policy, seed + i).total_cost for i in range(episodes)]
+        table.append(
+            {"sm_interval_h": sm, "rebuild_years": rb, "mean_total_cost": float(np.mean(costs))}
+        )
+    best = min(table, key=lambda r: float(r["mean_total_cost"]))
+    return tuned_fixed(best["sm_interval_h"], best["rebuild_years"]), table
+
+
+def evaluate(
+    policies: dict[str, MaintenancePolicy],
+    episodes: int,
+    seed: int,
+    env_kwargs: dict[str, Any] | None = None,
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Every policy on the same ``episodes`` seeds; returns (report, traces of episode 0)."""
+    if episodes < 2:
+        raise ValueError(f"`episodes` must be at least 2 for confidence intervals, got {episodes}")
+    env = make_env(env_kwargs)
+    runs = {
+        name: [run_episode(env, p, seed + i, keep_trace=(i == 0)) for i in range(episodes)]
+        for name, p in policies.items()
+    }
+    report: dict[str, Any] = {
+        "episodes": episodes,
+        "seed": seed,
+        "env_kwargs": env_kwargs or {},
+        "policies": {name: summarise(eps) for name, eps in runs.items()},
+    }
+    if REFERENCE in runs:
+        report["paired_vs_fixed_sm_40"] = {
+            name: paired(eps, runs[REFERENCE]) for name, eps in runs.items() if name != REFERENCE
+        }
+    traces = {name: eps[0].trace for name, eps in runs.items()}
+    report["per_episode"] = {
+        name: [{k: v for k, v in asdict(e).items() if k != "trace"} for e in eps]
+        for name, eps in runs.items()
+    }
+    return report, traces
+
+
+def markdown_table(report: dict[str, Any]) -> str:
+    """The comparison as a markdown table (means with 95 % intervals)."""
+    head = (
+        "| policy | total cost $ | vs fixed-sm-40 | mean seat RMS m/s² | mean aw m/s² | "
+        "h above EU action | SM | CM | rebuild | downtime h | failures |"
+    )
+    lines = [head, "|" + "---|" * 11]
+    paired_vs = report.get("paired_vs_fixed_sm_40", {})
+    for name, s in report["policies"].items():
+
+        def cell(m: str, fmt: str = "{:,.0f}", s: dict[str, Any] = s) -> str:
+            lo, hi = s[m]["ci95"]
+            return f"{fmt.format(s[m]['mean'])} [{fmt.format(lo)}, {fmt.format(hi)}]"
+
+        ratio = paired_vs.get(name, {}).get("total_cost", {}).get("ratio_of_means")
+        rel = f"{ratio:.3f}x" if ratio is not None else "1"
+        lines.append(
+            f"| {name} | {cell('total_cost')} | {rel} | {cell('mean_rms', '{:.3f}')} | "
+            f"{cell('mean_aw', '{:.3f}')} | {cell('hours_above_action')} | "
+            f"{s['n_sm']['mean']:.0f} | {s['n_cm']['mean']:.1f} | {s['n_rebuild']['mean']:.2f} "
+            f"| {s['downtime_h']['mean']:,.0f} | {s['failed']['mean']:.2f} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def figures(report: dict[str, Any], traces: dict[str, Any]) -> list[tuple[str, Any]]:
+    """(file name, figure): cost and RMS distributions; PI and RMS over one episode."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(report["policies"])
+    per = report["per_episode"]
+    fig1, ax = plt.subplots(1, 2, figsize=(11, 4))
+    ax[0].boxplot([[e["total_cost"] for e in per[n]] for n in names], tick_labels=names)
+    ax[0].set_ylabel("total cost per episode $")
+    ax[1].boxplot([[e["mean_rms"] for e in per[n]] for n in names], tick_labels=names)
+    ax[1].set_ylabel("mean seat RMS m/s²")
+    for a in ax:
+        a.tick_params(axis="x", rotation=20, labelsize=7)
+        a.grid(alpha=0.3)
+    fig1.tight_layout()
+    fig2, bx = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    for n in names:
+        t = traces[n]
+        bx[0].plot(t["age_h"], t["pi"], lw=0.7, label=n)
+        bx[1].plot(t["age_h"], t["rms"], lw=0.7, label=n)
+    bx[0].set_ylabel("PI")
+    bx[1].set_ylabel("seat RMS m/s²")
+    bx[1].set_xlabel("working hours")
+    bx[0].legend(fontsize=7)
+    fig2.tight_layout()
+    return [("distributions.png", fig1), ("episode.png", fig2)]
+
+
+def load_policy(
+    spec: str, env_kwargs: dict[str, Any] | None = None
+) -> tuple[str, MaintenancePolicy]:
+    """A baseline by name, or a trained SB3 model (``.zip`` or a run directory)."""
+    if spec in BASELINES:
+        policy = BASELINES[spec]()
+        return policy.name if isinstance(policy, RulePolicy) else spec, policy
+    if spec == "tuned-fixed":
+        best, _ = tune_fixed(env_kwargs)
+        return "tuned-fixed", best
+    from hislo.agents.sb3_policy import load_sb3_policy
+
+    return load_sb3_policy(Path(spec))
+
+
+__all__ = ["evaluate", "fixed_sm_40", "load_policy", "markdown_table", "run_episode", "tune_fixed"]

@@ -1,0 +1,127 @@
+"""The PPO training config (``configs/ppo.yaml``), validated at load.
+
+It follows rl-baselines3-zoo's conventions where they fit: ``env_id``, ``env_kwargs``,
+``n_envs``, ``n_timesteps``, ``policy``, ``policy_kwargs``, ``normalize`` and the PPO
+hyperparameters flat beside them, with ``lin_<value>`` for a linear schedule. An unknown or
+mistyped key is an error naming it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+from hislo.sims.io import load_yaml_model
+
+Schedule = float | str
+
+
+def _check_schedule(value: Schedule, name: str) -> Schedule:
+    if isinstance(value, str):
+        if not value.startswith("lin_"):
+            raise ValueError(f"`{name}` must be a number or 'lin_<number>', got {value!r}")
+        try:
+            float(value[4:])
+        except ValueError:
+            raise ValueError(f"`{name}`: {value!r} is not 'lin_<number>'") from None
+    elif not value > 0:
+        raise ValueError(f"`{name}` must be positive, got {value}")
+    return value
+
+
+def schedule(value: Schedule) -> Any:
+    """A constant, or SB3's linear schedule from ``lin_<value>`` to 0."""
+    if isinstance(value, str):
+        start = float(value[4:])
+        return lambda progress_remaining: progress_remaining * start
+    return value
+
+
+class NormalizeConfig(BaseModel):
+    """VecNormalize options."""
+
+    model_config = ConfigDict(extra="forbid")
+    norm_obs: bool = True
+    norm_reward: bool = True
+    gamma: float | None = None
+
+
+class PPOConfig(BaseModel):
+    """Everything ``train.py`` needs, with PPO hyperparameters flat as in the zoo."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    name: str = "ppo"
+    env_id: str = "hislo.envs:hislo/StrutMaintenance-v0"
+    env_kwargs: dict[str, Any] = Field(default_factory=dict)
+    n_envs: int = Field(default=4, ge=1, le=64)
+    n_timesteps: int = Field(default=1_000_000, ge=1)
+    policy: Literal["MlpPolicy"] = "MlpPolicy"
+    policy_kwargs: dict[str, Any] = Field(default_factory=dict)
+    normalize: bool | NormalizeConfig = True
+    seed: int = 0
+    # PPO hyperparameters (stable-baselines3 names).
+    learning_rate: Schedule = 3e-4
+    n_steps: int = Field(default=512, ge=8)
+    batch_size: int = Field(default=256, ge=2)
+    n_epochs: int = Field(default=10, ge=1)
+    gamma: float = Field(default=0.999, gt=0, le=1)
+    gae_lambda: float = Field(default=0.95, gt=0, le=1)
+    clip_range: Schedule = 0.2
+    ent_coef: float = Field(default=0.0, ge=0)
+    vf_coef: float = Field(default=0.5, ge=0)
+    max_grad_norm: float = Field(default=0.5, gt=0)
+    # Run bookkeeping.
+    eval_freq: int = Field(default=50_000, ge=1)
+    """Environment steps between evaluations (over all envs)."""
+    eval_episodes: int = Field(default=3, ge=1)
+    checkpoint_freq: int = Field(default=100_000, ge=1)
+    """Environment steps between checkpoints (over all envs)."""
+    compare_episodes: int = Field(default=30, ge=2)
+    """Paired episodes of the final comparison with the baselines."""
+    compare_seed: int = 1_000
+
+    @field_validator("learning_rate")
+    @classmethod
+    def _lr(cls, v: Schedule) -> Schedule:
+        return _check_schedule(v, "learning_rate")
+
+    @field_validator("clip_range")
+    @classmethod
+    def _clip(cls, v: Schedule) -> Schedule:
+        return _check_schedule(v, "clip_range")
+
+    def ppo_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments for ``stable_baselines3.PPO``."""
+        return {
+            "learning_rate": schedule(self.learning_rate),
+            "n_steps": self.n_steps,
+            "batch_size": self.batch_size,
+            "n_epochs": self.n_epochs,
+            "gamma": self.gamma,
+            "gae_lambda": self.gae_lambda,
+            "clip_range": schedule(self.clip_range),
+            "ent_coef": self.ent_coef,
+            "vf_coef": self.vf_coef,
+            "max_grad_norm": self.max_grad_norm,
+            "policy_kwargs": self.policy_kwargs,
+        }
+
+    def normalize_kwargs(self) -> dict[str, Any] | None:
+        """VecNormalize keyword arguments, or None without normalisation."""
+        if self.normalize is False:
+            return None
+        cfg = NormalizeConfig() if self.normalize is True else self.normalize
+        kw: dict[str, Any] = {
+            "norm_obs": cfg.norm_obs,
+            "norm_reward": cfg.norm_reward,
+            "gamma": cfg.gamma if cfg.gamma is not None else self.gamma,
+        }
+        return kw
+
+
+def load_ppo_config(path: str | Path) -> PPOConfig:
+    """Read and validate a PPO YAML config."""
+    return load_yaml_model(path, PPOConfig)

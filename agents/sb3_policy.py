@@ -1,0 +1,65 @@
+"""A trained stable-baselines3 model as a maintenance policy, with its observation scaling."""
+
+from __future__ import annotations
+
+import pickle
+from pathlib import Path
+
+import numpy as np
+
+from hislo.sims.errors import HisloInputError
+
+
+class SB3Policy:
+    """PPO (or any SB3 algorithm) plus the VecNormalize statistics it was trained with.
+
+    :param model: the loaded SB3 model.
+    :param obs_rms: the running mean/variance of observations (None: no normalisation).
+    :param clip_obs: VecNormalize's clip.
+    :param epsilon: VecNormalize's epsilon.
+    """
+
+    def __init__(
+        self, model: object, obs_rms: object | None, clip_obs: float = 10.0, epsilon: float = 1e-8
+    ) -> None:
+        self.model = model
+        self.obs_rms = obs_rms
+        self.clip_obs = clip_obs
+        self.epsilon = epsilon
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: object = None,
+        episode_start: object = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, object]:
+        obs = np.asarray(observation, dtype=np.float32)
+        if self.obs_rms is not None:
+            mean, var = self.obs_rms.mean, self.obs_rms.var  # type: ignore[attr-defined]
+            obs = np.clip(
+                (obs - mean) / np.sqrt(var + self.epsilon), -self.clip_obs, self.clip_obs
+            ).astype(np.float32)
+        return self.model.predict(obs, deterministic=deterministic)  # type: ignore[attr-defined]
+
+
+def load_sb3_policy(path: Path) -> tuple[str, SB3Policy]:
+    """Load ``best_model.zip`` (or the given ``.zip``) and ``vecnormalize.pkl`` beside it."""
+    from stable_baselines3 import PPO
+
+    zip_path = path / "best_model.zip" if path.is_dir() else path
+    if not zip_path.exists():
+        raise HisloInputError(
+            f"{path}: no trained model here; give a baseline name (fixed-sm-40, tuned-fixed, "
+            "do-nothing, condition-based), a model .zip, or a run directory with best_model.zip"
+        )
+    model = PPO.load(zip_path, device="cpu")
+    stats_path = zip_path.parent / "vecnormalize.pkl"
+    obs_rms, clip = None, 10.0
+    if stats_path.exists():
+        with open(stats_path, "rb") as fh:
+            vecnorm = pickle.load(fh)
+        if getattr(vecnorm, "norm_obs", False):
+            obs_rms, clip = vecnorm.obs_rms, vecnorm.clip_obs
+    name = zip_path.parent.name if zip_path.name == "best_model.zip" else zip_path.stem
+    return f"ppo:{name}", SB3Policy(model, obs_rms, clip)
