@@ -654,6 +654,148 @@ def _add_life(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(handler=_cmd_life)
 
 
+# -- evaluate ------------------------------------------------------------------------------------
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    import yaml
+
+    from hislo.agents.evaluate import evaluate, figures, load_policy, markdown_table
+    from hislo.sims.io import save_figure, write_json, write_text
+
+    env_kwargs: dict[str, Any] = {}
+    if args.env_config is not None:
+        try:
+            env_kwargs = yaml.safe_load(Path(args.env_config).read_text(encoding="utf-8")) or {}
+        except (OSError, yaml.YAMLError) as e:
+            raise HisloInputError(f"{args.env_config}: cannot read env kwargs: {e}") from e
+        if not isinstance(env_kwargs, dict):
+            raise HisloInputError(f"{args.env_config}: expected a mapping of env kwargs")
+    specs = list(args.baseline or []) + list(args.policy or [])
+    if not specs:
+        specs = ["fixed-sm-40", "tuned-fixed"]
+    if "fixed-sm-40" not in specs:
+        specs.insert(0, "fixed-sm-40")  # the reference of the paired differences
+    policies = {}
+    for spec in specs:
+        try:
+            name, policy = load_policy(spec, env_kwargs)
+        except ValueError as e:
+            raise HisloInputError(f"--policy {spec}: {e}") from e
+        policies[name] = policy
+    try:
+        report, traces = evaluate(policies, args.episodes, args.seed, env_kwargs)
+    except ValueError as e:
+        raise HisloInputError(str(e)) from e
+    out = Path(args.out)
+    table = markdown_table(report)
+    figs = figures(report, traces)
+    write_json(out / "report.json", report)
+    write_text(out / "report.md", table)
+    for name, fig in figs:
+        save_figure(out / name, fig)
+    if args.json:
+        _print_json({k: v for k, v in report.items() if k != "per_episode"})
+        return 0
+    print(f"evaluate: {args.episodes} paired episodes from seed {args.seed}\n")
+    print(table)
+    print(f"wrote {out / 'report.json'}, report.md, distributions.png, episode.png")
+    return 0
+
+
+def _add_evaluate(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "evaluate",
+        help="compare maintenance policies on the same shock sequences",
+        description="Run every policy on the same episodes (common random numbers, paired by "
+        "episode) of hislo/StrutMaintenance-v0 and report total cost, seat RMS and "
+        "aw, hours above the EU action value, maintenance counts and downtime with "
+        "95 %% intervals, and paired differences to fixed-sm-40. Policies: "
+        "fixed-sm-40, tuned-fixed, do-nothing, condition-based, or a trained model "
+        "(.zip or a train.py run directory).",
+    )
+    p.add_argument(
+        "--policy", action="append", metavar="PATH_OR_NAME", help="a policy (repeatable)"
+    )
+    p.add_argument(
+        "--baseline",
+        action="append",
+        metavar="NAME",
+        choices=("fixed-sm-40", "tuned-fixed", "do-nothing", "condition-based"),
+        help="a baseline (repeatable)",
+    )
+    p.add_argument("--episodes", type=_positive_int, default=30, help="paired episodes")
+    p.add_argument("--seed", type=int, default=1000, help="seed of the first episode")
+    p.add_argument("--env-config", type=Path, help="env kwargs YAML (default: env defaults)")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR")
+    p.add_argument("--json", action="store_true", help="print the report as one JSON object")
+    p.set_defaults(handler=_cmd_evaluate)
+
+
+# -- loop --------------------------------------------------------------------------------------
+def _cmd_loop(args: argparse.Namespace) -> int:
+    import warnings
+
+    from hislo.sims.io import save_figure, write_json, write_text
+    from hislo.sims.loop_data import parse_slice, read_series, series_parts
+    from hislo.sims.loop_report import loop_markdown, residual_figure
+    from hislo.sims.loop_series import run_series_loop
+
+    if args.input is None or args.output is None:
+        raise HisloInputError("--kind series needs --input COL and --output COL")
+    series = read_series(args.data, args.input, args.output, args.fs, args.remove_mean)
+    n = len(series.y)
+    fit, test = series_parts(
+        n,
+        parse_slice(args.fit_slice, n, "fit-slice"),
+        parse_slice(args.test_slice, n, "test-slice"),
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # PySINDy warns when the threshold drops every term
+        report = run_series_loop(series, fit, test)
+    declared, final = report.pop("_models")
+    report = {"kind": "series", "data": str(args.data), **report}
+    fig = residual_figure(series, fit, declared, final)
+    out = Path(args.out)
+    write_json(out / "report.json", report)
+    write_text(out / "report.md", loop_markdown(report))
+    save_figure(out / "residual.png", fig)
+    if args.json:
+        _print_json(report)
+        return 0
+    print(loop_markdown(report))
+    print(f"wrote {out / 'report.json'}, report.md, residual.png")
+    return 0
+
+
+def _add_loop(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "loop",
+        help="fit, find the residual, trace it to a missing effect, add it, report",
+        description="The closed loop on measured data: fit the declared model on the fit part, "
+        "test its residual, rank named physical effects (and a generic sparse "
+        "regression), add the supported ones, and report the test error before and "
+        "after. --kind series: input/output time series (declared model: a linear "
+        "mass-spring-damper); errors are free-run simulation errors.",
+    )
+    p.add_argument("data", type=Path, metavar="DATA", help="CSV file")
+    p.add_argument(
+        "--kind",
+        choices=("series",),
+        required=True,
+        help="kind of data (series; runs and log are not available yet)",
+    )
+    p.add_argument("--input", metavar="COL", help="input column (series)")
+    p.add_argument("--output", metavar="COL", help="output column (series)")
+    p.add_argument(
+        "--fs", type=_positive_float, metavar="HZ", help="sampling rate when there is no t_s column"
+    )
+    p.add_argument("--fit-slice", metavar="A:B", help="sample indices of the fit part")
+    p.add_argument("--test-slice", metavar="A:B", help="sample indices of the test part")
+    p.add_argument("--remove-mean", action="store_true", help="remove input and output means")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR")
+    p.add_argument("--json", action="store_true", help="print the report as one JSON object")
+    p.set_defaults(handler=_cmd_loop)
+
+
 # -- entry point -------------------------------------------------------------------------------
 _SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
     _add_fit_ageing,
@@ -661,6 +803,8 @@ _SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
     _add_wbv,
     _add_simulate,
     _add_life,
+    _add_evaluate,
+    _add_loop,
 )
 
 

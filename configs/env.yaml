@@ -23,3 +23,5 @@ costs:
   downtime_h_rebuild: 48.0
   downtime_cost_per_h: 600.0 # lost haulage of one truck, per hour
   failure_cost: 250000.0     # strut failure in service: damage, recovery, lost production
+  failure_cost_per_remaining_h: 500.0  # the failed truck's remaining hours, bought elsewhere
+                             # (above the ~$190/h a maintained truck costs: failing never pays)

@@ -41,6 +41,9 @@ class Costs:
     downtime_h_rebuild: float = 48.0
     downtime_cost_per_h: float = 600.0
     failure_cost: float = 250_000.0
+    failure_cost_per_remaining_h: float = 500.0
+    """A failed strut ends the episode; the truck's remaining hours must be bought elsewhere.
+    Without this, every reward being a cost, ending early pays (PPO found that)."""
 
     def __post_init__(self) -> None:
         for name, value in self.__dict__.items():
@@ -316,7 +319,10 @@ class _StrutEnvBase(gym.Env[np.ndarray, np.int64]):
         money = (
             out.cost_sm + out.cost_cm + out.cost_rebuild + out.downtime_h * c.downtime_cost_per_h
         )
-        failure = c.failure_cost if out.failed else 0.0
+        remaining_h = max(self.horizon_h - self._age(), 0)
+        failure = (
+            c.failure_cost + c.failure_cost_per_remaining_h * remaining_h if out.failed else 0.0
+        )
         exposure_term = self.w_wbv * out.exposure
         reward = -exposure_term - (money + failure) / self.cost_scale
         self._last_rms = last["rms_vertical"]
@@ -400,7 +406,9 @@ class StrutMaintenanceEnv(_StrutEnvBase):
       2631-1 ``aw`` (``"aw"``), or the hours with ``aw`` above the EU action value 0.5 m/s²
       (``"hours_above_action"``);
     - maintenance cost and downtime cost (``downtime_h * downtime_cost_per_h``);
-    - failure cost when PI falls below ``pi_floor``.
+    - failure cost when PI falls below ``pi_floor``: a fixed cost plus a cost per working hour
+      left to the horizon (every reward is a cost, so without the second part ending the
+      episode early would pay).
 
     ``info`` carries every term: ``rms``, ``aw`` (means over the epoch's hours), ``exposure``,
     ``reward_exposure``, ``reward_cost``, ``cost_sm``, ``cost_cm``, ``cost_rebuild``,

@@ -1,0 +1,442 @@
+"""Closed loop on a measured input/output series: fit, diagnose, trace, add, report.
+
+Declared model: a linear mass-spring-damper driven by the input, in discrete time (the exact
+discretisation of ``m y'' + d y' + k y = u`` is a second-order difference equation):
+
+    y[n] = a1 y[n-1] + a2 y[n-2] + b1 u[n-1] + b2 u[n-2] + c
+
+Candidate effects (each one or two extra terms on the right-hand side; ``v = y[n-1] - y[n-2]``):
+
+- ``cubic_stiffness``: ``y[n-1]^3`` (a progressive gas spring, a hardening spring);
+- ``quadratic_damping``: ``v |v|`` (orifice damping);
+- ``coulomb_friction``: ``tanh(v / v0)`` (seal friction, smoothed);
+- ``bump_stop``: ``max(0, y - s_hi)^3`` and ``min(0, y - s_lo)^3`` (end-of-stroke stops at the
+  fit part's 5th / 95th percentiles);
+- ``temperature_stiffness``: ``T[n-1] y[n-1]`` for a column named like a temperature
+  (P0 V0 = m R T: the gas rate moves with temperature);
+- ``payload_stiffness``: ``W[n-1] y[n-1]`` for a column named like a load or payload (eq 3.19);
+- ``generic``: when none of the named effects is supported, a sparse regression (PySINDy's
+  STLSQ) over polynomial terms of ``y[n-1], v, u[n-1]`` and every other column, naming the terms.
+
+Selection on the fit part only: equation-error least squares per candidate; a candidate is
+added if it lowers BIC by more than ``BIC_MARGIN`` and its terms are significant (|t| >
+``T_MIN``); the model is then refined for simulation (output-error iterations) and the loop
+repeats until no candidate is supported. Errors are free-run simulation errors on the test part.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+BIC_MARGIN = 10.0
+T_MIN = 4.0
+MAX_EFFECTS = 3
+OE_SAMPLES = 15_000
+_TEMPERATURE = re.compile(r"(^|_)(t|temp|temperature|theta)(_|$)", re.IGNORECASE)
+_PAYLOAD = re.compile(r"(^|_)(load|payload|mass|weight|w)(_|$)", re.IGNORECASE)
+
+
+@dataclass
+class Series:
+    """Input, output and covariates as float arrays of equal length."""
+
+    u: np.ndarray
+    y: np.ndarray
+    covariates: dict[str, np.ndarray]
+    fs_hz: float
+    input_name: str = "u"
+    output_name: str = "y"
+
+
+# A term maps (y1, y2, u1, u2, covariates at n-1) arrays to one regressor column.
+Term = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]], np.ndarray]
+
+
+@dataclass
+class Effect:
+    """A named extension of the declared model: extra regressor terms."""
+
+    name: str
+    terms: dict[str, Term]
+    evidence: str = ""
+
+
+def _declared_terms() -> dict[str, Term]:
+    return {
+        "a1": lambda y1, y2, u1, u2, c: y1,
+        "a2": lambda y1, y2, u1, u2, c: y2,
+        "b1": lambda y1, y2, u1, u2, c: u1,
+        "b2": lambda y1, y2, u1, u2, c: u2,
+        "c": lambda y1, y2, u1, u2, c: np.ones_like(y1),
+    }
+
+
+def _covariate_stiffness(column: str) -> Term:
+    """A stiffness term modulated by a covariate: ``x[n-1] y[n-1]``."""
+    return lambda y1, y2, u1, u2, c: c[column] * y1
+
+
+def candidate_effects(series: Series, fit: slice) -> list[Effect]:
+    """The named effect library for this series (covariate effects only where a column fits)."""
+    y_fit = series.y[fit]
+    v_scale = float(np.std(np.diff(y_fit))) or 1.0
+    lo, hi = (float(x) for x in np.percentile(y_fit, [5, 95]))
+    effects = [
+        Effect("cubic_stiffness", {"k3": lambda y1, y2, u1, u2, c: y1**3}),
+        Effect("quadratic_damping", {"c2": lambda y1, y2, u1, u2, c: (y1 - y2) * np.abs(y1 - y2)}),
+        Effect(
+            "coulomb_friction",
+            {"f_c": lambda y1, y2, u1, u2, c: np.tanh((y1 - y2) / (0.1 * v_scale))},
+        ),
+        Effect(
+            "bump_stop",
+            {
+                "k_stop_hi": lambda y1, y2, u1, u2, c: np.maximum(0.0, y1 - hi) ** 3,
+                "k_stop_lo": lambda y1, y2, u1, u2, c: np.minimum(0.0, y1 - lo) ** 3,
+            },
+        ),
+    ]
+    for name in series.covariates:
+        if _TEMPERATURE.search(name):
+            effects.append(
+                Effect(
+                    f"temperature_stiffness[{name}]",
+                    {f"k_T[{name}]": _covariate_stiffness(name)},
+                )
+            )
+        if _PAYLOAD.search(name):
+            effects.append(
+                Effect(
+                    f"payload_stiffness[{name}]",
+                    {f"k_W[{name}]": _covariate_stiffness(name)},
+                )
+            )
+    return effects
+
+
+def _lagged(
+    series: Series, idx: np.ndarray, y: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+    yy = series.y if y is None else y
+    return (
+        yy[idx - 1],
+        yy[idx - 2],
+        series.u[idx - 1],
+        series.u[idx - 2],
+        {k: v[idx - 1] for k, v in series.covariates.items()},
+    )
+
+
+def _design(terms: dict[str, Term], lag: tuple[Any, ...]) -> np.ndarray:
+    return np.column_stack([t(*lag) for t in terms.values()])
+
+
+@dataclass
+class FittedModel:
+    """Parameters of the declared model plus effects, fitted on the fit part."""
+
+    terms: dict[str, Term]
+    theta: np.ndarray
+    effects: list[Effect] = field(default_factory=list)
+    stderr: np.ndarray | None = None
+
+    @property
+    def params(self) -> dict[str, float]:
+        return {k: float(v) for k, v in zip(self.terms, self.theta, strict=True)}
+
+    def simulate(self, series: Series, start: int, stop: int) -> np.ndarray:
+        """Free-run simulation over ``[start, stop)`` from the two measured outputs before it."""
+        y = series.y.astype(np.float64).tolist()
+        u = series.u.astype(np.float64).tolist()
+        cov = {k: v.astype(np.float64).tolist() for k, v in series.covariates.items()}
+        funcs = list(self.terms.values())
+        theta = [float(t) for t in self.theta]
+        bound = 1e3 * (float(np.max(np.abs(series.y))) + 1e-12)
+        empty: dict[str, Any] = {}
+        for n in range(max(start, 2), stop):
+            c_n = {k: v[n - 1] for k, v in cov.items()} if cov else empty
+            y1, y2, u1, u2 = y[n - 1], y[n - 2], u[n - 1], u[n - 2]
+            value = 0.0
+            for th, f in zip(theta, funcs, strict=True):
+                value += th * float(f(y1, y2, u1, u2, c_n))
+            if not abs(value) < bound:  # diverged (or NaN)
+                return np.full(stop - start, np.nan)
+            y[n] = value
+        return np.asarray(y[start:stop])
+
+
+def _ls(phi: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    theta, *_ = np.linalg.lstsq(phi, target, rcond=None)
+    resid = target - phi @ theta
+    rss = float(resid @ resid)
+    dof = max(len(target) - phi.shape[1], 1)
+    cov = np.linalg.pinv(phi.T @ phi) * rss / dof
+    return theta, np.sqrt(np.maximum(np.diag(cov), 0.0)), rss
+
+
+def _bic(rss: float, n: int, p: int) -> float:
+    return n * np.log(max(rss, 1e-300) / n) + p * np.log(n)
+
+
+def fit_equation_error(
+    series: Series, fit: slice, terms: dict[str, Term]
+) -> tuple[np.ndarray, np.ndarray, float, int]:
+    """One-step (equation-error) least squares on the fit part."""
+    idx = np.arange(max(fit.start or 0, 2), fit.stop)
+    phi = _design(terms, _lagged(series, idx))
+    theta, se, rss = _ls(phi, series.y[idx])
+    return theta, se, rss, len(idx)
+
+
+def refine_output_error(
+    series: Series, fit: slice, model: FittedModel, max_samples: int = OE_SAMPLES
+) -> FittedModel:
+    """Simulation-error refinement: least squares on the free-run error over the fit part.
+
+    Uses the first ``max_samples`` samples of the fit part (a free-run simulation is a Python
+    loop); kept only if it lowers the free-run error there.
+    """
+    from scipy.optimize import least_squares
+
+    start = fit.start or 0
+    part = slice(start, min(fit.stop, start + max_samples))
+    target = series.y[part]
+
+    def residual(theta: np.ndarray) -> np.ndarray:
+        sim = FittedModel(model.terms, theta).simulate(series, part.start, part.stop)
+        r = target - sim
+        return np.where(np.isfinite(r), r, 10.0 * np.std(target))
+
+    base = _sim_rmse(series, part, model)
+    sol = least_squares(residual, model.theta, x_scale=np.abs(model.theta) + 1e-9, max_nfev=60)
+    # Standard errors of the simulation-error fit from its Jacobian.
+    dof = max(len(target) - len(sol.x), 1)
+    cov = np.linalg.pinv(sol.jac.T @ sol.jac) * (2 * sol.cost / dof)
+    stderr = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    trial = FittedModel(model.terms, sol.x, model.effects, stderr)
+    return trial if _sim_rmse(series, part, trial) < base else model
+
+
+def _sim_rmse(series: Series, part: slice, model: FittedModel) -> float:
+    sim = model.simulate(series, part.start or 0, part.stop)
+    if not np.all(np.isfinite(sim)):
+        return float("inf")
+    return float(np.sqrt(np.mean((series.y[part] - sim) ** 2)))
+
+
+def errors(series: Series, part: slice, model: FittedModel) -> dict[str, float]:
+    """Free-run simulation RMSE and NRMSE (RMSE / std of the measured output) on a part."""
+    rmse = _sim_rmse(series, part, model)
+    std = float(np.std(series.y[part]))
+    return {"rmse": rmse, "nrmse": rmse / std if std > 0 else float("inf")}
+
+
+def generic_effect(
+    series: Series, fit: slice, residual: np.ndarray, idx: np.ndarray
+) -> Effect | None:
+    """Sparse regression (PySINDy STLSQ) of the residual on polynomial terms of the columns."""
+    import pysindy as ps
+
+    y1, y2, u1, _, cov = _lagged(series, idx)
+    base = {"y[n-1]": y1, "v": y1 - y2, "u[n-1]": u1, **{f"{k}[n-1]": v for k, v in cov.items()}}
+    names = list(base)
+    cols, labels = [], []
+    for i, a in enumerate(names):
+        for b in names[i:]:
+            cols.append(base[a] * base[b])
+            labels.append(f"{a}*{b}")
+        if a != "y[n-1]":  # y^3 is the named cubic stiffness: the generic search adds the rest
+            cols.append(base[a] ** 3)
+            labels.append(f"{a}^3")
+    theta = np.column_stack(cols)
+    scale = theta.std(axis=0)
+    scale[scale == 0] = 1.0
+    target_scale = float(np.std(residual)) or 1.0
+    opt = ps.STLSQ(threshold=0.05, alpha=1e-3)
+    opt.fit(theta / scale, residual / target_scale)
+    coef = np.asarray(opt.coef_).ravel()
+    chosen = [j for j in np.flatnonzero(np.abs(coef) > 0)]
+    if not chosen:
+        return None
+    terms: dict[str, Term] = {}
+    for j in chosen:
+        label = labels[j]
+        terms[f"g[{label}]"] = _generic_term(label, series)
+    return Effect("generic: " + " + ".join(labels[j] for j in chosen), terms)
+
+
+def _generic_term(label: str, series: Series) -> Term:
+    def column(
+        name: str, y1: np.ndarray, y2: np.ndarray, u1: np.ndarray, c: dict[str, np.ndarray]
+    ) -> np.ndarray:
+        if name == "y[n-1]":
+            return y1
+        if name == "v":
+            return y1 - y2
+        if name == "u[n-1]":
+            return u1
+        return c[name[: -len("[n-1]")]]
+
+    if label.endswith("^3"):
+        base = label[:-2]
+        return lambda y1, y2, u1, u2, c: column(base, y1, y2, u1, c) ** 3
+    a, b = label.split("*")
+    return lambda y1, y2, u1, u2, c: column(a, y1, y2, u1, c) * column(b, y1, y2, u1, c)
+
+
+def diagnose(series: Series, fit: slice, model: FittedModel) -> list[dict[str, Any]]:
+    """Residual tests on the fit part: whiteness, input correlation, RESET, effect features."""
+    from scipy import stats
+    from statsmodels.stats.diagnostic import acorr_ljungbox
+
+    idx = np.arange(max(fit.start or 0, 2), fit.stop)
+    lag = _lagged(series, idx)
+    phi = _design(model.terms, lag)
+    pred = phi @ model.theta
+    resid = series.y[idx] - pred
+    out: list[dict[str, Any]] = []
+    lb = acorr_ljungbox(resid, lags=[20], return_df=True)
+    out.append(
+        _row("ljung_box_lag20", float(lb["lb_stat"].iloc[0]), float(lb["lb_pvalue"].iloc[0]))
+    )
+    u1 = lag[2]
+    r = float(np.corrcoef(resid, u1)[0, 1]) if np.std(u1) > 0 else 0.0
+    out.append(_row("residual_input_xcorr_lag1", r, _corr_p(r, len(resid))))
+    # RESET: do powers of the prediction explain the residual beyond the regressors?
+    aug = np.column_stack([phi, pred**2, pred**3])
+    _, _, rss_aug = _ls(aug, resid + pred)
+    rss = float(resid @ resid)
+    df1, df2 = 2, max(len(resid) - aug.shape[1], 1)
+    f_stat = ((rss - rss_aug) / df1) / (rss_aug / df2) if rss_aug > 0 else 0.0
+    out.append(_row("reset_f", float(f_stat), float(stats.f.sf(f_stat, df1, df2))))
+    for effect in candidate_effects(series, fit):
+        feature = _design(effect.terms, lag)[:, 0]
+        if np.std(feature) == 0:
+            continue
+        r = float(np.corrcoef(resid, feature)[0, 1])
+        out.append(_row(f"corr_residual_{effect.name}", r, _corr_p(r, len(resid))))
+    return out
+
+
+def _corr_p(r: float, n: int) -> float:
+    from scipy import stats
+
+    if abs(r) >= 1:
+        return 0.0
+    t = r * np.sqrt((n - 2) / (1 - r * r))
+    return float(2 * stats.t.sf(abs(t), n - 2))
+
+
+def _row(test: str, statistic: float, p: float) -> dict[str, Any]:
+    return {
+        "test": test,
+        "statistic": statistic,
+        "p_value": p,
+        "verdict": "structure" if p < 1e-3 else "no significant structure",
+    }
+
+
+def structure_left(diagnostics: list[dict[str, Any]]) -> bool:
+    """Whether the residual still shows structure: RESET or an effect-feature correlation."""
+    return any(
+        d["verdict"] == "structure"
+        for d in diagnostics
+        if d["test"] == "reset_f" or d["test"].startswith("corr_residual_")
+    )
+
+
+def run_series_loop(series: Series, fit: slice, test: slice) -> dict[str, Any]:
+    """The whole loop on a series; returns the report (see the module docstring)."""
+    terms = _declared_terms()
+    theta, se, _, n = fit_equation_error(series, fit, terms)
+    declared = refine_output_error(series, fit, FittedModel(dict(terms), theta, [], se))
+    before = errors(series, test, declared)
+    diagnostics = diagnose(series, fit, declared)
+    model = declared
+    added: list[dict[str, Any]] = []
+    while len(model.effects) < MAX_EFFECTS and structure_left(diagnose(series, fit, model)):
+        _, _, rss_now, n = fit_equation_error(series, fit, model.terms)
+        bic_now = _bic(rss_now, n, len(model.terms))
+        scored = []
+        for effect in candidate_effects(series, fit):
+            if any(e.name == effect.name for e in model.effects):
+                continue
+            trial_terms = {**model.terms, **effect.terms}
+            th, se_t, rss_t, n_t = fit_equation_error(series, fit, trial_terms)
+            t_stats = np.abs(
+                th[-len(effect.terms) :] / np.maximum(se_t[-len(effect.terms) :], 1e-300)
+            )
+            scored.append(
+                (
+                    _bic(rss_t, n_t, len(trial_terms)) - bic_now,
+                    float(t_stats.max()),
+                    effect,
+                    th,
+                    se_t,
+                )
+            )
+        supported = [s for s in scored if s[0] < -BIC_MARGIN and s[1] > T_MIN]
+        # The generic search competes too, but must beat the named effects by a further
+        # margin: a named physical effect is preferred when it explains as much.
+        idx = np.arange(max(fit.start or 0, 2), fit.stop)
+        resid = series.y[idx] - _design(model.terms, _lagged(series, idx)) @ model.theta
+        generic = generic_effect(series, fit, resid, idx)
+        if generic is not None and not any(e.name.startswith("generic") for e in model.effects):
+            effect = generic
+            trial_terms = {**model.terms, **effect.terms}
+            th, se_t, rss_t, n_t = fit_equation_error(series, fit, trial_terms)
+            t_stats = np.abs(
+                th[-len(effect.terms) :] / np.maximum(se_t[-len(effect.terms) :], 1e-300)
+            )
+            d_bic = _bic(rss_t, n_t, len(trial_terms)) - bic_now + BIC_MARGIN
+            if d_bic < -BIC_MARGIN and t_stats.max() > T_MIN:
+                supported.append((d_bic, float(t_stats.max()), effect, th, se_t))
+        if not supported:
+            break
+        d_bic, t_max, effect, th, se_t = min(supported, key=lambda s: s[0])
+        effect.evidence = (
+            f"BIC {d_bic:+.1f} on the fit part (equation error), largest |t| {t_max:.1f}"
+        )
+        candidate = refine_output_error(
+            series,
+            fit,
+            FittedModel({**model.terms, **effect.terms}, th, [*model.effects, effect], se_t),
+        )
+        model = candidate
+        k = len(effect.terms)
+        new = list(model.terms)[-k:]
+        se_final = model.stderr if model.stderr is not None else se_t
+        added.append(
+            {
+                "name": effect.name,
+                "evidence": effect.evidence,
+                "params": {p: model.params[p] for p in new},
+                "ci95": {
+                    p: [
+                        float(model.theta[-k + i] - 1.96 * se_final[-k + i]),
+                        float(model.theta[-k + i] + 1.96 * se_final[-k + i]),
+                    ]
+                    for i, p in enumerate(new)
+                },
+            }
+        )
+    after = errors(series, test, model)
+    final_diag = diagnose(series, fit, model)
+    return {
+        "declared_model": "linear mass-spring-damper, second-order difference equation "
+        "y[n] = a1 y[n-1] + a2 y[n-2] + b1 u[n-1] + b2 u[n-2] + c",
+        "n_fit": int(fit.stop - (fit.start or 0)),
+        "n_test": int(test.stop - (test.start or 0)),
+        "before": {**before, "params": declared.params},
+        "diagnostics": diagnostics,
+        "effects_added": added,
+        "after": {**after, "params": model.params},
+        "diagnostics_after": final_diag,
+        "residual_structure_left": structure_left(final_diag),
+        "_models": (declared, model),
+    }

@@ -1,0 +1,182 @@
+"""`hislo loop --kind series` on data with (and without) an undeclared effect, and Silverbox."""
+
+from __future__ import annotations
+
+import json
+import warnings
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from hislo.sims.loop_series import Series, run_series_loop
+from tests.conftest import SHARED
+from tests.test_cli import run
+
+N = 6000
+FIT, TEST = slice(0, 4500), slice(4500, N)
+SILVERBOX = SHARED / "measured" / "silverbox" / "SNLS80mV.csv"
+
+
+def oscillator(
+    rng: np.random.Generator,
+    k3: float = 0.0,
+    modulation: np.ndarray | None = None,
+    noise: float = 0.002,
+) -> tuple[np.ndarray, np.ndarray]:
+    """A lightly damped discrete oscillator driven by filtered noise, optionally with an effect."""
+    u = np.convolve(rng.normal(size=N), np.ones(5) / 5, mode="same")
+    y = np.zeros(N)
+    for n in range(2, N):
+        extra = 0.0 if modulation is None else modulation[n - 1] * y[n - 1]
+        y[n] = (
+            1.6 * y[n - 1]
+            - 0.8 * y[n - 2]
+            + 0.05 * u[n - 1]
+            + 0.02 * u[n - 2]
+            - k3 * y[n - 1] ** 3
+            + extra
+        )
+    return u, y + noise * rng.normal(size=N)
+
+
+def loop(u, y, covariates=None):  # type: ignore[no-untyped-def]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return run_series_loop(Series(u, y, covariates or {}, 100.0), FIT, TEST)
+
+
+def test_finds_an_undeclared_cubic_spring() -> None:
+    u, y = oscillator(np.random.default_rng(1), k3=2.0)
+    report = loop(u, y)
+    assert report["effects_added"][0]["name"] == "cubic_stiffness"
+    assert report["after"]["nrmse"] <= 0.5 * report["before"]["nrmse"]
+
+
+def test_finds_temperature_dependent_stiffness() -> None:
+    rng = np.random.default_rng(2)
+    temp = 20 + 10 * np.sin(np.arange(N) / 500.0)
+    u, y = oscillator(rng, modulation=-0.01 * (temp - 20))
+    report = loop(u, y, {"temp_c": temp})
+    assert report["effects_added"][0]["name"] == "temperature_stiffness[temp_c]"
+    assert report["after"]["nrmse"] <= 0.5 * report["before"]["nrmse"]
+
+
+def test_an_unnamed_covariate_is_found_by_the_generic_search() -> None:
+    rng = np.random.default_rng(3)
+    zeta = np.sin(np.arange(N) / 300.0)
+    u, y = oscillator(rng, modulation=0.1 * zeta)
+    report = loop(u, y, {"zeta": zeta})
+    names = [e["name"] for e in report["effects_added"]]
+    assert names and names[0].startswith("generic") and "zeta" in names[0]
+    assert report["after"]["nrmse"] <= 0.5 * report["before"]["nrmse"]
+
+
+def test_no_missing_effect_adds_nothing() -> None:
+    u, y = oscillator(np.random.default_rng(4))
+    report = loop(u, y)
+    assert report["effects_added"] == []
+    assert report["after"] == report["before"]
+
+
+def test_pure_noise_adds_nothing() -> None:
+    rng = np.random.default_rng(5)
+    report = loop(rng.normal(size=N), rng.normal(size=N))
+    assert report["effects_added"] == []
+    assert report["before"]["nrmse"] > 0.9
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(
+    not SILVERBOX.exists(),
+    reason=f"measured Silverbox data not found at "
+    f"{SILVERBOX} (it is read from ../shared/measured, never copied)",
+)
+def test_silverbox_hardening_spring(tmp_path) -> None:
+    out = tmp_path / "sb"
+    report = json.loads(
+        run(
+            "loop",
+            str(SILVERBOX),
+            "--kind",
+            "series",
+            "--input",
+            "V1",
+            "--output",
+            "V2",
+            "--fs",
+            "610.35",
+            "--fit-slice",
+            "40650:105712",
+            "--test-slice",
+            "0:40575",
+            "--remove-mean",
+            "--out",
+            str(out),
+            "--json",
+        ).stdout
+    )
+    assert report["effects_added"][0]["name"] == "cubic_stiffness"
+    assert report["before"]["nrmse"] > 0.15
+    assert report["after"]["nrmse"] < 0.05
+    assert (out / "report.md").exists() and (out / "residual.png").exists()
+
+
+def _csv(tmp_path, frame: pd.DataFrame) -> str:
+    path = tmp_path / "series.csv"
+    frame.to_csv(path, index=False)
+    return str(path)
+
+
+@pytest.mark.parametrize(
+    ("make", "args", "message"),
+    [
+        (
+            lambda rng: pd.DataFrame({"u": rng.normal(size=300), "y": rng.normal(size=300)}),
+            ("--input", "force"),
+            "no column 'force'",
+        ),
+        (
+            lambda rng: pd.DataFrame({"u": rng.normal(size=300), "y": rng.normal(size=300)}),
+            ("--fit-slice", "0:200", "--test-slice", "150:300"),
+            "overlap",
+        ),
+        (
+            lambda rng: pd.DataFrame({"u": rng.normal(size=300), "y": rng.normal(size=300)}),
+            ("--fit-slice", "0:200", "--test-slice", "200:400"),
+            "START < END <= 300",
+        ),
+        (
+            lambda rng: pd.DataFrame({"u": rng.normal(size=30), "y": rng.normal(size=30)}),
+            (),
+            "too few",
+        ),
+        (
+            lambda rng: pd.DataFrame({"u": np.ones(300), "y": rng.normal(size=300)}),
+            (),
+            "is constant",
+        ),
+        (
+            lambda rng: pd.DataFrame(
+                {"u": [*rng.normal(size=299), np.nan], "y": rng.normal(size=300)}
+            ),
+            (),
+            "line 301, column u",
+        ),
+    ],
+)
+def test_bad_input_exits_2_without_a_report(tmp_path, make, args, message) -> None:
+    path = _csv(tmp_path, make(np.random.default_rng(0)))
+    out = tmp_path / "out"
+    base = ["loop", path, "--kind", "series", "--output", "y", "--fs", "100", "--out", str(out)]
+    if "--input" not in args:
+        base += ["--input", "u"]
+    res = run(*base, *args, check=False)
+    assert res.returncode == 2, res.stderr
+    assert message in res.stderr
+    assert not out.exists()
+
+
+def test_unknown_kind_exits_2(tmp_path) -> None:
+    res = run("loop", "x.csv", "--kind", "spectrum", "--out", str(tmp_path), check=False)
+    assert res.returncode == 2 and "invalid choice" in res.stderr
