@@ -191,23 +191,18 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
     # -- comparison with the baselines (common random numbers) -------------------------------
-    from hislo.agents.baselines import condition_based, do_nothing, fixed_sm_40
-    from hislo.agents.evaluate import evaluate, figures, markdown_table, tune_fixed
+    from hislo.agents.evaluate import baselines_for, evaluate, figures, markdown_table, tune_fixed
     from hislo.agents.sb3_policy import load_sb3_policy
     from hislo.sims.io import save_figure, write_json, write_text
 
-    tuned, grid = tune_fixed(cfg.env_kwargs)
+    tuned, grid = tune_fixed(cfg.env_kwargs, env_id=cfg.env_id)
     ppo_name, ppo = load_sb3_policy(run_dir)
-    policies = {
-        "fixed-sm-40": fixed_sm_40(),
-        "tuned-fixed": tuned,
-        "do-nothing": do_nothing(),
-        "condition-based": condition_based(),
-        ppo_name: ppo,
-    }
-    report, traces = evaluate(policies, cfg.compare_episodes, cfg.compare_seed, cfg.env_kwargs)
+    policies = {**baselines_for(cfg.env_id, cfg.env_kwargs), "tuned-fixed": tuned, ppo_name: ppo}
+    report, traces = evaluate(
+        policies, cfg.compare_episodes, cfg.compare_seed, cfg.env_kwargs, env_id=cfg.env_id
+    )
     report["tuned_fixed_grid"] = grid
-    report["tuned_fixed"] = tuned.name
+    report["tuned_fixed"] = getattr(tuned, "name", "tuned-fixed")
     report["timesteps"] = model.num_timesteps
     out = run_dir / "comparison"
     write_json(out / "report.json", report)
@@ -217,7 +212,7 @@ def main(argv: list[str] | None = None) -> int:
         save_figure(out / name, fig)
     print(
         f"\n{model.num_timesteps} steps; {cfg.compare_episodes} paired episodes "
-        f"(tuned-fixed = {tuned.name}):\n"
+        f"(tuned-fixed = {report['tuned_fixed']}):\n"
     )
     print(table)
     print(f"run directory: {run_dir}")

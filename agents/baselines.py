@@ -110,6 +110,38 @@ def tuned_fixed(sm_interval_h: float, rebuild_years: float | None) -> RulePolicy
     return RulePolicy(label, sm_interval_h=sm_interval_h, rebuild_interval_h=rebuild)
 
 
+@dataclass(frozen=True)
+class IntervalPolicy:
+    """For ``hislo/StrutMaintenanceInterval-v0``: always the same SM interval.
+
+    :param name: label in reports.
+    :param interval_h: the interval to choose (must be one of the env's ``sm_intervals_h``).
+    :param intervals_h: the env's interval set, in action order.
+    """
+
+    name: str
+    interval_h: float
+    intervals_h: tuple[float, ...] = (20, 30, 40, 60, 80)
+
+    def __post_init__(self) -> None:
+        if self.interval_h not in self.intervals_h:
+            raise ValueError(
+                f"interval {self.interval_h} h is not in the env's set {self.intervals_h}"
+            )
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: object = None,
+        episode_start: object = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, object]:
+        """The index of ``interval_h`` for every observation."""
+        a = self.intervals_h.index(self.interval_h)
+        obs = np.asarray(observation)
+        return (np.array(a) if obs.ndim == 1 else np.full(len(obs), a)), None
+
+
 BASELINES = {
     "fixed-sm-40": fixed_sm_40,
     "do-nothing": do_nothing,

@@ -677,12 +677,12 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     policies = {}
     for spec in specs:
         try:
-            name, policy = load_policy(spec, env_kwargs)
+            name, policy = load_policy(spec, env_kwargs, args.env_id)
         except ValueError as e:
             raise HisloInputError(f"--policy {spec}: {e}") from e
         policies[name] = policy
     try:
-        report, traces = evaluate(policies, args.episodes, args.seed, env_kwargs)
+        report, traces = evaluate(policies, args.episodes, args.seed, env_kwargs, args.env_id)
     except ValueError as e:
         raise HisloInputError(str(e)) from e
     out = Path(args.out)
@@ -725,6 +725,15 @@ def _add_evaluate(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--episodes", type=_positive_int, default=30, help="paired episodes")
     p.add_argument("--seed", type=int, default=1000, help="seed of the first episode")
     p.add_argument("--env-config", type=Path, help="env kwargs YAML (default: env defaults)")
+    p.add_argument(
+        "--env-id",
+        default="hislo.envs:hislo/StrutMaintenance-v0",
+        choices=(
+            "hislo.envs:hislo/StrutMaintenance-v0",
+            "hislo.envs:hislo/StrutMaintenanceInterval-v0",
+        ),
+        help="environment (a trained model must match the one it was trained on)",
+    )
     p.add_argument("--out", type=Path, required=True, metavar="DIR")
     p.add_argument("--json", action="store_true", help="print the report as one JSON object")
     p.set_defaults(handler=_cmd_evaluate)
@@ -739,6 +748,8 @@ def _cmd_loop(args: argparse.Namespace) -> int:
     from hislo.sims.loop_report import loop_markdown, residual_figure
     from hislo.sims.loop_series import run_series_loop
 
+    if args.kind == "runs":
+        return _loop_runs(args)
     if args.input is None or args.output is None:
         raise HisloInputError("--kind series needs --input COL and --output COL")
     series = read_series(args.data, args.input, args.output, args.fs, args.remove_mean)
@@ -754,14 +765,46 @@ def _cmd_loop(args: argparse.Namespace) -> int:
     declared, final = report.pop("_models")
     report = {"kind": "series", "data": str(args.data), **report}
     fig = residual_figure(series, fit, declared, final)
+    markdown = loop_markdown(report)  # everything is built before anything is written
     out = Path(args.out)
     write_json(out / "report.json", report)
-    write_text(out / "report.md", loop_markdown(report))
+    write_text(out / "report.md", markdown)
     save_figure(out / "residual.png", fig)
     if args.json:
         _print_json(report)
         return 0
-    print(loop_markdown(report))
+    print(markdown)
+    print(f"wrote {out / 'report.json'}, report.md, residual.png")
+    return 0
+
+
+def _loop_runs(args: argparse.Namespace) -> int:
+    import warnings
+
+    from hislo.sims.hislo_runs import read_hislo_runs
+    from hislo.sims.io import save_figure, write_json, write_text
+    from hislo.sims.loop_report import loop_markdown, runs_figure
+    from hislo.sims.loop_runs import run_runs_loop
+
+    runs = read_hislo_runs(args.data)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            report = run_runs_loop(runs, seed=args.seed)
+    except ValueError as e:
+        raise HisloInputError(str(e)) from e
+    before, after = report.pop("_predictions")
+    report = {"kind": "runs", "data": str(args.data), **report}
+    fig = runs_figure(runs, report, before, after)
+    markdown = loop_markdown(report)  # everything is built before anything is written
+    out = Path(args.out)
+    write_json(out / "report.json", report)
+    write_text(out / "report.md", markdown)
+    save_figure(out / "residual.png", fig)
+    if args.json:
+        _print_json(report)
+        return 0
+    print(markdown)
     print(f"wrote {out / 'report.json'}, report.md, residual.png")
     return 0
 
@@ -779,10 +822,12 @@ def _add_loop(sub: argparse._SubParsersAction) -> None:
     p.add_argument("data", type=Path, metavar="DATA", help="CSV file")
     p.add_argument(
         "--kind",
-        choices=("series",),
+        choices=("series", "runs"),
         required=True,
-        help="kind of data (series; runs and log are not available yet)",
+        help="kind of data: series, or runs (the data/source/hislo-runs.csv schema); log is "
+        "not available yet",
     )
+    p.add_argument("--seed", type=int, default=0, help="seed of the held-out 25 %% (runs)")
     p.add_argument("--input", metavar="COL", help="input column (series)")
     p.add_argument("--output", metavar="COL", help="output column (series)")
     p.add_argument(

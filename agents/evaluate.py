@@ -19,13 +19,14 @@ from scipy import stats
 import hislo.envs  # noqa: F401  (registers the environments)
 from hislo.agents.baselines import (
     BASELINES,
+    IntervalPolicy,
     MaintenancePolicy,
-    RulePolicy,
     fixed_sm_40,
     tuned_fixed,
 )
 
 ENV_ID = "hislo.envs:hislo/StrutMaintenance-v0"
+INTERVAL_ENV_ID = "hislo.envs:hislo/StrutMaintenanceInterval-v0"
 METRICS = (
     "total_cost",
     "money_cost",
@@ -152,9 +153,35 @@ def paired(episodes: list[Episode], reference: list[Episode]) -> dict[str, dict[
     return out
 
 
-def make_env(env_kwargs: dict[str, Any] | None = None) -> gym.Env:
+def make_env(env_kwargs: dict[str, Any] | None = None, env_id: str = ENV_ID) -> gym.Env:
     """The evaluation environment."""
-    return gym.make(ENV_ID, **(env_kwargs or {}))
+    return gym.make(env_id, **(env_kwargs or {}))
+
+
+def is_interval_env(env_id: str) -> bool:
+    """Whether ``env_id`` is the SM-interval framing."""
+    return env_id.endswith("StrutMaintenanceInterval-v0")
+
+
+def baselines_for(
+    env_id: str, env_kwargs: dict[str, Any] | None = None
+) -> dict[str, MaintenancePolicy]:
+    """fixed-sm-40 and the other simple baselines, in the action terms of ``env_id``."""
+    if is_interval_env(env_id):
+        intervals = tuple(
+            float(i) for i in (env_kwargs or {}).get("sm_intervals_h", (20, 30, 40, 60, 80))
+        )
+        return {
+            "fixed-sm-40": IntervalPolicy("fixed-sm-40", 40.0, intervals),
+            "longest-interval": IntervalPolicy(
+                f"fixed-sm-{max(intervals):g}", max(intervals), intervals
+            ),
+        }
+    return {
+        "fixed-sm-40": fixed_sm_40(),
+        "do-nothing": BASELINES["do-nothing"](),
+        "condition-based": BASELINES["condition-based"](),
+    }
 
 
 def tune_fixed(
@@ -163,14 +190,28 @@ def tune_fixed(
     seed: int = 100_000,
     sm_grid_h: tuple[float, ...] = (20, 40, 80, 160),
     rebuild_grid_y: tuple[float | None, ...] = (None, 4.0, 5.5),
-) -> tuple[RulePolicy, list[dict[str, Any]]]:
+    env_id: str = ENV_ID,
+) -> tuple[MaintenancePolicy, list[dict[str, Any]]]:
     """The best fixed schedule (SM interval x rebuild age) by mean total cost in simulation.
 
     Uses seeds from ``seed`` upward, apart from the evaluation seeds, so the choice is not fitted
     to the episodes it is judged on.
     """
-    env = make_env(env_kwargs)
+    env = make_env(env_kwargs, env_id)
     table: list[dict[str, Any]] = []
+    if is_interval_env(env_id):
+        # The interval framing rebuilds by rule: the grid is the interval set itself.
+        intervals = tuple(
+            float(i) for i in (env_kwargs or {}).get("sm_intervals_h", (20, 30, 40, 60, 80))
+        )
+        for sm in intervals:
+            p = IntervalPolicy(f"tuned-fixed (SM {sm:g} h)", sm, intervals)
+            costs = [run_episode(env, p, seed + i).total_cost for i in range(episodes)]
+            table.append({"sm_interval_h": sm, "mean_total_cost": float(np.mean(costs))})
+        best = min(table, key=lambda r: float(r["mean_total_cost"]))
+        return IntervalPolicy(
+            f"tuned-fixed (SM {best['sm_interval_h']:g} h)", best["sm_interval_h"], intervals
+        ), table
     for sm, rb in itertools.product(sm_grid_h, rebuild_grid_y):
         policy = tuned_fixed(sm, rb)
         costs = [run_episode(env, policy, seed + i).total_cost for i in range(episodes)]
@@ -186,16 +227,18 @@ def evaluate(
     episodes: int,
     seed: int,
     env_kwargs: dict[str, Any] | None = None,
+    env_id: str = ENV_ID,
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """Every policy on the same ``episodes`` seeds; returns (report, traces of episode 0)."""
     if episodes < 2:
         raise ValueError(f"`episodes` must be at least 2 for confidence intervals, got {episodes}")
-    env = make_env(env_kwargs)
+    env = make_env(env_kwargs, env_id)
     runs = {
         name: [run_episode(env, p, seed + i, keep_trace=(i == 0)) for i in range(episodes)]
         for name, p in policies.items()
     }
     report: dict[str, Any] = {
+        "env_id": env_id,
         "episodes": episodes,
         "seed": seed,
         "env_kwargs": env_kwargs or {},
@@ -270,15 +313,21 @@ def figures(report: dict[str, Any], traces: dict[str, Any]) -> list[tuple[str, A
 
 
 def load_policy(
-    spec: str, env_kwargs: dict[str, Any] | None = None
+    spec: str, env_kwargs: dict[str, Any] | None = None, env_id: str = ENV_ID
 ) -> tuple[str, MaintenancePolicy]:
-    """A baseline by name, or a trained SB3 model (``.zip`` or a run directory)."""
-    if spec in BASELINES:
-        policy = BASELINES[spec]()
-        return policy.name if isinstance(policy, RulePolicy) else spec, policy
+    """A baseline by name (in ``env_id``'s action terms), or a trained SB3 model (``.zip`` or a
+    run directory)."""
+    simple = baselines_for(env_id, env_kwargs)
+    if spec in simple:
+        return spec, simple[spec]
     if spec == "tuned-fixed":
-        best, _ = tune_fixed(env_kwargs)
+        best, _ = tune_fixed(env_kwargs, env_id=env_id)
         return "tuned-fixed", best
+    if spec in BASELINES:
+        raise ValueError(
+            f"baseline {spec!r} does not apply to {env_id}; use one of "
+            f"{', '.join([*simple, 'tuned-fixed'])}"
+        )
     from hislo.agents.sb3_policy import load_sb3_policy
 
     return load_sb3_policy(Path(spec))

@@ -35,10 +35,11 @@ def loop_markdown(report: dict[str, Any]) -> str:
     if not report["effects_added"]:
         lines.append("None: no candidate effect is supported by the fit part (no false discovery).")
     for e in report["effects_added"]:
-        params = ", ".join(
-            f"{k} = {v:.4g} (95 % {lo:.3g}..{hi:.3g})"
-            for (k, v), (lo, hi) in zip(e["params"].items(), e["ci95"].values(), strict=True)
-        )
+        parts = []
+        for k, v in e["params"].items():
+            ci = e["ci95"].get(k)
+            parts.append(f"{k} = {v:.4g}" + (f" (95 % {ci[0]:.3g}..{ci[1]:.3g})" if ci else ""))
+        params = ", ".join(parts)
         lines.append(f"- **{e['name']}**: {e['evidence']}; {params}")
     lines += [
         "",
@@ -64,5 +65,30 @@ def residual_figure(series: Any, fit: slice, declared: Any, final: Any) -> Any:
         axis.set_ylabel(f"residual ({label})")
         axis.grid(alpha=0.3)
     ax[1].set_xlabel("time s (fit part)")
+    fig.tight_layout()
+    return fig
+
+
+def runs_figure(runs: Any, report: dict[str, Any], before: np.ndarray, after: np.ndarray) -> Any:
+    """Residual of every run against its age (or row), before and after."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    measured = runs.table["rms_vertical"].to_numpy()
+    x = runs.table["age_y"].to_numpy() if "age_y" in runs.table else np.arange(len(measured))
+    test = np.zeros(len(measured), dtype=bool)
+    test[report["test_rows"]] = True
+    fig, ax = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    for axis, pred, label in ((ax[0], before, "declared model"), (ax[1], after, "with effects")):
+        axis.plot(x[~test], (measured - pred)[~test], "o", ms=4, label="fit rows")
+        axis.plot(x[test], (measured - pred)[test], "s", ms=5, mfc="none", label="test rows")
+        axis.axhline(0, color="0.5", lw=0.8)
+        axis.set_xlabel("age_y")
+        axis.set_title(label)
+        axis.grid(alpha=0.3)
+    ax[0].set_ylabel("seat RMS residual m/s²")
+    ax[0].legend(fontsize=8)
     fig.tight_layout()
     return fig

@@ -1,0 +1,315 @@
+"""Closed loop on a table of HISLO runs: seat RMS measured against strut settings.
+
+Declared model: the MuJoCo truck with ``linear`` struts; each run's seat RMS is the truck's
+unweighted vertical RMS for its four struts, times one level factor fitted on the fit rows (the
+truck is calibrated to a new truck, not to any one data set).
+
+Candidate effects, each re-simulating the truck with one extra parameter fitted on the fit rows:
+
+- ``temperature_stiffness[col]``: strut rates scale as ``(T_ref / T)^g`` for a temperature column
+  (P0 V0 = m R T: warm gas is soft; the gas law says g = 1); Celsius is taken as such below 150;
+- ``payload_stiffness[col]``: strut rates scale as ``(W / W_ref)^g`` for a load column (eq 3.19);
+- ``other_component_ageing[col]``: the cab-mount and seat damping fall as ``exp(-g * age)`` for an
+  age column: something in the truck other than the struts ageing;
+- ``generic``: when nothing named explains the residual, a sparse regression (PySINDy STLSQ) of the
+  residual on the numeric columns and their squares, naming the terms.
+
+A candidate is added when it lowers BIC on the fit rows by more than ``BIC_MARGIN``; the error is
+reported on the held-out rows (a seeded 25 % unless rows are given).
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy import optimize, stats
+
+from hislo.sims.hislo_runs import REQUIRED, HisloRuns
+from hislo.sims.struts import StrutParameters
+from hislo.sims.truck import Truck
+from hislo.sims.truck_config import TruckConfig
+
+BIC_MARGIN = 6.0
+_TEMPERATURE = re.compile(r"(^|_)(t|temp|temperature)(_|$)", re.IGNORECASE)
+_PAYLOAD = re.compile(r"(^|_)(load|payload|mass|weight)(_|$)", re.IGNORECASE)
+_AGE = re.compile(r"(^|_)(age|age_y|years|hours|age_h)(_|$)", re.IGNORECASE)
+
+Simulator = Callable[[np.ndarray, float], np.ndarray]
+"""(row indices, effect parameter) -> simulated seat RMS of those rows."""
+
+
+@dataclass
+class RunsEffect:
+    """A named effect: how the truck is re-simulated for a parameter value."""
+
+    name: str
+    simulate: Simulator
+    bounds: tuple[float, float]
+
+
+def _simulate_rms(truck: Truck, struts: list[StrutParameters]) -> np.ndarray:
+    response = truck.simulate(struts)
+    return response.all_metrics(truck.config.load.window_s)["rms_vertical"]
+
+
+def candidate_effects(
+    runs: HisloRuns, truck: Truck, base_struts: list[StrutParameters]
+) -> list[RunsEffect]:
+    """The effect library for the columns this table has."""
+    table = runs.table
+    effects: list[RunsEffect] = []
+    for col in [*runs.covariates, "age_y"]:
+        values = table[col].to_numpy(dtype=np.float64)
+        if np.ptp(values) == 0:
+            continue
+        if _TEMPERATURE.search(col):
+            kelvin = values + 273.15 if values.max() < 150 else values
+            t_ref = float(np.mean(kelvin))
+
+            def sim_t(rows: np.ndarray, g: float, k=kelvin, tr=t_ref) -> np.ndarray:
+                return _simulate_rms(
+                    truck,
+                    [
+                        StrutParameters(
+                            base_struts[i].k_n_per_m * (tr / k[i]) ** g, base_struts[i].c_n_s_per_m
+                        )
+                        for i in rows
+                    ],
+                )
+
+            effects.append(RunsEffect(f"temperature_stiffness[{col}]", sim_t, (-1.0, 4.0)))
+        if _PAYLOAD.search(col) and values.min() > 0:
+            w_ref = float(np.mean(values))
+
+            def sim_w(rows: np.ndarray, g: float, w=values, wr=w_ref) -> np.ndarray:
+                return _simulate_rms(
+                    truck,
+                    [
+                        StrutParameters(
+                            base_struts[i].k_n_per_m * (w[i] / wr) ** g, base_struts[i].c_n_s_per_m
+                        )
+                        for i in rows
+                    ],
+                )
+
+            effects.append(RunsEffect(f"payload_stiffness[{col}]", sim_w, (-1.0, 4.0)))
+        if _AGE.search(col):
+            effects.append(
+                RunsEffect(
+                    f"other_component_ageing[{col}]",
+                    _component_ageing(truck.config, base_struts, values),
+                    (0.0, 1.0),
+                )
+            )
+    return effects
+
+
+def _component_ageing(
+    config: TruckConfig, struts: list[StrutParameters], age: np.ndarray
+) -> Simulator:
+    def sim(rows: np.ndarray, g: float) -> np.ndarray:
+        out = np.empty(len(rows))
+        for a in np.unique(age[rows]):
+            pick = rows[age[rows] == a]
+            f = float(np.exp(-g * a))
+            cab = config.cab.model_copy(
+                update={
+                    "c_heave_n_s_per_m": config.cab.c_heave_n_s_per_m * f,
+                    "c_pitch_n_m_s_per_rad": config.cab.c_pitch_n_m_s_per_rad * f,
+                    "c_roll_n_m_s_per_rad": config.cab.c_roll_n_m_s_per_rad * f,
+                    "c_seat_n_s_per_m": config.cab.c_seat_n_s_per_m * f,
+                }
+            )
+            truck = Truck(config.model_copy(update={"cab": cab}))
+            out[np.searchsorted(rows, pick)] = _simulate_rms(truck, [struts[i] for i in pick])
+        return out
+
+    return sim
+
+
+def _bic(resid: np.ndarray, p: int) -> float:
+    n = len(resid)
+    return float(n * np.log(max(float(resid @ resid), 1e-300) / n) + p * np.log(n))
+
+
+def _level(sim: np.ndarray, measured: np.ndarray) -> float:
+    return float(sim @ measured / (sim @ sim))
+
+
+def _errors(pred: np.ndarray, measured: np.ndarray) -> dict[str, float]:
+    rmse = float(np.sqrt(np.mean((pred - measured) ** 2)))
+    std = float(np.std(measured))
+    return {"rmse": rmse, "nrmse": rmse / std if std > 0 else float("inf")}
+
+
+def diagnose(
+    runs: HisloRuns, rows: np.ndarray, resid: np.ndarray, pred: np.ndarray
+) -> list[dict[str, Any]]:
+    """Residual against every numeric column, a RESET test, group differences."""
+    table = runs.table.iloc[rows]
+    out = []
+    for col in [c for c in table.columns if c not in ("run_id", "rms_vertical", "rms_fore_aft")]:
+        x = table[col].to_numpy(dtype=np.float64)
+        if np.ptp(x) == 0:
+            continue
+        r, p = stats.pearsonr(x, resid)
+        out.append(_row(f"corr_residual_{col}", float(r), float(p)))
+        groups = [resid[x == v] for v in np.unique(x)]
+        if 2 <= len(groups) <= 10 and all(len(g) >= 2 for g in groups):
+            f, p = stats.f_oneway(*groups)
+            out.append(_row(f"anova_residual_by_{col}", float(f), float(p)))
+    aug = np.column_stack([np.ones_like(pred), pred, pred**2, pred**3])
+    coef, *_ = np.linalg.lstsq(aug, resid, rcond=None)
+    rss1 = float(np.sum((resid - aug @ coef) ** 2))
+    rss0 = float(np.sum((resid - resid.mean()) ** 2))
+    df2 = max(len(resid) - 4, 1)
+    f_stat = ((rss0 - rss1) / 3) / (rss1 / df2) if rss1 > 0 else 0.0
+    out.append(_row("reset_f", float(f_stat), float(stats.f.sf(f_stat, 3, df2))))
+    return out
+
+
+def _row(test: str, statistic: float, p: float) -> dict[str, Any]:
+    return {
+        "test": test,
+        "statistic": statistic,
+        "p_value": p,
+        "verdict": "structure" if p < 0.01 else "no significant structure",
+    }
+
+
+def split_rows(
+    n: int, seed: int, test_rows: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Fit and test rows: the given test rows, or a seeded 25 % of the rows."""
+    if test_rows is None:
+        rng = np.random.default_rng(seed)
+        test_rows = np.sort(rng.choice(n, size=max(1, round(0.25 * n)), replace=False))
+    fit_rows = np.setdiff1d(np.arange(n), test_rows)
+    return fit_rows, np.asarray(test_rows)
+
+
+def run_runs_loop(runs: HisloRuns, seed: int = 0, truck: Truck | None = None) -> dict[str, Any]:
+    """The loop on a runs table; returns the report."""
+    truck = truck or Truck(TruckConfig(strut_model="linear"))
+    measured = runs.table["rms_vertical"].to_numpy(dtype=np.float64)
+    n = len(measured)
+    if n < 8:
+        raise ValueError(f"{runs.source}: {n} runs; at least 8 are needed to fit and hold out")
+    fit, test = split_rows(n, seed)
+    struts = runs.struts()
+    base = _simulate_rms(truck, struts)
+    level = _level(base[fit], measured[fit])
+    pred = level * base
+    before = _errors(pred[test], measured[test])
+    diagnostics = diagnose(runs, fit, measured[fit] - pred[fit], pred[fit])
+    bic_now = _bic(measured[fit] - pred[fit], 1)
+    added: list[dict[str, Any]] = []
+    best_pred = pred
+    scored = []
+    for effect in candidate_effects(runs, truck, struts):
+
+        def loss(g: float, eff: RunsEffect = effect) -> float:
+            sim = eff.simulate(fit, g)
+            return float(np.sum((measured[fit] - _level(sim, measured[fit]) * sim) ** 2))
+
+        sol = optimize.minimize_scalar(
+            loss, bounds=effect.bounds, method="bounded", options={"xatol": 1e-3, "maxiter": 25}
+        )
+        g = float(sol.x)
+        sim_fit = effect.simulate(fit, g)
+        lvl = _level(sim_fit, measured[fit])
+        d_bic = _bic(measured[fit] - lvl * sim_fit, 2) - bic_now
+        scored.append((d_bic, effect, g, lvl))
+    supported = [s for s in scored if s[0] < -BIC_MARGIN]
+    if supported:
+        d_bic, effect, g, lvl = min(supported, key=lambda s: s[0])
+        all_rows = np.arange(n)
+        best_pred = lvl * effect.simulate(all_rows, g)
+        added.append(
+            {
+                "name": effect.name,
+                "evidence": f"BIC {d_bic:+.1f} on the fit rows",
+                "params": {"exponent_or_rate": g, "level": lvl},
+                "ci95": _profile_ci(effect, fit, measured, g),
+            }
+        )
+    else:
+        generic = _generic(runs, fit, measured[fit] - pred[fit])
+        if generic is not None:
+            name, design_all = generic
+            coef, *_ = np.linalg.lstsq(design_all[fit], measured[fit] - pred[fit], rcond=None)
+            resid = measured[fit] - pred[fit] - design_all[fit] @ coef
+            d_bic = _bic(resid, 1 + design_all.shape[1]) - bic_now
+            if d_bic < -BIC_MARGIN:
+                best_pred = pred + design_all @ coef
+                added.append(
+                    {
+                        "name": name,
+                        "evidence": f"BIC {d_bic:+.1f} on the fit rows",
+                        "params": {f"beta_{i}": float(c) for i, c in enumerate(coef)},
+                        "ci95": {},
+                    }
+                )
+    after = _errors(best_pred[test], measured[test])
+    diag_after = diagnose(runs, fit, measured[fit] - best_pred[fit], best_pred[fit])
+    return {
+        "declared_model": "MuJoCo truck with linear struts (k, c per strut), one level factor",
+        "n_fit": len(fit),
+        "n_test": len(test),
+        "test_rows": test.tolist(),
+        "before": {**before, "params": {"level": level}},
+        "diagnostics": diagnostics,
+        "candidates": [{"name": e.name, "delta_bic": d, "parameter": g} for d, e, g, _ in scored],
+        "effects_added": added,
+        "after": {**after, "params": added[0]["params"] if added else {"level": level}},
+        "diagnostics_after": diag_after,
+        "residual_structure_left": any(d["verdict"] == "structure" for d in diag_after),
+        "_predictions": (pred, best_pred),
+    }
+
+
+def _profile_ci(
+    effect: RunsEffect, fit: np.ndarray, measured: np.ndarray, g: float
+) -> dict[str, list[float]]:
+    """95 % interval of the effect parameter from the residual sum of squares (F profile)."""
+    lo, hi = effect.bounds
+    half = 0.15 * (hi - lo)
+    grid = np.linspace(max(lo, g - half), min(hi, g + half), 13)
+    rss = []
+    for x in grid:
+        sim = effect.simulate(fit, x)
+        rss.append(float(np.sum((measured[fit] - _level(sim, measured[fit]) * sim) ** 2)))
+    rss_arr = np.array(rss)
+    n = len(fit)
+    limit = rss_arr.min() * (1 + stats.f.ppf(0.95, 1, max(n - 2, 1)) / max(n - 2, 1))
+    inside = grid[rss_arr <= limit]
+    return {
+        "exponent_or_rate": [float(inside.min()), float(inside.max())] if len(inside) else [g, g]
+    }
+
+
+def _generic(runs: HisloRuns, fit: np.ndarray, resid: np.ndarray) -> tuple[str, np.ndarray] | None:
+    import pysindy as ps
+
+    table = runs.table
+    cols = [c for c in table.columns if c not in REQUIRED or c == "age_y"]
+    cols = [c for c in cols if c != "run_id" and np.ptp(table[c].to_numpy(dtype=float)) > 0]
+    if not cols:
+        return None
+    base = {c: table[c].to_numpy(dtype=np.float64) for c in cols}
+    labels, columns = [], []
+    for c, v in base.items():
+        z = (v - v.mean()) / v.std()
+        labels += [c, f"{c}^2"]
+        columns += [z, z**2]
+    design = np.column_stack(columns)
+    opt = ps.STLSQ(threshold=0.1, alpha=1e-2)
+    opt.fit(design[fit], resid / (np.std(resid) or 1.0))
+    chosen = np.flatnonzero(np.abs(np.asarray(opt.coef_).ravel()) > 0)
+    if not len(chosen):
+        return None
+    return ("generic: " + " + ".join(labels[j] for j in chosen), design[:, chosen])

@@ -1,0 +1,90 @@
+"""train.py smoke test (TensorBoard events, a model that loads and acts, resume keeps the step
+counter, a mistyped key fails with its name) and the evaluation's determinism."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from tests.conftest import REPO
+
+SMOKE = """name: smoke
+env_id: {env_id}
+env_kwargs: {{horizon_h: 400}}
+n_envs: 2
+n_timesteps: 2048
+n_steps: 256
+batch_size: 128
+n_epochs: 1
+eval_freq: 1024
+eval_episodes: 1
+checkpoint_freq: 1024
+compare_episodes: 2
+"""
+
+
+def train(*args: str, check: bool = True) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, str(REPO / "train.py"), *args],
+        capture_output=True,
+        text=True,
+        check=check,
+        timeout=600,
+        cwd=REPO,
+    )
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "env_id",
+    ["hislo.envs:hislo/StrutMaintenanceInterval-v0", "hislo.envs:hislo/StrutMaintenance-v0"],
+)
+def test_training_smoke_and_resume(tmp_path, env_id) -> None:
+    from stable_baselines3 import PPO
+
+    cfg = tmp_path / "smoke.yaml"
+    cfg.write_text(SMOKE.format(env_id=env_id))
+    run_dir = tmp_path / "run"
+    res = train("--config", str(cfg), "--run-dir", str(run_dir))
+    assert "paired episodes" in res.stdout
+    assert list(run_dir.glob("ppo_*/events.out.tfevents.*"))
+    for name in ("best_model.zip", "vecnormalize.pkl", "config.yaml", "command.txt"):
+        assert (run_dir / name).exists(), name
+    report = json.loads((run_dir / "comparison" / "report.json").read_text())
+    assert "fixed-sm-40" in report["policies"] and "paired_vs_fixed_sm_40" in report
+    model = PPO.load(run_dir / "best_model.zip", device="cpu")
+    action, _ = model.predict(model.observation_space.sample(), deterministic=True)
+    assert model.action_space.contains(int(action))
+    train("--config", str(cfg), "--resume", str(run_dir), "--total-timesteps", "3072")
+    steps = sorted(int(p.stem.split("_")[1]) for p in (run_dir / "checkpoints").glob("ppo_*.zip"))
+    assert steps[-1] == 3072 and 2048 in steps
+
+
+def test_mistyped_config_key_fails_naming_it(tmp_path) -> None:
+    cfg = tmp_path / "bad.yaml"
+    cfg.write_text("n_timestep: 100\n")
+    res = train("--config", str(cfg), check=False)
+    assert res.returncode == 2 and "`n_timestep`" in res.stderr
+
+
+def test_shipped_configs_validate() -> None:
+    from hislo.agents.ppo_config import load_ppo_config
+
+    for name in ("ppo.yaml", "ppo-shift.yaml"):
+        cfg = load_ppo_config(REPO / "configs" / name)
+        assert cfg.n_timesteps > 0 and cfg.compare_episodes == 30
+
+
+def test_evaluation_is_deterministic_under_a_seed() -> None:
+    from hislo.agents.baselines import do_nothing, fixed_sm_40
+    from hislo.agents.evaluate import evaluate
+
+    policies = {"fixed-sm-40": fixed_sm_40(), "do-nothing": do_nothing()}
+    one, _ = evaluate(policies, 3, 5, {"horizon_h": 400})
+    two, _ = evaluate(policies, 3, 5, {"horizon_h": 400})
+    assert one == two
+    paired = one["paired_vs_fixed_sm_40"]["do-nothing"]["total_cost"]
+    assert paired["mean_difference"] > 0  # letting struts fail costs more
