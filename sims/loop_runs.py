@@ -275,21 +275,29 @@ def run_runs_loop(runs: HisloRuns, seed: int = 0, truck: Truck | None = None) ->
 def _profile_ci(
     effect: RunsEffect, fit: np.ndarray, measured: np.ndarray, g: float
 ) -> dict[str, list[float]]:
-    """95 % interval of the effect parameter from the residual sum of squares (F profile)."""
-    lo, hi = effect.bounds
-    half = 0.15 * (hi - lo)
-    grid = np.linspace(max(lo, g - half), min(hi, g + half), 13)
-    rss = []
-    for x in grid:
+    """95 % interval of the effect parameter by profiling the residual sum of squares:
+    where it rises by the F(1, n-2) quantile (root finding on each side of the optimum)."""
+
+    def rss(x: float) -> float:
         sim = effect.simulate(fit, x)
-        rss.append(float(np.sum((measured[fit] - _level(sim, measured[fit]) * sim) ** 2)))
-    rss_arr = np.array(rss)
+        return float(np.sum((measured[fit] - _level(sim, measured[fit]) * sim) ** 2))
+
     n = len(fit)
-    limit = rss_arr.min() * (1 + stats.f.ppf(0.95, 1, max(n - 2, 1)) / max(n - 2, 1))
-    inside = grid[rss_arr <= limit]
-    return {
-        "exponent_or_rate": [float(inside.min()), float(inside.max())] if len(inside) else [g, g]
-    }
+    limit = rss(g) * (1 + stats.f.ppf(0.95, 1, max(n - 2, 1)) / max(n - 2, 1))
+    lo, hi = effect.bounds
+    ends = []
+    for edge in (lo, hi):
+        if rss(edge) <= limit:
+            ends.append(edge)  # the data do not bound it on this side
+        else:
+            ends.append(
+                float(
+                    optimize.brentq(
+                        lambda x: rss(x) - limit, *sorted((g, edge)), xtol=1e-3 * (hi - lo)
+                    )
+                )
+            )
+    return {"exponent_or_rate": [min(ends), max(ends)]}
 
 
 def _generic(runs: HisloRuns, fit: np.ndarray, resid: np.ndarray) -> tuple[str, np.ndarray] | None:
