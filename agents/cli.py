@@ -740,12 +740,29 @@ def _add_evaluate(sub: argparse._SubParsersAction) -> None:
 
 
 # -- loop --------------------------------------------------------------------------------------
+def _write_loop_report(args: argparse.Namespace, report: dict[str, Any], fig: Any) -> int:
+    """Write report.json, report.md and residual.png (all built first), print or --json."""
+    from hislo.sims.io import save_figure, write_json, write_text
+    from hislo.sims.loop_report import loop_markdown
+
+    markdown = loop_markdown(report)  # everything is built before anything is written
+    out = Path(args.out)
+    write_json(out / "report.json", report)
+    write_text(out / "report.md", markdown)
+    save_figure(out / "residual.png", fig)
+    if args.json:
+        _print_json(report)
+        return 0
+    print(markdown)
+    print(f"wrote {out / 'report.json'}, report.md, residual.png")
+    return 0
+
+
 def _cmd_loop(args: argparse.Namespace) -> int:
     import warnings
 
-    from hislo.sims.io import save_figure, write_json, write_text
     from hislo.sims.loop_data import parse_slice, read_series, series_parts
-    from hislo.sims.loop_report import loop_markdown, residual_figure
+    from hislo.sims.loop_report import residual_figure
     from hislo.sims.loop_series import run_series_loop
 
     if args.kind == "runs":
@@ -765,25 +782,14 @@ def _cmd_loop(args: argparse.Namespace) -> int:
     declared, final = report.pop("_models")
     report = {"kind": "series", "data": str(args.data), **report}
     fig = residual_figure(series, fit, declared, final)
-    markdown = loop_markdown(report)  # everything is built before anything is written
-    out = Path(args.out)
-    write_json(out / "report.json", report)
-    write_text(out / "report.md", markdown)
-    save_figure(out / "residual.png", fig)
-    if args.json:
-        _print_json(report)
-        return 0
-    print(markdown)
-    print(f"wrote {out / 'report.json'}, report.md, residual.png")
-    return 0
+    return _write_loop_report(args, report, fig)
 
 
 def _loop_runs(args: argparse.Namespace) -> int:
     import warnings
 
     from hislo.sims.hislo_runs import read_hislo_runs
-    from hislo.sims.io import save_figure, write_json, write_text
-    from hislo.sims.loop_report import loop_markdown, runs_figure
+    from hislo.sims.loop_report import runs_figure
     from hislo.sims.loop_runs import run_runs_loop
 
     runs = read_hislo_runs(args.data)
@@ -796,17 +802,7 @@ def _loop_runs(args: argparse.Namespace) -> int:
     before, after = report.pop("_predictions")
     report = {"kind": "runs", "data": str(args.data), **report}
     fig = runs_figure(runs, report, before, after)
-    markdown = loop_markdown(report)  # everything is built before anything is written
-    out = Path(args.out)
-    write_json(out / "report.json", report)
-    write_text(out / "report.md", markdown)
-    save_figure(out / "residual.png", fig)
-    if args.json:
-        _print_json(report)
-        return 0
-    print(markdown)
-    print(f"wrote {out / 'report.json'}, report.md, residual.png")
-    return 0
+    return _write_loop_report(args, report, fig)
 
 
 def _add_loop(sub: argparse._SubParsersAction) -> None:
