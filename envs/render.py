@@ -40,3 +40,22 @@ def history_chart(
     frame = np.asarray(fig.canvas.buffer_rgba())[:, :, :3].copy()  # type: ignore[attr-defined]
     plt.close(fig)
     return frame
+
+
+def with_truck_frame(chart: np.ndarray, truck: object, pi: float) -> np.ndarray:
+    """The chart with a frame of the truck (struts at this PI, 1 s into a pass) below it, where
+    OpenGL is available (``MUJOCO_GL=egl`` or ``osmesa``); the chart alone otherwise."""
+    from hislo.sims.strut_models import condition_from_pi
+    from hislo.sims.struts import one_to_one
+
+    try:
+        p = float(np.clip(pi, 0.3, 1.0))
+        variant = (
+            one_to_one(p)
+            if truck.config.strut_model == "linear"  # type: ignore[attr-defined]
+            else condition_from_pi(p)
+        )
+        frame = truck.render(variant, at_s=1.0, height=240, width=chart.shape[1])  # type: ignore[attr-defined]
+    except Exception:  # no GL context on this machine: the chart is the whole frame
+        return chart
+    return np.concatenate([chart, frame.astype(np.uint8)], axis=0)

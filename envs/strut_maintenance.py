@@ -281,9 +281,10 @@ class _StrutEnvBase(gym.Env[np.ndarray, np.int64]):
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
             return None
-        from hislo.envs.render import history_chart
+        from hislo.envs.render import history_chart, with_truck_frame
 
-        return history_chart(self._history, self.horizon_h)
+        chart = history_chart(self._history, self.horizon_h)
+        return with_truck_frame(chart, self.sim.truck, self._pi())
 
     # -- shared pieces -------------------------------------------------------------------------
     def _pi(self) -> float:
