@@ -767,6 +767,8 @@ def _cmd_loop(args: argparse.Namespace) -> int:
 
     if args.kind == "runs":
         return _loop_runs(args)
+    if args.kind == "log":
+        return _loop_log(args)
     if args.input is None or args.output is None:
         raise HisloInputError("--kind series needs --input COL and --output COL")
     series = read_series(args.data, args.input, args.output, args.fs, args.remove_mean)
@@ -782,6 +784,26 @@ def _cmd_loop(args: argparse.Namespace) -> int:
     declared, final = report.pop("_models")
     report = {"kind": "series", "data": str(args.data), **report}
     fig = residual_figure(series, fit, declared, final)
+    return _write_loop_report(args, report, fig)
+
+
+def _loop_log(args: argparse.Namespace) -> int:
+    import warnings
+
+    from hislo.sims.loop_log import run_log_loop
+    from hislo.sims.loop_report import log_figure
+    from hislo.sims.strut_log import read_strut_log
+
+    log = read_strut_log(args.data)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            report = run_log_loop(log)
+    except ValueError as e:
+        raise HisloInputError(str(e)) from e
+    before, after, fit_rows, test_rows = report.pop("_predictions")
+    report = {"kind": "log", "data": str(args.data), **report}
+    fig = log_figure(log, before, after, fit_rows, test_rows)
     return _write_loop_report(args, report, fig)
 
 
@@ -818,10 +840,10 @@ def _add_loop(sub: argparse._SubParsersAction) -> None:
     p.add_argument("data", type=Path, metavar="DATA", help="CSV file")
     p.add_argument(
         "--kind",
-        choices=("series", "runs"),
+        choices=("series", "runs", "log"),
         required=True,
-        help="kind of data: series, or runs (the data/source/hislo-runs.csv schema); log is "
-        "not available yet",
+        help="kind of data: series (input/output time series), runs (the "
+        "data/source/hislo-runs.csv schema), log (a strut log, the hislo fit-ageing format)",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the held-out 25 %% (runs)")
     p.add_argument("--input", metavar="COL", help="input column (series)")

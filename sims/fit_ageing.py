@@ -90,6 +90,7 @@ def deterministic_pi(
     log: StrutLog,
     virtual_age_factor: float = 0.0,
     after_action: bool = False,
+    sm_quality_drift: np.ndarray | float = 0.0,
 ) -> np.ndarray:
     """PI at every row of ``log`` for P parameter sets at once.
 
@@ -97,11 +98,15 @@ def deterministic_pi(
     :param log: the events (their ``pi`` column is not used).
     :param virtual_age_factor: Kijima factor q (0: the source's model).
     :param after_action: PI just after each row's action instead of just before it.
+    :param sm_quality_drift: the k-th SM gives back ``csm * (1 + drift * k)`` (0: constant
+        maintenance quality, the source's model).
     :return: array (P, n_rows).
     """
     p = {n: np.atleast_1d(np.asarray(params[n], dtype=np.float64)) for n in FIT_PARAMS}
     P = max(len(v) for v in p.values())
     a, b, c, d, csm, ccm = (np.broadcast_to(p[n], (P,)) for n in FIT_PARAMS)
+    drift = np.broadcast_to(np.asarray(sm_quality_drift, dtype=np.float64), (P,))
+    n_sm = 0
     onset = _shock_onsets(log)
     loss_ageing_base = np.zeros(P)  # type I loss when the current ageing cycle began
     loss_shock_resid = np.zeros(P)  # shock loss left over after repairs
@@ -117,7 +122,8 @@ def deterministic_pi(
                 loss_shock = loss_shock + c * (t - onset[i]) ** d
             out[:, i] = np.maximum(1.0 - loss_ageing - loss_shock, 0.0)
             if ev == "sm":
-                loss_ageing_base = np.maximum(loss_ageing - csm, 0.0)
+                loss_ageing_base = np.maximum(loss_ageing - csm * (1.0 + drift * n_sm), 0.0)
+                n_sm += 1
             elif ev == "cm":
                 from_shock = np.minimum(ccm, loss_shock)
                 loss_shock_resid = loss_shock - from_shock

@@ -7,6 +7,10 @@ from typing import Any
 import numpy as np
 
 
+def _pct(x: float | None) -> str:
+    return "n/a (no spread in the test part)" if x is None else f"{x:.2%}"
+
+
 def loop_markdown(report: dict[str, Any]) -> str:
     """A readable summary of a loop report."""
     b, a = report["before"], report["after"]
@@ -14,13 +18,15 @@ def loop_markdown(report: dict[str, Any]) -> str:
         f"# Closed loop: {report.get('data', '')} ({report['kind']})",
         "",
         f"Declared model: {report['declared_model']}.",
-        f"Fit part {report['n_fit']} samples, test part {report['n_test']} samples (free-run "
-        "simulation errors on the test part).",
+        f"Fit part {report['n_fit']}, test part {report['n_test']} "
+        + ("samples (free-run simulation errors)." if report["kind"] == "series" else
+           "runs (a seeded 25 % held out)." if report["kind"] == "runs" else
+           "measured points (the last quarter of the log's time, forecast)."),
         "",
         "| | RMSE | NRMSE |",
         "|---|---|---|",
-        f"| before | {b['rmse']:.4g} | {b['nrmse']:.2%} |",
-        f"| after | {a['rmse']:.4g} | {a['nrmse']:.2%} |",
+        f"| before | {b['rmse']:.4g} | {_pct(b['nrmse'])} |",
+        f"| after | {a['rmse']:.4g} | {_pct(a['nrmse'])} |",
         "",
         "## Residual of the declared model (fit part)",
         "",
@@ -41,6 +47,8 @@ def loop_markdown(report: dict[str, Any]) -> str:
             parts.append(f"{k} = {v:.4g}" + (f" (95 % {ci[0]:.3g}..{ci[1]:.3g})" if ci else ""))
         params = ", ".join(parts)
         lines.append(f"- **{e['name']}**: {e['evidence']}; {params}")
+    for note in report.get("notes", []):
+        lines += ["", f"Note: {note}."]
     lines += [
         "",
         f"Residual structure left: {'yes' if report['residual_structure_left'] else 'no'}.",
@@ -90,5 +98,33 @@ def runs_figure(runs: Any, report: dict[str, Any], before: np.ndarray, after: np
         axis.grid(alpha=0.3)
     ax[0].set_ylabel("seat RMS residual m/s²")
     ax[0].legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def log_figure(
+    log: Any, before: np.ndarray, after: np.ndarray, fit_rows: np.ndarray, test_rows: np.ndarray
+) -> Any:
+    """Measured PI with the declared and the extended model (fit: replay; test: forecast)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = np.concatenate([fit_rows, test_rows])
+    fig, ax = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
+    ax[0].plot(log.t_h[rows], log.pi[rows], "k.", ms=3, label="measured")
+    ax[0].plot(log.t_h[rows], before[rows], lw=0.8, label="declared")
+    ax[0].plot(log.t_h[rows], after[rows], lw=0.8, label="with effects")
+    ax[0].axvline(log.t_h[test_rows].min(), color="0.5", ls="--", lw=0.8)
+    ax[0].set_ylabel("PI")
+    ax[0].legend(fontsize=8)
+    ax[1].plot(log.t_h[rows], log.pi[rows] - before[rows], ".", ms=3, label="declared")
+    ax[1].plot(log.t_h[rows], log.pi[rows] - after[rows], ".", ms=3, label="with effects")
+    ax[1].axhline(0, color="0.5", lw=0.8)
+    ax[1].set_ylabel("residual")
+    ax[1].set_xlabel("working hours (dashed: start of the forecast)")
+    for a in ax:
+        a.grid(alpha=0.3)
     fig.tight_layout()
     return fig

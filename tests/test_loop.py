@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 from hislo.sims.loop_series import Series, run_series_loop
-from tests.conftest import SHARED
+from tests.conftest import SHARED, TABLE_5_1
 from tests.test_cli import run
 
 N = 6000
@@ -224,3 +224,63 @@ def test_runs_bad_table_exits_2(tmp_path) -> None:
     path.write_text("run_id,age_y\nr1,3\n")
     res = run("loop", str(path), "--kind", "runs", "--out", str(tmp_path / "o"), check=False)
     assert res.returncode == 2 and "missing column(s)" in res.stderr
+
+
+def synthetic_log(beta: float, seed: int, hours: float = 20_000.0, n_shocks: int = 150):
+    """A strut log from the declared model's own replay, shocks a power-law NHPP of shape beta.
+
+    SM every 40 h (the clock restarting at each CM), CM 12 h after each shock, PI measured at
+    every SM with 2e-5 noise.
+    """
+    from hislo.sims.fit_ageing import deterministic_pi
+    from hislo.sims.strut_log import StrutLog
+
+    truth = {"a": 2.2e-7, "b": 2.4, "c": 5e-6, "d": 2.2, "csm": 0.0016, "ccm": 0.0002}
+    rng = np.random.default_rng(seed)
+    eta = hours / n_shocks ** (1 / beta)
+    shocks = eta * np.cumsum(rng.exponential(size=4 * n_shocks)) ** (1 / beta)
+    shocks = shocks[shocks < hours]
+    t, ev, last = [], [], 0.0
+    while True:
+        future = shocks[shocks > last]
+        cm_t = future[0] + 12.0 if len(future) else np.inf
+        if min(last + 40.0, cm_t) > hours:
+            break
+        if cm_t < last + 40.0:
+            t.append(cm_t), ev.append("cm")
+            shocks = shocks[shocks > future[0]]
+        else:
+            t.append(last + 40.0), ev.append("sm")
+        last = t[-1]
+    t_arr, ev_arr = np.array(t), np.array(ev)
+    pi = deterministic_pi(truth, StrutLog(t_arr, ev_arr, np.zeros(len(t)), {}))[0]
+    pi = np.where(ev_arr == "sm", pi + 2e-5 * rng.standard_normal(len(t)), np.nan)
+    return StrutLog(t_arr, ev_arr, pi, {}, "synthetic")
+
+
+def test_log_with_an_age_dependent_shock_rate() -> None:
+    from hislo.sims.loop_log import run_log_loop
+
+    report = run_log_loop(synthetic_log(beta=2.0, seed=2))
+    assert [e["name"] for e in report["effects_added"]] == ["age_dependent_shock_rate"]
+    assert report["effects_added"][0]["params"]["beta"] == pytest.approx(2.0, abs=0.6)
+    assert report["after"]["nrmse"] <= 0.5 * report["before"]["nrmse"]
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_log_without_a_missing_effect_adds_nothing(seed) -> None:
+    from hislo.sims.loop_log import run_log_loop
+
+    report = run_log_loop(synthetic_log(beta=1.0, seed=seed))
+    assert report["effects_added"] == []
+
+
+def test_table_5_1_log_is_too_short_to_conclude(tmp_path) -> None:
+    out = tmp_path / "t51"
+    report = json.loads(
+        run("loop", str(TABLE_5_1), "--kind", "log", "--out", str(out), "--json").stdout
+    )
+    assert report["n_fit"] == 3 and report["n_test"] == 1
+    assert report["effects_added"] == [] and report["after"]["nrmse"] is None
+    assert any("underdetermined" in n for n in report["notes"])
+    assert (out / "report.md").exists()
