@@ -210,6 +210,30 @@ def diagnose(
     return out
 
 
+def _generic(
+    log: StrutLog, fit_rows: np.ndarray, resid: np.ndarray
+) -> tuple[str, np.ndarray] | None:
+    """Sparse regression (PySINDy STLSQ) of the PI residual on the covariates and their squares."""
+    import pysindy as ps
+
+    labels, columns = [], []
+    for name, v in log.covariates.items():
+        if np.ptp(v) == 0:
+            continue
+        z = (v - v.mean()) / v.std()
+        labels += [name, f"{name}^2"]
+        columns += [z, z**2]
+    if not columns:
+        return None
+    design = np.column_stack(columns)
+    opt = ps.STLSQ(threshold=0.1, alpha=1e-2)
+    opt.fit(design[fit_rows], resid / (np.std(resid) or 1.0))
+    chosen = np.flatnonzero(np.abs(np.asarray(opt.coef_).ravel()) > 0)
+    if not len(chosen):
+        return None
+    return "generic: " + " + ".join(labels[j] for j in chosen), design[:, chosen]
+
+
 def _bic(rss: float, n: int, p: int) -> float:
     return n * np.log(max(rss, 1e-300) / n) + p * np.log(n)
 
@@ -291,6 +315,27 @@ def run_log_loop(log: StrutLog) -> dict[str, Any]:
                 }
             )
     after_pred = forecast(log, cut, model)
+    if not added and log.covariates:
+        generic = _generic(log, fit_rows, log.pi[fit_rows] - pred[fit_rows])
+        if generic is not None:
+            name, design = generic
+            coef, *_ = np.linalg.lstsq(
+                design[fit_rows], log.pi[fit_rows] - pred[fit_rows], rcond=None
+            )
+            rss_g = float(
+                np.sum((log.pi[fit_rows] - pred[fit_rows] - design[fit_rows] @ coef) ** 2)
+            )
+            d_bic = _bic(rss_g, n_fit, 6 + design.shape[1]) - _bic(rss, n_fit, 6)
+            if d_bic < -BIC_MARGIN:
+                after_pred = pred + design @ coef
+                added.append(
+                    {
+                        "name": name,
+                        "evidence": f"BIC {d_bic:+.1f} on {n_fit} fit points",
+                        "params": {f"beta_{i}": float(c) for i, c in enumerate(coef)},
+                        "ci95": {},
+                    }
+                )
     after = _errors(after_pred[test_rows], log.pi[test_rows])
     diag_after = diagnose(log, fit_rows, log.pi[fit_rows] - after_pred[fit_rows], cut)
     return {

@@ -19,9 +19,13 @@ def loop_markdown(report: dict[str, Any]) -> str:
         "",
         f"Declared model: {report['declared_model']}.",
         f"Fit part {report['n_fit']}, test part {report['n_test']} "
-        + ("samples (free-run simulation errors)." if report["kind"] == "series" else
-           "runs (a seeded 25 % held out)." if report["kind"] == "runs" else
-           "measured points (the last quarter of the log's time, forecast)."),
+        + (
+            "samples (free-run simulation errors)."
+            if report["kind"] == "series"
+            else "runs (a seeded 25 % held out)."
+            if report["kind"] == "runs"
+            else "measured points (the last quarter of the log's time, forecast)."
+        ),
         "",
         "| | RMSE | NRMSE |",
         "|---|---|---|",

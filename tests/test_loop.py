@@ -284,3 +284,14 @@ def test_table_5_1_log_is_too_short_to_conclude(tmp_path) -> None:
     assert report["effects_added"] == [] and report["after"]["nrmse"] is None
     assert any("underdetermined" in n for n in report["notes"])
     assert (out / "report.md").exists()
+
+
+def test_log_covariate_without_a_name_is_found_by_the_generic_search() -> None:
+    from hislo.sims.loop_log import run_log_loop
+    from hislo.sims.strut_log import StrutLog
+
+    log = synthetic_log(beta=1.0, seed=0)
+    dust = np.random.default_rng(9).uniform(0, 1, len(log.t_h))
+    shifted = StrutLog(log.t_h, log.event, log.pi - 0.004 * dust, {"dust": dust}, "synthetic")
+    report = run_log_loop(shifted)
+    assert [e["name"] for e in report["effects_added"]] == ["generic: dust"]
