@@ -37,6 +37,7 @@ from hislo.sims.fit_ageing import (
     _to_x,
     deterministic_pi,
 )
+from hislo.sims.loop_common import diagnostic_row, sparse_columns
 from hislo.sims.strut_log import StrutLog
 
 BIC_MARGIN = 6.0
@@ -181,13 +182,7 @@ def _power_law_lr(times: np.ndarray, t_end: float) -> tuple[float, float]:
     return beta, 2 * (loglik(beta) - loglik(1.0))
 
 
-def _row(test: str, statistic: float, p: float) -> dict[str, Any]:
-    return {
-        "test": test,
-        "statistic": statistic,
-        "p_value": p,
-        "verdict": "structure" if p < 0.01 else "no significant structure",
-    }
+_row = diagnostic_row
 
 
 def diagnose(
@@ -213,25 +208,8 @@ def diagnose(
 def _generic(
     log: StrutLog, fit_rows: np.ndarray, resid: np.ndarray
 ) -> tuple[str, np.ndarray] | None:
-    """Sparse regression (PySINDy STLSQ) of the PI residual on the covariates and their squares."""
-    import pysindy as ps
-
-    labels, columns = [], []
-    for name, v in log.covariates.items():
-        if np.ptp(v) == 0:
-            continue
-        z = (v - v.mean()) / v.std()
-        labels += [name, f"{name}^2"]
-        columns += [z, z**2]
-    if not columns:
-        return None
-    design = np.column_stack(columns)
-    opt = ps.STLSQ(threshold=0.1, alpha=1e-2)
-    opt.fit(design[fit_rows], resid / (np.std(resid) or 1.0))
-    chosen = np.flatnonzero(np.abs(np.asarray(opt.coef_).ravel()) > 0)
-    if not len(chosen):
-        return None
-    return "generic: " + " + ".join(labels[j] for j in chosen), design[:, chosen]
+    """Sparse regression of the PI residual on the covariates (:func:`sparse_columns`)."""
+    return sparse_columns(dict(log.covariates), fit_rows, resid)
 
 
 def _bic(rss: float, n: int, p: int) -> float:

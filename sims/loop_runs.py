@@ -29,6 +29,7 @@ import numpy as np
 from scipy import optimize, stats
 
 from hislo.sims.hislo_runs import REQUIRED, HisloRuns
+from hislo.sims.loop_common import diagnostic_row, sparse_columns
 from hislo.sims.struts import StrutParameters
 from hislo.sims.truck import Truck
 from hislo.sims.truck_config import TruckConfig
@@ -172,13 +173,7 @@ def diagnose(
     return out
 
 
-def _row(test: str, statistic: float, p: float) -> dict[str, Any]:
-    return {
-        "test": test,
-        "statistic": statistic,
-        "p_value": p,
-        "verdict": "structure" if p < 0.01 else "no significant structure",
-    }
+_row = diagnostic_row
 
 
 def split_rows(
@@ -301,23 +296,7 @@ def _profile_ci(
 
 
 def _generic(runs: HisloRuns, fit: np.ndarray, resid: np.ndarray) -> tuple[str, np.ndarray] | None:
-    import pysindy as ps
-
+    """Sparse regression of the residual on the numeric columns (:func:`sparse_columns`)."""
     table = runs.table
-    cols = [c for c in table.columns if c not in REQUIRED or c == "age_y"]
-    cols = [c for c in cols if c != "run_id" and np.ptp(table[c].to_numpy(dtype=float)) > 0]
-    if not cols:
-        return None
-    base = {c: table[c].to_numpy(dtype=np.float64) for c in cols}
-    labels, columns = [], []
-    for c, v in base.items():
-        z = (v - v.mean()) / v.std()
-        labels += [c, f"{c}^2"]
-        columns += [z, z**2]
-    design = np.column_stack(columns)
-    opt = ps.STLSQ(threshold=0.1, alpha=1e-2)
-    opt.fit(design[fit], resid / (np.std(resid) or 1.0))
-    chosen = np.flatnonzero(np.abs(np.asarray(opt.coef_).ravel()) > 0)
-    if not len(chosen):
-        return None
-    return ("generic: " + " + ".join(labels[j] for j in chosen), design[:, chosen])
+    cols = [c for c in table.columns if (c not in REQUIRED or c == "age_y") and c != "run_id"]
+    return sparse_columns({c: table[c].to_numpy(dtype=np.float64) for c in cols}, fit, resid)

@@ -33,6 +33,8 @@ from typing import Any
 
 import numpy as np
 
+from hislo.sims.loop_common import diagnostic_row
+
 BIC_MARGIN = 10.0
 T_MIN = 4.0
 MAX_EFFECTS = 3
@@ -333,12 +335,8 @@ def _corr_p(r: float, n: int) -> float:
 
 
 def _row(test: str, statistic: float, p: float) -> dict[str, Any]:
-    return {
-        "test": test,
-        "statistic": statistic,
-        "p_value": p,
-        "verdict": "structure" if p < 1e-3 else "no significant structure",
-    }
+    # Series have thousands of samples: structure needs p < 0.001.
+    return diagnostic_row(test, statistic, p, alpha=1e-3)
 
 
 def structure_left(diagnostics: list[dict[str, Any]]) -> bool:

@@ -1,0 +1,52 @@
+"""Pieces every kind of ``hislo loop`` shares: diagnostic rows and the generic sparse search."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+
+def diagnostic_row(
+    test: str, statistic: float, p_value: float, alpha: float = 0.01
+) -> dict[str, Any]:
+    """One residual test as the report lists it; "structure" when ``p_value < alpha``."""
+    return {
+        "test": test,
+        "statistic": statistic,
+        "p_value": p_value,
+        "verdict": "structure" if p_value < alpha else "no significant structure",
+    }
+
+
+def sparse_columns(
+    columns: dict[str, np.ndarray], rows: np.ndarray, residual: np.ndarray
+) -> tuple[str, np.ndarray] | None:
+    """PySINDy's STLSQ of ``residual`` on the standardised columns and their squares.
+
+    :param columns: candidate variables, full length.
+    :param rows: the rows the regression may see (the fit part).
+    :param residual: the residual at ``rows``.
+    :return: ``("generic: <terms>", design)`` with the chosen terms' full-length columns, or
+        None when no term survives the threshold.
+    """
+    import pysindy as ps
+
+    labels: list[str] = []
+    design_cols: list[np.ndarray] = []
+    for name, v in columns.items():
+        v = np.asarray(v, dtype=np.float64)
+        if np.ptp(v) == 0:
+            continue
+        z = (v - v.mean()) / v.std()
+        labels += [name, f"{name}^2"]
+        design_cols += [z, z**2]
+    if not design_cols:
+        return None
+    design = np.column_stack(design_cols)
+    opt = ps.STLSQ(threshold=0.1, alpha=1e-2)
+    opt.fit(design[rows], residual / (np.std(residual) or 1.0))
+    chosen = np.flatnonzero(np.abs(np.asarray(opt.coef_).ravel()) > 0)
+    if not len(chosen):
+        return None
+    return "generic: " + " + ".join(labels[j] for j in chosen), design[:, chosen]
