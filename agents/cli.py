@@ -713,13 +713,18 @@ def _add_evaluate(sub: argparse._SubParsersAction) -> None:
         "(.zip or a train.py run directory).",
     )
     p.add_argument(
-        "--policy", action="append", metavar="PATH_OR_NAME", help="a policy (repeatable)"
+        "--policy",
+        action="extend",
+        nargs="+",
+        metavar="PATH_OR_NAME",
+        help="policies: names or trained models (repeatable)",
     )
     p.add_argument(
         "--baseline",
-        action="append",
+        action="extend",
+        nargs="+",
         metavar="NAME",
-        choices=("fixed-sm-40", "tuned-fixed", "do-nothing", "condition-based"),
+        choices=("fixed-sm-40", "tuned-fixed", "do-nothing", "condition-based", "longest-interval"),
         help="a baseline (repeatable)",
     )
     p.add_argument("--episodes", type=_positive_int, default=30, help="paired episodes")

@@ -88,3 +88,51 @@ def test_evaluation_is_deterministic_under_a_seed() -> None:
     assert one == two
     paired = one["paired_vs_fixed_sm_40"]["do-nothing"]["total_cost"]
     assert paired["mean_difference"] > 0  # letting struts fail costs more
+
+
+def test_hislo_evaluate_json_and_files(tmp_path) -> None:
+    from tests.test_cli import run
+
+    env = tmp_path / "env.yaml"
+    env.write_text("horizon_h: 400\n")
+    out = tmp_path / "eval"
+    report = json.loads(
+        run(
+            "evaluate",
+            "--baseline",
+            "fixed-sm-40",
+            "do-nothing",
+            "--episodes",
+            "3",
+            "--env-config",
+            str(env),
+            "--out",
+            str(out),
+            "--json",
+        ).stdout
+    )
+    cost = report["policies"]["do-nothing"]["total_cost"]
+    assert set(cost) == {"mean", "ci95"} and len(cost["ci95"]) == 2
+    assert set(report["policies"]["fixed-sm-40"]) >= {
+        "mean_rms",
+        "mean_aw",
+        "hours_above_action",
+        "n_sm",
+        "n_cm",
+        "n_rebuild",
+        "downtime_h",
+    }
+    assert "do-nothing" in report["paired_vs_fixed_sm_40"]
+    for name in ("report.json", "report.md", "distributions.png", "episode.png"):
+        assert (out / name).exists(), name
+    bad = run(
+        "evaluate",
+        "--policy",
+        str(tmp_path / "nothing.zip"),
+        "--episodes",
+        "2",
+        "--out",
+        str(tmp_path / "x"),
+        check=False,
+    )
+    assert bad.returncode == 2 and "no trained model here" in bad.stderr
