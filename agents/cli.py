@@ -434,17 +434,11 @@ def _truck_config(args: argparse.Namespace) -> Any:
 
 
 def _struts_from_file(path: Path, strut_model: str) -> Any:
-    import yaml
-
+    from hislo.sims.io import read_yaml
     from hislo.sims.strut_models import StrutCondition
     from hislo.sims.struts import STRUT_NAMES, StrutParameters
 
-    try:
-        raw = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except FileNotFoundError as e:
-        raise HisloInputError(f"{path}: struts file not found") from e
-    except yaml.YAMLError as e:
-        raise HisloInputError(f"{path}: not valid YAML: {e}") from e
+    raw = read_yaml(path, "struts")
     if not isinstance(raw, dict):
         raise HisloInputError(f"{path}: expected a mapping strut -> values, got {raw!r}")
     unknown = sorted(set(raw) - set(STRUT_NAMES))
@@ -745,6 +739,18 @@ def _add_evaluate(sub: argparse._SubParsersAction) -> None:
 
 
 # -- loop --------------------------------------------------------------------------------------
+def _run_loop(run: Callable[..., dict[str, Any]], *args: Any, **kwargs: Any) -> dict[str, Any]:
+    """Run one loop kind: PySINDy's threshold warnings silenced, bad data as exit-2 errors."""
+    import warnings
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # PySINDy warns when the threshold drops every term
+            return run(*args, **kwargs)
+    except ValueError as e:
+        raise HisloInputError(str(e)) from e
+
+
 def _write_loop_report(args: argparse.Namespace, report: dict[str, Any], fig: Any) -> int:
     """Write report.json, report.md and residual.png (all built first), print or --json."""
     from hislo.sims.io import save_figure, write_json, write_text
@@ -764,7 +770,6 @@ def _write_loop_report(args: argparse.Namespace, report: dict[str, Any], fig: An
 
 
 def _cmd_loop(args: argparse.Namespace) -> int:
-    import warnings
 
     from hislo.sims.loop_data import parse_slice, read_series, series_parts
     from hislo.sims.loop_report import residual_figure
@@ -783,9 +788,7 @@ def _cmd_loop(args: argparse.Namespace) -> int:
         parse_slice(args.fit_slice, n, "fit-slice"),
         parse_slice(args.test_slice, n, "test-slice"),
     )
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # PySINDy warns when the threshold drops every term
-        report = run_series_loop(series, fit, test)
+    report = _run_loop(run_series_loop, series, fit, test)
     declared, final = report.pop("_models")
     report = {"kind": "series", "data": str(args.data), **report}
     fig = residual_figure(series, fit, declared, final)
@@ -793,19 +796,13 @@ def _cmd_loop(args: argparse.Namespace) -> int:
 
 
 def _loop_log(args: argparse.Namespace) -> int:
-    import warnings
 
     from hislo.sims.loop_log import run_log_loop
     from hislo.sims.loop_report import log_figure
     from hislo.sims.strut_log import read_strut_log
 
     log = read_strut_log(args.data)
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            report = run_log_loop(log)
-    except ValueError as e:
-        raise HisloInputError(str(e)) from e
+    report = _run_loop(run_log_loop, log)
     before, after, fit_rows, test_rows = report.pop("_predictions")
     report = {"kind": "log", "data": str(args.data), **report}
     fig = log_figure(log, before, after, fit_rows, test_rows)
@@ -813,19 +810,13 @@ def _loop_log(args: argparse.Namespace) -> int:
 
 
 def _loop_runs(args: argparse.Namespace) -> int:
-    import warnings
 
     from hislo.sims.hislo_runs import read_hislo_runs
     from hislo.sims.loop_report import runs_figure
     from hislo.sims.loop_runs import run_runs_loop
 
     runs = read_hislo_runs(args.data)
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            report = run_runs_loop(runs, seed=args.seed)
-    except ValueError as e:
-        raise HisloInputError(str(e)) from e
+    report = _run_loop(run_runs_loop, runs, seed=args.seed)
     before, after = report.pop("_predictions")
     report = {"kind": "runs", "data": str(args.data), **report}
     fig = runs_figure(runs, report, before, after)

@@ -14,6 +14,7 @@ import numpy as np
 import pandas as pd
 
 from hislo.sims.errors import HisloInputError
+from hislo.sims.io import read_csv_strings
 from hislo.sims.struts import StrutParameters
 
 STRUT_COLUMNS_K = ("k_fl", "k_fr", "k_rl", "k_rr")
@@ -44,13 +45,7 @@ def read_hislo_runs(path: str | Path) -> HisloRuns:
     """Read and validate a runs CSV; errors name the file, line and column."""
     p = Path(path)
     src = str(p)
-    try:
-        df = pd.read_csv(p, dtype=str, keep_default_na=False, skipinitialspace=True)
-    except FileNotFoundError as e:
-        raise HisloInputError(f"{src}: file not found") from e
-    except pd.errors.EmptyDataError as e:
-        raise HisloInputError(f"{src}: the file is empty") from e
-    df.columns = [c.strip() for c in df.columns]
+    df = read_csv_strings(p)
     missing = [c for c in REQUIRED if c not in df.columns]
     if missing:
         raise HisloInputError(f"{src}: missing column(s) {', '.join(missing)}")

@@ -80,6 +80,39 @@ def format_validation_error(source: str, err: ValidationError) -> str:
     return "\n".join(lines)
 
 
+def read_csv_strings(path: str | os.PathLike[str], empty_hint: str = "") -> Any:
+    """A CSV as a DataFrame of stripped-header string columns (blank cells stay ``""``).
+
+    Missing, empty or unparsable files raise :class:`HisloInputError` naming the file.
+
+    :param empty_hint: appended to the message for an empty file (what the header should be).
+    """
+    import pandas as pd
+
+    p = Path(path)
+    try:
+        df = pd.read_csv(p, dtype=str, keep_default_na=False, skipinitialspace=True)
+    except FileNotFoundError as e:
+        raise HisloInputError(f"{p}: file not found") from e
+    except pd.errors.EmptyDataError as e:
+        raise HisloInputError(f"{p}: the file is empty{empty_hint}") from e
+    except (pd.errors.ParserError, UnicodeDecodeError) as e:
+        raise HisloInputError(f"{p}: not a readable CSV file: {e}") from e
+    df.columns = [str(c).strip() for c in df.columns]
+    return df
+
+
+def read_yaml(path: str | os.PathLike[str], what: str = "config") -> Any:
+    """Parse a YAML file, raising :class:`HisloInputError` naming it if absent or invalid."""
+    p = Path(path)
+    try:
+        return yaml.safe_load(p.read_text(encoding="utf-8"))
+    except FileNotFoundError as e:
+        raise HisloInputError(f"{p}: {what} file not found") from e
+    except yaml.YAMLError as e:
+        raise HisloInputError(f"{p}: not valid YAML: {e}") from e
+
+
 def load_yaml_model(path: str | os.PathLike[str], model: type[ModelT]) -> ModelT:
     """Load a YAML file into a pydantic model, raising :class:`HisloInputError` on any problem.
 
@@ -87,12 +120,7 @@ def load_yaml_model(path: str | os.PathLike[str], model: type[ModelT]) -> ModelT
     :param model: the pydantic model class (``extra="forbid"`` so a mistyped key is an error).
     """
     p = Path(path)
-    try:
-        raw = yaml.safe_load(p.read_text(encoding="utf-8"))
-    except FileNotFoundError as e:
-        raise HisloInputError(f"{p}: config file not found") from e
-    except yaml.YAMLError as e:
-        raise HisloInputError(f"{p}: not valid YAML: {e}") from e
+    raw = read_yaml(p)
     if raw is None:
         raw = {}
     if not isinstance(raw, dict):

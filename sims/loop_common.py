@@ -50,3 +50,21 @@ def sparse_columns(
     if not len(chosen):
         return None
     return "generic: " + " + ".join(labels[j] for j in chosen), design[:, chosen]
+
+
+def additive_fit(
+    design: np.ndarray, rows: np.ndarray, residual: np.ndarray
+) -> tuple[np.ndarray, float]:
+    """Least squares of ``residual`` (at ``rows``) on ``design[rows]``: coefficients and RSS."""
+    coef, *_ = np.linalg.lstsq(design[rows], residual, rcond=None)
+    return coef, float(np.sum((residual - design[rows] @ coef) ** 2))
+
+
+def generic_entry(name: str, coef: np.ndarray, evidence: str) -> dict[str, Any]:
+    """The report entry of an added generic effect (its coefficients, no intervals)."""
+    return {
+        "name": name,
+        "evidence": evidence,
+        "params": {f"beta_{i}": float(c) for i, c in enumerate(coef)},
+        "ci95": {},
+    }

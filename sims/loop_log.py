@@ -37,7 +37,7 @@ from hislo.sims.fit_ageing import (
     _to_x,
     deterministic_pi,
 )
-from hislo.sims.loop_common import diagnostic_row, sparse_columns
+from hislo.sims.loop_common import additive_fit, diagnostic_row, generic_entry, sparse_columns
 from hislo.sims.strut_log import StrutLog
 
 BIC_MARGIN = 6.0
@@ -297,23 +297,11 @@ def run_log_loop(log: StrutLog) -> dict[str, Any]:
         generic = _generic(log, fit_rows, log.pi[fit_rows] - pred[fit_rows])
         if generic is not None:
             name, design = generic
-            coef, *_ = np.linalg.lstsq(
-                design[fit_rows], log.pi[fit_rows] - pred[fit_rows], rcond=None
-            )
-            rss_g = float(
-                np.sum((log.pi[fit_rows] - pred[fit_rows] - design[fit_rows] @ coef) ** 2)
-            )
+            coef, rss_g = additive_fit(design, fit_rows, log.pi[fit_rows] - pred[fit_rows])
             d_bic = _bic(rss_g, n_fit, 6 + design.shape[1]) - _bic(rss, n_fit, 6)
             if d_bic < -BIC_MARGIN:
                 after_pred = pred + design @ coef
-                added.append(
-                    {
-                        "name": name,
-                        "evidence": f"BIC {d_bic:+.1f} on {n_fit} fit points",
-                        "params": {f"beta_{i}": float(c) for i, c in enumerate(coef)},
-                        "ci95": {},
-                    }
-                )
+                added.append(generic_entry(name, coef, f"BIC {d_bic:+.1f} on {n_fit} fit points"))
     after = _errors(after_pred[test_rows], log.pi[test_rows])
     diag_after = diagnose(log, fit_rows, log.pi[fit_rows] - after_pred[fit_rows], cut)
     return {

@@ -29,7 +29,7 @@ import numpy as np
 from scipy import optimize, stats
 
 from hislo.sims.hislo_runs import REQUIRED, HisloRuns
-from hislo.sims.loop_common import diagnostic_row, sparse_columns
+from hislo.sims.loop_common import additive_fit, diagnostic_row, generic_entry, sparse_columns
 from hislo.sims.struts import StrutParameters
 from hislo.sims.truck import Truck
 from hislo.sims.truck_config import TruckConfig
@@ -132,9 +132,12 @@ def _component_ageing(
     return sim
 
 
+def _bic_rss(rss: float, n: int, p: int) -> float:
+    return float(n * np.log(max(rss, 1e-300) / n) + p * np.log(n))
+
+
 def _bic(resid: np.ndarray, p: int) -> float:
-    n = len(resid)
-    return float(n * np.log(max(float(resid @ resid), 1e-300) / n) + p * np.log(n))
+    return _bic_rss(float(resid @ resid), len(resid), p)
 
 
 def _level(sim: np.ndarray, measured: np.ndarray) -> float:
@@ -236,19 +239,11 @@ def run_runs_loop(runs: HisloRuns, seed: int = 0, truck: Truck | None = None) ->
         generic = _generic(runs, fit, measured[fit] - pred[fit])
         if generic is not None:
             name, design_all = generic
-            coef, *_ = np.linalg.lstsq(design_all[fit], measured[fit] - pred[fit], rcond=None)
-            resid = measured[fit] - pred[fit] - design_all[fit] @ coef
-            d_bic = _bic(resid, 1 + design_all.shape[1]) - bic_now
+            coef, rss_g = additive_fit(design_all, fit, measured[fit] - pred[fit])
+            d_bic = _bic_rss(rss_g, len(fit), 1 + design_all.shape[1]) - bic_now
             if d_bic < -BIC_MARGIN:
                 best_pred = pred + design_all @ coef
-                added.append(
-                    {
-                        "name": name,
-                        "evidence": f"BIC {d_bic:+.1f} on the fit rows",
-                        "params": {f"beta_{i}": float(c) for i, c in enumerate(coef)},
-                        "ci95": {},
-                    }
-                )
+                added.append(generic_entry(name, coef, f"BIC {d_bic:+.1f} on the fit rows"))
     after = _errors(best_pred[test], measured[test])
     diag_after = diagnose(runs, fit, measured[fit] - best_pred[fit], best_pred[fit])
     return {

@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 
 from hislo.sims.errors import HisloInputError
+from hislo.sims.io import read_csv_strings
 
 EVENTS: tuple[str, ...] = ("inspect", "sm", "cm", "rebuild")
 REQUIRED_COLUMNS: tuple[str, ...] = ("t_h", "event", "pi")
@@ -57,15 +58,7 @@ def read_strut_log(path: str | Path) -> StrutLog:
     """Read and validate a strut-log CSV."""
     p = Path(path)
     src = str(p)
-    try:
-        df = pd.read_csv(p, dtype=str, keep_default_na=False, skipinitialspace=True)
-    except FileNotFoundError as e:
-        raise HisloInputError(f"{src}: file not found") from e
-    except pd.errors.EmptyDataError as e:
-        raise HisloInputError(f"{src}: the file is empty; expected a header `t_h,event,pi`") from e
-    except (pd.errors.ParserError, UnicodeDecodeError) as e:
-        raise HisloInputError(f"{src}: not a readable CSV file: {e}") from e
-    df.columns = [c.strip() for c in df.columns]
+    df = read_csv_strings(p, "; expected a header `t_h,event,pi`")
     missing = [c for c in REQUIRED_COLUMNS if c not in df.columns]
     if missing:
         raise HisloInputError(
