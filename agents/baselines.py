@@ -12,7 +12,7 @@ from typing import Protocol
 import numpy as np
 
 from hislo.envs.strut_maintenance import _CM_SCALE_H, _RMS_SCALE_M_S2, _SM_SCALE_H
-from hislo.sims.ageing import HOURS_PER_YEAR, Maintenance
+from hislo.sims.ageing.process import HOURS_PER_YEAR, Maintenance
 
 OBS_HOURS_SINCE_SM = 0
 OBS_HOURS_SINCE_REBUILD = 2

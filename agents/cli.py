@@ -58,8 +58,8 @@ def _print_json(obj: Any) -> None:
 
 # -- fit-ageing ---------------------------------------------------------------------------------
 def _cmd_fit_ageing(args: argparse.Namespace) -> int:
-    from hislo.sims.fit_ageing import fit_ageing
-    from hislo.sims.strut_log import read_strut_log
+    from hislo.sims.ageing.fit import fit_ageing
+    from hislo.sims.ageing.strut_log import read_strut_log
 
     log = read_strut_log(args.log)
     fit = fit_ageing(
@@ -149,9 +149,9 @@ def _add_fit_ageing(sub: argparse._SubParsersAction) -> None:
 def _cmd_fleet(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from hislo.sims.ageing import BASELINE_POLICY, HOURS_PER_YEAR, simulate_fleet
-    from hislo.sims.ageing_config import AgeingConfig, load_ageing_config
-    from hislo.sims.struts import one_to_one
+    from hislo.sims.ageing.config import AgeingConfig, load_ageing_config
+    from hislo.sims.ageing.process import BASELINE_POLICY, HOURS_PER_YEAR, simulate_fleet
+    from hislo.sims.struts.linear import one_to_one
 
     config = load_ageing_config(args.config) if args.config is not None else AgeingConfig()
     hours = round(args.years * HOURS_PER_YEAR)
@@ -263,7 +263,7 @@ def _parse_window(text: str) -> tuple[float, float]:
 def _exposure_summary(
     metrics: dict[str, Any], hours: float
 ) -> tuple[dict[str, Any], dict[str, Any]]:
-    from hislo.sims import wbv
+    from hislo.sims.wbv import iso2631 as wbv
 
     a8_axis = {
         axis: wbv.SEAT_HEALTH_FACTORS[axis] * m.aw * (hours / 8.0) ** 0.5
@@ -301,8 +301,8 @@ def _exposure_summary(
 
 
 def _cmd_wbv(args: argparse.Namespace) -> int:
-    from hislo.sims import wbv
-    from hislo.sims.accel_record import read_accel_record
+    from hislo.sims.wbv import iso2631 as wbv
+    from hislo.sims.wbv.accel_record import read_accel_record
 
     record = read_accel_record(args.accel, fs_hz=args.fs)
     wanted = ["x", "y", "z"] if args.axis == "all" else [args.axis]
@@ -425,7 +425,7 @@ def _add_wbv(sub: argparse._SubParsersAction) -> None:
 
 # -- truck: simulate, life -----------------------------------------------------------------------
 def _truck_config(args: argparse.Namespace) -> Any:
-    from hislo.sims.truck_config import TruckConfig, load_truck_config
+    from hislo.sims.truck.config import TruckConfig, load_truck_config
 
     config = load_truck_config(args.config) if args.config is not None else TruckConfig()
     if getattr(args, "strut_model", None):
@@ -435,8 +435,8 @@ def _truck_config(args: argparse.Namespace) -> Any:
 
 def _struts_from_file(path: Path, strut_model: str) -> Any:
     from hislo.sims.io import read_yaml
-    from hislo.sims.strut_models import StrutCondition
-    from hislo.sims.struts import STRUT_NAMES, StrutParameters
+    from hislo.sims.struts.hydropneumatic import StrutCondition
+    from hislo.sims.struts.linear import STRUT_NAMES, StrutParameters
 
     raw = read_yaml(path, "struts")
     if not isinstance(raw, dict):
@@ -478,7 +478,7 @@ def _struts_from_file(path: Path, strut_model: str) -> Any:
 
 
 def _pi_at_age(years: float) -> float:
-    from hislo.sims.ageing import HOURS_PER_YEAR, simulate_fleet
+    from hislo.sims.ageing.process import HOURS_PER_YEAR, simulate_fleet
 
     hours = round(years * HOURS_PER_YEAR)
     history = simulate_fleet(200, hours, rng=0, record_every_h=max(hours, 1))
@@ -486,11 +486,11 @@ def _pi_at_age(years: float) -> float:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from hislo.sims.accel_record import write_accel_record
-    from hislo.sims.ageing import HOURS_PER_YEAR, STRUT_LIFE_H
-    from hislo.sims.strut_models import condition_from_pi
-    from hislo.sims.struts import one_to_one
-    from hislo.sims.truck import Truck
+    from hislo.sims.ageing.process import HOURS_PER_YEAR, STRUT_LIFE_H
+    from hislo.sims.struts.hydropneumatic import condition_from_pi
+    from hislo.sims.struts.linear import one_to_one
+    from hislo.sims.truck.model import Truck
+    from hislo.sims.wbv.accel_record import write_accel_record
 
     config = _truck_config(args)
     source: dict[str, Any] = {}
@@ -579,11 +579,11 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_life(args: argparse.Namespace) -> int:
-    from hislo.sims.ageing import BASELINE_POLICY, HOURS_PER_YEAR, STRUT_LIFE_H
+    from hislo.sims.ageing.process import BASELINE_POLICY, HOURS_PER_YEAR, STRUT_LIFE_H
     from hislo.sims.io import save_figure, write_json
     from hislo.sims.life import strut_life
     from hislo.sims.plots import life_figure
-    from hislo.sims.truck import Truck
+    from hislo.sims.truck.model import Truck
 
     if args.policy != "fixed-sm-40":
         raise HisloInputError(f"--policy {args.policy!r}: only fixed-sm-40 is available here")
@@ -754,7 +754,7 @@ def _run_loop(run: Callable[..., dict[str, Any]], *args: Any, **kwargs: Any) -> 
 def _write_loop_report(args: argparse.Namespace, report: dict[str, Any], fig: Any) -> int:
     """Write report.json, report.md and residual.png (all built first), print or --json."""
     from hislo.sims.io import save_figure, write_json, write_text
-    from hislo.sims.loop_report import loop_markdown
+    from hislo.sims.loop.report import loop_markdown
 
     markdown = loop_markdown(report)  # everything is built before anything is written
     out = Path(args.out)
@@ -771,9 +771,9 @@ def _write_loop_report(args: argparse.Namespace, report: dict[str, Any], fig: An
 
 def _cmd_loop(args: argparse.Namespace) -> int:
 
-    from hislo.sims.loop_data import parse_slice, read_series, series_parts
-    from hislo.sims.loop_report import residual_figure
-    from hislo.sims.loop_series import run_series_loop
+    from hislo.sims.loop.data import parse_slice, read_series, series_parts
+    from hislo.sims.loop.report import residual_figure
+    from hislo.sims.loop.series import run_series_loop
 
     if args.kind == "runs":
         return _loop_runs(args)
@@ -797,9 +797,9 @@ def _cmd_loop(args: argparse.Namespace) -> int:
 
 def _loop_log(args: argparse.Namespace) -> int:
 
-    from hislo.sims.loop_log import run_log_loop
-    from hislo.sims.loop_report import log_figure
-    from hislo.sims.strut_log import read_strut_log
+    from hislo.sims.ageing.strut_log import read_strut_log
+    from hislo.sims.loop.log import run_log_loop
+    from hislo.sims.loop.report import log_figure
 
     log = read_strut_log(args.data)
     report = _run_loop(run_log_loop, log)
@@ -811,9 +811,9 @@ def _loop_log(args: argparse.Namespace) -> int:
 
 def _loop_runs(args: argparse.Namespace) -> int:
 
-    from hislo.sims.hislo_runs import read_hislo_runs
-    from hislo.sims.loop_report import runs_figure
-    from hislo.sims.loop_runs import run_runs_loop
+    from hislo.sims.loop.report import runs_figure
+    from hislo.sims.loop.runs import run_runs_loop
+    from hislo.sims.truck.hislo_runs import read_hislo_runs
 
     runs = read_hislo_runs(args.data)
     report = _run_loop(run_runs_loop, runs, seed=args.seed)

@@ -13,8 +13,8 @@ import time
 
 import numpy as np
 
-from hislo.sims.ageing import BASELINE_POLICY, STRUT_LIFE_H, AgeingProcess, simulate_fleet
-from hislo.sims.ageing_config import AgeingConfig
+from hislo.sims.ageing.config import AgeingConfig
+from hislo.sims.ageing.process import BASELINE_POLICY, STRUT_LIFE_H, AgeingProcess, simulate_fleet
 
 
 def per_truck_loop(n_trucks: int, hours: int, seed: int) -> float:

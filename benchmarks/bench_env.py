@@ -16,8 +16,8 @@ import gymnasium as gym
 import numpy as np
 
 import hislo.envs  # noqa: F401  (registers the ids)
-from hislo.sims.ageing import AgeingProcess, Maintenance
-from hislo.sims.ageing_config import AgeingConfig
+from hislo.sims.ageing.config import AgeingConfig
+from hislo.sims.ageing.process import AgeingProcess, Maintenance
 
 
 def main() -> None:

@@ -19,12 +19,12 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
-from hislo.sims.ageing import STRUT_LIFE_H
+from hislo.sims.ageing.process import STRUT_LIFE_H
 from hislo.sims.life import strut_life
-from hislo.sims.struts import one_to_one
-from hislo.sims.surrogate import SeatSurrogate
-from hislo.sims.truck import Truck
-from hislo.sims.truck_config import TruckConfig
+from hislo.sims.struts.linear import one_to_one
+from hislo.sims.truck.config import TruckConfig
+from hislo.sims.truck.model import Truck
+from hislo.sims.truck.surrogate import SeatSurrogate
 
 
 def batch_overhead(truck: Truck, n: int, threads: int) -> tuple[float, float, float]:

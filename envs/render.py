@@ -45,8 +45,8 @@ def history_chart(
 def with_truck_frame(chart: np.ndarray, truck: object, pi: float) -> np.ndarray:
     """The chart with a frame of the truck (struts at this PI, 1 s into a pass) below it, where
     OpenGL is available (``MUJOCO_GL=egl`` or ``osmesa``); the chart alone otherwise."""
-    from hislo.sims.strut_models import condition_from_pi
-    from hislo.sims.struts import one_to_one
+    from hislo.sims.struts.hydropneumatic import condition_from_pi
+    from hislo.sims.struts.linear import one_to_one
 
     try:
         p = float(np.clip(pi, 0.3, 1.0))

@@ -14,12 +14,18 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from hislo.sims.ageing import STRUT_LIFE_H, AgeingProcess, AgeingState, FixedSchedule, Maintenance
-from hislo.sims.ageing_config import AgeingConfig
-from hislo.sims.surrogate import CONDITION_RANGES, SeatSurrogate, cached_surrogate
-from hislo.sims.truck import Truck
-from hislo.sims.truck_config import StrutModelName, TruckConfig
-from hislo.sims.wbv import A8_ACTION_M_S2
+from hislo.sims.ageing.config import AgeingConfig
+from hislo.sims.ageing.process import (
+    STRUT_LIFE_H,
+    AgeingProcess,
+    AgeingState,
+    FixedSchedule,
+    Maintenance,
+)
+from hislo.sims.truck.config import StrutModelName, TruckConfig
+from hislo.sims.truck.model import Truck
+from hislo.sims.truck.surrogate import CONDITION_RANGES, SeatSurrogate, cached_surrogate
+from hislo.sims.wbv.iso2631 import A8_ACTION_M_S2
 
 ExposureMetric = Literal["rms", "aw", "hours_above_action"]
 
@@ -168,7 +174,7 @@ class MaintenanceSim:
                 ]
             )
         if self.physics == "exact":
-            from hislo.sims.surrogate import _exact, condition_variants, pi_variants
+            from hislo.sims.truck.surrogate import _exact, condition_variants, pi_variants
 
             variants = pi_variants(states) if states.ndim == 1 else condition_variants(states)
             return _exact(self.truck, variants)
@@ -365,7 +371,7 @@ class StrutMaintenanceEnv(_StrutEnvBase):
     power-law ageing between scheduled maintenance, Poisson shocks whose damage grows until a
     corrective repair) and the seat vibration changes with them. Each step is one decision
     epoch of ``decision_hours`` working hours. The truck's physics is the MuJoCo model of
-    ``hislo.sims.truck`` (through its surrogate by default). The default strut model is
+    ``hislo.sims.truck.model`` (through its surrogate by default). The default strut model is
     ``hydropneumatic``: with the source's own one-to-one PI mapping (``linear``) the seat RMS
     *falls* as struts age (docs/truck.md), leaving failure cost as the only reason to maintain;
     the physical struts reproduce the source's rising trend.

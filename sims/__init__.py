@@ -4,7 +4,8 @@ The data flow of one HISLO event starts here: config -> ageing state (:mod:`.age
 parameters (:mod:`.struts`) -> truck -> seat acceleration -> whole-body vibration metric.
 """
 
-from hislo.sims.ageing import (
+from hislo.sims.ageing.config import AgeingConfig, ParamDist, Restoration, load_ageing_config
+from hislo.sims.ageing.process import (
     BASELINE_POLICY,
     HOURS_PER_YEAR,
     STRUT_LIFE_H,
@@ -15,9 +16,8 @@ from hislo.sims.ageing import (
     Maintenance,
     simulate_fleet,
 )
-from hislo.sims.ageing_config import AgeingConfig, ParamDist, Restoration, load_ageing_config
 from hislo.sims.errors import HisloInputError
-from hislo.sims.struts import STRUT_NAMES, StrutParameters, one_to_one
+from hislo.sims.struts.linear import STRUT_NAMES, StrutParameters, one_to_one
 
 __all__ = [
     "BASELINE_POLICY",

@@ -13,12 +13,12 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from hislo.sims.ageing import AgeingProcess, FixedSchedule, Policy
-from hislo.sims.ageing_config import AgeingConfig
-from hislo.sims.strut_models import condition_from_pi
-from hislo.sims.struts import STRUT_NAMES, one_to_one
-from hislo.sims.surrogate import METRICS, SeatSurrogate, _exact, condition_variants
-from hislo.sims.truck import Truck
+from hislo.sims.ageing.config import AgeingConfig
+from hislo.sims.ageing.process import AgeingProcess, FixedSchedule, Policy
+from hislo.sims.struts.hydropneumatic import condition_from_pi
+from hislo.sims.struts.linear import STRUT_NAMES, one_to_one
+from hislo.sims.truck.model import Truck
+from hislo.sims.truck.surrogate import METRICS, SeatSurrogate, _exact, condition_variants
 
 
 @dataclass
@@ -87,7 +87,8 @@ def strut_life(
     """Age one truck for ``hours`` and score a HISLO event at every hour.
 
     :param truck: the truck; its strut model decides how PI becomes struts (linear: the
-        one-to-one mapping; hydro-pneumatic: :func:`~hislo.sims.strut_models.condition_from_pi`).
+        one-to-one mapping; hydro-pneumatic:
+        :func:`~hislo.sims.struts.hydropneumatic.condition_from_pi`).
     :param hours: working hours (34,650 for 7 years).
     :param policy: maintenance policy; default SM every 40 h, CM 12 h after a shock.
     :param rng: generator or seed.

@@ -7,8 +7,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 if TYPE_CHECKING:
-    from hislo.sims.fit_ageing import AgeingFit
-    from hislo.sims.strut_log import StrutLog
+    from hislo.sims.ageing.fit import AgeingFit
+    from hislo.sims.ageing.strut_log import StrutLog
 
 
 def _figure(nrows: int = 1, height: float = 4.0) -> tuple[Any, Any]:
@@ -22,7 +22,7 @@ def _figure(nrows: int = 1, height: float = 4.0) -> tuple[Any, Any]:
 
 def fit_ageing_figure(fit: AgeingFit, log: StrutLog) -> Any:
     """Fitted PI path (before and after each event) with the measured points."""
-    from hislo.sims.fit_ageing import pi_path
+    from hislo.sims.ageing.fit import pi_path
 
     fig, ax = _figure()
     axis = ax[0, 0]
@@ -54,7 +54,7 @@ def wbv_figure(record: Any, metrics: dict[str, Any], window_s: tuple[float, floa
     """Weighted acceleration, running RMS with MTVV marked, spectrum under the weighting."""
     from scipy import signal
 
-    from hislo.sims import wbv
+    from hislo.sims.wbv import iso2631 as wbv
 
     fig, ax = _figure(3, height=3.0)
     fs = record.fs_hz

@@ -8,7 +8,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import stats
 
-from hislo.sims.ageing import (
+from hislo.sims.ageing.config import SOLUTION_36, AgeingConfig, ParamDist, Restoration
+from hislo.sims.ageing.fit import deterministic_pi
+from hislo.sims.ageing.process import (
     BASELINE_POLICY,
     HOURS_PER_YEAR,
     STRUT_LIFE_H,
@@ -17,9 +19,7 @@ from hislo.sims.ageing import (
     Maintenance,
     simulate_fleet,
 )
-from hislo.sims.ageing_config import SOLUTION_36, AgeingConfig, ParamDist, Restoration
-from hislo.sims.fit_ageing import deterministic_pi
-from hislo.sims.strut_log import read_strut_log
+from hislo.sims.ageing.strut_log import read_strut_log
 
 A, B, C, D, CSM, CCM = (SOLUTION_36[k] for k in ("a", "b", "c", "d", "csm", "ccm"))
 

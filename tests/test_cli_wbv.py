@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from hislo.sims.accel_record import read_accel_record, write_accel_record
+from hislo.sims.wbv.accel_record import read_accel_record, write_accel_record
 from tests.test_cli import run
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from hislo.sims.ageing_config import AgeingConfig, load_ageing_config
+from hislo.sims.ageing.config import AgeingConfig, load_ageing_config
 from hislo.sims.errors import HisloInputError
 from tests.conftest import REPO
 
@@ -59,7 +59,7 @@ def test_preset_expands_to_restorations() -> None:
 
 
 def test_shipped_truck_yaml_is_the_default_truck() -> None:
-    from hislo.sims.truck_config import TruckConfig, load_truck_config
+    from hislo.sims.truck.config import TruckConfig, load_truck_config
 
     shipped = _flatten(load_truck_config(REPO / "configs" / "truck.yaml").model_dump())
     default = _flatten(TruckConfig().model_dump())

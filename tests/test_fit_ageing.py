@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hislo.sims.ageing_config import SOLUTION_36
+from hislo.sims.ageing.config import SOLUTION_36
+from hislo.sims.ageing.fit import FIT_PARAMS, deterministic_pi, fit_ageing, pi_path
+from hislo.sims.ageing.strut_log import StrutLog, read_strut_log
 from hislo.sims.errors import HisloInputError
-from hislo.sims.fit_ageing import FIT_PARAMS, deterministic_pi, fit_ageing, pi_path
-from hislo.sims.strut_log import StrutLog, read_strut_log
 
 
 def test_solution_36_recomputed_disagrees_with_table_5_4(table_5_1) -> None:

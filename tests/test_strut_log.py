@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
+from hislo.sims.ageing.strut_log import read_strut_log
 from hislo.sims.errors import HisloInputError
-from hislo.sims.strut_log import read_strut_log
 
 
 def test_table_5_1_reads_with_four_measured_points(table_5_1) -> None:

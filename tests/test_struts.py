@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hislo.sims.struts import NOMINAL_C_N_S_PER_M, NOMINAL_K_N_PER_M, STRUT_NAMES, one_to_one
+from hislo.sims.struts.linear import NOMINAL_C_N_S_PER_M, NOMINAL_K_N_PER_M, STRUT_NAMES, one_to_one
 
 
 def test_one_to_one_lowers_k_and_raises_c_by_the_same_percentage() -> None:

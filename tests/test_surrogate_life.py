@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hislo.sims.ageing import HOURS_PER_YEAR
+from hislo.sims.ageing.process import HOURS_PER_YEAR
 from hislo.sims.life import strut_life
-from hislo.sims.surrogate import SeatSurrogate
-from hislo.sims.truck import Truck
-from hislo.sims.truck_config import TruckConfig
+from hislo.sims.truck.config import TruckConfig
+from hislo.sims.truck.model import Truck
+from hislo.sims.truck.surrogate import SeatSurrogate
 
 
 @pytest.fixture(scope="module")

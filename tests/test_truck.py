@@ -5,13 +5,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hislo.sims.hislo_load import G_M_S2, adams_step, bed_force_n
-from hislo.sims.hislo_runs import read_hislo_runs
-from hislo.sims.strut_models import StrutCondition, gas_force_n, hydropneumatic_joints
-from hislo.sims.struts import NOMINAL_C_N_S_PER_M, NOMINAL_STRUTS, StrutParameters, one_to_one
-from hislo.sims.truck import Truck, modes
-from hislo.sims.truck_calibration import TARGETS, new_truck_scores
-from hislo.sims.truck_config import HisloLoad, TruckConfig
+from hislo.sims.struts.hydropneumatic import StrutCondition, gas_force_n, hydropneumatic_joints
+from hislo.sims.struts.linear import (
+    NOMINAL_C_N_S_PER_M,
+    NOMINAL_STRUTS,
+    StrutParameters,
+    one_to_one,
+)
+from hislo.sims.truck.calibration import TARGETS, new_truck_scores
+from hislo.sims.truck.config import HisloLoad, TruckConfig
+from hislo.sims.truck.hislo_load import G_M_S2, adams_step, bed_force_n
+from hislo.sims.truck.hislo_runs import read_hislo_runs
+from hislo.sims.truck.model import Truck, modes
 from tests.conftest import REPO
 
 RUNS = REPO / "data" / "source" / "hislo-runs.csv"

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hislo.sims import wbv
+from hislo.sims.wbv import iso2631 as wbv
 
 # ISO 2631-1:1997 Table 3 (principal weightings, factor x 1000), a selection of 1/3-octave bands.
 TABLE_3_HZ = [0.5, 1.0, 2.0, 4.0, 6.3, 8.0, 12.5, 16.0, 31.5, 50.0, 80.0]

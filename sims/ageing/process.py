@@ -34,7 +34,7 @@ from enum import IntEnum
 
 import numpy as np
 
-from hislo.sims.ageing_config import AgeingConfig, ParamDist
+from hislo.sims.ageing.config import AgeingConfig, ParamDist
 
 HOURS_PER_DAY = 15
 DAYS_PER_YEAR = 330

@@ -28,11 +28,11 @@ from typing import Any
 import numpy as np
 from scipy import optimize, stats
 
-from hislo.sims.hislo_runs import REQUIRED, HisloRuns
-from hislo.sims.loop_common import additive_fit, diagnostic_row, generic_entry, sparse_columns
-from hislo.sims.struts import StrutParameters
-from hislo.sims.truck import Truck
-from hislo.sims.truck_config import TruckConfig
+from hislo.sims.loop.common import additive_fit, diagnostic_row, generic_entry, sparse_columns
+from hislo.sims.struts.linear import StrutParameters
+from hislo.sims.truck.config import TruckConfig
+from hislo.sims.truck.hislo_runs import REQUIRED, HisloRuns
+from hislo.sims.truck.model import Truck
 
 BIC_MARGIN = 6.0
 _TEMPERATURE = re.compile(r"(^|_)(t|temp|temperature)(_|$)", re.IGNORECASE)

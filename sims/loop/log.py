@@ -28,8 +28,8 @@ from typing import Any
 import numpy as np
 from scipy import optimize, stats
 
-from hislo.sims.ageing_config import SOLUTION_36
-from hislo.sims.fit_ageing import (
+from hislo.sims.ageing.config import SOLUTION_36
+from hislo.sims.ageing.fit import (
     _LOWER,
     _UPPER,
     FIT_PARAMS,
@@ -37,8 +37,8 @@ from hislo.sims.fit_ageing import (
     _to_x,
     deterministic_pi,
 )
-from hislo.sims.loop_common import additive_fit, diagnostic_row, generic_entry, sparse_columns
-from hislo.sims.strut_log import StrutLog
+from hislo.sims.ageing.strut_log import StrutLog
+from hislo.sims.loop.common import additive_fit, diagnostic_row, generic_entry, sparse_columns
 
 BIC_MARGIN = 6.0
 FIT_FRACTION = 0.75

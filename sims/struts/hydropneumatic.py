@@ -19,8 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hislo.sims.struts import NOMINAL_K_N_PER_M, STRUT_NAMES, StrutParameters
-from hislo.sims.truck_config import HydropneumaticStrut
+from hislo.sims.struts.linear import NOMINAL_K_N_PER_M, STRUT_NAMES, StrutParameters
+from hislo.sims.truck.config import HydropneumaticStrut
 
 
 @dataclass(frozen=True)

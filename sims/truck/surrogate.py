@@ -19,9 +19,9 @@ from pathlib import Path
 import numpy as np
 from scipy.interpolate import CubicSpline, RegularGridInterpolator
 
-from hislo.sims.strut_models import StrutCondition
-from hislo.sims.struts import one_to_one
-from hislo.sims.truck import Truck
+from hislo.sims.struts.hydropneumatic import StrutCondition
+from hislo.sims.struts.linear import one_to_one
+from hislo.sims.truck.model import Truck
 
 # The smooth metrics. Peaks are left out: a sampled maximum jumps between samples as the state
 # moves, so no smooth table holds it to 0.05 % (a 33-node spline misses it by 0.09 %).

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hislo.sims.truck_config import HisloLoad
+from hislo.sims.truck.config import HisloLoad
 
 G_M_S2 = 9.81
 

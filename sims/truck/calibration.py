@@ -15,9 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import optimize
 
-from hislo.sims.struts import NOMINAL_STRUTS
-from hislo.sims.truck import Truck, seat_metrics
-from hislo.sims.truck_config import TruckConfig
+from hislo.sims.struts.linear import NOMINAL_STRUTS
+from hislo.sims.truck.config import TruckConfig
+from hislo.sims.truck.model import Truck, seat_metrics
 
 TARGETS: dict[str, float] = {
     "rms_vertical_10s": 3.29,

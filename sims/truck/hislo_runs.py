@@ -15,7 +15,7 @@ import pandas as pd
 
 from hislo.sims.errors import HisloInputError
 from hislo.sims.io import read_csv_strings
-from hislo.sims.struts import StrutParameters
+from hislo.sims.struts.linear import StrutParameters
 
 STRUT_COLUMNS_K = ("k_fl", "k_fr", "k_rl", "k_rr")
 STRUT_COLUMNS_C = ("c_fl", "c_fr", "c_rl", "c_rr")

@@ -1,7 +1,7 @@
 """Fit the deterministic ageing model (a, b, c, d, CSM, CCM) to the PI points of a strut log.
 
-The model is the process of :mod:`hislo.sims.ageing` with every parameter fixed (the source's
-case i), evaluated in closed form at the log's event times for many parameter sets at once
+The model is the process of :mod:`hislo.sims.ageing.process` with every parameter fixed (the
+source's case i), evaluated in closed form at the log's event times for many parameter sets at once
 (:func:`deterministic_pi`). A log records when CMs happened, not when their shocks arrived; like
 the source (its ``TC`` = 12 h before the CM at 212 h), each shock cycle is taken to begin at the
 maintenance event before its CM.
@@ -26,9 +26,9 @@ from typing import Any, Literal
 
 import numpy as np
 
-from hislo.sims.ageing_config import SOLUTION_36
+from hislo.sims.ageing.config import SOLUTION_36
+from hislo.sims.ageing.strut_log import StrutLog
 from hislo.sims.errors import HisloInputError
-from hislo.sims.strut_log import StrutLog
 
 FIT_PARAMS: tuple[str, ...] = ("a", "b", "c", "d", "csm", "ccm")
 Method = Literal["nsga2", "least-squares"]

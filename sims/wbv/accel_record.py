@@ -21,7 +21,7 @@ import numpy as np
 import pandas as pd
 
 from hislo.sims.errors import HisloInputError
-from hislo.sims.wbv import MIN_FS_HZ
+from hislo.sims.wbv.iso2631 import MIN_FS_HZ
 
 AXIS_COLUMNS: dict[str, str] = {"x": "ax", "y": "ay", "z": "az"}
 HEADERLESS_COLUMNS: dict[int, tuple[str, ...]] = {

@@ -1,7 +1,7 @@
 """The MuJoCo truck: strut condition in, seat acceleration under HISLO out.
 
 ``truck.xml`` (beside this file) fixes the bodies, joints and names; :class:`Truck` fills in the
-numbers from a :class:`~hislo.sims.truck_config.TruckConfig` with PyMJCF, sets the struts of each
+numbers from a :class:`~hislo.sims.truck.config.TruckConfig` with PyMJCF, sets the struts of each
 run, solves the static equilibrium, and simulates. :class:`TruckPhysics` is the dm_control
 ``Physics`` with domain getters, for building, inspecting and rendering; batches of runs go
 through ``mujoco.rollout`` on raw ``MjModel`` copies (one per strut variant, multithreaded).
@@ -27,22 +27,22 @@ import mujoco
 from dm_control import mjcf
 from scipy import optimize
 
-from hislo.sims import wbv
-from hislo.sims.hislo_load import G_M_S2, bed_force_n, simulated_payload_kg
-from hislo.sims.strut_models import (
+from hislo.sims.struts.hydropneumatic import (
     StrutCondition,
     StrutJoint,
     hydropneumatic_joints,
     linear_joints,
     size_gas_springs,
 )
-from hislo.sims.struts import (
+from hislo.sims.struts.linear import (
     NOMINAL_C_N_S_PER_M,
     NOMINAL_STRUTS,
     STRUT_NAMES,
     StrutParameters,
 )
-from hislo.sims.truck_config import TruckConfig
+from hislo.sims.truck.config import TruckConfig
+from hislo.sims.truck.hislo_load import G_M_S2, bed_force_n, simulated_payload_kg
+from hislo.sims.wbv import iso2631 as wbv
 
 MODEL_XML = Path(__file__).with_name("truck.xml")
 StrutVariant: TypeAlias = StrutParameters | StrutCondition

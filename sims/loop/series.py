@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from hislo.sims.loop_common import diagnostic_row
+from hislo.sims.loop.common import diagnostic_row
 
 BIC_MARGIN = 10.0
 T_MIN = 4.0

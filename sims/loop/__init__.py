@@ -1,0 +1,8 @@
+"""The closed loop with measured data: fit a declared model, read its residual, add the effect
+the residual points to, refit, and report the error before and after.
+
+- :mod:`.series`: time series (input -> output), e.g. Silverbox.
+- :mod:`.runs`: tables of HISLO runs, the truck re-simulated per candidate effect.
+- :mod:`.log`: strut logs, the ageing process refitted per candidate effect.
+- :mod:`.common`, :mod:`.data`, :mod:`.report`: shared diagnostics, readers, the report.
+"""

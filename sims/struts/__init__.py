@@ -1,0 +1,1 @@
+"""Strut models: from the condition of the four struts to MuJoCo joint properties."""
