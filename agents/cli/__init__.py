@@ -1,0 +1,61 @@
+"""The ``hislo`` command: one entry point, subcommands grouped by what they work on.
+
+- :mod:`.ageing`: ``fit-ageing``, ``fleet``;
+- :mod:`.truck`: ``wbv``, ``simulate``, ``life``;
+- :mod:`.rl`: ``evaluate``;
+- :mod:`.loop`: ``loop``.
+
+Subcommands import what they need when they run, so ``hislo wbv`` or ``hislo fit-ageing`` work
+without torch, gymnasium or MuJoCo installed. Bad input (a file, a value, an argument) ends with
+a message on stderr naming it and exit code 2; nothing half-written is left behind.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+
+from hislo.agents.cli import ageing, loop, rl, truck
+from hislo.agents.cli.common import Handler
+from hislo.sims.errors import HisloInputError
+
+# -- entry point -------------------------------------------------------------------------------
+_SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
+    ageing.add_fit_ageing,
+    ageing.add_fleet,
+    truck.add_wbv,
+    truck.add_simulate,
+    truck.add_life,
+    rl.add_evaluate,
+    loop.add_loop,
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``hislo`` argument parser with every subcommand."""
+    parser = argparse.ArgumentParser(
+        prog="hislo",
+        description="hislo-gym: ageing haul-truck suspensions, whole-body vibration under "
+        "high-impact shovel loading, and maintenance planning.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for add in _SUBCOMMANDS:
+        add(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``hislo``; returns the exit code (0 ok, 2 bad input)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        handler: Handler = args.handler
+        return handler(args)
+    except HisloInputError as e:
+        print(f"hislo {args.command}: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,128 @@
+"""The closed-loop subcommand: ``hislo loop --kind series|runs|log``."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from hislo.agents.cli.common import positive_float, print_json
+from hislo.sims.errors import HisloInputError
+
+
+# -- loop --------------------------------------------------------------------------------------
+def _run_loop(run: Callable[..., dict[str, Any]], *args: Any, **kwargs: Any) -> dict[str, Any]:
+    """Run one loop kind: PySINDy's threshold warnings silenced, bad data as exit-2 errors."""
+    import warnings
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # PySINDy warns when the threshold drops every term
+            return run(*args, **kwargs)
+    except ValueError as e:
+        raise HisloInputError(str(e)) from e
+
+
+def _write_loop_report(args: argparse.Namespace, report: dict[str, Any], fig: Any) -> int:
+    """Write report.json, report.md and residual.png (all built first), print or --json."""
+    from hislo.sims.io import save_figure, write_json, write_text
+    from hislo.sims.loop.report import loop_markdown
+
+    markdown = loop_markdown(report)  # everything is built before anything is written
+    out = Path(args.out)
+    write_json(out / "report.json", report)
+    write_text(out / "report.md", markdown)
+    save_figure(out / "residual.png", fig)
+    if args.json:
+        print_json(report)
+        return 0
+    print(markdown)
+    print(f"wrote {out / 'report.json'}, report.md, residual.png")
+    return 0
+
+
+def _cmd_loop(args: argparse.Namespace) -> int:
+
+    from hislo.sims.loop.data import parse_slice, read_series, series_parts
+    from hislo.sims.loop.report import residual_figure
+    from hislo.sims.loop.series import run_series_loop
+
+    if args.kind == "runs":
+        return _loop_runs(args)
+    if args.kind == "log":
+        return _loop_log(args)
+    if args.input is None or args.output is None:
+        raise HisloInputError("--kind series needs --input COL and --output COL")
+    series = read_series(args.data, args.input, args.output, args.fs, args.remove_mean)
+    n = len(series.y)
+    fit, test = series_parts(
+        n,
+        parse_slice(args.fit_slice, n, "fit-slice"),
+        parse_slice(args.test_slice, n, "test-slice"),
+    )
+    report = _run_loop(run_series_loop, series, fit, test)
+    declared, final = report.pop("_models")
+    report = {"kind": "series", "data": str(args.data), **report}
+    fig = residual_figure(series, fit, declared, final)
+    return _write_loop_report(args, report, fig)
+
+
+def _loop_log(args: argparse.Namespace) -> int:
+
+    from hislo.sims.ageing.strut_log import read_strut_log
+    from hislo.sims.loop.log import run_log_loop
+    from hislo.sims.loop.report import log_figure
+
+    log = read_strut_log(args.data)
+    report = _run_loop(run_log_loop, log)
+    before, after, fit_rows, test_rows = report.pop("_predictions")
+    report = {"kind": "log", "data": str(args.data), **report}
+    fig = log_figure(log, before, after, fit_rows, test_rows)
+    return _write_loop_report(args, report, fig)
+
+
+def _loop_runs(args: argparse.Namespace) -> int:
+
+    from hislo.sims.loop.report import runs_figure
+    from hislo.sims.loop.runs import run_runs_loop
+    from hislo.sims.truck.hislo_runs import read_hislo_runs
+
+    runs = read_hislo_runs(args.data)
+    report = _run_loop(run_runs_loop, runs, seed=args.seed)
+    before, after = report.pop("_predictions")
+    report = {"kind": "runs", "data": str(args.data), **report}
+    fig = runs_figure(runs, report, before, after)
+    return _write_loop_report(args, report, fig)
+
+
+def add_loop(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "loop",
+        help="fit, find the residual, trace it to a missing effect, add it, report",
+        description="The closed loop on measured data: fit the declared model on the fit part, "
+        "test its residual, rank named physical effects (and a generic sparse "
+        "regression), add the supported ones, and report the test error before and "
+        "after. --kind series: input/output time series (declared model: a linear "
+        "mass-spring-damper); errors are free-run simulation errors.",
+    )
+    p.add_argument("data", type=Path, metavar="DATA", help="CSV file")
+    p.add_argument(
+        "--kind",
+        choices=("series", "runs", "log"),
+        required=True,
+        help="kind of data: series (input/output time series), runs (the "
+        "data/source/hislo-runs.csv schema), log (a strut log, the hislo fit-ageing format)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the held-out 25 %% (runs)")
+    p.add_argument("--input", metavar="COL", help="input column (series)")
+    p.add_argument("--output", metavar="COL", help="output column (series)")
+    p.add_argument(
+        "--fs", type=positive_float, metavar="HZ", help="sampling rate when there is no t_s column"
+    )
+    p.add_argument("--fit-slice", metavar="A:B", help="sample indices of the fit part")
+    p.add_argument("--test-slice", metavar="A:B", help="sample indices of the test part")
+    p.add_argument("--remove-mean", action="store_true", help="remove input and output means")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR")
+    p.add_argument("--json", action="store_true", help="print the report as one JSON object")
+    p.set_defaults(handler=_cmd_loop)

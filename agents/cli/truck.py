@@ -1,0 +1,413 @@
+"""Truck and whole-body-vibration subcommands: ``hislo wbv``, ``hislo simulate``, ``hislo life``."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hislo.agents.cli.common import positive_float, print_json
+from hislo.sims.errors import HisloInputError
+
+
+# -- wbv ---------------------------------------------------------------------------------------
+def _parse_window(text: str) -> tuple[float, float]:
+    try:
+        a, b = (float(v) for v in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected START:END in seconds, e.g. 0:10, got {text!r}"
+        ) from None
+    if not (a >= 0 and b > a):
+        raise argparse.ArgumentTypeError(f"expected 0 <= START < END, got {text!r}")
+    return a, b
+
+
+def _exposure_summary(
+    metrics: dict[str, Any], hours: float
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    from hislo.sims.wbv import iso2631 as wbv
+
+    a8_axis = {
+        axis: wbv.SEAT_HEALTH_FACTORS[axis] * m.aw * (hours / 8.0) ** 0.5
+        for axis, m in metrics.items()
+    }
+    vdv_axis = {
+        axis: wbv.SEAT_HEALTH_FACTORS[axis]
+        * wbv.vdv_for_exposure(m.vdv, m.duration_s, hours * 3600.0)
+        for axis, m in metrics.items()
+    }
+    a8_top = max(a8_axis, key=a8_axis.__getitem__)
+    vdv_top = max(vdv_axis, key=vdv_axis.__getitem__)
+    k_aw = wbv.SEAT_HEALTH_FACTORS[a8_top] * metrics[a8_top].aw
+    lo, hi = wbv.CAUTION_ZONE_VDV_M_S175
+    vdv_value = vdv_axis[vdv_top]
+    a8 = {
+        "value": a8_axis[a8_top],
+        "axis": a8_top,
+        "by_axis": a8_axis,
+        "exposure_hours": hours,
+        "eu_2002_44": wbv.eu_verdict(a8_axis[a8_top], "a8"),
+        "hse_points": wbv.exposure_points(a8_axis[a8_top]),
+        "caution_zone_b1": wbv.caution_zone_verdict(k_aw, hours, "B.1"),
+        "caution_zone_b2": wbv.caution_zone_verdict(k_aw, hours, "B.2"),
+    }
+    vdv8 = {
+        "value": vdv_value,
+        "axis": vdv_top,
+        "by_axis": vdv_axis,
+        "exposure_hours": hours,
+        "eu_2002_44": wbv.eu_verdict(vdv_value, "vdv"),
+        "caution_zone": "above" if vdv_value > hi else ("in" if vdv_value >= lo else "below"),
+    }
+    return a8, vdv8
+
+
+def _cmd_wbv(args: argparse.Namespace) -> int:
+    from hislo.sims.wbv import iso2631 as wbv
+    from hislo.sims.wbv.accel_record import read_accel_record
+
+    record = read_accel_record(args.accel, fs_hz=args.fs)
+    wanted = ["x", "y", "z"] if args.axis == "all" else [args.axis]
+    missing = [a for a in wanted if a not in record.axes]
+    if args.axis != "all" and missing:
+        raise HisloInputError(
+            f"{args.accel}: no a{args.axis} column for --axis {args.axis} "
+            f"(it has {', '.join('a' + a for a in record.axes)})"
+        )
+    axes = [a for a in wanted if a in record.axes]
+    if args.window is not None and args.window[1] > record.duration_s + 1e-9:
+        raise HisloInputError(
+            f"--window {args.window[0]:g}:{args.window[1]:g} ends after the record "
+            f"({record.duration_s:g} s)"
+        )
+    if args.window is not None and (args.window[1] - args.window[0]) < 1.0:
+        raise HisloInputError("--window must span at least 1 s (the running RMS needs it)")
+    if args.exposure_hours is not None and not (
+        wbv.CAUTION_ZONE_HOURS[0] <= args.exposure_hours <= wbv.CAUTION_ZONE_HOURS[1]
+    ):
+        raise HisloInputError(
+            f"--exposure-hours {args.exposure_hours:g}: give a daily exposure between 10 min "
+            "(0.17) and 24 h"
+        )
+    metrics = {
+        a: wbv.axis_metrics(record.axes[a], record.fs_hz, a, window_s=args.window) for a in axes
+    }
+    report: dict[str, Any] = {}
+    for a, m in metrics.items():
+        entry = m.to_json()
+        entry["comfort"] = wbv.comfort_bands(m.aw)
+        entry["fs_hz"] = record.fs_hz
+        entry["window_s"] = list(args.window) if args.window else [0.0, record.duration_s]
+        report[a] = entry
+    if args.exposure_hours is not None:
+        report["a8"], report["vdv8"] = _exposure_summary(metrics, args.exposure_hours)
+    if args.out is not None:
+        from hislo.sims.io import save_figure, write_json
+        from hislo.sims.plots import wbv_figure
+
+        fig = wbv_figure(record, metrics, args.window)
+        write_json(Path(args.out) / "wbv.json", report)
+        save_figure(Path(args.out) / "wbv.png", fig)
+    if args.json:
+        print_json(report)
+        return 0
+    window = report[axes[0]]["window_s"]
+    print(f"wbv: {args.accel}  fs={record.fs_hz:g} Hz  window {window[0]:g}-{window[1]:g} s")
+    print(
+        f"{'axis':<4} {'weight':<6} {'RMS':>7} {'aw':>7} {'MTVV':>7} {'VDV':>7} {'crest':>6}"
+        "  comfort (ISO 2631-1 Annex C)"
+    )
+    for a, m in metrics.items():
+        print(
+            f"{a:<4} {m.weighting:<6} {m.rms:7.3f} {m.aw:7.3f} {m.mtvv:7.3f} {m.vdv:7.3f} "
+            f"{m.crest_factor:6.2f}  {' / '.join(report[a]['comfort'])}"
+        )
+    print("units: RMS, aw, MTVV in m/s^2 (RMS unweighted), VDV in m/s^1.75")
+    for a, m in metrics.items():
+        if m.needs_additional_methods:
+            print(f"{a}: RMS alone is not enough ({'; '.join(m.reasons)}): read MTVV and VDV")
+    if args.exposure_hours is not None:
+        a8, vdv8 = report["a8"], report["vdv8"]
+        print(
+            f"daily exposure {args.exposure_hours:g} h: A(8) = {a8['value']:.3f} m/s^2 "
+            f"({a8['axis']}), {a8['eu_2002_44']} (0.5 / 1.15), HSE points "
+            f"{a8['hse_points']:.0f}; caution zone: {a8['caution_zone_b1']} (B.1), "
+            f"{a8['caution_zone_b2']} (B.2)"
+        )
+        print(
+            f"                    VDV = {vdv8['value']:.2f} m/s^1.75 ({vdv8['axis']}), "
+            f"{vdv8['eu_2002_44']} (9.1 / 21); caution zone (8.5-17): {vdv8['caution_zone']}"
+        )
+    if args.out is not None:
+        print(f"wrote {Path(args.out) / 'wbv.json'} and {Path(args.out) / 'wbv.png'}")
+    return 0
+
+
+def add_wbv(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "wbv",
+        help="score a seat accelerometer record per ISO 2631-1",
+        description=(
+            "Score a seat accelerometer record the way ISO 2631-1 does, and with the source's "
+            "unweighted RMS. ACCEL.csv: a header with t_s (s, evenly spaced) and one or more of "
+            "ax (fore-aft), ay (lateral), az (vertical) in m/s^2; without t_s give --fs. A file "
+            "without a header is read as az | t_s,az | ax,ay,az | t_s,ax,ay,az. Weightings: Wk "
+            "for z, Wd for x and y; sampling rate at least 400 Hz; at least 1 s of samples."
+        ),
+    )
+    p.add_argument("accel", type=Path, metavar="ACCEL.csv", help="the accelerometer record")
+    p.add_argument(
+        "--fs",
+        type=positive_float,
+        metavar="HZ",
+        help="sampling rate, when the file has no t_s column",
+    )
+    p.add_argument(
+        "--axis",
+        choices=("z", "x", "y", "all"),
+        default="all",
+        help="axis to score (default: every axis in the file)",
+    )
+    p.add_argument(
+        "--window",
+        type=_parse_window,
+        metavar="A:B",
+        help="evaluate from A to B seconds (the filter runs over the whole record)",
+    )
+    p.add_argument(
+        "--exposure-hours",
+        type=positive_float,
+        metavar="H",
+        help="daily exposure time: adds A(8), VDV for the day, EU values, caution zone",
+    )
+    p.add_argument("--out", type=Path, metavar="DIR", help="write wbv.json and wbv.png here")
+    p.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    p.set_defaults(handler=_cmd_wbv)
+
+
+# -- truck: simulate, life -----------------------------------------------------------------------
+def _truck_config(args: argparse.Namespace) -> Any:
+    from hislo.sims.truck.config import TruckConfig, load_truck_config
+
+    config = load_truck_config(args.config) if args.config is not None else TruckConfig()
+    if getattr(args, "strut_model", None):
+        config = config.model_copy(update={"strut_model": args.strut_model})
+    return config
+
+
+def _struts_from_file(path: Path, strut_model: str) -> Any:
+    from hislo.sims.io import read_yaml
+    from hislo.sims.struts.hydropneumatic import StrutCondition
+    from hislo.sims.struts.linear import STRUT_NAMES, StrutParameters
+
+    raw = read_yaml(path, "struts")
+    if not isinstance(raw, dict):
+        raise HisloInputError(f"{path}: expected a mapping strut -> values, got {raw!r}")
+    unknown = sorted(set(raw) - set(STRUT_NAMES))
+    missing = [n for n in STRUT_NAMES if n not in raw]
+    if unknown or missing:
+        raise HisloInputError(
+            f"{path}: struts must be exactly {', '.join(STRUT_NAMES)}"
+            + (f"; unknown: {', '.join(map(str, unknown))}" if unknown else "")
+            + (f"; missing: {', '.join(missing)}" if missing else "")
+        )
+    fields = (
+        ("k_n_per_m", "c_n_s_per_m")
+        if strut_model == "linear"
+        else ("gas_mass_fraction", "oil_loss_m3", "orifice_wear")
+    )
+    values: dict[str, list[float]] = {f: [] for f in fields}
+    for name in STRUT_NAMES:
+        entry = raw[name]
+        if not isinstance(entry, dict) or set(entry) != set(fields):
+            raise HisloInputError(
+                f"{path}: `{name}` needs exactly {', '.join(fields)} for the {strut_model} "
+                f"strut model, got {entry!r}"
+            )
+        for f in fields:
+            try:
+                values[f].append(float(entry[f]))
+            except (TypeError, ValueError):
+                raise HisloInputError(
+                    f"{path}: `{name}.{f}` is not a number: {entry[f]!r}"
+                ) from None
+    try:
+        if strut_model == "linear":
+            return StrutParameters(np.array(values["k_n_per_m"]), np.array(values["c_n_s_per_m"]))
+        return StrutCondition(*(np.array(values[f]) for f in fields))
+    except ValueError as e:
+        raise HisloInputError(f"{path}: {e}") from e
+
+
+def _pi_at_age(years: float) -> float:
+    from hislo.sims.ageing.process import HOURS_PER_YEAR, simulate_fleet
+
+    hours = round(years * HOURS_PER_YEAR)
+    history = simulate_fleet(200, hours, rng=0, record_every_h=max(hours, 1))
+    return float(history.mean_pi()[-1])
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from hislo.sims.ageing.process import HOURS_PER_YEAR, STRUT_LIFE_H
+    from hislo.sims.struts.hydropneumatic import condition_from_pi
+    from hislo.sims.struts.linear import one_to_one
+    from hislo.sims.truck.model import Truck
+    from hislo.sims.wbv.accel_record import write_accel_record
+
+    config = _truck_config(args)
+    source: dict[str, Any] = {}
+    if args.struts is not None:
+        variant = _struts_from_file(args.struts, config.strut_model)
+        source["struts_file"] = str(args.struts)
+    else:
+        if args.age_years is not None:
+            if not 0 <= args.age_years <= STRUT_LIFE_H / HOURS_PER_YEAR:
+                raise HisloInputError(
+                    f"--age-years {args.age_years:g} is beyond the configured strut life "
+                    f"({STRUT_LIFE_H / HOURS_PER_YEAR:g} years); give 0 to 7"
+                )
+            pi = _pi_at_age(args.age_years)
+            source["age_years"] = args.age_years
+        else:
+            pi = 1.0 if args.pi is None else args.pi
+            if not 0 < pi <= 1.5:
+                raise HisloInputError(f"--pi {pi:g} is outside (0, 1.5]")
+        source["pi"] = pi
+        variant = one_to_one(pi) if config.strut_model == "linear" else condition_from_pi(pi)
+    truck = Truck(config)
+    response = truck.simulate([variant])
+    metrics = response.metrics(0, config.load.window_s)
+    report = {
+        **metrics,
+        "strut_model": config.strut_model,
+        **source,
+        "window_s": config.load.window_s,
+        "fs_hz": response.fs_hz,
+    }
+    if args.out is not None:
+        from hislo.sims.io import save_figure, write_json
+        from hislo.sims.plots import seat_figure
+
+        out = Path(args.out)
+        fig = seat_figure(response, report)
+        accel = response.accel[0]
+        write_accel_record(
+            out / "seat.csv", response.t_s, {"x": accel[:, 0], "y": accel[:, 1], "z": accel[:, 2]}
+        )
+        write_json(out / "metrics.json", report)
+        save_figure(out / "seat.png", fig)
+    if args.json:
+        print_json(report)
+        return 0
+    print(
+        f"simulate: one HISLO event, {config.strut_model} struts, "
+        + ", ".join(f"{k}={v}" for k, v in source.items())
+    )
+    for key in ("rms_vertical", "rms_fore_aft", "aw_z", "aw_x", "vdv_z", "peak_vertical"):
+        print(f"  {key:<14} {metrics[key]:8.4f}")
+    print(
+        f"  (RMS: unweighted over the first {config.load.window_s:g} s, the source's metric; "
+        "aw: ISO 2631-1)"
+    )
+    if args.out is not None:
+        print(f"wrote {Path(args.out) / 'seat.csv'} (hislo wbv reads it), metrics.json, seat.png")
+    return 0
+
+
+def add_simulate(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "simulate",
+        help="simulate one HISLO event on the MuJoCo truck",
+        description="One HISLO event: the seat acceleration of the truck with struts given by "
+        "age (the fleet-mean PI at that age under 40-hour SM), by PI, or by a YAML "
+        "file (per strut: k_n_per_m and c_n_s_per_m for linear struts; "
+        "gas_mass_fraction, oil_loss_m3, orifice_wear for hydropneumatic ones).",
+    )
+    which = p.add_mutually_exclusive_group()
+    which.add_argument("--age-years", type=float, metavar="Y", help="truck age, 0 to 7 years")
+    which.add_argument("--pi", type=float, metavar="P", help="performance index (default 1)")
+    which.add_argument("--struts", type=Path, metavar="FILE", help="struts YAML file")
+    p.add_argument(
+        "--strut-model",
+        choices=("linear", "hydropneumatic"),
+        help="strut model (default: the config's, linear)",
+    )
+    p.add_argument("--config", type=Path, help="truck config YAML (default: built-in)")
+    p.add_argument(
+        "--out", type=Path, metavar="DIR", help="write seat.csv, metrics.json and seat.png here"
+    )
+    p.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
+    p.set_defaults(handler=_cmd_simulate)
+
+
+def _cmd_life(args: argparse.Namespace) -> int:
+    from hislo.sims.ageing.process import BASELINE_POLICY, HOURS_PER_YEAR, STRUT_LIFE_H
+    from hislo.sims.io import save_figure, write_json
+    from hislo.sims.life import strut_life
+    from hislo.sims.plots import life_figure
+    from hislo.sims.truck.model import Truck
+
+    if args.policy != "fixed-sm-40":
+        raise HisloInputError(f"--policy {args.policy!r}: only fixed-sm-40 is available here")
+    if not 0 < args.years <= STRUT_LIFE_H / HOURS_PER_YEAR:
+        raise HisloInputError(f"--years {args.years:g}: give more than 0 and at most 7")
+    config = _truck_config(args)
+    hours = round(args.years * HOURS_PER_YEAR)
+    life = strut_life(
+        Truck(config), hours, BASELINE_POLICY, rng=args.seed, exact=args.exact, progress=True
+    )
+    summary = {
+        "policy": args.policy,
+        "years": args.years,
+        "seed": args.seed,
+        "strut_model": config.strut_model,
+        **life.summary(),
+    }
+    out = Path(args.out)
+    fig = life_figure(life.table, summary)
+    from hislo.sims.io import atomic_write
+
+    atomic_write(
+        out / "life.csv", lambda tmp: life.table.to_csv(tmp, index=False, float_format="%.8g")
+    )
+    write_json(out / "life.json", summary)
+    save_figure(out / "life.png", fig)
+    print(
+        f"life: {hours} h, {config.strut_model} struts, "
+        f"{'exact' if args.exact else 'surrogate'}: seat RMS {summary['rms_vertical_start']:.3f}"
+        f" -> {summary['rms_vertical_end']:.3f} m/s^2 ({summary['rms_vertical_change']:+.1%}),"
+        f" PI {summary['pi_start']:.3f} -> {summary['pi_end']:.3f}"
+    )
+    print(f"wrote {out / 'life.csv'}, {out / 'life.json'}, {out / 'life.png'}")
+    return 0
+
+
+def add_life(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "life",
+        help="a whole strut life: PI and seat RMS at every working hour",
+        description="Age one truck hour by hour under a policy and score a HISLO event at every "
+        "working hour (the source's Figure 7.7, computed): surrogate by default, "
+        "MuJoCo at every hour with --exact (about 10 minutes for 7 years on 2 cores).",
+    )
+    p.add_argument("--policy", default="fixed-sm-40", help="maintenance policy (fixed-sm-40)")
+    p.add_argument("--years", type=float, default=7.0, help="truck years (default 7)")
+    p.add_argument("--exact", action="store_true", help="run MuJoCo at every hour")
+    p.add_argument("--seed", type=int, default=0, help="random seed of the ageing process")
+    p.add_argument(
+        "--strut-model",
+        choices=("linear", "hydropneumatic"),
+        help="strut model (default: the config's, linear)",
+    )
+    p.add_argument("--config", type=Path, help="truck config YAML (default: built-in)")
+    p.add_argument(
+        "--out",
+        type=Path,
+        metavar="DIR",
+        required=True,
+        help="write life.csv, life.json and life.png here",
+    )
+    p.set_defaults(handler=_cmd_life)
