@@ -11,13 +11,8 @@ from typing import Protocol
 
 import numpy as np
 
-from hislo.envs.strut_maintenance import _CM_SCALE_H, _RMS_SCALE_M_S2, _SM_SCALE_H
+from hislo.envs.observation import RMS_SCALE_M_S2, SM_SCALE_H, Obs
 from hislo.sims.ageing.process import HOURS_PER_YEAR, Maintenance
-
-OBS_HOURS_SINCE_SM = 0
-OBS_HOURS_SINCE_REBUILD = 2
-OBS_PENDING_SHOCKS = 3
-OBS_MEASURED_RMS = 4
 
 
 class MaintenancePolicy(Protocol):
@@ -54,18 +49,18 @@ class RulePolicy:
 
     def act(self, obs: np.ndarray) -> int:
         """The action for one observation."""
-        since_sm = obs[OBS_HOURS_SINCE_SM] * _SM_SCALE_H
-        since_rebuild = obs[OBS_HOURS_SINCE_REBUILD] * self.horizon_h
+        since_sm = obs[Obs.HOURS_SINCE_SM] * SM_SCALE_H
+        since_rebuild = obs[Obs.HOURS_SINCE_REBUILD] * self.horizon_h
         if self.rebuild_interval_h is not None and since_rebuild >= self.rebuild_interval_h:
             return int(Maintenance.REBUILD)
-        if self.cm_on_shock and obs[OBS_PENDING_SHOCKS] > 0:
+        if self.cm_on_shock and obs[Obs.PENDING_SHOCKS] > 0:
             return int(Maintenance.CM)
         if self.sm_interval_h is not None and since_sm >= self.sm_interval_h:
             return int(Maintenance.SM)
         if (
             self.sm_rms_threshold_m_s2 is not None
             and since_sm >= self.min_sm_gap_h
-            and obs[OBS_MEASURED_RMS] * _RMS_SCALE_M_S2 > self.sm_rms_threshold_m_s2
+            and obs[Obs.MEASURED_RMS] * RMS_SCALE_M_S2 > self.sm_rms_threshold_m_s2
         ):
             return int(Maintenance.SM)
         return int(Maintenance.OPERATE)
@@ -150,7 +145,6 @@ BASELINES = {
 
 __all__ = [
     "BASELINES",
-    "_CM_SCALE_H",
     "RulePolicy",
     "condition_based",
     "do_nothing",

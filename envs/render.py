@@ -45,16 +45,12 @@ def history_chart(
 def with_truck_frame(chart: np.ndarray, truck: object, pi: float) -> np.ndarray:
     """The chart with a frame of the truck (struts at this PI, 1 s into a pass) below it, where
     OpenGL is available (``MUJOCO_GL=egl`` or ``osmesa``); the chart alone otherwise."""
-    from hislo.sims.struts.hydropneumatic import condition_from_pi
-    from hislo.sims.struts.linear import one_to_one
+    from hislo.sims.maintenance import PI_SCORED_RANGE
 
     try:
-        p = float(np.clip(pi, 0.3, 1.0))
-        variant = (
-            one_to_one(p)
-            if truck.config.strut_model == "linear"  # type: ignore[attr-defined]
-            else condition_from_pi(p)
-        )
+        p = float(np.clip(pi, *PI_SCORED_RANGE))
+        model = truck.strut_model  # type: ignore[attr-defined]
+        variant = model.variant(model.state(np.array([p]), 0.0)[0])
         frame = truck.render(variant, at_s=1.0, height=240, width=chart.shape[1])  # type: ignore[attr-defined]
     except Exception:  # no GL context on this machine: the chart is the whole frame
         return chart

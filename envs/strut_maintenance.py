@@ -7,178 +7,27 @@ leaves CM and rebuild to rules.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from hislo.envs.observation import encode, observation_size
 from hislo.sims.ageing.config import AgeingConfig
-from hislo.sims.ageing.process import (
-    STRUT_LIFE_H,
-    AgeingProcess,
-    AgeingState,
-    FixedSchedule,
-    Maintenance,
+from hislo.sims.ageing.process import STRUT_LIFE_H, Maintenance
+from hislo.sims.maintenance import (
+    EXPOSURE_METRICS,
+    MAINTENANCE_LABELS,
+    Costs,
+    ExposureMetric,
+    MaintenanceSim,
+    Physics,
+    StepOutcome,
+    as_action,
 )
-from hislo.sims.truck.config import StrutModelName, TruckConfig
-from hislo.sims.truck.model import Truck
-from hislo.sims.truck.surrogate import CONDITION_RANGES, SeatSurrogate, cached_surrogate
-from hislo.sims.wbv.iso2631 import A8_ACTION_M_S2
-
-ExposureMetric = Literal["rms", "aw", "hours_above_action"]
-
-# Observation scales: each entry is divided by its scale and clipped to [0, 1].
-_SM_SCALE_H = 200.0
-_CM_SCALE_H = 5000.0
-_RMS_SCALE_M_S2 = 10.0
-
-
-@dataclass(frozen=True)
-class Costs:
-    """Money and time of maintenance (assumptions: configs/env.yaml states each)."""
-
-    cost_sm: float = 1_500.0
-    cost_cm: float = 15_000.0
-    cost_rebuild: float = 120_000.0
-    downtime_h_sm: float = 2.0
-    downtime_h_cm: float = 12.0
-    downtime_h_rebuild: float = 48.0
-    downtime_cost_per_h: float = 600.0
-    failure_cost: float = 250_000.0
-    failure_cost_per_remaining_h: float = 500.0
-    """A failed strut ends the episode; the truck's remaining hours must be bought elsewhere.
-    Without this, every reward being a cost, ending early pays (PPO found that)."""
-
-    def __post_init__(self) -> None:
-        for name, value in self.__dict__.items():
-            if not np.isfinite(value) or value < 0:
-                raise ValueError(f"`{name}` must be a finite number >= 0, got {value}")
-
-
-@dataclass
-class StepOutcome:
-    """What one decision epoch produced (all per-step totals)."""
-
-    hours: int = 0
-    exposure: float = 0.0
-    rms_sum: float = 0.0
-    aw_sum: float = 0.0
-    hours_above_action: int = 0
-    cost_sm: float = 0.0
-    cost_cm: float = 0.0
-    cost_rebuild: float = 0.0
-    downtime_h: float = 0.0
-    n_sm: int = 0
-    n_cm: int = 0
-    n_rebuild: int = 0
-    shocks: int = 0
-    failed: bool = False
-    pi_hours: list[float] = field(default_factory=list)
-
-
-class MaintenanceSim:
-    """Ageing process + seat metrics per working hour + costs, for one truck.
-
-    The seat metrics of every working hour come from the truck's surrogate (default) or from
-    MuJoCo (``physics="exact"``); the ageing state gives the struts as in ``hislo life``.
-    """
-
-    def __init__(
-        self,
-        ageing: AgeingConfig,
-        truck_config: TruckConfig,
-        physics: str,
-        costs: Costs,
-        pi_floor: float,
-    ) -> None:
-        self.ageing = ageing
-        self.truck = Truck(truck_config)
-        self.physics = physics
-        self.costs = costs
-        self.pi_floor = pi_floor
-        self.surrogate: SeatSurrogate = cached_surrogate(self.truck)
-        self.process: AgeingProcess | None = None
-        self.state: AgeingState | None = None
-
-    def reset(self, rng: np.random.Generator, age_h: int = 0) -> None:
-        """A new truck, aged ``age_h`` working hours under the 40-hour schedule first."""
-        self.process = AgeingProcess(self.ageing, rng)
-        self.state = self.process.new_state(1)
-        baseline = FixedSchedule()
-        for _ in range(age_h):
-            self.process.advance_hour(self.state)
-            self.process.apply(self.state, baseline(self.state))
-
-    def maintain(self, action: int, out: StepOutcome) -> None:
-        """Carry out a maintenance action (before the epoch's working hours)."""
-        assert self.process is not None and self.state is not None
-        if action == Maintenance.OPERATE:
-            return
-        self.process.apply(self.state, np.array([action]))
-        c = self.costs
-        if action == Maintenance.SM:
-            out.cost_sm += c.cost_sm
-            out.downtime_h += c.downtime_h_sm
-            out.n_sm += 1
-        elif action == Maintenance.CM:
-            out.cost_cm += c.cost_cm
-            out.downtime_h += c.downtime_h_cm
-            out.n_cm += 1
-        else:
-            out.cost_rebuild += c.cost_rebuild
-            out.downtime_h += c.downtime_h_rebuild
-            out.n_rebuild += 1
-
-    def work(self, hours: int, out: StepOutcome, metric: ExposureMetric) -> dict[str, float]:
-        """Run ``hours`` working hours (one HISLO evaluation each); returns the last hour's."""
-        assert self.process is not None and self.state is not None
-        shocks_before = int(self.state.n_shocks.sum())
-        pi = self.process.advance(self.state, hours, path=True)
-        assert pi is not None
-        pi_truck = pi.min(axis=2)[:, 0]
-        metrics = self.seat_metrics(pi.mean(axis=2)[:, 0])
-        out.hours += hours
-        out.rms_sum += float(metrics["rms_vertical"].sum())
-        out.aw_sum += float(metrics["aw_z"].sum())
-        above = int((metrics["aw_z"] > A8_ACTION_M_S2).sum())
-        out.hours_above_action += above
-        out.exposure += {
-            "rms": float(metrics["rms_vertical"].sum()),
-            "aw": float(metrics["aw_z"].sum()),
-            "hours_above_action": float(above),
-        }[metric]
-        out.shocks += int(self.state.n_shocks.sum()) - shocks_before
-        out.pi_hours.extend(pi_truck.tolist())
-        if pi_truck.min() < self.pi_floor:
-            out.failed = True
-        return {k: float(v[-1]) for k, v in metrics.items()}
-
-    def seat_metrics(self, pi: np.ndarray) -> dict[str, np.ndarray]:
-        """Seat metrics at PI values (truck level), surrogate or exact."""
-        assert self.state is not None
-        p = np.clip(pi, 0.3, 1.0)
-        if self.truck.config.strut_model == "linear":
-            states: np.ndarray = p
-        else:
-            shock = float(self.state.loss_shock.mean())
-            lo = {k: v[0] for k, v in CONDITION_RANGES.items()}
-            hi = {k: v[1] for k, v in CONDITION_RANGES.items()}
-            # Beyond the table (a strut far past its failure floor) the edge value is used.
-            states = np.column_stack(
-                [
-                    np.clip(p + shock, lo["gas_mass_fraction"], hi["gas_mass_fraction"]),
-                    np.zeros_like(p),
-                    np.full_like(p, np.clip(2 * shock, lo["orifice_wear"], hi["orifice_wear"])),
-                ]
-            )
-        if self.physics == "exact":
-            from hislo.sims.truck.surrogate import _exact, condition_variants, pi_variants
-
-            variants = pi_variants(states) if states.ndim == 1 else condition_variants(states)
-            return _exact(self.truck, variants)
-        return self.surrogate(states)
+from hislo.sims.struts import get_strut_model
+from hislo.sims.truck.config import TruckConfig
 
 
 def _check_kwargs(env: str, kwargs: dict[str, Any]) -> None:
@@ -201,8 +50,8 @@ class _StrutEnvBase(gym.Env[np.ndarray, np.int64]):
         self,
         *,
         horizon_h: int = STRUT_LIFE_H,
-        strut_model: StrutModelName = "hydropneumatic",
-        physics: Literal["surrogate", "exact"] = "surrogate",
+        strut_model: str = "hydropneumatic",
+        physics: Physics = "surrogate",
         observe_pi: bool = False,
         rms_noise_m_s2: float = 0.05,
         w_wbv: float = 0.02,
@@ -219,13 +68,13 @@ class _StrutEnvBase(gym.Env[np.ndarray, np.int64]):
                 f"`horizon_h` must be a positive whole number of hours, got "
                 f"{horizon_h}. Use 34650 for a 7-year strut life."
             )
-        if strut_model not in ("linear", "hydropneumatic"):
-            raise ValueError(
-                f"`strut_model` must be 'linear' or 'hydropneumatic', got {strut_model!r}"
-            )
+        try:
+            get_strut_model(strut_model)
+        except ValueError as e:
+            raise ValueError(f"`strut_model`: {e}") from e
         if physics not in ("surrogate", "exact"):
             raise ValueError(f"`physics` must be 'surrogate' or 'exact', got {physics!r}")
-        if exposure_metric not in ("rms", "aw", "hours_above_action"):
+        if exposure_metric not in EXPOSURE_METRICS:
             raise ValueError(
                 f"`exposure_metric` must be rms, aw or hours_above_action, got {exposure_metric!r}"
             )
@@ -261,7 +110,7 @@ class _StrutEnvBase(gym.Env[np.ndarray, np.int64]):
         self.cost_scale = cost_scale
         self.render_mode = render_mode
         self.sim = MaintenanceSim(ageing_cfg, truck_cfg, physics, cost_obj, pi_floor)
-        n_obs = 7 if observe_pi else 6
+        n_obs = observation_size(observe_pi)
         self.observation_space = spaces.Box(0.0, 1.0, shape=(n_obs,), dtype=np.float32)
         self._last_rms = 0.0
         self._history: list[tuple[int, float, float, int]] = []
@@ -307,25 +156,23 @@ class _StrutEnvBase(gym.Env[np.ndarray, np.int64]):
         measured = max(
             0.0, self._last_rms + self.rms_noise_m_s2 * float(self.np_random.standard_normal())
         )
-        obs = [
-            s.hours_since_sm[0] / _SM_SCALE_H,
-            s.hours_since_cm[0] / _CM_SCALE_H,
-            s.hours_since_rebuild[0] / self.horizon_h,
-            s.pending_shocks.max() / self.sim.ageing.max_pending_shocks,
-            measured / _RMS_SCALE_M_S2,
-            s.age_h[0] / self.horizon_h,
-        ]
-        if self.observe_pi:
-            obs.append(self._pi())
-        return np.clip(np.array(obs, dtype=np.float32), 0.0, 1.0)
+        return encode(
+            s.hours_since_sm[0],
+            s.hours_since_cm[0],
+            s.hours_since_rebuild[0],
+            s.pending_shocks.max(),
+            measured,
+            s.age_h[0],
+            horizon_h=self.horizon_h,
+            max_pending_shocks=self.sim.ageing.max_pending_shocks,
+            pi=self._pi() if self.observe_pi else None,
+        )
 
     def _finish(
         self, out: StepOutcome, last: dict[str, float], action: int
     ) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         c = self.sim.costs
-        money = (
-            out.cost_sm + out.cost_cm + out.cost_rebuild + out.downtime_h * c.downtime_cost_per_h
-        )
+        money = out.maintenance_cost + out.downtime_h * c.downtime_cost_per_h
         remaining_h = max(self.horizon_h - self._age(), 0)
         failure = (
             c.failure_cost + c.failure_cost_per_remaining_h * remaining_h if out.failed else 0.0
@@ -337,27 +184,23 @@ class _StrutEnvBase(gym.Env[np.ndarray, np.int64]):
         terminated = out.failed
         truncated = not terminated and self._age() >= self.horizon_h
         hours = max(out.hours, 1)
-        info = {
+        info: dict[str, Any] = {
             "rms": out.rms_sum / hours,
             "aw": out.aw_sum / hours,
             "exposure": out.exposure,
             "reward_exposure": -exposure_term,
             "reward_cost": -(money + failure) / self.cost_scale,
-            "cost_sm": out.cost_sm,
-            "cost_cm": out.cost_cm,
-            "cost_rebuild": out.cost_rebuild,
+        }
+        info |= {f"cost_{label}": out.cost[label] for label in MAINTENANCE_LABELS.values()}
+        info |= {
             "cost_downtime": out.downtime_h * c.downtime_cost_per_h,
             "cost_failure": failure,
             "downtime_h": out.downtime_h,
             "hours": out.hours,
             "hours_above_action": out.hours_above_action,
-            "n_sm": out.n_sm,
-            "n_cm": out.n_cm,
-            "n_rebuild": out.n_rebuild,
-            "pi": self._pi(),
-            "shocks": out.shocks,
-            "age_h": self._age(),
         }
+        info |= {f"n_{label}": out.count[label] for label in MAINTENANCE_LABELS.values()}
+        info |= {"pi": self._pi(), "shocks": out.shocks, "age_h": self._age()}
         return self._observation(), float(reward), terminated, truncated, info
 
 
@@ -396,13 +239,13 @@ class StrutMaintenanceEnv(_StrutEnvBase):
 
     | index | observation | unit | scale |
     |---|---|---|---|
-    | 0 | hours since the last SM (or CM, which includes the service) | h | / 200 |
+    | 0 | hours since the last SM (or CM, which includes it) | h | / 200 |
     | 1 | hours since the last CM | h | / 5,000 |
     | 2 | hours since the last rebuild | h | / horizon |
     | 3 | pending (unrepaired) shocks on the worst strut | count | / max_pending_shocks |
-    | 4 | last measured seat RMS (vertical, source's metric) + N(0, rms_noise) | m/s² | / 10 |
+    | 4 | last measured seat RMS (vertical, the source's metric) + N(0, rms_noise) | m/s² | / 10 |
     | 5 | truck age | h | / horizon |
-    | 6 | true PI (only with ``observe_pi=True``) | - | 1 |
+    | 6 | true PI of the worst strut (only with observe_pi=True) | - | 1 |
 
     ## Rewards
 
@@ -472,12 +315,10 @@ class StrutMaintenanceEnv(_StrutEnvBase):
             )
         super().__init__(**kwargs)
         self.decision_hours = int(decision_hours)
-        self.action_space = spaces.Discrete(4)
+        self.action_space = spaces.Discrete(len(Maintenance))
 
     def step(self, action: np.int64 | int) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        a = int(action)
-        if not self.action_space.contains(a):
-            raise ValueError(f"action must be 0..3 (operate, SM, CM, rebuild), got {action!r}")
+        a = int(as_action(action))
         out = StepOutcome()
         self.sim.maintain(a, out)
         hours = min(self.decision_hours, self.horizon_h - self._age())

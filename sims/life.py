@@ -14,11 +14,9 @@ import numpy as np
 import pandas as pd
 
 from hislo.sims.ageing.config import AgeingConfig
-from hislo.sims.ageing.process import AgeingProcess, FixedSchedule, Policy
-from hislo.sims.struts.hydropneumatic import condition_from_pi
-from hislo.sims.struts.linear import STRUT_NAMES, one_to_one
+from hislo.sims.ageing.process import AgeingProcess, FixedSchedule, Maintenance, Policy
 from hislo.sims.truck.model import Truck
-from hislo.sims.truck.surrogate import METRICS, SeatSurrogate, _exact, condition_variants
+from hislo.sims.truck.surrogate import METRICS, SeatSurrogate, exact_metrics, state_variants
 
 
 @dataclass
@@ -68,9 +66,9 @@ def age_one_truck(
         pi[h], shock[h] = state.pi[0], state.loss_shock[0]
     frame = pd.DataFrame({"t_h": np.arange(hours + 1), "pi": pi.mean(axis=1)})
     frame["loss_shock"] = shock.mean(axis=1)
-    frame["sm"] = actions == 1
-    frame["cm"] = actions == 2
-    frame["rebuild"] = actions == 3
+    frame["sm"] = actions == Maintenance.SM
+    frame["cm"] = actions == Maintenance.CM
+    frame["rebuild"] = actions == Maintenance.REBUILD
     return frame
 
 
@@ -86,9 +84,8 @@ def strut_life(
 ) -> StrutLife:
     """Age one truck for ``hours`` and score a HISLO event at every hour.
 
-    :param truck: the truck; its strut model decides how PI becomes struts (linear: the
-        one-to-one mapping; hydro-pneumatic:
-        :func:`~hislo.sims.struts.hydropneumatic.condition_from_pi`).
+    :param truck: the truck; its strut model decides how PI becomes struts
+        (:meth:`~hislo.sims.struts.base.StrutModel.state`).
     :param hours: working hours (34,650 for 7 years).
     :param policy: maintenance policy; default SM every 40 h, CM 12 h after a shock.
     :param rng: generator or seed.
@@ -100,22 +97,12 @@ def strut_life(
     gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
     frame = age_one_truck(hours, policy or FixedSchedule(), gen, ageing)
     pi = frame["pi"].to_numpy()
-    linear = truck.config.strut_model == "linear"
-    if linear:
-        struts = one_to_one(pi[:, None])
-        for i, name in enumerate(STRUT_NAMES):
-            frame[f"k_{name}"] = struts.k_n_per_m[:, i]
-            frame[f"c_{name}"] = struts.c_n_s_per_m[:, i]
-        states = pi
-    else:
-        conds = [condition_from_pi(p, s) for p, s in zip(pi, frame["loss_shock"], strict=True)]
-        states = np.array(
-            [[c.gas_mass_fraction[0], c.oil_loss_m3[0], c.orifice_wear[0]] for c in conds]
-        )
-        frame["gas_mass_fraction"], frame["oil_loss_m3"], frame["orifice_wear"] = states.T
+    # The one link from ageing to struts, the truck's strut model's.
+    states = truck.strut_model.state(pi, frame["loss_shock"].to_numpy())
+    for name, column in truck.strut_model.columns(states).items():
+        frame[name] = column
     if exact:
-        variants = [one_to_one(np.array([p])) for p in pi] if linear else condition_variants(states)
-        metrics = _exact_with_progress(truck, variants, progress)
+        metrics = _exact_with_progress(truck, state_variants(truck, states), progress)
     else:
         table = surrogate or SeatSurrogate.build(truck)
         metrics = table(states)
@@ -137,5 +124,5 @@ def _exact_with_progress(
 
         starts = tqdm(starts, desc="exact HISLO runs", unit=f"x{chunk}", disable=None)
     for s in starts:
-        parts.append(_exact(truck, variants[s : s + chunk], chunk))
+        parts.append(exact_metrics(truck, variants[s : s + chunk], chunk))
     return {m: np.concatenate([p[m] for p in parts]) for m in METRICS}

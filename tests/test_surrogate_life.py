@@ -30,7 +30,7 @@ def test_hydropneumatic_surrogate_within_0_05_percent() -> None:
 
 
 def test_surrogate_refuses_states_outside_the_table(truck) -> None:
-    table = SeatSurrogate.build(truck, n_points=9, pi_min=0.6)
+    table = SeatSurrogate.build(truck, axes=(np.linspace(0.6, 1.0, 9),))
     with pytest.raises(ValueError, match="outside the table"):
         table(np.array([0.5]))
 

@@ -101,11 +101,15 @@ def test_hydropneumatic_polynomial_follows_the_gas_law(hydro) -> None:
     cfg = hydro.config.hydropneumatic
     cond = StrutCondition(np.full(4, 0.8), np.zeros(4), np.zeros(4))
     joint = hydropneumatic_joints(
-        cfg, hydro._springs, cond, NOMINAL_C_N_S_PER_M, hydro._expansion_load_n
+        cfg,
+        hydro.strut_context.springs,
+        cond,
+        NOMINAL_C_N_S_PER_M,
+        hydro.strut_context.expansion_load_n,
     )[0]
     q = np.linspace(joint.static_q_m - 0.015, joint.static_q_m + 0.015, 31)
     poly = joint.force_n(q)
-    exact = gas_force_n(cfg, hydro._springs[0], 0.8, 0.0, q + cfg.design_stroke_m)
+    exact = gas_force_n(cfg, hydro.strut_context.springs[0], 0.8, 0.0, q + cfg.design_stroke_m)
     np.testing.assert_allclose(poly, exact, rtol=0.02)
 
 

@@ -10,6 +10,7 @@ import numpy as np
 
 from hislo.agents.cli.common import positive_float, print_json
 from hislo.sims.errors import HisloInputError
+from hislo.sims.struts import strut_model_names
 
 
 # -- wbv ---------------------------------------------------------------------------------------
@@ -200,44 +201,54 @@ def _truck_config(args: argparse.Namespace) -> Any:
 
 def _struts_from_file(path: Path, strut_model: str) -> Any:
     from hislo.sims.io import read_yaml
-    from hislo.sims.struts.hydropneumatic import StrutCondition
-    from hislo.sims.struts.linear import STRUT_NAMES, StrutParameters
+    from hislo.sims.struts import STRUT_NAMES, get_strut_model
 
+    model = get_strut_model(strut_model)
+    fields = model.variant_fields
     raw = read_yaml(path, "struts")
     if not isinstance(raw, dict):
         raise HisloInputError(f"{path}: expected a mapping strut -> values, got {raw!r}")
-    unknown = sorted(set(raw) - set(STRUT_NAMES))
-    missing = [n for n in STRUT_NAMES if n not in raw]
-    if unknown or missing:
+    unknown = sorted(map(str, set(raw) - set(STRUT_NAMES)))
+    if unknown:
         raise HisloInputError(
-            f"{path}: struts must be exactly {', '.join(STRUT_NAMES)}"
-            + (f"; unknown: {', '.join(map(str, unknown))}" if unknown else "")
-            + (f"; missing: {', '.join(missing)}" if missing else "")
+            f"{path}: struts must be exactly {', '.join(STRUT_NAMES)}; "
+            f"unknown: {', '.join(unknown)}"
         )
-    fields = (
-        ("k_n_per_m", "c_n_s_per_m")
-        if strut_model == "linear"
-        else ("gas_mass_fraction", "oil_loss_m3", "orifice_wear")
-    )
-    values: dict[str, list[float]] = {f: [] for f in fields}
-    for name in STRUT_NAMES:
+    # The fields of the struts given are checked before the struts left out: a typo in a key
+    # is the likelier mistake, and naming it says what to fix.
+    for name in (n for n in STRUT_NAMES if n in raw):
         entry = raw[name]
-        if not isinstance(entry, dict) or set(entry) != set(fields):
+        if not isinstance(entry, dict):
+            raise HisloInputError(
+                f"{path}: `{name}` needs {', '.join(fields)} for the {strut_model} strut "
+                f"model, got {entry!r}"
+            )
+        wrong = sorted(map(str, set(entry) - set(fields)))
+        absent = [f for f in fields if f not in entry]
+        if wrong or absent:
             raise HisloInputError(
                 f"{path}: `{name}` needs exactly {', '.join(fields)} for the {strut_model} "
-                f"strut model, got {entry!r}"
+                "strut model"
+                + (f"; unknown: {', '.join(wrong)}" if wrong else "")
+                + (f"; missing: {', '.join(absent)}" if absent else "")
             )
+    missing = [n for n in STRUT_NAMES if n not in raw]
+    if missing:
+        raise HisloInputError(
+            f"{path}: struts must be exactly {', '.join(STRUT_NAMES)}; "
+            f"missing: {', '.join(missing)}"
+        )
+    values: dict[str, list[float]] = {f: [] for f in fields}
+    for name in STRUT_NAMES:
         for f in fields:
             try:
-                values[f].append(float(entry[f]))
+                values[f].append(float(raw[name][f]))
             except (TypeError, ValueError):
                 raise HisloInputError(
-                    f"{path}: `{name}.{f}` is not a number: {entry[f]!r}"
+                    f"{path}: `{name}.{f}` is not a number: {raw[name][f]!r}"
                 ) from None
     try:
-        if strut_model == "linear":
-            return StrutParameters(np.array(values["k_n_per_m"]), np.array(values["c_n_s_per_m"]))
-        return StrutCondition(*(np.array(values[f]) for f in fields))
+        return model.variant_from_fields({f: np.array(v) for f, v in values.items()})
     except ValueError as e:
         raise HisloInputError(f"{path}: {e}") from e
 
@@ -252,8 +263,6 @@ def _pi_at_age(years: float) -> float:
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from hislo.sims.ageing.process import HOURS_PER_YEAR, STRUT_LIFE_H
-    from hislo.sims.struts.hydropneumatic import condition_from_pi
-    from hislo.sims.struts.linear import one_to_one
     from hislo.sims.truck.model import Truck
     from hislo.sims.wbv.accel_record import write_accel_record
 
@@ -276,8 +285,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             if not 0 < pi <= 1.5:
                 raise HisloInputError(f"--pi {pi:g} is outside (0, 1.5]")
         source["pi"] = pi
-        variant = one_to_one(pi) if config.strut_model == "linear" else condition_from_pi(pi)
     truck = Truck(config)
+    if args.struts is None:
+        model = truck.strut_model  # the one link from PI to struts, as in the env and life
+        variant = model.variant(model.state(np.array([pi]), 0.0)[0])
     response = truck.simulate([variant])
     metrics = response.metrics(0, config.load.window_s)
     report = {
@@ -332,7 +343,7 @@ def add_simulate(sub: argparse._SubParsersAction) -> None:
     which.add_argument("--struts", type=Path, metavar="FILE", help="struts YAML file")
     p.add_argument(
         "--strut-model",
-        choices=("linear", "hydropneumatic"),
+        choices=strut_model_names(),
         help="strut model (default: the config's, linear)",
     )
     p.add_argument("--config", type=Path, help="truck config YAML (default: built-in)")
@@ -399,7 +410,7 @@ def add_life(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="random seed of the ageing process")
     p.add_argument(
         "--strut-model",
-        choices=("linear", "hydropneumatic"),
+        choices=strut_model_names(),
         help="strut model (default: the config's, linear)",
     )
     p.add_argument("--config", type=Path, help="truck config YAML (default: built-in)")

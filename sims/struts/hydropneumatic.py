@@ -1,72 +1,24 @@
-"""Strut models: from strut parameters or physical condition to MuJoCo joint properties.
+"""The ``hydropneumatic`` strut model: nitrogen spring, oil damper, end stops.
 
-Each strut is a slide joint between the frame and its wheel; ``q`` is compression (m) from the
-design position of a new strut under the empty truck. MuJoCo 4 takes polynomial stiffness and
-damping on a joint, ``-(k1 w + k2 w^2 + k3 w^3)`` with ``w = q - springref`` and
-``-(c1 v + c2 v |v|)``, so both models stay callback-free (and usable with ``mujoco.rollout``).
-
-- ``linear``: the source's parameterisation, a spring rate ``k`` and damping coefficient ``c``.
-- ``hydropneumatic``: a polytropic nitrogen spring ``F(s) = A p_ref (V_full / V(s))^n`` (eq 3.13),
-  whose rate ``n F A / V`` (eq 3.18-3.19) grows with the load and falls with gas temperature;
-  laminar (``c1``, eq 3.22-3.23) and orifice (``c2 v|v|``, eq 3.24-3.25) damping; elastomer end
-  stops (joint limits). Its ageing states are physical: nitrogen lost (the strut sags and
-  stiffens), oil lost (the strut sags), damping orifice worn (less orifice damping).
+A polytropic nitrogen spring ``F(s) = A p_ref (V_full / V(s))^n`` (eq 3.13), whose rate
+``n F A / V`` (eq 3.18-3.19) grows with the load and falls with gas temperature; laminar (``c1``,
+eq 3.22-3.23) and orifice (``c2 v|v|``, eq 3.24-3.25) damping; elastomer end stops (joint
+limits). Its ageing states are physical: nitrogen lost (the strut sags and stiffens), oil lost
+(the strut sags), damping orifice worn (less orifice damping). The state of a truck is the row
+``(gas_mass_fraction, oil_loss_m3, orifice_wear)``, all four struts alike.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from hislo.sims.struts.linear import NOMINAL_K_N_PER_M, STRUT_NAMES, StrutParameters
-from hislo.sims.truck.config import HydropneumaticStrut
+from hislo.sims.struts.base import NOMINAL_C_N_S_PER_M, STRUT_NAMES, StrutJoint, StrutLoads
 
-
-@dataclass(frozen=True)
-class StrutJoint:
-    """MuJoCo properties of one strut joint."""
-
-    stiffness: tuple[float, float, float]
-    damping: tuple[float, float]
-    springref: float
-    range_m: tuple[float, float] | None = None
-    limit_stiffness_n_per_m: float = 0.0
-    limit_damping_n_s_per_m: float = 0.0
-    static_q_m: float = 0.0
-    """Where the strut carries its expected static load: the equilibrium solver starts here."""
-
-    def force_n(self, q: np.ndarray | float) -> np.ndarray:
-        """Spring force (compression positive) at joint position ``q``."""
-        w = np.asarray(q) - self.springref
-        k1, k2, k3 = self.stiffness
-        return k1 * w + k2 * w**2 + k3 * w**3
-
-    def rate_n_per_m(self, q: np.ndarray | float) -> np.ndarray:
-        """Spring rate dF/dq at joint position ``q``."""
-        w = np.asarray(q) - self.springref
-        k1, k2, k3 = self.stiffness
-        return k1 + 2 * k2 * w + 3 * k3 * w**2
-
-
-def linear_joints(struts: StrutParameters, static_load_n: np.ndarray) -> list[StrutJoint]:
-    """Linear struts whose free length puts a new strut at ``q = 0`` under ``static_load_n``.
-
-    The free length is a property of the strut, not of its age: a softer strut sags further.
-    """
-    k = np.asarray(struts.k_n_per_m, dtype=np.float64).reshape(4)
-    c = np.asarray(struts.c_n_s_per_m, dtype=np.float64).reshape(4)
-    load = np.asarray(static_load_n, dtype=np.float64)
-    free = -load / NOMINAL_K_N_PER_M
-    return [
-        StrutJoint(
-            stiffness=(float(k[i]), 0.0, 0.0),
-            damping=(float(c[i]), 0.0),
-            springref=float(free[i]),
-            static_q_m=float(free[i] + load[i] / k[i]),
-        )
-        for i in range(4)
-    ]
+if TYPE_CHECKING:
+    from hislo.sims.truck.config import HydropneumaticStrut, TruckConfig
 
 
 @dataclass(frozen=True)
@@ -105,22 +57,33 @@ class StrutCondition:
         return np.stack([self.gas_mass_fraction, self.oil_loss_m3, self.orifice_wear])
 
 
-def condition_from_pi(
-    pi: np.ndarray | float, loss_shock: np.ndarray | float = 0.0
-) -> StrutCondition:
-    """A physical condition for a PI, for runs driven by the PI ageing process.
+def condition_state(pi: np.ndarray, loss_shock: np.ndarray | float = 0.0) -> np.ndarray:
+    """The link from the PI process to physical condition, as rows ``(gas, oil, wear)``.
 
     The stated assumption (docs/truck.md): type I loss is nitrogen loss, one PI point per
     per cent of charge (PI 0.9 = 90 % of the nitrogen left); shock damage wears the orifice,
-    one PI point per 2 % of diameter. Oil loss is left at 0.
+    one PI point per 2 % of diameter. Oil loss is left at 0. Values are kept inside what
+    :class:`StrutCondition` accepts.
+
+    :param pi: PI values, any shape (flattened to rows).
+    :param loss_shock: shock loss, broadcast against ``pi``.
     """
+    p = np.asarray(pi, dtype=np.float64).reshape(-1)
+    shock = np.broadcast_to(np.asarray(loss_shock, dtype=np.float64).reshape(-1), p.shape)
+    return np.column_stack(
+        [np.clip(p + shock, 0.2, 1.2), np.zeros_like(p), np.clip(2.0 * shock, 0.0, 1.0)]
+    )
+
+
+def condition_from_pi(
+    pi: np.ndarray | float, loss_shock: np.ndarray | float = 0.0
+) -> StrutCondition:
+    """A physical condition of four struts for a PI (one value, or one per strut); see
+    :func:`condition_state`."""
     p = np.broadcast_to(np.asarray(pi, dtype=np.float64).reshape(-1), (4,))
     shock = np.broadcast_to(np.asarray(loss_shock, dtype=np.float64).reshape(-1), (4,))
-    return StrutCondition(
-        gas_mass_fraction=np.clip(p + shock, 0.2, 1.2),
-        oil_loss_m3=np.zeros(4),
-        orifice_wear=np.clip(2.0 * shock, 0.0, 1.0),
-    )
+    gas, oil, wear = condition_state(p, shock).T
+    return StrutCondition(gas_mass_fraction=gas, oil_loss_m3=oil, orifice_wear=wear)
 
 
 def _gas_force(
@@ -248,3 +211,78 @@ def implied_damper_geometry(
     k_d = c1 / (area_m2**2 * rho * nu)
     d_orifice = (8 * rho * area_m2**3 / (alpha**2 * np.pi**2 * c2)) ** 0.25
     return {"laminar_K_D_per_m3": float(k_d), "orifice_diameter_m": float(d_orifice)}
+
+
+CONDITION_RANGES: dict[str, tuple[float, float]] = {
+    "gas_mass_fraction": (0.5, 1.0),
+    "oil_loss_m3": (0.0, 0.002),
+    "orifice_wear": (0.0, 0.5),
+}
+"""The default table's ranges: inside them no strut reaches its end stop during the event;
+beyond them the response has kinks (stop contact) that a cubic table cannot follow."""
+TABLE_GRID: tuple[int, int, int] = (11, 5, 7)
+"""Nodes per condition axis of the default table (evenly spaced)."""
+
+
+@dataclass(frozen=True)
+class HydropneumaticContext:
+    """What the joints of one truck's hydro-pneumatic struts need: the sized gas springs."""
+
+    config: HydropneumaticStrut
+    springs: list[GasSpring]
+    expansion_load_n: np.ndarray
+
+
+class HydropneumaticStrutModel:
+    """Physical hydro-pneumatic struts (state: nitrogen fraction, oil lost, orifice wear)."""
+
+    name = "hydropneumatic"
+    state_axes: tuple[str, ...] = ("gas_mass_fraction", "oil_loss_m3", "orifice_wear")
+    variant_fields: tuple[str, ...] = ("gas_mass_fraction", "oil_loss_m3", "orifice_wear")
+
+    def state(self, pi: np.ndarray, loss_shock: np.ndarray | float = 0.0) -> np.ndarray:
+        """``(n, 3)`` rows from PI and shock loss (see :func:`condition_state`)."""
+        return condition_state(pi, loss_shock)
+
+    def variant(self, state_row: np.ndarray) -> StrutCondition:
+        """Four struts alike in the condition ``(gas, oil, wear)``."""
+        g, o, w = np.asarray(state_row, dtype=np.float64).reshape(3)
+        return StrutCondition(np.full(4, g), np.full(4, o), np.full(4, w))
+
+    def variant_from_fields(self, values: dict[str, np.ndarray]) -> StrutCondition:
+        """A condition from per-strut arrays of the three fields."""
+        return StrutCondition(*(np.asarray(values[f]) for f in self.variant_fields))
+
+    def new_variant(self) -> StrutCondition:
+        """Four new struts."""
+        return StrutCondition.new()
+
+    def context(self, config: TruckConfig, loads: StrutLoads) -> HydropneumaticContext:
+        """Gas springs sized so new struts carry the design load at the design stroke."""
+        cfg = config.hydropneumatic
+        return HydropneumaticContext(
+            cfg, size_gas_springs(cfg, loads.design_load_n), loads.expansion_load_n
+        )
+
+    def joints(self, variant: object, context: HydropneumaticContext) -> list[StrutJoint]:
+        """Hydro-pneumatic joints (see :func:`hydropneumatic_joints`)."""
+        if not isinstance(variant, StrutCondition):
+            raise ValueError(
+                "the hydropneumatic strut model takes a StrutCondition "
+                "(gas, oil, orifice per strut)"
+            )
+        return hydropneumatic_joints(
+            context.config, context.springs, variant, NOMINAL_C_N_S_PER_M, context.expansion_load_n
+        )
+
+    def table_nodes(self) -> tuple[np.ndarray, ...]:
+        """Evenly spaced nodes over :data:`CONDITION_RANGES` (:data:`TABLE_GRID` per axis)."""
+        return tuple(
+            np.linspace(*CONDITION_RANGES[a], n)
+            for a, n in zip(self.state_axes, TABLE_GRID, strict=True)
+        )
+
+    def columns(self, states: np.ndarray) -> dict[str, np.ndarray]:
+        """The condition of every row, one column per axis."""
+        s = np.atleast_2d(np.asarray(states, dtype=np.float64))
+        return {a: s[:, i] for i, a in enumerate(self.state_axes)}

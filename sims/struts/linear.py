@@ -1,30 +1,39 @@
-"""From strut condition to strut parameters: the link between ageing and the truck.
+"""The ``linear`` strut model: a spring rate ``k`` and a damping coefficient ``c`` per strut.
 
-The source's link (sections 4.1.1 and 6.4.1) is one-to-one: a PI drop of x % lowers each strut's
-spring rate by x % and raises its damping coefficient by x %. That link is kept a replaceable
-function (:data:`PiToStruts`): a physical strut model can map gas and oil loss to k and c instead.
+The source's link from ageing to struts (sections 4.1.1 and 6.4.1) is one-to-one: a PI drop of
+x % lowers each strut's spring rate by x % and raises its damping coefficient by x %
+(:func:`one_to_one`). The model's state is the truck's PI.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-STRUT_NAMES: tuple[str, ...] = ("front_left", "front_right", "rear_left", "rear_right")
-"""Strut order used by every array with a strut axis."""
-
-# CAT 793D nominal strut parameters (source Table 6.1).
-K_FRONT_N_PER_M = 1.327e7
-K_REAR_N_PER_M = 1.927e7
-C_FRONT_N_S_PER_M = 1.224e6
-C_REAR_N_S_PER_M = 1.596e6
-
-NOMINAL_K_N_PER_M = np.array([K_FRONT_N_PER_M, K_FRONT_N_PER_M, K_REAR_N_PER_M, K_REAR_N_PER_M])
-NOMINAL_C_N_S_PER_M = np.array(
-    [C_FRONT_N_S_PER_M, C_FRONT_N_S_PER_M, C_REAR_N_S_PER_M, C_REAR_N_S_PER_M]
+from hislo.sims.struts.base import (
+    NOMINAL_C_N_S_PER_M,
+    NOMINAL_K_N_PER_M,
+    STRUT_NAMES,
+    StrutJoint,
+    StrutLoads,
 )
+
+if TYPE_CHECKING:
+    from hislo.sims.truck.config import TruckConfig
+
+__all__ = [
+    "NOMINAL_C_N_S_PER_M",
+    "NOMINAL_K_N_PER_M",
+    "NOMINAL_STRUTS",
+    "STRUT_NAMES",
+    "LinearStrutModel",
+    "StrutParameters",
+    "linear_joints",
+    "one_to_one",
+]
 
 
 @dataclass(frozen=True)
@@ -78,3 +87,79 @@ def one_to_one(pi: np.ndarray | float) -> StrutParameters:
     if np.any(~np.isfinite(p)) or np.any(p <= 0) or np.any(p > 1.5):
         raise ValueError(f"PI must lie in (0, 1.5], got {p}")
     return StrutParameters(NOMINAL_K_N_PER_M * p, NOMINAL_C_N_S_PER_M * (2.0 - p))
+
+
+def linear_joints(struts: StrutParameters, static_load_n: np.ndarray) -> list[StrutJoint]:
+    """Linear struts whose free length puts a new strut at ``q = 0`` under ``static_load_n``.
+
+    The free length is a property of the strut, not of its age: a softer strut sags further.
+    """
+    k = np.asarray(struts.k_n_per_m, dtype=np.float64).reshape(4)
+    c = np.asarray(struts.c_n_s_per_m, dtype=np.float64).reshape(4)
+    load = np.asarray(static_load_n, dtype=np.float64)
+    free = -load / NOMINAL_K_N_PER_M
+    return [
+        StrutJoint(
+            stiffness=(float(k[i]), 0.0, 0.0),
+            damping=(float(c[i]), 0.0),
+            springref=float(free[i]),
+            static_q_m=float(free[i] + load[i] / k[i]),
+        )
+        for i in range(4)
+    ]
+
+
+PI_TABLE_MIN = 0.3
+"""Lowest PI of the default seat-metric table (a strut there is far past any failure floor)."""
+PI_TABLE_NODES = 25
+"""PI nodes of the default table, at Chebyshev points of ``[PI_TABLE_MIN, 1]``."""
+
+
+class LinearStrutModel:
+    """Linear struts driven by the source's one-to-one PI mapping (state: the truck's PI)."""
+
+    name = "linear"
+    state_axes: tuple[str, ...] = ("pi",)
+    variant_fields: tuple[str, ...] = ("k_n_per_m", "c_n_s_per_m")
+
+    def state(self, pi: np.ndarray, loss_shock: np.ndarray | float = 0.0) -> np.ndarray:
+        """``(n, 1)``: the PI itself (the one-to-one mapping does not see shock damage apart)."""
+        return np.asarray(pi, dtype=np.float64).reshape(-1, 1)
+
+    def variant(self, state_row: np.ndarray) -> StrutParameters:
+        """Four struts at one truck-level PI."""
+        return one_to_one(np.asarray(state_row, dtype=np.float64).reshape(1))
+
+    def variant_from_fields(self, values: dict[str, np.ndarray]) -> StrutParameters:
+        """Struts from per-strut ``k_n_per_m`` and ``c_n_s_per_m``."""
+        return StrutParameters(np.asarray(values["k_n_per_m"]), np.asarray(values["c_n_s_per_m"]))
+
+    def new_variant(self) -> StrutParameters:
+        """Four new struts (Table 6.1)."""
+        return NOMINAL_STRUTS
+
+    def context(self, config: TruckConfig, loads: StrutLoads) -> np.ndarray:
+        """The design loads: they fix each strut's free length."""
+        return loads.design_load_n
+
+    def joints(self, variant: object, context: np.ndarray) -> list[StrutJoint]:
+        """Linear joints (see :func:`linear_joints`)."""
+        if not isinstance(variant, StrutParameters):
+            raise ValueError("the linear strut model takes StrutParameters (k, c per strut)")
+        return linear_joints(variant, context)
+
+    def table_nodes(self) -> tuple[np.ndarray, ...]:
+        """Chebyshev points of ``[PI_TABLE_MIN, 1]`` (dense near both ends, where splines ring)."""
+        k = np.arange(PI_TABLE_NODES)
+        half_cos = (1 - np.cos(np.pi * k / (PI_TABLE_NODES - 1))) / 2
+        nodes = PI_TABLE_MIN + (1 - PI_TABLE_MIN) * half_cos
+        return (np.sort(nodes),)
+
+    def columns(self, states: np.ndarray) -> dict[str, np.ndarray]:
+        """``k_<strut>`` (N/m) and ``c_<strut>`` (N s/m) of every row."""
+        struts = one_to_one(np.asarray(states, dtype=np.float64).reshape(-1, 1))
+        out: dict[str, np.ndarray] = {}
+        for i, name in enumerate(STRUT_NAMES):
+            out[f"k_{name}"] = struts.k_n_per_m[:, i]
+            out[f"c_{name}"] = struts.c_n_s_per_m[:, i]
+        return out

@@ -8,13 +8,10 @@ with where the value comes from; ``configs/truck.yaml`` repeats the defaults wit
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, model_validator
+from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, field_validator, model_validator
 
 from hislo.sims.io import load_yaml_model
-
-StrutModelName = Literal["linear", "hydropneumatic"]
 
 
 class _Strict(BaseModel):
@@ -167,7 +164,16 @@ class TruckConfig(_Strict):
     cab: CabConfig = CabConfig()
     load: HisloLoad = HisloLoad()
     hydropneumatic: HydropneumaticStrut = HydropneumaticStrut()
-    strut_model: StrutModelName = "linear"
+    strut_model: str = "linear"
+    """A name in the strut-model registry (:data:`hislo.sims.struts.STRUT_MODELS`)."""
+
+    @field_validator("strut_model")
+    @classmethod
+    def _registered(cls, name: str) -> str:
+        from hislo.sims.struts import get_strut_model  # the registry imports this module
+
+        get_strut_model(name)
+        return name
 
 
 def load_truck_config(path: str | Path) -> TruckConfig:

@@ -27,19 +27,10 @@ import mujoco
 from dm_control import mjcf
 from scipy import optimize
 
-from hislo.sims.struts.hydropneumatic import (
-    StrutCondition,
-    StrutJoint,
-    hydropneumatic_joints,
-    linear_joints,
-    size_gas_springs,
-)
-from hislo.sims.struts.linear import (
-    NOMINAL_C_N_S_PER_M,
-    NOMINAL_STRUTS,
-    STRUT_NAMES,
-    StrutParameters,
-)
+from hislo.sims.struts import StrutJoint, StrutLoads, StrutModel, get_strut_model
+from hislo.sims.struts.base import STRUT_NAMES
+from hislo.sims.struts.hydropneumatic import StrutCondition
+from hislo.sims.struts.linear import NOMINAL_STRUTS, StrutParameters
 from hislo.sims.truck.config import TruckConfig
 from hislo.sims.truck.hislo_load import G_M_S2, bed_force_n, simulated_payload_kg
 from hislo.sims.wbv import iso2631 as wbv
@@ -158,10 +149,15 @@ class Truck:
         # Static strut loads of the empty truck with new linear struts: what the struts are
         # designed for (free lengths, gas charge).
         self.design_load_n = self._static_strut_loads(base, NOMINAL_STRUTS, 0.0)
-        self._springs = size_gas_springs(self.config.hydropneumatic, self.design_load_n)
-        # Gas curves are expanded about the middle of this event's load range.
+        # Nonlinear springs are expanded about the middle of this event's load range.
         mid_payload = load.initial_payload_kg + 0.5 * (self.payload_kg - load.initial_payload_kg)
-        self._expansion_load_n = self._static_strut_loads(base, NOMINAL_STRUTS, mid_payload)
+        self.strut_loads = StrutLoads(
+            design_load_n=self.design_load_n,
+            expansion_load_n=self._static_strut_loads(base, NOMINAL_STRUTS, mid_payload),
+        )
+        self.strut_model: StrutModel = get_strut_model(self.config.strut_model)
+        self.strut_context = self.strut_model.context(self.config, self.strut_loads)
+        """What this truck's strut model needs to build joints (e.g. its sized gas springs)."""
 
     # -- building ------------------------------------------------------------------------------
     def _build_mjcf(self, payload_kg: float) -> mjcf.RootElement:
@@ -215,29 +211,9 @@ class Truck:
         return root
 
     # -- struts --------------------------------------------------------------------------------
-    def strut_joints(
-        self, variant: StrutVariant, model_name: str | None = None
-    ) -> list[StrutJoint]:
+    def strut_joints(self, variant: StrutVariant) -> list[StrutJoint]:
         """MuJoCo properties of the four struts for a variant under this truck's strut model."""
-        name = model_name or self.config.strut_model
-        if name == "linear":
-            if not isinstance(variant, StrutParameters):
-                raise ValueError("the linear strut model takes StrutParameters (k, c per strut)")
-            return linear_joints(variant, self.design_load_n)
-        if name == "hydropneumatic":
-            if not isinstance(variant, StrutCondition):
-                raise ValueError(
-                    "the hydropneumatic strut model takes a StrutCondition "
-                    "(gas, oil, orifice per strut)"
-                )
-            return hydropneumatic_joints(
-                self.config.hydropneumatic,
-                self._springs,
-                variant,
-                NOMINAL_C_N_S_PER_M,
-                self._expansion_load_n,
-            )
-        raise ValueError(f"unknown strut model {name!r}; use linear or hydropneumatic")
+        return self.strut_model.joints(variant, self.strut_context)
 
     @staticmethod
     def _apply_struts(model: mujoco.MjModel, joints: list[StrutJoint]) -> None:
@@ -256,15 +232,13 @@ class Truck:
             else:
                 model.jnt_limited[jid] = 0
 
-    def mj_model(
-        self, variant: StrutVariant, payload_kg: float | None = None, model_name: str | None = None
-    ) -> mujoco.MjModel:
+    def mj_model(self, variant: StrutVariant, payload_kg: float | None = None) -> mujoco.MjModel:
         """A raw ``MjModel`` with this variant's struts (a copy; the base is untouched)."""
         if payload_kg is None or payload_kg == self.payload_kg:
             model = copy.copy(self._physics.model.ptr)
         else:
             model = TruckPhysics.from_mjcf_model(self._build_mjcf(payload_kg)).model.ptr
-        self._apply_struts(model, self.strut_joints(variant, model_name))
+        self._apply_struts(model, self.strut_joints(variant))
         return model
 
     def physics(self, variant: StrutVariant = NOMINAL_STRUTS) -> TruckPhysics:

@@ -1,9 +1,9 @@
 """A response table of the seat metrics over the strut state, built from exact runs.
 
-- ``linear`` struts with the one-to-one mapping: the state is the truck's PI, and every metric is
-  a cubic spline through exact runs at Chebyshev points of ``[pi_min, 1]``.
-- ``hydropneumatic`` struts: the state is (nitrogen fraction, oil lost, orifice wear), all four
-  struts alike, on a cubic regular grid.
+The state is the truck's strut model's (:meth:`~hislo.sims.struts.base.StrutModel.state`):
+one axis (``linear``: the PI, a cubic spline through Chebyshev nodes) or several
+(``hydropneumatic``: nitrogen fraction, oil lost, orifice wear on a cubic regular grid). The
+nodes are the model's (:meth:`~hislo.sims.struts.base.StrutModel.table_nodes`).
 
 :meth:`SeatSurrogate.validate` measures the largest relative error against exact runs at random
 states; the build keeps that figure, and the tests hold it to a bound.
@@ -13,30 +13,23 @@ from __future__ import annotations
 
 import hashlib
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy.interpolate import CubicSpline, RegularGridInterpolator
 
-from hislo.sims.struts.hydropneumatic import StrutCondition
-from hislo.sims.struts.linear import one_to_one
-from hislo.sims.truck.model import Truck
+from hislo.sims.truck.model import MODEL_XML, Truck
 
 # The smooth metrics. Peaks are left out: a sampled maximum jumps between samples as the state
 # moves, so no smooth table holds it to 0.05 % (a 33-node spline misses it by 0.09 %).
 METRICS: tuple[str, ...] = ("rms_vertical", "rms_fore_aft", "aw_z", "aw_x", "vdv_z")
-CONDITION_AXES: tuple[str, ...] = ("gas_mass_fraction", "oil_loss_m3", "orifice_wear")
-# Inside these ranges no strut reaches its end stop during the event; beyond them the response
-# has kinks (stop contact) that a cubic table cannot follow: run the exact model there.
-CONDITION_RANGES: dict[str, tuple[float, float]] = {
-    "gas_mass_fraction": (0.5, 1.0),
-    "oil_loss_m3": (0.0, 0.002),
-    "orifice_wear": (0.0, 0.5),
-}
 
 
-def _exact(truck: Truck, variants: list, chunk: int = 256) -> dict[str, np.ndarray]:
+def exact_metrics(truck: Truck, variants: Sequence[Any], chunk: int = 256) -> dict[str, np.ndarray]:
+    """The :data:`METRICS` of one exact HISLO event per strut variant, in batches of ``chunk``."""
     parts = []
     for start in range(0, len(variants), chunk):
         response = truck.simulate(variants[start : start + chunk])
@@ -44,22 +37,26 @@ def _exact(truck: Truck, variants: list, chunk: int = 256) -> dict[str, np.ndarr
     return {m: np.concatenate([p[m] for p in parts]) for m in METRICS}
 
 
-def pi_variants(pi: np.ndarray) -> list:
-    """Linear strut parameters for truck-level PI values."""
-    return [one_to_one(np.array([p])) for p in np.asarray(pi).ravel()]
+def state_variants(truck: Truck, states: np.ndarray) -> list[Any]:
+    """One strut variant (all four struts alike) per state row of the truck's strut model."""
+    n_axes = len(truck.strut_model.state_axes)
+    rows = np.asarray(states, dtype=np.float64).reshape(-1, n_axes)
+    return [truck.strut_model.variant(row) for row in rows]
 
 
-def condition_variants(states: np.ndarray) -> list:
-    """Hydro-pneumatic conditions, all struts alike, from rows (gas, oil, wear)."""
-    return [
-        StrutCondition(np.full(4, g), np.full(4, o), np.full(4, w))
-        for g, o, w in np.atleast_2d(states)
-    ]
+def exact_at_states(truck: Truck, states: np.ndarray) -> dict[str, np.ndarray]:
+    """The :data:`METRICS` of exact runs at state rows (what the table approximates)."""
+    return exact_metrics(truck, state_variants(truck, states))
 
 
 @dataclass
 class SeatSurrogate:
-    """Seat metrics as smooth functions of the strut state."""
+    """Seat metrics as smooth functions of the strut state.
+
+    :param strut_model: name of the strut model whose state the table spans.
+    :param axes: nodes per state axis.
+    :param values: per metric, the exact values on the node grid.
+    """
 
     strut_model: str
     axes: tuple[np.ndarray, ...]
@@ -68,64 +65,62 @@ class SeatSurrogate:
     _interp: dict[str, object] = field(default_factory=dict, repr=False)
 
     @classmethod
-    def build(
-        cls,
-        truck: Truck,
-        n_points: int = 25,
-        pi_min: float = 0.3,
-        grid: tuple[int, int, int] = (11, 5, 7),
-    ) -> SeatSurrogate:
+    def build(cls, truck: Truck, axes: tuple[np.ndarray, ...] | None = None) -> SeatSurrogate:
         """Run the exact model at the table's nodes.
 
         :param truck: the truck (its strut model picks the table's state).
-        :param n_points: PI nodes (linear struts).
-        :param pi_min: lowest PI in the table.
-        :param grid: nodes per condition axis (hydro-pneumatic struts).
+        :param axes: nodes per state axis (default: the strut model's
+            :meth:`~hislo.sims.struts.base.StrutModel.table_nodes`).
         """
-        if truck.config.strut_model == "linear":
-            k = np.arange(n_points)
-            nodes = np.sort(pi_min + (1 - pi_min) * (1 - np.cos(np.pi * k / (n_points - 1))) / 2)
-            return cls("linear", (nodes,), _exact(truck, pi_variants(nodes)))
-        axes = tuple(
-            np.linspace(*CONDITION_RANGES[a], n) for a, n in zip(CONDITION_AXES, grid, strict=True)
-        )
-        mesh = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-        flat = _exact(truck, condition_variants(mesh))
-        return cls("hydropneumatic", axes, {m: v.reshape(grid) for m, v in flat.items()})
+        nodes = axes if axes is not None else truck.strut_model.table_nodes()
+        grid = tuple(len(a) for a in nodes)
+        mesh = np.stack(np.meshgrid(*nodes, indexing="ij"), axis=-1).reshape(-1, len(nodes))
+        flat = exact_at_states(truck, mesh)
+        return cls(truck.config.strut_model, nodes, {m: v.reshape(grid) for m, v in flat.items()})
+
+    @property
+    def lower(self) -> np.ndarray:
+        """Lowest node per axis."""
+        return np.array([a[0] for a in self.axes])
+
+    @property
+    def upper(self) -> np.ndarray:
+        """Highest node per axis."""
+        return np.array([a[-1] for a in self.axes])
+
+    def clip(self, states: np.ndarray) -> np.ndarray:
+        """States moved onto the table's edge where they lie beyond it (a strut far past its
+        failure floor is scored as the table's worst)."""
+        s = np.asarray(states, dtype=np.float64).reshape(-1, len(self.axes))
+        return np.clip(s, self.lower, self.upper)
 
     def _interpolator(self) -> object:
         # One interpolator over all metrics stacked on a last axis: one call per evaluation.
         if "all" not in self._interp:
             stacked = np.stack([self.values[m] for m in self.values], axis=-1)
-            if self.strut_model == "linear":
+            if len(self.axes) == 1:
                 self._interp["all"] = CubicSpline(self.axes[0], stacked, axis=0)
             else:
                 self._interp["all"] = RegularGridInterpolator(self.axes, stacked, method="cubic")
         return self._interp["all"]
 
     def __call__(self, states: np.ndarray) -> dict[str, np.ndarray]:
-        """Metrics at states: PI values (linear) or rows (gas, oil, wear) (hydro-pneumatic)."""
-        s = np.asarray(states, dtype=np.float64)
-        lo = np.array([a[0] for a in self.axes])
-        hi = np.array([a[-1] for a in self.axes])
-        pts = s.reshape(-1, 1) if self.strut_model == "linear" else np.atleast_2d(s)
+        """Metrics at state rows (one value per row for a one-axis table)."""
+        pts = np.asarray(states, dtype=np.float64).reshape(-1, len(self.axes))
+        lo, hi = self.lower, self.upper
         if np.any(pts < lo - 1e-12) or np.any(pts > hi + 1e-12):
             raise ValueError(
                 f"state outside the table ({lo} .. {hi}); rebuild it wider or run the exact model"
             )
         f = self._interpolator()
-        out = np.asarray(f(pts[:, 0] if self.strut_model == "linear" else pts))  # type: ignore[operator]
+        out = np.asarray(f(pts[:, 0] if len(self.axes) == 1 else pts))  # type: ignore[operator]
         return {m: out[:, i] for i, m in enumerate(self.values)}
 
     def validate(self, truck: Truck, n_states: int = 200, seed: int = 0) -> float:
         """Largest relative error over all metrics at random states, against exact runs."""
         rng = np.random.default_rng(seed)
-        if self.strut_model == "linear":
-            states = rng.uniform(self.axes[0][0], self.axes[0][-1], n_states)
-            exact = _exact(truck, pi_variants(states))
-        else:
-            states = np.column_stack([rng.uniform(a[0], a[-1], n_states) for a in self.axes])
-            exact = _exact(truck, condition_variants(states))
+        states = np.column_stack([rng.uniform(a[0], a[-1], n_states) for a in self.axes])
+        exact = exact_at_states(truck, states)
         approx = self(states)
         self.max_rel_error = float(max(np.max(np.abs(approx[m] / exact[m] - 1)) for m in exact))
         return self.max_rel_error
@@ -137,6 +132,20 @@ def cache_dir() -> Path:
 
 
 _MEMORY: dict[str, SeatSurrogate] = {}
+TABLE_LAYOUT_VERSION = 2
+"""Bump when the way a table is built changes (what the nodes mean, how metrics are computed)."""
+
+
+def table_key(truck: Truck) -> str:
+    """A hash of everything that changes the default table of ``truck``: its configuration, the
+    model XML, the strut model's nodes, the metrics, and this module's layout version."""
+    h = hashlib.sha256()
+    h.update(truck.config.model_dump_json().encode())
+    h.update(MODEL_XML.read_bytes())
+    for axis in truck.strut_model.table_nodes():
+        h.update(np.ascontiguousarray(axis, dtype=np.float64).tobytes())
+    h.update(repr((METRICS, TABLE_LAYOUT_VERSION)).encode())
+    return h.hexdigest()[:16]
 
 
 def cached_surrogate(truck: Truck) -> SeatSurrogate:
@@ -145,9 +154,7 @@ def cached_surrogate(truck: Truck) -> SeatSurrogate:
     Kept in memory and on disk (keyed by a hash of the configuration and this module's table
     layout), so many environments, in many processes, build it once.
     """
-    key = hashlib.sha256(
-        (truck.config.model_dump_json() + repr(METRICS) + repr(CONDITION_RANGES)).encode()
-    ).hexdigest()[:16]
+    key = table_key(truck)
     if key in _MEMORY:
         return _MEMORY[key]
     path = cache_dir() / f"surrogate-{truck.config.strut_model}-{key}.npz"

@@ -1,0 +1,107 @@
+"""The observation of the strut-maintenance environments: one table of what each entry is.
+
+The environments build the vector from it, the baseline policies read it back through it, and
+the env docstrings and docs describe it; nothing else knows an index or a scale. Each entry is
+a physical value divided by its scale and clipped to ``[0, 1]``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import IntEnum
+
+import numpy as np
+
+SM_SCALE_H = 200.0
+"""Hours since SM are seen up to 200 h (five 40-hour intervals)."""
+CM_SCALE_H = 5_000.0
+"""Hours since CM are seen up to about a year of working hours."""
+RMS_SCALE_M_S2 = 10.0
+"""Seat RMS is seen up to 10 m/s² (new trucks score about 3)."""
+
+
+class Obs(IntEnum):
+    """Index of each observation entry."""
+
+    HOURS_SINCE_SM = 0
+    HOURS_SINCE_CM = 1
+    HOURS_SINCE_REBUILD = 2
+    PENDING_SHOCKS = 3
+    MEASURED_RMS = 4
+    AGE = 5
+    PI = 6
+    """Only with ``observe_pi=True``."""
+
+
+@dataclass(frozen=True)
+class ObservationEntry:
+    """One entry: what it is, its unit, and what it is divided by."""
+
+    index: Obs
+    meaning: str
+    unit: str
+    scale: str
+
+
+OBSERVATION: tuple[ObservationEntry, ...] = (
+    ObservationEntry(
+        Obs.HOURS_SINCE_SM, "hours since the last SM (or CM, which includes it)", "h", "/ 200"
+    ),
+    ObservationEntry(Obs.HOURS_SINCE_CM, "hours since the last CM", "h", "/ 5,000"),
+    ObservationEntry(Obs.HOURS_SINCE_REBUILD, "hours since the last rebuild", "h", "/ horizon"),
+    ObservationEntry(
+        Obs.PENDING_SHOCKS,
+        "pending (unrepaired) shocks on the worst strut",
+        "count",
+        "/ max_pending_shocks",
+    ),
+    ObservationEntry(
+        Obs.MEASURED_RMS,
+        "last measured seat RMS (vertical, the source's metric) + N(0, rms_noise)",
+        "m/s²",
+        "/ 10",
+    ),
+    ObservationEntry(Obs.AGE, "truck age", "h", "/ horizon"),
+    ObservationEntry(Obs.PI, "true PI of the worst strut (only with observe_pi=True)", "-", "1"),
+)
+
+
+def observation_size(observe_pi: bool) -> int:
+    """Length of the observation vector."""
+    return len(OBSERVATION) if observe_pi else len(OBSERVATION) - 1
+
+
+def encode(
+    hours_since_sm: float,
+    hours_since_cm: float,
+    hours_since_rebuild: float,
+    pending_shocks: float,
+    measured_rms_m_s2: float,
+    age_h: float,
+    *,
+    horizon_h: float,
+    max_pending_shocks: float,
+    pi: float | None = None,
+) -> np.ndarray:
+    """The observation vector (float32, clipped to ``[0, 1]``) of physical values.
+
+    :param pi: the true PI; given only when the observation includes it.
+    """
+    obs = [
+        hours_since_sm / SM_SCALE_H,
+        hours_since_cm / CM_SCALE_H,
+        hours_since_rebuild / horizon_h,
+        pending_shocks / max_pending_shocks,
+        measured_rms_m_s2 / RMS_SCALE_M_S2,
+        age_h / horizon_h,
+    ]
+    if pi is not None:
+        obs.append(pi)
+    return np.clip(np.array(obs, dtype=np.float32), 0.0, 1.0)
+
+
+def markdown_table() -> str:
+    """The observation as the markdown table of the env docstrings and docs."""
+    rows = ["| index | observation | unit | scale |", "|---|---|---|---|"]
+    rows += [f"| {e.index.value} | {e.meaning} | {e.unit} | {e.scale} |" for e in OBSERVATION]
+    return "\n".join(rows)

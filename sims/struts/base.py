@@ -1,0 +1,122 @@
+"""What every strut model shares: strut names and order, nominal values, joint properties, and
+the :class:`StrutModel` protocol that the registry (:mod:`hislo.sims.struts`) holds.
+
+Each strut is a slide joint between the frame and its wheel; ``q`` is compression (m) from the
+design position of a new strut under the empty truck. MuJoCo 4 takes polynomial stiffness and
+damping on a joint, ``-(k1 w + k2 w^2 + k3 w^3)`` with ``w = q - springref`` and
+``-(c1 v + c2 v |v|)``, so every model stays callback-free (and usable with ``mujoco.rollout``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Protocol
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from hislo.sims.truck.config import TruckConfig
+
+STRUT_NAMES: tuple[str, ...] = ("front_left", "front_right", "rear_left", "rear_right")
+"""Strut order used by every array with a strut axis."""
+
+# CAT 793D nominal strut parameters (source Table 6.1).
+K_FRONT_N_PER_M = 1.327e7
+K_REAR_N_PER_M = 1.927e7
+C_FRONT_N_S_PER_M = 1.224e6
+C_REAR_N_S_PER_M = 1.596e6
+
+NOMINAL_K_N_PER_M = np.array([K_FRONT_N_PER_M, K_FRONT_N_PER_M, K_REAR_N_PER_M, K_REAR_N_PER_M])
+NOMINAL_C_N_S_PER_M = np.array(
+    [C_FRONT_N_S_PER_M, C_FRONT_N_S_PER_M, C_REAR_N_S_PER_M, C_REAR_N_S_PER_M]
+)
+
+
+@dataclass(frozen=True)
+class StrutJoint:
+    """MuJoCo properties of one strut joint."""
+
+    stiffness: tuple[float, float, float]
+    damping: tuple[float, float]
+    springref: float
+    range_m: tuple[float, float] | None = None
+    limit_stiffness_n_per_m: float = 0.0
+    limit_damping_n_s_per_m: float = 0.0
+    static_q_m: float = 0.0
+    """Where the strut carries its expected static load: the equilibrium solver starts here."""
+
+    def force_n(self, q: np.ndarray | float) -> np.ndarray:
+        """Spring force (compression positive) at joint position ``q``."""
+        w = np.asarray(q) - self.springref
+        k1, k2, k3 = self.stiffness
+        return k1 * w + k2 * w**2 + k3 * w**3
+
+    def rate_n_per_m(self, q: np.ndarray | float) -> np.ndarray:
+        """Spring rate dF/dq at joint position ``q``."""
+        w = np.asarray(q) - self.springref
+        k1, k2, k3 = self.stiffness
+        return k1 + 2 * k2 * w + 3 * k3 * w**2
+
+
+@dataclass(frozen=True)
+class StrutLoads:
+    """Static loads a truck puts on its struts, N per strut in :data:`STRUT_NAMES` order.
+
+    :param design_load_n: empty truck, new struts: what the struts are designed for.
+    :param expansion_load_n: the middle of a HISLO event's load range (where nonlinear springs
+        are expanded).
+    """
+
+    design_load_n: np.ndarray
+    expansion_load_n: np.ndarray
+
+
+class StrutModel(Protocol):
+    """One way of turning strut condition into MuJoCo joints, and PI into strut condition.
+
+    The *variant* is what one run's four struts are (e.g. :class:`~.linear.StrutParameters`);
+    the *state* is a truck-level row of numbers (all four struts alike) that the seat-metric
+    surrogate tabulates and that the ageing process drives through :meth:`state`.
+    """
+
+    name: str
+    """Registry key, e.g. ``"linear"``."""
+    state_axes: tuple[str, ...]
+    """Names (with units) of the columns of a state row."""
+    variant_fields: tuple[str, ...]
+    """Per-strut fields of a variant, as in a struts YAML file."""
+
+    def state(self, pi: np.ndarray, loss_shock: np.ndarray | float) -> np.ndarray:
+        """The one link from ageing to struts: truck-level PI (and shock loss) -> state rows
+        ``(n, len(state_axes))``."""
+        ...
+
+    def variant(self, state_row: np.ndarray) -> Any:
+        """Four struts alike in the condition of one state row."""
+        ...
+
+    def variant_from_fields(self, values: dict[str, np.ndarray]) -> Any:
+        """A variant from per-strut arrays of :attr:`variant_fields` (raises ``ValueError``)."""
+        ...
+
+    def new_variant(self) -> Any:
+        """Four new struts."""
+        ...
+
+    def context(self, config: TruckConfig, loads: StrutLoads) -> Any:
+        """What :meth:`joints` needs of one truck, prepared once per truck."""
+        ...
+
+    def joints(self, variant: Any, context: Any) -> list[StrutJoint]:
+        """MuJoCo properties of the four struts of ``variant`` (raises ``ValueError`` for a
+        variant of another model)."""
+        ...
+
+    def table_nodes(self) -> tuple[np.ndarray, ...]:
+        """Nodes per state axis of the default seat-metric table (inside them no strut reaches
+        an end stop, so the response is smooth)."""
+        ...
+
+    def columns(self, states: np.ndarray) -> dict[str, np.ndarray]:
+        """Per-hour table columns of state rows (e.g. k and c of each strut), for ``hislo life``."""
+        ...
