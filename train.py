@@ -3,8 +3,21 @@
     python train.py --config configs/ppo.yaml [--seed S] [--total-timesteps N]
                     [--run-dir DIR] [--resume DIR]
 
-Read top to bottom: arguments, config, run directory, seeding, environments, model, callbacks,
-training, saving, and the comparison with the baselines on common random numbers.
+Read it like CleanRL's ``ppo.py``: :func:`main`, at the end, runs the steps in numbered blocks
+(arguments, config, run directory, seeding, environments, model, training, saving, and the
+comparison with the fixed schedules on common random numbers), and the functions it calls are
+defined above it in that order. Heavy imports (torch, stable-baselines3, the environments) are
+made inside the functions that need them, so that ``--help`` and a bad config answer at once.
+
+A run directory holds:
+
+- ``config.yaml``: the config in force, command-line overrides included (what --resume reads);
+- ``command.txt``: one line per invocation;
+- ``ppo_1/``: TensorBoard events (--resume goes on writing there);
+- ``checkpoints/ppo_<steps>_steps.zip`` and ``ppo_vecnormalize_<steps>_steps.pkl``;
+- ``eval/evaluations.npz`` and ``best_model.zip``: SB3's EvalCallback;
+- ``final_model.zip`` and ``vecnormalize.pkl``: the model and statistics at the last step;
+- ``comparison/``: ``report.json``, ``report.md`` and the figures.
 """
 
 from __future__ import annotations
@@ -17,69 +30,99 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import CallbackList
+    from stable_baselines3.common.vec_env import VecEnv
+
+    from hislo.agents.ppo_config import PPOConfig
 
 
 @dataclass
 class Args:
-    """Command-line arguments."""
+    """The parsed command line; :func:`parse_args` describes each option."""
 
     config: Path
-    """The PPO config (YAML, rl-baselines3-zoo conventions; configs/ppo.yaml)."""
     seed: int | None
-    """Overrides the config's seed."""
     total_timesteps: int | None
-    """Overrides the config's n_timesteps."""
     run_dir: Path | None
-    """Where to write the run (default runs/<name>-<timestamp>)."""
     resume: Path | None
-    """A run directory to continue from its last checkpoint (step counter kept)."""
 
 
 def parse_args(argv: list[str] | None = None) -> Args:
+    """Read the command line; ``--total-timesteps`` below 1 exits with status 2.
+
+    :param argv: the arguments after the program name (None: ``sys.argv[1:]``).
+    :return: the options.
+    """
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--config", type=Path, default=Path("configs/ppo.yaml"))
-    p.add_argument("--seed", type=int)
-    p.add_argument("--total-timesteps", type=int)
-    p.add_argument("--run-dir", type=Path)
-    p.add_argument("--resume", type=Path)
+    p.add_argument(
+        "--config",
+        type=Path,
+        default=Path("configs/ppo.yaml"),
+        metavar="YAML",
+        help="the PPO config (rl-baselines3-zoo conventions); ignored with --resume "
+        "(default: %(default)s)",
+    )
+    p.add_argument(
+        "--seed",
+        type=int,
+        metavar="S",
+        help="overrides the config's seed (default: the config's `seed`)",
+    )
+    p.add_argument(
+        "--total-timesteps",
+        type=int,
+        metavar="N",
+        help="overrides the config's n_timesteps; with --resume, the total to reach, steps "
+        "already taken included (default: the config's `n_timesteps`)",
+    )
+    p.add_argument(
+        "--run-dir",
+        type=Path,
+        metavar="DIR",
+        help="where to write the run; ignored with --resume "
+        "(default: runs/<config name>-<YYYYmmdd-HHMMSS>)",
+    )
+    p.add_argument(
+        "--resume",
+        type=Path,
+        metavar="DIR",
+        help="a run directory to continue from its last checkpoint, with its config.yaml and "
+        "step counter (default: none, a new run)",
+    )
     ns = p.parse_args(argv)
     if ns.total_timesteps is not None and ns.total_timesteps < 1:
         p.error(f"--total-timesteps must be at least 1, got {ns.total_timesteps}")
     return Args(ns.config, ns.seed, ns.total_timesteps, ns.run_dir, ns.resume)
 
 
-def latest_checkpoint(run_dir: Path) -> tuple[Path, Path | None]:
-    """The newest checkpoint zip in ``run_dir/checkpoints`` and its VecNormalize statistics."""
-    zips = sorted(
-        (run_dir / "checkpoints").glob("ppo_*_steps.zip"), key=lambda p: int(p.stem.split("_")[-2])
-    )
-    if not zips:
-        raise FileNotFoundError(f"{run_dir}: no checkpoints to resume from")
-    stats = zips[-1].with_name(
-        zips[-1].name.replace("ppo_", "ppo_vecnormalize_").replace(".zip", ".pkl")
-    )
-    return zips[-1], stats if stats.exists() else None
+def load_config(args: Args) -> PPOConfig:
+    """The run's config: ``--config`` (or the resumed run's config.yaml) with the overrides.
 
-
-def main(argv: list[str] | None = None) -> int:
-    args = parse_args(argv)
-
-    # -- config --------------------------------------------------------------------------------
+    :param args: the command line.
+    :return: the validated config.
+    :raises HisloInputError: a missing or unreadable file, or a wrong or unknown key.
+    """
     from hislo.agents.ppo_config import load_ppo_config
-    from hislo.sims.errors import HisloInputError
 
-    config_path = args.resume / "config.yaml" if args.resume else args.config
-    try:
-        cfg = load_ppo_config(config_path)
-    except HisloInputError as e:
-        print(f"train.py: error: {e}", file=sys.stderr)
-        return 2
+    cfg = load_ppo_config(args.resume / "config.yaml" if args.resume else args.config)
     if args.seed is not None:
         cfg.seed = args.seed
     if args.total_timesteps is not None:
         cfg.n_timesteps = args.total_timesteps
+    return cfg
 
-    # -- run directory -------------------------------------------------------------------------
+
+def make_run_dir(args: Args, cfg: PPOConfig) -> Path:
+    """Create the run directory, write ``config.yaml`` and add this command to ``command.txt``.
+
+    :param args: the command line (``--resume`` or ``--run-dir`` name the directory).
+    :param cfg: the config in force; its ``name`` names a new directory under ``runs/``.
+    :return: the run directory.
+    """
     import yaml
 
     run_dir = (
@@ -89,62 +132,135 @@ def main(argv: list[str] | None = None) -> int:
     (run_dir / "config.yaml").write_text(yaml.safe_dump(cfg.model_dump(), sort_keys=False))
     with open(run_dir / "command.txt", "a", encoding="utf-8") as fh:
         fh.write(shlex.join([sys.executable, *sys.argv]) + "\n")
+    return run_dir
 
-    # -- seeding -------------------------------------------------------------------------------
+
+def seed_everything(seed: int) -> None:
+    """Seed the global generators of random, numpy and torch, and keep torch to one thread.
+
+    The environments and PPO take the seed themselves (:func:`make_envs`, :func:`make_model`).
+
+    :param seed: the config's seed.
+    """
     import numpy as np
     import torch
 
-    random.seed(cfg.seed)
-    np.random.seed(cfg.seed)  # noqa: NPY002 (libraries that still read the global state)
-    torch.manual_seed(cfg.seed)
+    random.seed(seed)
+    np.random.seed(seed)  # noqa: NPY002 (libraries that still read the global state)
+    torch.manual_seed(seed)
     torch.set_num_threads(1)  # small networks: threads only add overhead on 2 cores
 
-    # -- environments --------------------------------------------------------------------------
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
+
+def checkpoint_paths(run_dir: Path, steps: int) -> tuple[Path, Path]:
+    """The model and VecNormalize files of the checkpoint at ``steps``.
+
+    Named as SB3's CheckpointCallback names them with ``name_prefix="ppo"``, so that the
+    checkpoints it writes and the one :func:`save` writes are found alike by --resume.
+
+    :param run_dir: the run directory.
+    :param steps: the model's step counter.
+    :return: ``(model .zip, VecNormalize .pkl)``.
+    """
+    folder = run_dir / "checkpoints"
+    return folder / f"ppo_{steps}_steps.zip", folder / f"ppo_vecnormalize_{steps}_steps.pkl"
+
+
+def latest_checkpoint(run_dir: Path) -> tuple[Path, Path | None]:
+    """The newest checkpoint in ``run_dir/checkpoints`` and its VecNormalize statistics.
+
+    :param run_dir: the run directory to resume.
+    :return: ``(model .zip, VecNormalize .pkl or None where the run has none)``.
+    :raises FileNotFoundError: the run has no checkpoint.
+    """
+    found = (run_dir / "checkpoints").glob("ppo_*_steps.zip")
+    steps = [int(p.stem.split("_")[-2]) for p in found]
+    if not steps:
+        raise FileNotFoundError(f"{run_dir}: no checkpoints to resume from")
+    model, stats = checkpoint_paths(run_dir, max(steps))
+    return model, stats if stats.exists() else None
+
+
+def make_envs(cfg: PPOConfig, vecnormalize_stats: Path | None) -> tuple[VecEnv, VecEnv]:
+    """The ``cfg.n_envs`` training environments and the one evaluation environment.
+
+    With normalisation, the training envs are wrapped in VecNormalize (statistics loaded from
+    ``vecnormalize_stats`` where given) and the evaluation env in a frozen VecNormalize of the
+    observations only, whose statistics EvalCallback copies from training before each evaluation.
+
+    :param cfg: the config.
+    :param vecnormalize_stats: VecNormalize statistics to continue from (None: fresh ones).
+    :return: ``(env, eval_env)``.
+    """
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import VecNormalize
 
     import hislo.envs  # noqa: F401  (registers the environments)
 
     env = make_vec_env(cfg.env_id, n_envs=cfg.n_envs, seed=cfg.seed, env_kwargs=cfg.env_kwargs)
+    # Another seed, so that evaluation episodes are not the training ones.
     eval_env = make_vec_env(cfg.env_id, n_envs=1, seed=cfg.seed + 10_000, env_kwargs=cfg.env_kwargs)
     norm = cfg.normalize_kwargs()
-    resume_from, resume_stats = latest_checkpoint(run_dir) if args.resume else (None, None)
-    if norm is not None:
-        if resume_stats is not None:
-            env = VecNormalize.load(str(resume_stats), env)
-        else:
-            env = VecNormalize(env, **norm)
-        eval_env = VecNormalize(
-            eval_env, norm_obs=norm["norm_obs"], norm_reward=False, training=False
-        )
-
-    # -- model ---------------------------------------------------------------------------------
-    if resume_from is not None:
-        model = PPO.load(resume_from, env=env, device="cpu", tensorboard_log=str(run_dir))
-        print(f"resuming from {resume_from} at step {model.num_timesteps}")
+    if norm is None:
+        return env, eval_env
+    if vecnormalize_stats is not None:
+        env = VecNormalize.load(str(vecnormalize_stats), env)
     else:
-        model = PPO(
-            cfg.policy,
-            env,
-            seed=cfg.seed,
-            device="cpu",
-            verbose=0,
-            tensorboard_log=str(run_dir),
-            **cfg.ppo_kwargs(),
-        )
+        env = VecNormalize(env, **norm)
+    eval_env = VecNormalize(eval_env, norm_obs=norm["norm_obs"], norm_reward=False, training=False)
+    return env, eval_env
 
-    # -- callbacks -----------------------------------------------------------------------------
+
+def make_model(cfg: PPOConfig, env: VecEnv, run_dir: Path, checkpoint: Path | None) -> PPO:
+    """A new PPO, or the one saved in ``checkpoint`` with its step counter.
+
+    On the CPU: networks this small train faster there than on a GPU.
+
+    :param cfg: the config (policy, seed and hyperparameters of a new model).
+    :param env: the training environments.
+    :param run_dir: the run directory, where TensorBoard writes.
+    :param checkpoint: a checkpoint to continue from (None: a new model).
+    :return: the model.
+    """
+    from stable_baselines3 import PPO
+
+    if checkpoint is not None:
+        model = PPO.load(checkpoint, env=env, device="cpu", tensorboard_log=str(run_dir))
+        print(f"resuming from {checkpoint} at step {model.num_timesteps}")
+        return model
+    return PPO(
+        cfg.policy,
+        env,
+        seed=cfg.seed,
+        device="cpu",
+        verbose=0,
+        tensorboard_log=str(run_dir),
+        **cfg.ppo_kwargs(),
+    )
+
+
+def make_callbacks(cfg: PPOConfig, eval_env: VecEnv, run_dir: Path) -> CallbackList:
+    """Checkpoints (for --resume), evaluations (``best_model.zip``, ``eval/``), and the
+    maintenance scalars in TensorBoard.
+
+    The config counts its frequencies in environment steps over all envs, SB3 in calls of the
+    callback, each of which steps every env once: hence the division by ``n_envs``.
+
+    :param cfg: the config.
+    :param eval_env: the evaluation environment.
+    :param run_dir: the run directory.
+    :return: the callbacks, in one list.
+    """
+    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
+
     from hislo.agents.callbacks import MaintenanceLogger
 
     per_env = max(1, cfg.n_envs)
-    callbacks = CallbackList(
+    return CallbackList(
         [
             CheckpointCallback(
                 save_freq=max(1, cfg.checkpoint_freq // per_env),
                 save_path=str(run_dir / "checkpoints"),
-                name_prefix="ppo",
+                name_prefix="ppo",  # as checkpoint_paths() names them
                 save_vecnormalize=True,
             ),
             EvalCallback(
@@ -159,38 +275,64 @@ def main(argv: list[str] | None = None) -> int:
         ]
     )
 
-    # -- training (Ctrl-C saves a checkpoint) --------------------------------------------------
-    remaining = max(0, cfg.n_timesteps - model.num_timesteps)
-    interrupted = False
+
+def train(model: PPO, callbacks: CallbackList, n_timesteps: int, resumed: bool) -> bool:
+    """Train until the model's step counter reaches ``n_timesteps``, or Ctrl-C.
+
+    :param model: the model, new or resumed.
+    :param callbacks: from :func:`make_callbacks`.
+    :param n_timesteps: the steps to reach in all, those of earlier invocations included.
+    :param resumed: whether the model comes from a checkpoint (its step counter is then kept,
+        and TensorBoard goes on in the run's latest ``ppo_<n>/`` folder).
+    :return: whether Ctrl-C stopped the training.
+    """
     try:
         model.learn(
-            total_timesteps=remaining,
+            total_timesteps=max(0, n_timesteps - model.num_timesteps),
             callback=callbacks,
             progress_bar=True,
-            reset_num_timesteps=resume_from is None,
+            reset_num_timesteps=not resumed,
             tb_log_name="ppo",
         )
     except KeyboardInterrupt:
-        interrupted = True
-    ckpt = run_dir / "checkpoints" / f"ppo_{model.num_timesteps}_steps.zip"
+        return True
+    return False
+
+
+def save(model: PPO, env: VecEnv, run_dir: Path) -> Path:
+    """Save the model at its last step: a checkpoint, ``final_model.zip``, ``vecnormalize.pkl``
+    (with normalisation), and ``best_model.zip`` where no evaluation has written one.
+
+    :param model: the trained model.
+    :param env: the training environments, whose VecNormalize statistics are saved.
+    :param run_dir: the run directory.
+    :return: the checkpoint's model file.
+    """
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    ckpt, stats = checkpoint_paths(run_dir, model.num_timesteps)
     ckpt.parent.mkdir(parents=True, exist_ok=True)
     model.save(ckpt)
     if isinstance(env, VecNormalize):
-        env.save(str(ckpt.with_name(f"ppo_vecnormalize_{model.num_timesteps}_steps.pkl")))
+        env.save(str(stats))
         env.save(str(run_dir / "vecnormalize.pkl"))
     model.save(run_dir / "final_model.zip")
     if not (run_dir / "best_model.zip").exists():
         model.save(run_dir / "best_model.zip")
-    env.close()
-    eval_env.close()
-    if interrupted:
-        print(
-            f"interrupted at step {model.num_timesteps}: checkpoint {ckpt}; continue with "
-            f"python train.py --resume {run_dir}"
-        )
-        return 130
+    return ckpt
 
-    # -- comparison with the baselines (common random numbers) -------------------------------
+
+def compare_with_baselines(
+    cfg: PPOConfig, run_dir: Path, timesteps: int
+) -> tuple[dict[str, Any], str]:
+    """Run ``best_model.zip``, the env's baselines and the tuned fixed schedule on the same
+    ``cfg.compare_episodes`` episodes (common random numbers), and write ``comparison/``.
+
+    :param cfg: the config (environment, episodes and their first seed).
+    :param run_dir: the run directory, whose best model and statistics are compared.
+    :param timesteps: the model's step counter, recorded in the report.
+    :return: the report and its Markdown table.
+    """
     from hislo.agents.evaluate import baselines_for, evaluate, figures, markdown_table, tune_fixed
     from hislo.agents.sb3_policy import load_sb3_policy
     from hislo.sims.io import save_figure, write_json, write_text
@@ -203,28 +345,84 @@ def main(argv: list[str] | None = None) -> int:
     )
     report["tuned_fixed_grid"] = grid
     report["tuned_fixed"] = getattr(tuned, "name", "tuned-fixed")
-    report["timesteps"] = model.num_timesteps
+    report["timesteps"] = timesteps
     out = run_dir / "comparison"
     write_json(out / "report.json", report)
     table = markdown_table(report)
     write_text(out / "report.md", table)
     for name, fig in figures(report, traces):
         save_figure(out / name, fig)
+    return report, table
+
+
+def print_summary(report: dict[str, Any], table: str, episodes: int, run_dir: Path) -> None:
+    """Print the comparison: its table, the run directory, and the paired total-cost
+    differences from the fixed 40-hour schedule as JSON.
+
+    :param report: from :func:`compare_with_baselines`.
+    :param table: its Markdown table.
+    :param episodes: the number of paired episodes.
+    :param run_dir: the run directory.
+    """
     print(
-        f"\n{model.num_timesteps} steps; {cfg.compare_episodes} paired episodes "
+        f"\n{report['timesteps']} steps; {episodes} paired episodes "
         f"(tuned-fixed = {report['tuned_fixed']}):\n"
     )
     print(table)
     print(f"run directory: {run_dir}")
-    print(
-        json.dumps(
-            {
-                k: report["paired_vs_fixed_sm_40"][k]["total_cost"]
-                for k in report["paired_vs_fixed_sm_40"]
-            },
-            indent=1,
+    paired = report["paired_vs_fixed_sm_40"]
+    print(json.dumps({name: diff["total_cost"] for name, diff in paired.items()}, indent=1))
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Train, save, and compare with the fixed schedules.
+
+    :param argv: the arguments after the program name (None: ``sys.argv[1:]``).
+    :return: the exit status: 0, 2 for a bad config, 130 after Ctrl-C (saved: --resume goes on).
+    """
+    # -- 1. arguments
+    args = parse_args(argv)
+
+    # -- 2. config: a bad one is a message and exit status 2, not a traceback
+    from hislo.sims.errors import HisloInputError
+
+    try:
+        cfg = load_config(args)
+    except HisloInputError as e:
+        print(f"train.py: error: {e}", file=sys.stderr)
+        return 2
+
+    # -- 3. run directory: config.yaml and command.txt first, so every run says how it was made
+    run_dir = make_run_dir(args, cfg)
+
+    # -- 4. seeding (random, numpy, torch)
+    seed_everything(cfg.seed)
+
+    # -- 5. environments; with --resume, normalised by the last checkpoint's statistics
+    checkpoint, stats = latest_checkpoint(run_dir) if args.resume else (None, None)
+    env, eval_env = make_envs(cfg, stats)
+
+    # -- 6. model: new, or the last checkpoint's
+    model = make_model(cfg, env, run_dir, checkpoint)
+
+    # -- 7. train (Ctrl-C stops it early; what was learned is still saved below)
+    callbacks = make_callbacks(cfg, eval_env, run_dir)
+    interrupted = train(model, callbacks, cfg.n_timesteps, resumed=checkpoint is not None)
+
+    # -- 8. save
+    ckpt = save(model, env, run_dir)
+    env.close()
+    eval_env.close()
+    if interrupted:
+        print(
+            f"interrupted at step {model.num_timesteps}: checkpoint {ckpt}; continue with "
+            f"python train.py --resume {run_dir}"
         )
-    )
+        return 130
+
+    # -- 9. compare with the fixed schedules on common random numbers
+    report, table = compare_with_baselines(cfg, run_dir, model.num_timesteps)
+    print_summary(report, table, cfg.compare_episodes, run_dir)
     return 0
 
 

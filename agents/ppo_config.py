@@ -8,6 +8,7 @@ mistyped key is an error naming it.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, Literal
 
@@ -19,6 +20,13 @@ Schedule = float | str
 
 
 def _check_schedule(value: Schedule, name: str) -> Schedule:
+    """Validate a positive number or ``lin_<number>``.
+
+    :param value: the config's value.
+    :param name: its key, for the message.
+    :return: ``value`` unchanged.
+    :raises ValueError: neither a positive number nor ``lin_<number>``.
+    """
     if isinstance(value, str):
         if not value.startswith("lin_"):
             raise ValueError(f"`{name}` must be a number or 'lin_<number>', got {value!r}")
@@ -31,8 +39,12 @@ def _check_schedule(value: Schedule, name: str) -> Schedule:
     return value
 
 
-def schedule(value: Schedule) -> Any:
-    """A constant, or SB3's linear schedule from ``lin_<value>`` to 0."""
+def schedule(value: Schedule) -> float | Callable[[float], float]:
+    """A constant, or SB3's linear schedule from ``lin_<value>`` to 0.
+
+    :param value: a number, or ``lin_<number>`` (validated by :func:`_check_schedule`).
+    :return: the number, or a function of SB3's progress remaining (1 at the start, 0 at the end).
+    """
     if isinstance(value, str):
         start = float(value[4:])
         return lambda progress_remaining: progress_remaining * start
@@ -123,5 +135,10 @@ class PPOConfig(BaseModel):
 
 
 def load_ppo_config(path: str | Path) -> PPOConfig:
-    """Read and validate a PPO YAML config."""
+    """Read and validate a PPO YAML config.
+
+    :param path: the YAML file.
+    :return: the config.
+    :raises HisloInputError: a missing or unreadable file, or a wrong or unknown key (named).
+    """
     return load_yaml_model(path, PPOConfig)
