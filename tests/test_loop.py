@@ -43,7 +43,7 @@ def oscillator(
 def loop(u, y, covariates=None):  # type: ignore[no-untyped-def]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return run_series_loop(Series(u, y, covariates or {}, 100.0), FIT, TEST)
+        return run_series_loop(Series(u, y, covariates or {}, 100.0), FIT, TEST).report
 
 
 def test_finds_an_undeclared_cubic_spring() -> None:
@@ -261,7 +261,7 @@ def synthetic_log(beta: float, seed: int, hours: float = 20_000.0, n_shocks: int
 def test_log_with_an_age_dependent_shock_rate() -> None:
     from hislo.sims.loop.log import run_log_loop
 
-    report = run_log_loop(synthetic_log(beta=2.0, seed=2))
+    report = run_log_loop(synthetic_log(beta=2.0, seed=2)).report
     assert [e["name"] for e in report["effects_added"]] == ["age_dependent_shock_rate"]
     assert report["effects_added"][0]["params"]["beta"] == pytest.approx(2.0, abs=0.6)
     assert report["after"]["nrmse"] <= 0.5 * report["before"]["nrmse"]
@@ -271,7 +271,7 @@ def test_log_with_an_age_dependent_shock_rate() -> None:
 def test_log_without_a_missing_effect_adds_nothing(seed) -> None:
     from hislo.sims.loop.log import run_log_loop
 
-    report = run_log_loop(synthetic_log(beta=1.0, seed=seed))
+    report = run_log_loop(synthetic_log(beta=1.0, seed=seed)).report
     assert report["effects_added"] == []
 
 
@@ -293,5 +293,5 @@ def test_log_covariate_without_a_name_is_found_by_the_generic_search() -> None:
     log = synthetic_log(beta=1.0, seed=0)
     dust = np.random.default_rng(9).uniform(0, 1, len(log.t_h))
     shifted = StrutLog(log.t_h, log.event, log.pi - 0.004 * dust, {"dust": dust}, "synthetic")
-    report = run_log_loop(shifted)
+    report = run_log_loop(shifted).report
     assert [e["name"] for e in report["effects_added"]] == ["generic: dust"]

@@ -5,14 +5,17 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from hislo.agents.cli.common import positive_float, print_json
 from hislo.sims.errors import HisloInputError
 
+if TYPE_CHECKING:
+    from hislo.sims.loop.report import LoopResult
+
 
 # -- loop --------------------------------------------------------------------------------------
-def _run_loop(run: Callable[..., dict[str, Any]], *args: Any, **kwargs: Any) -> dict[str, Any]:
+def _run_loop(run: Callable[..., LoopResult], *args: Any, **kwargs: Any) -> LoopResult:
     """Run one loop kind: PySINDy's threshold warnings silenced, bad data as exit-2 errors."""
     import warnings
 
@@ -24,34 +27,33 @@ def _run_loop(run: Callable[..., dict[str, Any]], *args: Any, **kwargs: Any) -> 
         raise HisloInputError(str(e)) from e
 
 
-def _write_loop_report(args: argparse.Namespace, report: dict[str, Any], fig: Any) -> int:
+def _write_loop_report(args: argparse.Namespace, result: LoopResult) -> int:
     """Write report.json, report.md and residual.png (all built first), print or --json."""
     from hislo.sims.io import save_figure, write_json, write_text
-    from hislo.sims.loop.report import loop_markdown
+    from hislo.sims.loop.report import render_loop
 
-    markdown = loop_markdown(report)  # everything is built before anything is written
+    rendered = render_loop(result, str(args.data))  # everything is built before anything is written
     out = Path(args.out)
-    write_json(out / "report.json", report)
-    write_text(out / "report.md", markdown)
-    save_figure(out / "residual.png", fig)
+    write_json(out / "report.json", rendered.report)
+    write_text(out / "report.md", rendered.markdown)
+    save_figure(out / "residual.png", rendered.figure)
     if args.json:
-        print_json(report)
+        print_json(rendered.report)
         return 0
-    print(markdown)
+    print(rendered.markdown)
     print(f"wrote {out / 'report.json'}, report.md, residual.png")
     return 0
 
 
 def _cmd_loop(args: argparse.Namespace) -> int:
+    run = {"series": _loop_series, "runs": _loop_runs, "log": _loop_log}[args.kind]
+    return _write_loop_report(args, run(args))
 
+
+def _loop_series(args: argparse.Namespace) -> LoopResult:
     from hislo.sims.loop.data import parse_slice, read_series, series_parts
-    from hislo.sims.loop.report import residual_figure
     from hislo.sims.loop.series import run_series_loop
 
-    if args.kind == "runs":
-        return _loop_runs(args)
-    if args.kind == "log":
-        return _loop_log(args)
     if args.input is None or args.output is None:
         raise HisloInputError("--kind series needs --input COL and --output COL")
     series = read_series(args.data, args.input, args.output, args.fs, args.remove_mean)
@@ -61,39 +63,21 @@ def _cmd_loop(args: argparse.Namespace) -> int:
         parse_slice(args.fit_slice, n, "fit-slice"),
         parse_slice(args.test_slice, n, "test-slice"),
     )
-    report = _run_loop(run_series_loop, series, fit, test)
-    declared, final = report.pop("_models")
-    report = {"kind": "series", "data": str(args.data), **report}
-    fig = residual_figure(series, fit, declared, final)
-    return _write_loop_report(args, report, fig)
+    return _run_loop(run_series_loop, series, fit, test)
 
 
-def _loop_log(args: argparse.Namespace) -> int:
-
+def _loop_log(args: argparse.Namespace) -> LoopResult:
     from hislo.sims.ageing.strut_log import read_strut_log
     from hislo.sims.loop.log import run_log_loop
-    from hislo.sims.loop.report import log_figure
 
-    log = read_strut_log(args.data)
-    report = _run_loop(run_log_loop, log)
-    before, after, fit_rows, test_rows = report.pop("_predictions")
-    report = {"kind": "log", "data": str(args.data), **report}
-    fig = log_figure(log, before, after, fit_rows, test_rows)
-    return _write_loop_report(args, report, fig)
+    return _run_loop(run_log_loop, read_strut_log(args.data))
 
 
-def _loop_runs(args: argparse.Namespace) -> int:
-
-    from hislo.sims.loop.report import runs_figure
+def _loop_runs(args: argparse.Namespace) -> LoopResult:
     from hislo.sims.loop.runs import run_runs_loop
     from hislo.sims.truck.hislo_runs import read_hislo_runs
 
-    runs = read_hislo_runs(args.data)
-    report = _run_loop(run_runs_loop, runs, seed=args.seed)
-    before, after = report.pop("_predictions")
-    report = {"kind": "runs", "data": str(args.data), **report}
-    fig = runs_figure(runs, report, before, after)
-    return _write_loop_report(args, report, fig)
+    return _run_loop(run_runs_loop, read_hislo_runs(args.data), seed=args.seed)
 
 
 def add_loop(sub: argparse._SubParsersAction) -> None:

@@ -37,7 +37,8 @@ Method = Literal["nsga2", "least-squares"]
 # One decade either way of solution No. 36 for a, c, CSM, CCM; b and d in (1, 3.5] (eq 4.2, 4.4).
 _LOG_PARAMS = {"a", "c", "csm", "ccm"}
 _CENTRE = np.array([SOLUTION_36[n] for n in FIT_PARAMS])
-_LOWER = np.array(
+# Public (with to_params, to_x): the closed loop (hislo.sims.loop.log) refits in the same box.
+LOWER = np.array(
     [
         np.log10(_CENTRE[0] / 10),
         1.05,
@@ -47,7 +48,7 @@ _LOWER = np.array(
         np.log10(_CENTRE[5] / 10),
     ]
 )
-_UPPER = np.array(
+UPPER = np.array(
     [
         np.log10(_CENTRE[0] * 10),
         3.5,
@@ -59,7 +60,11 @@ _UPPER = np.array(
 )
 
 
-def _to_params(x: np.ndarray) -> dict[str, np.ndarray]:
+def to_params(x: np.ndarray) -> dict[str, np.ndarray]:
+    """Parameter arrays (one value per row of ``x``) from points in the transformed variables.
+
+    :param x: shape (6,) or (P, 6), in the order of :data:`FIT_PARAMS`.
+    """
     x = np.atleast_2d(x)
     return {
         name: (10.0 ** x[:, j] if name in _LOG_PARAMS else x[:, j])
@@ -67,7 +72,11 @@ def _to_params(x: np.ndarray) -> dict[str, np.ndarray]:
     }
 
 
-def _to_x(params: Mapping[str, float]) -> np.ndarray:
+def to_x(params: Mapping[str, float]) -> np.ndarray:
+    """The point in the transformed variables of one parameter set (inverse of :func:`to_params`).
+
+    :param params: ``a, b, c, d, csm, ccm``.
+    """
     return np.array([np.log10(params[n]) if n in _LOG_PARAMS else params[n] for n in FIT_PARAMS])
 
 
@@ -261,15 +270,15 @@ def fit_ageing(
         xs = np.array([x for _, x in picks])
         # The reported point is the medoid of the repeats' compromise points: a coherent parameter
         # set (unlike per-parameter medians) that sits inside the intervals.
-        z = (xs - np.median(xs, axis=0)) / (_UPPER - _LOWER)
+        z = (xs - np.median(xs, axis=0)) / (UPPER - LOWER)
         best_x = xs[int(np.argmin((z**2).sum(axis=1)))]
         if repeats > 1:
-            chosen = _to_params(np.array([x for _, x in picks]))
+            chosen = to_params(np.array([x for _, x in picks]))
             ci95 = {
                 n: (float(np.percentile(v, 2.5)), float(np.percentile(v, 97.5)))
                 for n, v in chosen.items()
             }
-    params = {n: float(v[0]) for n, v in _to_params(best_x).items()}
+    params = {n: float(v[0]) for n, v in to_params(best_x).items()}
     model = deterministic_pi(params, log)[0]
     return AgeingFit(
         method=method,
@@ -289,10 +298,10 @@ def _least_squares(log: StrutLog, rows: np.ndarray, target: np.ndarray) -> np.nd
     from scipy.optimize import least_squares
 
     def residual(x: np.ndarray) -> np.ndarray:
-        return (deterministic_pi(_to_params(x), log)[0, rows] - target) * 1e3  # in per mille
+        return (deterministic_pi(to_params(x), log)[0, rows] - target) * 1e3  # in per mille
 
-    x0 = np.clip(_to_x(SOLUTION_36), _LOWER, _UPPER)
-    res = least_squares(residual, x0, bounds=(_LOWER, _UPPER), method="trf", max_nfev=2000)
+    x0 = np.clip(to_x(SOLUTION_36), LOWER, UPPER)
+    res = least_squares(residual, x0, bounds=(LOWER, UPPER), method="trf", max_nfev=2000)
     return np.asarray(res.x)
 
 
@@ -312,11 +321,11 @@ def _nsga2_compromise(
     class _PointErrors(Problem):
         def __init__(self) -> None:
             super().__init__(
-                n_var=len(FIT_PARAMS), n_obj=len(rows), n_ieq_constr=1, xl=_LOWER, xu=_UPPER
+                n_var=len(FIT_PARAMS), n_obj=len(rows), n_ieq_constr=1, xl=LOWER, xu=UPPER
             )
 
         def _evaluate(self, X: np.ndarray, out: dict[str, Any], *args: Any, **kwargs: Any) -> None:
-            p = _to_params(X)
+            p = to_params(X)
             model = deterministic_pi(p, log)[:, rows]
             out["F"] = (model - target) ** 2
             # Admissible: an SM does not more than undo its cycle's ageing (G <= 0), in per mille.
@@ -329,7 +338,7 @@ def _nsga2_compromise(
     F = np.atleast_2d(res.F)
     if F.shape[0] != X.shape[0]:
         F = F.T
-    p = _to_params(X)
+    p = to_params(X)
     admissible = p["a"] * ts_h ** p["b"] >= p["csm"]
     candidates = np.flatnonzero(admissible) if admissible.any() else np.arange(len(X))
     sse = F.sum(axis=1)

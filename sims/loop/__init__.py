@@ -4,5 +4,7 @@ the residual points to, refit, and report the error before and after.
 - :mod:`.series`: time series (input -> output), e.g. Silverbox.
 - :mod:`.runs`: tables of HISLO runs, the truck re-simulated per candidate effect.
 - :mod:`.log`: strut logs, the ageing process refitted per candidate effect.
-- :mod:`.common`, :mod:`.data`, :mod:`.report`: shared diagnostics, readers, the report.
+- :mod:`.effects`: the ``Effect`` protocol every kind's candidates follow, the column names.
+- :mod:`.criteria`: the information criterion and every admission threshold.
+- :mod:`.common`, :mod:`.data`, :mod:`.report`: shared diagnostics, readers, the one reporter.
 """

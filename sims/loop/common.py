@@ -6,11 +6,19 @@ from typing import Any
 
 import numpy as np
 
+from hislo.sims.loop.criteria import DIAGNOSTIC_ALPHA
+
 
 def diagnostic_row(
-    test: str, statistic: float, p_value: float, alpha: float = 0.01
+    test: str, statistic: float, p_value: float, alpha: float = DIAGNOSTIC_ALPHA
 ) -> dict[str, Any]:
-    """One residual test as the report lists it; "structure" when ``p_value < alpha``."""
+    """One residual test as the report lists it; "structure" when ``p_value < alpha``.
+
+    :param test: the test's name.
+    :param statistic: its statistic.
+    :param p_value: its p-value.
+    :param alpha: the level below which the residual is said to have structure.
+    """
     return {
         "test": test,
         "statistic": statistic,
@@ -60,11 +68,6 @@ def additive_fit(
     return coef, float(np.sum((residual - design[rows] @ coef) ** 2))
 
 
-def generic_entry(name: str, coef: np.ndarray, evidence: str) -> dict[str, Any]:
-    """The report entry of an added generic effect (its coefficients, no intervals)."""
-    return {
-        "name": name,
-        "evidence": evidence,
-        "params": {f"beta_{i}": float(c) for i, c in enumerate(coef)},
-        "ci95": {},
-    }
+def generic_values(coef: np.ndarray) -> dict[str, float]:
+    """The coefficients of a generic effect's terms as the report names them."""
+    return {f"beta_{i}": float(c) for i, c in enumerate(coef)}

@@ -17,30 +17,37 @@ Candidate effects:
   maximum likelihood; evidence is the likelihood ratio against beta = 1;
 - ``drifting_maintenance_quality``: the k-th SM gives back ``CSM (1 + drift k)``, fitted with the
   other parameters; evidence is BIC of the PI residual on the fit part;
-- ``generic``: a sparse regression (PySINDy STLSQ) of the PI residual on the covariate columns.
+- ``generic``: only when no named effect is added, a sparse regression (PySINDy STLSQ) of the
+  PI residual on the covariate columns, added to the forecast.
+
+Each is an object in :data:`LOG_EFFECTS` (named, each added when its evidence passes, in order)
+or :data:`FALLBACK`; thresholds are in :mod:`.criteria`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol
 
 import numpy as np
 from scipy import optimize, stats
 
 from hislo.sims.ageing.config import SOLUTION_36
-from hislo.sims.ageing.fit import (
-    _LOWER,
-    _UPPER,
-    FIT_PARAMS,
-    _to_params,
-    _to_x,
-    deterministic_pi,
-)
+from hislo.sims.ageing.fit import FIT_PARAMS, LOWER, UPPER, deterministic_pi, to_params, to_x
 from hislo.sims.ageing.strut_log import StrutLog
-from hislo.sims.loop.common import additive_fit, diagnostic_row, generic_entry, sparse_columns
+from hislo.sims.loop.common import additive_fit, diagnostic_row, generic_values, sparse_columns
+from hislo.sims.loop.criteria import (
+    LOG_BIC_MARGIN,
+    LOG_SHOCK_RATE_P_MAX,
+    bic,
+    likelihood_ratio_delta_bic,
+)
+from hislo.sims.loop.effects import Effect, Extension, effect_entry
+from hislo.sims.loop.report import LoopResult
 
-BIC_MARGIN = 6.0
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
 FIT_FRACTION = 0.75
 
 
@@ -66,6 +73,8 @@ class LogModel:
     shock_loss: float = 0.0
     """Mean c TC^d of the fit part's shock cycles (the loss a shock causes before its CM)."""
     sm_interval_h: float = 40.0
+    correction: np.ndarray | None = None
+    """PI added at every row of the log (the generic effect: a regression on covariates)."""
 
     def expected_shocks(self, t0: float, t1: np.ndarray) -> np.ndarray:
         """Expected number of shocks in (t0, t1] from the rate fitted on (0, t_fit]."""
@@ -86,8 +95,8 @@ def _fit_params(
     not a better optimum found from elsewhere.
     """
     target = log.pi[rows]
-    x0 = np.clip(_to_x(start or SOLUTION_36), _LOWER, _UPPER)
-    lower, upper = _LOWER, _UPPER
+    x0 = np.clip(to_x(start or SOLUTION_36), LOWER, UPPER)
+    lower, upper = LOWER, UPPER
     if with_drift:
         x0 = np.append(x0, 0.0)
         lower, upper = np.append(lower, -0.02), np.append(upper, 0.02)
@@ -95,11 +104,11 @@ def _fit_params(
     def residual(x: np.ndarray) -> np.ndarray:
         drift = x[6] if with_drift else 0.0
         return (
-            deterministic_pi(_to_params(x[:6]), log, sm_quality_drift=drift)[0, rows] - target
+            deterministic_pi(to_params(x[:6]), log, sm_quality_drift=drift)[0, rows] - target
         ) * 1e3
 
     sol = optimize.least_squares(residual, x0, bounds=(lower, upper), max_nfev=3000)
-    params = {n: float(v[0]) for n, v in _to_params(sol.x[:6]).items()}
+    params = {n: float(v[0]) for n, v in to_params(sol.x[:6]).items()}
     rss = float(np.sum((residual(sol.x) / 1e3) ** 2))
     return params, float(sol.x[6]) if with_drift else 0.0, rss
 
@@ -153,7 +162,7 @@ def forecast(log: StrutLog, cut_h: float, model: LogModel) -> np.ndarray:
     pi[early] = pi_all[position[: early.sum()]]
     pi[~early] = pi_all[position[early.sum() + len(plan) :]]
     pi[~early] += model.expected_shocks(cut_h, later_t) * model.net_shock_effect()
-    return pi
+    return pi if model.correction is None else pi + model.correction
 
 
 def _errors(pred: np.ndarray, measured: np.ndarray) -> dict[str, float | None]:
@@ -205,19 +214,189 @@ def diagnose(
     return out
 
 
-def _generic(
-    log: StrutLog, fit_rows: np.ndarray, resid: np.ndarray
-) -> tuple[str, np.ndarray] | None:
-    """Sparse regression of the PI residual on the covariates (:func:`sparse_columns`)."""
-    return sparse_columns(dict(log.covariates), fit_rows, resid)
+@dataclass
+class LogContext:
+    """What a log effect is fitted against: the log, its fit part, the declared fit and forecast,
+    and the current model (the declared one extended by the effects added so far)."""
+
+    log: StrutLog
+    cut_h: float
+    fit_rows: np.ndarray
+    """Measured rows up to the cut."""
+    fit_log: StrutLog
+    """Every row up to the cut."""
+    shock_times: np.ndarray
+    """CM times up to the cut."""
+    declared: LogModel
+    declared_rss: float
+    """Residual sum of squares of the declared fit at ``fit_rows``."""
+    declared_pred: np.ndarray
+    """The declared model's replay and forecast, every row."""
+    model: LogModel
+
+    @property
+    def n_fit(self) -> int:
+        """Number of measured points in the fit part."""
+        return len(self.fit_rows)
+
+    def declared_bic(self) -> float:
+        """BIC of the declared fit (its six parameters) on the fit points."""
+        return bic(self.declared_rss, self.n_fit, len(FIT_PARAMS))
 
 
-def _bic(rss: float, n: int, p: int) -> float:
-    return n * np.log(max(rss, 1e-300) / n) + p * np.log(n)
+@dataclass
+class AgeDependentShockRate:
+    """Shocks as a power-law NHPP (Crow-AMSAA); the CM times themselves are the evidence."""
+
+    name: str = "age_dependent_shock_rate"
+    parameters: tuple[str, ...] = ("beta",)
+
+    def extend(self, context: LogContext) -> Extension[LogModel] | None:
+        """Maximum-likelihood shape of the rate on the fit part's CM times.
+
+        :param context: the log's fit part and the current model.
+        :return: the model with that shape, or None with fewer than three CM times.
+        """
+        times = context.shock_times
+        if len(times) < 3:
+            return None
+        beta, lr = _power_law_lr(times, context.cut_h)
+        delta_bic = likelihood_ratio_delta_bic(lr, len(times))
+        p = stats.chi2.sf(lr, 1)
+        return Extension(
+            name=self.name,
+            parameters=self.parameters,
+            model=replace(context.model, beta=beta),
+            delta_bic=delta_bic,
+            admitted=delta_bic < -LOG_BIC_MARGIN and p < LOG_SHOCK_RATE_P_MAX,
+            evidence=f"likelihood ratio {lr:.1f} on {len(times)} CM times "
+            f"(p = {p:.2g}), BIC {delta_bic:+.1f}",
+            values={"beta": beta},
+        )
+
+    def ci95(self, extension: Extension[LogModel]) -> dict[str, list[float]]:
+        """Asymptotic 95 % interval of beta (its MLE's standard error is beta / sqrt(n))."""
+        beta = extension.values["beta"]
+        se = beta / np.sqrt(extension.model.n_shocks)
+        return {"beta": [beta - 1.96 * se, beta + 1.96 * se]}
 
 
-def run_log_loop(log: StrutLog) -> dict[str, Any]:
-    """The loop on a strut log; returns the report (see the module docstring)."""
+@dataclass
+class DriftingMaintenanceQuality:
+    """The k-th SM gives back ``CSM (1 + drift k)``; the PI points are the evidence."""
+
+    name: str = "drifting_maintenance_quality"
+    parameters: tuple[str, ...] = ("drift_per_sm",)
+
+    def extend(self, context: LogContext) -> Extension[LogModel] | None:
+        """The six parameters and the drift refitted together, from the declared fit.
+
+        :param context: the log's fit part and the current model.
+        :return: the model with the drift, or None with too few points for seven parameters
+            and a residual.
+        """
+        n_fit = context.n_fit
+        if n_fit <= len(FIT_PARAMS) + 2:
+            return None
+        params_d, drift, rss_d = _fit_params(
+            context.log, context.fit_rows, with_drift=True, start=context.declared.params
+        )
+        delta_bic = bic(rss_d, n_fit, len(FIT_PARAMS) + 1) - context.declared_bic()
+        loss_d, _ = _cycle_stats(context.fit_log, params_d)
+        return Extension(
+            name=self.name,
+            parameters=self.parameters,
+            model=replace(context.model, params=params_d, drift=drift, shock_loss=loss_d),
+            delta_bic=delta_bic,
+            admitted=delta_bic < -LOG_BIC_MARGIN,
+            evidence=f"BIC {delta_bic:+.1f} on {n_fit} fit points",
+            values={"drift_per_sm": drift},
+        )
+
+    def ci95(self, extension: Extension[LogModel]) -> dict[str, list[float]]:
+        """No interval is computed for the drift (it is refitted jointly with the six)."""
+        return {}
+
+
+@dataclass
+class GenericCovariates:
+    """A sparse regression of the declared PI residual on the covariates
+    (:func:`.common.sparse_columns`), added to the forecast as a correction."""
+
+    name: str = "generic"
+    parameters: tuple[str, ...] = ()
+
+    def extend(self, context: LogContext) -> Extension[LogModel] | None:
+        """The search on the declared residual, then least squares of the terms it keeps.
+
+        :param context: the log's fit part and the current model.
+        :return: the model with the correction, or None without covariates or when the search
+            keeps no term.
+        """
+        log, rows, n_fit = context.log, context.fit_rows, context.n_fit
+        if not log.covariates:
+            return None
+        resid = log.pi[rows] - context.declared_pred[rows]
+        found = sparse_columns(dict(log.covariates), rows, resid)
+        if found is None:
+            return None
+        name, design = found
+        coef, rss_g = additive_fit(design, rows, resid)
+        delta_bic = bic(rss_g, n_fit, len(FIT_PARAMS) + design.shape[1]) - context.declared_bic()
+        values = generic_values(coef)
+        return Extension(
+            name=name,
+            parameters=tuple(values),
+            model=replace(context.model, correction=design @ coef),
+            delta_bic=delta_bic,
+            admitted=delta_bic < -LOG_BIC_MARGIN,
+            evidence=f"BIC {delta_bic:+.1f} on {n_fit} fit points",
+            values=values,
+        )
+
+    def ci95(self, extension: Extension[LogModel]) -> dict[str, list[float]]:
+        """No intervals for a search's coefficients."""
+        return {}
+
+
+class LogEffect(Effect[LogContext, LogModel], Protocol):
+    """A log effect also states the 95 % intervals of what it adds."""
+
+    def ci95(self, extension: Extension[LogModel]) -> dict[str, list[float]]:
+        """95 % intervals of the added parameters that have one."""
+        ...
+
+
+LOG_EFFECTS: tuple[LogEffect, ...] = (AgeDependentShockRate(), DriftingMaintenanceQuality())
+"""The named effects, tried in this order on the model extended by those admitted before."""
+FALLBACK: LogEffect = GenericCovariates()
+"""Tried only when no named effect is admitted, on the declared model."""
+
+
+@dataclass
+class LogLoopResult(LoopResult):
+    """The loop on a strut log: the report, and the declared and final PI of every row."""
+
+    log: StrutLog
+    before: np.ndarray
+    after: np.ndarray
+    fit_rows: np.ndarray
+    test_rows: np.ndarray
+    kind: ClassVar[str] = "log"
+
+    def figure(self) -> Figure:
+        """Measured PI with the declared and the extended model."""
+        from hislo.sims.loop.report import log_figure
+
+        return log_figure(self.log, self.before, self.after, self.fit_rows, self.test_rows)
+
+
+def run_log_loop(log: StrutLog) -> LogLoopResult:
+    """The loop on a strut log (see the module docstring).
+
+    :param log: the strut log.
+    :return: the report and the declared and final PI.
+    """
     t0, t1 = float(log.t_h[0]), float(log.t_h[-1])
     cut = t0 + FIT_FRACTION * (t1 - t0)
     measured = log.measured
@@ -228,8 +407,7 @@ def run_log_loop(log: StrutLog) -> dict[str, Any]:
             f"{log.source}: {len(fit_rows)} measured point(s) in the first 75 % of "
             f"the log's time and {len(test_rows)} after it; need at least 2 and 1"
         )
-    fit_log_rows = np.flatnonzero(log.t_h <= cut)
-    fit_log = _sub(log, fit_log_rows)
+    fit_log = _sub(log, np.flatnonzero(log.t_h <= cut))
     times = _shock_times(fit_log)
     params, _, rss = _fit_params(log, fit_rows, with_drift=False)
     loss, ts = _cycle_stats(fit_log, params)
@@ -243,71 +421,26 @@ def run_log_loop(log: StrutLog) -> dict[str, Any]:
             f"{len(fit_rows)} fit point(s) for {len(FIT_PARAMS)} parameters: the fit is "
             "underdetermined; no effect can be supported by so few points"
         )
-    model = declared
+    context = LogContext(log, cut, fit_rows, fit_log, times, declared, rss, pred, declared)
     added: list[dict[str, Any]] = []
-    n_fit = len(fit_rows)
-    # Shock rate: the CM times themselves are the evidence.
-    beta, lr = _power_law_lr(times, cut)
-    if len(times) >= 3:
-        d_bic = -lr + np.log(len(times))
-        if d_bic < -BIC_MARGIN and stats.chi2.sf(lr, 1) < 0.01:
-            model = LogModel(
-                params,
-                beta=beta,
-                n_shocks=len(times),
-                t_fit_h=cut,
-                shock_loss=loss,
-                sm_interval_h=ts,
-            )
-            se = beta / np.sqrt(len(times))
-            added.append(
-                {
-                    "name": "age_dependent_shock_rate",
-                    "evidence": f"likelihood ratio {lr:.1f} on {len(times)} CM times "
-                    f"(p = {stats.chi2.sf(lr, 1):.2g}), BIC {d_bic:+.1f}",
-                    "params": {"beta": beta},
-                    "ci95": {"beta": [beta - 1.96 * se, beta + 1.96 * se]},
-                }
-            )
-    # Maintenance quality drift: the PI points are the evidence.
-    if n_fit > len(FIT_PARAMS) + 2:
-        params_d, drift, rss_d = _fit_params(log, fit_rows, with_drift=True, start=params)
-        d_bic = _bic(rss_d, n_fit, 7) - _bic(rss, n_fit, 6)
-        if d_bic < -BIC_MARGIN:
-            loss_d, _ = _cycle_stats(fit_log, params_d)
-            model = LogModel(
-                params_d,
-                drift=drift,
-                beta=model.beta,
-                n_shocks=len(times),
-                t_fit_h=cut,
-                shock_loss=loss_d,
-                sm_interval_h=ts,
-            )
-            added.append(
-                {
-                    "name": "drifting_maintenance_quality",
-                    "evidence": f"BIC {d_bic:+.1f} on {n_fit} fit points",
-                    "params": {"drift_per_sm": drift},
-                    "ci95": {},
-                }
-            )
+    for effect in LOG_EFFECTS:
+        extension = effect.extend(context)
+        if extension is not None and extension.admitted:
+            context.model = extension.model
+            added.append(_entry(effect, extension))
+    if not added:
+        extension = FALLBACK.extend(context)
+        if extension is not None and extension.admitted:
+            context.model = extension.model
+            added.append(_entry(FALLBACK, extension))
+    model = context.model
     after_pred = forecast(log, cut, model)
-    if not added and log.covariates:
-        generic = _generic(log, fit_rows, log.pi[fit_rows] - pred[fit_rows])
-        if generic is not None:
-            name, design = generic
-            coef, rss_g = additive_fit(design, fit_rows, log.pi[fit_rows] - pred[fit_rows])
-            d_bic = _bic(rss_g, n_fit, 6 + design.shape[1]) - _bic(rss, n_fit, 6)
-            if d_bic < -BIC_MARGIN:
-                after_pred = pred + design @ coef
-                added.append(generic_entry(name, coef, f"BIC {d_bic:+.1f} on {n_fit} fit points"))
     after = _errors(after_pred[test_rows], log.pi[test_rows])
     diag_after = diagnose(log, fit_rows, log.pi[fit_rows] - after_pred[fit_rows], cut)
-    return {
+    report = {
         "declared_model": "source's ageing model: power-law ageing and shock cycles, homogeneous "
         "Poisson shocks, constant maintenance quality",
-        "n_fit": int(n_fit),
+        "n_fit": int(len(fit_rows)),
         "n_test": int(len(test_rows)),
         "cut_h": cut,
         "before": {**before, "params": {**declared.params, "shock_rate_per_h": len(times) / cut}},
@@ -324,5 +457,12 @@ def run_log_loop(log: StrutLog) -> dict[str, Any]:
             if not d["test"].startswith("laplace") or not added
         ),
         "notes": notes,
-        "_predictions": (pred, after_pred, fit_rows, test_rows),
     }
+    return LogLoopResult(report, log, pred, after_pred, fit_rows, test_rows)
+
+
+def _entry(effect: LogEffect, extension: Extension[LogModel]) -> dict[str, Any]:
+    """The report entry of an admitted log effect."""
+    return effect_entry(
+        extension.name, extension.evidence, extension.values, effect.ci95(extension)
+    )

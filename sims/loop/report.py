@@ -1,10 +1,56 @@
-"""Reports of ``hislo loop``: the markdown summary and the residual figure."""
+"""Reports of ``hislo loop``: one render path from any kind's result to JSON, markdown, figure."""
 
 from __future__ import annotations
 
-from typing import Any
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from hislo.sims.ageing.strut_log import StrutLog
+    from hislo.sims.loop.series import FittedModel, Series
+    from hislo.sims.truck.hislo_runs import HisloRuns
+
+
+@dataclass
+class LoopResult(ABC):
+    """What one run of the loop gives: the JSON-able report and what its figure is drawn from.
+
+    Each kind subclasses it with typed fields for its models or predictions
+    (:class:`.series.SeriesLoopResult`, :class:`.runs.RunsLoopResult`, :class:`.log.LogLoopResult`).
+
+    :param report: the report without ``kind`` and ``data`` (which :func:`render_loop` adds).
+    """
+
+    report: dict[str, Any]
+    kind: ClassVar[str]
+
+    @abstractmethod
+    def figure(self) -> Figure:
+        """The kind's residual figure."""
+
+
+@dataclass
+class RenderedLoop:
+    """A loop result rendered: ``report.json``, ``report.md`` and ``residual.png`` contents."""
+
+    report: dict[str, Any]
+    markdown: str
+    figure: Figure
+
+
+def render_loop(result: LoopResult, data: str) -> RenderedLoop:
+    """Everything the loop writes, built before anything is written.
+
+    :param result: any kind's result.
+    :param data: the data file as the report names it.
+    """
+    report = {"kind": result.kind, "data": data, **result.report}
+    return RenderedLoop(report, loop_markdown(report), result.figure())
 
 
 def _pct(x: float | None) -> str:
@@ -12,7 +58,10 @@ def _pct(x: float | None) -> str:
 
 
 def loop_markdown(report: dict[str, Any]) -> str:
-    """A readable summary of a loop report."""
+    """A readable summary of a loop report.
+
+    :param report: the report with its ``kind`` (and ``data``).
+    """
     b, a = report["before"], report["after"]
     lines = [
         f"# Closed loop: {report.get('data', '')} ({report['kind']})",
@@ -61,8 +110,16 @@ def loop_markdown(report: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def residual_figure(series: Any, fit: slice, declared: Any, final: Any) -> Any:
-    """Free-run residual on the fit part before and after the added effects."""
+def residual_figure(
+    series: Series, fit: slice, declared: FittedModel, final: FittedModel
+) -> Figure:
+    """Free-run residual on the fit part before and after the added effects.
+
+    :param series: the series.
+    :param fit: its fit part.
+    :param declared: the declared model.
+    :param final: the model with the added effects.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -81,8 +138,16 @@ def residual_figure(series: Any, fit: slice, declared: Any, final: Any) -> Any:
     return fig
 
 
-def runs_figure(runs: Any, report: dict[str, Any], before: np.ndarray, after: np.ndarray) -> Any:
-    """Residual of every run against its age (or row), before and after."""
+def runs_figure(
+    runs: HisloRuns, test_rows: np.ndarray, before: np.ndarray, after: np.ndarray
+) -> Figure:
+    """Residual of every run against its age (or row), before and after.
+
+    :param runs: the runs table.
+    :param test_rows: the held-out rows.
+    :param before: the declared model's seat RMS, every run.
+    :param after: the extended model's seat RMS, every run.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -91,7 +156,7 @@ def runs_figure(runs: Any, report: dict[str, Any], before: np.ndarray, after: np
     measured = runs.table["rms_vertical"].to_numpy()
     x = runs.table["age_y"].to_numpy() if "age_y" in runs.table else np.arange(len(measured))
     test = np.zeros(len(measured), dtype=bool)
-    test[report["test_rows"]] = True
+    test[test_rows] = True
     fig, ax = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
     for axis, pred, label in ((ax[0], before, "declared model"), (ax[1], after, "with effects")):
         axis.plot(x[~test], (measured - pred)[~test], "o", ms=4, label="fit rows")
@@ -107,9 +172,20 @@ def runs_figure(runs: Any, report: dict[str, Any], before: np.ndarray, after: np
 
 
 def log_figure(
-    log: Any, before: np.ndarray, after: np.ndarray, fit_rows: np.ndarray, test_rows: np.ndarray
-) -> Any:
-    """Measured PI with the declared and the extended model (fit: replay; test: forecast)."""
+    log: StrutLog,
+    before: np.ndarray,
+    after: np.ndarray,
+    fit_rows: np.ndarray,
+    test_rows: np.ndarray,
+) -> Figure:
+    """Measured PI with the declared and the extended model (fit: replay; test: forecast).
+
+    :param log: the strut log.
+    :param before: the declared model's PI, every row.
+    :param after: the extended model's PI, every row.
+    :param fit_rows: the measured rows of the fit part.
+    :param test_rows: the measured rows of the test part.
+    """
     import matplotlib
 
     matplotlib.use("Agg")

@@ -14,42 +14,164 @@ Candidate effects, each re-simulating the truck with one extra parameter fitted 
 - ``generic``: when nothing named explains the residual, a sparse regression (PySINDy STLSQ) of the
   residual on the numeric columns and their squares, naming the terms.
 
-A candidate is added when it lowers BIC on the fit rows by more than ``BIC_MARGIN``; the error is
-reported on the held-out rows (a seeded 25 % unless rows are given).
+The best named candidate is added when it lowers BIC on the fit rows by more than
+``RUNS_BIC_MARGIN`` (:mod:`.criteria`); the generic search is tried only when none is. The error
+is reported on the held-out rows (a seeded 25 % unless rows are given).
 """
 
 from __future__ import annotations
 
-import re
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 from scipy import optimize, stats
 
-from hislo.sims.loop.common import additive_fit, diagnostic_row, generic_entry, sparse_columns
+from hislo.sims.loop.common import additive_fit, diagnostic_row, generic_values, sparse_columns
+from hislo.sims.loop.criteria import RUNS_BIC_MARGIN, bic
+from hislo.sims.loop.effects import (
+    AGE_COLUMN,
+    PAYLOAD_COLUMN,
+    TEMPERATURE_COLUMN,
+    Effect,
+    Extension,
+    effect_entry,
+)
+from hislo.sims.loop.report import LoopResult
 from hislo.sims.struts.linear import StrutParameters
 from hislo.sims.truck.config import TruckConfig
 from hislo.sims.truck.hislo_runs import REQUIRED, HisloRuns
 from hislo.sims.truck.model import Truck
 
-BIC_MARGIN = 6.0
-_TEMPERATURE = re.compile(r"(^|_)(t|temp|temperature)(_|$)", re.IGNORECASE)
-_PAYLOAD = re.compile(r"(^|_)(load|payload|mass|weight)(_|$)", re.IGNORECASE)
-_AGE = re.compile(r"(^|_)(age|age_y|years|hours|age_h)(_|$)", re.IGNORECASE)
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 Simulator = Callable[[np.ndarray, float], np.ndarray]
 """(row indices, effect parameter) -> simulated seat RMS of those rows."""
 
 
 @dataclass
+class RunsContext:
+    """What a runs effect is fitted against: the measured seat RMS, the fit rows, the declared
+    model's prediction and BIC."""
+
+    runs: HisloRuns
+    measured: np.ndarray
+    fit: np.ndarray
+    pred: np.ndarray
+    """The declared model's seat RMS, every run."""
+    bic: float
+    """BIC of the declared model on the fit rows."""
+
+
+@dataclass
+class ResimulatedTruck:
+    """The truck re-simulated by an effect at its fitted parameter, times a refitted level."""
+
+    effect: RunsEffect
+    parameter: float
+    level: float
+    n_runs: int
+
+    def predict(self) -> np.ndarray:
+        """Seat RMS of every run: ``level * simulate(all rows, parameter)``."""
+        return self.level * self.effect.simulate(np.arange(self.n_runs), self.parameter)
+
+
+@dataclass
+class AdditiveCorrection:
+    """The declared prediction plus a least-squares combination of extra columns."""
+
+    base: np.ndarray
+    design: np.ndarray
+    coef: np.ndarray
+
+    def predict(self) -> np.ndarray:
+        """Seat RMS of every run: the declared one plus the columns' fitted combination."""
+        return self.base + self.design @ self.coef
+
+
+@dataclass
 class RunsEffect:
-    """A named effect: how the truck is re-simulated for a parameter value."""
+    """A named effect: how the truck is re-simulated for a value of its one parameter.
+
+    :param name: the effect's name in the report.
+    :param simulate: (rows, parameter) -> seat RMS of those rows.
+    :param bounds: the parameter's search interval.
+    """
 
     name: str
     simulate: Simulator
     bounds: tuple[float, float]
+    parameters: tuple[str, ...] = ("exponent_or_rate",)
+
+    def extend(self, context: RunsContext) -> Extension[ResimulatedTruck]:
+        """The parameter (bounded scalar search) and the level that fit the fit rows best.
+
+        :param context: the measured seat RMS, the fit rows and the declared BIC.
+        """
+        measured, fit = context.measured, context.fit
+
+        def loss(g: float) -> float:
+            sim = self.simulate(fit, g)
+            return float(np.sum((measured[fit] - _level(sim, measured[fit]) * sim) ** 2))
+
+        sol = optimize.minimize_scalar(
+            loss, bounds=self.bounds, method="bounded", options={"xatol": 1e-3, "maxiter": 25}
+        )
+        g = float(sol.x)
+        sim_fit = self.simulate(fit, g)
+        lvl = _level(sim_fit, measured[fit])
+        delta_bic = _residual_bic(measured[fit] - lvl * sim_fit, 2) - context.bic
+        return Extension(
+            name=self.name,
+            parameters=self.parameters,
+            model=ResimulatedTruck(self, g, lvl, len(measured)),
+            delta_bic=delta_bic,
+            admitted=delta_bic < -RUNS_BIC_MARGIN,
+            evidence=f"BIC {delta_bic:+.1f} on the fit rows",
+            values={"exponent_or_rate": g, "level": lvl},
+        )
+
+
+@dataclass
+class GenericColumns:
+    """The generic search: a sparse regression of the declared residual on the numeric columns
+    and their squares (:func:`.common.sparse_columns`), added to the declared prediction."""
+
+    name: str = "generic"
+    parameters: tuple[str, ...] = ()
+
+    def extend(self, context: RunsContext) -> Extension[AdditiveCorrection] | None:
+        """The search on the declared residual, then least squares of the terms it keeps.
+
+        :param context: the runs, the fit rows and the declared prediction and BIC.
+        :return: the extension, or None when the search keeps no term.
+        """
+        fit, table = context.fit, context.runs.table
+        resid = context.measured[fit] - context.pred[fit]
+        cols = [c for c in table.columns if (c not in REQUIRED or c == "age_y") and c != "run_id"]
+        found = sparse_columns({c: table[c].to_numpy(dtype=np.float64) for c in cols}, fit, resid)
+        if found is None:
+            return None
+        name, design_all = found
+        coef, rss_g = additive_fit(design_all, fit, resid)
+        delta_bic = bic(rss_g, len(fit), 1 + design_all.shape[1]) - context.bic
+        values = generic_values(coef)
+        return Extension(
+            name=name,
+            parameters=tuple(values),
+            model=AdditiveCorrection(context.pred, design_all, coef),
+            delta_bic=delta_bic,
+            admitted=delta_bic < -RUNS_BIC_MARGIN,
+            evidence=f"BIC {delta_bic:+.1f} on the fit rows",
+            values=values,
+        )
+
+
+FALLBACK: Effect[RunsContext, AdditiveCorrection] = GenericColumns()
+"""Tried only when no named effect is admitted (its terms are candidates to read, not a law)."""
 
 
 def _simulate_rms(truck: Truck, struts: list[StrutParameters]) -> np.ndarray:
@@ -67,7 +189,7 @@ def candidate_effects(
         values = table[col].to_numpy(dtype=np.float64)
         if np.ptp(values) == 0:
             continue
-        if _TEMPERATURE.search(col):
+        if TEMPERATURE_COLUMN.search(col):
             kelvin = values + 273.15 if values.max() < 150 else values
             t_ref = float(np.mean(kelvin))
 
@@ -83,7 +205,7 @@ def candidate_effects(
                 )
 
             effects.append(RunsEffect(f"temperature_stiffness[{col}]", sim_t, (-1.0, 4.0)))
-        if _PAYLOAD.search(col) and values.min() > 0:
+        if PAYLOAD_COLUMN.search(col) and values.min() > 0:
             w_ref = float(np.mean(values))
 
             def sim_w(rows: np.ndarray, g: float, w=values, wr=w_ref) -> np.ndarray:
@@ -98,7 +220,7 @@ def candidate_effects(
                 )
 
             effects.append(RunsEffect(f"payload_stiffness[{col}]", sim_w, (-1.0, 4.0)))
-        if _AGE.search(col):
+        if AGE_COLUMN.search(col):
             effects.append(
                 RunsEffect(
                     f"other_component_ageing[{col}]",
@@ -132,12 +254,9 @@ def _component_ageing(
     return sim
 
 
-def _bic_rss(rss: float, n: int, p: int) -> float:
-    return float(n * np.log(max(rss, 1e-300) / n) + p * np.log(n))
-
-
-def _bic(resid: np.ndarray, p: int) -> float:
-    return _bic_rss(float(resid @ resid), len(resid), p)
+def _residual_bic(resid: np.ndarray, p: int) -> float:
+    """:func:`.criteria.bic` of a residual vector."""
+    return bic(float(resid @ resid), len(resid), p)
 
 
 def _level(sim: np.ndarray, measured: np.ndarray) -> float:
@@ -190,8 +309,31 @@ def split_rows(
     return fit_rows, np.asarray(test_rows)
 
 
-def run_runs_loop(runs: HisloRuns, seed: int = 0, truck: Truck | None = None) -> dict[str, Any]:
-    """The loop on a runs table; returns the report."""
+@dataclass
+class RunsLoopResult(LoopResult):
+    """The loop on a runs table: the report, and the declared and final seat RMS of every run."""
+
+    runs: HisloRuns
+    test_rows: np.ndarray
+    before: np.ndarray
+    after: np.ndarray
+    kind: ClassVar[str] = "runs"
+
+    def figure(self) -> Figure:
+        """Residual of every run against its age, declared model and with the effects."""
+        from hislo.sims.loop.report import runs_figure
+
+        return runs_figure(self.runs, self.test_rows, self.before, self.after)
+
+
+def run_runs_loop(runs: HisloRuns, seed: int = 0, truck: Truck | None = None) -> RunsLoopResult:
+    """The loop on a runs table (see the module docstring).
+
+    :param runs: the runs table.
+    :param seed: seed of the held-out 25 %.
+    :param truck: the declared truck (default: linear struts).
+    :return: the report and the declared and final predictions.
+    """
     truck = truck or Truck(TruckConfig(strut_model="linear"))
     measured = runs.table["rms_vertical"].to_numpy(dtype=np.float64)
     n = len(measured)
@@ -204,62 +346,40 @@ def run_runs_loop(runs: HisloRuns, seed: int = 0, truck: Truck | None = None) ->
     pred = level * base
     before = _errors(pred[test], measured[test])
     diagnostics = diagnose(runs, fit, measured[fit] - pred[fit], pred[fit])
-    bic_now = _bic(measured[fit] - pred[fit], 1)
+    context = RunsContext(runs, measured, fit, pred, _residual_bic(measured[fit] - pred[fit], 1))
     added: list[dict[str, Any]] = []
     best_pred = pred
-    scored = []
-    for effect in candidate_effects(runs, truck, struts):
-
-        def loss(g: float, eff: RunsEffect = effect) -> float:
-            sim = eff.simulate(fit, g)
-            return float(np.sum((measured[fit] - _level(sim, measured[fit]) * sim) ** 2))
-
-        sol = optimize.minimize_scalar(
-            loss, bounds=effect.bounds, method="bounded", options={"xatol": 1e-3, "maxiter": 25}
-        )
-        g = float(sol.x)
-        sim_fit = effect.simulate(fit, g)
-        lvl = _level(sim_fit, measured[fit])
-        d_bic = _bic(measured[fit] - lvl * sim_fit, 2) - bic_now
-        scored.append((d_bic, effect, g, lvl))
-    supported = [s for s in scored if s[0] < -BIC_MARGIN]
+    scored = [effect.extend(context) for effect in candidate_effects(runs, truck, struts)]
+    supported = [x for x in scored if x.admitted]
     if supported:
-        d_bic, effect, g, lvl = min(supported, key=lambda s: s[0])
-        all_rows = np.arange(n)
-        best_pred = lvl * effect.simulate(all_rows, g)
-        added.append(
-            {
-                "name": effect.name,
-                "evidence": f"BIC {d_bic:+.1f} on the fit rows",
-                "params": {"exponent_or_rate": g, "level": lvl},
-                "ci95": _profile_ci(effect, fit, measured, g),
-            }
-        )
+        best = min(supported, key=lambda x: x.delta_bic)
+        best_pred = best.model.predict()
+        ci95 = _profile_ci(best.model.effect, fit, measured, best.model.parameter)
+        added.append(effect_entry(best.name, best.evidence, best.values, ci95))
     else:
-        generic = _generic(runs, fit, measured[fit] - pred[fit])
-        if generic is not None:
-            name, design_all = generic
-            coef, rss_g = additive_fit(design_all, fit, measured[fit] - pred[fit])
-            d_bic = _bic_rss(rss_g, len(fit), 1 + design_all.shape[1]) - bic_now
-            if d_bic < -BIC_MARGIN:
-                best_pred = pred + design_all @ coef
-                added.append(generic_entry(name, coef, f"BIC {d_bic:+.1f} on the fit rows"))
+        generic = FALLBACK.extend(context)
+        if generic is not None and generic.admitted:
+            best_pred = generic.model.predict()
+            added.append(effect_entry(generic.name, generic.evidence, generic.values, {}))
     after = _errors(best_pred[test], measured[test])
     diag_after = diagnose(runs, fit, measured[fit] - best_pred[fit], best_pred[fit])
-    return {
+    report = {
         "declared_model": "MuJoCo truck with linear struts (k, c per strut), one level factor",
         "n_fit": len(fit),
         "n_test": len(test),
         "test_rows": test.tolist(),
         "before": {**before, "params": {"level": level}},
         "diagnostics": diagnostics,
-        "candidates": [{"name": e.name, "delta_bic": d, "parameter": g} for d, e, g, _ in scored],
+        "candidates": [
+            {"name": x.name, "delta_bic": x.delta_bic, "parameter": x.model.parameter}
+            for x in scored
+        ],
         "effects_added": added,
         "after": {**after, "params": added[0]["params"] if added else {"level": level}},
         "diagnostics_after": diag_after,
         "residual_structure_left": any(d["verdict"] == "structure" for d in diag_after),
-        "_predictions": (pred, best_pred),
     }
+    return RunsLoopResult(report, runs, test, pred, best_pred)
 
 
 def _profile_ci(
@@ -288,10 +408,3 @@ def _profile_ci(
                 )
             )
     return {"exponent_or_rate": [min(ends), max(ends)]}
-
-
-def _generic(runs: HisloRuns, fit: np.ndarray, resid: np.ndarray) -> tuple[str, np.ndarray] | None:
-    """Sparse regression of the residual on the numeric columns (:func:`sparse_columns`)."""
-    table = runs.table
-    cols = [c for c in table.columns if (c not in REQUIRED or c == "age_y") and c != "run_id"]
-    return sparse_columns({c: table[c].to_numpy(dtype=np.float64) for c in cols}, fit, resid)

@@ -19,28 +19,42 @@ Candidate effects (each one or two extra terms on the right-hand side; ``v = y[n
   STLSQ) over polynomial terms of ``y[n-1], v, u[n-1]`` and every other column, naming the terms.
 
 Selection on the fit part only: equation-error least squares per candidate; a candidate is
-added if it lowers BIC by more than ``BIC_MARGIN`` and its terms are significant (|t| >
-``T_MIN``); the model is then refined for simulation (output-error iterations) and the loop
-repeats until no candidate is supported. Errors are free-run simulation errors on the test part.
+added if it lowers BIC by more than ``SERIES_BIC_MARGIN`` and its terms are significant (|t| >
+``T_MIN``, both in :mod:`.criteria`); the model is then refined for simulation (output-error
+iterations) and the loop repeats until no candidate is supported. Errors are free-run simulation
+errors on the test part.
 """
 
 from __future__ import annotations
 
-import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
 from hislo.sims.loop.common import diagnostic_row
+from hislo.sims.loop.criteria import (
+    SERIES_BIC_MARGIN,
+    SERIES_DIAGNOSTIC_ALPHA,
+    SERIES_GENERIC_PENALTY,
+    T_MIN,
+    bic,
+)
+from hislo.sims.loop.effects import (
+    PAYLOAD_COLUMN,
+    TEMPERATURE_COLUMN,
+    Effect,
+    Extension,
+    effect_entry,
+)
+from hislo.sims.loop.report import LoopResult
 
-BIC_MARGIN = 10.0
-T_MIN = 4.0
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
 MAX_EFFECTS = 3
 OE_SAMPLES = 15_000
-_TEMPERATURE = re.compile(r"(^|_)(t|temp|temperature|theta)(_|$)", re.IGNORECASE)
-_PAYLOAD = re.compile(r"(^|_)(load|payload|mass|weight|w)(_|$)", re.IGNORECASE)
 
 
 @dataclass
@@ -59,15 +73,6 @@ class Series:
 Term = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]], np.ndarray]
 
 
-@dataclass
-class Effect:
-    """A named extension of the declared model: extra regressor terms."""
-
-    name: str
-    terms: dict[str, Term]
-    evidence: str = ""
-
-
 def _declared_terms() -> dict[str, Term]:
     return {
         "a1": lambda y1, y2, u1, u2, c: y1,
@@ -83,19 +88,102 @@ def _covariate_stiffness(column: str) -> Term:
     return lambda y1, y2, u1, u2, c: c[column] * y1
 
 
-def candidate_effects(series: Series, fit: slice) -> list[Effect]:
+@dataclass
+class SeriesContext:
+    """What a series effect is fitted against: the data, the fit part, the current model."""
+
+    series: Series
+    fit: slice
+    model: FittedModel
+    bic: float
+    """BIC of the current model's equation-error fit on the fit part."""
+
+
+@dataclass
+class TermEffect:
+    """An effect that extends the difference equation by extra regressor terms.
+
+    :param name: the effect's name in the report.
+    :param terms: the extra terms, by parameter name.
+    :param penalty: added to its BIC change before admission (the generic search's handicap).
+    """
+
+    name: str
+    terms: dict[str, Term]
+    penalty: float = 0.0
+
+    @property
+    def parameters(self) -> tuple[str, ...]:
+        """The parameters it adds: one coefficient per term."""
+        return tuple(self.terms)
+
+    def extend(self, context: SeriesContext) -> Extension[FittedModel] | None:
+        """Equation-error least squares of the current terms plus these on the fit part.
+
+        :param context: the series, its fit part and the current model.
+        :return: the extended model (its effects list ending with this one), or None when the
+            model has this effect already.
+        """
+        model = context.model
+        if any(e.name == self.name for e in model.effects):
+            return None
+        trial_terms = {**model.terms, **self.terms}
+        theta, stderr, rss, n = fit_equation_error(context.series, context.fit, trial_terms)
+        k = len(self.terms)
+        t_max = float(np.abs(theta[-k:] / np.maximum(stderr[-k:], 1e-300)).max())
+        delta_bic = bic(rss, n, len(trial_terms)) - context.bic + self.penalty
+        return Extension(
+            name=self.name,
+            parameters=self.parameters,
+            model=FittedModel(trial_terms, theta, [*model.effects, self], stderr),
+            delta_bic=delta_bic,
+            admitted=delta_bic < -SERIES_BIC_MARGIN and t_max > T_MIN,
+            evidence=f"BIC {delta_bic:+.1f} on the fit part (equation error), "
+            f"largest |t| {t_max:.1f}",
+            values={p: float(v) for p, v in zip(self.terms, theta[-k:], strict=True)},
+        )
+
+
+@dataclass
+class GenericTerms:
+    """The generic search as a candidate: PySINDy picks polynomial terms that explain the
+    current residual (:func:`generic_effect`), and those compete like a named effect, with the
+    handicap ``SERIES_GENERIC_PENALTY``; at most one generic effect per model."""
+
+    name: str = "generic"
+    parameters: tuple[str, ...] = ()
+
+    def extend(self, context: SeriesContext) -> Extension[FittedModel] | None:
+        """The search on the current model's equation-error residual, then its terms' fit.
+
+        :param context: the series, its fit part and the current model.
+        :return: the extension by the terms found, or None when the model has a generic effect
+            already or the search keeps no term.
+        """
+        series, fit, model = context.series, context.fit, context.model
+        if any(e.name.startswith(self.name) for e in model.effects):
+            return None
+        idx = np.arange(max(fit.start or 0, 2), fit.stop)
+        resid = series.y[idx] - _design(model.terms, _lagged(series, idx)) @ model.theta
+        found = generic_effect(series, fit, resid, idx)
+        return None if found is None else found.extend(context)
+
+
+def named_effects(series: Series, fit: slice) -> list[TermEffect]:
     """The named effect library for this series (covariate effects only where a column fits)."""
     y_fit = series.y[fit]
     v_scale = float(np.std(np.diff(y_fit))) or 1.0
     lo, hi = (float(x) for x in np.percentile(y_fit, [5, 95]))
     effects = [
-        Effect("cubic_stiffness", {"k3": lambda y1, y2, u1, u2, c: y1**3}),
-        Effect("quadratic_damping", {"c2": lambda y1, y2, u1, u2, c: (y1 - y2) * np.abs(y1 - y2)}),
-        Effect(
+        TermEffect("cubic_stiffness", {"k3": lambda y1, y2, u1, u2, c: y1**3}),
+        TermEffect(
+            "quadratic_damping", {"c2": lambda y1, y2, u1, u2, c: (y1 - y2) * np.abs(y1 - y2)}
+        ),
+        TermEffect(
             "coulomb_friction",
             {"f_c": lambda y1, y2, u1, u2, c: np.tanh((y1 - y2) / (0.1 * v_scale))},
         ),
-        Effect(
+        TermEffect(
             "bump_stop",
             {
                 "k_stop_hi": lambda y1, y2, u1, u2, c: np.maximum(0.0, y1 - hi) ** 3,
@@ -104,21 +192,27 @@ def candidate_effects(series: Series, fit: slice) -> list[Effect]:
         ),
     ]
     for name in series.covariates:
-        if _TEMPERATURE.search(name):
+        if TEMPERATURE_COLUMN.search(name):
             effects.append(
-                Effect(
+                TermEffect(
                     f"temperature_stiffness[{name}]",
                     {f"k_T[{name}]": _covariate_stiffness(name)},
                 )
             )
-        if _PAYLOAD.search(name):
+        if PAYLOAD_COLUMN.search(name):
             effects.append(
-                Effect(
+                TermEffect(
                     f"payload_stiffness[{name}]",
                     {f"k_W[{name}]": _covariate_stiffness(name)},
                 )
             )
     return effects
+
+
+def candidate_effects(series: Series, fit: slice) -> list[Effect[SeriesContext, FittedModel]]:
+    """Every candidate of a loop step: the named effects, then the generic search (last, so a
+    named effect wins a tie)."""
+    return [*named_effects(series, fit), GenericTerms()]
 
 
 def _lagged(
@@ -144,7 +238,7 @@ class FittedModel:
 
     terms: dict[str, Term]
     theta: np.ndarray
-    effects: list[Effect] = field(default_factory=list)
+    effects: list[TermEffect] = field(default_factory=list)
     stderr: np.ndarray | None = None
 
     @property
@@ -179,10 +273,6 @@ def _ls(phi: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray, fl
     dof = max(len(target) - phi.shape[1], 1)
     cov = np.linalg.pinv(phi.T @ phi) * rss / dof
     return theta, np.sqrt(np.maximum(np.diag(cov), 0.0)), rss
-
-
-def _bic(rss: float, n: int, p: int) -> float:
-    return n * np.log(max(rss, 1e-300) / n) + p * np.log(n)
 
 
 def fit_equation_error(
@@ -240,8 +330,16 @@ def errors(series: Series, part: slice, model: FittedModel) -> dict[str, float]:
 
 def generic_effect(
     series: Series, fit: slice, residual: np.ndarray, idx: np.ndarray
-) -> Effect | None:
-    """Sparse regression (PySINDy STLSQ) of the residual on polynomial terms of the columns."""
+) -> TermEffect | None:
+    """Sparse regression (PySINDy STLSQ) of the residual on polynomial terms of the columns.
+
+    :param series: the series.
+    :param fit: its fit part.
+    :param residual: the current model's equation-error residual at ``idx``.
+    :param idx: the sample indices of the residual.
+    :return: the terms found as an effect named after them (with the generic handicap), or None
+        when no term survives the threshold.
+    """
     import pysindy as ps
 
     y1, y2, u1, _, cov = _lagged(series, idx)
@@ -269,7 +367,9 @@ def generic_effect(
     for j in chosen:
         label = labels[j]
         terms[f"g[{label}]"] = _generic_term(label, series)
-    return Effect("generic: " + " + ".join(labels[j] for j in chosen), terms)
+    return TermEffect(
+        "generic: " + " + ".join(labels[j] for j in chosen), terms, penalty=SERIES_GENERIC_PENALTY
+    )
 
 
 def _generic_term(label: str, series: Series) -> Term:
@@ -316,7 +416,7 @@ def diagnose(series: Series, fit: slice, model: FittedModel) -> list[dict[str, A
     df1, df2 = 2, max(len(resid) - aug.shape[1], 1)
     f_stat = ((rss - rss_aug) / df1) / (rss_aug / df2) if rss_aug > 0 else 0.0
     out.append(_row("reset_f", float(f_stat), float(stats.f.sf(f_stat, df1, df2))))
-    for effect in candidate_effects(series, fit):
+    for effect in named_effects(series, fit):
         feature = _design(effect.terms, lag)[:, 0]
         if np.std(feature) == 0:
             continue
@@ -335,8 +435,7 @@ def _corr_p(r: float, n: int) -> float:
 
 
 def _row(test: str, statistic: float, p: float) -> dict[str, Any]:
-    # Series have thousands of samples: structure needs p < 0.001.
-    return diagnostic_row(test, statistic, p, alpha=1e-3)
+    return diagnostic_row(test, statistic, p, alpha=SERIES_DIAGNOSTIC_ALPHA)
 
 
 def structure_left(diagnostics: list[dict[str, Any]]) -> bool:
@@ -348,8 +447,31 @@ def structure_left(diagnostics: list[dict[str, Any]]) -> bool:
     )
 
 
-def run_series_loop(series: Series, fit: slice, test: slice) -> dict[str, Any]:
-    """The whole loop on a series; returns the report (see the module docstring)."""
+@dataclass
+class SeriesLoopResult(LoopResult):
+    """The loop on a series: the report, and the declared and final models for the figure."""
+
+    series: Series
+    fit: slice
+    declared: FittedModel
+    final: FittedModel
+    kind: ClassVar[str] = "series"
+
+    def figure(self) -> Figure:
+        """Free-run residual on the fit part, declared model and with the effects."""
+        from hislo.sims.loop.report import residual_figure
+
+        return residual_figure(self.series, self.fit, self.declared, self.final)
+
+
+def run_series_loop(series: Series, fit: slice, test: slice) -> SeriesLoopResult:
+    """The whole loop on a series (see the module docstring).
+
+    :param series: input, output and covariates.
+    :param fit: the part every choice is made on.
+    :param test: the part the errors are reported on.
+    :return: the report and the declared and final models.
+    """
     terms = _declared_terms()
     theta, se, _, n = fit_equation_error(series, fit, terms)
     declared = refine_output_error(series, fit, FittedModel(dict(terms), theta, [], se))
@@ -359,73 +481,34 @@ def run_series_loop(series: Series, fit: slice, test: slice) -> dict[str, Any]:
     added: list[dict[str, Any]] = []
     while len(model.effects) < MAX_EFFECTS and structure_left(diagnose(series, fit, model)):
         _, _, rss_now, n = fit_equation_error(series, fit, model.terms)
-        bic_now = _bic(rss_now, n, len(model.terms))
-        scored = []
-        for effect in candidate_effects(series, fit):
-            if any(e.name == effect.name for e in model.effects):
-                continue
-            trial_terms = {**model.terms, **effect.terms}
-            th, se_t, rss_t, n_t = fit_equation_error(series, fit, trial_terms)
-            t_stats = np.abs(
-                th[-len(effect.terms) :] / np.maximum(se_t[-len(effect.terms) :], 1e-300)
-            )
-            scored.append(
-                (
-                    _bic(rss_t, n_t, len(trial_terms)) - bic_now,
-                    float(t_stats.max()),
-                    effect,
-                    th,
-                    se_t,
-                )
-            )
-        supported = [s for s in scored if s[0] < -BIC_MARGIN and s[1] > T_MIN]
-        # The generic search competes too, but must beat the named effects by a further
-        # margin: a named physical effect is preferred when it explains as much.
-        idx = np.arange(max(fit.start or 0, 2), fit.stop)
-        resid = series.y[idx] - _design(model.terms, _lagged(series, idx)) @ model.theta
-        generic = generic_effect(series, fit, resid, idx)
-        if generic is not None and not any(e.name.startswith("generic") for e in model.effects):
-            effect = generic
-            trial_terms = {**model.terms, **effect.terms}
-            th, se_t, rss_t, n_t = fit_equation_error(series, fit, trial_terms)
-            t_stats = np.abs(
-                th[-len(effect.terms) :] / np.maximum(se_t[-len(effect.terms) :], 1e-300)
-            )
-            d_bic = _bic(rss_t, n_t, len(trial_terms)) - bic_now + BIC_MARGIN
-            if d_bic < -BIC_MARGIN and t_stats.max() > T_MIN:
-                supported.append((d_bic, float(t_stats.max()), effect, th, se_t))
+        context = SeriesContext(series, fit, model, bic(rss_now, n, len(model.terms)))
+        extensions = [e.extend(context) for e in candidate_effects(series, fit)]
+        supported = [x for x in extensions if x is not None and x.admitted]
         if not supported:
             break
-        d_bic, t_max, effect, th, se_t = min(supported, key=lambda s: s[0])
-        effect.evidence = (
-            f"BIC {d_bic:+.1f} on the fit part (equation error), largest |t| {t_max:.1f}"
-        )
-        candidate = refine_output_error(
-            series,
-            fit,
-            FittedModel({**model.terms, **effect.terms}, th, [*model.effects, effect], se_t),
-        )
-        model = candidate
-        k = len(effect.terms)
+        best = min(supported, key=lambda x: x.delta_bic)
+        model = refine_output_error(series, fit, best.model)
+        k = len(best.parameters)
         new = list(model.terms)[-k:]
-        se_final = model.stderr if model.stderr is not None else se_t
+        se_final = model.stderr if model.stderr is not None else best.model.stderr
+        assert se_final is not None  # the equation-error fit always gives standard errors
         added.append(
-            {
-                "name": effect.name,
-                "evidence": effect.evidence,
-                "params": {p: model.params[p] for p in new},
-                "ci95": {
+            effect_entry(
+                best.name,
+                best.evidence,
+                {p: model.params[p] for p in new},
+                {
                     p: [
                         float(model.theta[-k + i] - 1.96 * se_final[-k + i]),
                         float(model.theta[-k + i] + 1.96 * se_final[-k + i]),
                     ]
                     for i, p in enumerate(new)
                 },
-            }
+            )
         )
     after = errors(series, test, model)
     final_diag = diagnose(series, fit, model)
-    return {
+    report = {
         "declared_model": "linear mass-spring-damper, second-order difference equation "
         "y[n] = a1 y[n-1] + a2 y[n-2] + b1 u[n-1] + b2 u[n-2] + c",
         "n_fit": int(fit.stop - (fit.start or 0)),
@@ -436,5 +519,5 @@ def run_series_loop(series: Series, fit: slice, test: slice) -> dict[str, Any]:
         "after": {**after, "params": model.params},
         "diagnostics_after": final_diag,
         "residual_structure_left": structure_left(final_diag),
-        "_models": (declared, model),
     }
+    return SeriesLoopResult(report, series, fit, declared, model)
