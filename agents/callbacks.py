@@ -7,6 +7,12 @@ from collections import defaultdict
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
+from hislo.sims.maintenance import MAINTENANCE_LABELS
+
+_ACTIONS = tuple(MAINTENANCE_LABELS.values())
+_MONEY_KEYS = (*(f"cost_{a}" for a in _ACTIONS), "cost_downtime", "cost_failure")
+_LOGGED_KEYS = ("rms", "aw", *_MONEY_KEYS, *(f"n_{a}" for a in _ACTIONS), "downtime_h")
+
 
 class MaintenanceLogger(BaseCallback):
     """Logs per-rollout means of the env's ``info``: seat RMS, costs, actions per kind, and the
@@ -21,19 +27,7 @@ class MaintenanceLogger(BaseCallback):
     def _on_step(self) -> bool:
         for info, done in zip(self.locals["infos"], self.locals["dones"], strict=True):
             self._steps += 1
-            for key in (
-                "rms",
-                "aw",
-                "cost_sm",
-                "cost_cm",
-                "cost_rebuild",
-                "cost_downtime",
-                "cost_failure",
-                "n_sm",
-                "n_cm",
-                "n_rebuild",
-                "downtime_h",
-            ):
+            for key in _LOGGED_KEYS:
                 self._sums[key] += float(info.get(key, 0.0))
             if done:
                 self._end_pi.append(float(info.get("pi", np.nan)))
@@ -43,12 +37,9 @@ class MaintenanceLogger(BaseCallback):
         n = max(self._steps, 1)
         self.logger.record("wbv/seat_rms", self._sums["rms"] / n)
         self.logger.record("wbv/seat_aw", self._sums["aw"] / n)
-        money = sum(
-            self._sums[k]
-            for k in ("cost_sm", "cost_cm", "cost_rebuild", "cost_downtime", "cost_failure")
-        )
+        money = sum(self._sums[k] for k in _MONEY_KEYS)
         self.logger.record("cost/maintenance_per_step", money / n)
-        for kind in ("sm", "cm", "rebuild"):
+        for kind in _ACTIONS:
             self.logger.record(f"actions/{kind}_per_1000_steps", 1000 * self._sums[f"n_{kind}"] / n)
         if self._end_pi:
             self.logger.record("ageing/pi_at_episode_end", float(np.mean(self._end_pi)))

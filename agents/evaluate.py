@@ -24,6 +24,7 @@ from hislo.agents.baselines import (
     fixed_sm_40,
     tuned_fixed,
 )
+from hislo.sims.maintenance import MAINTENANCE_LABELS
 
 ENV_ID = "hislo.envs:hislo/StrutMaintenance-v0"
 INTERVAL_ENV_ID = "hislo.envs:hislo/StrutMaintenanceInterval-v0"
@@ -80,9 +81,7 @@ def run_episode(
         done = term or trunc
         ret += float(reward)
         money += (
-            info["cost_sm"]
-            + info["cost_cm"]
-            + info["cost_rebuild"]
+            sum(info[f"cost_{label}"] for label in MAINTENANCE_LABELS.values())
             + info["cost_downtime"]
             + info["cost_failure"]
         )

@@ -10,15 +10,28 @@ from gymnasium.envs.registration import register
 
 # String entry points keep the import lazy; truncation is the env's own (`horizon_h` working
 # hours, whatever `decision_hours` is), so no TimeLimit step count is set here.
+# The vector entry points step many trucks in one numpy core:
+# gymnasium.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point").
 register(
     id="hislo/StrutMaintenance-v0",
     entry_point="hislo.envs.strut_maintenance:StrutMaintenanceEnv",
+    vector_entry_point="hislo.envs.vector:ShiftVectorEnv",
 )
 register(
     id="hislo/StrutMaintenanceInterval-v0",
     entry_point="hislo.envs.strut_maintenance:StrutMaintenanceIntervalEnv",
+    vector_entry_point="hislo.envs.vector:IntervalVectorEnv",
 )
 
 ENV_IDS: tuple[str, ...] = ("hislo/StrutMaintenance-v0", "hislo/StrutMaintenanceInterval-v0")
 
-__all__ = ["ENV_IDS"]
+
+def make_sb3_vec_env(env_id: str, n_envs: int, seed: int | None = None, **kwargs: object) -> object:
+    """A stable-baselines3 ``VecEnv`` of ``n_envs`` trucks stepped together in numpy (see
+    :func:`hislo.envs.vector.make_sb3_vec_env`; imported on use, so SB3 stays optional)."""
+    from hislo.envs.vector import make_sb3_vec_env as make
+
+    return make(env_id, n_envs, seed, **kwargs)
+
+
+__all__ = ["ENV_IDS", "make_sb3_vec_env"]

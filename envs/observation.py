@@ -72,32 +72,33 @@ def observation_size(observe_pi: bool) -> int:
 
 
 def encode(
-    hours_since_sm: float,
-    hours_since_cm: float,
-    hours_since_rebuild: float,
-    pending_shocks: float,
-    measured_rms_m_s2: float,
-    age_h: float,
+    hours_since_sm: np.ndarray,
+    hours_since_cm: np.ndarray,
+    hours_since_rebuild: np.ndarray,
+    pending_shocks: np.ndarray,
+    measured_rms_m_s2: np.ndarray,
+    age_h: np.ndarray,
     *,
     horizon_h: float,
     max_pending_shocks: float,
-    pi: float | None = None,
+    pi: np.ndarray | None = None,
 ) -> np.ndarray:
-    """The observation vector (float32, clipped to ``[0, 1]``) of physical values.
+    """Observations ``(n, size)`` (float32, clipped to ``[0, 1]``) of physical values, one
+    array of ``n`` trucks per entry.
 
     :param pi: the true PI; given only when the observation includes it.
     """
-    obs = [
-        hours_since_sm / SM_SCALE_H,
-        hours_since_cm / CM_SCALE_H,
-        hours_since_rebuild / horizon_h,
-        pending_shocks / max_pending_shocks,
-        measured_rms_m_s2 / RMS_SCALE_M_S2,
-        age_h / horizon_h,
+    columns = [
+        np.asarray(hours_since_sm) / SM_SCALE_H,
+        np.asarray(hours_since_cm) / CM_SCALE_H,
+        np.asarray(hours_since_rebuild) / horizon_h,
+        np.asarray(pending_shocks) / max_pending_shocks,
+        np.asarray(measured_rms_m_s2) / RMS_SCALE_M_S2,
+        np.asarray(age_h) / horizon_h,
     ]
     if pi is not None:
-        obs.append(pi)
-    return np.clip(np.array(obs, dtype=np.float32), 0.0, 1.0)
+        columns.append(np.asarray(pi))
+    return np.clip(np.column_stack(columns).astype(np.float32), 0.0, 1.0)
 
 
 def markdown_table() -> str:

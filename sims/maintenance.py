@@ -10,6 +10,7 @@ exposure and cost here.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -70,46 +71,82 @@ class Costs:
         return getattr(self, f"cost_{label}"), getattr(self, f"downtime_h_{label}")
 
 
-def _zeros_per_action(kind: type) -> dict[str, float] | dict[str, int]:
-    return {label: kind(0) for label in MAINTENANCE_LABELS.values()}
+def _label_arrays(n: int, dtype: type) -> dict[str, np.ndarray]:
+    return {label: np.zeros(n, dtype=dtype) for label in MAINTENANCE_LABELS.values()}
 
 
 @dataclass
-class StepOutcome:
-    """What one decision epoch produced (all per-step totals)."""
+class StepTotals:
+    """What one decision epoch produced, one entry per truck (all per-epoch totals).
 
-    hours: int = 0
-    exposure: float = 0.0
-    rms_sum: float = 0.0
-    aw_sum: float = 0.0
-    hours_above_action: int = 0
-    cost: dict[str, float] = field(default_factory=lambda: _zeros_per_action(float))  # type: ignore[arg-type,return-value]
+    :param n: number of trucks.
+    """
+
+    n: int
+    hours: np.ndarray = field(init=False)
+    exposure: np.ndarray = field(init=False)
+    rms_sum: np.ndarray = field(init=False)
+    aw_sum: np.ndarray = field(init=False)
+    hours_above_action: np.ndarray = field(init=False)
+    cost: dict[str, np.ndarray] = field(init=False)
     """Maintenance money per action label (:data:`MAINTENANCE_LABELS`)."""
-    count: dict[str, int] = field(default_factory=lambda: _zeros_per_action(int))  # type: ignore[arg-type,return-value]
+    count: dict[str, np.ndarray] = field(init=False)
     """Number of actions carried out, per label."""
-    downtime_h: float = 0.0
-    shocks: int = 0
-    failed: bool = False
-    pi_hours: list[float] = field(default_factory=list)
+    downtime_h: np.ndarray = field(init=False)
+    shocks: np.ndarray = field(init=False)
+    failed: np.ndarray = field(init=False)
+    last_rms_m_s2: np.ndarray = field(init=False)
+    """Seat RMS of the last working hour (NaN where the truck did not work)."""
+
+    def __post_init__(self) -> None:
+        n = self.n
+        self.hours = np.zeros(n, dtype=np.int64)
+        self.exposure = np.zeros(n)
+        self.rms_sum = np.zeros(n)
+        self.aw_sum = np.zeros(n)
+        self.hours_above_action = np.zeros(n, dtype=np.int64)
+        self.cost = _label_arrays(n, float)
+        self.count = _label_arrays(n, int)
+        self.downtime_h = np.zeros(n)
+        self.shocks = np.zeros(n, dtype=np.int64)
+        self.failed = np.zeros(n, dtype=bool)
+        self.last_rms_m_s2 = np.full(n, np.nan)
 
     @property
-    def maintenance_cost(self) -> float:
-        """All maintenance money of the epoch (downtime not included)."""
-        return sum(self.cost.values())
+    def maintenance_cost(self) -> np.ndarray:
+        """All maintenance money of the epoch per truck (downtime not included)."""
+        total = np.zeros(self.n)
+        for label in MAINTENANCE_LABELS.values():  # fixed order: a sum that never reorders
+            total = total + self.cost[label]
+        return total
+
+
+def as_actions(actions: np.ndarray | int, n: int) -> np.ndarray:
+    """Actions as ``int64`` of shape ``(n,)``, or a ``ValueError`` naming the valid ones."""
+    a = np.asarray(actions)
+    if a.shape not in ((), (n,)) or not np.issubdtype(a.dtype, np.integer):
+        if a.shape in ((), (n,)) and np.all(np.asarray(a, dtype=np.float64) % 1 == 0):
+            a = np.asarray(a, dtype=np.int64)
+        else:
+            raise ValueError(f"expected {n} whole-number action(s), got {actions!r}")
+    a = np.broadcast_to(a.astype(np.int64), (n,))
+    valid = [int(m) for m in Maintenance]
+    if not np.isin(a, valid).all():
+        names = ", ".join(f"{int(m)} ({m.name.lower()})" for m in Maintenance)
+        raise ValueError(f"unknown maintenance action in {actions!r}; valid: {names}")
+    return a
 
 
 def as_action(action: int | np.integer) -> Maintenance:
-    """A maintenance action from an integer, or a ``ValueError`` naming the valid ones."""
-    try:
-        return Maintenance(int(action))
-    except ValueError:
-        valid = ", ".join(f"{int(m)} ({m.name.lower()})" for m in Maintenance)
-        raise ValueError(f"unknown maintenance action {action!r}; valid: {valid}") from None
+    """One maintenance action from an integer, or a ``ValueError`` naming the valid ones."""
+    return Maintenance(int(as_actions(np.asarray(action), 1)[0]))
 
 
 class MaintenanceSim:
-    """Ageing process + seat metrics per working hour + costs, for one truck.
+    """Ageing process + seat metrics per working hour + costs, for ``n_trucks`` trucks at once.
 
+    Every truck has its own random streams (:class:`~hislo.sims.ageing.process.AgeingProcess`
+    in per-truck mode), so a batch of trucks and one simulation per truck give the same numbers.
     The seat metrics of every working hour come from the truck's surrogate (default) or from
     MuJoCo (``physics="exact"``); the ageing state gives the struts through the truck's strut
     model, as in ``hislo life``.
@@ -119,6 +156,7 @@ class MaintenanceSim:
     :param physics: ``"surrogate"`` (the response table) or ``"exact"`` (MuJoCo every hour).
     :param costs: money and downtime of maintenance and failure.
     :param pi_floor: a strut whose PI falls below this has failed.
+    :param n_trucks: trucks simulated together.
     """
 
     def __init__(
@@ -128,78 +166,181 @@ class MaintenanceSim:
         physics: Physics,
         costs: Costs,
         pi_floor: float,
+        n_trucks: int = 1,
     ) -> None:
         if physics not in PHYSICS:
             raise ValueError(f"`physics` must be 'surrogate' or 'exact', got {physics!r}")
+        if int(n_trucks) != n_trucks or n_trucks < 1:
+            raise ValueError(f"`n_trucks` must be a whole number >= 1, got {n_trucks}")
         self.ageing = ageing
         self.truck = Truck(truck_config)
         self.physics = physics
         self.costs = costs
         self.pi_floor = pi_floor
+        self.n_trucks = int(n_trucks)
         self.surrogate: SeatSurrogate = cached_surrogate(self.truck)
         self.process: AgeingProcess | None = None
         self.state: AgeingState | None = None
+        # Per-action price tables, indexed by the action value.
+        self._money = np.zeros(len(Maintenance))
+        self._downtime_h = np.zeros(len(Maintenance))
+        for act in Maintenance:
+            self._money[act], self._downtime_h[act] = costs.price(act)
+        # Response-table lines per truck (the strut state's trailing axes are fixed while a
+        # truck works; they change only when its shock damage does): recomputed on change.
+        self._line_key: np.ndarray | None = None
+        self._line: np.ndarray | None = None
 
-    def reset(self, rng: np.random.Generator, age_h: int = 0) -> None:
-        """A new truck, aged ``age_h`` working hours under the 40-hour schedule first."""
-        self.process = AgeingProcess(self.ageing, rng)
-        self.state = self.process.new_state(1)
+    # -- trucks ---------------------------------------------------------------------------------
+    def reset(
+        self,
+        rngs: np.random.Generator | Sequence[np.random.Generator],
+        age_h: int | Sequence[int] | np.ndarray = 0,
+        trucks: Sequence[int] | np.ndarray | None = None,
+    ) -> None:
+        """New trucks, each aged ``age_h`` working hours under the 40-hour schedule first.
+
+        :param rngs: one generator per truck reset (a single one for a one-truck simulation);
+            each truck's streams are spawned from its generator.
+        :param age_h: hours of prior life per truck reset (or one number for all).
+        :param trucks: which trucks to reset (default all; the first call resets all).
+        """
+        gens = [rngs] if isinstance(rngs, np.random.Generator) else list(rngs)
+        index = np.arange(self.n_trucks) if trucks is None else np.asarray(trucks, dtype=int)
+        if self.process is None and len(index) != self.n_trucks:
+            raise ValueError("the first reset must reset every truck")
+        if len(gens) != len(index):
+            raise ValueError(f"one generator per truck reset: {len(index)}, got {len(gens)}")
+        ages = np.broadcast_to(np.asarray(age_h, dtype=np.int64), (len(index),))
         baseline = FixedSchedule()
-        for _ in range(age_h):
-            self.process.advance_hour(self.state)
-            self.process.apply(self.state, baseline(self.state))
+        fresh = []
+        for gen, age in zip(gens, ages, strict=True):
+            one = AgeingProcess(self.ageing, [gen])
+            state = one.new_state(1)
+            for _ in range(int(age)):
+                one.advance_hour(state)
+                one.apply(state, baseline(state))
+            fresh.append((one, state))
+        if self.process is None or self.state is None:
+            self.process = AgeingProcess.per_truck(self.ageing, self.n_trucks)
+            self.state = fresh[0][1].select(np.zeros(self.n_trucks, dtype=int))
+        for i, (one, state) in zip(index, fresh, strict=True):
+            self.process.adopt_truck(int(i), one, 0)
+            self.state.set_truck(int(i), state, 0)
+        if self._line_key is not None:
+            self._line_key[index] = np.nan  # recompute these trucks' lines
 
-    def maintain(self, action: int | Maintenance, out: StepOutcome) -> None:
-        """Carry out a maintenance action (before the epoch's working hours).
+    def maintain(
+        self, actions: np.ndarray, out: StepTotals, where: np.ndarray | None = None
+    ) -> None:
+        """Carry out one maintenance action per truck (before the epoch's working hours).
 
+        :param actions: one :class:`Maintenance` value per truck.
+        :param where: trucks that act (default all); the others operate.
         :raises ValueError: for an action that is not a :class:`Maintenance` member.
         """
         assert self.process is not None and self.state is not None
-        act = as_action(action)
-        if act == Maintenance.OPERATE:
+        acts = as_actions(actions, self.n_trucks).copy()
+        if where is not None:
+            acts[~where] = Maintenance.OPERATE
+        if not (acts != Maintenance.OPERATE).any():
             return
-        self.process.apply(self.state, np.array([int(act)]))
-        money, downtime_h = self.costs.price(act)
-        label = MAINTENANCE_LABELS[act]
-        out.cost[label] += money
-        out.count[label] += 1
-        out.downtime_h += downtime_h
+        self.process.apply(self.state, acts)
+        for act, label in MAINTENANCE_LABELS.items():
+            did = acts == act
+            out.cost[label] = out.cost[label] + np.where(did, self._money[act], 0.0)
+            out.count[label] = out.count[label] + did
+            out.downtime_h = out.downtime_h + np.where(did, self._downtime_h[act], 0.0)
 
-    def work(self, hours: int, out: StepOutcome, metric: ExposureMetric) -> dict[str, float]:
-        """Run ``hours`` working hours (one HISLO evaluation each); returns the last hour's."""
+    def work(self, hours: np.ndarray | int, out: StepTotals, metric: ExposureMetric) -> None:
+        """Run each truck ``hours[i]`` working hours (0: idle), one HISLO evaluation an hour."""
         assert self.process is not None and self.state is not None
-        shocks_before = int(self.state.n_shocks.sum())
-        pi = self.process.advance(self.state, hours, path=True)
+        per_truck = np.broadcast_to(np.asarray(hours, dtype=np.int64), (self.n_trucks,))
+        if not (per_truck > 0).any():
+            return
+        shocks_before = self.state.n_shocks.sum(axis=1)
+        pi = self.process.advance(self.state, per_truck, path=True)
         assert pi is not None
-        pi_truck = pi.min(axis=2)[:, 0]
-        metrics = self.seat_metrics(pi.mean(axis=2)[:, 0])
-        out.hours += hours
-        out.rms_sum += float(metrics["rms_vertical"].sum())
-        out.aw_sum += float(metrics["aw_z"].sum())
-        above = int((metrics["aw_z"] > A8_ACTION_M_S2).sum())
-        out.hours_above_action += above
-        out.exposure += {
-            "rms": float(metrics["rms_vertical"].sum()),
-            "aw": float(metrics["aw_z"].sum()),
-            "hours_above_action": float(above),
-        }[metric]
-        out.shocks += int(self.state.n_shocks.sum()) - shocks_before
-        out.pi_hours.extend(pi_truck.tolist())
-        if pi_truck.min() < self.pi_floor:
-            out.failed = True
-        return {k: float(v[-1]) for k, v in metrics.items()}
+        worked = per_truck > 0
+        rows = np.flatnonzero(worked)
+        h_max = pi.shape[0]
+        valid = np.arange(h_max)[None, :] < per_truck[rows, None]  # (worked, H)
+        pi_rows = np.moveaxis(pi[:, rows], 0, 1)  # (worked, H, S)
+        pi_truck = pi_rows.min(axis=2)
+        metrics = self._metrics_on_hours(rows, np.where(valid, pi_rows.mean(axis=2), 1.0))
+        last = per_truck[rows] - 1
+        rms, aw = metrics["rms_vertical"], metrics["aw_z"]
+        above = (aw > A8_ACTION_M_S2) & valid
+        # Sequential sums over hours (cumsum), the same whatever the other trucks' hours.
+        at = (np.arange(len(rows)), last)
+        rms_sum = np.cumsum(rms, axis=1)[at]
+        aw_sum = np.cumsum(aw, axis=1)[at]
+        n_above = above.sum(axis=1)
+        out.hours[rows] += per_truck[rows]
+        out.rms_sum[rows] += rms_sum
+        out.aw_sum[rows] += aw_sum
+        out.hours_above_action[rows] += n_above
+        exposure = {"rms": rms_sum, "aw": aw_sum, "hours_above_action": n_above.astype(float)}
+        out.exposure[rows] += exposure[metric]
+        out.shocks[rows] += self.state.n_shocks.sum(axis=1)[rows] - shocks_before[rows]
+        out.failed[rows] |= (np.where(valid, pi_truck, np.inf) < self.pi_floor).any(axis=1)
+        out.last_rms_m_s2[rows] = rms[at]
 
-    def strut_states(self, pi: np.ndarray) -> np.ndarray:
-        """Strut-model state rows at truck-level PI values, with the truck's current shock
+    def _metrics_on_hours(self, rows: np.ndarray, pi: np.ndarray) -> dict[str, np.ndarray]:
+        """Seat metrics ``(len(rows), H)`` of trucks ``rows`` at truck-level PI ``(.., H)``."""
+        assert self.state is not None
+        shock = self.state.loss_shock[rows].mean(axis=1)
+        p = np.clip(pi, *PI_SCORED_RANGE)
+        n, h = p.shape
+        states = self.surrogate.clip(
+            self.truck.strut_model.state(p.reshape(-1), np.repeat(shock, h))
+        ).reshape(n, h, -1)
+        if self.physics == "exact":
+            flat = exact_at_states(self.truck, states.reshape(n * h, -1))
+            return {m: v.reshape(n, h) for m, v in flat.items()}
+        fixed = states[:, 0, 1:]
+        if not np.array_equal(
+            states[:, :, 1:], np.broadcast_to(fixed[:, None], states[:, :, 1:].shape)
+        ):
+            flat = self.surrogate(states.reshape(n * h, -1))  # trailing axes move within a step
+            return {m: v.reshape(n, h) for m, v in flat.items()}
+        values = self.surrogate.on_line(self._lines(rows, fixed), states[:, :, 0])
+        return {m: values[:, :, i] for i, m in enumerate(self.surrogate.values)}
+
+    def _lines(self, rows: np.ndarray, fixed: np.ndarray) -> np.ndarray:
+        """Response-table lines of trucks ``rows`` at trailing state axes ``fixed``."""
+        if self._line is None or self._line_key is None:
+            self._line_key = np.full((self.n_trucks, fixed.shape[1]), np.nan)
+            n_coef = self.surrogate.spline.coef.shape[0]
+            self._line = np.zeros((self.n_trucks, n_coef, len(self.surrogate.values)))
+        stale = ~(self._line_key[rows] == fixed).all(axis=1)
+        if stale.any():
+            update = rows[stale]
+            self._line[update] = self.surrogate.line(fixed[stale])
+            self._line_key[update] = fixed[stale]
+        return self._line[rows]
+
+    def seat_metrics_now(self, trucks: np.ndarray) -> dict[str, np.ndarray]:
+        """Seat metrics of trucks as they stand: their worst strut's PI and their shock damage."""
+        assert self.state is not None
+        pi = np.clip(self.state.pi[trucks].min(axis=1), *PI_SCORED_RANGE)
+        shock = self.state.loss_shock[trucks].mean(axis=1)
+        states = self.surrogate.clip(self.truck.strut_model.state(pi, shock))
+        if self.physics == "exact":
+            return exact_at_states(self.truck, states)
+        return self.surrogate(states)
+
+    def strut_states(self, pi: np.ndarray, truck: int = 0) -> np.ndarray:
+        """Strut-model state rows at truck-level PI values, with one truck's current shock
         damage, moved onto the response table where they lie beyond it."""
         assert self.state is not None
         p = np.clip(pi, *PI_SCORED_RANGE)
-        shock = float(self.state.loss_shock.mean())
+        shock = float(self.state.loss_shock[truck].mean())
         return self.surrogate.clip(self.truck.strut_model.state(p, shock))
 
-    def seat_metrics(self, pi: np.ndarray) -> dict[str, np.ndarray]:
-        """Seat metrics at PI values (truck level), surrogate or exact."""
-        states = self.strut_states(pi)
+    def seat_metrics(self, pi: np.ndarray, truck: int = 0) -> dict[str, np.ndarray]:
+        """Seat metrics at PI values (truck level) with one truck's shock damage."""
+        states = self.strut_states(pi, truck)
         if self.physics == "exact":
             return exact_at_states(self.truck, states)
         return self.surrogate(states)

@@ -201,7 +201,8 @@ def test_configs_env_yaml_holds_the_defaults() -> None:
 
     import yaml
 
-    from hislo.envs.strut_maintenance import Costs, StrutMaintenanceEnv, _StrutEnvBase
+    from hislo.envs.core import INTERVAL_ONLY, StrutMaintenanceCore
+    from hislo.sims.maintenance import Costs
     from tests.conftest import REPO
 
     shipped = yaml.safe_load((REPO / "configs" / "env.yaml").read_text())
@@ -209,11 +210,8 @@ def test_configs_env_yaml_holds_the_defaults() -> None:
     assert env.unwrapped.decision_hours == 8
     defaults = {
         k: p.default
-        for k, p in inspect.signature(_StrutEnvBase.__init__).parameters.items()
-        if k not in ("self", "costs", "ageing", "truck", "render_mode")
+        for k, p in inspect.signature(StrutMaintenanceCore.__init__).parameters.items()
+        if k not in ("self", "n", "framing", "costs", "ageing", "truck", *INTERVAL_ONLY)
     }
-    defaults["decision_hours"] = (
-        inspect.signature(StrutMaintenanceEnv.__init__).parameters["decision_hours"].default
-    )
     assert {k: shipped[k] for k in defaults} == defaults
     assert shipped["costs"] == Costs().__dict__

@@ -22,13 +22,16 @@ instantaneous in working hours: downtime is not working time (environments charg
 The state is an explicit, copyable :class:`AgeingState`, so an environment can step it and a
 policy can read it. All randomness comes from one ``numpy.random.Generator``: shocks and the
 per-cycle parameter draws use two streams spawned from it, so the shock sequence is the same for
-every policy given the same seed (common random numbers).
+every policy given the same seed (common random numbers). Given one generator *per truck*, each
+truck draws from its own two streams and its hours are split only at its own shock arrivals, so
+a truck's path does not depend on which other trucks are simulated with it: a batch of
+environments and one environment per truck give the same numbers, bit for bit.
 """
 
 from __future__ import annotations
 
 import copy
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, fields
 from enum import IntEnum
 
@@ -107,6 +110,11 @@ class AgeingState:
         """The state of some trucks, as a new state (copies)."""
         return AgeingState(**{f.name: getattr(self, f.name)[index].copy() for f in fields(self)})
 
+    def set_truck(self, truck: int, other: AgeingState, other_truck: int = 0) -> None:
+        """Overwrite one truck with a truck of another state (same struts and shock slots)."""
+        for f in fields(self):
+            getattr(self, f.name)[truck] = getattr(other, f.name)[other_truck]
+
 
 Policy = Callable[[AgeingState], np.ndarray]
 """A maintenance policy: reads the state at the end of an hour, returns one action per truck."""
@@ -167,19 +175,80 @@ class AgeingProcess:
 
     :param config: the process parameters.
     :param rng: the only source of randomness; two streams are spawned from it (shocks, draws).
+        A sequence of generators, one per truck, gives every truck its own two streams (the
+        state must then have that many trucks) and keeps trucks independent of each other.
     """
 
-    def __init__(self, config: AgeingConfig, rng: np.random.Generator) -> None:
+    def __init__(
+        self, config: AgeingConfig, rng: np.random.Generator | Sequence[np.random.Generator]
+    ) -> None:
         self.config = config
-        self._shock_rng, self._draw_rng = rng.spawn(2)
+        self.truckwise = not isinstance(rng, np.random.Generator)
+        if isinstance(rng, np.random.Generator):
+            self._shock_rng, self._draw_rng = rng.spawn(2)
+            self._shock_rngs: list[np.random.Generator] = []
+            self._draw_rngs: list[np.random.Generator] = []
+        else:
+            if len(rng) < 1:
+                raise ValueError("`rng`: give one generator, or one per truck (at least one)")
+            pairs = [g.spawn(2) for g in rng]
+            self._shock_rngs = [s for s, _ in pairs]
+            self._draw_rngs = [d for _, d in pairs]
         # Floor of the type I loss: 0 keeps PI <= 1; negative only for better-than-new.
         self._floor = 1.0 - config.pi_max
+
+    @classmethod
+    def per_truck(cls, config: AgeingConfig, n_trucks: int) -> AgeingProcess:
+        """A per-truck process whose trucks receive their streams by :meth:`adopt_truck`
+        (placeholders until then; nothing is spawned from any caller's generator)."""
+        return cls(config, [np.random.default_rng(0) for _ in range(n_trucks)])
+
+    def adopt_truck(self, truck: int, other: AgeingProcess, other_truck: int = 0) -> None:
+        """Continue one truck with the random streams of a truck of another per-truck process
+        (with :meth:`AgeingState.set_truck`, a truck built alone joins a batch unchanged)."""
+        if not (self.truckwise and other.truckwise):
+            raise ValueError("adopt_truck needs processes built with one generator per truck")
+        self._shock_rngs[truck] = other._shock_rngs[other_truck]
+        self._draw_rngs[truck] = other._draw_rngs[other_truck]
+
+    # -- random draws -------------------------------------------------------------------------
+    def _sample(self, dist: ParamDist, trucks: np.ndarray) -> np.ndarray:
+        """One draw of ``dist`` per entry of ``trucks`` (sorted truck indices), each from its
+        truck's draw stream in per-truck mode."""
+        if not self.truckwise:
+            return dist.sample(self._draw_rng, (len(trucks),))
+        return self._per_truck(trucks, lambda i, k: dist.sample(self._draw_rngs[i], (k,)))
+
+    def _draw_interarrival(self, trucks: np.ndarray) -> np.ndarray:
+        """Hours to the next shock, one per entry of ``trucks`` (sorted truck indices)."""
+        rate = self.config.shock_rate_per_h
+        if rate == 0.0:
+            return np.full(len(trucks), np.inf)
+        if not self.truckwise:
+            return self._shock_rng.exponential(1.0 / rate, size=len(trucks))
+        return self._per_truck(
+            trucks, lambda i, k: self._shock_rngs[i].exponential(1.0 / rate, size=k)
+        )
+
+    @staticmethod
+    def _per_truck(trucks: np.ndarray, draw: Callable[[int, int], np.ndarray]) -> np.ndarray:
+        if len(trucks) == 0:
+            return np.empty(0)
+        # ``trucks`` is sorted: the runs of equal values are the trucks and their counts.
+        starts = np.flatnonzero(np.r_[True, trucks[1:] != trucks[:-1]])
+        ids, counts = trucks[starts], np.diff(np.r_[starts, len(trucks)])
+        return np.concatenate([draw(int(i), int(k)) for i, k in zip(ids, counts, strict=True)])
 
     # -- construction -------------------------------------------------------------------------
     def new_state(self, n_trucks: int) -> AgeingState:
         """``n_trucks`` trucks with brand-new struts at age 0."""
         if n_trucks < 1:
             raise ValueError(f"`n_trucks` must be at least 1, got {n_trucks}")
+        if self.truckwise and n_trucks != len(self._draw_rngs):
+            raise ValueError(
+                f"this process has one generator per truck ({len(self._draw_rngs)}); "
+                f"asked for {n_trucks} trucks"
+            )
         S, K = self.config.n_struts, self.config.max_pending_shocks
         zeros = np.zeros((n_trucks, S))
         izeros = np.zeros(n_trucks, dtype=np.int64)
@@ -192,7 +261,9 @@ class AgeingProcess:
             a=zeros.copy(),
             b=zeros.copy(),
             n_shocks=np.zeros((n_trucks, S), dtype=np.int64),
-            next_shock_h=self._draw_interarrival((n_trucks, S)),
+            next_shock_h=self._draw_interarrival(np.repeat(np.arange(n_trucks), S)).reshape(
+                n_trucks, S
+            ),
             shock_age_h=np.full((n_trucks, S, K), _EMPTY, dtype=np.int64),
             shock_c=np.zeros((n_trucks, S, K)),
             shock_d=np.zeros((n_trucks, S, K)),
@@ -212,57 +283,81 @@ class AgeingProcess:
         """Age every truck by one working hour and let shocks arrive (in place)."""
         self.advance(state, 1)
 
-    def advance(self, state: AgeingState, hours: int, path: bool = False) -> np.ndarray | None:
+    def advance(
+        self, state: AgeingState, hours: int | np.ndarray, path: bool = False
+    ) -> np.ndarray | None:
         """Age every truck by ``hours`` working hours without maintenance (in place).
 
         The losses have closed forms between shock arrivals, so the hours go in segments that
         end where a shock arrives, not one by one; a shock arriving during an hour opens its
-        cycle at the end of that hour and its damage grows from the next.
+        cycle at the end of that hour and its damage grows from the next. Segments end at any
+        truck's arrival, or (per-truck mode) at each truck's own.
 
-        :param hours: working hours to advance (>= 1).
-        :param path: return the PI at the end of every hour, shape (hours, n, S).
+        :param hours: working hours to advance (>= 1), or one number per truck (>= 0; per-truck
+            mode only).
+        :param path: return the PI at the end of every hour, shape (max hours, n, S); a truck
+            with fewer hours leaves the rest of its rows undefined.
         """
-        if hours < 1:
+        n = state.age_h.shape[0]
+        per_truck = np.broadcast_to(np.asarray(hours, dtype=np.int64), (n,))
+        if np.ndim(hours) == 0 and int(hours) < 1:
             raise ValueError(f"`hours` must be at least 1, got {hours}")
-        pis = np.empty((hours, *state.loss_ageing.shape)) if path else None
-        done = 0
-        while done < hours:
-            # The segment runs to the hour of the next shock arrival anywhere (or the end).
-            next_arrival = np.ceil(state.next_shock_h.min()) - state.age_h.min()
-            seg = int(min(hours - done, max(1.0, next_arrival)))
-            self._age_segment(state, seg, pis[done : done + seg] if pis is not None else None)
+        if np.ndim(hours) > 0 and (not self.truckwise or np.any(per_truck < 0)):
+            raise ValueError(
+                f"`hours` per truck needs a per-truck process and whole numbers >= 0, got {hours}"
+            )
+        total = int(per_truck.max())
+        pis = np.full((total, *state.loss_ageing.shape), np.nan) if path else None
+        done = np.zeros(n, dtype=np.int64)
+        while (done < per_truck).any():
+            # The segment runs to the hour of the next shock arrival (or the end).
+            if self.truckwise:
+                next_arrival = np.ceil(state.next_shock_h.min(axis=1)) - state.age_h
+            else:
+                next_arrival = np.full(n, np.ceil(state.next_shock_h.min()) - state.age_h.min())
+            seg = np.minimum(per_truck - done, np.maximum(1.0, next_arrival)).astype(np.int64)
+            seg[done >= per_truck] = 0
+            self._age_segment(state, seg, done, pis)
             done += seg
             due = state.next_shock_h <= state.age_h[:, None]
             while due.any():
                 self._open_shocks(state, due)
-                state.next_shock_h[due] += self._draw_interarrival(int(due.sum()))
+                state.next_shock_h[due] += self._draw_interarrival(np.nonzero(due)[0])
                 due = state.next_shock_h <= state.age_h[:, None]
         return pis
 
-    def _age_segment(self, state: AgeingState, m: int, pis: np.ndarray | None) -> None:
-        k = np.arange(1, m + 1, dtype=np.float64)[:, None, None]
+    def _age_segment(
+        self, state: AgeingState, m: np.ndarray, offset: np.ndarray, pis: np.ndarray | None
+    ) -> None:
+        """Age truck ``i`` by ``m[i]`` hours (0: not at all), its path rows from ``offset[i]``."""
+        m_max = int(m.max())
+        moving = m > 0
+        rows = np.flatnonzero(moving)
+        last = m[rows] - 1  # row of each moving truck's last hour in the segment arrays
+        k = np.arange(1, m_max + 1, dtype=np.float64)[:, None, None]
         t0 = state.virtual_age_h + state.hours_since_sm[:, None]
         start = t0**state.b
         ageing = state.a * ((t0 + k) ** state.b - start)  # (m, n, S), loss since segment start
         shock = np.zeros_like(ageing) if pis is not None else None
         # Shock cycles are rare (a few trucks at a time): work on the active slots only.
-        truck, strut, slot = np.nonzero(state.shock_age_h != _EMPTY)
+        truck, strut, slot = np.nonzero((state.shock_age_h != _EMPTY) & moving[:, None, None])
         d_end = np.zeros_like(state.loss_shock)
         if len(truck):
             s0 = state.shock_age_h[truck, strut, slot].astype(np.float64)
             d = state.shock_d[truck, strut, slot]
             c = state.shock_c[truck, strut, slot]
             grow = c * ((s0 + k[:, :, 0]) ** d - s0**d)  # (m, active)
-            np.add.at(d_end, (truck, strut), grow[-1])
+            np.add.at(d_end, (truck, strut), grow[m[truck] - 1, np.arange(len(truck))])
             if shock is not None:
                 np.add.at(shock, (slice(None), truck, strut), grow)  # type: ignore[arg-type]
-            state.shock_age_h[truck, strut, slot] += m
+            state.shock_age_h[truck, strut, slot] += m[truck]
         if pis is not None and shock is not None:
-            pis[:] = np.maximum(
-                1.0 - (state.loss_ageing + ageing) - (state.loss_shock + shock), 0.0
-            )
-        state.loss_ageing += ageing[-1]
-        state.cycle_loss_ageing += ageing[-1]
+            hour, who = np.nonzero(np.arange(m_max)[:, None] < m[None, :])
+            full = np.maximum(1.0 - (state.loss_ageing + ageing) - (state.loss_shock + shock), 0.0)
+            pis[offset[who] + hour, who] = full[hour, who]
+        step = ageing[last, rows]
+        state.loss_ageing[rows] += step
+        state.cycle_loss_ageing[rows] += step
         state.loss_shock += d_end
         state.cycle_loss_shock += d_end
         for counter in (
@@ -351,7 +446,7 @@ class AgeingProcess:
         cycle_loss: np.ndarray,
         m: np.ndarray,
     ) -> np.ndarray:
-        draw = amount.sample(self._draw_rng, (int(m.sum()),))
+        draw = self._sample(amount, np.nonzero(m)[0])
         return draw * cycle_loss[m] if mode == "relative" else draw
 
     def _new_ageing_cycle(
@@ -362,9 +457,16 @@ class AgeingProcess:
             hours = np.broadcast_to(state.hours_since_sm[:, None], m.shape)[m]
             state.virtual_age_h[m] += self.config.virtual_age_factor * hours
         state.cycle_loss_ageing[m] = 0.0
-        k = int(m.sum())
-        state.a[m] = self.config.a.sample(self._draw_rng, (k,))
-        state.b[m] = self.config.b.sample(self._draw_rng, (k,))
+        trucks = np.nonzero(m)[0]
+        if self.truckwise:  # per truck: its a draws, then its b draws (as one truck alone)
+            for i in np.flatnonzero(m.any(axis=1)):
+                row, gen = m[i], self._draw_rngs[i]
+                k = int(row.sum())
+                state.a[i, row] = self.config.a.sample(gen, (k,))
+                state.b[i, row] = self.config.b.sample(gen, (k,))
+            return
+        state.a[m] = self._sample(self.config.a, trucks)
+        state.b[m] = self._sample(self.config.b, trucks)
 
     def _open_shocks(self, state: AgeingState, due: np.ndarray) -> None:
         state.n_shocks[due] += 1
@@ -375,19 +477,23 @@ class AgeingProcess:
         rows = np.flatnonzero(has_free)
         slots[rows, first[rows]] = 0
         state.shock_age_h[due] = slots
-        k = len(rows)
+        trucks = np.nonzero(due)[0][rows]
         c = state.shock_c[due]
         d = state.shock_d[due]
-        c[rows, first[rows]] = self.config.c.sample(self._draw_rng, (k,))
-        d[rows, first[rows]] = self.config.d.sample(self._draw_rng, (k,))
+        if self.truckwise:  # per truck: its c draws, then its d draws (as one truck alone)
+            c_new, d_new = np.empty(len(trucks)), np.empty(len(trucks))
+            for i in np.unique(trucks):  # few trucks open shocks at once
+                at = trucks == i
+                k, gen = int(at.sum()), self._draw_rngs[i]
+                c_new[at] = self.config.c.sample(gen, (k,))
+                d_new[at] = self.config.d.sample(gen, (k,))
+        else:
+            c_new = self._sample(self.config.c, trucks)
+            d_new = self._sample(self.config.d, trucks)
+        c[rows, first[rows]] = c_new
+        d[rows, first[rows]] = d_new
         state.shock_c[due] = c
         state.shock_d[due] = d
-
-    def _draw_interarrival(self, shape: int | tuple[int, ...]) -> np.ndarray:
-        rate = self.config.shock_rate_per_h
-        if rate == 0.0:
-            return np.full(shape, np.inf)
-        return self._shock_rng.exponential(1.0 / rate, size=shape)
 
 
 @dataclass

@@ -19,9 +19,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.interpolate import CubicSpline, RegularGridInterpolator
 
 from hislo.sims.truck.model import MODEL_XML, Truck
+from hislo.sims.truck.tensor_spline import TensorSpline
 
 # The smooth metrics. Peaks are left out: a sampled maximum jumps between samples as the state
 # moves, so no smooth table holds it to 0.05 % (a 33-node spline misses it by 0.09 %).
@@ -62,7 +62,7 @@ class SeatSurrogate:
     axes: tuple[np.ndarray, ...]
     values: dict[str, np.ndarray]
     max_rel_error: float | None = None
-    _interp: dict[str, object] = field(default_factory=dict, repr=False)
+    _interp: dict[str, TensorSpline] = field(default_factory=dict, repr=False)
 
     @classmethod
     def build(cls, truck: Truck, axes: tuple[np.ndarray, ...] | None = None) -> SeatSurrogate:
@@ -94,27 +94,42 @@ class SeatSurrogate:
         s = np.asarray(states, dtype=np.float64).reshape(-1, len(self.axes))
         return np.clip(s, self.lower, self.upper)
 
-    def _interpolator(self) -> object:
-        # One interpolator over all metrics stacked on a last axis: one call per evaluation.
-        if "all" not in self._interp:
+    @property
+    def spline(self) -> TensorSpline:
+        """The tensor-product cubic spline through the table (all metrics stacked last)."""
+        if "spline" not in self._interp:
             stacked = np.stack([self.values[m] for m in self.values], axis=-1)
-            if len(self.axes) == 1:
-                self._interp["all"] = CubicSpline(self.axes[0], stacked, axis=0)
-            else:
-                self._interp["all"] = RegularGridInterpolator(self.axes, stacked, method="cubic")
-        return self._interp["all"]
+            self._interp["spline"] = TensorSpline.interpolate(self.axes, stacked)
+        return self._interp["spline"]
 
-    def __call__(self, states: np.ndarray) -> dict[str, np.ndarray]:
-        """Metrics at state rows (one value per row for a one-axis table)."""
-        pts = np.asarray(states, dtype=np.float64).reshape(-1, len(self.axes))
+    def _check(self, pts: np.ndarray) -> None:
         lo, hi = self.lower, self.upper
         if np.any(pts < lo - 1e-12) or np.any(pts > hi + 1e-12):
             raise ValueError(
                 f"state outside the table ({lo} .. {hi}); rebuild it wider or run the exact model"
             )
-        f = self._interpolator()
-        out = np.asarray(f(pts[:, 0] if len(self.axes) == 1 else pts))  # type: ignore[operator]
+
+    def __call__(self, states: np.ndarray) -> dict[str, np.ndarray]:
+        """Metrics at state rows (one value per row for a one-axis table)."""
+        pts = np.asarray(states, dtype=np.float64).reshape(-1, len(self.axes))
+        self._check(pts)
+        out = self.spline(pts)
         return {m: out[:, i] for i, m in enumerate(self.values)}
+
+    def line(self, fixed: np.ndarray) -> np.ndarray:
+        """Spline coefficients along the first state axis, the others fixed per row (see
+        :meth:`~hislo.sims.truck.tensor_spline.TensorSpline.line`)."""
+        fixed = np.asarray(fixed, dtype=np.float64)
+        self._check(np.column_stack([np.full(len(fixed), self.lower[0]), fixed]))
+        return self.spline.line(fixed)
+
+    def on_line(self, line: np.ndarray, first_axis: np.ndarray) -> np.ndarray:
+        """Metrics ``(N, H, n_metrics)`` at first-axis values ``(N, H)`` on lines from
+        :meth:`line`, metrics in :attr:`values` order."""
+        x = np.asarray(first_axis, dtype=np.float64)
+        if np.any(x < self.lower[0] - 1e-12) or np.any(x > self.upper[0] + 1e-12):
+            raise ValueError(f"state outside the table ({self.lower[0]} .. {self.upper[0]})")
+        return self.spline.on_line(line, x)
 
     def validate(self, truck: Truck, n_states: int = 200, seed: int = 0) -> float:
         """Largest relative error over all metrics at random states, against exact runs."""
@@ -132,7 +147,7 @@ def cache_dir() -> Path:
 
 
 _MEMORY: dict[str, SeatSurrogate] = {}
-TABLE_LAYOUT_VERSION = 2
+TABLE_LAYOUT_VERSION = 3
 """Bump when the way a table is built changes (what the nodes mean, how metrics are computed)."""
 
 

@@ -1,0 +1,374 @@
+"""The decision logic of the strut-maintenance environments, batched over trucks (no gymnasium).
+
+One :class:`StrutMaintenanceCore` steps ``n`` trucks at once in numpy: maintenance, working
+hours, rewards, observations. The single environments (:mod:`.strut_maintenance`) are a core of
+one truck; the native vector environments (:mod:`.vector`) are a core of ``n``. Every truck has
+its own generator (its observation noise, and the ageing streams spawned from it), so truck
+``i`` of a batch seeded ``s + i`` follows the single environment seeded ``s + i`` bit for bit.
+
+Two framings:
+
+- ``"shift"`` (``hislo/StrutMaintenance-v0``): each step, one action per truck (operate, SM, CM,
+  rebuild) then ``decision_hours`` working hours;
+- ``"interval"`` (``hislo/StrutMaintenanceInterval-v0``): each step, the hours to the next SM;
+  CM ``cm_delay_h`` after each shock and a rebuild below ``rebuild_pi`` are rules, then the SM.
+"""
+
+from __future__ import annotations
+
+import inspect
+from collections.abc import Sequence
+from typing import Any, Literal
+
+import numpy as np
+
+from hislo.envs.observation import encode, observation_size
+from hislo.sims.ageing.config import AgeingConfig
+from hislo.sims.ageing.process import STRUT_LIFE_H, Maintenance
+from hislo.sims.maintenance import (
+    EXPOSURE_METRICS,
+    MAINTENANCE_LABELS,
+    PHYSICS,
+    Costs,
+    ExposureMetric,
+    MaintenanceSim,
+    Physics,
+    StepTotals,
+    as_actions,
+)
+from hislo.sims.struts import get_strut_model
+from hislo.sims.truck.config import TruckConfig
+
+Framing = Literal["shift", "interval"]
+NOISE_BLOCK = 256
+"""Observation-noise draws taken from a truck's generator at a time (one call, not 256)."""
+
+INFO_KEYS: tuple[str, ...] = (
+    "rms",
+    "aw",
+    "exposure",
+    "reward_exposure",
+    "reward_cost",
+    *(f"cost_{label}" for label in MAINTENANCE_LABELS.values()),
+    "cost_downtime",
+    "cost_failure",
+    "downtime_h",
+    "hours",
+    "hours_above_action",
+    *(f"n_{label}" for label in MAINTENANCE_LABELS.values()),
+    "pi",
+    "shocks",
+    "age_h",
+)
+"""Every key of a step's ``info``, in order (each is one number per truck)."""
+INT_INFO_KEYS = frozenset(
+    {"hours", "hours_above_action", "shocks", "age_h"}
+    | {f"n_{label}" for label in MAINTENANCE_LABELS.values()}
+)
+
+
+class StrutMaintenanceCore:
+    """``n`` trucks of one strut-maintenance environment, stepped together.
+
+    :param n: number of trucks.
+    :param framing: ``"shift"`` or ``"interval"`` (see the module docstring).
+    :param decision_hours: working hours per step (shift framing).
+    :param sm_intervals_h: SM intervals to choose from (interval framing).
+    :param cm_delay_h: hours from a shock to its CM (interval framing).
+    :param rebuild_pi: rebuild when the PI falls below this (interval framing).
+    :param horizon_h: episode length in working hours.
+    :param strut_model: a registered strut model.
+    :param physics: ``"surrogate"`` or ``"exact"``.
+    :param observe_pi: add the true PI to the observation.
+    :param rms_noise_m_s2: seat RMS sensor noise (standard deviation).
+    :param w_wbv: weight of the exposure term.
+    :param exposure_metric: ``"rms"``, ``"aw"`` or ``"hours_above_action"``.
+    :param cost_scale: money per reward unit.
+    :param pi_floor: strut failure threshold.
+    :param costs: overrides of :class:`~hislo.sims.maintenance.Costs` fields.
+    :param ageing: :class:`~hislo.sims.ageing.config.AgeingConfig` or its fields.
+    :param truck: :class:`~hislo.sims.truck.config.TruckConfig` or its fields.
+    """
+
+    def __init__(
+        self,
+        n: int = 1,
+        *,
+        framing: Framing = "shift",
+        decision_hours: int = 8,
+        sm_intervals_h: tuple[int, ...] | list[int] = (20, 30, 40, 60, 80),
+        cm_delay_h: int = 12,
+        rebuild_pi: float = 0.55,
+        horizon_h: int = STRUT_LIFE_H,
+        strut_model: str = "hydropneumatic",
+        physics: Physics = "surrogate",
+        observe_pi: bool = False,
+        rms_noise_m_s2: float = 0.05,
+        w_wbv: float = 0.02,
+        exposure_metric: ExposureMetric = "rms",
+        cost_scale: float = 1_000.0,
+        pi_floor: float = 0.5,
+        costs: dict[str, float] | None = None,
+        ageing: AgeingConfig | dict[str, Any] | None = None,
+        truck: TruckConfig | dict[str, Any] | None = None,
+    ) -> None:
+        if framing not in ("shift", "interval"):
+            raise ValueError(f"`framing` must be 'shift' or 'interval', got {framing!r}")
+        if int(decision_hours) != decision_hours or decision_hours < 1:
+            raise ValueError(
+                f"`decision_hours` must be a positive integer, got "
+                f"{decision_hours}. Use 8 for one shift."
+            )
+        intervals = tuple(sm_intervals_h)
+        if not intervals:
+            raise ValueError("`sm_intervals_h` is empty; give at least one interval, e.g. (40,)")
+        if any(int(i) != i or i < 1 for i in intervals):
+            raise ValueError(f"`sm_intervals_h` must be positive whole hours, got {intervals}")
+        if int(cm_delay_h) != cm_delay_h or cm_delay_h < 0:
+            raise ValueError(f"`cm_delay_h` must be a whole number >= 0, got {cm_delay_h}")
+        if int(horizon_h) != horizon_h or horizon_h < 1:
+            raise ValueError(
+                f"`horizon_h` must be a positive whole number of hours, got "
+                f"{horizon_h}. Use 34650 for a 7-year strut life."
+            )
+        try:
+            get_strut_model(strut_model)
+        except ValueError as e:
+            raise ValueError(f"`strut_model`: {e}") from e
+        if physics not in PHYSICS:
+            raise ValueError(f"`physics` must be 'surrogate' or 'exact', got {physics!r}")
+        if exposure_metric not in EXPOSURE_METRICS:
+            raise ValueError(
+                f"`exposure_metric` must be rms, aw or hours_above_action, got {exposure_metric!r}"
+            )
+        for name, value in (("w_wbv", w_wbv), ("rms_noise_m_s2", rms_noise_m_s2)):
+            if not np.isfinite(value) or value < 0:
+                raise ValueError(f"`{name}` must be a finite number >= 0, got {value}")
+        if not cost_scale > 0:
+            raise ValueError(f"`cost_scale` must be positive, got {cost_scale}")
+        if not 0 < pi_floor < 1:
+            raise ValueError(f"`pi_floor` must lie in (0, 1), got {pi_floor}")
+        if framing == "interval" and not pi_floor < rebuild_pi < 1:
+            raise ValueError(
+                f"`rebuild_pi` must lie between pi_floor ({pi_floor}) and 1, got {rebuild_pi}"
+            )
+        try:
+            cost_obj = Costs(**(costs or {}))
+        except TypeError as e:
+            raise ValueError(
+                f"`costs`: {e}; known keys: {', '.join(Costs.__dataclass_fields__)}"
+            ) from e
+        ageing_cfg = (
+            ageing
+            if isinstance(ageing, AgeingConfig)
+            else AgeingConfig.model_validate(ageing or {})
+        )
+        truck_cfg = (
+            truck if isinstance(truck, TruckConfig) else TruckConfig.model_validate(truck or {})
+        )
+        truck_cfg = truck_cfg.model_copy(update={"strut_model": strut_model})
+        self.n = int(n)
+        self.framing: Framing = framing
+        self.decision_hours = int(decision_hours)
+        self.sm_intervals_h = tuple(int(i) for i in intervals)
+        self.cm_delay_h = int(cm_delay_h)
+        self.rebuild_pi = float(rebuild_pi)
+        self.horizon_h = int(horizon_h)
+        self.observe_pi = observe_pi
+        self.rms_noise_m_s2 = rms_noise_m_s2
+        self.w_wbv = w_wbv
+        self.exposure_metric: ExposureMetric = exposure_metric
+        self.cost_scale = cost_scale
+        self.sim = MaintenanceSim(ageing_cfg, truck_cfg, physics, cost_obj, pi_floor, self.n)
+        self.n_actions = len(Maintenance) if framing == "shift" else len(self.sm_intervals_h)
+        self.n_obs = observation_size(observe_pi)
+        self.last_rms_m_s2 = np.zeros(self.n)
+        self._rngs: list[np.random.Generator] = []
+        self._noise = np.zeros((self.n, NOISE_BLOCK))
+        self._noise_at = np.full(self.n, NOISE_BLOCK)
+
+    # -- trucks -----------------------------------------------------------------------------------
+    def reset(
+        self,
+        trucks: Sequence[int] | np.ndarray,
+        rngs: Sequence[np.random.Generator],
+        age_h: int | Sequence[int] | np.ndarray = 0,
+    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """New trucks at ``trucks`` (a truck aged ``age_h`` hours under the 40-hour schedule).
+
+        :param rngs: one generator per truck: its noise, and its ageing streams' parent.
+        :return: the observations and ``{"pi", "age_h"}`` of the trucks reset.
+        """
+        index = np.asarray(trucks, dtype=int)
+        ages = np.broadcast_to(np.asarray(age_h, dtype=np.int64), (len(index),))
+        if np.any(ages < 0) or np.any(ages >= self.horizon_h):
+            raise ValueError(f"options['age_h'] must lie in [0, {self.horizon_h}), got {age_h}")
+        if not self._rngs:
+            self._rngs = list(rngs) if len(index) == self.n else []
+            if not self._rngs:
+                raise ValueError("the first reset must reset every truck")
+        for i, gen in zip(index, rngs, strict=True):
+            self._rngs[i] = gen
+        self._noise_at[index] = NOISE_BLOCK  # fresh noise from the (new) generators
+        self.sim.reset(list(rngs), ages, index)
+        # The seat of each truck as it stands, at its worst strut's PI.
+        self.last_rms_m_s2[index] = self.sim.seat_metrics_now(index)["rms_vertical"]
+        obs = self._observation(index)
+        return obs, {"pi": self.pi[index], "age_h": self.age_h[index]}
+
+    @property
+    def pi(self) -> np.ndarray:
+        """PI of each truck's worst strut, (n,)."""
+        assert self.sim.state is not None
+        return self.sim.state.pi.min(axis=1)
+
+    @property
+    def age_h(self) -> np.ndarray:
+        """Working hours of each truck, (n,)."""
+        assert self.sim.state is not None
+        return self.sim.state.age_h
+
+    # -- one step ---------------------------------------------------------------------------------
+    def check_actions(self, actions: np.ndarray | Sequence[int]) -> np.ndarray:
+        """Actions as ``int64`` (n,), or a ``ValueError`` naming the valid range."""
+        a = np.asarray(actions)
+        if a.shape != (self.n,) or not np.all(np.asarray(a, dtype=np.float64) % 1 == 0):
+            raise ValueError(f"expected {self.n} whole-number action(s), got {actions!r}")
+        a = a.astype(np.int64)
+        if self.framing == "shift":
+            return as_actions(a, self.n)
+        if np.any((a < 0) | (a >= self.n_actions)):
+            raise ValueError(f"action must be 0..{self.n_actions - 1}, got {actions!r}")
+        return a
+
+    def step(
+        self, actions: np.ndarray | Sequence[int]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+        """One decision epoch for every truck: observations, rewards, terminated, truncated,
+        info (one array per :data:`INFO_KEYS` entry)."""
+        a = self.check_actions(actions)
+        out = StepTotals(self.n)
+        if self.framing == "shift":
+            self.sim.maintain(a, out)
+            hours = np.maximum(np.minimum(self.decision_hours, self.horizon_h - self.age_h), 1)
+            self.sim.work(hours, out, self.exposure_metric)
+        else:
+            self._interval_step(np.array(self.sm_intervals_h)[a], out)
+        return self._finish(out)
+
+    def _interval_step(self, interval_h: np.ndarray, out: StepTotals) -> None:
+        state = self.sim.state
+        assert state is not None
+        worked = np.zeros(self.n, dtype=np.int64)
+        cm = np.full(self.n, int(Maintenance.CM))
+        rebuild = np.full(self.n, int(Maintenance.REBUILD))
+        while True:
+            going = (worked < interval_h) & (self.age_h < self.horizon_h) & ~out.failed
+            if not going.any():
+                break
+            # Work up to the next rule-based event: the CM of a pending shock, or of the next
+            # shock to arrive (the world knows when it will; the agent does not).
+            pending = state.oldest_pending_shock_h
+            arrival = np.ceil(state.next_shock_h.min(axis=1)) - self.age_h
+            to_next = np.maximum(1.0, np.minimum(arrival + self.cm_delay_h, 1e9)).astype(np.int64)
+            hours = np.where(pending >= 0, np.maximum(1, self.cm_delay_h - pending), to_next)
+            hours = np.minimum(np.minimum(hours, interval_h - worked), self.horizon_h - self.age_h)
+            hours = np.where(going, hours, 0)
+            self.sim.work(hours, out, self.exposure_metric)
+            worked += hours
+            self.sim.maintain(
+                cm, out, where=going & (state.oldest_pending_shock_h >= self.cm_delay_h)
+            )
+            self.sim.maintain(rebuild, out, where=going & (self.pi < self.rebuild_pi))
+        sm = np.full(self.n, int(Maintenance.SM))
+        self.sim.maintain(sm, out, where=~out.failed & (self.age_h < self.horizon_h))
+
+    def _finish(
+        self, out: StepTotals
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+        c = self.sim.costs
+        downtime_cost = out.downtime_h * c.downtime_cost_per_h
+        money = out.maintenance_cost + downtime_cost
+        remaining_h = np.maximum(self.horizon_h - self.age_h, 0)
+        failure = np.where(
+            out.failed, c.failure_cost + c.failure_cost_per_remaining_h * remaining_h, 0.0
+        )
+        exposure_term = self.w_wbv * out.exposure
+        reward_cost = -(money + failure) / self.cost_scale
+        reward = -exposure_term - (money + failure) / self.cost_scale
+        worked = ~np.isnan(out.last_rms_m_s2)
+        self.last_rms_m_s2[worked] = out.last_rms_m_s2[worked]
+        terminated = out.failed.copy()
+        truncated = ~terminated & (self.age_h >= self.horizon_h)
+        hours = np.maximum(out.hours, 1)
+        info: dict[str, np.ndarray] = {
+            "rms": out.rms_sum / hours,
+            "aw": out.aw_sum / hours,
+            "exposure": out.exposure,
+            "reward_exposure": -exposure_term,
+            "reward_cost": reward_cost,
+        }
+        info |= {f"cost_{label}": out.cost[label] for label in MAINTENANCE_LABELS.values()}
+        info |= {
+            "cost_downtime": downtime_cost,
+            "cost_failure": failure,
+            "downtime_h": out.downtime_h,
+            "hours": out.hours,
+            "hours_above_action": out.hours_above_action,
+        }
+        info |= {f"n_{label}": out.count[label] for label in MAINTENANCE_LABELS.values()}
+        info |= {"pi": self.pi, "shocks": out.shocks, "age_h": self.age_h.copy()}
+        obs = self._observation(np.arange(self.n))
+        return obs, reward, terminated, truncated, info
+
+    # -- observation ------------------------------------------------------------------------------
+    def _standard_normal(self, trucks: np.ndarray) -> np.ndarray:
+        """One noise draw per truck from its own generator (blocks of :data:`NOISE_BLOCK`)."""
+        empty = trucks[self._noise_at[trucks] >= NOISE_BLOCK]
+        for i in empty:
+            self._noise[i] = self._rngs[i].standard_normal(NOISE_BLOCK)
+            self._noise_at[i] = 0
+        z = self._noise[trucks, self._noise_at[trucks]]
+        self._noise_at[trucks] += 1
+        return z
+
+    def _observation(self, trucks: np.ndarray) -> np.ndarray:
+        s = self.sim.state
+        assert s is not None
+        measured = np.maximum(
+            0.0, self.last_rms_m_s2[trucks] + self.rms_noise_m_s2 * self._standard_normal(trucks)
+        )
+        return encode(
+            s.hours_since_sm[trucks],
+            s.hours_since_cm[trucks],
+            s.hours_since_rebuild[trucks],
+            s.pending_shocks[trucks].max(axis=1),
+            measured,
+            s.age_h[trucks],
+            horizon_h=self.horizon_h,
+            max_pending_shocks=self.sim.ageing.max_pending_shocks,
+            pi=self.pi[trucks] if self.observe_pi else None,
+        )
+
+
+CORE_ARGUMENTS: frozenset[str] = frozenset(
+    set(inspect.signature(StrutMaintenanceCore.__init__).parameters) - {"self", "n", "framing"}
+)
+"""Keyword arguments every strut-maintenance environment accepts."""
+SHIFT_ONLY = frozenset({"decision_hours"})
+INTERVAL_ONLY = frozenset({"sm_intervals_h", "cm_delay_h", "rebuild_pi"})
+
+
+def check_kwargs(env: str, framing: Framing, kwargs: dict[str, Any], extra: set[str]) -> None:
+    """Refuse keyword arguments the environment does not take, naming every one it does."""
+    known = (CORE_ARGUMENTS - (INTERVAL_ONLY if framing == "shift" else SHIFT_ONLY)) | extra
+    unknown = sorted(set(kwargs) - known)
+    if unknown:
+        raise ValueError(
+            f"{env}: unknown argument(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}"
+        )
+
+
+def info_row(info: dict[str, np.ndarray], i: int) -> dict[str, Any]:
+    """Truck ``i``'s info as plain Python numbers."""
+    return {k: (int(v[i]) if k in INT_INFO_KEYS else float(v[i])) for k, v in info.items()}

@@ -1,0 +1,270 @@
+"""Native vector environments: ``n`` trucks stepped together in numpy, on both vector APIs.
+
+- Gymnasium: ``gymnasium.make_vec("hislo.envs:hislo/StrutMaintenance-v0", num_envs=N,
+  vectorization_mode="vector_entry_point")`` gives a :class:`StrutMaintenanceVectorEnv`
+  (``AutoresetMode.SAME_STEP``: an ended truck is reset in the step that ends it; its last
+  observation and info are in ``info["final_obs"]`` and ``info["final_info"]``).
+- stable-baselines3: :func:`make_sb3_vec_env` gives a :class:`StrutMaintenanceSB3VecEnv`
+  (SB3's conventions: ``info["terminal_observation"]``, ``info["TimeLimit.truncated"]``).
+
+Both run one :class:`~hislo.envs.core.StrutMaintenanceCore` of ``n`` trucks. Truck ``i`` of a
+vector env reset with seed ``s`` is the single environment reset with seed ``s + i``: same
+observations, rewards, terminations and infos, bit for bit (``tests/test_vector_envs.py``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from hislo.envs.core import Framing, StrutMaintenanceCore, check_kwargs, info_row
+
+ENV_FRAMINGS: dict[str, Framing] = {
+    "hislo/StrutMaintenance-v0": "shift",
+    "hislo/StrutMaintenanceInterval-v0": "interval",
+}
+
+
+def framing_of(env_id: str) -> Framing:
+    """The framing of an environment id (with or without the ``hislo.envs:`` prefix)."""
+    short = env_id.split(":", 1)[1] if env_id.startswith("hislo.envs:") else env_id
+    if short not in ENV_FRAMINGS:
+        raise ValueError(f"unknown environment id {env_id!r}; known: {', '.join(ENV_FRAMINGS)}")
+    return ENV_FRAMINGS[short]
+
+
+class _Trucks:
+    """Seeding and resetting the trucks of a core, shared by the two vector APIs."""
+
+    def __init__(self, core: StrutMaintenanceCore) -> None:
+        self.core = core
+        self.rngs: list[np.random.Generator] = []
+
+    def generators(self, seed: int | Sequence[int | None] | None) -> list[np.random.Generator]:
+        """One generator per truck: seed ``s`` gives truck ``i`` what seed ``s + i`` gives a
+        single env (``gymnasium.utils.seeding.np_random``); None keeps each truck's own."""
+        n = self.core.n
+        if seed is None and self.rngs:
+            return self.rngs
+        if seed is None or isinstance(seed, int | np.integer):
+            seeds: list[int | None] = (
+                [None] * n if seed is None else [int(seed) + i for i in range(n)]
+            )
+        else:
+            seeds = list(seed)
+            if len(seeds) != n:
+                raise ValueError(f"one seed per truck: {n}, got {len(seeds)}")
+        fresh = [seeding.np_random(s)[0] for s in seeds]
+        if self.rngs:  # a None in a list keeps that truck's generator
+            fresh = [
+                self.rngs[i] if s is None else g
+                for i, (s, g) in enumerate(zip(seeds, fresh, strict=True))
+            ]
+        self.rngs = fresh
+        return fresh
+
+    def reset_all(
+        self, seed: int | Sequence[int | None] | None, options: dict[str, Any] | None
+    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        options = options or {}
+        unknown = set(options) - {"age_h"}
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; known: age_h")
+        rngs = self.generators(seed)
+        return self.core.reset(np.arange(self.core.n), rngs, options.get("age_h", 0))
+
+    def reset_done(self, done: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """Reset the ended trucks with their own generators (as a single env's ``reset()``)."""
+        index = np.flatnonzero(done)
+        return self.core.reset(index, [self.rngs[i] for i in index], 0)
+
+
+class StrutMaintenanceVectorEnv(VectorEnv):
+    """``num_envs`` trucks of a strut-maintenance environment as one Gymnasium ``VectorEnv``.
+
+    Observation, action, reward, start and episode end are those of the single environment
+    (``hislo/StrutMaintenance-v0`` or ``hislo/StrutMaintenanceInterval-v0``, see their
+    docstrings), batched: observations ``(num_envs, 6)`` (7 with ``observe_pi``), rewards,
+    terminations and truncations ``(num_envs,)``; ``info[key]`` is an array over trucks with its
+    ``info["_key"]`` mask. Autoreset is ``SAME_STEP``.
+
+    :param num_envs: number of trucks.
+    :param framing: ``"shift"`` or ``"interval"``.
+    :param kwargs: the single environment's keyword arguments.
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.SAME_STEP}  # noqa: RUF012 (gymnasium API)
+
+    def __init__(self, num_envs: int = 1, *, framing: Framing = "shift", **kwargs: Any) -> None:
+        if int(num_envs) != num_envs or num_envs < 1:
+            raise ValueError(f"`num_envs` must be a whole number >= 1, got {num_envs}")
+        check_kwargs(type(self).__name__, framing, kwargs, set())
+        self.core = StrutMaintenanceCore(int(num_envs), framing=framing, **kwargs)
+        self._trucks = _Trucks(self.core)
+        self.num_envs = int(num_envs)
+        self.single_observation_space = spaces.Box(0.0, 1.0, (self.core.n_obs,), np.float32)
+        self.single_action_space = spaces.Discrete(self.core.n_actions)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+
+    def reset(
+        self,
+        *,
+        seed: int | list[int | None] | None = None,
+        options: dict[str, Any] | None = None,
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset every truck; ``seed`` ``s`` seeds truck ``i`` with ``s + i``."""
+        obs, info = self._trucks.reset_all(seed, options)
+        return obs, _masked(info, np.ones(self.num_envs, dtype=bool))
+
+    def step(
+        self, actions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """Step every truck; ended trucks are reset at once (``SAME_STEP``)."""
+        obs, reward, terminated, truncated, info = self.core.step(np.asarray(actions))
+        done = terminated | truncated
+        kept = ~done
+        infos = _masked(info, kept)
+        if done.any():
+            infos["final_obs"] = np.full(self.num_envs, None, dtype=object)
+            for i in np.flatnonzero(done):
+                infos["final_obs"][i] = obs[i].copy()
+            infos["_final_obs"] = done.copy()
+            infos["final_info"] = _masked(info, done)
+            infos["_final_info"] = done.copy()
+            reset_obs, reset_info = self._trucks.reset_done(done)
+            obs[done] = reset_obs
+            for key, values in reset_info.items():
+                infos[key][done] = values
+                infos[f"_{key}"] = infos[f"_{key}"] | done
+        return obs, reward, terminated, truncated, infos
+
+
+class ShiftVectorEnv(StrutMaintenanceVectorEnv):
+    """``hislo/StrutMaintenance-v0`` as a native vector environment."""
+
+    def __init__(self, num_envs: int = 1, **kwargs: Any) -> None:
+        super().__init__(num_envs, framing="shift", **kwargs)
+
+
+class IntervalVectorEnv(StrutMaintenanceVectorEnv):
+    """``hislo/StrutMaintenanceInterval-v0`` as a native vector environment."""
+
+    def __init__(self, num_envs: int = 1, **kwargs: Any) -> None:
+        super().__init__(num_envs, framing="interval", **kwargs)
+
+
+def _masked(info: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, Any]:
+    """Gymnasium's vector info layout: every key with its ``_key`` mask."""
+    out: dict[str, Any] = {}
+    for key, values in info.items():
+        out[key] = np.where(mask, values, np.zeros_like(values))
+        out[f"_{key}"] = mask.copy()
+    return out
+
+
+def make_sb3_vec_env(env_id: str, n_envs: int, seed: int | None = None, **kwargs: Any) -> Any:
+    """A stable-baselines3 ``VecEnv`` of ``n_envs`` trucks stepped together.
+
+    :param env_id: ``hislo/StrutMaintenance-v0`` or ``hislo/StrutMaintenanceInterval-v0``
+        (``hislo.envs:`` prefix allowed).
+    :param n_envs: number of trucks.
+    :param seed: truck ``i`` is seeded ``seed + i`` at the first reset (None: random).
+    :param kwargs: the environment's keyword arguments.
+    """
+    env = StrutMaintenanceSB3VecEnv(n_envs, framing=framing_of(env_id), **kwargs)
+    if seed is not None:
+        env.seed(seed)
+    return env
+
+
+def _sb3_vec_env_base() -> type:
+    from stable_baselines3.common.vec_env import VecEnv
+
+    return VecEnv
+
+
+class StrutMaintenanceSB3VecEnv(_sb3_vec_env_base()):  # type: ignore[misc]
+    """``n_envs`` trucks as one stable-baselines3 ``VecEnv`` (see :func:`make_sb3_vec_env`).
+
+    The same trucks as :class:`StrutMaintenanceVectorEnv`, with SB3's conventions: ``step_wait``
+    returns ``dones`` and a list of info dicts; an ended truck is reset at once, its last
+    observation in ``info["terminal_observation"]``, ``info["TimeLimit.truncated"]`` set when
+    the horizon (not a failure) ended it.
+    """
+
+    def __init__(self, n_envs: int = 1, *, framing: Framing = "shift", **kwargs: Any) -> None:
+        check_kwargs(type(self).__name__, framing, kwargs, set())
+        self.core = StrutMaintenanceCore(int(n_envs), framing=framing, **kwargs)
+        self._trucks = _Trucks(self.core)
+        self.render_mode = None
+        super().__init__(
+            int(n_envs),
+            spaces.Box(0.0, 1.0, (self.core.n_obs,), np.float32),
+            spaces.Discrete(self.core.n_actions),
+        )
+        self._actions: np.ndarray | None = None
+
+    def reset(self) -> np.ndarray:
+        seeds = self._seeds if any(s is not None for s in self._seeds) else None
+        options = self._options[0] if self._options and self._options[0] else None
+        obs, info = self._trucks.reset_all(seeds, options)
+        self.reset_infos = [
+            {"pi": float(info["pi"][i]), "age_h": int(info["age_h"][i])}
+            for i in range(self.num_envs)
+        ]
+        self._reset_seeds()
+        self._reset_options()
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions).reshape(self.num_envs)
+
+    def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
+        assert self._actions is not None, "step_async first"
+        obs, reward, terminated, truncated, info = self.core.step(self._actions)
+        done = terminated | truncated
+        infos = [info_row(info, i) for i in range(self.num_envs)]
+        for i in range(self.num_envs):  # as DummyVecEnv: the flag on every step
+            infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+        for j in np.flatnonzero(done):
+            infos[j]["terminal_observation"] = obs[j].copy()
+        if done.any():
+            reset_obs, _ = self._trucks.reset_done(done)
+            obs[done] = reset_obs
+        return obs, reward.astype(np.float32), done, infos
+
+    def close(self) -> None:
+        return None
+
+    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
+        return [getattr(self.core, attr_name) for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
+        setattr(self.core, attr_name, value)
+
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any
+    ) -> list[Any]:
+        raise AttributeError(
+            f"{type(self).__name__} has no sub-environments to call {method_name!r} on; "
+            "its trucks live in one core (`.core`)"
+        )
+
+    def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
+        return [False for _ in self._get_indices(indices)]
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        return [None for _ in range(self.num_envs)]
+
+
+def single_env(env_id: str, **kwargs: Any) -> gym.Env[np.ndarray, np.int64]:
+    """The single environment of an id (for code that has a vector env's id and kwargs)."""
+    return gym.make(f"hislo.envs:{env_id.split(':', 1)[-1]}", **kwargs)

@@ -1,0 +1,133 @@
+"""Tensor-product cubic splines evaluated in numpy, fast for many points at once.
+
+scipy builds the interpolant (``make_interp_spline``, not-a-knot, along each axis in turn: the
+tensor-product spline through the table); evaluation is done here because the environments ask
+for thousands of points per step, where scipy's ``RegularGridInterpolator(method="cubic")``
+refits splines on every call (about 0.6 ms for 8 points) and ``NdBSpline`` costs about 1.7 us a
+point. Only the four nonzero basis functions per axis are computed (de Boor's recursion), and
+every sum runs in a fixed order, so a point's value does not depend on which other points are
+evaluated with it: a batch of trucks and one truck give the same numbers, bit for bit.
+
+The common query of the environments is a *line*: the trailing axes fixed per truck (e.g. oil
+lost and orifice wear) and the first axis (nitrogen fraction or PI) at every hour of a step.
+:meth:`TensorSpline.line` contracts the trailing axes once per truck; :meth:`TensorSpline.on_line`
+evaluates the first axis on it.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import make_interp_spline
+
+DEGREE = 3
+
+
+def _basis(knots: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
+    """First coefficient index and the ``DEGREE + 1`` nonzero B-spline basis values at ``x``.
+
+    :param knots: knot vector of a degree-3 spline.
+    :param x: points, any shape; must lie within the spline's base interval.
+    :return: ``(first, values)``: ``first`` shaped like ``x``, ``values`` four arrays like ``x``.
+    """
+    k = DEGREE
+    n_coef = len(knots) - k - 1
+    span = np.clip(np.searchsorted(knots, x, side="right") - 1, k, n_coef - 1)
+    values = [np.ones(x.shape)] + [np.empty(x.shape) for _ in range(k)]
+    left = [np.empty(0)] + [x - knots[span + 1 - d] for d in range(1, k + 1)]
+    right = [np.empty(0)] + [knots[span + d] - x for d in range(1, k + 1)]
+    for d in range(1, k + 1):  # de Boor / Cox recursion (Piegl & Tiller, algorithm A2.2)
+        saved = np.zeros(x.shape)
+        for r in range(d):
+            temp = values[r] / (right[r + 1] + left[d - r])
+            values[r] = saved + right[r + 1] * temp
+            saved = left[d - r] * temp
+        values[d] = saved
+    return span - k, values
+
+
+@dataclass(frozen=True)
+class TensorSpline:
+    """A tensor-product cubic spline with vector values (one per metric).
+
+    :param knots: knot vector per axis.
+    :param coef: B-spline coefficients, shape ``(n_1, ..., n_D, n_values)``.
+    """
+
+    knots: tuple[np.ndarray, ...]
+    coef: np.ndarray
+
+    @classmethod
+    def interpolate(cls, axes: tuple[np.ndarray, ...], values: np.ndarray) -> TensorSpline:
+        """The not-a-knot cubic spline through ``values`` (shape ``(*grid, n_values)``).
+
+        :param axes: strictly increasing nodes per axis, at least 4 each.
+        """
+        coef = np.asarray(values, dtype=np.float64)
+        knots = []
+        for ax, nodes in enumerate(axes):
+            if len(nodes) < DEGREE + 1:
+                raise ValueError(
+                    f"axis {ax} has {len(nodes)} nodes; a cubic table needs at least 4 per axis"
+                )
+            spline = make_interp_spline(nodes, np.moveaxis(coef, ax, 0), k=DEGREE, axis=0)
+            coef = np.moveaxis(spline.c, 0, ax)
+            knots.append(np.asarray(spline.t, dtype=np.float64))
+        return cls(tuple(knots), np.ascontiguousarray(coef))
+
+    @property
+    def n_axes(self) -> int:
+        """Number of axes ``D``."""
+        return len(self.knots)
+
+    def line(self, fixed: np.ndarray) -> np.ndarray:
+        """Coefficients along the first axis with the other axes fixed, one set per row.
+
+        :param fixed: ``(N, D - 1)`` values of axes 2..D.
+        :return: ``(N, n_1, n_values)``.
+        """
+        fixed = np.asarray(fixed, dtype=np.float64)
+        n = fixed.shape[0]
+        if self.n_axes == 1:
+            return np.broadcast_to(self.coef, (n, *self.coef.shape))
+        fixed = fixed.reshape(n, self.n_axes - 1)
+        bases = [_basis(self.knots[ax + 1], fixed[:, ax]) for ax in range(self.n_axes - 1)]
+        trailing = self.coef.shape[1:-1]
+        # Axes 2..D flattened: one np.take per combination of the four basis functions each.
+        flat = self.coef.reshape(self.coef.shape[0], -1, self.coef.shape[-1])
+        strides = np.cumprod((1, *trailing[:0:-1]))[::-1]
+        out = np.zeros((self.coef.shape[0], n, self.coef.shape[-1]))
+        for offsets in itertools.product(range(DEGREE + 1), repeat=self.n_axes - 1):
+            weight = np.ones(n)
+            index = np.zeros(n, dtype=np.int64)
+            for (first, values), o, stride in zip(bases, offsets, strides, strict=True):
+                weight = weight * values[o]
+                index = index + (first + o) * stride
+            out += weight[None, :, None] * np.take(flat, index, axis=1)
+        return np.moveaxis(out, 1, 0)
+
+    def on_line(self, line: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """Values on lines from :meth:`line` at first-axis points ``x`` (``(N, H)``).
+
+        :return: ``(N, H, n_values)``.
+        """
+        x = np.asarray(x, dtype=np.float64)
+        n, n_coef, n_values = line.shape
+        first, values = _basis(self.knots[0], x)
+        if self.n_axes == 1:  # every line is the spline itself
+            flat, base = self.coef, first
+        else:
+            # Flat row index into (N * n_1, n_values): np.take on one axis is the cheap gather.
+            flat = np.ascontiguousarray(line).reshape(n * n_coef, n_values)
+            base = (np.arange(n) * n_coef).reshape((n,) + (1,) * (x.ndim - 1)) + first
+        out = values[0][..., None] * np.take(flat, base, axis=0)
+        for o in range(1, DEGREE + 1):
+            out += values[o][..., None] * np.take(flat, base + o, axis=0)
+        return out
+
+    def __call__(self, points: np.ndarray) -> np.ndarray:
+        """Values at points ``(P, D)``: ``(P, n_values)``."""
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, self.n_axes)
+        return self.on_line(self.line(pts[:, 1:]), pts[:, :1])[:, 0]

@@ -1,0 +1,117 @@
+"""Native vector environments: N batched trucks are N single environments, bit for bit."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from hislo.envs import ENV_IDS, make_sb3_vec_env
+from hislo.envs.vector import StrutMaintenanceSB3VecEnv, StrutMaintenanceVectorEnv
+
+SHORT = {"horizon_h": 600}  # several episodes per truck in a few hundred steps: resets are tested
+
+
+def _singles(env_id: str, n: int, **kwargs):  # type: ignore[no-untyped-def]
+    return [gym.make(f"hislo.envs:{env_id}", **(SHORT | kwargs)) for _ in range(n)]
+
+
+@pytest.mark.parametrize("strut_model", ["hydropneumatic", "linear"])
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_gymnasium_vector_env_equals_single_envs_bit_for_bit(env_id, strut_model) -> None:
+    n, seed, steps = 4, 21, 750  # 3,000 truck-steps with random actions
+    venv = gym.make_vec(
+        f"hislo.envs:{env_id}",
+        num_envs=n,
+        vectorization_mode="vector_entry_point",
+        strut_model=strut_model,
+        **SHORT,
+    )
+    assert isinstance(venv.unwrapped, StrutMaintenanceVectorEnv)
+    assert venv.metadata["autoreset_mode"] == gym.vector.AutoresetMode.SAME_STEP
+    singles = _singles(env_id, n, strut_model=strut_model)
+    obs, info = venv.reset(seed=seed)
+    single_obs = [e.reset(seed=seed + i) for i, e in enumerate(singles)]
+    np.testing.assert_array_equal(obs, np.stack([o for o, _ in single_obs]))
+    assert np.array_equal(info["pi"], [i["pi"] for _, i in single_obs])
+    rng = np.random.default_rng(0)
+    episodes_ended = 0
+    for _ in range(steps):
+        actions = rng.integers(0, venv.single_action_space.n, n)
+        obs, reward, term, trunc, info = venv.step(actions)
+        for i, env in enumerate(singles):
+            o, r, te, tr, inf = env.step(int(actions[i]))
+            assert (reward[i], term[i], trunc[i]) == (r, te, tr)
+            if te or tr:
+                episodes_ended += 1
+                np.testing.assert_array_equal(info["final_obs"][i], o)
+                assert {k: info["final_info"][k][i] for k in inf} == inf
+                assert not info["_rms"][i]  # the step's info belongs to the ended episode
+                o, reset_info = env.reset()
+                assert info["pi"][i] == reset_info["pi"]
+            else:
+                assert {k: info[k][i] for k in inf} == inf
+            np.testing.assert_array_equal(obs[i], o)
+    assert episodes_ended >= n  # every truck was reset at least once on average
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_sb3_vec_env_equals_dummy_vec_env_bit_for_bit(env_id) -> None:
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    n, seed = 3, 5
+    batched = make_sb3_vec_env(env_id, n, seed=seed, **SHORT)
+    assert isinstance(batched, StrutMaintenanceSB3VecEnv)
+    dummy = DummyVecEnv([lambda: gym.make(f"hislo.envs:{env_id}", **SHORT) for _ in range(n)])
+    dummy.seed(seed)
+    np.testing.assert_array_equal(batched.reset(), dummy.reset())
+    rng = np.random.default_rng(1)
+    ended = 0
+    for _ in range(500):
+        actions = rng.integers(0, batched.action_space.n, n)
+        ob, rb, db, ib = batched.step(actions)
+        od, rd, dd, idd = dummy.step(actions)
+        np.testing.assert_array_equal(ob, od)
+        np.testing.assert_array_equal(rb, rd)
+        np.testing.assert_array_equal(db, dd)
+        for x, y in zip(ib, idd, strict=True):
+            if "terminal_observation" in y:
+                ended += 1
+                np.testing.assert_array_equal(
+                    x.pop("terminal_observation"), y.pop("terminal_observation")
+                )
+            y.pop("episode", None)
+            assert x == {k: v for k, v in y.items() if k in x}
+            assert x.get("TimeLimit.truncated") == y.get("TimeLimit.truncated")
+    assert ended >= n
+
+
+def test_sb3_vec_env_trains_ppo_a_few_steps() -> None:
+    from stable_baselines3 import PPO
+
+    env = make_sb3_vec_env("hislo/StrutMaintenance-v0", 8, seed=0, **SHORT)
+    model = PPO("MlpPolicy", env, n_steps=16, batch_size=64, n_epochs=1, seed=0, device="cpu")
+    model.learn(256)
+    assert model.num_timesteps >= 256
+
+
+def test_vector_env_bad_arguments_name_them() -> None:
+    with pytest.raises(ValueError, match="unknown argument"):
+        StrutMaintenanceVectorEnv(2, decision_hour=8)
+    with pytest.raises(ValueError, match="num_envs"):
+        StrutMaintenanceVectorEnv(0)
+    env = StrutMaintenanceVectorEnv(2, **SHORT)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="unknown maintenance action"):
+        env.step(np.array([0, 7]))
+    with pytest.raises(ValueError, match="unknown environment id"):
+        make_sb3_vec_env("CartPole-v1", 2)
+
+
+def test_vector_reset_seeds_each_truck_and_age_option() -> None:
+    env = StrutMaintenanceVectorEnv(3, **SHORT)
+    obs_a, _ = env.reset(seed=[4, 5, 6])
+    obs_b, _ = env.reset(seed=4)
+    np.testing.assert_array_equal(obs_a, obs_b)
+    _, info = env.reset(seed=0, options={"age_h": 200})
+    assert np.all(info["age_h"] == 200)
