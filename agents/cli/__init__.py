@@ -16,7 +16,7 @@ import argparse
 import sys
 from collections.abc import Callable, Sequence
 
-from hislo.agents.cli import ageing, loop, rl, truck
+from hislo.agents.cli import ageing, loop, optimum, rl, truck
 from hislo.agents.cli.common import Handler
 from hislo.sims.errors import HisloInputError
 
@@ -29,6 +29,7 @@ _SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
     truck.add_life,
     rl.add_evaluate,
     loop.add_loop,
+    optimum.add_optimum,
 )
 
 

@@ -1,0 +1,189 @@
+"""``hislo optimum``: solve an env's MDP by dynamic programming and measure the optimum against
+fixed-sm-40 on the same paired episodes."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from hislo.agents.cli.common import positive_int, print_json
+from hislo.sims.errors import HisloInputError
+
+ENV_IDS = ("hislo/StrutMaintenance-v0", "hislo/StrutMaintenanceInterval-v0")
+
+
+def _policy_figure(solution: Any, ages_h: list[int]) -> Any:
+    """Action over (loss as PI, hours since SM) at a few truck ages, no shock pending."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from hislo.agents.optimum import ShiftSolution
+
+    fig, axes = plt.subplots(1, len(ages_h), figsize=(4 * len(ages_h), 3.6), squeeze=False)
+    pi = 1.0 - solution.loss_nodes
+    for ax, age in zip(axes[0], ages_h, strict=True):
+        if isinstance(solution, ShiftSolution):
+            step = min(age // solution.decision_hours, solution.policy.shape[0] - 1)
+            table = solution.policy[step, :, :, 0].astype(float)  # (loss, tau)
+            tau = np.arange(table.shape[1]) * solution.decision_hours
+            labels = ["operate", "SM", "CM", "rebuild"]
+            im = ax.pcolormesh(
+                tau, pi, table, vmin=-0.5, vmax=3.5, cmap="viridis", shading="nearest"
+            )
+            ax.set_xlabel("hours since SM")
+        else:
+            e = min(age // solution.epoch_h, solution.q_values.shape[0] - 1)
+            # Hours since SM are 0 at every decision: the axis is the pending shock's age.
+            table = np.argmin(solution.q_values[e], axis=0).astype(float)  # (loss, pending)
+            x = np.arange(table.shape[1]) - 1
+            labels = [f"{i} h" for i in solution.intervals_h]
+            im = ax.pcolormesh(
+                x, pi, table, vmin=-0.5, vmax=len(labels) - 0.5, cmap="viridis", shading="nearest"
+            )
+            ax.set_xlabel("pending shock age h (-1: none); hours since SM = 0")
+        ax.set_title(f"truck age {age:,} h")
+        ax.set_ylabel("PI (no pending shock)")
+    cbar = fig.colorbar(im, ax=axes[0].tolist(), ticks=range(len(labels)))
+    cbar.ax.set_yticklabels(labels)
+    return fig
+
+
+def _cmd_optimum(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from hislo.agents.evaluate import baselines_for, make_env, paired, run_episode, summarise
+    from hislo.agents.optimum import OptimalPolicy, OptimumGrid, solve
+    from hislo.sims.io import save_figure, write_json, write_text
+
+    env_id = f"hislo.envs:{args.env_id}"
+    env_kwargs: dict[str, Any] = {}
+    if args.env_kwargs is not None:
+        try:
+            env_kwargs = json.loads(args.env_kwargs)
+        except json.JSONDecodeError as e:
+            raise HisloInputError(f"--env-kwargs: not JSON: {e}") from e
+        if not isinstance(env_kwargs, dict):
+            raise HisloInputError("--env-kwargs: expected a JSON object of env arguments")
+    try:
+        grid = OptimumGrid.parse(args.grid or "")
+    except (ValueError, TypeError) as e:
+        raise HisloInputError(f"--grid: {e}") from e
+    if args.episodes < 2:
+        raise HisloInputError(
+            f"--episodes must be at least 2 (paired intervals), got {args.episodes}"
+        )
+    try:
+        env = make_env(env_kwargs, env_id)
+    except (ValueError, TypeError) as e:
+        raise HisloInputError(f"--env-kwargs: {e}") from e
+    env.reset(seed=args.seed)
+    try:
+        solution = solve(env, grid)
+    except ValueError as e:
+        raise HisloInputError(f"{args.env_id}: {e}") from e
+    optimum = OptimalPolicy(solution, env)
+    reference = baselines_for(env_id, env_kwargs)["fixed-sm-40"]
+    runs = {
+        "optimum": [run_episode(env, optimum, args.seed + i) for i in range(args.episodes)],
+        "fixed-sm-40": [run_episode(env, reference, args.seed + i) for i in range(args.episodes)],
+    }
+    diff = paired(runs["optimum"], runs["fixed-sm-40"])
+    summary = {name: summarise(eps) for name, eps in runs.items()}
+    report: dict[str, Any] = {
+        "env_id": args.env_id,
+        "env_kwargs": env_kwargs,
+        "episodes": args.episodes,
+        "seed": args.seed,
+        "grid": grid.__dict__,
+        "solve": {
+            "wall_s": solution.wall_s,
+            "memory_mb": solution.memory_mb,
+            "n_states_per_epoch": solution.n_states,
+            "n_loss": len(solution.loss_nodes),
+        },
+        "dp_value_estimate": solution.value_start,
+        "policies": summary,
+        "paired_optimum_vs_fixed_sm_40": diff,
+        "per_episode_total_cost": {name: [e.total_cost for e in eps] for name, eps in runs.items()},
+    }
+    opt_mean = summary["optimum"]["total_cost"]["mean"]
+    ref_mean = summary["fixed-sm-40"]["total_cost"]["mean"]
+    d = diff["total_cost"]
+    lo, hi = d["ci95"]
+    better = float(
+        np.mean([a.total_cost <= b.total_cost for a, b in zip(*runs.values(), strict=True)])
+    )
+    report["optimum_not_worse_rate"] = better
+    rel = opt_mean / ref_mean - 1.0
+    lines = [
+        f"# Optimum of {args.env_id}",
+        "",
+        f"{args.episodes} paired episodes from seed {args.seed}; grid {grid.__dict__}.",
+        "",
+        "| | total cost $ (mean [95 % CI]) | SM | CM | rebuild | failures |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, s in summary.items():
+        c = s["total_cost"]
+        lines.append(
+            f"| {name} | {c['mean']:,.0f} [{c['ci95'][0]:,.0f}, {c['ci95'][1]:,.0f}] | "
+            f"{s['n_sm']['mean']:.0f} | {s['n_cm']['mean']:.1f} | {s['n_rebuild']['mean']:.2f} | "
+            f"{s['failed']['mean']:.2f} |"
+        )
+    lines += [
+        "",
+        f"- paired difference optimum - fixed-sm-40: {d['mean_difference']:,.0f} $ "
+        f"[{lo:,.0f}, {hi:,.0f}] ({rel:+.2%}); optimum not worse in {better:.0%} of episodes",
+        f"- DP value estimate from the start state: {solution.value_start:,.0f} $ "
+        f"(simulated mean {opt_mean:,.0f} $)",
+        f"- solve: {solution.wall_s:.1f} s, {solution.memory_mb:,.0f} MB",
+        "",
+        "The optimal policy reads the env's TRUE state (not the observation).",
+    ]
+    if abs(rel) < 0.01:
+        lines.append("The optimum is within 1 % of fixed-sm-40.")
+    markdown = "\n".join(lines) + "\n"
+    out = Path(args.out)
+    horizon = int(env.unwrapped.horizon_h)
+    ages = sorted({0, horizon // 3, (2 * horizon) // 3})
+    write_json(out / "optimum.json", report)
+    write_text(out / "optimum.md", markdown)
+    save_figure(out / "policy.png", _policy_figure(solution, ages))
+    if args.json:
+        print_json({k: v for k, v in report.items() if k != "per_episode_total_cost"})
+        return 0
+    print(markdown)
+    print(f"wrote {out / 'optimum.json'}, optimum.md, policy.png")
+    return 0
+
+
+def add_optimum(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "optimum",
+        help="solve the maintenance MDP by dynamic programming; compare with fixed-sm-40",
+        description="Backward induction over a discretised full-information state of "
+        "hislo/StrutMaintenance-v0 or -Interval-v0 (docs/optimum.md states the "
+        "approximations), then the optimal policy, reading the true state, against "
+        "fixed-sm-40 on the same paired episodes (seeds from --seed).",
+    )
+    p.add_argument("--env-id", choices=ENV_IDS, default=ENV_IDS[0], help="environment")
+    p.add_argument("--episodes", type=positive_int, default=30, help="paired episodes")
+    p.add_argument("--seed", type=int, default=1000, help="seed of the first episode")
+    p.add_argument(
+        "--grid",
+        default=None,
+        metavar="NAME=INT,...",
+        help="DP resolution, e.g. n_loss=81,max_pending_shifts=10,n_ccm_nodes=5,"
+        "max_hours_since_sm_h=200,block_h=400",
+    )
+    p.add_argument(
+        "--env-kwargs", default=None, metavar="JSON", help='env arguments, e.g. {"horizon_h": 2000}'
+    )
+    p.add_argument("--out", type=Path, required=True, metavar="DIR")
+    p.add_argument("--json", action="store_true", help="print the report as one JSON object")
+    p.set_defaults(handler=_cmd_optimum)

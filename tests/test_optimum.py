@@ -1,0 +1,203 @@
+"""The DP optimum: backward induction against brute force, the policy against fixed-sm-40, the CLI.
+
+The env here uses the ``linear`` strut model: its seat table is 25 MuJoCo runs (the default
+hydropneumatic table is 385, half a minute in a fresh cache), and the DP is the same code.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from hislo.agents.evaluate import ENV_ID, INTERVAL_ENV_ID, baselines_for, make_env, run_episode
+from hislo.agents.optimum import (
+    OptimalPolicy,
+    OptimumGrid,
+    StageOperator,
+    backward_induction,
+    solve,
+)
+
+HISLO = [sys.executable, "-m", "hislo.agents.cli"]
+TINY = OptimumGrid(n_loss=3, max_hours_since_sm_h=8, max_pending_shifts=0, n_ccm_nodes=1)
+
+
+def _policy_cost(
+    steps: list[tuple[StageOperator, StageOperator]], actions: np.ndarray, start: int
+) -> float:
+    """Expected total cost of a (step, state) -> action table, by pushing the state
+    distribution forward step by step (no backward induction involved)."""
+    n_states = steps[0][1].cost.shape[0]
+    dist = np.zeros(n_states)
+    dist[start] = 1.0
+    total = 0.0
+    for (decision, work), step_actions in zip(steps, actions, strict=True):
+        post = np.zeros(n_states)
+        for s in np.flatnonzero(dist):
+            a = step_actions[s]
+            total += dist[s] * decision.cost[a, s]
+            np.add.at(post, decision.index[a, s], dist[s] * decision.weight[a, s])
+        nxt = np.zeros(n_states)
+        for y in np.flatnonzero(post):
+            total += post[y] * work.cost[y]
+            np.add.at(nxt, work.index[y], post[y] * work.weight[y])
+        dist = nxt
+    return total
+
+
+def _random_instance(rng: np.random.Generator, n_states: int, n_actions: int, k: int):
+    idx = rng.integers(0, n_states, size=(n_actions, n_states, k))
+    w = rng.random((n_actions, n_states, k))
+    w /= w.sum(axis=-1, keepdims=True)
+    decision = StageOperator(rng.random((n_actions, n_states)) * 5, w, idx)
+    widx = rng.integers(0, n_states, size=(n_states, k))
+    ww = rng.random((n_states, k))
+    ww *= 0.9 / ww.sum(axis=-1, keepdims=True)  # 10 % absorbing (a failure)
+    work = StageOperator(rng.random(n_states) * 3, ww, widx)
+    return decision, work
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_backward_induction_equals_brute_force_over_all_policies(seed) -> None:
+    """3 states, 2 actions, 3 steps: all 2**9 deterministic Markov policies enumerated."""
+    rng = np.random.default_rng(seed)
+    n_states, n_actions, n_steps = 3, 2, 3
+    decision, work = _random_instance(rng, n_states, n_actions, 2)
+    value, policy = backward_induction(
+        n_steps, [decision], [work], np.zeros(n_steps, dtype=np.int64)
+    )
+    for start in range(n_states):
+        steps = [(decision, work)] * n_steps
+        best = min(
+            _policy_cost(steps, np.array(p).reshape(n_steps, n_states), start)
+            for p in itertools.product(range(n_actions), repeat=n_steps * n_states)
+        )
+        assert value[start] == pytest.approx(best, rel=1e-12)
+        assert _policy_cost(steps, policy, start) == pytest.approx(best, rel=1e-12)
+
+
+def test_shift_dp_on_the_env_model_equals_brute_force() -> None:
+    """The real env's model on a tiny grid (3 x 2 x 3 states, 4 actions, 2 shifts): the DP's
+    value from the start state is the minimum over every policy."""
+    import hislo.agents.optimum as opt
+
+    env = make_env({"horizon_h": 16, "strut_model": "linear"}, ENV_ID)
+    env.reset(seed=0)
+    captured: dict[str, object] = {}
+    original = opt.backward_induction
+
+    def spy(n_steps, decision, work, block_of_step, work_cost_of_step=None):
+        captured.update(n=n_steps, d=decision, w=work, b=block_of_step, c=work_cost_of_step)
+        return original(n_steps, decision, work, block_of_step, work_cost_of_step)
+
+    opt.backward_induction = spy
+    try:
+        sol = opt.solve(env, TINY)
+    finally:
+        opt.backward_induction = original
+    n_steps, n_states = int(captured["n"]), sol.n_states  # type: ignore[call-overload]
+    assert n_steps == 2 and n_states == 18
+    blocks = captured["b"]
+    cost_of = captured["c"]
+
+    steps = []
+    for t in range(n_steps):
+        b = int(blocks[t])  # type: ignore[index]
+        dec, wk = captured["d"][b], captured["w"][b]  # type: ignore[index]
+        steps.append((dec, StageOperator(cost_of(t, b), wk.weight, wk.index)))  # type: ignore[operator]
+
+    # Every policy on the states reachable from the start: the start's action, then one
+    # action per state reachable at step 1.
+    reach = set()
+    dec0 = captured["d"][int(blocks[0])]  # type: ignore[index]
+    wk0 = captured["w"][int(blocks[0])]  # type: ignore[index]
+    for a in range(4):
+        for y, wy in zip(dec0.index[a, 0], dec0.weight[a, 0], strict=True):
+            if wy > 0:
+                reach |= {
+                    int(s) for s, ws in zip(wk0.index[y], wk0.weight[y], strict=True) if ws > 0
+                }
+    reach_l = sorted(reach)
+    best = np.inf
+    for a0 in range(4):
+        for combo in itertools.product(range(4), repeat=len(reach_l)):
+            actions = np.zeros((n_steps, n_states), dtype=np.int64)
+            actions[0, 0] = a0
+            actions[1, reach_l] = combo
+            best = min(best, _policy_cost(steps, actions, 0))
+    assert sol.value_start == pytest.approx(best, rel=1e-9)
+
+
+@pytest.mark.parametrize("env_id", [ENV_ID, INTERVAL_ENV_ID])
+def test_optimum_not_worse_than_fixed_sm_40_on_paired_episodes(env_id) -> None:
+    """Short horizon (2,000 h), 6 paired seeds: the optimum's cost is at most fixed-sm-40's in
+    at least 5 of 6 episodes and on average."""
+    kwargs = {"horizon_h": 2000, "strut_model": "linear"}
+    env = make_env(kwargs, env_id)
+    env.reset(seed=0)
+    sol = solve(env, OptimumGrid(n_loss=21))
+    optimum = OptimalPolicy(sol, env)
+    reference = baselines_for(env_id, kwargs)["fixed-sm-40"]
+    seeds = range(1000, 1006)
+    opt_cost = np.array([run_episode(env, optimum, s).total_cost for s in seeds])
+    ref_cost = np.array([run_episode(env, reference, s).total_cost for s in seeds])
+    rate = float(np.mean(opt_cost <= ref_cost * (1 + 1e-9)))
+    assert rate >= 5 / 6, (rate, opt_cost, ref_cost)
+    assert opt_cost.mean() <= ref_cost.mean()
+
+
+def test_cli_optimum_smoke(tmp_path) -> None:
+    out = tmp_path / "opt"
+    res = subprocess.run(
+        [
+            *HISLO,
+            "optimum",
+            "--env-id",
+            "hislo/StrutMaintenanceInterval-v0",
+            "--episodes",
+            "2",
+            "--grid",
+            "n_loss=11",
+            "--env-kwargs",
+            '{"horizon_h": 400, "strut_model": "linear"}',
+            "--out",
+            str(out),
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=120,
+    )
+    report = json.loads(res.stdout)
+    assert report["episodes"] == 2 and np.isfinite(report["dp_value_estimate"])
+    assert {"optimum", "fixed-sm-40"} <= set(report["policies"])
+    for name in ("optimum.json", "optimum.md", "policy.png"):
+        assert (out / name).stat().st_size > 0
+
+
+@pytest.mark.parametrize(
+    ("args", "named"),
+    [
+        (["--grid", "n_loss=1"], "--grid"),
+        (["--grid", "bogus=3"], "--grid"),
+        (["--env-kwargs", '{"horizon_h": -5}'], "--env-kwargs"),
+        (["--env-kwargs", "not json"], "--env-kwargs"),
+        (["--episodes", "1"], "--episodes"),
+    ],
+)
+def test_cli_optimum_bad_input_exits_2(tmp_path, args, named) -> None:
+    res = subprocess.run(
+        [*HISLO, "optimum", *args, "--out", str(tmp_path / "x")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert res.returncode == 2
+    assert named in res.stderr
+    assert not (tmp_path / "x").exists()
