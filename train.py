@@ -196,7 +196,15 @@ def make_envs(cfg: PPOConfig, vecnormalize_stats: Path | None) -> tuple[VecEnv, 
 
     import hislo.envs  # noqa: F401  (registers the environments)
 
-    env = make_vec_env(cfg.env_id, n_envs=cfg.n_envs, seed=cfg.seed, env_kwargs=cfg.env_kwargs)
+    if cfg.vec_env == "batched":
+        from stable_baselines3.common.vec_env import VecMonitor
+
+        from hislo.envs import make_sb3_vec_env
+
+        # One numpy core for all trucks; truck i is seeded seed + i as make_vec_env seeds env i.
+        env = VecMonitor(make_sb3_vec_env(cfg.env_id, cfg.n_envs, cfg.seed, **cfg.env_kwargs))
+    else:
+        env = make_vec_env(cfg.env_id, n_envs=cfg.n_envs, seed=cfg.seed, env_kwargs=cfg.env_kwargs)
     # Another seed, so that evaluation episodes are not the training ones.
     eval_env = make_vec_env(cfg.env_id, n_envs=1, seed=cfg.seed + 10_000, env_kwargs=cfg.env_kwargs)
     norm = cfg.normalize_kwargs()

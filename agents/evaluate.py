@@ -117,6 +117,81 @@ def run_episode(
     )
 
 
+def run_episodes(
+    env_id: str,
+    env_kwargs: dict[str, Any] | None,
+    policy: MaintenancePolicy,
+    seeds: list[int],
+    keep_trace: bool = False,
+) -> list[Episode]:
+    """Episodes of ``policy`` from seeds ``seeds``, all trucks stepped together in one batched
+    core: episode ``i`` is :func:`run_episode` with seed ``seeds[i]`` (the same shocks, costs
+    and totals; the core's trucks are independent). The policy gets a batch of observations.
+    A policy that must see its environment (``needs_env = True``) runs episode by episode.
+
+    :param keep_trace: keep the trace of the first episode.
+    """
+    if getattr(policy, "needs_env", False):
+        env = make_env(env_kwargs, env_id)
+        return [run_episode(env, policy, s, keep_trace and i == 0) for i, s in enumerate(seeds)]
+    from gymnasium.utils import seeding
+
+    from hislo.envs.core import StrutMaintenanceCore
+    from hislo.envs.vector import framing_of
+
+    n = len(seeds)
+    core = StrutMaintenanceCore(n, framing=framing_of(env_id), **(env_kwargs or {}))
+    obs, _ = core.reset(np.arange(n), [seeding.np_random(s)[0] for s in seeds])
+    ret, money, rms, aw, downtime = (np.zeros(n) for _ in range(5))
+    hours, above, n_sm, n_cm, n_rb = (np.zeros(n, dtype=np.int64) for _ in range(5))
+    failed = np.zeros(n, dtype=bool)
+    live = np.ones(n, dtype=bool)
+    trace: dict[str, list[float]] = {"age_h": [], "pi": [], "rms": [], "action": []}
+    money_keys = [f"cost_{label}" for label in MAINTENANCE_LABELS.values()]
+    while live.any():
+        action, _ = policy.predict(obs, deterministic=True)
+        a = np.where(live, np.asarray(action).reshape(n), 0)  # ended trucks idle along
+        obs, reward, term, trunc, info = core.step(a)
+        step_money = sum(info[k] for k in money_keys) + info["cost_downtime"] + info["cost_failure"]
+        ret[live] += reward[live]
+        money[live] += step_money[live]
+        rms[live] += (info["rms"] * info["hours"])[live]
+        aw[live] += (info["aw"] * info["hours"])[live]
+        hours[live] += info["hours"][live]
+        above[live] += info["hours_above_action"][live]
+        downtime[live] += info["downtime_h"][live]
+        n_sm[live] += info["n_sm"][live]
+        n_cm[live] += info["n_cm"][live]
+        n_rb[live] += info["n_rebuild"][live]
+        failed |= term & live
+        if keep_trace and live[0]:
+            for key, value in (
+                ("age_h", info["age_h"][0]),
+                ("pi", info["pi"][0]),
+                ("rms", info["rms"][0]),
+                ("action", a[0]),
+            ):
+                trace[key].append(float(value))
+        live &= ~(term | trunc)
+    scale = core.cost_scale
+    return [
+        Episode(
+            total_cost=float(-ret[i] * scale),
+            money_cost=float(money[i]),
+            mean_rms=float(rms[i] / max(hours[i], 1)),
+            mean_aw=float(aw[i] / max(hours[i], 1)),
+            hours_above_action=int(above[i]),
+            n_sm=int(n_sm[i]),
+            n_cm=int(n_cm[i]),
+            n_rebuild=int(n_rb[i]),
+            downtime_h=float(downtime[i]),
+            failed=bool(failed[i]),
+            trace=trace if keep_trace and i == 0 else {},
+        )
+        for i in range(n)
+    ]
+
+
 def _ci95(x: np.ndarray) -> list[float]:
     if len(x) < 2 or np.allclose(x, x[0]):
         return [float(x.mean()), float(x.mean())]
@@ -196,7 +271,7 @@ def tune_fixed(
     Uses seeds from ``seed`` upward, apart from the evaluation seeds, so the choice is not fitted
     to the episodes it is judged on.
     """
-    env = make_env(env_kwargs, env_id)
+    seeds = [seed + i for i in range(episodes)]
     table: list[dict[str, Any]] = []
     if is_interval_env(env_id):
         # The interval framing rebuilds by rule: the grid is the interval set itself.
@@ -205,7 +280,7 @@ def tune_fixed(
         )
         for sm in intervals:
             p = IntervalPolicy(f"tuned-fixed (SM {sm:g} h)", sm, intervals)
-            costs = [run_episode(env, p, seed + i).total_cost for i in range(episodes)]
+            costs = [e.total_cost for e in run_episodes(env_id, env_kwargs, p, seeds)]
             table.append({"sm_interval_h": sm, "mean_total_cost": float(np.mean(costs))})
         best = min(table, key=lambda r: float(r["mean_total_cost"]))
         return IntervalPolicy(
@@ -213,7 +288,7 @@ def tune_fixed(
         ), table
     for sm, rb in itertools.product(sm_grid_h, rebuild_grid_y):
         policy = tuned_fixed(sm, rb)
-        costs = [run_episode(env, policy, seed + i).total_cost for i in range(episodes)]
+        costs = [e.total_cost for e in run_episodes(env_id, env_kwargs, policy, seeds)]
         table.append(
             {"sm_interval_h": sm, "rebuild_years": rb, "mean_total_cost": float(np.mean(costs))}
         )
@@ -231,9 +306,9 @@ def evaluate(
     """Every policy on the same ``episodes`` seeds; returns (report, traces of episode 0)."""
     if episodes < 2:
         raise ValueError(f"`episodes` must be at least 2 for confidence intervals, got {episodes}")
-    env = make_env(env_kwargs, env_id)
+    seeds = [seed + i for i in range(episodes)]
     runs = {
-        name: [run_episode(env, p, seed + i, keep_trace=(i == 0)) for i in range(episodes)]
+        name: run_episodes(env_id, env_kwargs, p, seeds, keep_trace=True)
         for name, p in policies.items()
     }
     report: dict[str, Any] = {

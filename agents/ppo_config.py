@@ -68,7 +68,11 @@ class PPOConfig(BaseModel):
     name: str = "ppo"
     env_id: str = "hislo.envs:hislo/StrutMaintenance-v0"
     env_kwargs: dict[str, Any] = Field(default_factory=dict)
-    n_envs: int = Field(default=4, ge=1, le=64)
+    n_envs: int = Field(default=4, ge=1, le=4096)
+    vec_env: Literal["batched", "dummy"] = "batched"
+    """``batched``: the native SB3 VecEnv stepping all trucks in one numpy core
+    (:func:`hislo.envs.make_sb3_vec_env`, the same numbers as ``dummy``, faster);
+    ``dummy``: SB3's DummyVecEnv of single environments."""
     n_timesteps: int = Field(default=1_000_000, ge=1)
     policy: Literal["MlpPolicy"] = "MlpPolicy"
     policy_kwargs: dict[str, Any] = Field(default_factory=dict)

@@ -1,54 +1,91 @@
-"""Environment speed: env steps per second (surrogate physics) against the bare ageing process.
+"""Environment speed, side by side in one process on one core: the single env, the batched env
+at several sizes, and the bare ageing process those trucks run on.
 
-Both run on one core in this process, side by side: the env stepping ``StrutMaintenance-v0``
-(decision epochs of 8 h, SM every fifth step), and the ageing process alone advancing the same
-hours with the same maintenance. Prints both rates and their ratio.
+Every run steps ``hislo/StrutMaintenance-v0`` trucks with the same rule (SM every fifth 8-hour
+step, CM when a shock is pending), surrogate physics. The bare process advances the same number
+of trucks the same hours with per-truck random streams and the same SMs (no seat metrics,
+costs, rewards or observations). Prints truck-steps per second and the ratios.
 
-    python benchmarks/bench_env.py [--steps 20000] [--strut-model hydropneumatic]
+    python benchmarks/bench_env.py [--truck-steps 40000] [--sizes 1 16 64 256 1024]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import time
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")  # one core, as the issue asks
 
 import gymnasium as gym
 import numpy as np
 
 import hislo.envs  # noqa: F401  (registers the ids)
+from hislo.envs.observation import Obs
+from hislo.envs.vector import StrutMaintenanceVectorEnv
 from hislo.sims.ageing.config import AgeingConfig
 from hislo.sims.ageing.process import AgeingProcess, Maintenance
 
 
+def rule(obs: np.ndarray, step: int) -> np.ndarray:
+    """SM every fifth step, CM where a shock is pending (trucks rarely fail)."""
+    return np.where(obs[:, Obs.PENDING_SHOCKS] > 0, 2, 1 if step % 5 == 0 else 0)
+
+
+def single_env_rate(truck_steps: int, strut_model: str) -> float:
+    env = gym.make("hislo.envs:hislo/StrutMaintenance-v0", strut_model=strut_model).unwrapped
+    obs, _ = env.reset(seed=0)
+    t0 = time.perf_counter()
+    for i in range(truck_steps):
+        obs, _, term, trunc, _ = env.step(int(rule(obs[None], i)[0]))
+        if term or trunc:
+            obs, _ = env.reset()
+    return truck_steps / (time.perf_counter() - t0)
+
+
+def batched_env_rate(n: int, truck_steps: int, strut_model: str) -> float:
+    env = StrutMaintenanceVectorEnv(n, strut_model=strut_model)
+    obs, _ = env.reset(seed=0)
+    steps = max(10, truck_steps // n)
+    t0 = time.perf_counter()
+    for i in range(steps):
+        obs, *_ = env.step(rule(obs, i))
+    return steps * n / (time.perf_counter() - t0)
+
+
+def bare_process_rate(n: int, truck_steps: int) -> float:
+    rngs = [np.random.default_rng(i) for i in range(n)]
+    process = AgeingProcess(AgeingConfig(), rngs)
+    state = process.new_state(n)
+    steps = max(10, truck_steps // n)
+    sm = np.full(n, int(Maintenance.SM))
+    t0 = time.perf_counter()
+    for i in range(steps):
+        if i % 5 == 0:
+            process.apply(state, sm)
+        process.advance(state, 8, path=True)
+    return steps * n / (time.perf_counter() - t0)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=20_000)
+    parser.add_argument("--truck-steps", type=int, default=40_000)
+    parser.add_argument("--sizes", type=int, nargs="+", default=[1, 16, 64, 256, 1024])
     parser.add_argument(
         "--strut-model", default="hydropneumatic", choices=("linear", "hydropneumatic")
     )
     args = parser.parse_args()
-    env = gym.make("hislo.envs:hislo/StrutMaintenance-v0", strut_model=args.strut_model).unwrapped
-    env.reset(seed=0)
-    t0 = time.perf_counter()
-    for i in range(args.steps):
-        _, _, term, trunc, _ = env.step(1 if i % 5 == 0 else 0)
-        if term or trunc:
-            env.reset()
-    env_s = time.perf_counter() - t0
-
-    process = AgeingProcess(AgeingConfig(), np.random.default_rng(0))
-    state = process.new_state(1)
-    t0 = time.perf_counter()
-    for i in range(args.steps):
-        if i % 5 == 0:
-            process.apply(state, np.array([Maintenance.SM]))
-        process.advance(state, 8, path=True)
-    bare_s = time.perf_counter() - t0
-    print(
-        f"env ({args.strut_model}, surrogate): {args.steps / env_s:,.0f} steps/s; bare ageing "
-        f"process, same hours: {args.steps / bare_s:,.0f} steps/s; the env costs "
-        f"{env_s / bare_s:.2f}x the bare process"
-    )
+    single = single_env_rate(min(args.truck_steps, 5_000), args.strut_model)
+    print(f"single env ({args.strut_model}): {single:,.0f} steps/s")
+    print("| N | batched env steps/s | bare process steps/s | env / bare cost | vs single env |")
+    print("|---|---|---|---|---|")
+    for n in args.sizes:
+        env_rate = batched_env_rate(n, args.truck_steps, args.strut_model)
+        bare = bare_process_rate(n, args.truck_steps)
+        print(
+            f"| {n} | {env_rate:,.0f} | {bare:,.0f} | {bare / env_rate:.2f}x | "
+            f"{env_rate / single:.1f}x |"
+        )
 
 
 if __name__ == "__main__":

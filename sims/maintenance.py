@@ -121,6 +121,10 @@ class StepTotals:
         return total
 
 
+_ACTION_MIN, _ACTION_MAX = min(Maintenance), max(Maintenance)
+assert len(Maintenance) == _ACTION_MAX - _ACTION_MIN + 1, "Maintenance values are contiguous"
+
+
 def as_actions(actions: np.ndarray | int, n: int) -> np.ndarray:
     """Actions as ``int64`` of shape ``(n,)``, or a ``ValueError`` naming the valid ones."""
     a = np.asarray(actions)
@@ -130,8 +134,7 @@ def as_actions(actions: np.ndarray | int, n: int) -> np.ndarray:
         else:
             raise ValueError(f"expected {n} whole-number action(s), got {actions!r}")
     a = np.broadcast_to(a.astype(np.int64), (n,))
-    valid = [int(m) for m in Maintenance]
-    if not np.isin(a, valid).all():
+    if not ((a >= _ACTION_MIN) & (a <= _ACTION_MAX)).all():
         names = ", ".join(f"{int(m)} ({m.name.lower()})" for m in Maintenance)
         raise ValueError(f"unknown maintenance action in {actions!r}; valid: {names}")
     return a

@@ -115,3 +115,15 @@ def test_vector_reset_seeds_each_truck_and_age_option() -> None:
     np.testing.assert_array_equal(obs_a, obs_b)
     _, info = env.reset(seed=0, options={"age_h": 200})
     assert np.all(info["age_h"] == 200)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_batched_evaluation_equals_episode_by_episode(env_id) -> None:
+    from hislo.agents.evaluate import baselines_for, make_env, run_episode, run_episodes
+
+    policy = baselines_for(env_id, SHORT)["fixed-sm-40"]
+    seeds = [1000, 1001, 1002]
+    batched = run_episodes(f"hislo.envs:{env_id}", SHORT, policy, seeds, keep_trace=True)
+    env = make_env(SHORT, f"hislo.envs:{env_id}")
+    single = [run_episode(env, policy, s, keep_trace=(i == 0)) for i, s in enumerate(seeds)]
+    assert batched == single

@@ -78,15 +78,11 @@ class SeatSurrogate:
         flat = exact_at_states(truck, mesh)
         return cls(truck.config.strut_model, nodes, {m: v.reshape(grid) for m, v in flat.items()})
 
-    @property
-    def lower(self) -> np.ndarray:
+    def __post_init__(self) -> None:
+        self.lower = np.array([a[0] for a in self.axes])
         """Lowest node per axis."""
-        return np.array([a[0] for a in self.axes])
-
-    @property
-    def upper(self) -> np.ndarray:
+        self.upper = np.array([a[-1] for a in self.axes])
         """Highest node per axis."""
-        return np.array([a[-1] for a in self.axes])
 
     def clip(self, states: np.ndarray) -> np.ndarray:
         """States moved onto the table's edge where they lie beyond it (a strut far past its
