@@ -196,17 +196,20 @@ def make_envs(cfg: PPOConfig, vecnormalize_stats: Path | None) -> tuple[VecEnv, 
 
     import hislo.envs  # noqa: F401  (registers the environments)
 
+    # Evaluation uses another seed, so that its episodes are not the training ones.
+    eval_seed = cfg.seed + 10_000
     if cfg.vec_env == "batched":
         from stable_baselines3.common.vec_env import VecMonitor
 
         from hislo.envs import make_sb3_vec_env
 
         # One numpy core for all trucks; truck i is seeded seed + i as make_vec_env seeds env i.
+        # Both wrapped alike, so EvalCallback can copy the normalisation statistics across.
         env = VecMonitor(make_sb3_vec_env(cfg.env_id, cfg.n_envs, cfg.seed, **cfg.env_kwargs))
+        eval_env = VecMonitor(make_sb3_vec_env(cfg.env_id, 1, eval_seed, **cfg.env_kwargs))
     else:
         env = make_vec_env(cfg.env_id, n_envs=cfg.n_envs, seed=cfg.seed, env_kwargs=cfg.env_kwargs)
-    # Another seed, so that evaluation episodes are not the training ones.
-    eval_env = make_vec_env(cfg.env_id, n_envs=1, seed=cfg.seed + 10_000, env_kwargs=cfg.env_kwargs)
+        eval_env = make_vec_env(cfg.env_id, n_envs=1, seed=eval_seed, env_kwargs=cfg.env_kwargs)
     norm = cfg.normalize_kwargs()
     if norm is None:
         return env, eval_env
@@ -260,7 +263,7 @@ def make_callbacks(cfg: PPOConfig, eval_env: VecEnv, run_dir: Path) -> CallbackL
     """
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
 
-    from hislo.agents.callbacks import MaintenanceLogger
+    from hislo.agents.callbacks import MaintenanceLogger, SaveStatsWithBestModel
 
     per_env = max(1, cfg.n_envs)
     return CallbackList(
@@ -278,6 +281,8 @@ def make_callbacks(cfg: PPOConfig, eval_env: VecEnv, run_dir: Path) -> CallbackL
                 eval_freq=max(1, cfg.eval_freq // per_env),
                 n_eval_episodes=cfg.eval_episodes,
                 deterministic=True,
+                # best_model.zip travels with the normalisation statistics of its moment.
+                callback_on_new_best=SaveStatsWithBestModel(str(run_dir)),
             ),
             MaintenanceLogger(),
         ]
@@ -318,6 +323,8 @@ def save(model: PPO, env: VecEnv, run_dir: Path) -> Path:
     """
     from stable_baselines3.common.vec_env import VecNormalize
 
+    from hislo.agents.callbacks import BEST_STATS
+
     ckpt, stats = checkpoint_paths(run_dir, model.num_timesteps)
     ckpt.parent.mkdir(parents=True, exist_ok=True)
     model.save(ckpt)
@@ -327,6 +334,8 @@ def save(model: PPO, env: VecEnv, run_dir: Path) -> Path:
     model.save(run_dir / "final_model.zip")
     if not (run_dir / "best_model.zip").exists():
         model.save(run_dir / "best_model.zip")
+        if isinstance(env, VecNormalize):
+            env.save(str(run_dir / BEST_STATS))
     return ckpt
 
 

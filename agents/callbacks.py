@@ -46,3 +46,28 @@ class MaintenanceLogger(BaseCallback):
         self._sums.clear()
         self._steps = 0
         self._end_pi = []
+
+
+BEST_STATS = "best_vecnormalize.pkl"
+"""VecNormalize statistics saved beside ``best_model.zip`` when it is written."""
+
+
+class SaveStatsWithBestModel(BaseCallback):
+    """Run by EvalCallback on a new best model: saves the training VecNormalize statistics of
+    that moment beside it, so the best model is evaluated with its own statistics (not those
+    of the end of training).
+
+    :param run_dir: where ``best_model.zip`` is written.
+    """
+
+    def __init__(self, run_dir: str) -> None:
+        super().__init__()
+        self.run_dir = run_dir
+
+    def _on_step(self) -> bool:
+        import os
+
+        vecnorm = self.model.get_vec_normalize_env()
+        if vecnorm is not None:
+            vecnorm.save(os.path.join(self.run_dir, BEST_STATS))
+        return True

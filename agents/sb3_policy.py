@@ -43,8 +43,19 @@ class SB3Policy:
         return self.model.predict(obs, deterministic=deterministic)  # type: ignore[attr-defined]
 
 
+def stats_for(zip_path: Path) -> Path:
+    """The VecNormalize statistics that belong to a model file: ``best_vecnormalize.pkl`` for
+    ``best_model.zip`` (saved when it was), ``vecnormalize.pkl`` (the last step's) otherwise."""
+    from hislo.agents.callbacks import BEST_STATS
+
+    if zip_path.name == "best_model.zip" and (zip_path.parent / BEST_STATS).exists():
+        return zip_path.parent / BEST_STATS
+    return zip_path.parent / "vecnormalize.pkl"
+
+
 def load_sb3_policy(path: Path) -> tuple[str, SB3Policy]:
-    """Load ``best_model.zip`` (or the given ``.zip``) and ``vecnormalize.pkl`` beside it."""
+    """Load ``best_model.zip`` (or the given ``.zip``) with the statistics that belong to it
+    (:func:`stats_for`)."""
     from stable_baselines3 import PPO
 
     zip_path = path / "best_model.zip" if path.is_dir() else path
@@ -54,7 +65,7 @@ def load_sb3_policy(path: Path) -> tuple[str, SB3Policy]:
             "do-nothing, condition-based), a model .zip, or a run directory with best_model.zip"
         )
     model = PPO.load(zip_path, device="cpu")
-    stats_path = zip_path.parent / "vecnormalize.pkl"
+    stats_path = stats_for(zip_path)
     obs_rms, clip = None, 10.0
     if stats_path.exists():
         with open(stats_path, "rb") as fh:

@@ -61,6 +61,70 @@ def test_training_smoke_and_resume(tmp_path, env_id) -> None:
     train("--config", str(cfg), "--resume", str(run_dir), "--total-timesteps", "3072")
     steps = sorted(int(p.stem.split("_")[1]) for p in (run_dir / "checkpoints").glob("ppo_*.zip"))
     assert steps[-1] == 3072 and 2048 in steps
+    check_model_travels_with_its_statistics(run_dir)
+    check_evaluate_reads_the_run(tmp_path, run_dir, env_id)
+
+
+def check_model_travels_with_its_statistics(run_dir) -> None:  # type: ignore[no-untyped-def]
+    import pickle
+
+    from hislo.agents.sb3_policy import load_sb3_policy, stats_for
+
+    assert stats_for(run_dir / "best_model.zip").name == "best_vecnormalize.pkl"
+    with open(run_dir / "best_vecnormalize.pkl", "rb") as fh:
+        best_stats = pickle.load(fh)
+    _, policy = load_sb3_policy(run_dir)
+    assert (policy.obs_rms.mean == best_stats.obs_rms.mean).all()  # type: ignore[attr-defined]
+
+
+def check_evaluate_reads_the_run(tmp_path, run_dir, env_id) -> None:  # type: ignore[no-untyped-def]
+    from tests.test_cli import run
+
+    report = json.loads(
+        run(
+            "evaluate",
+            "--policy",
+            str(run_dir),
+            "--episodes",
+            "2",
+            "--out",
+            str(tmp_path / "eval-run"),
+            "--json",
+        ).stdout
+    )
+    assert report["env_id"] == env_id and report["env_kwargs"] == {"horizon_h": 400}
+    other = next(
+        i
+        for i in ("hislo/StrutMaintenance-v0", "hislo/StrutMaintenanceInterval-v0")
+        if not env_id.endswith(i)
+    )
+    bad = run(
+        "evaluate",
+        "--policy",
+        str(run_dir),
+        "--env-id",
+        other,
+        "--episodes",
+        "2",
+        "--out",
+        str(tmp_path / "eval-bad"),
+        check=False,
+    )
+    assert bad.returncode == 2 and "was trained on" in bad.stderr and other in bad.stderr
+    short = env_id.split(":", 1)[1]  # the id the README names, without the prefix
+    ok = run(
+        "evaluate",
+        "--policy",
+        str(run_dir),
+        "--env-id",
+        short,
+        "--episodes",
+        "2",
+        "--out",
+        str(tmp_path / "eval-short"),
+        check=False,
+    )
+    assert ok.returncode == 0, ok.stderr
 
 
 def test_mistyped_config_key_fails_naming_it(tmp_path) -> None:

@@ -30,15 +30,18 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         specs = ["fixed-sm-40", "tuned-fixed"]
     if "fixed-sm-40" not in specs:
         specs.insert(0, "fixed-sm-40")  # the reference of the paired differences
+    env_id, env_kwargs = _env_of_runs(
+        specs, _full_env_id(args.env_id) if args.env_id else None, env_kwargs, args.env_config
+    )
     policies = {}
     for spec in specs:
         try:
-            name, policy = load_policy(spec, env_kwargs, args.env_id)
+            name, policy = load_policy(spec, env_kwargs, env_id)
         except ValueError as e:
             raise HisloInputError(f"--policy {spec}: {e}") from e
         policies[name] = policy
     try:
-        report, traces = evaluate(policies, args.episodes, args.seed, env_kwargs, args.env_id)
+        report, traces = evaluate(policies, args.episodes, args.seed, env_kwargs, env_id)
     except ValueError as e:
         raise HisloInputError(str(e)) from e
     out = Path(args.out)
@@ -55,6 +58,53 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     print(table)
     print(f"wrote {out / 'report.json'}, report.md, distributions.png, episode.png")
     return 0
+
+
+ENV_IDS = ("hislo/StrutMaintenance-v0", "hislo/StrutMaintenanceInterval-v0")
+
+
+def _full_env_id(env_id: str) -> str:
+    """``hislo.envs:hislo/...`` from a short or full id; an unknown id is an input error."""
+    short = env_id.split(":", 1)[1] if env_id.startswith("hislo.envs:") else env_id
+    if short not in ENV_IDS:
+        raise HisloInputError(f"--env-id {env_id!r} is not one of {', '.join(ENV_IDS)}")
+    return f"hislo.envs:{short}"
+
+
+def _env_of_runs(
+    specs: list[str],
+    env_id: str | None,
+    env_kwargs: dict[str, Any],
+    env_config: Path | None,
+) -> tuple[str, dict[str, Any]]:
+    """The env id and kwargs: those a trained run was trained on (its ``config.yaml``) unless
+    given, and a mismatch between a run and what was given is refused, naming both."""
+    import yaml
+
+    for spec in specs:
+        path = Path(spec)
+        run_dir = path if path.is_dir() else path.parent if path.suffix == ".zip" else None
+        config = run_dir / "config.yaml" if run_dir is not None else None
+        if config is None or not config.is_file():
+            continue
+        try:
+            run = yaml.safe_load(config.read_text(encoding="utf-8")) or {}
+            run_id = _full_env_id(str(run["env_id"]))
+        except (OSError, yaml.YAMLError, KeyError, TypeError) as e:
+            raise HisloInputError(f"{config}: cannot read the run's env_id: {e}") from e
+        run_kwargs = run.get("env_kwargs") or {}
+        if env_id is not None and env_id != run_id:
+            raise HisloInputError(
+                f"--policy {spec} was trained on {run_id}, but --env-id says {env_id}; "
+                "leave --env-id out to use the run's"
+            )
+        if env_config is not None and env_kwargs != run_kwargs:
+            raise HisloInputError(
+                f"--policy {spec} was trained with env_kwargs {run_kwargs}, but "
+                f"--env-config {env_config} gives {env_kwargs}; leave --env-config out"
+            )
+        env_id, env_kwargs = run_id, run_kwargs
+    return env_id or f"hislo.envs:{ENV_IDS[0]}", env_kwargs
 
 
 def add_evaluate(sub: argparse._SubParsersAction) -> None:
@@ -88,12 +138,11 @@ def add_evaluate(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--env-config", type=Path, help="env kwargs YAML (default: env defaults)")
     p.add_argument(
         "--env-id",
-        default="hislo.envs:hislo/StrutMaintenance-v0",
-        choices=(
-            "hislo.envs:hislo/StrutMaintenance-v0",
-            "hislo.envs:hislo/StrutMaintenanceInterval-v0",
-        ),
-        help="environment (a trained model must match the one it was trained on)",
+        default=None,
+        metavar="ID",
+        help="environment, hislo/StrutMaintenance-v0 or hislo/StrutMaintenanceInterval-v0 "
+        "(the hislo.envs: prefix is optional); default: a trained run's own, else "
+        "hislo/StrutMaintenance-v0",
     )
     p.add_argument("--out", type=Path, required=True, metavar="DIR")
     p.add_argument("--json", action="store_true", help="print the report as one JSON object")
