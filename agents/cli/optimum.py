@@ -45,9 +45,9 @@ def _policy_figure(solution: Any, ages_h: list[int]) -> Any:
             im = ax.pcolormesh(
                 x, pi, table, vmin=-0.5, vmax=len(labels) - 0.5, cmap="viridis", shading="nearest"
             )
-            ax.set_xlabel("pending shock age h (-1: none); hours since SM = 0")
+            ax.set_xlabel("pending shock age h (-1: none)")
         ax.set_title(f"truck age {age:,} h")
-        ax.set_ylabel("PI (no pending shock)")
+    axes[0][0].set_ylabel("PI without pending shock")
     cbar = fig.colorbar(im, ax=axes[0].tolist(), ticks=range(len(labels)))
     cbar.ax.set_yticklabels(labels)
     return fig
