@@ -107,6 +107,8 @@ def add_loop(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fit-slice", metavar="A:B", help="sample indices of the fit part")
     p.add_argument("--test-slice", metavar="A:B", help="sample indices of the test part")
     p.add_argument("--remove-mean", action="store_true", help="remove input and output means")
-    p.add_argument("--out", type=Path, required=True, metavar="DIR")
+    p.add_argument(
+        "--out", type=Path, required=True, metavar="DIR", help="report folder (written whole)"
+    )
     p.add_argument("--json", action="store_true", help="print the report as one JSON object")
     p.set_defaults(handler=_cmd_loop)

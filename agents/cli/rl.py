@@ -114,7 +114,7 @@ def add_evaluate(sub: argparse._SubParsersAction) -> None:
         description="Run every policy on the same episodes (common random numbers, paired by "
         "episode) of hislo/StrutMaintenance-v0 and report total cost, seat RMS and "
         "aw, hours above the EU action value, maintenance counts and downtime with "
-        "95 %% intervals, and paired differences to fixed-sm-40. Policies: "
+        "95 % intervals, and paired differences to fixed-sm-40. Policies: "
         "fixed-sm-40, tuned-fixed, do-nothing, condition-based, or a trained model "
         "(.zip or a train.py run directory).",
     )
@@ -144,6 +144,8 @@ def add_evaluate(sub: argparse._SubParsersAction) -> None:
         "(the hislo.envs: prefix is optional); default: a trained run's own, else "
         "hislo/StrutMaintenance-v0",
     )
-    p.add_argument("--out", type=Path, required=True, metavar="DIR")
+    p.add_argument(
+        "--out", type=Path, required=True, metavar="DIR", help="report folder (written whole)"
+    )
     p.add_argument("--json", action="store_true", help="print the report as one JSON object")
     p.set_defaults(handler=_cmd_evaluate)
