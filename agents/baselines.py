@@ -12,7 +12,7 @@ from typing import Protocol
 import numpy as np
 
 from hislo.envs.observation import RMS_SCALE_M_S2, SM_SCALE_H, Obs
-from hislo.sims.ageing.process import HOURS_PER_YEAR, Maintenance
+from hislo.sims.ageing.process import HOURS_PER_YEAR, STRUT_LIFE_H, Maintenance
 
 
 class MaintenancePolicy(Protocol):
@@ -45,7 +45,8 @@ class RulePolicy:
     rebuild_interval_h: float | None = None
     sm_rms_threshold_m_s2: float | None = None
     min_sm_gap_h: float = 8.0
-    horizon_h: float = 34_650
+    horizon_h: float = STRUT_LIFE_H
+    """The env's horizon: the observation scales the hours since rebuild by it."""
 
     def act(self, obs: np.ndarray) -> int:
         """The action for one observation."""
@@ -98,11 +99,18 @@ def condition_based(threshold_m_s2: float = 3.0) -> RulePolicy:
     )
 
 
-def tuned_fixed(sm_interval_h: float, rebuild_years: float | None) -> RulePolicy:
-    """A fixed schedule from the grid search (``hislo.agents.evaluate.tune_fixed``)."""
+def tuned_fixed(
+    sm_interval_h: float, rebuild_years: float | None, horizon_h: float = STRUT_LIFE_H
+) -> RulePolicy:
+    """A fixed schedule from the grid search (``hislo.agents.evaluate.tune_fixed``).
+
+    :param horizon_h: the env's horizon (its observation scales the hours since rebuild by it).
+    """
     rebuild = None if rebuild_years is None else rebuild_years * HOURS_PER_YEAR
     label = f"tuned-fixed (SM {sm_interval_h:g} h, rebuild {rebuild_years or 'never'} y)"
-    return RulePolicy(label, sm_interval_h=sm_interval_h, rebuild_interval_h=rebuild)
+    return RulePolicy(
+        label, sm_interval_h=sm_interval_h, rebuild_interval_h=rebuild, horizon_h=horizon_h
+    )
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,7 @@ from hislo.agents.baselines import (
     fixed_sm_40,
     tuned_fixed,
 )
+from hislo.sims.ageing.process import STRUT_LIFE_H
 from hislo.sims.maintenance import MAINTENANCE_LABELS
 
 ENV_ID = "hislo.envs:hislo/StrutMaintenance-v0"
@@ -132,7 +133,7 @@ def run_episodes(
     :param keep_trace: keep the trace of the first episode.
     """
     if getattr(policy, "needs_env", False):
-        env = make_env(env_kwargs, env_id)
+        env = getattr(policy, "env", None) or make_env(env_kwargs, env_id)
         return [run_episode(env, policy, s, keep_trace and i == 0) for i, s in enumerate(seeds)]
     from gymnasium.utils import seeding
 
@@ -286,14 +287,15 @@ def tune_fixed(
         return IntervalPolicy(
             f"tuned-fixed (SM {best['sm_interval_h']:g} h)", best["sm_interval_h"], intervals
         ), table
+    horizon_h = float((env_kwargs or {}).get("horizon_h", STRUT_LIFE_H))
     for sm, rb in itertools.product(sm_grid_h, rebuild_grid_y):
-        policy = tuned_fixed(sm, rb)
+        policy = tuned_fixed(sm, rb, horizon_h)
         costs = [e.total_cost for e in run_episodes(env_id, env_kwargs, policy, seeds)]
         table.append(
             {"sm_interval_h": sm, "rebuild_years": rb, "mean_total_cost": float(np.mean(costs))}
         )
     best = min(table, key=lambda r: float(r["mean_total_cost"]))
-    return tuned_fixed(best["sm_interval_h"], best["rebuild_years"]), table
+    return tuned_fixed(best["sm_interval_h"], best["rebuild_years"], horizon_h), table
 
 
 def evaluate(
@@ -397,6 +399,11 @@ def load_policy(
     if spec == "tuned-fixed":
         best, _ = tune_fixed(env_kwargs, env_id=env_id)
         return "tuned-fixed", best
+    if spec == "optimal":
+        from hislo.agents.optimum import OptimalPolicy, solve
+
+        env = make_env(env_kwargs, env_id)
+        return "optimal", OptimalPolicy(solve(env.unwrapped), env, "optimal")
     if spec in BASELINES:
         raise ValueError(
             f"baseline {spec!r} does not apply to {env_id}; use one of "

@@ -854,6 +854,9 @@ class OptimalPolicy:
     :param name: label in reports.
     """
 
+    needs_env = True
+    """It reads its env's true state: evaluations run it in ``env``, episode by episode."""
+
     def __init__(
         self, solution: ShiftSolution | IntervalSolution, env: Any, name: str = "optimum"
     ) -> None:

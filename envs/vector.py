@@ -245,7 +245,9 @@ class StrutMaintenanceSB3VecEnv(_sb3_vec_env_base()):  # type: ignore[misc]
         return None
 
     def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
-        return [getattr(self.core, attr_name) for _ in self._get_indices(indices)]
+        # The trucks share one core: an attribute is the vec env's own, else the core's.
+        owner = self if attr_name in self.__dict__ else self.core
+        return [getattr(owner, attr_name) for _ in self._get_indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
         setattr(self.core, attr_name, value)

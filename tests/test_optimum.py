@@ -201,3 +201,13 @@ def test_cli_optimum_bad_input_exits_2(tmp_path, args, named) -> None:
     assert res.returncode == 2
     assert named in res.stderr
     assert not (tmp_path / "x").exists()
+
+
+def test_evaluate_takes_the_optimum_as_a_policy() -> None:
+    from hislo.agents.evaluate import evaluate, fixed_sm_40, load_policy
+
+    kwargs = {"horizon_h": 400, "strut_model": "linear"}
+    name, optimal = load_policy("optimal", kwargs, "hislo.envs:hislo/StrutMaintenance-v0")
+    report, _ = evaluate({"fixed-sm-40": fixed_sm_40(), name: optimal}, 3, 1000, kwargs)
+    paired = report["paired_vs_fixed_sm_40"]["optimal"]["total_cost"]
+    assert paired["mean_difference"] <= 0  # the optimum is never worse on average here

@@ -200,3 +200,12 @@ def test_hislo_evaluate_json_and_files(tmp_path) -> None:
         check=False,
     )
     assert bad.returncode == 2 and "no trained model here" in bad.stderr
+
+
+def test_tuned_fixed_reads_the_env_horizon() -> None:
+    from hislo.agents.evaluate import tune_fixed
+
+    policy, table = tune_fixed(
+        {"horizon_h": 400}, episodes=2, sm_grid_h=(40,), rebuild_grid_y=(None,)
+    )
+    assert policy.horizon_h == 400 and len(table) == 1  # type: ignore[attr-defined]

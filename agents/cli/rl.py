@@ -130,8 +130,17 @@ def add_evaluate(sub: argparse._SubParsersAction) -> None:
         action="extend",
         nargs="+",
         metavar="NAME",
-        choices=("fixed-sm-40", "tuned-fixed", "do-nothing", "condition-based", "longest-interval"),
-        help="a baseline (repeatable)",
+        choices=(
+            "fixed-sm-40",
+            "tuned-fixed",
+            "do-nothing",
+            "condition-based",
+            "longest-interval",
+            "optimal",
+        ),
+        help="a baseline (repeatable): fixed-sm-40, tuned-fixed (the best fixed schedule on "
+        "its own seeds), do-nothing, condition-based, longest-interval (interval env), "
+        "optimal (dynamic programming on the true state, a yardstick; about a minute to solve)",
     )
     p.add_argument("--episodes", type=positive_int, default=30, help="paired episodes")
     p.add_argument("--seed", type=int, default=1000, help="seed of the first episode")
