@@ -113,7 +113,26 @@ def load_config(args: Args) -> PPOConfig:
         cfg.seed = args.seed
     if args.total_timesteps is not None:
         cfg.n_timesteps = args.total_timesteps
+    check_env_kwargs(cfg)
     return cfg
+
+
+def check_env_kwargs(cfg: PPOConfig) -> None:
+    """Build one environment of the config, so a wrong ``env_id`` or ``env_kwargs`` key (at any
+    depth) is an error naming it before the run directory exists.
+
+    :raises HisloInputError: naming the key or the id.
+    """
+    from hislo.envs.core import StrutMaintenanceCore, check_kwargs
+    from hislo.envs.vector import framing_of
+    from hislo.sims.errors import HisloInputError
+
+    try:
+        framing = framing_of(cfg.env_id)
+        check_kwargs("env_kwargs", framing, cfg.env_kwargs, set())
+        StrutMaintenanceCore(1, framing=framing, **cfg.env_kwargs)
+    except (ValueError, TypeError) as e:
+        raise HisloInputError(f"config: {e}") from e
 
 
 def make_run_dir(args: Args, cfg: PPOConfig) -> Path:

@@ -80,6 +80,21 @@ def format_validation_error(source: str, err: ValidationError) -> str:
     return "\n".join(lines)
 
 
+def input_file(path: str | os.PathLike[str], what: str = "input") -> Path:
+    """``path`` as a readable file, or :class:`HisloInputError` saying what it is instead.
+
+    :param what: what the file is, for the message (e.g. "config").
+    """
+    p = Path(path)
+    if not p.exists():
+        raise HisloInputError(f"{p}: {what} file not found")
+    if p.is_dir():
+        raise HisloInputError(f"{p}: is a directory; give the {what} file itself")
+    if not os.access(p, os.R_OK):
+        raise HisloInputError(f"{p}: {what} file is not readable (permissions)")
+    return p
+
+
 def read_csv_strings(path: str | os.PathLike[str], empty_hint: str = "") -> Any:
     """A CSV as a DataFrame of stripped-header string columns (blank cells stay ``""``).
 
@@ -89,7 +104,7 @@ def read_csv_strings(path: str | os.PathLike[str], empty_hint: str = "") -> Any:
     """
     import pandas as pd
 
-    p = Path(path)
+    p = input_file(path, "data")
     try:
         df = pd.read_csv(p, dtype=str, keep_default_na=False, skipinitialspace=True)
     except FileNotFoundError as e:
@@ -104,7 +119,7 @@ def read_csv_strings(path: str | os.PathLike[str], empty_hint: str = "") -> Any:
 
 def read_yaml(path: str | os.PathLike[str], what: str = "config") -> Any:
     """Parse a YAML file, raising :class:`HisloInputError` naming it if absent or invalid."""
-    p = Path(path)
+    p = input_file(path, what)
     try:
         return yaml.safe_load(p.read_text(encoding="utf-8"))
     except FileNotFoundError as e:
@@ -122,7 +137,10 @@ def load_yaml_model(path: str | os.PathLike[str], model: type[ModelT]) -> ModelT
     p = Path(path)
     raw = read_yaml(p)
     if raw is None:
-        raw = {}
+        # An empty file is more likely a mistake than a wish for every default.
+        raise HisloInputError(
+            f"{p}: the file is empty; give at least one key (the shipped configs/ list them)"
+        )
     if not isinstance(raw, dict):
         raise HisloInputError(f"{p}: expected a mapping of keys at the top level, got {raw!r}")
     try:

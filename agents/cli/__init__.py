@@ -46,16 +46,39 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _check_out(args: argparse.Namespace) -> None:
+    """Refuse an ``--out`` that names an existing file before any work is done."""
+    from pathlib import Path
+
+    out = getattr(args, "out", None)
+    if out is not None and Path(out).exists() and not Path(out).is_dir():
+        raise HisloInputError(f"--out {out}: is an existing file; give a folder for the report")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run ``hislo``; returns the exit code (0 ok, 2 bad input)."""
+    """Run ``hislo``; returns the exit code (0 ok, 2 bad input, 130 interrupted)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         handler: Handler = args.handler
+        _check_out(args)
         return handler(args)
     except HisloInputError as e:
         print(f"hislo {args.command}: error: {e}", file=sys.stderr)
         return 2
+    except (IsADirectoryError, NotADirectoryError, PermissionError, FileNotFoundError) as e:
+        # A path the user gave that is not what the command needs (checked readers raise
+        # HisloInputError; this catches the rest) is bad input, not a crash.
+        print(f"hislo {args.command}: error: {e.filename}: {e.strerror}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        # Every report is written to a temporary file and renamed: nothing half-written stays.
+        print(
+            f"hislo {args.command}: interrupted; files already complete were kept, none "
+            "half-written",
+            file=sys.stderr,
+        )
+        return 130
 
 
 if __name__ == "__main__":

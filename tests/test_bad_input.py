@@ -1,0 +1,118 @@
+"""Bad input, table-driven: every case exits 2 (130 for Ctrl-C) with a message naming the thing,
+and leaves nothing in the output folder."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import REPO
+
+HISLO = [sys.executable, "-m", "hislo.agents.cli"]
+TRAIN = [sys.executable, str(REPO / "train.py")]
+
+STRUT_TYPO = "front_left: {k_n_per_m: 1.3e7, c_n_s_perm: 1.2e6}\n"
+BAD_TRAIN = {
+    "unknown env kwarg": "env_id: hislo.envs:hislo/StrutMaintenance-v0\nenv_kwargs: {foo: 1}\n",
+    "unknown nested kwarg": "env_kwargs: {costs: {cost_smm: 1}}\n",
+    "unknown env id": "env_id: hislo.envs:hislo/Nothing-v0\n",
+    "empty": "",
+}
+
+
+def cases(tmp: Path) -> list[tuple[str, list[str], str]]:
+    """(name, command, text the message must contain); files are made under ``tmp``."""
+    (tmp / "a_file").write_text("x\n")
+    (tmp / "struts.yaml").write_text(STRUT_TYPO)
+    configs = {}
+    for name, text in BAD_TRAIN.items():
+        configs[name] = tmp / f"{name.replace(' ', '_')}.yaml"
+        configs[name].write_text(text)
+    out = str(tmp / "out")
+    return [
+        ("wbv on a directory", [*HISLO, "wbv", str(REPO / "runs")], "is a directory"),
+        ("fit-ageing on a directory", [*HISLO, "fit-ageing", str(REPO / "data")], "is a directory"),
+        ("fit-ageing missing file", [*HISLO, "fit-ageing", str(tmp / "none.csv")], "not found"),
+        ("wbv missing file", [*HISLO, "wbv", str(tmp / "none.csv")], "none.csv"),
+        (
+            "loop on a directory",
+            [*HISLO, "loop", str(tmp), "--kind", "log", "--out", out],
+            "is a directory",
+        ),
+        (
+            "simulate --out an existing file",
+            [*HISLO, "simulate", "--out", str(tmp / "a_file")],
+            "is an existing file",
+        ),
+        ("simulate --pi out of range", [*HISLO, "simulate", "--pi", "2"], "--pi"),
+        (
+            "simulate struts file with a typo",
+            [*HISLO, "simulate", "--struts", str(tmp / "struts.yaml")],
+            "c_n_s_perm",
+        ),
+        ("fleet --trucks 0", [*HISLO, "fleet", "--trucks", "0"], "--trucks"),
+        (
+            "evaluate unknown env id",
+            [*HISLO, "evaluate", "--env-id", "hislo/Nothing-v0", "--out", out],
+            "hislo/Nothing-v0",
+        ),
+        (
+            "evaluate a missing model",
+            [*HISLO, "evaluate", "--policy", str(tmp / "none.zip"), "--out", out],
+            "no trained model here",
+        ),
+        (
+            "train.py --config a directory",
+            [*TRAIN, "--config", str(REPO / "configs")],
+            "is a directory",
+        ),
+        ("train.py missing config", [*TRAIN, "--config", str(tmp / "none.yaml")], "not found"),
+        *(
+            (f"train.py config: {name}", [*TRAIN, "--config", str(path), "--run-dir", out], key)
+            for (name, path), key in zip(
+                configs.items(), ("foo", "cost_smm", "Nothing-v0", "empty"), strict=True
+            )
+        ),
+    ]
+
+
+def test_every_bad_input_exits_2_naming_it_and_writes_nothing(tmp_path) -> None:
+    failures = []
+    for name, command, needle in cases(tmp_path):
+        res = subprocess.run(command, capture_output=True, text=True, cwd=REPO, timeout=300)
+        named = needle.lower() in res.stderr.lower()
+        if res.returncode != 2 or not named or "Traceback" in res.stderr:
+            failures.append(f"{name}: exit {res.returncode}, stderr {res.stderr[-400:]!r}")
+        if (tmp_path / "out").exists():
+            failures.append(f"{name}: left {tmp_path / 'out'} behind")
+    assert not failures, "\n".join(failures)
+
+
+def test_gym_make_unknown_argument_lists_every_known_one() -> None:
+    import gymnasium as gym
+
+    with pytest.raises(ValueError, match="unknown argument") as err:
+        gym.make("hislo.envs:hislo/StrutMaintenance-v0", foo=1)
+    assert "decision_hours" in str(err.value) and "horizon_h" in str(err.value)
+
+
+def test_ctrl_c_exits_130_with_one_line_and_no_partial_report(tmp_path) -> None:
+    out = tmp_path / "life"
+    proc = subprocess.Popen(
+        [*HISLO, "life", "--years", "7", "--exact", "--out", str(out)],
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    time.sleep(8)  # past the imports, into the exact runs
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr[-500:]
+    assert "Traceback" not in stderr and "interrupted" in stderr
+    assert not out.exists() or not any(out.iterdir())
