@@ -46,6 +46,14 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _HandlerFailedError(Exception):
+    """A handler returned a non-zero code: its staged report is not moved into place."""
+
+    def __init__(self, code: int) -> None:
+        super().__init__(code)
+        self.code = code
+
+
 def _check_out(args: argparse.Namespace) -> None:
     """Refuse an ``--out`` that names an existing file before any work is done."""
     from pathlib import Path
@@ -62,7 +70,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         handler: Handler = args.handler
         _check_out(args)
-        return handler(args)
+        if getattr(args, "out", None) is None:
+            return handler(args)
+        from hislo.sims.io import staged_folder
+
+        # The report is built in a staging folder beside --out and moved into place whole.
+        args.out_final = args.out
+        with staged_folder(args.out) as staging:
+            args.out = staging
+            code = handler(args)
+            if code != 0:
+                raise _HandlerFailedError(code)
+        return code
+    except _HandlerFailedError as failed:
+        return failed.code
     except HisloInputError as e:
         print(f"hislo {args.command}: error: {e}", file=sys.stderr)
         return 2

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hislo.agents.cli.common import nonneg_int, positive_float, positive_int, print_json
+from hislo.agents.cli.common import nonneg_int, positive_float, positive_int, print_json, shown_out
 
 
 # -- fit-ageing ---------------------------------------------------------------------------------
@@ -56,7 +56,7 @@ def _cmd_fit_ageing(args: argparse.Namespace) -> int:
     for note in fit.notes:
         print(f"note: {note}")
     if args.out is not None:
-        print(f"wrote {Path(args.out) / 'fit.json'} and {Path(args.out) / 'fit.png'}")
+        print(f"wrote {shown_out(args) / 'fit.json'} and {shown_out(args) / 'fit.png'}")
     return 0
 
 

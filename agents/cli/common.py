@@ -6,6 +6,7 @@ import argparse
 import json
 import sys
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 Handler = Callable[[argparse.Namespace], int]
@@ -44,3 +45,8 @@ def positive_float(text: str) -> float:
 def print_json(obj: Any) -> None:
     json.dump(obj, sys.stdout, indent=2, allow_nan=False)
     sys.stdout.write("\n")
+
+
+def shown_out(args: argparse.Namespace) -> Path:
+    """The ``--out`` folder as the user named it (the handler writes to its staging folder)."""
+    return Path(getattr(args, "out_final", None) or args.out)

@@ -7,7 +7,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from hislo.agents.cli.common import positive_float, print_json
+from hislo.agents.cli.common import positive_float, print_json, shown_out
 from hislo.sims.errors import HisloInputError
 
 if TYPE_CHECKING:
@@ -41,7 +41,7 @@ def _write_loop_report(args: argparse.Namespace, result: LoopResult) -> int:
         print_json(rendered.report)
         return 0
     print(rendered.markdown)
-    print(f"wrote {out / 'report.json'}, report.md, residual.png")
+    print(f"wrote {shown_out(args) / 'report.json'}, report.md, residual.png")
     return 0
 
 

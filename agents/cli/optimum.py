@@ -8,7 +8,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from hislo.agents.cli.common import positive_int, print_json
+from hislo.agents.cli.common import positive_int, print_json, shown_out
 from hislo.sims.errors import HisloInputError
 
 ENV_IDS = ("hislo/StrutMaintenance-v0", "hislo/StrutMaintenanceInterval-v0")
@@ -158,7 +158,7 @@ def _cmd_optimum(args: argparse.Namespace) -> int:
         print_json({k: v for k, v in report.items() if k != "per_episode_total_cost"})
         return 0
     print(markdown)
-    print(f"wrote {out / 'optimum.json'}, optimum.md, policy.png")
+    print(f"wrote {shown_out(args) / 'optimum.json'}, optimum.md, policy.png")
     return 0
 
 

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from hislo.agents.cli.common import positive_int, print_json
+from hislo.agents.cli.common import positive_int, print_json, shown_out
 from hislo.sims.errors import HisloInputError
 
 
@@ -56,7 +56,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         return 0
     print(f"evaluate: {args.episodes} paired episodes from seed {args.seed}\n")
     print(table)
-    print(f"wrote {out / 'report.json'}, report.md, distributions.png, episode.png")
+    print(f"wrote {shown_out(args) / 'report.json'}, report.md, distributions.png, episode.png")
     return 0
 
 

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from hislo.agents.cli.common import positive_float, print_json
+from hislo.agents.cli.common import positive_float, print_json, shown_out
 from hislo.sims.errors import HisloInputError
 from hislo.sims.struts import strut_model_names
 
@@ -143,7 +143,7 @@ def _cmd_wbv(args: argparse.Namespace) -> int:
             f"{vdv8['eu_2002_44']} (9.1 / 21); caution zone (8.5-17): {vdv8['caution_zone']}"
         )
     if args.out is not None:
-        print(f"wrote {Path(args.out) / 'wbv.json'} and {Path(args.out) / 'wbv.png'}")
+        print(f"wrote {shown_out(args) / 'wbv.json'} and {shown_out(args) / 'wbv.png'}")
     return 0
 
 
@@ -324,7 +324,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         "aw: ISO 2631-1)"
     )
     if args.out is not None:
-        print(f"wrote {Path(args.out) / 'seat.csv'} (hislo wbv reads it), metrics.json, seat.png")
+        print(f"wrote {shown_out(args) / 'seat.csv'} (hislo wbv reads it), metrics.json, seat.png")
     return 0
 
 
@@ -392,7 +392,7 @@ def _cmd_life(args: argparse.Namespace) -> int:
         f" -> {summary['rms_vertical_end']:.3f} m/s^2 ({summary['rms_vertical_change']:+.1%}),"
         f" PI {summary['pi_start']:.3f} -> {summary['pi_end']:.3f}"
     )
-    print(f"wrote {out / 'life.csv'}, {out / 'life.json'}, {out / 'life.png'}")
+    print(f"wrote {shown_out(args) / 'life.csv'}, life.json, life.png")
     return 0
 
 
