@@ -282,7 +282,7 @@ def make_callbacks(cfg: PPOConfig, eval_env: VecEnv, run_dir: Path) -> CallbackL
     """
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
 
-    from hislo.agents.callbacks import MaintenanceLogger, SaveStatsWithBestModel
+    from hislo.agents.callbacks import HParamsLogger, MaintenanceLogger, SaveStatsWithBestModel
 
     per_env = max(1, cfg.n_envs)
     return CallbackList(
@@ -304,8 +304,29 @@ def make_callbacks(cfg: PPOConfig, eval_env: VecEnv, run_dir: Path) -> CallbackL
                 callback_on_new_best=SaveStatsWithBestModel(str(run_dir)),
             ),
             MaintenanceLogger(),
+            HParamsLogger(flat_hparams(cfg)),
         ]
     )
+
+
+def flat_hparams(cfg: PPOConfig) -> dict[str, float | int | str | bool]:
+    """The config as flat TensorBoard hparams (nested values as ``a.b``, lists as text).
+
+    :param cfg: the config.
+    """
+    out: dict[str, float | int | str | bool] = {}
+
+    def walk(prefix: str, value: Any) -> None:
+        if isinstance(value, dict):
+            for k, v in value.items():
+                walk(f"{prefix}.{k}" if prefix else str(k), v)
+        elif isinstance(value, bool | int | float | str):
+            out[prefix] = value
+        else:
+            out[prefix] = str(value)
+
+    walk("", cfg.model_dump())
+    return out
 
 
 def train(model: PPO, callbacks: CallbackList, n_timesteps: int, resumed: bool) -> bool:
@@ -406,6 +427,9 @@ def print_summary(report: dict[str, Any], table: str, episodes: int, run_dir: Pa
     )
     print(table)
     print(f"run directory: {run_dir}")
+    evaluate = f"hislo evaluate --policy {run_dir} --baseline tuned-fixed --out {run_dir}/eval"
+    print(f"re-evaluate:   {evaluate}")
+    print(f"TensorBoard:   tensorboard --logdir {run_dir}")
     paired = report["paired_vs_fixed_sm_40"]
     print(json.dumps({name: diff["total_cost"] for name, diff in paired.items()}, indent=1))
 

@@ -71,3 +71,26 @@ class SaveStatsWithBestModel(BaseCallback):
         if vecnorm is not None:
             vecnorm.save(os.path.join(self.run_dir, BEST_STATS))
         return True
+
+
+class HParamsLogger(BaseCallback):
+    """Writes the resolved hyperparameters to TensorBoard once, as ``hparams`` (the HParams tab
+    compares runs by them) and as a text table.
+
+    :param hparams: flat name -> value (numbers, strings, booleans).
+    """
+
+    def __init__(self, hparams: dict[str, float | int | str | bool]) -> None:
+        super().__init__()
+        self.hparams = hparams
+
+    def _on_training_start(self) -> None:
+        from stable_baselines3.common.logger import HParam
+
+        metrics = {"rollout/ep_rew_mean": 0.0, "eval/mean_reward": 0.0}
+        self.logger.record(
+            "hparams", HParam(self.hparams, metrics), exclude=("stdout", "log", "json", "csv")
+        )
+
+    def _on_step(self) -> bool:
+        return True

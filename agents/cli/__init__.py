@@ -17,7 +17,7 @@ import sys
 from collections.abc import Callable, Sequence
 
 from hislo.agents.cli import ageing, loop, optimum, rl, truck
-from hislo.agents.cli.common import Handler
+from hislo.agents.cli.common import DefaultsHelpFormatter, Handler
 from hislo.sims.errors import HisloInputError
 
 # -- entry point -------------------------------------------------------------------------------
@@ -43,6 +43,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for add in _SUBCOMMANDS:
         add(sub)
+    for command in sub.choices.values():  # every option's help shows its default
+        command.formatter_class = DefaultsHelpFormatter
     return parser
 
 

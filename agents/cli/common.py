@@ -50,3 +50,14 @@ def print_json(obj: Any) -> None:
 def shown_out(args: argparse.Namespace) -> Path:
     """The ``--out`` folder as the user named it (the handler writes to its staging folder)."""
     return Path(getattr(args, "out_final", None) or args.out)
+
+
+class DefaultsHelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Adds "(default: X)" to an option's help where it does not say its default already and
+    the default is a value (not None or False)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = action.help or ""
+        if action.default is None or action.default is False or "default" in text.lower():
+            return text
+        return super()._get_help_string(action)

@@ -367,15 +367,15 @@ def _cmd_life(args: argparse.Namespace) -> int:
         raise HisloInputError(f"--years {args.years:g}: give more than 0 and at most 7")
     config = _truck_config(args)
     hours = round(args.years * HOURS_PER_YEAR)
-    life = strut_life(
-        Truck(config), hours, BASELINE_POLICY, rng=args.seed, exact=args.exact, progress=True
-    )
+    truck = Truck(config)
+    life = strut_life(truck, hours, BASELINE_POLICY, rng=args.seed, exact=args.exact, progress=True)
     summary = {
         "policy": args.policy,
         "years": args.years,
         "seed": args.seed,
         "strut_model": config.strut_model,
         **life.summary(),
+        "seat_trend": truck.strut_model.seat_trend,
     }
     out = Path(args.out)
     fig = life_figure(life.table, summary)
@@ -392,6 +392,7 @@ def _cmd_life(args: argparse.Namespace) -> int:
         f" -> {summary['rms_vertical_end']:.3f} m/s^2 ({summary['rms_vertical_change']:+.1%}),"
         f" PI {summary['pi_start']:.3f} -> {summary['pi_end']:.3f}"
     )
+    print(f"why: {truck.strut_model.seat_trend}")
     print(f"wrote {shown_out(args) / 'life.csv'}, life.json, life.png")
     return 0
 

@@ -85,6 +85,8 @@ class StrutModel(Protocol):
     """Names (with units) of the columns of a state row."""
     variant_fields: tuple[str, ...]
     """Per-strut fields of a variant, as in a struts YAML file."""
+    seat_trend: str
+    """One sentence: how the seat vibration moves as these struts age, and why (for reports)."""
 
     def state(self, pi: np.ndarray, loss_shock: np.ndarray | float) -> np.ndarray:
         """The one link from ageing to struts: truck-level PI (and shock loss) -> state rows

@@ -239,6 +239,11 @@ class HydropneumaticStrutModel:
     name = "hydropneumatic"
     state_axes: tuple[str, ...] = ("gas_mass_fraction", "oil_loss_m3", "orifice_wear")
     variant_fields: tuple[str, ...] = ("gas_mass_fraction", "oil_loss_m3", "orifice_wear")
+    seat_trend = (
+        "nitrogen lost with age stiffens the gas spring (the strut sags into a shorter gas "
+        "column) and shock damage wears the orifice, so the seat RMS rises with age "
+        "(docs/truck.md)"
+    )
 
     def state(self, pi: np.ndarray, loss_shock: np.ndarray | float = 0.0) -> np.ndarray:
         """``(n, 3)`` rows from PI and shock loss (see :func:`condition_state`)."""

@@ -121,6 +121,11 @@ class LinearStrutModel:
     name = "linear"
     state_axes: tuple[str, ...] = ("pi",)
     variant_fields: tuple[str, ...] = ("k_n_per_m", "c_n_s_per_m")
+    seat_trend = (
+        "with the source's one-to-one mapping ageing softens the springs and stiffens the "
+        "dampers; softer struts in series with the stiff tyres stroke more and their dampers "
+        "dissipate more, so the seat RMS falls with age (docs/truck.md)"
+    )
 
     def state(self, pi: np.ndarray, loss_shock: np.ndarray | float = 0.0) -> np.ndarray:
         """``(n, 1)``: the PI itself (the one-to-one mapping does not see shock damage apart)."""

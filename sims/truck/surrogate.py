@@ -159,6 +159,22 @@ def table_key(truck: Truck) -> str:
     return h.hexdigest()[:16]
 
 
+CHECK_NODES = 3
+"""Nodes of a cached table re-simulated when it is loaded (first, middle and last)."""
+
+
+def _agrees_with_exact(truck: Truck, table: SeatSurrogate, rtol: float = 1e-9) -> bool:
+    """Whether a loaded table holds, at a few of its nodes, what the exact model gives now
+    (the spline passes through its nodes, so they must agree to rounding)."""
+    mesh = np.stack(np.meshgrid(*table.axes, indexing="ij"), axis=-1).reshape(-1, len(table.axes))
+    picks = np.unique(np.linspace(0, len(mesh) - 1, CHECK_NODES).round().astype(int))
+    exact = exact_at_states(truck, mesh[picks])
+    return all(
+        np.allclose(table.values[m].reshape(-1)[picks], exact[m], rtol=rtol, atol=0.0)
+        for m in METRICS
+    )
+
+
 def cached_surrogate(truck: Truck) -> SeatSurrogate:
     """The default surrogate of ``truck``, built once per truck configuration.
 
@@ -178,6 +194,8 @@ def cached_surrogate(truck: Truck) -> SeatSurrogate:
             table = SeatSurrogate(truck.config.strut_model, axes, values)
         except (OSError, KeyError, ValueError):
             table = None  # a damaged cache file is rebuilt
+        if table is not None and not _agrees_with_exact(truck, table):
+            table = None  # stale (a change the key does not see): rebuilt
     if table is None:
         table = SeatSurrogate.build(truck)
         arrays = {f"axis{i}": a for i, a in enumerate(table.axes)}
