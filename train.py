@@ -398,7 +398,12 @@ def compare_with_baselines(
     ppo_name, ppo = load_sb3_policy(run_dir)
     policies = {**baselines_for(cfg.env_id, cfg.env_kwargs), "tuned-fixed": tuned, ppo_name: ppo}
     report, traces = evaluate(
-        policies, cfg.compare_episodes, cfg.compare_seed, cfg.env_kwargs, env_id=cfg.env_id
+        policies,
+        cfg.compare_episodes,
+        cfg.compare_seed,
+        cfg.env_kwargs,
+        env_id=cfg.env_id,
+        progress=True,
     )
     report["tuned_fixed_grid"] = grid
     report["tuned_fixed"] = getattr(tuned, "name", "tuned-fixed")

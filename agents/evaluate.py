@@ -304,15 +304,19 @@ def evaluate(
     seed: int,
     env_kwargs: dict[str, Any] | None = None,
     env_id: str = ENV_ID,
+    progress: bool = False,
 ) -> tuple[dict[str, Any], dict[str, Any]]:
-    """Every policy on the same ``episodes`` seeds; returns (report, traces of episode 0)."""
+    """Every policy on the same ``episodes`` seeds; returns (report, traces of episode 0).
+
+    :param progress: a progress bar over the policies (shown on a terminal only).
+    """
     if episodes < 2:
         raise ValueError(f"`episodes` must be at least 2 for confidence intervals, got {episodes}")
+    from tqdm import tqdm
+
     seeds = [seed + i for i in range(episodes)]
-    runs = {
-        name: run_episodes(env_id, env_kwargs, p, seeds, keep_trace=True)
-        for name, p in policies.items()
-    }
+    bar = tqdm(policies.items(), desc="policies", unit="policy", disable=None if progress else True)
+    runs = {name: run_episodes(env_id, env_kwargs, p, seeds, keep_trace=True) for name, p in bar}
     report: dict[str, Any] = {
         "env_id": env_id,
         "episodes": episodes,
@@ -333,12 +337,17 @@ def evaluate(
 
 
 def markdown_table(report: dict[str, Any]) -> str:
-    """The comparison as a markdown table (means with 95 % intervals)."""
+    """The comparison as a markdown table (means with 95 % intervals), after a line naming the
+    env it ran (every policy's name says its schedule, e.g. ``tuned-fixed (SM 60 h)``)."""
+    env_line = (
+        f"{report['episodes']} paired episodes of {report['env_id']} from seed {report['seed']}"
+        f", env kwargs {report['env_kwargs'] or 'defaults'}\n\n"
+    )
     head = (
         "| policy | total cost $ | vs fixed-sm-40 | mean seat RMS m/s² | mean aw m/s² | "
         "h above EU action | SM | CM | rebuild | downtime h | failures |"
     )
-    lines = [head, "|" + "---|" * 11]
+    lines = [env_line + head, "|" + "---|" * 11]
     paired_vs = report.get("paired_vs_fixed_sm_40", {})
     for name, s in report["policies"].items():
 

@@ -22,6 +22,7 @@ def _cmd_fit_ageing(args: argparse.Namespace) -> int:
         holdout_last=args.holdout_last,
         seed=args.seed,
         repeats=args.repeats,
+        progress=not args.json,
     )
     report = fit.to_json(log)
     report["log"] = str(args.log)

@@ -41,7 +41,9 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
             raise HisloInputError(f"--policy {spec}: {e}") from e
         policies[name] = policy
     try:
-        report, traces = evaluate(policies, args.episodes, args.seed, env_kwargs, env_id)
+        report, traces = evaluate(
+            policies, args.episodes, args.seed, env_kwargs, env_id, progress=not args.json
+        )
     except ValueError as e:
         raise HisloInputError(str(e)) from e
     out = Path(args.out)

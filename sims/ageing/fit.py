@@ -214,6 +214,7 @@ def fit_ageing(
     repeats: int = 10,
     pop_size: int = 100,
     n_gen: int = 150,
+    progress: bool = False,
 ) -> AgeingFit:
     """Fit a, b, c, d, CSM, CCM to the measured points of ``log``.
 
@@ -224,6 +225,7 @@ def fit_ageing(
     :param repeats: NSGA-II runs for the 95 % intervals (1 gives no intervals).
     :param pop_size: NSGA-II population.
     :param n_gen: NSGA-II generations.
+    :param progress: a progress bar over the NSGA-II runs (shown on a terminal only).
     """
     measured = log.measured
     if holdout_last < 0 or holdout_last >= len(measured):
@@ -253,7 +255,10 @@ def fit_ageing(
         ts = _typical_sm_interval(log)
         picks: list[tuple[float, np.ndarray]] = []
         fallback: list[tuple[float, np.ndarray]] = []
-        for r in range(repeats):
+        from tqdm import tqdm
+
+        runs = tqdm(range(repeats), desc="NSGA-II runs", disable=None if progress else True)
+        for r in runs:
             x, sse, size, ok = _nsga2_compromise(
                 log, fit_rows, target, ts, seed + r, pop_size, n_gen
             )
