@@ -72,6 +72,49 @@ def cases(tmp: Path) -> list[tuple[str, list[str], str]]:
             "is a directory",
         ),
         ("train.py missing config", [*TRAIN, "--config", str(tmp / "none.yaml")], "not found"),
+        (
+            "loop series without columns",
+            [
+                *HISLO,
+                "loop",
+                str(REPO / "data" / "source" / "hislo-runs.csv"),
+                "--kind",
+                "series",
+                "--out",
+                out,
+            ],
+            "--input",
+        ),
+        ("life beyond the strut life", [*HISLO, "life", "--years", "9", "--out", out], "--years"),
+        ("simulate age beyond the life", [*HISLO, "simulate", "--age-years", "20"], "--age-years"),
+        ("evaluate one episode", [*HISLO, "evaluate", "--episodes", "1", "--out", out], "episodes"),
+        (
+            "evaluate an unknown baseline",
+            [*HISLO, "evaluate", "--baseline", "best", "--out", out],
+            "best",
+        ),
+        (
+            "wbv negative exposure",
+            [*HISLO, "wbv", str(tmp / "a_file"), "--exposure-hours", "-1"],
+            "--exposure-hours",
+        ),
+        (
+            "fit-ageing bad holdout",
+            [
+                *HISLO,
+                "fit-ageing",
+                str(REPO / "data" / "source" / "table-5-1.csv"),
+                "--holdout-last",
+                "9",
+            ],
+            "--holdout-last",
+        ),
+        (
+            "optimum unknown env",
+            [*HISLO, "optimum", "--env-id", "hislo/Nothing-v0", "--out", out],
+            "Nothing-v0",
+        ),
+        ("train.py unknown option", [*TRAIN, "--confg", "x"], "--confg"),
         *(
             (f"train.py config: {name}", [*TRAIN, "--config", str(path), "--run-dir", out], key)
             for (name, path), key in zip(
@@ -116,3 +159,30 @@ def test_ctrl_c_exits_130_with_one_line_and_no_partial_report(tmp_path) -> None:
     assert proc.returncode == 130, stderr[-500:]
     assert "Traceback" not in stderr and "interrupted" in stderr
     assert not out.exists() or not any(out.iterdir())
+
+
+def test_written_files_get_the_users_normal_permissions(tmp_path) -> None:
+    import os
+    import stat
+
+    out = tmp_path / "fit"
+    subprocess.run(
+        [
+            *HISLO,
+            "fit-ageing",
+            str(REPO / "data" / "source" / "table-5-1.csv"),
+            "--method",
+            "least-squares",
+            "--out",
+            str(out),
+        ],
+        check=True,
+        capture_output=True,
+        cwd=REPO,
+        timeout=300,
+    )
+    mask = os.umask(0)
+    os.umask(mask)
+    for f in out.iterdir():
+        assert stat.S_IMODE(f.stat().st_mode) == 0o666 & ~mask, f
+    assert not list(tmp_path.glob(".fit.partial-*"))  # the staging folder was moved, not left

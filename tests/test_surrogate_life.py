@@ -48,3 +48,21 @@ def test_life_over_a_year_records_every_hour(truck) -> None:
     s = life.summary()
     assert s["pi_end"] < 1.0 and s["n_sm"] > 100
     assert np.all(np.isfinite(life.table["aw_z"]))
+
+
+def test_a_stale_cached_table_is_checked_and_rebuilt(tmp_path, monkeypatch) -> None:
+    from hislo.sims.truck.surrogate import cached_surrogate, forget_cached_tables
+
+    monkeypatch.setenv("HISLO_CACHE_DIR", str(tmp_path))
+    forget_cached_tables()
+    truck = Truck(TruckConfig(strut_model="linear"))
+    good = cached_surrogate(truck).values["rms_vertical"].copy()
+    (path,) = tmp_path.glob("surrogate-*.npz")
+    with np.load(path) as data:
+        arrays = dict(data)
+    arrays["value_rms_vertical"] = arrays["value_rms_vertical"] * 1.01  # a table gone stale
+    np.savez(path, **arrays)
+    forget_cached_tables()
+    rebuilt = cached_surrogate(truck).values["rms_vertical"]
+    np.testing.assert_array_equal(rebuilt, good)
+    forget_cached_tables()

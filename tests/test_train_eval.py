@@ -50,7 +50,10 @@ def test_training_smoke_and_resume(tmp_path, env_id) -> None:
     run_dir = tmp_path / "run"
     res = train("--config", str(cfg), "--run-dir", str(run_dir))
     assert "paired episodes" in res.stdout
-    assert list(run_dir.glob("ppo_*/events.out.tfevents.*"))
+    events = list(run_dir.glob("ppo_*/events.out.tfevents.*"))
+    assert events
+    # The resolved hyperparameters reach TensorBoard's HParams plugin.
+    assert any(b"_hparams_/session_start_info" in e.read_bytes() for e in events)
     for name in ("best_model.zip", "vecnormalize.pkl", "config.yaml", "command.txt"):
         assert (run_dir / name).exists(), name
     report = json.loads((run_dir / "comparison" / "report.json").read_text())

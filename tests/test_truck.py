@@ -150,8 +150,14 @@ def test_wrong_variant_type_is_rejected(truck, hydro) -> None:
 
 
 def test_render_a_frame(truck) -> None:
-    try:
-        frame = truck.render(at_s=0.5, height=96, width=128)
-    except Exception as e:  # no GL on this machine
-        pytest.skip(f"rendering needs EGL or OSMesa: {type(e).__name__}: {e}")
+    import mujoco
+
+    try:  # only a missing OpenGL skips; a rendering failure past that fails the test
+        mujoco.GLContext(16, 16).free()
+    except Exception as e:
+        pytest.skip(
+            f"no OpenGL context (MUJOCO_GL=egl needs Mesa's EGL, or use osmesa): "
+            f"{type(e).__name__}: {e}"
+        )
+    frame = truck.render(at_s=0.5, height=96, width=128)
     assert frame.shape == (96, 128, 3) and frame.std() > 0

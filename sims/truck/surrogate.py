@@ -159,6 +159,11 @@ def table_key(truck: Truck) -> str:
     return h.hexdigest()[:16]
 
 
+def forget_cached_tables() -> None:
+    """Drop the tables kept in memory (the next :func:`cached_surrogate` reads the disk)."""
+    _MEMORY.clear()
+
+
 CHECK_NODES = 3
 """Nodes of a cached table re-simulated when it is loaded (first, middle and last)."""
 
