@@ -186,3 +186,34 @@ def test_written_files_get_the_users_normal_permissions(tmp_path) -> None:
     for f in out.iterdir():
         assert stat.S_IMODE(f.stat().st_mode) == 0o666 & ~mask, f
     assert not list(tmp_path.glob(".fit.partial-*"))  # the staging folder was moved, not left
+
+
+def test_a_full_disk_mid_report_leaves_no_report(tmp_path, monkeypatch) -> None:
+    import errno
+
+    import hislo.sims.io as io
+    from hislo.agents.cli import main
+
+    real = io.atomic_write
+    calls = {"n": 0}
+
+    def second_write_fails(path, write):  # type: ignore[no-untyped-def]
+        calls["n"] += 1
+        if calls["n"] == 2:  # the first file is written, the second finds the disk full
+            raise OSError(errno.ENOSPC, "No space left on device", str(path))
+        return real(path, write)
+
+    monkeypatch.setattr(io, "atomic_write", second_write_fails)
+    out = tmp_path / "fit"
+    code = main(
+        [
+            "fit-ageing",
+            str(REPO / "data" / "source" / "table-5-1.csv"),
+            "--method",
+            "least-squares",
+            "--out",
+            str(out),
+        ]
+    )
+    assert code == 1 and calls["n"] == 2
+    assert not out.exists() and not list(tmp_path.iterdir())  # nothing half-written

@@ -94,6 +94,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         # HisloInputError; this catches the rest) is bad input, not a crash.
         print(f"hislo {args.command}: error: {e.filename}: {e.strerror}", file=sys.stderr)
         return 2
+    except OSError as e:
+        # Not the user's input but the machine (a full disk, say): one line, a failure code,
+        # and the staged report removed.
+        print(
+            f"hislo {args.command}: error: {e.filename or ''}: {e.strerror or e}; nothing "
+            "half-written was kept",
+            file=sys.stderr,
+        )
+        return 1
     except KeyboardInterrupt:
         # Every report is written to a temporary file and renamed: nothing half-written stays.
         print(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -16,15 +17,34 @@ if TYPE_CHECKING:
 
 # -- loop --------------------------------------------------------------------------------------
 def _run_loop(run: Callable[..., LoopResult], *args: Any, **kwargs: Any) -> LoopResult:
-    """Run one loop kind: PySINDy's threshold warnings silenced, bad data as exit-2 errors."""
+    """Run one loop kind: PySINDy's threshold warnings silenced, bad data as exit-2 errors, and
+    a running clock on a terminal (the kinds take 10 s to 2 min; no bar: their rounds stop when
+    the residual is clean, so there is no total to count towards)."""
+    import threading
+    import time
     import warnings
 
+    stop = threading.Event()
+    start = time.monotonic()
+
+    def clock() -> None:
+        while not stop.wait(1.0):
+            print(f"\rhislo loop: {time.monotonic() - start:4.0f} s", end="", file=sys.stderr)
+
+    ticker = threading.Thread(target=clock, daemon=True)
+    if sys.stderr.isatty():
+        ticker.start()
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # PySINDy warns when the threshold drops every term
             return run(*args, **kwargs)
     except ValueError as e:
         raise HisloInputError(str(e)) from e
+    finally:
+        stop.set()
+        if ticker.is_alive():
+            ticker.join()
+            print(file=sys.stderr)
 
 
 def _write_loop_report(args: argparse.Namespace, result: LoopResult) -> int:
