@@ -16,7 +16,9 @@ if TYPE_CHECKING:
 
 
 # -- loop --------------------------------------------------------------------------------------
-def _run_loop(run: Callable[..., LoopResult], *args: Any, **kwargs: Any) -> LoopResult:
+def _run_loop(
+    run: Callable[..., LoopResult], *args: Any, quiet: bool = False, **kwargs: Any
+) -> LoopResult:
     """Run one loop kind: PySINDy's threshold warnings silenced, bad data as exit-2 errors, and
     a running clock on a terminal (the kinds take 10 s to 2 min; no bar: their rounds stop when
     the residual is clean, so there is no total to count towards)."""
@@ -32,7 +34,7 @@ def _run_loop(run: Callable[..., LoopResult], *args: Any, **kwargs: Any) -> Loop
             print(f"\rhislo loop: {time.monotonic() - start:4.0f} s", end="", file=sys.stderr)
 
     ticker = threading.Thread(target=clock, daemon=True)
-    if sys.stderr.isatty():
+    if sys.stderr.isatty() and not quiet:
         ticker.start()
     try:
         with warnings.catch_warnings():
@@ -83,21 +85,21 @@ def _loop_series(args: argparse.Namespace) -> LoopResult:
         parse_slice(args.fit_slice, n, "fit-slice"),
         parse_slice(args.test_slice, n, "test-slice"),
     )
-    return _run_loop(run_series_loop, series, fit, test)
+    return _run_loop(run_series_loop, series, fit, test, quiet=args.json)
 
 
 def _loop_log(args: argparse.Namespace) -> LoopResult:
     from hislo.sims.ageing.strut_log import read_strut_log
     from hislo.sims.loop.log import run_log_loop
 
-    return _run_loop(run_log_loop, read_strut_log(args.data))
+    return _run_loop(run_log_loop, read_strut_log(args.data), quiet=args.json)
 
 
 def _loop_runs(args: argparse.Namespace) -> LoopResult:
     from hislo.sims.loop.runs import run_runs_loop
     from hislo.sims.truck.hislo_runs import read_hislo_runs
 
-    return _run_loop(run_runs_loop, read_hislo_runs(args.data), seed=args.seed)
+    return _run_loop(run_runs_loop, read_hislo_runs(args.data), seed=args.seed, quiet=args.json)
 
 
 def add_loop(sub: argparse._SubParsersAction) -> None:

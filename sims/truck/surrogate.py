@@ -149,8 +149,16 @@ TABLE_LAYOUT_VERSION = 3
 
 def table_key(truck: Truck) -> str:
     """A hash of everything that changes the default table of ``truck``: its configuration, the
-    model XML, the strut model's nodes, the metrics, and this module's layout version."""
+    model XML, the strut model's nodes, the metrics, this module's layout version, and the
+    versions of hislo-gym and MuJoCo."""
+    from importlib.metadata import PackageNotFoundError, version
+
     h = hashlib.sha256()
+    for package in ("hislo-gym", "mujoco"):
+        try:
+            h.update(f"{package}=={version(package)}".encode())
+        except PackageNotFoundError:  # running from a source tree that is not installed
+            h.update(f"{package}==?".encode())
     h.update(truck.config.model_dump_json().encode())
     h.update(MODEL_XML.read_bytes())
     for axis in truck.strut_model.table_nodes():
