@@ -1,7 +1,9 @@
 # PPO choosing SM intervals on hislo/StrutMaintenanceInterval-v0 (CM 12 h after each shock and
 # rebuild below PI 0.55 by rule), rl-baselines3-zoo conventions; validated at load, unknown keys
 # fail. The README's main job: python train.py --config configs/ppo.yaml
-# Budget: about 30 minutes on 2 CPU cores, then the comparison with the baselines.
+# Budget: measured 13 minutes on 2 CPU cores for training and the comparison with the baselines
+# (vec_env: batched, the default; n_envs: 64 trains about 18x faster per step, see
+# docs/benchmarks.md, but has not been tuned).
 # On hislo/StrutMaintenance-v0 (every action per shift) PPO with this budget did not get past
 # letting the struts fail (docs/results.md); configs/ppo-shift.yaml keeps that setting.
 name: ppo
