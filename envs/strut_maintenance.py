@@ -16,6 +16,19 @@ from gymnasium import spaces
 from hislo.envs.core import Framing, StrutMaintenanceCore, check_kwargs, info_row
 
 
+class _FromCore:
+    """A read-only attribute of the env that is its core's attribute of the same name."""
+
+    def __init__(self, doc: str) -> None:
+        self.__doc__ = doc
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, env: Any, owner: type | None = None) -> Any:
+        return self if env is None else getattr(env.core, self.name)
+
+
 class _StrutEnvBase(gym.Env[np.ndarray, np.int64]):
     """Gymnasium's API over a :class:`~hislo.envs.core.StrutMaintenanceCore` of one truck."""
 
@@ -33,45 +46,14 @@ class _StrutEnvBase(gym.Env[np.ndarray, np.int64]):
         self._history: list[tuple[int, float, float, int]] = []
 
     # The settings live on the core; these are the ones policies and evaluations read.
-    @property
-    def sim(self) -> Any:
-        """This truck's :class:`~hislo.sims.maintenance.MaintenanceSim` (its true state)."""
-        return self.core.sim
-
-    @property
-    def horizon_h(self) -> int:
-        """Episode length, working hours."""
-        return self.core.horizon_h
-
-    @property
-    def cost_scale(self) -> float:
-        """Money per reward unit."""
-        return self.core.cost_scale
-
-    @property
-    def w_wbv(self) -> float:
-        """Weight of the exposure term."""
-        return self.core.w_wbv
-
-    @property
-    def decision_hours(self) -> int:
-        """Working hours per step (shift framing)."""
-        return self.core.decision_hours
-
-    @property
-    def sm_intervals_h(self) -> tuple[int, ...]:
-        """SM intervals to choose from (interval framing)."""
-        return self.core.sm_intervals_h
-
-    @property
-    def cm_delay_h(self) -> int:
-        """Hours from a shock to its CM (interval framing)."""
-        return self.core.cm_delay_h
-
-    @property
-    def rebuild_pi(self) -> float:
-        """Rebuild threshold (interval framing)."""
-        return self.core.rebuild_pi
+    sim = _FromCore("This truck's :class:`~hislo.sims.maintenance.MaintenanceSim` (true state).")
+    horizon_h = _FromCore("Episode length, working hours.")
+    cost_scale = _FromCore("Money per reward unit.")
+    w_wbv = _FromCore("Weight of the exposure term.")
+    decision_hours = _FromCore("Working hours per step (shift framing).")
+    sm_intervals_h = _FromCore("SM intervals to choose from (interval framing).")
+    cm_delay_h = _FromCore("Hours from a shock to its CM (interval framing).")
+    rebuild_pi = _FromCore("Rebuild threshold (interval framing).")
 
     # -- gymnasium API -------------------------------------------------------------------------
     def reset(
