@@ -251,13 +251,14 @@ def make_model(cfg: PPOConfig, env: VecEnv, run_dir: Path, checkpoint: Path | No
     :param checkpoint: a checkpoint to continue from (None: a new model).
     :return: the model.
     """
-    from stable_baselines3 import PPO
+    from hislo.agents.sb3_policy import algorithm_class
 
+    algo = algorithm_class(cfg.algo)
     if checkpoint is not None:
-        model = PPO.load(checkpoint, env=env, device="cpu", tensorboard_log=str(run_dir))
+        model = algo.load(checkpoint, env=env, device="cpu", tensorboard_log=str(run_dir))
         print(f"resuming from {checkpoint} at step {model.num_timesteps}")
         return model
-    return PPO(
+    return algo(
         cfg.policy,
         env,
         seed=cfg.seed,

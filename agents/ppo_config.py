@@ -69,6 +69,9 @@ class PPOConfig(BaseModel):
     env_id: str = "hislo.envs:hislo/StrutMaintenance-v0"
     env_kwargs: dict[str, Any] = Field(default_factory=dict)
     n_envs: int = Field(default=4, ge=1, le=4096)
+    algo: Literal["ppo", "maskable_ppo"] = "ppo"
+    """``maskable_ppo``: sb3-contrib's MaskablePPO (PPO that never samples an action that does
+    nothing: CM with no pending shock, in the per-shift framing)."""
     vec_env: Literal["batched", "dummy"] = "batched"
     """``batched``: the native SB3 VecEnv stepping all trucks in one numpy core
     (:func:`hislo.envs.make_sb3_vec_env`, the same numbers as ``dummy``, faster);

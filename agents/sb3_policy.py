@@ -4,10 +4,24 @@ from __future__ import annotations
 
 import pickle
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from hislo.sims.errors import HisloInputError
+
+
+def algorithm_class(algo: str) -> Any:
+    """The stable-baselines3 (or sb3-contrib) class of a config's ``algo``."""
+    if algo == "maskable_ppo":
+        from sb3_contrib import MaskablePPO
+
+        return MaskablePPO
+    if algo == "ppo":
+        from stable_baselines3 import PPO
+
+        return PPO
+    raise HisloInputError(f"unknown algo {algo!r}; use ppo or maskable_ppo")
 
 
 class SB3Policy:
@@ -23,6 +37,7 @@ class SB3Policy:
         self, model: object, obs_rms: object | None, clip_obs: float = 10.0, epsilon: float = 1e-8
     ) -> None:
         self.model = model
+        self.masked = type(model).__name__ == "MaskablePPO"
         self.obs_rms = obs_rms
         self.clip_obs = clip_obs
         self.epsilon = epsilon
@@ -40,7 +55,27 @@ class SB3Policy:
             obs = np.clip(
                 (obs - mean) / np.sqrt(var + self.epsilon), -self.clip_obs, self.clip_obs
             ).astype(np.float32)
+        if self.masked:  # the masks are a function of the (unnormalised) observation
+            from hislo.envs.observation import maintenance_action_masks
+
+            masks = maintenance_action_masks(np.asarray(observation))
+            return self.model.predict(  # type: ignore[attr-defined]
+                obs, deterministic=deterministic, action_masks=masks
+            )
         return self.model.predict(obs, deterministic=deterministic)  # type: ignore[attr-defined]
+
+
+def _run_algo(run_dir: Path) -> str:
+    """The ``algo`` of the train.py run a model file sits in (``ppo`` outside a run)."""
+    import yaml
+
+    config = run_dir / "config.yaml"
+    if not config.is_file():
+        return "ppo"
+    try:
+        return str((yaml.safe_load(config.read_text(encoding="utf-8")) or {}).get("algo", "ppo"))
+    except (OSError, yaml.YAMLError) as e:
+        raise HisloInputError(f"{config}: cannot read the run's algo: {e}") from e
 
 
 def stats_for(zip_path: Path) -> Path:
@@ -56,15 +91,13 @@ def stats_for(zip_path: Path) -> Path:
 def load_sb3_policy(path: Path) -> tuple[str, SB3Policy]:
     """Load ``best_model.zip`` (or the given ``.zip``) with the statistics that belong to it
     (:func:`stats_for`)."""
-    from stable_baselines3 import PPO
-
     zip_path = path / "best_model.zip" if path.is_dir() else path
     if not zip_path.exists():
         raise HisloInputError(
             f"{path}: no trained model here; give a baseline name (fixed-sm-40, tuned-fixed, "
             "do-nothing, condition-based), a model .zip, or a run directory with best_model.zip"
         )
-    model = PPO.load(zip_path, device="cpu")
+    model = algorithm_class(_run_algo(zip_path.parent)).load(zip_path, device="cpu")
     stats_path = stats_for(zip_path)
     obs_rms, clip = None, 10.0
     if stats_path.exists():

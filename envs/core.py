@@ -228,6 +228,16 @@ class StrutMaintenanceCore:
         assert self.sim.state is not None
         return self.sim.state.age_h
 
+    def action_masks(self) -> np.ndarray:
+        """Which actions do something, per truck, ``(n, n_actions)`` bool: in the shift framing
+        CM only with a pending shock (:func:`~hislo.envs.observation.maintenance_action_masks`,
+        which reads the same from an observation); every interval is always valid."""
+        masks = np.ones((self.n, self.n_actions), dtype=bool)
+        if self.framing == "shift":
+            assert self.sim.state is not None
+            masks[:, int(Maintenance.CM)] = self.sim.state.pending_shocks.max(axis=1) > 0
+        return masks
+
     # -- one step ---------------------------------------------------------------------------------
     def check_actions(self, actions: np.ndarray | Sequence[int]) -> np.ndarray:
         """Actions as ``int64`` (n,), or a ``ValueError`` naming the valid range."""

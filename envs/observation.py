@@ -106,3 +106,17 @@ def markdown_table() -> str:
     rows = ["| index | observation | unit | scale |", "|---|---|---|---|"]
     rows += [f"| {e.index.value} | {e.meaning} | {e.unit} | {e.scale} |" for e in OBSERVATION]
     return "\n".join(rows)
+
+
+def maintenance_action_masks(obs: np.ndarray) -> np.ndarray:
+    """Which per-shift actions do something, from observations ``(n, size)`` or ``(size,)``:
+    operate, SM and rebuild always; CM only with a pending shock (it repairs shock damage and
+    would otherwise be an SM at ten times the price). For sb3-contrib's MaskablePPO.
+
+    :return: bool ``(n, 4)`` (or ``(4,)``), in :class:`~hislo.sims.ageing.process.Maintenance`
+        order.
+    """
+    o = np.atleast_2d(np.asarray(obs))
+    masks = np.ones((o.shape[0], 4), dtype=bool)
+    masks[:, 2] = o[:, Obs.PENDING_SHOCKS] > 0
+    return masks if np.ndim(obs) == 2 else masks[0]

@@ -76,6 +76,11 @@ class _StrutEnvBase(gym.Env[np.ndarray, np.int64]):
         )
         return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), info_row(info, 0)
 
+    def action_masks(self) -> np.ndarray:
+        """Which actions do something now (sb3-contrib's MaskablePPO asks for this): CM only
+        with a pending shock; every interval in the interval framing."""
+        return self.core.action_masks()[0]
+
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
             return None

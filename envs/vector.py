@@ -255,6 +255,9 @@ class StrutMaintenanceSB3VecEnv(_sb3_vec_env_base()):  # type: ignore[misc]
     def env_method(
         self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any
     ) -> list[Any]:
+        if method_name == "action_masks":  # sb3-contrib's MaskablePPO asks every env
+            masks = self.core.action_masks()
+            return [masks[i] for i in self._get_indices(indices)]
         raise AttributeError(
             f"{type(self).__name__} has no sub-environments to call {method_name!r} on; "
             "its trucks live in one core (`.core`)"

@@ -140,7 +140,7 @@ def test_mistyped_config_key_fails_naming_it(tmp_path) -> None:
 def test_shipped_configs_validate() -> None:
     from hislo.agents.ppo_config import load_ppo_config
 
-    for name in ("ppo.yaml", "ppo-shift.yaml"):
+    for name in ("ppo.yaml", "ppo-shift.yaml", "ppo-shift-masked.yaml"):
         cfg = load_ppo_config(REPO / "configs" / name)
         assert cfg.n_timesteps > 0 and cfg.compare_episodes == 30
 
