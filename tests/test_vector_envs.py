@@ -127,3 +127,31 @@ def test_batched_evaluation_equals_episode_by_episode(env_id) -> None:
     env = make_env(SHORT, f"hislo.envs:{env_id}")
     single = [run_episode(env, policy, s, keep_trace=(i == 0)) for i, s in enumerate(seeds)]
     assert batched == single
+
+
+def test_action_masks_mark_cm_only_with_a_pending_shock_and_match_the_observation() -> None:
+    from hislo.envs.observation import maintenance_action_masks
+
+    env = StrutMaintenanceVectorEnv(8, **SHORT)
+    obs, _ = env.reset(seed=3)
+    rng = np.random.default_rng(0)
+    seen_pending = seen_none = False
+    for _ in range(200):
+        masks = env.core.action_masks()
+        pending = env.core.sim.state.pending_shocks.max(axis=1) > 0
+        np.testing.assert_array_equal(masks[:, 2], pending)
+        assert masks[:, [0, 1, 3]].all()
+        np.testing.assert_array_equal(maintenance_action_masks(obs), masks)
+        seen_pending |= bool(pending.any())
+        seen_none |= bool((~pending).any())
+        obs, *_ = env.step(rng.choice([0, 0, 0, 1], 8))
+    assert seen_pending and seen_none  # both cases were exercised
+
+
+def test_maskable_ppo_trains_on_the_batched_sb3_env() -> None:
+    from sb3_contrib import MaskablePPO
+
+    env = make_sb3_vec_env("hislo/StrutMaintenance-v0", 8, seed=0, **SHORT)
+    model = MaskablePPO("MlpPolicy", env, n_steps=16, batch_size=64, n_epochs=1, seed=0)
+    model.learn(256)
+    assert model.num_timesteps >= 256
