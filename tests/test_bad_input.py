@@ -153,7 +153,11 @@ def test_ctrl_c_exits_130_with_one_line_and_no_partial_report(tmp_path) -> None:
         stderr=subprocess.PIPE,
         text=True,
     )
-    time.sleep(8)  # past the imports, into the exact runs
+    # Interrupt once the command runs: its staging folder beside --out appears just before.
+    deadline = time.monotonic() + 240
+    while not list(tmp_path.glob(".life.partial-*")) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    time.sleep(2)  # into the exact runs
     proc.send_signal(signal.SIGINT)
     _, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, stderr[-500:]
