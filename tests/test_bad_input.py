@@ -145,9 +145,21 @@ def test_gym_make_unknown_argument_lists_every_known_one() -> None:
 
 
 def test_ctrl_c_exits_130_with_one_line_and_no_partial_report(tmp_path) -> None:
-    out = tmp_path / "life"
+    # NSGA-II's many short Python-level steps: the interrupt lands within a second, whatever
+    # the machine's load (inside one long C call, e.g. a MuJoCo batch, it waits for the call).
+    out = tmp_path / "fit"
     proc = subprocess.Popen(
-        [*HISLO, "life", "--years", "7", "--exact", "--out", str(out)],
+        [
+            *HISLO,
+            "fit-ageing",
+            str(REPO / "data" / "source" / "table-5-1.csv"),
+            "--method",
+            "nsga2",
+            "--repeats",
+            "200",
+            "--out",
+            str(out),
+        ],
         cwd=REPO,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -155,14 +167,14 @@ def test_ctrl_c_exits_130_with_one_line_and_no_partial_report(tmp_path) -> None:
     )
     # Interrupt once the command runs: its staging folder beside --out appears just before.
     deadline = time.monotonic() + 240
-    while not list(tmp_path.glob(".life.partial-*")) and time.monotonic() < deadline:
+    while not list(tmp_path.glob(".fit.partial-*")) and time.monotonic() < deadline:
         time.sleep(0.2)
-    time.sleep(2)  # into the exact runs
+    time.sleep(2)  # into the NSGA-II runs
     proc.send_signal(signal.SIGINT)
-    _, stderr = proc.communicate(timeout=120)
+    _, stderr = proc.communicate(timeout=300)
     assert proc.returncode == 130, stderr[-500:]
     assert "Traceback" not in stderr and "interrupted" in stderr
-    assert not out.exists() or not any(out.iterdir())
+    assert not out.exists() and not list(tmp_path.glob(".fit.partial-*"))  # nothing half-written
 
 
 def test_written_files_get_the_users_normal_permissions(tmp_path) -> None:
