@@ -397,7 +397,9 @@ def compare_with_baselines(
 
     tuned, grid = tune_fixed(cfg.env_kwargs, env_id=cfg.env_id)
     ppo_name, ppo = load_sb3_policy(run_dir)
-    policies = {**baselines_for(cfg.env_id, cfg.env_kwargs), "tuned-fixed": tuned, ppo_name: ppo}
+    # tuned-fixed is listed by the schedule it chose, e.g. "tuned-fixed (SM 60 h)".
+    tuned_name = getattr(tuned, "name", "tuned-fixed")
+    policies = {**baselines_for(cfg.env_id, cfg.env_kwargs), tuned_name: tuned, ppo_name: ppo}
     report, traces = evaluate(
         policies,
         cfg.compare_episodes,
@@ -407,7 +409,7 @@ def compare_with_baselines(
         progress=True,
     )
     report["tuned_fixed_grid"] = grid
-    report["tuned_fixed"] = getattr(tuned, "name", "tuned-fixed")
+    report["tuned_fixed"] = tuned_name
     report["timesteps"] = timesteps
     out = run_dir / "comparison"
     write_json(out / "report.json", report)

@@ -405,9 +405,9 @@ def load_policy(
     simple = baselines_for(env_id, env_kwargs)
     if spec in simple:
         return spec, simple[spec]
-    if spec == "tuned-fixed":
+    if spec == "tuned-fixed":  # named by the schedule it chose, e.g. "tuned-fixed (SM 60 h)"
         best, _ = tune_fixed(env_kwargs, env_id=env_id)
-        return "tuned-fixed", best
+        return getattr(best, "name", "tuned-fixed"), best
     if spec == "optimal":
         from hislo.agents.optimum import OptimalPolicy, solve
 
