@@ -243,18 +243,9 @@ class StrutMaintenanceIntervalEnv(_StrutEnvBase):
     | rebuild_pi | float | 0.55 | rebuild when the PI falls below this |
     | (others) | | | as ``hislo/StrutMaintenance-v0`` |
 
-    ## Vector Environments
+    ## Vector Environments, Version History
 
-    ``gymnasium.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")`` steps N
-    trucks in one numpy core (:mod:`hislo.envs.vector`; ``AutoresetMode.SAME_STEP``), and
-    ``hislo.envs.make_sb3_vec_env(id, N, seed)`` gives the same trucks as a stable-baselines3
-    ``VecEnv``: truck ``i`` of a batch reset with seed ``s`` is this env reset with ``s + i``,
-    bit for bit.
-
-    ## Version History
-
-    - v0: first version (the seat-metric table's look-up changed in place: costs moved by about
-      2e-6; the trajectories, shocks and seeding are unchanged).
+    As ``hislo/StrutMaintenance-v0``.
     """
 
     framing: Framing = "interval"
