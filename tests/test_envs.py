@@ -215,3 +215,12 @@ def test_configs_env_yaml_holds_the_defaults() -> None:
     }
     assert {k: shipped[k] for k in defaults} == defaults
     assert shipped["costs"] == Costs().__dict__
+
+
+def test_docstring_observation_table_is_the_public_layout() -> None:
+    from hislo.envs.observation import markdown_table
+    from hislo.envs.strut_maintenance import StrutMaintenanceEnv
+
+    doc = StrutMaintenanceEnv.__doc__ or ""
+    for row in markdown_table().splitlines():
+        assert row in doc, row
