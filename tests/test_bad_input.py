@@ -180,7 +180,10 @@ def test_ctrl_c_mid_report_exits_130_with_one_line_and_no_partial_report(
 
 
 def test_sigint_ends_a_running_command_with_130(tmp_path) -> None:
-    # A real signal, sent while the tuned-fixed grid runs its Python-level episode loop.
+    # A real signal, sent while the tuned-fixed grid runs its Python-level episode loop. The
+    # child gets SIGINT's default disposition first: a job started in the background by a
+    # non-interactive shell (as CI may be) inherits SIGINT ignored, and Python then installs
+    # no Ctrl-C handler at all.
     out = tmp_path / "eval"
     proc = subprocess.Popen(
         [*HISLO, "evaluate", "--baseline", "tuned-fixed", "--episodes", "30", "--out", str(out)],
@@ -188,6 +191,7 @@ def test_sigint_ends_a_running_command_with_130(tmp_path) -> None:
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     deadline = time.monotonic() + 240
     while not list(tmp_path.glob(".eval.partial-*")) and time.monotonic() < deadline:
@@ -195,11 +199,6 @@ def test_sigint_ends_a_running_command_with_130(tmp_path) -> None:
     time.sleep(2)
     proc.send_signal(signal.SIGINT)
     _, stderr = proc.communicate(timeout=300)
-    if proc.returncode == 0:
-        pytest.skip(
-            "the SIGINT was absorbed by a long native call (seen once, building the seat table "
-            "in MuJoCo on a cold cache); the deterministic test above covers the handling"
-        )
     assert proc.returncode in (130, -signal.SIGINT), stderr[-500:]  # the shell shows 130 for both
     assert "Traceback" not in stderr and not out.exists()
 
