@@ -17,7 +17,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import seeding
@@ -268,8 +267,3 @@ class StrutMaintenanceSB3VecEnv(_sb3_vec_env_base()):  # type: ignore[misc]
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         return [None for _ in range(self.num_envs)]
-
-
-def single_env(env_id: str, **kwargs: Any) -> gym.Env[np.ndarray, np.int64]:
-    """The single environment of an id (for code that has a vector env's id and kwargs)."""
-    return gym.make(f"hislo.envs:{env_id.split(':', 1)[-1]}", **kwargs)

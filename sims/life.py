@@ -7,7 +7,6 @@ its surrogate) gives the seat metrics of a HISLO event at that hour.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -102,27 +101,10 @@ def strut_life(
     for name, column in truck.strut_model.columns(states).items():
         frame[name] = column
     if exact:
-        metrics = _exact_with_progress(truck, state_variants(truck, states), progress)
+        metrics = exact_metrics(truck, state_variants(truck, states), 512, progress)
     else:
         table = surrogate or SeatSurrogate.build(truck)
         metrics = table(states)
     for m in METRICS:
         frame[m] = metrics[m]
     return StrutLife(table=frame, exact=exact)
-
-
-def _exact_with_progress(
-    truck: Truck,
-    variants: list,
-    progress: bool,
-    chunk: int = 512,
-) -> dict[str, np.ndarray]:
-    parts = []
-    starts: Iterable[int] = range(0, len(variants), chunk)
-    if progress:
-        from tqdm import tqdm
-
-        starts = tqdm(starts, desc="exact HISLO runs", unit=f"x{chunk}", disable=None)
-    for s in starts:
-        parts.append(exact_metrics(truck, variants[s : s + chunk], chunk))
-    return {m: np.concatenate([p[m] for p in parts]) for m in METRICS}

@@ -289,23 +289,28 @@ class MaintenanceSim:
         out.failed[rows] |= (np.where(valid, pi_truck, np.inf) < self.pi_floor).any(axis=1)
         out.last_rms_m_s2[rows] = rms[at]
 
+    def _states(self, pi: np.ndarray, shock: np.ndarray | float) -> np.ndarray:
+        """Strut-model state rows at truck-level PI values and shock losses (broadcast), moved
+        onto the response table where they lie beyond it."""
+        p = np.clip(pi, *PI_SCORED_RANGE)
+        return self.surrogate.clip(self.truck.strut_model.state(p, shock))
+
+    def _metrics_at(self, states: np.ndarray) -> dict[str, np.ndarray]:
+        """Seat metrics at state rows: the response table, or MuJoCo with ``physics="exact"``."""
+        if self.physics == "exact":
+            return exact_at_states(self.truck, states)
+        return self.surrogate(states)
+
     def _metrics_on_hours(self, rows: np.ndarray, pi: np.ndarray) -> dict[str, np.ndarray]:
         """Seat metrics ``(len(rows), H)`` of trucks ``rows`` at truck-level PI ``(.., H)``."""
         assert self.state is not None
         shock = self.state.loss_shock[rows].mean(axis=1)
-        p = np.clip(pi, *PI_SCORED_RANGE)
-        n, h = p.shape
-        states = self.surrogate.clip(
-            self.truck.strut_model.state(p.reshape(-1), np.repeat(shock, h))
-        ).reshape(n, h, -1)
-        if self.physics == "exact":
-            flat = exact_at_states(self.truck, states.reshape(n * h, -1))
-            return {m: v.reshape(n, h) for m, v in flat.items()}
+        n, h = pi.shape
+        states = self._states(pi.reshape(-1), np.repeat(shock, h)).reshape(n, h, -1)
         fixed = states[:, 0, 1:]
-        if not np.array_equal(
-            states[:, :, 1:], np.broadcast_to(fixed[:, None], states[:, :, 1:].shape)
-        ):
-            flat = self.surrogate(states.reshape(n * h, -1))  # trailing axes move within a step
+        if self.physics == "exact" or not (states[:, :, 1:] == fixed[:, None]).all():
+            # Exact runs, or trailing axes that move within a step: point by point.
+            flat = self._metrics_at(states.reshape(n * h, -1))
             return {m: v.reshape(n, h) for m, v in flat.items()}
         values = self.surrogate.on_line(self._lines(rows, fixed), states[:, :, 0])
         return {m: values[:, :, i] for i, m in enumerate(self.surrogate.values)}
@@ -326,24 +331,15 @@ class MaintenanceSim:
     def seat_metrics_now(self, trucks: np.ndarray) -> dict[str, np.ndarray]:
         """Seat metrics of trucks as they stand: their worst strut's PI and their shock damage."""
         assert self.state is not None
-        pi = np.clip(self.state.pi[trucks].min(axis=1), *PI_SCORED_RANGE)
-        shock = self.state.loss_shock[trucks].mean(axis=1)
-        states = self.surrogate.clip(self.truck.strut_model.state(pi, shock))
-        if self.physics == "exact":
-            return exact_at_states(self.truck, states)
-        return self.surrogate(states)
+        pi = self.state.pi[trucks].min(axis=1)
+        return self._metrics_at(self._states(pi, self.state.loss_shock[trucks].mean(axis=1)))
 
     def strut_states(self, pi: np.ndarray, truck: int = 0) -> np.ndarray:
         """Strut-model state rows at truck-level PI values, with one truck's current shock
         damage, moved onto the response table where they lie beyond it."""
         assert self.state is not None
-        p = np.clip(pi, *PI_SCORED_RANGE)
-        shock = float(self.state.loss_shock[truck].mean())
-        return self.surrogate.clip(self.truck.strut_model.state(p, shock))
+        return self._states(pi, float(self.state.loss_shock[truck].mean()))
 
     def seat_metrics(self, pi: np.ndarray, truck: int = 0) -> dict[str, np.ndarray]:
         """Seat metrics at PI values (truck level) with one truck's shock damage."""
-        states = self.strut_states(pi, truck)
-        if self.physics == "exact":
-            return exact_at_states(self.truck, states)
-        return self.surrogate(states)
+        return self._metrics_at(self.strut_states(pi, truck))

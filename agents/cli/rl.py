@@ -62,15 +62,15 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
-ENV_IDS = ("hislo/StrutMaintenance-v0", "hislo/StrutMaintenanceInterval-v0")
-
-
 def _full_env_id(env_id: str) -> str:
     """``hislo.envs:hislo/...`` from a short or full id; an unknown id is an input error."""
-    short = env_id.split(":", 1)[1] if env_id.startswith("hislo.envs:") else env_id
-    if short not in ENV_IDS:
-        raise HisloInputError(f"--env-id {env_id!r} is not one of {', '.join(ENV_IDS)}")
-    return f"hislo.envs:{short}"
+    from hislo.envs.vector import framing_of
+
+    try:
+        framing_of(env_id)
+    except ValueError as e:
+        raise HisloInputError(f"--env-id: {e}") from e
+    return f"hislo.envs:{env_id.split(':', 1)[1] if env_id.startswith('hislo.envs:') else env_id}"
 
 
 def _env_of_runs(
@@ -106,7 +106,7 @@ def _env_of_runs(
                 f"--env-config {env_config} gives {env_kwargs}; leave --env-config out"
             )
         env_id, env_kwargs = run_id, run_kwargs
-    return env_id or f"hislo.envs:{ENV_IDS[0]}", env_kwargs
+    return env_id or "hislo.envs:hislo/StrutMaintenance-v0", env_kwargs
 
 
 def add_evaluate(sub: argparse._SubParsersAction) -> None:

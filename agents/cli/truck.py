@@ -328,6 +328,16 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_truck_options(p: argparse.ArgumentParser) -> None:
+    """``--strut-model`` and ``--config``, read back by :func:`_truck_config`."""
+    p.add_argument(
+        "--strut-model",
+        choices=strut_model_names(),
+        help="strut model (default: the config's, linear)",
+    )
+    p.add_argument("--config", type=Path, help="truck config YAML (default: built-in)")
+
+
 def add_simulate(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "simulate",
@@ -341,12 +351,7 @@ def add_simulate(sub: argparse._SubParsersAction) -> None:
     which.add_argument("--age-years", type=float, metavar="Y", help="truck age, 0 to 7 years")
     which.add_argument("--pi", type=float, metavar="P", help="performance index (default 1)")
     which.add_argument("--struts", type=Path, metavar="FILE", help="struts YAML file")
-    p.add_argument(
-        "--strut-model",
-        choices=strut_model_names(),
-        help="strut model (default: the config's, linear)",
-    )
-    p.add_argument("--config", type=Path, help="truck config YAML (default: built-in)")
+    _add_truck_options(p)
     p.add_argument(
         "--out", type=Path, metavar="DIR", help="write seat.csv, metrics.json and seat.png here"
     )
@@ -409,12 +414,7 @@ def add_life(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--years", type=float, default=7.0, help="truck years (default 7)")
     p.add_argument("--exact", action="store_true", help="run MuJoCo at every hour")
     p.add_argument("--seed", type=int, default=0, help="random seed of the ageing process")
-    p.add_argument(
-        "--strut-model",
-        choices=strut_model_names(),
-        help="strut model (default: the config's, linear)",
-    )
-    p.add_argument("--config", type=Path, help="truck config YAML (default: built-in)")
+    _add_truck_options(p)
     p.add_argument(
         "--out",
         type=Path,

@@ -28,10 +28,21 @@ from hislo.sims.truck.tensor_spline import TensorSpline
 METRICS: tuple[str, ...] = ("rms_vertical", "rms_fore_aft", "aw_z", "aw_x", "vdv_z")
 
 
-def exact_metrics(truck: Truck, variants: Sequence[Any], chunk: int = 256) -> dict[str, np.ndarray]:
-    """The :data:`METRICS` of one exact HISLO event per strut variant, in batches of ``chunk``."""
+def exact_metrics(
+    truck: Truck, variants: Sequence[Any], chunk: int = 256, progress: bool = False
+) -> dict[str, np.ndarray]:
+    """The :data:`METRICS` of one exact HISLO event per strut variant, in batches of ``chunk``.
+
+    :param progress: a progress bar over the batches (shown on a terminal only).
+    """
+    from tqdm import tqdm
+
     parts = []
-    for start in range(0, len(variants), chunk):
+    starts = range(0, len(variants), chunk)
+    bar = tqdm(
+        starts, desc="exact HISLO runs", unit=f"x{chunk}", disable=None if progress else True
+    )
+    for start in bar:
         response = truck.simulate(variants[start : start + chunk])
         parts.append(response.all_metrics(truck.config.load.window_s))
     return {m: np.concatenate([p[m] for p in parts]) for m in METRICS}
