@@ -14,6 +14,8 @@ w_wbv: 0.02                  # reward per (m/s^2 x HISLO event): 1,000 events at
 exposure_metric: rms         # rms (the source's metric) | aw (ISO 2631-1) | hours_above_action
 cost_scale: 1000.0           # dollars per reward unit
 pi_floor: 0.5                # strut failure below this PI (terminates the episode)
+start_age_max_h: 0           # > 0: each episode starts at an age drawn from 0..this (training
+                             # coverage of late life; evaluate with 0)
 costs:
   cost_sm: 1500.0            # nitrogen and oil service of four struts, parts and labour
   cost_cm: 15000.0           # corrective repair (seals, valves, bushings)

@@ -85,6 +85,9 @@ class StrutMaintenanceCore:
     :param exposure_metric: ``"rms"``, ``"aw"`` or ``"hours_above_action"``.
     :param cost_scale: money per reward unit.
     :param pi_floor: strut failure threshold.
+    :param start_age_max_h: each truck starts at an age drawn uniformly from
+        ``0..start_age_max_h`` working hours (aged under the 40-hour schedule first), so that
+        training sees late-life states early; 0: new trucks. Evaluate with 0.
     :param costs: overrides of :class:`~hislo.sims.maintenance.Costs` fields.
     :param ageing: :class:`~hislo.sims.ageing.config.AgeingConfig` or its fields.
     :param truck: :class:`~hislo.sims.truck.config.TruckConfig` or its fields.
@@ -108,6 +111,7 @@ class StrutMaintenanceCore:
         exposure_metric: ExposureMetric = "rms",
         cost_scale: float = 1_000.0,
         pi_floor: float = 0.5,
+        start_age_max_h: int = 0,
         costs: dict[str, float] | None = None,
         ageing: AgeingConfig | dict[str, Any] | None = None,
         truck: TruckConfig | dict[str, Any] | None = None,
@@ -146,6 +150,11 @@ class StrutMaintenanceCore:
                 raise ValueError(f"`{name}` must be a finite number >= 0, got {value}")
         if not cost_scale > 0:
             raise ValueError(f"`cost_scale` must be positive, got {cost_scale}")
+        if int(start_age_max_h) != start_age_max_h or not 0 <= start_age_max_h < horizon_h:
+            raise ValueError(
+                f"`start_age_max_h` must be a whole number of hours in [0, horizon_h), got "
+                f"{start_age_max_h}"
+            )
         if not 0 < pi_floor < 1:
             raise ValueError(f"`pi_floor` must lie in (0, 1), got {pi_floor}")
         if framing == "interval" and not pi_floor < rebuild_pi < 1:
@@ -179,10 +188,14 @@ class StrutMaintenanceCore:
         self.w_wbv = w_wbv
         self.exposure_metric: ExposureMetric = exposure_metric
         self.cost_scale = cost_scale
+        self.start_age_max_h = int(start_age_max_h)
         self.sim = MaintenanceSim(ageing_cfg, truck_cfg, physics, cost_obj, pi_floor, self.n)
         self.n_actions = len(Maintenance) if framing == "shift" else len(self.sm_intervals_h)
         self.n_obs = observation_size(observe_pi)
         self.last_rms_m_s2 = np.zeros(self.n)
+        # Interval framing: every step ends with an SM, so hours since SM would always read 0;
+        # the agent sees the length of the interval just ended (shorter where a CM cut it).
+        self.last_interval_h = np.zeros(self.n, dtype=np.int64)
         self._rngs: list[np.random.Generator] = []
         self._noise = np.zeros((self.n, NOISE_BLOCK))
         self._noise_at = np.full(self.n, NOISE_BLOCK)
@@ -192,14 +205,23 @@ class StrutMaintenanceCore:
         self,
         trucks: Sequence[int] | np.ndarray,
         rngs: Sequence[np.random.Generator],
-        age_h: int | Sequence[int] | np.ndarray = 0,
+        age_h: int | Sequence[int] | np.ndarray | None = None,
     ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """New trucks at ``trucks`` (a truck aged ``age_h`` hours under the 40-hour schedule).
 
         :param rngs: one generator per truck: its noise, and its ageing streams' parent.
+        :param age_h: hours of prior life (None: drawn from each truck's generator up to
+            ``start_age_max_h``, or 0 without it).
         :return: the observations and ``{"pi", "age_h"}`` of the trucks reset.
         """
         index = np.asarray(trucks, dtype=int)
+        if age_h is None:
+            age_h = [
+                int(g.integers(0, self.start_age_max_h, endpoint=True))
+                if self.start_age_max_h
+                else 0
+                for g in rngs
+            ]
         ages = np.broadcast_to(np.asarray(age_h, dtype=np.int64), (len(index),))
         if np.any(ages < 0) or np.any(ages >= self.horizon_h):
             raise ValueError(f"options['age_h'] must lie in [0, {self.horizon_h}), got {age_h}")
@@ -211,6 +233,8 @@ class StrutMaintenanceCore:
             self._rngs[i] = gen
         self._noise_at[index] = NOISE_BLOCK  # fresh noise from the (new) generators
         self.sim.reset(list(rngs), ages, index)
+        assert self.sim.state is not None
+        self.last_interval_h[index] = self.sim.state.hours_since_sm[index]
         # The seat of each truck as it stands, at its worst strut's PI.
         self.last_rms_m_s2[index] = self.sim.seat_metrics_now(index)["rms_vertical"]
         obs = self._observation(index)
@@ -291,6 +315,7 @@ class StrutMaintenanceCore:
             )
             self.sim.maintain(rebuild, out, where=going & (self.pi < self.rebuild_pi))
         sm = np.full(self.n, int(Maintenance.SM))
+        self.last_interval_h = state.hours_since_sm.copy()
         self.sim.maintain(sm, out, where=~out.failed & (self.age_h < self.horizon_h))
 
     def _finish(
@@ -348,8 +373,9 @@ class StrutMaintenanceCore:
         measured = np.maximum(
             0.0, self.last_rms_m_s2[trucks] + self.rms_noise_m_s2 * self._standard_normal(trucks)
         )
+        since_sm = self.last_interval_h if self.framing == "interval" else s.hours_since_sm
         return encode(
-            s.hours_since_sm[trucks],
+            since_sm[trucks],
             s.hours_since_cm[trucks],
             s.hours_since_rebuild[trucks],
             s.pending_shocks[trucks].max(axis=1),

@@ -45,7 +45,11 @@ class ObservationEntry:
 
 OBSERVATION: tuple[ObservationEntry, ...] = (
     ObservationEntry(
-        Obs.HOURS_SINCE_SM, "hours since the last SM (or CM, which includes it)", "h", "/ 200"
+        Obs.HOURS_SINCE_SM,
+        # Every interval-env step ends with an SM: hours since it would always read 0.
+        "hours since the last SM or CM (interval env: the interval just worked)",
+        "h",
+        "/ 200",
     ),
     ObservationEntry(Obs.HOURS_SINCE_CM, "hours since the last CM", "h", "/ 5,000"),
     ObservationEntry(Obs.HOURS_SINCE_REBUILD, "hours since the last rebuild", "h", "/ horizon"),

@@ -64,8 +64,8 @@ class _StrutEnvBase(gym.Env[np.ndarray, np.int64]):
         unknown = set(options) - {"age_h"}
         if unknown:
             raise ValueError(f"unknown reset option(s) {sorted(unknown)}; known: age_h")
-        age_h = int(options.get("age_h", 0))
-        obs, info = self.core.reset([0], [self.np_random], age_h)
+        age_h = options.get("age_h")
+        obs, info = self.core.reset([0], [self.np_random], None if age_h is None else int(age_h))
         self._history = [(self._age(), self._pi(), float(self.core.last_rms_m_s2[0]), 0)]
         return obs[0], {"pi": float(info["pi"][0]), "age_h": int(info["age_h"][0])}
 
@@ -131,7 +131,7 @@ class StrutMaintenanceEnv(_StrutEnvBase):
 
     | index | observation | unit | scale |
     |---|---|---|---|
-    | 0 | hours since the last SM (or CM, which includes it) | h | / 200 |
+    | 0 | hours since the last SM or CM (interval env: the interval just worked) | h | / 200 |
     | 1 | hours since the last CM | h | / 5,000 |
     | 2 | hours since the last rebuild | h | / horizon |
     | 3 | pending (unrepaired) shocks on the worst strut | count | / max_pending_shocks |

@@ -77,12 +77,12 @@ class _Trucks:
         if unknown:
             raise ValueError(f"unknown reset option(s) {sorted(unknown)}; known: age_h")
         rngs = self.generators(seed)
-        return self.core.reset(np.arange(self.core.n), rngs, options.get("age_h", 0))
+        return self.core.reset(np.arange(self.core.n), rngs, options.get("age_h"))
 
     def reset_done(self, done: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """Reset the ended trucks with their own generators (as a single env's ``reset()``)."""
         index = np.flatnonzero(done)
-        return self.core.reset(index, [self.rngs[i] for i in index], 0)
+        return self.core.reset(index, [self.rngs[i] for i in index])
 
 
 class StrutMaintenanceVectorEnv(VectorEnv):

@@ -145,6 +145,54 @@ def as_action(action: int | np.integer) -> Maintenance:
     return Maintenance(int(as_actions(np.asarray(action), 1)[0]))
 
 
+def pre_age(
+    process: AgeingProcess,
+    state: AgeingState,
+    age_h: np.ndarray,
+    schedule: FixedSchedule | None = None,
+) -> None:
+    """Age each truck ``age_h[i]`` working hours under a fixed schedule (in place).
+
+    The same as one :meth:`~AgeingProcess.advance_hour` and one look at the schedule per hour,
+    but in jumps to the next hour at which the schedule can act (an SM falling due, or the CM
+    of a shock that has arrived or may arrive), so a truck starting late in life costs a few
+    hundred vectorised steps, not tens of thousands of hourly ones.
+
+    :param process: a per-truck process over the trucks of ``state``.
+    :param age_h: hours to age each truck, ``(n,)``.
+    :param schedule: the schedule (default: SM every 40 h, CM 12 h after a shock, no rebuild).
+    """
+    rule = schedule or FixedSchedule()
+    if rule.rebuild_pi is not None or rule.rebuild_interval_h is not None:
+        raise ValueError("pre_age follows SM and CM rules only; rebuild rules act on any hour")
+    target = state.age_h + np.asarray(age_h, dtype=np.int64)
+    big = np.iinfo(np.int64).max // 4
+    while True:
+        left = target - state.age_h
+        if not (left > 0).any():
+            return
+        # Hours until the schedule could act: never jump past one of them.
+        to_sm = rule.sm_interval_h - state.hours_since_sm if rule.sm_interval_h else big
+        if rule.cm_delay_h is None:
+            to_cm = np.full_like(left, big)
+        else:
+            pending = state.oldest_pending_shock_h
+            arrival = np.ceil(np.minimum(state.next_shock_h.min(axis=1), 1e15)) - state.age_h
+            # A shock arriving within an hour counts from that hour's end (the -1 keeps a
+            # boundary case on the safe side: one more jump, never a late CM).
+            to_cm = np.where(
+                pending >= 0,
+                rule.cm_delay_h - pending,
+                arrival.astype(np.int64) + rule.cm_delay_h - 1,
+            )
+        hours = np.minimum(np.minimum(to_sm, to_cm), left)
+        hours = np.where(left > 0, np.maximum(hours, 1), 0)
+        process.advance(state, hours)
+        acting = rule(state)
+        acting[left <= 0] = Maintenance.OPERATE
+        process.apply(state, acting)
+
+
 class MaintenanceSim:
     """Ageing process + seat metrics per working hour + costs, for ``n_trucks`` trucks at once.
 
@@ -215,21 +263,15 @@ class MaintenanceSim:
         if len(gens) != len(index):
             raise ValueError(f"one generator per truck reset: {len(index)}, got {len(gens)}")
         ages = np.broadcast_to(np.asarray(age_h, dtype=np.int64), (len(index),))
-        baseline = FixedSchedule()
-        fresh = []
-        for gen, age in zip(gens, ages, strict=True):
-            one = AgeingProcess(self.ageing, [gen])
-            state = one.new_state(1)
-            for _ in range(int(age)):
-                one.advance_hour(state)
-                one.apply(state, baseline(state))
-            fresh.append((one, state))
+        fresh = AgeingProcess(self.ageing, gens)
+        fresh_state = fresh.new_state(len(gens))
+        pre_age(fresh, fresh_state, ages)
         if self.process is None or self.state is None:
             self.process = AgeingProcess.per_truck(self.ageing, self.n_trucks)
-            self.state = fresh[0][1].select(np.zeros(self.n_trucks, dtype=int))
-        for i, (one, state) in zip(index, fresh, strict=True):
-            self.process.adopt_truck(int(i), one, 0)
-            self.state.set_truck(int(i), state, 0)
+            self.state = fresh_state.select(np.zeros(self.n_trucks, dtype=int))
+        for j, i in enumerate(index):
+            self.process.adopt_truck(int(i), fresh, j)
+            self.state.set_truck(int(i), fresh_state, j)
         if self._line_key is not None:
             self._line_key[index] = np.nan  # recompute these trucks' lines
 

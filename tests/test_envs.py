@@ -224,3 +224,59 @@ def test_docstring_observation_table_is_the_public_layout() -> None:
     doc = StrutMaintenanceEnv.__doc__ or ""
     for row in markdown_table().splitlines():
         assert row in doc, row
+
+
+def test_pre_age_in_jumps_equals_the_hourly_schedule() -> None:
+    """Pre-ageing jumps to the next hour the schedule can act; the hourly loop is the reference:
+    every counter equal, every loss equal to rounding."""
+    from hislo.sims.ageing.config import AgeingConfig
+    from hislo.sims.ageing.process import AgeingProcess, FixedSchedule
+    from hislo.sims.maintenance import pre_age
+
+    cfg = AgeingConfig()
+    ages = np.array([0, 1, 39, 40, 700, 2_500])
+    hourly = AgeingProcess(cfg, [np.random.default_rng(s) for s in range(len(ages))])
+    ref = hourly.new_state(len(ages))
+    rule = FixedSchedule()
+    for hour in range(int(ages.max())):
+        acting = ages > hour
+        hourly.advance(ref, acting.astype(np.int64))
+        actions = rule(ref)
+        actions[~acting] = 0
+        hourly.apply(ref, actions)
+    jumps = AgeingProcess(cfg, [np.random.default_rng(s) for s in range(len(ages))])
+    state = jumps.new_state(len(ages))
+    pre_age(jumps, state, ages)
+    assert state.n_cm.sum() > 0 and state.n_sm.sum() > 0  # both rules acted
+    for name, ref_value in vars(ref).items():
+        value = getattr(state, name)
+        if isinstance(ref_value, np.ndarray) and ref_value.dtype.kind == "f":
+            np.testing.assert_allclose(value, ref_value, rtol=1e-12, atol=1e-15, err_msg=name)
+        elif isinstance(ref_value, np.ndarray):
+            np.testing.assert_array_equal(value, ref_value, err_msg=name)
+
+
+def test_random_start_ages_lie_in_range_and_vary() -> None:
+    env = gym.make("hislo.envs:hislo/StrutMaintenance-v0", start_age_max_h=5_000)
+    ages = [env.reset(seed=s)[1]["age_h"] for s in range(12)]
+    assert all(0 <= a <= 5_000 for a in ages) and len(set(ages)) > 6
+    assert env.reset(seed=0, options={"age_h": 77})[1]["age_h"] == 77  # the option wins
+    with pytest.raises(ValueError, match="start_age_max_h"):
+        gym.make("hislo.envs:hislo/StrutMaintenance-v0", start_age_max_h=-1)
+
+
+def test_interval_env_observes_the_interval_it_worked() -> None:
+    """Every interval step ends with an SM, so hours since SM would always be 0: the entry holds
+    the hours of the interval just worked (the chosen one, or less where a CM cut it short)."""
+    from hislo.envs.observation import SM_SCALE_H, Obs
+
+    env = gym.make("hislo.envs:hislo/StrutMaintenanceInterval-v0")
+    env.reset(seed=3)
+    intervals = env.unwrapped.sm_intervals_h
+    seen = []
+    for step in range(40):
+        a = step % len(intervals)
+        obs, *_ = env.step(a)
+        seen.append(round(float(obs[Obs.HOURS_SINCE_SM]) * SM_SCALE_H))
+        assert 0 < seen[-1] <= intervals[a]
+    assert len(set(seen)) >= len(intervals)

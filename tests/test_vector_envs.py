@@ -60,9 +60,10 @@ def test_sb3_vec_env_equals_dummy_vec_env_bit_for_bit(env_id) -> None:
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     n, seed = 3, 5
-    batched = make_sb3_vec_env(env_id, n, seed=seed, **SHORT)
+    kwargs = SHORT | {"start_age_max_h": 400}  # random start ages at every auto-reset as well
+    batched = make_sb3_vec_env(env_id, n, seed=seed, **kwargs)
     assert isinstance(batched, StrutMaintenanceSB3VecEnv)
-    dummy = DummyVecEnv([lambda: gym.make(f"hislo.envs:{env_id}", **SHORT) for _ in range(n)])
+    dummy = DummyVecEnv([lambda: gym.make(f"hislo.envs:{env_id}", **kwargs) for _ in range(n)])
     dummy.seed(seed)
     np.testing.assert_array_equal(batched.reset(), dummy.reset())
     rng = np.random.default_rng(1)
