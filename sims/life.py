@@ -95,16 +95,60 @@ def strut_life(
     """
     gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
     frame = age_one_truck(hours, policy or FixedSchedule(), gen, ageing)
-    pi = frame["pi"].to_numpy()
-    # The one link from ageing to struts, the truck's strut model's.
-    states = truck.strut_model.state(pi, frame["loss_shock"].to_numpy())
-    for name, column in truck.strut_model.columns(states).items():
-        frame[name] = column
+    return _score([frame], truck, exact, surrogate, progress)[0]
+
+
+def fleet_life(
+    truck: Truck,
+    hours: int,
+    n_trucks: int,
+    policy: Policy | None = None,
+    seed: int = 0,
+    ageing: AgeingConfig | None = None,
+    exact: bool = False,
+    surrogate: SeatSurrogate | None = None,
+    progress: bool = False,
+) -> list[StrutLife]:
+    """:func:`strut_life` of ``n_trucks`` trucks, truck ``i`` seeded ``seed + i`` (truck 0 is
+    the one-truck life of ``seed``); the exact events of all trucks go to the engine in force
+    as one list (:func:`~hislo.sims.truck.engine.use_engine`), so a cluster works on every
+    truck at once.
+
+    :param n_trucks: trucks, at least 1.
+    :param seed: seed of truck 0.
+    """
+    if n_trucks < 1:
+        raise ValueError(f"`n_trucks` must be at least 1, got {n_trucks}")
+    frames = [
+        age_one_truck(hours, policy or FixedSchedule(), np.random.default_rng(seed + i), ageing)
+        for i in range(n_trucks)
+    ]
+    return _score(frames, truck, exact, surrogate, progress)
+
+
+def _score(
+    frames: list[pd.DataFrame],
+    truck: Truck,
+    exact: bool,
+    surrogate: SeatSurrogate | None,
+    progress: bool,
+) -> list[StrutLife]:
+    """Strut columns and seat metrics of every hour of every truck's aged frame."""
+    states = [
+        truck.strut_model.state(f["pi"].to_numpy(), f["loss_shock"].to_numpy()) for f in frames
+    ]
+    every = np.concatenate(states)
     if exact:
-        metrics = exact_metrics(truck, state_variants(truck, states), 512, progress)
+        metrics = exact_metrics(truck, state_variants(truck, every), 512, progress)
     else:
-        table = surrogate or SeatSurrogate.build(truck)
-        metrics = table(states)
-    for m in METRICS:
-        frame[m] = metrics[m]
-    return StrutLife(table=frame, exact=exact)
+        metrics = (surrogate or SeatSurrogate.build(truck))(every)
+    lives, start = [], 0
+    for frame, state in zip(frames, states, strict=True):
+        # The one link from ageing to struts, the truck's strut model's.
+        for name, column in truck.strut_model.columns(state).items():
+            frame[name] = column
+        for m in METRICS:
+            frame[m] = metrics[m][start : start + len(frame)]
+        start += len(frame)
+        lives.append(StrutLife(table=frame, exact=exact))
+    return lives

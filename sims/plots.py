@@ -119,9 +119,14 @@ def seat_figure(response: Any, report: dict[str, Any]) -> Any:
 def life_figure(table: Any, summary: dict[str, Any]) -> Any:
     """PI and seat RMS against working hours over a strut life (cf. the source's Figure 7.7)."""
     fig, ax = _figure(2, height=3.0)
-    ax[0, 0].plot(table["t_h"], table["pi"], lw=0.6, color="C0")
+    # A fleet (a `truck` column) is drawn truck by truck, thinner and paler.
+    trucks = [t for _, t in table.groupby("truck")] if "truck" in table else [table]
+    lw, alpha = (0.6, 1.0) if len(trucks) == 1 else (0.4, 0.5)
+    for i, one in enumerate(trucks):
+        ax[0, 0].plot(one["t_h"], one["pi"], lw=lw, alpha=alpha, color="C0")
+        label = "this model" if len(trucks) == 1 else ("this model, each truck" if i == 0 else None)
+        ax[1, 0].plot(one["t_h"], one["rms_vertical"], lw=lw, alpha=alpha, color="C3", label=label)
     ax[0, 0].set_ylabel("PI")
-    ax[1, 0].plot(table["t_h"], table["rms_vertical"], lw=0.6, color="C3", label="this model")
     ax[1, 0].plot(
         [0, 35_000],
         [3.29, 4.2575],

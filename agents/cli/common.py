@@ -61,3 +61,45 @@ class DefaultsHelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
         if action.default is None or action.default is False or "default" in text.lower():
             return text
         return super()._get_help_string(action)
+
+
+def add_engine_options(p: argparse.ArgumentParser) -> None:
+    """``--engine``, ``--address`` and ``--num-cpus`` for exact physics, read back by
+    :func:`engine_from_args`."""
+    p.add_argument(
+        "--engine",
+        choices=("serial", "ray"),
+        default="serial",
+        help="where the exact HISLO events run: serial (this process) or ray (Ray tasks, "
+        "needs the scale extra); the numbers are the same, bit for bit",
+    )
+    p.add_argument(
+        "--address",
+        metavar="ADDR",
+        help="Ray cluster to join with --engine ray: auto (started with ray start) or "
+        "ray://HOST:10001 (default: a local Ray)",
+    )
+    p.add_argument(
+        "--num-cpus",
+        type=positive_int,
+        metavar="N",
+        help="CPUs of the local Ray with --engine ray (default: all of this machine's)",
+    )
+
+
+def engine_from_args(args: argparse.Namespace) -> Any:
+    """The exact-physics engine the options ask for; bad combinations are input errors."""
+    from hislo.sims.errors import HisloInputError
+    from hislo.sims.truck.engine import make_engine
+
+    if args.address is not None and args.num_cpus is not None:
+        raise HisloInputError("--num-cpus sizes a local Ray; a cluster (--address) has its own")
+    if args.engine == "ray":
+        import importlib.util
+
+        if importlib.util.find_spec("ray") is None:
+            raise HisloInputError("--engine ray needs Ray: pip install -e '.[scale]'")
+    try:
+        return make_engine(args.engine, args.address, args.num_cpus)
+    except ValueError as e:
+        raise HisloInputError(str(e)) from e

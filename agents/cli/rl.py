@@ -6,16 +6,19 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from hislo.agents.cli.common import positive_int, print_json, shown_out
+from hislo.agents.cli.common import (
+    add_engine_options,
+    engine_from_args,
+    positive_int,
+    print_json,
+    shown_out,
+)
 from hislo.sims.errors import HisloInputError
 
 
 # -- evaluate ------------------------------------------------------------------------------------
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     import yaml
-
-    from hislo.agents.evaluate import evaluate, figures, load_policy, markdown_table
-    from hislo.sims.io import save_figure, write_json, write_text
 
     env_kwargs: dict[str, Any] = {}
     if args.env_config is not None:
@@ -33,6 +36,25 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     env_id, env_kwargs = _env_of_runs(
         specs, _full_env_id(args.env_id) if args.env_id else None, env_kwargs, args.env_config
     )
+    if args.physics is not None:
+        env_kwargs = {**env_kwargs, "physics": args.physics}
+    if args.engine != "serial" and env_kwargs.get("physics", "surrogate") != "exact":
+        raise HisloInputError(
+            f"--engine {args.engine} runs exact physics: add --physics exact (or physics: "
+            "exact in --env-config)"
+        )
+    from hislo.sims.truck.engine import use_engine
+
+    with use_engine(engine_from_args(args)):
+        return _evaluate_policies(args, specs, env_id, env_kwargs)
+
+
+def _evaluate_policies(
+    args: argparse.Namespace, specs: list[str], env_id: str, env_kwargs: dict[str, Any]
+) -> int:
+    from hislo.agents.evaluate import evaluate, figures, load_policy, markdown_table
+    from hislo.sims.io import save_figure, write_json, write_text
+
     policies = {}
     for spec in specs:
         try:
@@ -155,6 +177,14 @@ def add_evaluate(sub: argparse._SubParsersAction) -> None:
         "(the hislo.envs: prefix is optional); default: a trained run's own, else "
         "hislo/StrutMaintenance-v0",
     )
+    p.add_argument(
+        "--physics",
+        choices=("surrogate", "exact"),
+        help="seat metrics from the response table or MuJoCo every working hour (overrides "
+        "the env kwargs' physics; default: theirs, surrogate); tuned-fixed's search then runs "
+        "exact too",
+    )
+    add_engine_options(p)
     p.add_argument(
         "--out", type=Path, required=True, metavar="DIR", help="report folder (written whole)"
     )

@@ -8,7 +8,14 @@ from typing import Any
 
 import numpy as np
 
-from hislo.agents.cli.common import positive_float, print_json, shown_out
+from hislo.agents.cli.common import (
+    add_engine_options,
+    engine_from_args,
+    positive_float,
+    positive_int,
+    print_json,
+    shown_out,
+)
 from hislo.sims.errors import HisloInputError
 from hislo.sims.struts import strut_model_names
 
@@ -361,41 +368,64 @@ def add_simulate(sub: argparse._SubParsersAction) -> None:
 
 def _cmd_life(args: argparse.Namespace) -> int:
     from hislo.sims.ageing.process import BASELINE_POLICY, HOURS_PER_YEAR, STRUT_LIFE_H
-    from hislo.sims.io import save_figure, write_json
-    from hislo.sims.life import strut_life
+    from hislo.sims.io import atomic_write, save_figure, write_json
+    from hislo.sims.life import fleet_life
     from hislo.sims.plots import life_figure
+    from hislo.sims.truck.engine import use_engine
     from hislo.sims.truck.model import Truck
 
     if args.policy != "fixed-sm-40":
         raise HisloInputError(f"--policy {args.policy!r}: only fixed-sm-40 is available here")
     if not 0 < args.years <= STRUT_LIFE_H / HOURS_PER_YEAR:
         raise HisloInputError(f"--years {args.years:g}: give more than 0 and at most 7")
+    if args.engine != "serial" and not args.exact:
+        raise HisloInputError(f"--engine {args.engine} runs exact physics: add --exact")
+    engine = engine_from_args(args)
     config = _truck_config(args)
     hours = round(args.years * HOURS_PER_YEAR)
     truck = Truck(config)
-    life = strut_life(truck, hours, BASELINE_POLICY, rng=args.seed, exact=args.exact, progress=True)
-    summary = {
+    with use_engine(engine):
+        lives = fleet_life(
+            truck, hours, args.trucks, BASELINE_POLICY, args.seed, exact=args.exact, progress=True
+        )
+    head = {
         "policy": args.policy,
         "years": args.years,
         "seed": args.seed,
         "strut_model": config.strut_model,
-        **life.summary(),
-        "seat_trend": truck.strut_model.seat_trend,
     }
-    out = Path(args.out)
-    fig = life_figure(life.table, summary)
-    from hislo.sims.io import atomic_write
+    if args.exact:
+        head["engine"] = args.engine
+    trend = {"seat_trend": truck.strut_model.seat_trend}
+    summaries = [{**head, **life.summary(), **trend} for life in lives]
+    if args.trucks == 1:
+        summary, table = summaries[0], lives[0].table
+    else:
+        import pandas as pd
 
-    atomic_write(
-        out / "life.csv", lambda tmp: life.table.to_csv(tmp, index=False, float_format="%.8g")
-    )
+        summary = {**head, "trucks": args.trucks, "exact": args.exact}
+        for key in ("rms_vertical_start", "rms_vertical_end", "rms_vertical_change", "pi_end"):
+            summary[f"fleet_mean_{key}"] = float(np.mean([s[key] for s in summaries]))
+        summary["per_truck"] = [
+            {"truck": i, "seed": args.seed + i, **life.summary()} for i, life in enumerate(lives)
+        ]
+        summary |= trend
+        table = pd.concat(
+            [life.table.assign(truck=i) for i, life in enumerate(lives)], ignore_index=True
+        )
+        table = table[["truck", *[c for c in table.columns if c != "truck"]]]
+    out = Path(args.out)
+    fig = life_figure(table, summary)
+    atomic_write(out / "life.csv", lambda tmp: table.to_csv(tmp, index=False, float_format="%.8g"))
     write_json(out / "life.json", summary)
     save_figure(out / "life.png", fig)
+    first = summaries[0]
+    who = "" if args.trucks == 1 else f"{args.trucks} trucks (truck 0 shown), "
     print(
-        f"life: {hours} h, {config.strut_model} struts, "
-        f"{'exact' if args.exact else 'surrogate'}: seat RMS {summary['rms_vertical_start']:.3f}"
-        f" -> {summary['rms_vertical_end']:.3f} m/s^2 ({summary['rms_vertical_change']:+.1%}),"
-        f" PI {summary['pi_start']:.3f} -> {summary['pi_end']:.3f}"
+        f"life: {hours} h, {who}{config.strut_model} struts, "
+        f"{'exact' if args.exact else 'surrogate'}: seat RMS {first['rms_vertical_start']:.3f}"
+        f" -> {first['rms_vertical_end']:.3f} m/s^2 ({first['rms_vertical_change']:+.1%}),"
+        f" PI {first['pi_start']:.3f} -> {first['pi_end']:.3f}"
     )
     print(f"why: {truck.strut_model.seat_trend}")
     print(f"wrote {shown_out(args) / 'life.csv'}, life.json, life.png")
@@ -414,6 +444,14 @@ def add_life(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--years", type=float, default=7.0, help="truck years (default 7)")
     p.add_argument("--exact", action="store_true", help="run MuJoCo at every hour")
     p.add_argument("--seed", type=int, default=0, help="random seed of the ageing process")
+    p.add_argument(
+        "--trucks",
+        type=positive_int,
+        default=1,
+        metavar="N",
+        help="trucks, truck i seeded SEED + i; life.csv gains a truck column when N > 1",
+    )
+    add_engine_options(p)
     _add_truck_options(p)
     p.add_argument(
         "--out",

@@ -31,21 +31,20 @@ METRICS: tuple[str, ...] = ("rms_vertical", "rms_fore_aft", "aw_z", "aw_x", "vdv
 def exact_metrics(
     truck: Truck, variants: Sequence[Any], chunk: int = 256, progress: bool = False
 ) -> dict[str, np.ndarray]:
-    """The :data:`METRICS` of one exact HISLO event per strut variant, in batches of ``chunk``.
+    """The :data:`METRICS` of one exact HISLO event per strut variant, in batches of ``chunk``,
+    on the engine in force (:func:`~hislo.sims.truck.engine.use_engine`; serial by default).
 
     :param progress: a progress bar over the batches (shown on a terminal only).
     """
     from tqdm import tqdm
 
-    parts = []
-    starts = range(0, len(variants), chunk)
-    bar = tqdm(
-        starts, desc="exact HISLO runs", unit=f"x{chunk}", disable=None if progress else True
-    )
-    for start in bar:
-        response = truck.simulate(variants[start : start + chunk])
-        parts.append(response.all_metrics(truck.config.load.window_s))
-    return {m: np.concatenate([p[m] for p in parts]) for m in METRICS}
+    from hislo.sims.truck.engine import current_engine
+
+    engine = current_engine()
+    with tqdm(
+        desc=f"exact HISLO runs ({engine.name})", unit="chunk", disable=None if progress else True
+    ) as bar:
+        return engine.run(truck, variants, chunk, METRICS, bar)
 
 
 def state_variants(truck: Truck, states: np.ndarray) -> list[Any]:
