@@ -26,6 +26,7 @@ def test_project_does_not_import_ray() -> None:
     code = (
         "import sys\n"
         "import hislo.agents, hislo.agents.cli, hislo.sims, hislo.envs, hislo.sims.truck.engine\n"
+        "import hislo.agents.sweep, hislo.agents.cli.sweep\n"
         "print(sorted(m for m in sys.modules if m == 'ray' or m.startswith('ray.')))\n"
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

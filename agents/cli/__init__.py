@@ -3,7 +3,8 @@
 - :mod:`.ageing`: ``fit-ageing``, ``fleet``;
 - :mod:`.truck`: ``wbv``, ``simulate``, ``life``;
 - :mod:`.rl`: ``evaluate``;
-- :mod:`.loop`: ``loop``.
+- :mod:`.loop`: ``loop``;
+- :mod:`.sweep`: ``sweep`` (Ray Tune; its folder is not staged, so ``--resume`` finds it).
 
 Subcommands import what they need when they run, so ``hislo wbv`` or ``hislo fit-ageing`` work
 without torch, gymnasium or MuJoCo installed. Bad input (a file, a value, an argument) ends with
@@ -16,7 +17,7 @@ import argparse
 import sys
 from collections.abc import Callable, Sequence
 
-from hislo.agents.cli import ageing, loop, optimum, rl, truck
+from hislo.agents.cli import ageing, loop, optimum, rl, sweep, truck
 from hislo.agents.cli.common import DefaultsHelpFormatter, Handler
 from hislo.sims.errors import HisloInputError
 
@@ -30,6 +31,7 @@ _SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
     rl.add_evaluate,
     loop.add_loop,
     optimum.add_optimum,
+    sweep.add_sweep,
 )
 
 
@@ -72,7 +74,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         handler: Handler = args.handler
         _check_out(args)
-        if getattr(args, "out", None) is None:
+        if getattr(args, "out", None) is None or not getattr(args, "staged_out", True):
             return handler(args)
         from hislo.sims.io import staged_folder
 
