@@ -13,8 +13,11 @@ from hislo.sims.loop.series import Series, run_series_loop
 from tests.conftest import SHARED, TABLE_5_1
 from tests.test_cli import run
 
-N = 6000
-FIT, TEST = slice(0, 4500), slice(4500, N)
+N = 4000
+FIT, TEST = slice(0, 3000), slice(3000, N)
+SEEDS = range(3)
+"""Each synthetic series case runs on these seeds (not chosen to pass): the test asserts the
+rate over them; ``benchmarks/bench_loop_rates.py`` measures it over 20 or more."""
 SILVERBOX = SHARED / "measured" / "silverbox" / "SNLS80mV.csv"
 
 
@@ -46,44 +49,100 @@ def loop(u, y, covariates=None):  # type: ignore[no-untyped-def]
         return run_series_loop(Series(u, y, covariates or {}, 100.0), FIT, TEST).report
 
 
+def _rate(case, seeds=SEEDS) -> list[dict]:  # type: ignore[no-untyped-def]
+    return [loop(*case(np.random.default_rng(seed))) for seed in seeds]
+
+
+def cubic_case(rng):  # type: ignore[no-untyped-def]
+    return (*oscillator(rng, k3=2.0), None)
+
+
+def temperature_case(rng):  # type: ignore[no-untyped-def]
+    temp = 20 + 10 * np.sin(np.arange(N) / 500.0 + rng.uniform(0, 6.3))
+    return (*oscillator(rng, modulation=-0.01 * (temp - 20)), {"temp_c": temp})
+
+
+def unnamed_case(rng):  # type: ignore[no-untyped-def]
+    zeta = np.sin(np.arange(N) / 300.0 + rng.uniform(0, 6.3))
+    return (*oscillator(rng, modulation=0.1 * zeta), {"zeta": zeta})
+
+
+def null_case(rng):  # type: ignore[no-untyped-def]
+    return (*oscillator(rng), None)
+
+
+def noise_case(rng):  # type: ignore[no-untyped-def]
+    return rng.normal(size=N), rng.normal(size=N), None
+
+
 def test_finds_an_undeclared_cubic_spring() -> None:
-    u, y = oscillator(np.random.default_rng(1), k3=2.0)
-    report = loop(u, y)
-    assert report["effects_added"][0]["name"] == "cubic_stiffness"
-    assert report["after"]["nrmse"] <= 0.5 * report["before"]["nrmse"]
+    for report in _rate(cubic_case):
+        assert report["effects_added"][0]["name"] == "cubic_stiffness"
+        assert report["after"]["nrmse"] <= 0.5 * report["before"]["nrmse"]
+        assert report["after"]["convergence"]["converged"]
 
 
 def test_finds_temperature_dependent_stiffness() -> None:
-    rng = np.random.default_rng(2)
-    temp = 20 + 10 * np.sin(np.arange(N) / 500.0)
-    u, y = oscillator(rng, modulation=-0.01 * (temp - 20))
-    report = loop(u, y, {"temp_c": temp})
-    assert report["effects_added"][0]["name"] == "temperature_stiffness[temp_c]"
-    assert report["after"]["nrmse"] <= 0.5 * report["before"]["nrmse"]
+    for report in _rate(temperature_case):
+        assert report["effects_added"][0]["name"] == "temperature_stiffness[temp_c]"
+        assert report["after"]["nrmse"] <= 0.5 * report["before"]["nrmse"]
 
 
 def test_an_unnamed_covariate_is_found_by_the_generic_search() -> None:
-    rng = np.random.default_rng(3)
-    zeta = np.sin(np.arange(N) / 300.0)
-    u, y = oscillator(rng, modulation=0.1 * zeta)
-    report = loop(u, y, {"zeta": zeta})
-    names = [e["name"] for e in report["effects_added"]]
-    assert names and names[0].startswith("generic") and "zeta" in names[0]
-    assert report["after"]["nrmse"] <= 0.5 * report["before"]["nrmse"]
+    for report in _rate(unnamed_case):
+        names = [e["name"] for e in report["effects_added"]]
+        assert names and names[0].startswith("generic") and "zeta" in names[0]
+        assert report["after"]["nrmse"] <= 0.5 * report["before"]["nrmse"]
 
 
-def test_no_missing_effect_adds_nothing() -> None:
-    u, y = oscillator(np.random.default_rng(4))
-    report = loop(u, y)
-    assert report["effects_added"] == []
-    assert report["after"] == report["before"]
+@pytest.mark.parametrize("case", [null_case, noise_case])
+def test_no_missing_effect_adds_nothing(case) -> None:
+    for report in _rate(case):
+        assert report["effects_added"] == []
+        assert report["after"] == report["before"]
+        assert report["before"]["convergence"]["converged"]
 
 
-def test_pure_noise_adds_nothing() -> None:
-    rng = np.random.default_rng(5)
-    report = loop(rng.normal(size=N), rng.normal(size=N))
-    assert report["effects_added"] == []
-    assert report["before"]["nrmse"] > 0.9
+def test_a_diverging_model_is_reported_unstable_not_infinite() -> None:
+    from hislo.sims.loop.series import FittedModel, SeriesFitter, Structure, errors
+
+    u, y = oscillator(np.random.default_rng(0))
+    series = Series(u, y, {}, 100.0)
+    # a1 = 2.5: the difference equation's pole lies outside the unit circle
+    unstable = FittedModel(Structure("forward", 2), np.array([2.5, -0.5, 0, 0.05, 0.02, 0]))
+    err = errors(SeriesFitter(series, "forward"), unstable, TEST, (slice(0, 100),))
+    assert err["stable"] is False and err["nrmse"] is None
+    assert err["windows"][0]["nrmse"] is None
+    json.dumps(err, allow_nan=False)
+
+
+def test_a_blank_in_an_unused_column_does_not_stop_the_loop(tmp_path) -> None:
+    u, y = oscillator(np.random.default_rng(0))
+    notes = np.array(["" if i % 7 else "ok" for i in range(N)], dtype=object)
+    path = _csv(tmp_path, pd.DataFrame({"u": u, "y": y, "operator_note": notes}))
+    out = tmp_path / "out"
+    res = run(
+        "loop",
+        path,
+        "--kind",
+        "series",
+        "--input",
+        "u",
+        "--output",
+        "y",
+        "--fs",
+        "100",
+        "--remove-mean",
+        "--window",
+        "0:500",
+        "--out",
+        str(out),
+        "--json",
+    )
+    report = json.loads(res.stdout)
+    assert any("operator_note left out" in n for n in report["notes"])
+    assert report["before"]["windows"][0]["window"] == "0:500"
+    assert (out / "report.json").exists()
 
 
 @pytest.mark.slow
@@ -111,6 +170,8 @@ def test_silverbox_hardening_spring(tmp_path) -> None:
             "--test-slice",
             "0:40575",
             "--remove-mean",
+            "--window",
+            "100:32100",
             "--out",
             str(out),
             "--json",
@@ -118,7 +179,10 @@ def test_silverbox_hardening_spring(tmp_path) -> None:
     )
     assert report["effects_added"][0]["name"] == "cubic_stiffness"
     assert report["before"]["nrmse"] > 0.15
-    assert report["after"]["nrmse"] < 0.05
+    # the goals of issue #14: the whole arrow, and the window without extrapolation
+    assert report["after"]["nrmse"] <= 0.015
+    assert report["after"]["windows"][0]["nrmse"] <= 0.010
+    assert report["after"]["convergence"]["converged"]
     assert (out / "report.md").exists() and (out / "residual.png").exists()
 
 

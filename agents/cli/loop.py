@@ -73,19 +73,44 @@ def _cmd_loop(args: argparse.Namespace) -> int:
 
 
 def _loop_series(args: argparse.Namespace) -> LoopResult:
-    from hislo.sims.loop.data import parse_slice, read_series, series_parts
+    from hislo.sims.loop.data import centred, joined, parse_slice, read_series, series_parts
     from hislo.sims.loop.series import run_series_loop
 
     if args.input is None or args.output is None:
         raise HisloInputError("--kind series needs --input COL and --output COL")
-    series = read_series(args.data, args.input, args.output, args.fs, args.remove_mean)
+    series, notes = read_series(args.data, args.input, args.output, args.fs)
     n = len(series.y)
-    fit, test = series_parts(
-        n,
-        parse_slice(args.fit_slice, n, "fit-slice"),
-        parse_slice(args.test_slice, n, "test-slice"),
-    )
-    return _run_loop(run_series_loop, series, fit, test, quiet=args.json)
+    if args.test_data is not None:
+        if args.test_slice is not None:
+            raise HisloInputError(
+                "give --test-slice or --test-data, not both (--test-data: the whole file is "
+                "the test part)"
+            )
+        test_series, test_notes = read_series(args.test_data, args.input, args.output, args.fs)
+        fit = parse_slice(args.fit_slice, n, "fit-slice") or slice(0, n)
+        series, join_notes = joined(series, test_series)
+        test = slice(n, len(series.y))
+        notes += [f"{args.test_data}: {x}" for x in test_notes] + join_notes
+    else:
+        fit, test = series_parts(
+            n,
+            parse_slice(args.fit_slice, n, "fit-slice"),
+            parse_slice(args.test_slice, n, "test-slice"),
+        )
+    windows = tuple(_window(text, test.stop - test.start) for text in (args.window or []))
+    if args.remove_mean:
+        series = centred(series, fit)  # the fit part's means: no statistic of the test part
+    result = _run_loop(run_series_loop, series, fit, test, args.model, windows, quiet=args.json)
+    result.report["notes"] = [*result.report.get("notes", []), *notes]
+    return result
+
+
+def _window(text: str, n_test: int) -> slice:
+    from hislo.sims.loop.data import parse_slice
+
+    window = parse_slice(text, n_test, "window")
+    assert window is not None
+    return window
 
 
 def _loop_log(args: argparse.Namespace) -> LoopResult:
@@ -128,7 +153,31 @@ def add_loop(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--fit-slice", metavar="A:B", help="sample indices of the fit part")
     p.add_argument("--test-slice", metavar="A:B", help="sample indices of the test part")
-    p.add_argument("--remove-mean", action="store_true", help="remove input and output means")
+    p.add_argument(
+        "--remove-mean",
+        action="store_true",
+        help="remove the fit part's input and output means (series)",
+    )
+    p.add_argument(
+        "--test-data",
+        type=Path,
+        metavar="FILE",
+        help="a separately recorded test file with the same columns (series): the whole file "
+        "is the test part, DATA (or its --fit-slice) the fit part",
+    )
+    p.add_argument(
+        "--model",
+        choices=("forward", "inverse"),
+        default="forward",
+        help="series: forward (the output simulated from the input, free run) or inverse "
+        "(the output, a force, predicted from the measured motion in the input column)",
+    )
+    p.add_argument(
+        "--window",
+        action="append",
+        metavar="A:B",
+        help="also report the test error on samples A:B of the test part (repeatable)",
+    )
     p.add_argument(
         "--out", type=Path, required=True, metavar="DIR", help="report folder (written whole)"
     )

@@ -65,3 +65,62 @@ def likelihood_ratio_delta_bic(statistic: float, n: int, extra_params: int = 1) 
     :return: ``-statistic + extra_params log(n)``; negative favours the extended model.
     """
     return float(-statistic + extra_params * np.log(n))
+
+
+# -- out-of-sample admission (every kind) ---------------------------------------------------------
+VALIDATION_FRACTION = 0.25
+"""The share of the fit part held back as its validation part (the last quarter in time for
+series and logs, whole groups for runs). Candidates are fitted on the rest; the test part is
+never seen until the reported error."""
+FAMILY_ALPHA = 0.05
+"""Family-wise error rate of one loop run: the chance that any admitted effect (over every
+candidate and every round) owes its validation gain to chance. Bonferroni: each validation test
+runs at ``FAMILY_ALPHA / (candidates per round x rounds)``; the family is every test the run could
+make, counted before it starts, so stopping early does not change the level."""
+
+
+def per_test_alpha(n_candidates: int, n_rounds: int) -> float:
+    """The Bonferroni level of one validation test (see :data:`FAMILY_ALPHA`).
+
+    :param n_candidates: candidates tried per round (the generic search counts as one).
+    :param n_rounds: the most rounds the loop may run.
+    """
+    return FAMILY_ALPHA / max(1, n_candidates * n_rounds)
+
+
+VALIDATION_BLOCKS = 10
+"""The validation part is cut into this many contiguous blocks (or groups) for the test."""
+
+
+def validation_gain_p(err_current: np.ndarray, err_candidate: np.ndarray) -> float:
+    """One-sided p-value that the candidate's error on the validation part is lower.
+
+    The validation samples are cut into :data:`VALIDATION_BLOCKS` contiguous blocks; in each the
+    log ratio of the current model's mean squared error to the candidate's is one observation,
+    and a one-sided t-test asks whether their mean exceeds 0. Blocks, not samples: a free-run
+    simulation's errors stay correlated over hundreds of samples, so a per-sample test would
+    overstate the evidence (as BIC on those residuals does); block means are close to
+    independent. The log ratio makes a block with large errors count as much as a quiet one.
+
+    :param err_current: the current model's errors on the validation part (in time order).
+    :param err_candidate: the candidate's errors on the same samples.
+    :return: the p-value; 1.0 when there are too few samples for three blocks.
+    """
+    from scipy import stats
+
+    cur = np.asarray(err_current, dtype=np.float64) ** 2
+    cand = np.asarray(err_candidate, dtype=np.float64) ** 2
+    n_blocks = min(VALIDATION_BLOCKS, len(cur) // 2)
+    if n_blocks < 3 or not (np.all(np.isfinite(cur)) and np.all(np.isfinite(cand))):
+        return 1.0
+    ratio = np.array(
+        [
+            np.log((a.mean() + 1e-300) / (b.mean() + 1e-300))
+            for a, b in zip(
+                np.array_split(cur, n_blocks), np.array_split(cand, n_blocks), strict=True
+            )
+        ]
+    )
+    if np.ptp(ratio) == 0:
+        return 0.0 if ratio[0] > 0 else 1.0
+    return float(stats.ttest_1samp(ratio, 0.0, alternative="greater").pvalue)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -29,12 +30,24 @@ def parse_slice(text: str | None, n: int, what: str) -> slice | None:
 
 
 def read_series(
-    path: str | Path, input_col: str, output_col: str, fs_hz: float | None, remove_mean: bool
-) -> Series:
-    """A measured input/output series; other numeric columns are covariates."""
+    path: str | Path, input_col: str, output_col: str, fs_hz: float | None
+) -> tuple[Series, list[str]]:
+    """A measured input/output series; other numeric columns are covariates.
+
+    Only the columns the loop uses must be numbers on every row: the input, the output and
+    ``t_s`` (a bad value there is an error naming the line, column and value). Another column
+    with a blank or a non-number (e.g. sparse metadata) is left out of the covariates, and a note
+    says so; it does not stop the command.
+
+    :param path: the CSV file.
+    :param input_col: the input column (the force, or the position for the inverse model).
+    :param output_col: the output column.
+    :param fs_hz: sampling rate, when there is no ``t_s`` column (s).
+    :return: the series and the notes on the columns left out.
+    """
     p = Path(path)
     try:
-        df = pd.read_csv(p)
+        df = pd.read_csv(p, dtype=str, keep_default_na=False)
     except FileNotFoundError as e:
         raise HisloInputError(f"{p}: file not found") from e
     except (pd.errors.EmptyDataError, pd.errors.ParserError) as e:
@@ -44,18 +57,28 @@ def read_series(
     for col in (input_col, output_col):
         if col not in df.columns:
             raise HisloInputError(f"{p}: no column {col!r} (columns: {', '.join(df.columns)})")
-    numeric = df.apply(pd.to_numeric, errors="coerce")
-    for col in numeric.columns:
-        bad = np.flatnonzero(~np.isfinite(numeric[col].to_numpy(dtype=np.float64)))
-        if len(bad):
+    used = [c for c in (input_col, output_col, "t_s") if c in df.columns]
+    values: dict[str, np.ndarray] = {}
+    notes: list[str] = []
+    for col in df.columns:
+        x = pd.to_numeric(df[col].str.strip(), errors="coerce").to_numpy(dtype=np.float64)
+        bad = np.flatnonzero(~np.isfinite(x))
+        if len(bad) and col in used:
             raise HisloInputError(
-                f"{p}: line {int(bad[0]) + 2}, column {col}: "
-                f"{df[col].iloc[bad[0]]!r} is not a finite number"
+                f"{p}: line {int(bad[0]) + 2}, column {col}: {df[col].iloc[bad[0]]!r} is not a "
+                "finite number (the loop uses this column on every row)"
             )
-    if len(numeric) < 50:
-        raise HisloInputError(f"{p}: {len(numeric)} rows; too few to fit and hold out")
-    if "t_s" in numeric.columns:
-        dt = np.diff(numeric["t_s"].to_numpy())
+        if len(bad):
+            notes.append(
+                f"column {col} left out of the covariates: line {int(bad[0]) + 2} has "
+                f"{df[col].iloc[bad[0]]!r} ({len(bad)} row(s) without a finite number)"
+            )
+            continue
+        values[col] = x
+    if len(df) < 50:
+        raise HisloInputError(f"{p}: {len(df)} rows; too few to fit and hold out")
+    if "t_s" in values:
+        dt = np.diff(values["t_s"])
         if np.any(dt <= 0):
             raise HisloInputError(f"{p}: column t_s does not increase")
         fs = 1.0 / float(np.median(dt))
@@ -63,20 +86,48 @@ def read_series(
         raise HisloInputError(f"{p}: no t_s column; give the sampling rate with --fs HZ")
     else:
         fs = fs_hz
-    u = numeric[input_col].to_numpy(dtype=np.float64)
-    y = numeric[output_col].to_numpy(dtype=np.float64)
+    u, y = values[input_col], values[output_col]
     if np.std(u) == 0:
         raise HisloInputError(
             f"{p}: input column {input_col!r} is constant; nothing drives the system"
         )
-    if remove_mean:
-        u, y = u - u.mean(), y - y.mean()
-    cov = {
-        c: numeric[c].to_numpy(dtype=np.float64)
-        for c in numeric.columns
-        if c not in (input_col, output_col, "t_s")
-    }
-    return Series(u, y, cov, fs, input_col, output_col)
+    cov = {c: v for c, v in values.items() if c not in (input_col, output_col, "t_s")}
+    return Series(u, y, cov, fs, input_col, output_col), notes
+
+
+def centred(series: Series, fit: slice) -> Series:
+    """The series with the fit part's input and output means removed (from every sample: the
+    means are statistics of the fit part alone, so nothing of the test part shapes the model)."""
+    return replace(series, u=series.u - series.u[fit].mean(), y=series.y - series.y[fit].mean())
+
+
+def joined(fit_series: Series, test_series: Series) -> tuple[Series, list[str]]:
+    """One series of a fit record followed by a separately recorded test record (its segments
+    keep simulations and filters from crossing between them); covariates both have.
+
+    :return: the joined series and notes on covariates only one record has.
+    """
+    if abs(fit_series.fs_hz - test_series.fs_hz) > 1e-6 * fit_series.fs_hz:
+        raise HisloInputError(
+            f"--test-data is sampled at {test_series.fs_hz:g} Hz, the data at "
+            f"{fit_series.fs_hz:g} Hz; they must match"
+        )
+    common = [c for c in fit_series.covariates if c in test_series.covariates]
+    notes = [
+        f"column {c} left out of the covariates: only one of the two records has it"
+        for c in sorted(set(fit_series.covariates) ^ set(test_series.covariates))
+    ]
+    n1 = len(fit_series.y)
+    series = Series(
+        np.concatenate([fit_series.u, test_series.u]),
+        np.concatenate([fit_series.y, test_series.y]),
+        {c: np.concatenate([fit_series.covariates[c], test_series.covariates[c]]) for c in common},
+        fit_series.fs_hz,
+        fit_series.input_name,
+        fit_series.output_name,
+        segments=(0, n1),
+    )
+    return series, notes
 
 
 def series_parts(n: int, fit: slice | None, test: slice | None) -> tuple[slice, slice]:

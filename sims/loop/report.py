@@ -54,7 +54,11 @@ def render_loop(result: LoopResult, data: str) -> RenderedLoop:
 
 
 def _pct(x: float | None) -> str:
-    return "n/a (no spread in the test part)" if x is None else f"{x:.2%}"
+    return "n/a (no spread in the test part, or unstable)" if x is None else f"{x:.2%}"
+
+
+def _num(x: float | None) -> str:
+    return "unstable (the free-run simulation diverges)" if x is None else f"{x:.4g}"
 
 
 def loop_markdown(report: dict[str, Any]) -> str:
@@ -78,8 +82,24 @@ def loop_markdown(report: dict[str, Any]) -> str:
         "",
         "| | RMSE | NRMSE |",
         "|---|---|---|",
-        f"| before | {b['rmse']:.4g} | {_pct(b['nrmse'])} |",
-        f"| after | {a['rmse']:.4g} | {_pct(a['nrmse'])} |",
+        f"| before | {_num(b['rmse'])} | {_pct(b['nrmse'])} |",
+        f"| after | {_num(a['rmse'])} | {_pct(a['nrmse'])} |",
+        "",
+    ]
+    for wb, wa in zip(b.get("windows", []), a.get("windows", []), strict=True):
+        lines.append(
+            f"Test window {wb['window']}: NRMSE {_pct(wb['nrmse'])} before, "
+            f"{_pct(wa['nrmse'])} after."
+        )
+    selection = report.get("selection")
+    if selection:
+        lines += ["", f"Selection: {selection['rule']}.", "", "| candidate | admitted | evidence |"]
+        lines.append("|---|---|---|")
+        lines += [
+            f"| {c['name']} | {'yes' if c['admitted'] else 'no'} | {c['evidence']} |"
+            for c in selection["candidates"]
+        ]
+    lines += [
         "",
         "## Residual of the declared model (fit part)",
         "",
