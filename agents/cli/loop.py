@@ -97,6 +97,15 @@ def _loop_series(args: argparse.Namespace) -> LoopResult:
             parse_slice(args.fit_slice, n, "fit-slice"),
             parse_slice(args.test_slice, n, "test-slice"),
         )
+    if args.covariates is not None:
+        keep = [c.strip() for c in args.covariates.split(",") if c.strip()]
+        missing = [c for c in keep if c not in series.covariates]
+        if missing:
+            raise HisloInputError(
+                f"--covariates: no usable column {', '.join(map(repr, missing))} "
+                f"(usable: {', '.join(series.covariates) or 'none'})"
+            )
+        series.covariates = {c: series.covariates[c] for c in keep}
     windows = tuple(_window(text, test.stop - test.start) for text in (args.window or []))
     if args.remove_mean:
         series = centred(series, fit)  # the fit part's means: no statistic of the test part
@@ -171,6 +180,12 @@ def add_loop(sub: argparse._SubParsersAction) -> None:
         default="forward",
         help="series: forward (the output simulated from the input, free run) or inverse "
         "(the output, a force, predicted from the measured motion in the input column)",
+    )
+    p.add_argument(
+        "--covariates",
+        metavar="COL,...",
+        help="series: only these other columns are covariates ('' for none; default: every "
+        "numeric column besides input, output and t_s)",
     )
     p.add_argument(
         "--window",

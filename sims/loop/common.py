@@ -32,7 +32,8 @@ def sparse_columns(
 ) -> tuple[str, np.ndarray] | None:
     """PySINDy's STLSQ of ``residual`` on the standardised columns and their squares.
 
-    :param columns: candidate variables, full length.
+    :param columns: candidate variables, full length (standardised with the fit rows' mean
+        and spread: no statistic of the held-out rows shapes the search).
     :param rows: the rows the regression may see (the fit part).
     :param residual: the residual at ``rows``.
     :return: ``("generic: <terms>", design)`` with the chosen terms' full-length columns, or
@@ -44,9 +45,9 @@ def sparse_columns(
     design_cols: list[np.ndarray] = []
     for name, v in columns.items():
         v = np.asarray(v, dtype=np.float64)
-        if np.ptp(v) == 0:
+        if np.ptp(v[rows]) == 0:
             continue
-        z = (v - v.mean()) / v.std()
+        z = (v - v[rows].mean()) / v[rows].std()  # fit-row statistics only
         labels += [name, f"{name}^2"]
         design_cols += [z, z**2]
     if not design_cols:

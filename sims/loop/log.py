@@ -299,7 +299,7 @@ class DriftingMaintenanceQuality:
         if n_fit <= len(FIT_PARAMS) + 2:
             return None
         params_d, drift, rss_d = _fit_params(
-            context.log, context.fit_rows, with_drift=True, start=context.declared.params
+            context.fit_log, context.fit_rows, with_drift=True, start=context.declared.params
         )
         delta_bic = bic(rss_d, n_fit, len(FIT_PARAMS) + 1) - context.declared_bic()
         loss_d, _ = _cycle_stats(context.fit_log, params_d)
@@ -409,7 +409,9 @@ def run_log_loop(log: StrutLog) -> LogLoopResult:
         )
     fit_log = _sub(log, np.flatnonzero(log.t_h <= cut))
     times = _shock_times(fit_log)
-    params, _, rss = _fit_params(log, fit_rows, with_drift=False)
+    # The fit sees the log only up to the cut: replaying the whole log would date a fit point's
+    # shock cycle from a CM after the cut (the replay fills a cycle's onset back from its CM).
+    params, _, rss = _fit_params(fit_log, fit_rows, with_drift=False)
     loss, ts = _cycle_stats(fit_log, params)
     declared = LogModel(params, n_shocks=len(times), t_fit_h=cut, shock_loss=loss, sm_interval_h=ts)
     pred = forecast(log, cut, declared)

@@ -180,9 +180,10 @@ def _simulate_rms(truck: Truck, struts: list[StrutParameters]) -> np.ndarray:
 
 
 def candidate_effects(
-    runs: HisloRuns, truck: Truck, base_struts: list[StrutParameters]
+    runs: HisloRuns, truck: Truck, base_struts: list[StrutParameters], fit: np.ndarray
 ) -> list[RunsEffect]:
-    """The effect library for the columns this table has."""
+    """The effect library for the columns this table has; reference values (``T_ref``,
+    ``W_ref``) are means over the fit rows alone."""
     table = runs.table
     effects: list[RunsEffect] = []
     for col in [*runs.covariates, "age_y"]:
@@ -191,7 +192,7 @@ def candidate_effects(
             continue
         if TEMPERATURE_COLUMN.search(col):
             kelvin = values + 273.15 if values.max() < 150 else values
-            t_ref = float(np.mean(kelvin))
+            t_ref = float(np.mean(kelvin[fit]))
 
             def sim_t(rows: np.ndarray, g: float, k=kelvin, tr=t_ref) -> np.ndarray:
                 return _simulate_rms(
@@ -206,7 +207,7 @@ def candidate_effects(
 
             effects.append(RunsEffect(f"temperature_stiffness[{col}]", sim_t, (-1.0, 4.0)))
         if PAYLOAD_COLUMN.search(col) and values.min() > 0:
-            w_ref = float(np.mean(values))
+            w_ref = float(np.mean(values[fit]))
 
             def sim_w(rows: np.ndarray, g: float, w=values, wr=w_ref) -> np.ndarray:
                 return _simulate_rms(
@@ -349,7 +350,7 @@ def run_runs_loop(runs: HisloRuns, seed: int = 0, truck: Truck | None = None) ->
     context = RunsContext(runs, measured, fit, pred, _residual_bic(measured[fit] - pred[fit], 1))
     added: list[dict[str, Any]] = []
     best_pred = pred
-    scored = [effect.extend(context) for effect in candidate_effects(runs, truck, struts)]
+    scored = [effect.extend(context) for effect in candidate_effects(runs, truck, struts, fit)]
     supported = [x for x in scored if x.admitted]
     if supported:
         best = min(supported, key=lambda x: x.delta_bic)

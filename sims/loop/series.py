@@ -81,6 +81,11 @@ INVERSE_CUTOFF_FRACTION = 0.1
 """Low-pass cut-off of the inverse model's derivatives as a fraction of the sampling rate
 (100 Hz at 1 kHz, as the EMPS publishers filter)."""
 
+INVERSE_V0_FRACTION = 0.01
+"""The inverse model's Coulomb term ``tanh(v / v0)`` takes v0 as this fraction of the fit
+part's velocity spread: measured velocities are smooth (filtered), so a nearly sharp sign
+function is identifiable; the forward model keeps a tenth (its velocity is simulated)."""
+
 ModelKind = Literal["forward", "inverse"]
 
 
@@ -413,7 +418,7 @@ def named_effects(series: Series, fit: slice, kind: ModelKind = "forward") -> li
     """The named effect library for this series (covariate effects only where a column fits)."""
     if kind == "inverse":
         _, v, _, _ = _inverse_signals(series)
-        v0 = 0.1 * (float(np.std(v[fit])) or 1.0)
+        v0 = INVERSE_V0_FRACTION * (float(np.std(v[fit])) or 1.0)
         return [
             TermEffect("coulomb_friction", {"Fc": lambda q, v, a, _, c: np.tanh(v / v0)}),
             TermEffect("quadratic_damping", {"c2": lambda q, v, a, _, c: v * np.abs(v)}),
