@@ -359,3 +359,36 @@ def test_log_covariate_without_a_name_is_found_by_the_generic_search() -> None:
     shifted = StrutLog(log.t_h, log.event, log.pi - 0.004 * dust, {"dust": dust}, "synthetic")
     report = run_log_loop(shifted).report
     assert [e["name"] for e in report["effects_added"]] == ["generic: dust"]
+
+
+def test_test_data_file_is_the_test_part(tmp_path) -> None:
+    """--test-data: a separately recorded file is the test part (here one with a planted cubic
+    spring in both records), and a column only one record has is left out with a note."""
+    rng = np.random.default_rng(11)
+    fit_u, fit_y = oscillator(rng, k3=2.0)
+    test_u, test_y = oscillator(rng, k3=2.0)
+    fit_path = tmp_path / "fit.csv"
+    test_path = tmp_path / "test.csv"
+    pd.DataFrame({"u": fit_u, "y": fit_y}).to_csv(fit_path, index=False)
+    pd.DataFrame({"u": test_u, "y": test_y, "pulse_n": 0.0}).to_csv(test_path, index=False)
+    res = run(
+        "loop",
+        str(fit_path),
+        "--test-data",
+        str(test_path),
+        "--kind",
+        "series",
+        "--input",
+        "u",
+        "--output",
+        "y",
+        "--fs",
+        "100",
+        "--out",
+        str(tmp_path / "o"),
+        "--json",
+    )
+    report = json.loads(res.stdout)
+    assert report["n_fit"] == N and report["n_test"] == N
+    assert report["effects_added"][0]["name"] == "cubic_stiffness"
+    assert any("pulse_n" in n for n in report["notes"])
