@@ -130,7 +130,8 @@ def check_env_kwargs(cfg: PPOConfig) -> None:
     try:
         framing = framing_of(cfg.env_id)
         check_kwargs("env_kwargs", framing, cfg.env_kwargs, set())
-        StrutMaintenanceCore(1, framing=framing, **cfg.env_kwargs)
+        check_kwargs("train_env_kwargs", framing, cfg.train_env_kwargs, set())
+        StrutMaintenanceCore(1, framing=framing, **cfg.training_env_kwargs())
     except (ValueError, TypeError) as e:
         raise HisloInputError(f"config: {e}") from e
 
@@ -202,6 +203,9 @@ def latest_checkpoint(run_dir: Path) -> tuple[Path, Path | None]:
 def make_envs(cfg: PPOConfig, vecnormalize_stats: Path | None) -> tuple[VecEnv, VecEnv]:
     """The ``cfg.n_envs`` training environments and the one evaluation environment.
 
+    Training envs take ``env_kwargs`` with ``train_env_kwargs`` on top (random start ages, say);
+    the evaluation env takes ``env_kwargs`` alone: the task the policy is judged on.
+
     With normalisation, the training envs are wrapped in VecNormalize (statistics loaded from
     ``vecnormalize_stats`` where given) and the evaluation env in a frozen VecNormalize of the
     observations only, whose statistics EvalCallback copies from training before each evaluation.
@@ -224,11 +228,22 @@ def make_envs(cfg: PPOConfig, vecnormalize_stats: Path | None) -> tuple[VecEnv, 
 
         # One numpy core for all trucks; truck i is seeded seed + i as make_vec_env seeds env i.
         # Both wrapped alike, so EvalCallback can copy the normalisation statistics across.
-        env = VecMonitor(make_sb3_vec_env(cfg.env_id, cfg.n_envs, cfg.seed, **cfg.env_kwargs))
+        env = VecMonitor(
+            make_sb3_vec_env(cfg.env_id, cfg.n_envs, cfg.seed, **cfg.training_env_kwargs())
+        )
         eval_env = VecMonitor(make_sb3_vec_env(cfg.env_id, 1, eval_seed, **cfg.env_kwargs))
     else:
-        env = make_vec_env(cfg.env_id, n_envs=cfg.n_envs, seed=cfg.seed, env_kwargs=cfg.env_kwargs)
+        env = make_vec_env(
+            cfg.env_id, n_envs=cfg.n_envs, seed=cfg.seed, env_kwargs=cfg.training_env_kwargs()
+        )
         eval_env = make_vec_env(cfg.env_id, n_envs=1, seed=eval_seed, env_kwargs=cfg.env_kwargs)
+    if cfg.reward_scale is not None:
+        from hislo.agents.reward_scale import ScaleReward
+
+        # Outside VecMonitor, so the logged episode returns stay in the env's units; both
+        # chains alike, so EvalCallback can copy the normalisation statistics across.
+        env = ScaleReward(env, cfg.reward_scale)
+        eval_env = ScaleReward(eval_env, cfg.reward_scale)
     norm = cfg.normalize_kwargs()
     if norm is None:
         return env, eval_env

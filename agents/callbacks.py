@@ -16,7 +16,10 @@ _LOGGED_KEYS = ("rms", "aw", *_MONEY_KEYS, *(f"n_{a}" for a in _ACTIONS), "downt
 
 class MaintenanceLogger(BaseCallback):
     """Logs per-rollout means of the env's ``info``: seat RMS, costs, actions per kind, and the
-    PI at the end of each finished episode (``wbv/``, ``cost/``, ``actions/``, ``ageing/``)."""
+    PI at the end of each finished episode (``wbv/``, ``cost/``, ``actions/``, ``ageing/``);
+    and the rewards as the learner sees them (``reward_seen/``: after VecNormalize, where it
+    scales rewards, with its return standard deviation), so a reward scale can be chosen from
+    what reaches PPO rather than from the env's units."""
 
     def __init__(self) -> None:
         super().__init__()
@@ -43,9 +46,22 @@ class MaintenanceLogger(BaseCallback):
             self.logger.record(f"actions/{kind}_per_1000_steps", 1000 * self._sums[f"n_{kind}"] / n)
         if self._end_pi:
             self.logger.record("ageing/pi_at_episode_end", float(np.mean(self._end_pi)))
+        self._record_rewards_seen()
         self._sums.clear()
         self._steps = 0
         self._end_pi = []
+
+    def _record_rewards_seen(self) -> None:
+        buffer = getattr(self.model, "rollout_buffer", None)
+        if buffer is None:
+            return
+        seen = np.abs(np.asarray(buffer.rewards, dtype=np.float64)).ravel()
+        for q in (50, 99):
+            self.logger.record(f"reward_seen/abs_p{q}", float(np.percentile(seen, q)))
+        self.logger.record("reward_seen/abs_max", float(seen.max()))
+        norm = self.model.get_vec_normalize_env()
+        if norm is not None and norm.norm_reward:
+            self.logger.record("reward_seen/return_std", float(np.sqrt(norm.ret_rms.var)))
 
 
 BEST_STATS = "best_vecnormalize.pkl"

@@ -34,7 +34,9 @@ METRICS = (
     "money_cost",
     "mean_rms",
     "mean_aw",
-    "hours_above_action",
+    "mean_a8",
+    "mean_vdv",
+    "days_vdv_above_action",
     "n_sm",
     "n_cm",
     "n_rebuild",
@@ -52,7 +54,11 @@ class Episode:
     money_cost: float
     mean_rms: float
     mean_aw: float
-    hours_above_action: int
+    mean_a8: float
+    """Mean daily A(8) of the operator days, m/s² (:mod:`hislo.sims.wbv.daily`)."""
+    mean_vdv: float
+    """Mean daily VDV of the operator days, m/s^1.75."""
+    days_vdv_above_action: int
     n_sm: int
     n_cm: int
     n_rebuild: int
@@ -71,7 +77,8 @@ def run_episode(
     obs, _ = env.reset(seed=seed)
     scale = env.unwrapped.cost_scale  # type: ignore[attr-defined]
     ret = money = rms = aw = downtime = 0.0
-    hours = above = n_sm = n_cm = n_rb = 0
+    hours = above = days = n_sm = n_cm = n_rb = 0
+    a8 = vdv = 0.0
     failed = False
     trace: dict[str, list[float]] = {"age_h": [], "pi": [], "rms": [], "action": []}
     done = False
@@ -89,7 +96,10 @@ def run_episode(
         rms += info["rms"] * info["hours"]
         aw += info["aw"] * info["hours"]
         hours += info["hours"]
-        above += info["hours_above_action"]
+        days += info["days"]
+        a8 += info["a8_sum"]
+        vdv += info["vdv_sum"]
+        above += info["days_vdv_above_action"]
         downtime += info["downtime_h"]
         n_sm += info["n_sm"]
         n_cm += info["n_cm"]
@@ -108,7 +118,9 @@ def run_episode(
         money_cost=money,
         mean_rms=rms / max(hours, 1),
         mean_aw=aw / max(hours, 1),
-        hours_above_action=above,
+        mean_a8=a8 / max(days, 1),
+        mean_vdv=vdv / max(days, 1),
+        days_vdv_above_action=above,
         n_sm=n_sm,
         n_cm=n_cm,
         n_rebuild=n_rb,
@@ -143,8 +155,8 @@ def run_episodes(
     n = len(seeds)
     core = StrutMaintenanceCore(n, framing=framing_of(env_id), **(env_kwargs or {}))
     obs, _ = core.reset(np.arange(n), [seeding.np_random(s)[0] for s in seeds])
-    ret, money, rms, aw, downtime = (np.zeros(n) for _ in range(5))
-    hours, above, n_sm, n_cm, n_rb = (np.zeros(n, dtype=np.int64) for _ in range(5))
+    ret, money, rms, aw, a8, vdv, downtime = (np.zeros(n) for _ in range(7))
+    hours, days, above, n_sm, n_cm, n_rb = (np.zeros(n, dtype=np.int64) for _ in range(6))
     failed = np.zeros(n, dtype=bool)
     live = np.ones(n, dtype=bool)
     trace: dict[str, list[float]] = {"age_h": [], "pi": [], "rms": [], "action": []}
@@ -159,7 +171,10 @@ def run_episodes(
         rms[live] += (info["rms"] * info["hours"])[live]
         aw[live] += (info["aw"] * info["hours"])[live]
         hours[live] += info["hours"][live]
-        above[live] += info["hours_above_action"][live]
+        days[live] += info["days"][live]
+        a8[live] += info["a8_sum"][live]
+        vdv[live] += info["vdv_sum"][live]
+        above[live] += info["days_vdv_above_action"][live]
         downtime[live] += info["downtime_h"][live]
         n_sm[live] += info["n_sm"][live]
         n_cm[live] += info["n_cm"][live]
@@ -181,7 +196,9 @@ def run_episodes(
             money_cost=float(money[i]),
             mean_rms=float(rms[i] / max(hours[i], 1)),
             mean_aw=float(aw[i] / max(hours[i], 1)),
-            hours_above_action=int(above[i]),
+            mean_a8=float(a8[i] / max(days[i], 1)),
+            mean_vdv=float(vdv[i] / max(days[i], 1)),
+            days_vdv_above_action=int(above[i]),
             n_sm=int(n_sm[i]),
             n_cm=int(n_cm[i]),
             n_rebuild=int(n_rb[i]),
@@ -345,9 +362,10 @@ def markdown_table(report: dict[str, Any]) -> str:
     )
     head = (
         "| policy | total cost $ | vs fixed-sm-40 | mean seat RMS m/s² | mean aw m/s² | "
-        "h above EU action | SM | CM | rebuild | downtime h | failures |"
+        "A(8) m/s² | VDV m/s^1.75 | days VDV > EU action | SM | CM | rebuild | downtime h | "
+        "failures |"
     )
-    lines = [env_line + head, "|" + "---|" * 11]
+    lines = [env_line + head, "|" + "---|" * 13]
     paired_vs = report.get("paired_vs_fixed_sm_40", {})
     for name, s in report["policies"].items():
 
@@ -359,7 +377,8 @@ def markdown_table(report: dict[str, Any]) -> str:
         rel = f"{ratio:.3f}x" if ratio is not None else "1"
         lines.append(
             f"| {name} | {cell('total_cost')} | {rel} | {cell('mean_rms', '{:.3f}')} | "
-            f"{cell('mean_aw', '{:.3f}')} | {cell('hours_above_action')} | "
+            f"{cell('mean_aw', '{:.3f}')} | {cell('mean_a8', '{:.3f}')} | "
+            f"{cell('mean_vdv', '{:.2f}')} | {cell('days_vdv_above_action')} | "
             f"{s['n_sm']['mean']:.0f} | {s['n_cm']['mean']:.1f} | {s['n_rebuild']['mean']:.2f} "
             f"| {s['downtime_h']['mean']:,.0f} | {s['failed']['mean']:.2f} |"
         )

@@ -60,7 +60,6 @@ import numpy as np
 from hislo.sims.ageing.config import AgeingConfig, ParamDist
 from hislo.sims.ageing.process import AgeingState, Maintenance
 from hislo.sims.maintenance import PI_SCORED_RANGE, Costs
-from hislo.sims.wbv.iso2631 import A8_ACTION_M_S2
 
 # -- grids -------------------------------------------------------------------------------------
 
@@ -204,10 +203,14 @@ class StrutProblem:
         # (MaintenanceSim.strut_states); the same two calls here, once, on the table's nodes.
         states = sim.surrogate.clip(sim.truck.strut_model.state(pi, mesh_s.reshape(-1)))
         metrics = sim.surrogate(states)
+        # Daily exposures priced per hour as if the day's hours were alike (PI moves little
+        # within an 8-hour operator day): the env closes each day as it ends.
+        daily = sim.daily.excess_per_hour(metrics["aw_z"], metrics["vdv_z"])
         exposure = {
             "rms": metrics["rms_vertical"],
             "aw": metrics["aw_z"],
-            "hours_above_action": (metrics["aw_z"] > A8_ACTION_M_S2).astype(np.float64),
+            "a8_excess": daily["a8_excess"],
+            "vdv_excess": daily["vdv_excess"],
         }[_setting(env, "exposure_metric", "rms")]
         return cls(
             ageing=cfg,

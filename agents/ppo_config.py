@@ -12,7 +12,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from hislo.sims.io import load_yaml_model
 
@@ -68,6 +68,10 @@ class PPOConfig(BaseModel):
     name: str = "ppo"
     env_id: str = "hislo.envs:hislo/StrutMaintenance-v0"
     env_kwargs: dict[str, Any] = Field(default_factory=dict)
+    train_env_kwargs: dict[str, Any] = Field(default_factory=dict)
+    """Added to ``env_kwargs`` for the training envs only, for what helps learning but must not
+    change the task the policy is judged on (``start_age_max_h``: random start ages).
+    Evaluation and the comparison use ``env_kwargs`` alone."""
     n_envs: int = Field(default=4, ge=1, le=4096)
     algo: Literal["ppo", "maskable_ppo"] = "ppo"
     """``maskable_ppo``: sb3-contrib's MaskablePPO (PPO that never samples an action that does
@@ -80,6 +84,10 @@ class PPOConfig(BaseModel):
     policy: Literal["MlpPolicy"] = "MlpPolicy"
     policy_kwargs: dict[str, Any] = Field(default_factory=dict)
     normalize: bool | NormalizeConfig = True
+    reward_scale: float | None = Field(default=None, gt=0)
+    """Multiply rewards by this before PPO (and VecNormalize) see them: a fixed scale, to use
+    with ``normalize: {norm_reward: false}`` (:mod:`hislo.agents.reward_scale` says why).
+    None: rewards as the env gives them."""
     seed: int = 0
     # PPO hyperparameters (stable-baselines3 names).
     learning_rate: Schedule = 3e-4
@@ -111,6 +119,20 @@ class PPOConfig(BaseModel):
     @classmethod
     def _clip(cls, v: Schedule) -> Schedule:
         return _check_schedule(v, "clip_range")
+
+    @model_validator(mode="after")
+    def _one_reward_scale(self) -> PPOConfig:
+        norm = self.normalize_kwargs()
+        if self.reward_scale is not None and norm is not None and norm["norm_reward"]:
+            raise ValueError(
+                "`reward_scale` with VecNormalize's reward scaling: VecNormalize would undo it; "
+                "set `normalize: {norm_obs: true, norm_reward: false}`"
+            )
+        return self
+
+    def training_env_kwargs(self) -> dict[str, Any]:
+        """The training envs' keyword arguments: ``env_kwargs`` updated by ``train_env_kwargs``."""
+        return self.env_kwargs | self.train_env_kwargs
 
     def ppo_kwargs(self) -> dict[str, Any]:
         """Keyword arguments for ``stable_baselines3.PPO``."""

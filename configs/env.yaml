@@ -11,7 +11,9 @@ physics: surrogate           # or exact: MuJoCo every working hour (about 20 ms 
 observe_pi: false
 rms_noise_m_s2: 0.05         # seat sensor noise, standard deviation
 w_wbv: 0.02                  # reward per (m/s^2 x HISLO event): 1,000 events at 3 m/s^2 = -60
-exposure_metric: rms         # rms (the source's metric) | aw (ISO 2631-1) | hours_above_action
+exposure_metric: rms         # rms (the source's metric) | aw (ISO 2631-1) | a8_excess | vdv_excess
+                             # (per operator day, above the EU action value: sims/wbv/daily.py)
+background_aw_m_s2: 0.0      # haul-road aw between HISLO events, for the daily A(8) and VDV
 cost_scale: 1000.0           # dollars per reward unit
 pi_floor: 0.5                # strut failure below this PI (terminates the episode)
 start_age_max_h: 0           # > 0: each episode starts at an age drawn from 0..this (training

@@ -54,7 +54,13 @@ INFO_KEYS: tuple[str, ...] = (
     "cost_failure",
     "downtime_h",
     "hours",
-    "hours_above_action",
+    "days",
+    "a8_sum",
+    "vdv_sum",
+    "days_a8_above_action",
+    "days_vdv_above_action",
+    "a8_excess",
+    "vdv_excess",
     *(f"n_{label}" for label in MAINTENANCE_LABELS.values()),
     "pi",
     "shocks",
@@ -62,7 +68,7 @@ INFO_KEYS: tuple[str, ...] = (
 )
 """Every key of a step's ``info``, in order (each is one number per truck)."""
 INT_INFO_KEYS = frozenset(
-    {"hours", "hours_above_action", "shocks", "age_h"}
+    {"hours", "days", "days_a8_above_action", "days_vdv_above_action", "shocks", "age_h"}
     | {f"n_{label}" for label in MAINTENANCE_LABELS.values()}
 )
 
@@ -82,7 +88,11 @@ class StrutMaintenanceCore:
     :param observe_pi: add the true PI to the observation.
     :param rms_noise_m_s2: seat RMS sensor noise (standard deviation).
     :param w_wbv: weight of the exposure term.
-    :param exposure_metric: ``"rms"``, ``"aw"`` or ``"hours_above_action"``.
+    :param exposure_metric: what the exposure term sums: ``"rms"`` or ``"aw"`` of every HISLO
+        event, or ``"a8_excess"`` / ``"vdv_excess"``: per operator day (8 working hours), the
+        daily A(8) (m/s²) or VDV (m/s^1.75) above the EU action value.
+    :param background_aw_m_s2: haul-road vibration over the rest of each working hour, in the
+        operator's daily A(8) and VDV (0: HISLO alone).
     :param cost_scale: money per reward unit.
     :param pi_floor: strut failure threshold.
     :param start_age_max_h: each truck starts at an age drawn uniformly from
@@ -109,6 +119,7 @@ class StrutMaintenanceCore:
         rms_noise_m_s2: float = 0.05,
         w_wbv: float = 0.02,
         exposure_metric: ExposureMetric = "rms",
+        background_aw_m_s2: float = 0.0,
         cost_scale: float = 1_000.0,
         pi_floor: float = 0.5,
         start_age_max_h: int = 0,
@@ -143,9 +154,14 @@ class StrutMaintenanceCore:
             raise ValueError(f"`physics` must be 'surrogate' or 'exact', got {physics!r}")
         if exposure_metric not in EXPOSURE_METRICS:
             raise ValueError(
-                f"`exposure_metric` must be rms, aw or hours_above_action, got {exposure_metric!r}"
+                f"`exposure_metric` must be one of {', '.join(EXPOSURE_METRICS)}, got "
+                f"{exposure_metric!r}"
             )
-        for name, value in (("w_wbv", w_wbv), ("rms_noise_m_s2", rms_noise_m_s2)):
+        for name, value in (
+            ("w_wbv", w_wbv),
+            ("rms_noise_m_s2", rms_noise_m_s2),
+            ("background_aw_m_s2", background_aw_m_s2),
+        ):
             if not np.isfinite(value) or value < 0:
                 raise ValueError(f"`{name}` must be a finite number >= 0, got {value}")
         if not cost_scale > 0:
@@ -189,7 +205,10 @@ class StrutMaintenanceCore:
         self.exposure_metric: ExposureMetric = exposure_metric
         self.cost_scale = cost_scale
         self.start_age_max_h = int(start_age_max_h)
-        self.sim = MaintenanceSim(ageing_cfg, truck_cfg, physics, cost_obj, pi_floor, self.n)
+        self.background_aw_m_s2 = float(background_aw_m_s2)
+        self.sim = MaintenanceSim(
+            ageing_cfg, truck_cfg, physics, cost_obj, pi_floor, self.n, self.background_aw_m_s2
+        )
         self.n_actions = len(Maintenance) if framing == "shift" else len(self.sm_intervals_h)
         self.n_obs = observation_size(observe_pi)
         self.last_rms_m_s2 = np.zeros(self.n)
@@ -349,7 +368,13 @@ class StrutMaintenanceCore:
             "cost_failure": failure,
             "downtime_h": out.downtime_h,
             "hours": out.hours,
-            "hours_above_action": out.hours_above_action,
+            "days": out.days,
+            "a8_sum": out.a8_sum,
+            "vdv_sum": out.vdv_sum,
+            "days_a8_above_action": out.days_a8_above_action,
+            "days_vdv_above_action": out.days_vdv_above_action,
+            "a8_excess": out.a8_excess,
+            "vdv_excess": out.vdv_excess,
         }
         info |= {f"n_{label}": out.count[label] for label in MAINTENANCE_LABELS.values()}
         info |= {"pi": self.pi, "shocks": out.shocks, "age_h": self.age_h.copy()}

@@ -144,9 +144,11 @@ class StrutMaintenanceEnv(_StrutEnvBase):
     ``reward = -w_wbv * exposure - (maintenance cost + downtime cost + failure cost) / cost_scale``
 
     - exposure: over the epoch's working hours, one HISLO event per hour: the sum of the seat
-      vertical RMS (``exposure_metric="rms"``, m/s² x events, the source's metric), of the ISO
-      2631-1 ``aw`` (``"aw"``), or the hours with ``aw`` above the EU action value 0.5 m/s²
-      (``"hours_above_action"``);
+      vertical RMS (``exposure_metric="rms"``, m/s² x events, the source's metric) or of the ISO
+      2631-1 ``aw`` (``"aw"``); or, over the operator days (8 working hours) that end in the
+      epoch, the daily A(8) above the EU action value 0.5 m/s² (``"a8_excess"``) or the daily
+      VDV above 9.1 m/s^1.75 (``"vdv_excess"``), composed as ISO 2631-1 does
+      (:mod:`hislo.sims.wbv.daily`; ``background_aw_m_s2`` adds haul-road driving);
     - maintenance cost and downtime cost (``downtime_h * downtime_cost_per_h``);
     - failure cost when PI falls below ``pi_floor``: a fixed cost plus a cost per working hour
       left to the horizon (every reward is a cost, so without the second part ending the
@@ -154,14 +156,18 @@ class StrutMaintenanceEnv(_StrutEnvBase):
 
     ``info`` carries every term: ``rms``, ``aw`` (means over the epoch's hours), ``exposure``,
     ``reward_exposure``, ``reward_cost``, ``cost_sm``, ``cost_cm``, ``cost_rebuild``,
-    ``cost_downtime``, ``cost_failure``, ``downtime_h``, ``hours``, ``hours_above_action``,
-    ``n_sm``, ``n_cm``, ``n_rebuild``, ``pi``, ``shocks``, ``age_h``, so users can re-weight
-    offline. The defaults are assumptions (``configs/env.yaml`` says which).
+    ``cost_downtime``, ``cost_failure``, ``downtime_h``, ``hours``, the operator days ended
+    (``days``) with the sums of their A(8) and VDV (``a8_sum``, ``vdv_sum``), the days above
+    each action value (``days_a8_above_action``, ``days_vdv_above_action``) and the excesses
+    (``a8_excess``, ``vdv_excess``), ``n_sm``, ``n_cm``, ``n_rebuild``, ``pi``, ``shocks``,
+    ``age_h``, so users can re-weight offline. The defaults are assumptions
+    (``configs/env.yaml`` says which).
 
     ## Starting State
 
     New struts at age 0, or ``options={"age_h": H}`` at reset: a truck aged ``H`` hours under the
-    40-hour schedule first.
+    40-hour schedule first. With ``start_age_max_h > 0`` every reset without that option draws
+    ``H`` uniformly from ``0..start_age_max_h`` (for training; evaluate from 0).
 
     ## Episode End
 
@@ -185,9 +191,11 @@ class StrutMaintenanceEnv(_StrutEnvBase):
     | observe_pi | bool | False | add the true PI to the observation |
     | rms_noise_m_s2 | float | 0.05 | seat RMS sensor noise (standard deviation) |
     | w_wbv | float | 0.02 | weight of the exposure term |
-    | exposure_metric | str | "rms" | "rms", "aw" or "hours_above_action" |
+    | exposure_metric | str | "rms" | "rms", "aw", "a8_excess" or "vdv_excess" |
+    | background_aw_m_s2 | float | 0 | haul-road aw in the daily A(8) and VDV |
     | cost_scale | float | 1000 | money per reward unit |
     | pi_floor | float | 0.5 | strut failure threshold |
+    | start_age_max_h | int | 0 | start ages drawn from 0..this at reset |
     | costs | dict | None | overrides of ``Costs`` fields |
     | ageing | dict | None | ``AgeingConfig`` fields |
     | truck | dict | None | ``TruckConfig`` fields |

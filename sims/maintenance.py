@@ -21,10 +21,13 @@ from hislo.sims.ageing.process import AgeingProcess, AgeingState, FixedSchedule,
 from hislo.sims.truck.config import TruckConfig
 from hislo.sims.truck.model import Truck
 from hislo.sims.truck.surrogate import SeatSurrogate, cached_surrogate, exact_at_states
-from hislo.sims.wbv.iso2631 import A8_ACTION_M_S2
+from hislo.sims.wbv.daily import DailyExposure
+from hislo.sims.wbv.iso2631 import A8_ACTION_M_S2, VDV_ACTION_M_S175
 
-ExposureMetric = Literal["rms", "aw", "hours_above_action"]
-EXPOSURE_METRICS: tuple[str, ...] = ("rms", "aw", "hours_above_action")
+ExposureMetric = Literal["rms", "aw", "a8_excess", "vdv_excess"]
+EXPOSURE_METRICS: tuple[str, ...] = ("rms", "aw", "a8_excess", "vdv_excess")
+"""What the exposure term of a reward sums: each HISLO event's seat RMS or aw, or, per operator
+day (:mod:`hislo.sims.wbv.daily`), the A(8) or VDV above the EU action value."""
 Physics = Literal["surrogate", "exact"]
 PHYSICS: tuple[str, ...] = ("surrogate", "exact")
 
@@ -87,7 +90,16 @@ class StepTotals:
     exposure: np.ndarray = field(init=False)
     rms_sum: np.ndarray = field(init=False)
     aw_sum: np.ndarray = field(init=False)
-    hours_above_action: np.ndarray = field(init=False)
+    days: np.ndarray = field(init=False)
+    """Operator days that ended in the epoch (their daily values below)."""
+    a8_sum: np.ndarray = field(init=False)
+    vdv_sum: np.ndarray = field(init=False)
+    days_a8_above_action: np.ndarray = field(init=False)
+    days_vdv_above_action: np.ndarray = field(init=False)
+    a8_excess: np.ndarray = field(init=False)
+    """Sum over the days of ``max(A(8) - 0.5, 0)`` m/s²."""
+    vdv_excess: np.ndarray = field(init=False)
+    """Sum over the days of ``max(VDV - 9.1, 0)`` m/s^1.75."""
     cost: dict[str, np.ndarray] = field(init=False)
     """Maintenance money per action label (:data:`MAINTENANCE_LABELS`)."""
     count: dict[str, np.ndarray] = field(init=False)
@@ -104,7 +116,13 @@ class StepTotals:
         self.exposure = np.zeros(n)
         self.rms_sum = np.zeros(n)
         self.aw_sum = np.zeros(n)
-        self.hours_above_action = np.zeros(n, dtype=np.int64)
+        self.days = np.zeros(n, dtype=np.int64)
+        self.a8_sum = np.zeros(n)
+        self.vdv_sum = np.zeros(n)
+        self.days_a8_above_action = np.zeros(n, dtype=np.int64)
+        self.days_vdv_above_action = np.zeros(n, dtype=np.int64)
+        self.a8_excess = np.zeros(n)
+        self.vdv_excess = np.zeros(n)
         self.cost = _label_arrays(n, float)
         self.count = _label_arrays(n, int)
         self.downtime_h = np.zeros(n)
@@ -208,6 +226,8 @@ class MaintenanceSim:
     :param costs: money and downtime of maintenance and failure.
     :param pi_floor: a strut whose PI falls below this has failed.
     :param n_trucks: trucks simulated together.
+    :param background_aw_m_s2: haul-road vibration over the rest of each working hour, for the
+        operator's daily exposure (:class:`~hislo.sims.wbv.daily.DailyExposure`).
     """
 
     def __init__(
@@ -218,6 +238,7 @@ class MaintenanceSim:
         costs: Costs,
         pi_floor: float,
         n_trucks: int = 1,
+        background_aw_m_s2: float = 0.0,
     ) -> None:
         if physics not in PHYSICS:
             raise ValueError(f"`physics` must be 'surrogate' or 'exact', got {physics!r}")
@@ -230,6 +251,13 @@ class MaintenanceSim:
         self.pi_floor = pi_floor
         self.n_trucks = int(n_trucks)
         self.surrogate: SeatSurrogate = cached_surrogate(self.truck)
+        self.daily = DailyExposure(
+            event_s=truck_config.load.window_s, background_aw_m_s2=background_aw_m_s2
+        )
+        # The operator day so far of each truck: hours worked, sum aw^2 T and sum VDV^4.
+        self._day_hours = np.zeros(self.n_trucks, dtype=np.int64)
+        self._day_energy = np.zeros(self.n_trucks)
+        self._day_vdv4 = np.zeros(self.n_trucks)
         self.process: AgeingProcess | None = None
         self.state: AgeingState | None = None
         # Per-action price tables, indexed by the action value.
@@ -274,6 +302,10 @@ class MaintenanceSim:
             self.state.set_truck(int(i), fresh_state, j)
         if self._line_key is not None:
             self._line_key[index] = np.nan  # recompute these trucks' lines
+        # An episode's first operator day starts with it.
+        self._day_hours[index] = 0
+        self._day_energy[index] = 0.0
+        self._day_vdv4[index] = 0.0
 
     def maintain(
         self, actions: np.ndarray, out: StepTotals, where: np.ndarray | None = None
@@ -315,21 +347,68 @@ class MaintenanceSim:
         metrics = self._metrics_on_hours(rows, np.where(valid, pi_rows.mean(axis=2), 1.0))
         last = per_truck[rows] - 1
         rms, aw = metrics["rms_vertical"], metrics["aw_z"]
-        above = (aw > A8_ACTION_M_S2) & valid
         # Sequential sums over hours (cumsum), the same whatever the other trucks' hours.
         at = (np.arange(len(rows)), last)
         rms_sum = np.cumsum(rms, axis=1)[at]
         aw_sum = np.cumsum(aw, axis=1)[at]
-        n_above = above.sum(axis=1)
         out.hours[rows] += per_truck[rows]
         out.rms_sum[rows] += rms_sum
         out.aw_sum[rows] += aw_sum
-        out.hours_above_action[rows] += n_above
-        exposure = {"rms": rms_sum, "aw": aw_sum, "hours_above_action": n_above.astype(float)}
-        out.exposure[rows] += exposure[metric]
+        self._operator_days(rows, valid, aw, metrics["vdv_z"], out)
+        exposure = {
+            "rms": rms_sum,
+            "aw": aw_sum,
+            "a8_excess": out.a8_excess[rows],
+            "vdv_excess": out.vdv_excess[rows],
+        }
+        if metric in ("a8_excess", "vdv_excess"):
+            out.exposure[rows] = exposure[metric]  # epoch totals already
+        else:
+            out.exposure[rows] += exposure[metric]
         out.shocks[rows] += self.state.n_shocks.sum(axis=1)[rows] - shocks_before[rows]
         out.failed[rows] |= (np.where(valid, pi_truck, np.inf) < self.pi_floor).any(axis=1)
         out.last_rms_m_s2[rows] = rms[at]
+
+    def _operator_days(
+        self,
+        rows: np.ndarray,
+        valid: np.ndarray,
+        aw: np.ndarray,
+        vdv: np.ndarray,
+        out: StepTotals,
+    ) -> None:
+        """Close the operator days that end within these hours (every ``shift_h`` working
+        hours of a truck) and score each as ISO 2631-1 does; carry the open day's sums."""
+        energy = np.where(valid, self.daily.hour_energy(aw), 0.0)
+        vdv4 = np.where(valid, self.daily.hour_vdv4(vdv), 0.0)
+        cum_e = np.cumsum(energy, axis=1) + self._day_energy[rows, None]
+        cum_v = np.cumsum(vdv4, axis=1) + self._day_vdv4[rows, None]
+        hour_of_day = self._day_hours[rows, None] + np.arange(valid.shape[1])[None, :]
+        closes = valid & ((hour_of_day + 1) % self.daily.shift_h == 0)
+        r, k = np.nonzero(closes)  # row-major: each row's days in order
+        first = np.r_[True, r[1:] != r[:-1]] if len(r) else np.zeros(0, dtype=bool)
+        e_at, v_at = cum_e[r, k], cum_v[r, k]
+        day_e = e_at - np.where(first, 0.0, np.r_[0.0, e_at[:-1]])
+        day_v = v_at - np.where(first, 0.0, np.r_[0.0, v_at[:-1]])
+        a8, vdv_day = self.daily.a8(day_e), self.daily.vdv(day_v)
+        truck = rows[r]
+        np.add.at(out.days, truck, 1)
+        np.add.at(out.a8_sum, truck, a8)
+        np.add.at(out.vdv_sum, truck, vdv_day)
+        np.add.at(out.days_a8_above_action, truck, a8 > A8_ACTION_M_S2)
+        np.add.at(out.days_vdv_above_action, truck, vdv_day > VDV_ACTION_M_S175)
+        np.add.at(out.a8_excess, truck, np.maximum(a8 - A8_ACTION_M_S2, 0.0))
+        np.add.at(out.vdv_excess, truck, np.maximum(vdv_day - VDV_ACTION_M_S175, 0.0))
+        # The open day: everything after each row's last close.
+        n_hours = valid.sum(axis=1)
+        end = (np.arange(len(rows)), n_hours - 1)
+        last_k = np.full(len(rows), -1)
+        np.maximum.at(last_k, r, k)
+        at_last = (np.arange(len(rows)), np.maximum(last_k, 0))
+        closed = last_k >= 0
+        self._day_energy[rows] = cum_e[end] - np.where(closed, cum_e[at_last], 0.0)
+        self._day_vdv4[rows] = cum_v[end] - np.where(closed, cum_v[at_last], 0.0)
+        self._day_hours[rows] = (self._day_hours[rows] + n_hours) % self.daily.shift_h
 
     def _states(self, pi: np.ndarray, shock: np.ndarray | float) -> np.ndarray:
         """Strut-model state rows at truck-level PI values and shock losses (broadcast), moved

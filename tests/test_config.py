@@ -64,3 +64,63 @@ def test_shipped_truck_yaml_is_the_default_truck() -> None:
     shipped = _flatten(load_truck_config(REPO / "configs" / "truck.yaml").model_dump())
     default = _flatten(TruckConfig().model_dump())
     assert shipped == default
+
+
+def test_ppo_config_reward_scale_and_training_only_env_kwargs() -> None:
+    """A fixed reward scale refuses VecNormalize's reward scaling (which would undo it); the
+    training-only kwargs reach the training envs, not the env the policy is judged on."""
+    import numpy as np
+    from pydantic import ValidationError
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    import hislo.envs  # noqa: F401
+    from hislo.agents.ppo_config import PPOConfig
+    from hislo.agents.reward_scale import ScaleReward
+
+    with pytest.raises(ValidationError, match="norm_reward: false"):
+        PPOConfig(reward_scale=0.01)
+    cfg = PPOConfig(
+        reward_scale=0.01,
+        normalize={"norm_reward": False},
+        env_kwargs={"horizon_h": 800},
+        train_env_kwargs={"start_age_max_h": 400},
+    )
+    assert cfg.training_env_kwargs() == {"horizon_h": 800, "start_age_max_h": 400}
+    import gymnasium as gym
+
+    def make() -> gym.Env:
+        return gym.make("hislo.envs:hislo/StrutMaintenance-v0", horizon_h=800)
+
+    raw, scaled = DummyVecEnv([make]), ScaleReward(DummyVecEnv([make]), 0.01)
+    raw.seed(3)
+    scaled.seed(3)
+    raw.reset()
+    scaled.reset()
+    for action in (0, 1, 0, 3):
+        _, r_raw, _, _ = raw.step(np.array([action]))
+        _, r_scaled, _, _ = scaled.step(np.array([action]))
+        np.testing.assert_allclose(r_scaled, 0.01 * r_raw, rtol=1e-12)
+
+
+def test_train_py_names_a_bad_training_only_kwarg(tmp_path) -> None:
+    import subprocess
+    import sys
+
+    cfg = tmp_path / "bad.yaml"
+    cfg.write_text("train_env_kwargs: {start_age_hours: 100}\n")
+    proc = subprocess.run(
+        [
+            sys.executable,
+            str(REPO / "train.py"),
+            "--config",
+            str(cfg),
+            "--run-dir",
+            str(tmp_path / "r"),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+    )
+    assert proc.returncode != 0
+    assert "train_env_kwargs" in proc.stderr and "start_age_hours" in proc.stderr
+    assert not (tmp_path / "r").exists()

@@ -183,7 +183,9 @@ def test_hislo_evaluate_json_and_files(tmp_path) -> None:
     assert set(report["policies"]["fixed-sm-40"]) >= {
         "mean_rms",
         "mean_aw",
-        "hours_above_action",
+        "mean_a8",
+        "mean_vdv",
+        "days_vdv_above_action",
         "n_sm",
         "n_cm",
         "n_rebuild",

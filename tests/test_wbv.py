@@ -129,3 +129,52 @@ def test_too_low_sampling_rate_is_rejected() -> None:
 def test_wb_is_a_band_pass_for_reference() -> None:
     g = wbv.weighting_gain("Wb", np.array([0.1, 8.0, 400.0]))
     assert g[1] > 0.9 and g[0] < 0.1 and g[2] < 0.1
+
+
+# -- an operator's day of HISLO events ---------------------------------------------------------
+def test_daily_exposure_agrees_with_the_period_formulas() -> None:
+    """DailyExposure's sums give the A(8) and VDV of iso2631's period and event formulas."""
+    from hislo.sims.wbv.daily import DailyExposure
+
+    day = DailyExposure(event_s=10.0, shift_h=8, background_aw_m_s2=0.4)
+    aw = np.array([1.6, 1.5, 1.4, 1.6, 1.3, 1.2, 1.5, 1.4])
+    vdv = np.array([4.4, 4.2, 4.0, 4.3, 3.9, 3.7, 4.1, 4.0])
+    rest_h = (3600.0 - 10.0) / 3600.0
+    periods = [(a, 10.0 / 3600.0) for a in aw] + [(0.4, rest_h)] * 8
+    assert day.a8(day.hour_energy(aw).sum()) == pytest.approx(wbv.a8(periods), rel=1e-12)
+    background_vdv = 1.4 * 0.4 * (3600.0 - 10.0) ** 0.25  # ISO 2631-1 eVDV of the rest
+    expected = wbv.vdv_daily([*vdv, *[background_vdv] * 8])
+    assert day.vdv(day.hour_vdv4(vdv).sum()) == pytest.approx(expected, rel=1e-12)
+    # HISLO alone, 8 events of the hydro-pneumatic truck at PI 0.5 (aw 1.725, VDV 4.687): far
+    # below the A(8) action value, nearer the VDV one: the shock metric is the one that can bind.
+    alone = DailyExposure()
+    assert alone.a8(8 * alone.hour_energy(1.725)) == pytest.approx(1.725 * (80 / 28800) ** 0.5)
+    assert alone.vdv(8 * alone.hour_vdv4(4.687)) == pytest.approx(4.687 * 8**0.25)
+    with pytest.raises(ValueError, match="background_aw_m_s2"):
+        DailyExposure(background_aw_m_s2=-1.0)
+
+
+def test_operator_days_do_not_depend_on_how_the_hours_are_stepped() -> None:
+    """Days closed over uneven epochs (the interval env's) equal days closed hour by hour, and
+    each is the day formula applied to its own eight hours."""
+    from hislo.sims.ageing.config import AgeingConfig
+    from hislo.sims.maintenance import Costs, MaintenanceSim, StepTotals
+    from hislo.sims.truck.config import TruckConfig
+
+    def run(chunks: list[int]) -> StepTotals:
+        sim = MaintenanceSim(
+            AgeingConfig(), TruckConfig(), "surrogate", Costs(), 0.5, background_aw_m_s2=0.5
+        )
+        sim.reset(np.random.default_rng(4))
+        out = StepTotals(1)
+        for hours in chunks:
+            sim.work(hours, out, "vdv_excess")
+        return out
+
+    uneven = run([3, 11, 5, 8, 13, 1, 7, 40, 2])  # 90 hours: 11 days and 2 hours
+    hourly = run([1] * 90)
+    assert uneven.days[0] == hourly.days[0] == 11
+    for name in ("a8_sum", "vdv_sum", "a8_excess", "vdv_excess", "exposure"):
+        np.testing.assert_allclose(getattr(uneven, name), getattr(hourly, name), rtol=1e-12)
+    assert uneven.days_vdv_above_action[0] == hourly.days_vdv_above_action[0] > 0
+    assert uneven.vdv_excess[0] == pytest.approx(uneven.exposure[0])
