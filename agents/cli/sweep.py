@@ -45,8 +45,6 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from hislo.agents.sweep import Sweep
 
     sweep = Sweep(args.config)
-    if importlib.util.find_spec("ray") is None:
-        raise HisloInputError("hislo sweep needs Ray Tune: pip install -e '.[scale]'")
     if args.address is not None and args.num_cpus is not None:
         raise HisloInputError("--num-cpus sizes a local Ray; a cluster (--address) has its own")
     out = Path(args.out)
@@ -59,12 +57,14 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                 f"--resume: {args.config} is not the sweep in {saved}; give that one, or "
                 "another --out for a new sweep"
             )
-    else:
-        if out.exists() and any(out.iterdir()):
-            raise HisloInputError(
-                f"--out {out} is not empty; add --resume to continue the sweep in it, or give "
-                "a new folder"
-            )
+    elif out.exists() and any(out.iterdir()):
+        raise HisloInputError(
+            f"--out {out} is not empty; add --resume to continue the sweep in it, or give a "
+            "new folder"
+        )
+    if importlib.util.find_spec("ray") is None:
+        raise HisloInputError("hislo sweep needs Ray Tune: pip install -e '.[scale]'")
+    if not args.resume:
         out.mkdir(parents=True, exist_ok=True)
         saved = _save_sweep(sweep, out)
     return _run(args, Sweep(saved), saved, out)
