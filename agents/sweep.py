@@ -36,6 +36,8 @@ from hislo.sims.io import format_validation_error, load_yaml_model
 
 METRIC = "cost_ratio"
 """Paired ratio of mean total costs, the trial's PPO over fixed-sm-40 (lower is better)."""
+TRIAL_RETRIES = 2
+"""Restarts of a trial whose process or node dies (it resumes from its last checkpoint)."""
 _NOT_SWEPT = ("env_kwargs", "name")  # env_kwargs vary through `scenarios`; name is the trial's
 
 
@@ -373,7 +375,11 @@ def run_sweep(
                     max_concurrent_trials=cfg.max_concurrent_trials,
                 ),
                 run_config=tune.RunConfig(
-                    name="tune", storage_path=str(out.resolve()), verbose=1 if verbose else 0
+                    name="tune",
+                    storage_path=str(out.resolve()),
+                    verbose=1 if verbose else 0,
+                    # A trial whose worker dies starts again, and goes on from its checkpoints.
+                    failure_config=tune.FailureConfig(max_failures=TRIAL_RETRIES),
                 ),
             )
         grid = tuner.fit()
