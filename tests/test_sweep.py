@@ -94,3 +94,11 @@ def test_smoke_sweep_end_to_end_and_resume(tmp_path) -> None:
     assert all(
         len((Path(r["run_dir"]) / "command.txt").read_text().splitlines()) == 1 for r in rows
     )
+
+
+def test_sweep_help(capsys) -> None:
+    with pytest.raises(SystemExit) as done:
+        main(["sweep", "--help"])
+    assert done.value.code == 0
+    text = capsys.readouterr().out
+    assert "usage: hislo sweep" in text and "--resume" in text and "--num-cpus" in text
