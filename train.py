@@ -149,7 +149,8 @@ def make_run_dir(args: Args, cfg: PPOConfig) -> Path:
         args.resume or args.run_dir or Path("runs") / f"{cfg.name}-{time.strftime('%Y%m%d-%H%M%S')}"
     )
     run_dir.mkdir(parents=True, exist_ok=True)
-    (run_dir / "config.yaml").write_text(yaml.safe_dump(cfg.model_dump(), sort_keys=False))
+    dumped = yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False)  # paths as text
+    (run_dir / "config.yaml").write_text(dumped)
     with open(run_dir / "command.txt", "a", encoding="utf-8") as fh:
         fh.write(shlex.join([sys.executable, *sys.argv]) + "\n")
     return run_dir
@@ -284,6 +285,43 @@ def make_model(cfg: PPOConfig, env: VecEnv, run_dir: Path, checkpoint: Path | No
     )
 
 
+def warm_start(cfg: PPOConfig, model: PPO, run_dir: Path) -> None:
+    """Behaviour-clone ``cfg.warm_start.teacher`` into the new model before PPO trains, and save
+    the clone as ``bc_model.zip`` (the comparison reports it beside the trained model).
+
+    :param cfg: the config (teacher, episodes, epochs; the training env's kwargs and discount).
+    :param model: the new model, changed in place.
+    :param run_dir: the run directory.
+    """
+    from hislo.agents.warm_start import behaviour_clone, collect_demonstrations
+    from hislo.sims.io import write_json
+
+    ws = cfg.warm_start
+    assert ws is not None
+    t0 = time.perf_counter()
+    demos = collect_demonstrations(
+        ws.teacher,
+        cfg.env_id,
+        cfg.training_env_kwargs(),
+        ws.episodes,
+        ws.seed,
+        cfg.gamma,
+        cfg.reward_scale or 1.0,
+    )
+    fit = behaviour_clone(model, demos, ws.epochs, learning_rate=ws.learning_rate, seed=cfg.seed)
+    model.save(run_dir / "bc_model.zip")
+    summary = {
+        "teacher": ws.teacher,
+        "episodes": demos.episodes,
+        "steps": len(demos.actions),
+        "teacher_failures": demos.failures,
+        **fit,
+        "seconds": round(time.perf_counter() - t0, 1),
+    }
+    write_json(run_dir / "warm_start.json", summary)
+    print(f"warm start: {json.dumps(summary)}")
+
+
 def make_callbacks(cfg: PPOConfig, eval_env: VecEnv, run_dir: Path) -> CallbackList:
     """Checkpoints (for --resume), evaluations (``best_model.zip``, ``eval/``), and the
     maintenance scalars in TensorBoard.
@@ -414,7 +452,10 @@ def compare_with_baselines(
     ppo_name, ppo = load_sb3_policy(run_dir)
     # tuned-fixed is listed by the schedule it chose, e.g. "tuned-fixed (SM 60 h)".
     tuned_name = getattr(tuned, "name", "tuned-fixed")
-    policies = {**baselines_for(cfg.env_id, cfg.env_kwargs), tuned_name: tuned, ppo_name: ppo}
+    policies = {**baselines_for(cfg.env_id, cfg.env_kwargs), tuned_name: tuned}
+    if (run_dir / "bc_model.zip").exists():  # the warm start, before PPO trained it
+        policies["behaviour clone (before PPO)"] = load_sb3_policy(run_dir / "bc_model.zip")[1]
+    policies[ppo_name] = ppo
     report, traces = evaluate(
         policies,
         cfg.compare_episodes,
@@ -485,8 +526,10 @@ def main(argv: list[str] | None = None) -> int:
     checkpoint, stats = latest_checkpoint(run_dir) if args.resume else (None, None)
     env, eval_env = make_envs(cfg, stats)
 
-    # -- 6. model: new, or the last checkpoint's
+    # -- 6. model: new, or the last checkpoint's; a new one may first clone a teacher
     model = make_model(cfg, env, run_dir, checkpoint)
+    if cfg.warm_start is not None and checkpoint is None:
+        warm_start(cfg, model, run_dir)
 
     # -- 7. train (Ctrl-C stops it early; what was learned is still saved below)
     callbacks = make_callbacks(cfg, eval_env, run_dir)

@@ -107,7 +107,8 @@ def tuned_fixed(
     :param horizon_h: the env's horizon (its observation scales the hours since rebuild by it).
     """
     rebuild = None if rebuild_years is None else rebuild_years * HOURS_PER_YEAR
-    label = f"tuned-fixed (SM {sm_interval_h:g} h, rebuild {rebuild_years or 'never'} y)"
+    when = "never" if rebuild_years is None else f"at {rebuild_years:g} y"
+    label = f"tuned-fixed (SM {sm_interval_h:g} h, rebuild {when})"
     return RulePolicy(
         label, sm_interval_h=sm_interval_h, rebuild_interval_h=rebuild, horizon_h=horizon_h
     )

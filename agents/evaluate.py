@@ -280,7 +280,7 @@ def tune_fixed(
     env_kwargs: dict[str, Any] | None = None,
     episodes: int = 4,
     seed: int = 100_000,
-    sm_grid_h: tuple[float, ...] = (20, 40, 80, 160),
+    sm_grid_h: tuple[float, ...] = (24, 32, 40, 48, 56, 64, 80, 96, 120, 160),
     rebuild_grid_y: tuple[float | None, ...] = (None, 4.0, 5.5),
     env_id: str = ENV_ID,
 ) -> tuple[MaintenancePolicy, list[dict[str, Any]]]:

@@ -14,7 +14,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from hislo.sims.io import load_yaml_model
+from hislo.sims.io import load_yaml_model, read_yaml_mapping
 
 Schedule = float | str
 
@@ -60,6 +60,20 @@ class NormalizeConfig(BaseModel):
     gamma: float | None = None
 
 
+class WarmStartConfig(BaseModel):
+    """Behaviour cloning before PPO (:mod:`hislo.agents.warm_start`)."""
+
+    model_config = ConfigDict(extra="forbid")
+    teacher: str = "optimal"
+    """A baseline of ``hislo evaluate`` (``optimal``, ``fixed-sm-40``, ``tuned-fixed``, ...),
+    run in the training env."""
+    episodes: int = Field(default=16, ge=1)
+    epochs: int = Field(default=20, ge=1)
+    learning_rate: float = Field(default=1e-3, gt=0)
+    seed: int = 50_000
+    """First seed of the teacher's episodes (away from training, evaluation and comparison)."""
+
+
 class PPOConfig(BaseModel):
     """Everything ``train.py`` needs, with PPO hyperparameters flat as in the zoo."""
 
@@ -67,6 +81,9 @@ class PPOConfig(BaseModel):
 
     name: str = "ppo"
     env_id: str = "hislo.envs:hislo/StrutMaintenance-v0"
+    env_config: Path | None = None
+    """A YAML of env kwargs (a cost scenario, ``configs/scenarios/``), read at load; the keys of
+    ``env_kwargs`` apply on top of it. A relative path is taken from the working directory."""
     env_kwargs: dict[str, Any] = Field(default_factory=dict)
     train_env_kwargs: dict[str, Any] = Field(default_factory=dict)
     """Added to ``env_kwargs`` for the training envs only, for what helps learning but must not
@@ -84,6 +101,9 @@ class PPOConfig(BaseModel):
     policy: Literal["MlpPolicy"] = "MlpPolicy"
     policy_kwargs: dict[str, Any] = Field(default_factory=dict)
     normalize: bool | NormalizeConfig = True
+    warm_start: WarmStartConfig | None = None
+    """Clone a teacher before PPO trains (None: PPO from scratch); needs observations fed as
+    they are (``normalize: false`` or ``norm_obs: false``): they already lie in [0, 1]."""
     reward_scale: float | None = Field(default=None, gt=0)
     """Multiply rewards by this before PPO (and VecNormalize) see them: a fixed scale, to use
     with ``normalize: {norm_reward: false}`` (:mod:`hislo.agents.reward_scale` says why).
@@ -121,12 +141,29 @@ class PPOConfig(BaseModel):
         return _check_schedule(v, "clip_range")
 
     @model_validator(mode="after")
+    def _read_env_config(self) -> PPOConfig:
+        if self.env_config is not None:
+            scenario = read_yaml_mapping(self.env_config, "env config")
+            self.env_kwargs = scenario | self.env_kwargs
+        return self
+
+    @model_validator(mode="after")
     def _one_reward_scale(self) -> PPOConfig:
         norm = self.normalize_kwargs()
         if self.reward_scale is not None and norm is not None and norm["norm_reward"]:
             raise ValueError(
                 "`reward_scale` with VecNormalize's reward scaling: VecNormalize would undo it; "
                 "set `normalize: {norm_obs: true, norm_reward: false}`"
+            )
+        return self
+
+    @model_validator(mode="after")
+    def _warm_start_sees_raw_observations(self) -> PPOConfig:
+        norm = self.normalize_kwargs()
+        if self.warm_start is not None and norm is not None and norm["norm_obs"]:
+            raise ValueError(
+                "`warm_start` clones on the env's observations, which VecNormalize would change "
+                "during training; set `normalize: false` (or `norm_obs: false`): they lie in [0, 1]"
             )
         return self
 

@@ -165,6 +165,17 @@ def read_yaml(path: str | os.PathLike[str], what: str = "config") -> Any:
         raise HisloInputError(f"{p}: not valid YAML: {e}") from e
 
 
+def read_yaml_mapping(path: str | os.PathLike[str], what: str = "config") -> dict[str, Any]:
+    """A YAML file whose top level is a mapping (an empty file: ``{}``), or
+    :class:`HisloInputError` naming the file."""
+    raw = read_yaml(path, what)
+    if raw is None:
+        return {}
+    if not isinstance(raw, dict):
+        raise HisloInputError(f"{path}: expected a mapping of keys at the top level, got {raw!r}")
+    return raw
+
+
 def load_yaml_model(path: str | os.PathLike[str], model: type[ModelT]) -> ModelT:
     """Load a YAML file into a pydantic model, raising :class:`HisloInputError` on any problem.
 

@@ -10,6 +10,7 @@ from typing import Any
 
 from hislo.agents.cli.common import positive_int, print_json, shown_out
 from hislo.sims.errors import HisloInputError
+from hislo.sims.io import read_yaml_mapping
 
 ENV_IDS = ("hislo/StrutMaintenance-v0", "hislo/StrutMaintenanceInterval-v0")
 
@@ -62,13 +63,16 @@ def _cmd_optimum(args: argparse.Namespace) -> int:
 
     env_id = f"hislo.envs:{args.env_id}"
     env_kwargs: dict[str, Any] = {}
+    if args.env_config is not None:
+        env_kwargs = read_yaml_mapping(args.env_config, "env config")
     if args.env_kwargs is not None:
         try:
-            env_kwargs = json.loads(args.env_kwargs)
+            extra = json.loads(args.env_kwargs)
         except json.JSONDecodeError as e:
             raise HisloInputError(f"--env-kwargs: not JSON: {e}") from e
-        if not isinstance(env_kwargs, dict):
+        if not isinstance(extra, dict):
             raise HisloInputError("--env-kwargs: expected a JSON object of env arguments")
+        env_kwargs = env_kwargs | extra
     try:
         grid = OptimumGrid.parse(args.grid or "")
     except (ValueError, TypeError) as e:
@@ -182,7 +186,16 @@ def add_optimum(sub: argparse._SubParsersAction) -> None:
         "max_hours_since_sm_h=200,block_h=400",
     )
     p.add_argument(
-        "--env-kwargs", default=None, metavar="JSON", help='env arguments, e.g. {"horizon_h": 2000}'
+        "--env-config",
+        type=Path,
+        metavar="YAML",
+        help="env kwargs YAML, e.g. a cost scenario in configs/scenarios/ (default: env defaults)",
+    )
+    p.add_argument(
+        "--env-kwargs",
+        default=None,
+        metavar="JSON",
+        help='env arguments on top of --env-config, e.g. {"horizon_h": 2000}',
     )
     p.add_argument("--out", type=Path, required=True, metavar="DIR")
     p.add_argument("--json", action="store_true", help="print the report as one JSON object")

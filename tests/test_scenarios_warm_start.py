@@ -1,0 +1,82 @@
+"""Cost scenarios (configs/scenarios/) and the behaviour-cloning warm start."""
+
+from __future__ import annotations
+
+import inspect
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import hislo.envs  # noqa: F401  (registers the environments)
+from hislo.envs.core import StrutMaintenanceCore
+from hislo.sims.io import read_yaml_mapping
+from tests.conftest import REPO
+
+SCENARIOS = REPO / "configs" / "scenarios"
+
+
+@pytest.mark.parametrize("name", ["default", "production-first", "health-first"])
+def test_each_scenario_is_a_full_env_config(name) -> None:
+    kwargs = read_yaml_mapping(SCENARIOS / f"{name}.yaml")
+    for env_id in ("hislo/StrutMaintenance-v0", "hislo/StrutMaintenanceInterval-v0"):
+        env = gym.make(f"hislo.envs:{env_id}", **kwargs)
+        env.reset(seed=0)
+        env.step(0)
+    # Every money and time figure is written out, none left to a default.
+    assert set(kwargs["costs"]) == set(inspect.signature(type(env.unwrapped.sim.costs)).parameters)
+
+
+def test_default_scenario_is_the_env_defaults() -> None:
+    kwargs = read_yaml_mapping(SCENARIOS / "default.yaml")
+    defaults = {
+        k: p.default
+        for k, p in inspect.signature(StrutMaintenanceCore.__init__).parameters.items()
+        if k in kwargs and k != "costs"
+    }
+    assert {k: v for k, v in kwargs.items() if k != "costs"} == defaults
+    env = gym.make("hislo.envs:hislo/StrutMaintenance-v0")
+    assert kwargs["costs"] == env.unwrapped.sim.costs.__dict__
+
+
+def test_health_first_prices_daily_vdv_and_default_does_not() -> None:
+    """With the haul-road background the daily VDV crosses the EU action value, so the
+    health-first scenario's exposure term is not zero; HISLO alone never crosses it."""
+
+    def vdv_days(kwargs: dict) -> tuple[int, int, float]:
+        env = gym.make("hislo.envs:hislo/StrutMaintenance-v0", **kwargs)
+        env.reset(seed=1)
+        days = above = 0
+        exposure = 0.0
+        for _ in range(30):  # 240 working hours: 30 operator days
+            *_, info = env.step(0)
+            days += info["days"]
+            above += info["days_vdv_above_action"]
+            exposure += info["reward_exposure"]
+        return days, above, exposure
+
+    days, above, exposure = vdv_days(read_yaml_mapping(SCENARIOS / "health-first.yaml"))
+    assert days == 30 and above == 30 and exposure < 0
+    days, above, _ = vdv_days(read_yaml_mapping(SCENARIOS / "default.yaml"))
+    assert days == 30 and above == 0
+
+
+def test_behaviour_cloning_learns_the_teachers_schedule() -> None:
+    """A student cloned from fixed-sm-40 (a function of hours since SM and pending shocks, both
+    observed) takes the teacher's action almost everywhere, and its critic learns the returns."""
+    from stable_baselines3 import PPO
+
+    from hislo.agents.warm_start import behaviour_clone, collect_demonstrations
+
+    kwargs = {"horizon_h": 1_500, "start_age_max_h": 1_000}
+    demos = collect_demonstrations(
+        "fixed-sm-40", "hislo.envs:hislo/StrutMaintenance-v0", kwargs, 6, 7, 1.0, 0.01
+    )
+    assert demos.failures == 0 and len(demos.actions) == len(demos.returns) > 300
+    assert set(np.unique(demos.actions)) >= {0, 1}  # operate and SM at least
+    env = gym.make("hislo.envs:hislo/StrutMaintenance-v0", **kwargs)
+    model = PPO("MlpPolicy", env, seed=0, device="cpu", policy_kwargs={"net_arch": [64, 64]})
+    before = float(np.var(demos.returns))
+    fit = behaviour_clone(model, demos, epochs=150, batch_size=256, learning_rate=3e-3)
+    assert fit["agreement"] > 0.97, fit
+    assert fit["value_mse"] < 0.2 * before, (fit, before)
