@@ -154,7 +154,12 @@ def add_loop(sub: argparse._SubParsersAction) -> None:
         help="kind of data: series (input/output time series), runs (the "
         "data/source/hislo-runs.csv schema), log (a strut log, the hislo fit-ageing format)",
     )
-    p.add_argument("--seed", type=int, default=0, help="seed of the held-out 25 %% (runs)")
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="seed of the held-out age groups or 25 %% of rows (runs)",
+    )
     p.add_argument("--input", metavar="COL", help="input column (series)")
     p.add_argument("--output", metavar="COL", help="output column (series)")
     p.add_argument(

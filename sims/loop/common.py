@@ -39,8 +39,6 @@ def sparse_columns(
     :return: ``("generic: <terms>", design)`` with the chosen terms' full-length columns, or
         None when no term survives the threshold.
     """
-    import pysindy as ps
-
     labels: list[str] = []
     design_cols: list[np.ndarray] = []
     for name, v in columns.items():
@@ -52,7 +50,22 @@ def sparse_columns(
         design_cols += [z, z**2]
     if not design_cols:
         return None
-    design = np.column_stack(design_cols)
+    return sparse_terms(labels, np.column_stack(design_cols), rows, residual)
+
+
+def sparse_terms(
+    labels: list[str], design: np.ndarray, rows: np.ndarray, residual: np.ndarray
+) -> tuple[str, np.ndarray] | None:
+    """PySINDy's STLSQ of ``residual`` on given design columns (already scaled).
+
+    :param labels: one name per column.
+    :param design: full-length columns.
+    :param rows: the rows the regression may see (the fit part).
+    :param residual: the residual at ``rows``.
+    :return: ``("generic: <terms>", chosen columns)``, or None when no term survives.
+    """
+    import pysindy as ps
+
     opt = ps.STLSQ(threshold=0.1, alpha=1e-2)
     opt.fit(design[rows], residual / (np.std(residual) or 1.0))
     chosen = np.flatnonzero(np.abs(np.asarray(opt.coef_).ravel()) > 0)

@@ -92,7 +92,9 @@ VALIDATION_BLOCKS = 10
 """The validation part is cut into this many contiguous blocks (or groups) for the test."""
 
 
-def validation_gain_p(err_current: np.ndarray, err_candidate: np.ndarray) -> float:
+def validation_gain_p(
+    err_current: np.ndarray, err_candidate: np.ndarray, n_blocks: int = VALIDATION_BLOCKS
+) -> float:
     """One-sided p-value that the candidate's error on the validation part is lower.
 
     The validation samples are cut into :data:`VALIDATION_BLOCKS` contiguous blocks; in each the
@@ -104,13 +106,15 @@ def validation_gain_p(err_current: np.ndarray, err_candidate: np.ndarray) -> flo
 
     :param err_current: the current model's errors on the validation part (in time order).
     :param err_candidate: the candidate's errors on the same samples.
+    :param n_blocks: the most blocks (runs, independent simulations, pass their number: one
+        run per block).
     :return: the p-value; 1.0 when there are too few samples for three blocks.
     """
     from scipy import stats
 
     cur = np.asarray(err_current, dtype=np.float64) ** 2
     cand = np.asarray(err_candidate, dtype=np.float64) ** 2
-    n_blocks = min(VALIDATION_BLOCKS, len(cur) // 2)
+    n_blocks = min(n_blocks, len(cur) // 2 if n_blocks == VALIDATION_BLOCKS else len(cur))
     if n_blocks < 3 or not (np.all(np.isfinite(cur)) and np.all(np.isfinite(cand))):
         return 1.0
     ratio = np.array(

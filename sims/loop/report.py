@@ -75,7 +75,7 @@ def loop_markdown(report: dict[str, Any]) -> str:
         + (
             "samples (free-run simulation errors)."
             if report["kind"] == "series"
-            else "runs (a seeded 25 % held out)."
+            else f"runs (held out: {report.get('split', 'a seeded 25 % of rows')})."
             if report["kind"] == "runs"
             else "measured points (the last quarter of the log's time, forecast)."
         ),

@@ -1,275 +1,608 @@
 """Closed loop on a table of HISLO runs: seat RMS measured against strut settings.
 
-Declared model: the MuJoCo truck with ``linear`` struts; each run's seat RMS is the truck's
-unweighted vertical RMS for its four struts, times one level factor fitted on the fit rows (the
-truck is calibrated to a new truck, not to any one data set).
+Declared model: the MuJoCo truck with ``linear`` struts at each run's values, **calibrated** on
+the fit rows: a level factor and three stated parameters of the truck, as log factors on this
+truck's values (:data:`CALIBRATION`): tyre stiffness (all four corners), cab-mount damping
+(heave, pitch, roll) and seat damping. A user's runs come from another truck; the calibration
+absorbs what differs before any residual is read, and its fit error is reported.
 
-Candidate effects, each re-simulating the truck with one extra parameter fitted on the fit rows:
+**Speed.** Every simulation is one batched ``mujoco.rollout`` (:meth:`Truck.simulate` with an
+``edit`` per run). The calibration and the strut effects are fitted on a **response surface**:
+log seat RMS, quadratic in the three calibration factors and the common log factors of the strut
+rates and dampings (linear in any other direction the table's struts span), from one batch of
+exact runs around the current calibration (a trust region: the surface is rebuilt around the
+fitted calibration when it reaches the edge). The surface's error is measured (held-out design
+runs, and the final predictions against exact runs) and reported. Every error in ``before`` and
+``after`` comes from exact runs.
 
-- ``temperature_stiffness[col]``: strut rates scale as ``(T_ref / T)^g`` for a temperature column
-  (P0 V0 = m R T: warm gas is soft; the gas law says g = 1); Celsius is taken as such below 150;
-- ``payload_stiffness[col]``: strut rates scale as ``(W / W_ref)^g`` for a load column (eq 3.19);
-- ``other_component_ageing[col]``: the cab-mount and seat damping fall as ``exp(-g * age)`` for an
-  age column: something in the truck other than the struts ageing;
-- ``generic``: when nothing named explains the residual, a sparse regression (PySINDy STLSQ) of the
-  residual on the numeric columns and their squares, naming the terms.
+Candidate effects (:func:`candidate_effects`), each fitted with the calibration on the
+estimation rows. Every covariate is tried on the strut **stiffness** and on the strut
+**damping**:
 
-The best named candidate is added when it lowers BIC on the fit rows by more than
-``RUNS_BIC_MARGIN`` (:mod:`.criteria`); the generic search is tried only when none is. The error
-is reported on the held-out rows (a seeded 25 % unless rows are given).
+- ``temperature_stiffness[col]`` / ``temperature_damping[col]``: rates scale as ``(T_ref/T)^g``
+  (P0 V0 = m R T: warm gas is soft, g = 1; warm oil is thin); Celsius below 150;
+- ``payload_stiffness[col]`` / ``payload_damping[col]``: ``(W/W_ref)^g`` (eq 3.19);
+- ``covariate_stiffness[col]`` / ``covariate_damping[col]``: ``exp(g z)`` with ``z`` the column
+  standardised on the fit rows (any other column, the age too);
+- ``other_component_ageing[col]``: the cab-mount and seat damping fall as ``exp(-g age)``
+  (something other than the struts ageing), simulated exactly per age group;
+- ``generic``: tried only when no named effect is admitted: a sparse regression (PySINDy) of the
+  residual on each column (and its square) times the surface's sensitivity to the strut
+  stiffness and to the damping, so the terms it keeps act on either; refitted through the
+  surface.
+
+**Selection.** The test rows are whole groups of the grouping column (``age_y``, when it has
+at least three values shared by several rows), else a seeded 25 %. The fit rows are cut the
+same way into estimation and validation rows. BIC on the estimation rows ranks the candidates;
+the first whose validation error falls (:func:`.criteria.validation_gain_p`, one run a block:
+runs are separate events)
+at the Bonferroni level of :func:`.criteria.per_test_alpha` over every candidate is added, then
+refitted with the calibration on all fit rows. The report also gives the error of the same
+procedure on a random-row split (``splits``), read from the surface.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
+import itertools
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 from scipy import optimize, stats
+from scipy.stats import qmc
 
-from hislo.sims.loop.common import additive_fit, diagnostic_row, generic_values, sparse_columns
-from hislo.sims.loop.criteria import RUNS_BIC_MARGIN, bic
-from hislo.sims.loop.effects import (
-    AGE_COLUMN,
-    PAYLOAD_COLUMN,
-    TEMPERATURE_COLUMN,
-    Effect,
-    Extension,
-    effect_entry,
+from hislo.sims.loop.common import diagnostic_row, sparse_terms
+from hislo.sims.loop.criteria import (
+    VALIDATION_FRACTION,
+    bic,
+    per_test_alpha,
+    validation_gain_p,
 )
+from hislo.sims.loop.effects import AGE_COLUMN, PAYLOAD_COLUMN, TEMPERATURE_COLUMN, effect_entry
 from hislo.sims.loop.report import LoopResult
-from hislo.sims.struts.linear import StrutParameters
+from hislo.sims.struts.base import STRUT_NAMES
+from hislo.sims.struts.linear import NOMINAL_C_N_S_PER_M, NOMINAL_K_N_PER_M, StrutParameters
 from hislo.sims.truck.config import TruckConfig
-from hislo.sims.truck.hislo_runs import REQUIRED, HisloRuns
+from hislo.sims.truck.hislo_runs import REQUIRED, STRUT_COLUMNS_C, STRUT_COLUMNS_K, HisloRuns
 from hislo.sims.truck.model import Truck
 
 if TYPE_CHECKING:
+    import mujoco
     from matplotlib.figure import Figure
 
-Simulator = Callable[[np.ndarray, float], np.ndarray]
-"""(row indices, effect parameter) -> simulated seat RMS of those rows."""
+CALIBRATION = ("tyre_stiffness", "cab_mount_damping", "seat_damping")
+"""The truck parameters calibrated on the fit rows (log factors on this truck's values)."""
+CALIBRATION_LIMIT = float(np.log(4.0))
+"""The calibration factors stay within 1/4..4 of this truck's values."""
+TRUST_RADIUS = 0.3
+"""Half-width (log) of the response surface's box in each calibration factor: a quadratic holds
+the seat RMS to about 0.4 % (rms) there, and to 6-20 % over +-0.7 (measured)."""
+STRUT_MARGIN = 0.3
+"""How far (log) an effect may move the strut rates or dampings beyond the table's range."""
+DESIGN_PER_COEFFICIENT = 3
+"""Exact runs per coefficient of the surface, at least (rounded up to a power of 2 for the Sobol
+design; a quarter of them held out to measure its error)."""
+REBUILDS = 2
+"""The surface is rebuilt around the fitted calibration at most this many times."""
+GROUP_COLUMN = "age_y"
 
 
+# -- the truck, exactly -------------------------------------------------------------------------
+class RunsPhysics:
+    """Exact seat RMS of runs of a calibrated truck: one batched rollout per call.
+
+    :param truck: the declared truck (linear struts).
+    """
+
+    def __init__(self, truck: Truck) -> None:
+        self.truck = truck
+        self.events = 0
+        """Exact runs simulated so far."""
+
+    def rms(self, cal: np.ndarray, strut_log: np.ndarray) -> np.ndarray:
+        """Seat RMS of one run per row.
+
+        :param cal: (m, 3) log factors of :data:`CALIBRATION`, per run.
+        :param strut_log: (m, 8) log of ``k_fl..k_rr, c_fl..c_rr`` over the nominal struts.
+        """
+        cal = np.atleast_2d(cal)
+        strut_log = np.atleast_2d(strut_log)
+        struts = [
+            StrutParameters(NOMINAL_K_N_PER_M * np.exp(s[:4]), NOMINAL_C_N_S_PER_M * np.exp(s[4:]))
+            for s in strut_log
+        ]
+        factors = np.exp(cal)
+
+        def edit(i: int, model: mujoco.MjModel) -> None:
+            tyre, cab, seat = factors[i]
+            for corner in STRUT_NAMES:
+                model.tendon_stiffness[model.tendon(f"tyre_{corner}").id] *= tyre
+            for joint in ("cab_heave", "cab_pitch", "cab_roll"):
+                model.dof_damping[model.jnt_dofadr[model.joint(joint).id]] *= cab
+            model.dof_damping[model.jnt_dofadr[model.joint("seat_heave").id]] *= seat
+
+        self.events += len(struts)
+        response = self.truck.simulate(struts, edit=edit)
+        return response.all_metrics(self.truck.config.load.window_s)["rms_vertical"]
+
+
+def strut_logs(runs: HisloRuns) -> np.ndarray:
+    """(n, 8) log of every run's strut rates and dampings over the nominal struts."""
+    k = runs.table[list(STRUT_COLUMNS_K)].to_numpy(dtype=np.float64)
+    c = runs.table[list(STRUT_COLUMNS_C)].to_numpy(dtype=np.float64)
+    return np.hstack([np.log(k / NOMINAL_K_N_PER_M), np.log(c / NOMINAL_C_N_S_PER_M)])
+
+
+E_K = np.r_[np.ones(4), np.zeros(4)]
+"""Direction of a common log factor on the four strut rates."""
+E_C = np.r_[np.zeros(4), np.ones(4)]
+"""Direction of a common log factor on the four strut dampings."""
+
+
+# -- the response surface -----------------------------------------------------------------------
 @dataclass
-class RunsContext:
-    """What a runs effect is fitted against: the measured seat RMS, the fit rows, the declared
-    model's prediction and BIC."""
+class Surface:
+    """Log seat RMS, quadratic in (calibration, common strut factors), linear in the other
+    directions the table's struts span.
 
-    runs: HisloRuns
-    measured: np.ndarray
-    fit: np.ndarray
-    pred: np.ndarray
-    """The declared model's seat RMS, every run."""
-    bic: float
-    """BIC of the declared model on the fit rows."""
+    :param centre: the calibration it was built around.
+    :param extra: (8, r) orthonormal directions of the struts beyond the common factors.
+    :param coef: the least-squares coefficients.
+    :param cv_rms: rms relative error on held-out design runs.
+    :param cv_max: largest relative error there.
+    :param events: exact runs it took.
+    """
 
-
-@dataclass
-class ResimulatedTruck:
-    """The truck re-simulated by an effect at its fitted parameter, times a refitted level."""
-
-    effect: RunsEffect
-    parameter: float
-    level: float
-    n_runs: int
-
-    def predict(self) -> np.ndarray:
-        """Seat RMS of every run: ``level * simulate(all rows, parameter)``."""
-        return self.level * self.effect.simulate(np.arange(self.n_runs), self.parameter)
-
-
-@dataclass
-class AdditiveCorrection:
-    """The declared prediction plus a least-squares combination of extra columns."""
-
-    base: np.ndarray
-    design: np.ndarray
+    centre: np.ndarray
+    extra: np.ndarray
     coef: np.ndarray
+    cv_rms: float
+    cv_max: float
+    events: int
 
-    def predict(self) -> np.ndarray:
-        """Seat RMS of every run: the declared one plus the columns' fitted combination."""
-        return self.base + self.design @ self.coef
+    def coordinates(self, cal: np.ndarray, strut_log: np.ndarray) -> np.ndarray:
+        """The surface's inputs: calibration, the two common factors, the extra directions."""
+        s = np.atleast_2d(strut_log)
+        cal = np.broadcast_to(cal, (len(s), 3))
+        return np.column_stack([cal, s[:, :4].mean(1), s[:, 4:].mean(1), s @ self.extra])
+
+    def __call__(self, cal: np.ndarray, strut_log: np.ndarray) -> np.ndarray:
+        """Seat RMS at each row's calibration and struts."""
+        return np.exp(_features(self.coordinates(cal, strut_log)) @ self.coef)
+
+    def inside(self, cal: np.ndarray) -> bool:
+        """Whether a calibration lies well inside the box (not at its edge)."""
+        return bool(np.all(np.abs(cal - self.centre) < 0.9 * TRUST_RADIUS))
 
 
+def _features(x: np.ndarray) -> np.ndarray:
+    main = x[:, :5]
+    cols = [np.ones(len(x)), *main.T]
+    cols += [
+        main[:, i] * main[:, j] for i, j in itertools.combinations_with_replacement(range(5), 2)
+    ]
+    cols += list(x[:, 5:].T)
+    return np.column_stack(cols)
+
+
+def build_surface(
+    physics: RunsPhysics, strut_log: np.ndarray, centre: np.ndarray, seed: int = 0
+) -> Surface:
+    """The surface from one batch of exact runs around ``centre``.
+
+    The struts are sampled as the table's rows moved by up to :data:`STRUT_MARGIN` along the
+    common factors (a Sobol design); the calibration within :data:`TRUST_RADIUS` of ``centre``.
+    The design depends on the strut columns alone, never on the measured seat RMS.
+    """
+    dev = strut_log - strut_log.mean(0)
+    dev -= np.outer(dev @ E_K, E_K) / 4 + np.outer(dev @ E_C, E_C) / 4
+    _, sv, vt = np.linalg.svd(dev, full_matrices=False)
+    extra = vt[sv > 1e-6].T if len(sv) else np.zeros((8, 0))
+    n_coef = 21 + extra.shape[1]
+    power = int(np.ceil(np.log2(DESIGN_PER_COEFFICIENT * n_coef)))
+    n = 2**power
+    rng = np.random.default_rng(seed)
+    unit = qmc.Sobol(5, seed=seed).random_base2(power)
+    cal = centre + TRUST_RADIUS * (2 * unit[:, :3] - 1)
+    rows = strut_log[rng.integers(0, len(strut_log), n)]
+    struts = rows + np.outer(STRUT_MARGIN * (2 * unit[:, 3] - 1), E_K)
+    struts += np.outer(STRUT_MARGIN * (2 * unit[:, 4] - 1), E_C)
+    y = np.log(physics.rms(cal, struts))
+    surf = Surface(centre, extra, np.zeros(n_coef), 0.0, 0.0, n)
+    x = _features(surf.coordinates(cal, struts))
+    held = np.arange(n) % 4 == 3
+    coef, *_ = np.linalg.lstsq(x[~held], y[~held], rcond=None)
+    err = np.exp(x[held] @ coef - y[held]) - 1
+    surf.coef, *_ = np.linalg.lstsq(x, y, rcond=None)
+    surf.cv_rms, surf.cv_max = float(np.sqrt(np.mean(err**2))), float(np.max(np.abs(err)))
+    return surf
+
+
+# -- models and effects -------------------------------------------------------------------------
 @dataclass
 class RunsEffect:
-    """A named effect: how the truck is re-simulated for a value of its one parameter.
+    """A named effect: what one parameter ``g`` does to each run.
+
+    ``strut`` effects move each run's log strut rates (``direction`` = :data:`E_K`) or
+    dampings (:data:`E_C`) by ``g h[i]``; ``component`` effects move its cab-mount and seat
+    damping by ``-g h[i]`` (``h`` the age).
 
     :param name: the effect's name in the report.
-    :param simulate: (rows, parameter) -> seat RMS of those rows.
-    :param bounds: the parameter's search interval.
+    :param h: per run, what ``g`` multiplies.
+    :param direction: the strut direction (``strut`` effects).
+    :param component: whether it acts on the cab and seat instead.
+    :param bounds: the search interval of ``g``.
     """
 
     name: str
-    simulate: Simulator
+    h: np.ndarray
+    direction: np.ndarray | None
     bounds: tuple[float, float]
+    component: bool = False
     parameters: tuple[str, ...] = ("exponent_or_rate",)
-
-    def extend(self, context: RunsContext) -> Extension[ResimulatedTruck]:
-        """The parameter (bounded scalar search) and the level that fit the fit rows best.
-
-        :param context: the measured seat RMS, the fit rows and the declared BIC.
-        """
-        measured, fit = context.measured, context.fit
-
-        def loss(g: float) -> float:
-            sim = self.simulate(fit, g)
-            return float(np.sum((measured[fit] - _level(sim, measured[fit]) * sim) ** 2))
-
-        sol = optimize.minimize_scalar(
-            loss, bounds=self.bounds, method="bounded", options={"xatol": 1e-3, "maxiter": 25}
-        )
-        g = float(sol.x)
-        sim_fit = self.simulate(fit, g)
-        lvl = _level(sim_fit, measured[fit])
-        delta_bic = _residual_bic(measured[fit] - lvl * sim_fit, 2) - context.bic
-        return Extension(
-            name=self.name,
-            parameters=self.parameters,
-            model=ResimulatedTruck(self, g, lvl, len(measured)),
-            delta_bic=delta_bic,
-            admitted=delta_bic < -RUNS_BIC_MARGIN,
-            evidence=f"BIC {delta_bic:+.1f} on the fit rows",
-            values={"exponent_or_rate": g, "level": lvl},
-        )
 
 
 @dataclass
-class GenericColumns:
-    """The generic search: a sparse regression of the declared residual on the numeric columns
-    and their squares (:func:`.common.sparse_columns`), added to the declared prediction."""
+class RunsModel:
+    """A calibrated truck with effects: calibration, level, and strut shifts per run."""
 
-    name: str = "generic"
-    parameters: tuple[str, ...] = ()
+    cal: np.ndarray
+    level: float = 1.0
+    strut_shift: np.ndarray | None = None
+    """(n, 8) log shifts of each run's struts (strut effects, generic terms)."""
+    component_shift: np.ndarray | None = None
+    """(n,) log shift of each run's cab-mount and seat damping."""
+    values: dict[str, float] = field(default_factory=dict)
 
-    def extend(self, context: RunsContext) -> Extension[AdditiveCorrection] | None:
-        """The search on the declared residual, then least squares of the terms it keeps.
-
-        :param context: the runs, the fit rows and the declared prediction and BIC.
-        :return: the extension, or None when the search keeps no term.
-        """
-        fit, table = context.fit, context.runs.table
-        resid = context.measured[fit] - context.pred[fit]
-        cols = [c for c in table.columns if (c not in REQUIRED or c == "age_y") and c != "run_id"]
-        found = sparse_columns({c: table[c].to_numpy(dtype=np.float64) for c in cols}, fit, resid)
-        if found is None:
-            return None
-        name, design_all = found
-        coef, rss_g = additive_fit(design_all, fit, resid)
-        delta_bic = bic(rss_g, len(fit), 1 + design_all.shape[1]) - context.bic
-        values = generic_values(coef)
-        return Extension(
-            name=name,
-            parameters=tuple(values),
-            model=AdditiveCorrection(context.pred, design_all, coef),
-            delta_bic=delta_bic,
-            admitted=delta_bic < -RUNS_BIC_MARGIN,
-            evidence=f"BIC {delta_bic:+.1f} on the fit rows",
-            values=values,
-        )
+    def run_inputs(self, strut_log: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per-run calibration and log struts of ``rows`` (``strut_log``: every run's)."""
+        cal = np.tile(self.cal, (len(rows), 1))
+        if self.component_shift is not None:
+            cal[:, 1:] += self.component_shift[rows, None]
+        s = strut_log[rows]
+        return cal, s if self.strut_shift is None else s + self.strut_shift[rows]
 
 
-FALLBACK: Effect[RunsContext, AdditiveCorrection] = GenericColumns()
-"""Tried only when no named effect is admitted (its terms are candidates to read, not a law)."""
-
-
-def _simulate_rms(truck: Truck, struts: list[StrutParameters]) -> np.ndarray:
-    response = truck.simulate(struts)
-    return response.all_metrics(truck.config.load.window_s)["rms_vertical"]
-
-
-def candidate_effects(
-    runs: HisloRuns, truck: Truck, base_struts: list[StrutParameters], fit: np.ndarray
-) -> list[RunsEffect]:
-    """The effect library for the columns this table has; reference values (``T_ref``,
-    ``W_ref``) are means over the fit rows alone."""
+def candidate_effects(runs: HisloRuns, fit: np.ndarray) -> list[RunsEffect]:
+    """Every covariate on the strut stiffness and on the damping (and the cab and seat for an
+    age column); reference values and standardisation from the fit rows alone."""
     table = runs.table
-    effects: list[RunsEffect] = []
-    for col in [*runs.covariates, "age_y"]:
-        values = table[col].to_numpy(dtype=np.float64)
-        if np.ptp(values) == 0:
+    out: list[RunsEffect] = []
+    for col in [c for c in [*runs.covariates, GROUP_COLUMN] if c in table]:
+        x = table[col].to_numpy(dtype=np.float64)
+        if np.ptp(x[fit]) == 0:
             continue
         if TEMPERATURE_COLUMN.search(col):
-            kelvin = values + 273.15 if values.max() < 150 else values
-            t_ref = float(np.mean(kelvin[fit]))
-
-            def sim_t(rows: np.ndarray, g: float, k=kelvin, tr=t_ref) -> np.ndarray:
-                return _simulate_rms(
-                    truck,
-                    [
-                        StrutParameters(
-                            base_struts[i].k_n_per_m * (tr / k[i]) ** g, base_struts[i].c_n_s_per_m
-                        )
-                        for i in rows
-                    ],
-                )
-
-            effects.append(RunsEffect(f"temperature_stiffness[{col}]", sim_t, (-1.0, 4.0)))
-        if PAYLOAD_COLUMN.search(col) and values.min() > 0:
-            w_ref = float(np.mean(values[fit]))
-
-            def sim_w(rows: np.ndarray, g: float, w=values, wr=w_ref) -> np.ndarray:
-                return _simulate_rms(
-                    truck,
-                    [
-                        StrutParameters(
-                            base_struts[i].k_n_per_m * (w[i] / wr) ** g, base_struts[i].c_n_s_per_m
-                        )
-                        for i in rows
-                    ],
-                )
-
-            effects.append(RunsEffect(f"payload_stiffness[{col}]", sim_w, (-1.0, 4.0)))
-        if AGE_COLUMN.search(col):
-            effects.append(
-                RunsEffect(
-                    f"other_component_ageing[{col}]",
-                    _component_ageing(truck.config, base_struts, values),
-                    (0.0, 1.0),
-                )
+            kelvin = x + 273.15 if x.max() < 150 else x
+            h, kind = np.log(np.mean(kelvin[fit]) / kelvin), "temperature"
+        elif PAYLOAD_COLUMN.search(col) and x.min() > 0:
+            h, kind = np.log(x / np.mean(x[fit])), "payload"
+        else:
+            h, kind = (x - x[fit].mean()) / x[fit].std(), "covariate"
+        g_max = STRUT_MARGIN / float(np.max(np.abs(h)))
+        for what, direction in (("stiffness", E_K), ("damping", E_C)):
+            out.append(RunsEffect(f"{kind}_{what}[{col}]", h, direction, (-g_max, g_max)))
+        if AGE_COLUMN.search(col) and x.min() >= 0:
+            out.append(
+                RunsEffect(f"other_component_ageing[{col}]", x, None, (0.0, 1.0), component=True)
             )
-    return effects
+    return out
 
 
-def _component_ageing(
-    config: TruckConfig, struts: list[StrutParameters], age: np.ndarray
-) -> Simulator:
-    def sim(rows: np.ndarray, g: float) -> np.ndarray:
-        out = np.empty(len(rows))
-        for a in np.unique(age[rows]):
-            pick = rows[age[rows] == a]
-            f = float(np.exp(-g * a))
-            cab = config.cab.model_copy(
-                update={
-                    "c_heave_n_s_per_m": config.cab.c_heave_n_s_per_m * f,
-                    "c_pitch_n_m_s_per_rad": config.cab.c_pitch_n_m_s_per_rad * f,
-                    "c_roll_n_m_s_per_rad": config.cab.c_roll_n_m_s_per_rad * f,
-                    "c_seat_n_s_per_m": config.cab.c_seat_n_s_per_m * f,
-                }
-            )
-            truck = Truck(config.model_copy(update={"cab": cab}))
-            out[np.searchsorted(rows, pick)] = _simulate_rms(truck, [struts[i] for i in pick])
-        return out
+@dataclass
+class RunsFitter:
+    """Fits calibrated models on rows: strut effects through the surface, component ageing by
+    exact runs per age group."""
 
-    return sim
+    physics: RunsPhysics
+    surface: Surface
+    strut_log: np.ndarray
+    measured: np.ndarray
+
+    def predict(self, model: RunsModel, rows: np.ndarray) -> np.ndarray:
+        """Seat RMS of ``rows`` from the surface (component shifts: exact per group)."""
+        cal, s = model.run_inputs(self.strut_log, rows)
+        if model.component_shift is None:
+            return model.level * self.surface(cal, s)
+        return model.level * self._grouped_exact(cal, s)
+
+    def _grouped_exact(self, cal: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """Exact runs at each distinct calibration's mean struts; each run's own struts by the
+        surface's relative change (the struts within a group differ by a few per cent)."""
+        keys, inverse = np.unique(np.round(cal, 12), axis=0, return_inverse=True)
+        inverse = inverse.ravel()
+        centres = np.array([s[inverse == j].mean(0) for j in range(len(keys))])
+        exact = self.physics.rms(keys, centres)
+        ratio = self.surface(self.surface.centre, s) / self.surface(
+            self.surface.centre, centres[inverse]
+        )
+        return exact[inverse] * ratio
+
+    def fit(
+        self, rows: np.ndarray, effect: RunsEffect | None = None, terms: np.ndarray | None = None
+    ) -> tuple[RunsModel, float]:
+        """The calibration (and the effect's ``g``, or the generic terms' coefficients) that fit
+        ``rows`` best; the level in closed form. Returns the model and its RSS.
+
+        :param terms: (n, 8, t) strut shifts per unit coefficient of each generic term.
+        """
+        y = self.measured[rows]
+        box = self._box()
+        if effect is not None and effect.component:
+            return self._fit_component(rows, effect)
+        n_extra = 1 if effect is not None else (0 if terms is None else terms.shape[2])
+        if effect is not None:
+            lo_e, hi_e = np.array([effect.bounds[0]]), np.array([effect.bounds[1]])
+        elif terms is not None:
+            reach = np.max(np.abs(terms[rows]).sum(1), axis=0) + 1e-12
+            hi_e = STRUT_MARGIN / reach
+            lo_e = -hi_e
+        else:
+            lo_e = hi_e = np.zeros(0)
+
+        def model_of(theta: np.ndarray) -> RunsModel:
+            shift = None
+            if effect is not None and effect.direction is not None:
+                shift = np.outer(theta[3] * effect.h, effect.direction)
+            elif terms is not None:
+                shift = terms @ theta[3:]
+            return RunsModel(theta[:3].copy(), 1.0, shift)
+
+        def residual(theta: np.ndarray) -> np.ndarray:
+            pred = self.predict(model_of(theta), rows)
+            return y - _level(pred, y) * pred
+
+        lower = np.r_[box[0], lo_e]
+        upper = np.r_[box[1], hi_e]
+        best = None
+        for start in (self.surface.centre, np.clip(np.zeros(3), box[0], box[1])):
+            x0 = np.clip(np.r_[start, np.zeros(n_extra)], lower + 1e-9, upper - 1e-9)
+            sol = optimize.least_squares(residual, x0, bounds=(lower, upper), x_scale=0.1)
+            if best is None or sol.cost < best.cost:
+                best = sol
+        assert best is not None
+        model = model_of(best.x)
+        pred = self.predict(model, rows)
+        model.level = _level(pred, y)
+        model.values = {n: float(np.exp(v)) for n, v in zip(CALIBRATION, best.x[:3], strict=True)}
+        if effect is not None:
+            model.values["exponent_or_rate"] = float(best.x[3])
+        elif terms is not None:
+            model.values |= {f"beta_{i}": float(v) for i, v in enumerate(best.x[3:])}
+        model.values["level"] = model.level
+        return model, float(np.sum((y - model.level * pred) ** 2))
+
+    def _box(self) -> tuple[np.ndarray, np.ndarray]:
+        c = self.surface.centre
+        lo = np.maximum(c - TRUST_RADIUS, -CALIBRATION_LIMIT)
+        return lo, np.minimum(c + TRUST_RADIUS, CALIBRATION_LIMIT)
+
+    def _fit_component(self, rows: np.ndarray, effect: RunsEffect) -> tuple[RunsModel, float]:
+        """Ageing of the cab and seat: a bounded scalar search over ``g`` with the calibration
+        held at the declared fit's (each step one batch of exact runs, one per age group)."""
+        declared, _ = self.fit(rows)
+        y = self.measured[rows]
+
+        def model_of(g: float) -> RunsModel:
+            return replace_model(declared, component_shift=-g * effect.h)
+
+        def rss(g: float) -> float:
+            pred = self.predict(model_of(g), rows)
+            return float(np.sum((y - _level(pred, y) * pred) ** 2))
+
+        sol = optimize.minimize_scalar(
+            rss, bounds=effect.bounds, method="bounded", options={"xatol": 2e-3, "maxiter": 20}
+        )
+        model = model_of(float(sol.x))
+        pred = self.predict(model, rows)
+        model.level = _level(pred, y)
+        model.values = {**declared.values, "exponent_or_rate": float(sol.x), "level": model.level}
+        return model, float(sol.fun)
 
 
-def _residual_bic(resid: np.ndarray, p: int) -> float:
-    """:func:`.criteria.bic` of a residual vector."""
-    return bic(float(resid @ resid), len(resid), p)
+def replace_model(model: RunsModel, **changes: Any) -> RunsModel:
+    """A copy of a model with some fields changed."""
+    from dataclasses import replace
+
+    return replace(model, **changes)
 
 
 def _level(sim: np.ndarray, measured: np.ndarray) -> float:
     return float(sim @ measured / (sim @ sim))
 
 
-def _errors(pred: np.ndarray, measured: np.ndarray) -> dict[str, float]:
+def _errors(pred: np.ndarray, measured: np.ndarray) -> dict[str, float | None]:
     rmse = float(np.sqrt(np.mean((pred - measured) ** 2)))
     std = float(np.std(measured))
-    return {"rmse": rmse, "nrmse": rmse / std if std > 0 else float("inf")}
+    return {"rmse": rmse, "nrmse": rmse / std if std > 0 else None}
 
 
+# -- splits -------------------------------------------------------------------------------------
+def grouping(runs: HisloRuns) -> np.ndarray | None:
+    """The grouping column's values when it groups the runs (three or more values, each on
+    several runs on average), else None."""
+    if GROUP_COLUMN not in runs.table:
+        return None
+    x = runs.table[GROUP_COLUMN].to_numpy(dtype=np.float64)
+    n_groups = len(np.unique(x))
+    return x if 3 <= n_groups <= len(x) / 2 else None
+
+
+def split_rows(
+    rows: np.ndarray, seed: int, groups: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """``rows`` cut into kept and held-out rows: whole groups (in a seeded order, groups of fewer
+    than a quarter of the wanted rows last, until at least :data:`.criteria.VALIDATION_FRACTION`
+    of the rows, leaving two groups) or a seeded 25 %."""
+    rng = np.random.default_rng(seed)
+    want = max(1, round(VALIDATION_FRACTION * len(rows)))
+    if groups is not None:
+        values, sizes = np.unique(groups[rows], return_counts=True)
+        order = rng.permutation(len(values))
+        # groups too small to weigh anything go last (the source's single new truck)
+        order = order[np.argsort(sizes[order] < want / 4, kind="stable")]
+        held: list[float] = []
+        for v in values[order][:-2]:
+            held.append(float(v))
+            if np.isin(groups[rows], held).sum() >= want:
+                break
+        out = rows[np.isin(groups[rows], held)]
+    else:
+        out = np.sort(rng.choice(rows, size=want, replace=False))
+    return np.setdiff1d(rows, out), out
+
+
+# -- selection ----------------------------------------------------------------------------------
+@dataclass
+class Selection:
+    """One split's choice: the declared and final models fitted on its fit rows, and the log."""
+
+    fit: np.ndarray
+    test: np.ndarray
+    declared: RunsModel
+    final: RunsModel
+    added: list[dict[str, Any]]
+    history: list[dict[str, Any]]
+    alpha: float
+
+
+def select(
+    fitter: RunsFitter, runs: HisloRuns, fit: np.ndarray, test: np.ndarray, seed: int
+) -> Selection:
+    """Rank on the estimation rows, admit on the validation rows, refit on the fit rows."""
+    groups = grouping(runs)
+    est, val = split_rows(fit, seed + 1, groups)
+    effects = candidate_effects(runs, fit)
+    alpha = per_test_alpha(len(effects) + 1, 1)
+    y = fitter.measured
+    current, rss0 = fitter.fit(est)
+    err0 = y[val] - fitter.predict(current, val)
+    bic0 = bic(rss0, len(est), 4)
+    scored = []
+    for effect in effects:
+        model, rss = fitter.fit(est, effect)
+        scored.append((bic(rss, len(est), 5) - bic0, effect, model))
+    history: list[dict[str, Any]] = []
+    chosen: tuple[RunsEffect | None, np.ndarray | None, str] | None = None
+    for delta, effect, model in sorted(scored, key=lambda x: x[0]):
+        p, row = _weigh(fitter, val, err0, model, effect.name, delta, alpha)
+        history.append(row)
+        if p < alpha and chosen is None:
+            chosen = (effect, None, effect.name)
+            break
+    if chosen is None:
+        generic = generic_terms(fitter, runs, fit, est, current)
+        if generic is not None:
+            name, terms = generic
+            model, rss = fitter.fit(est, terms=terms)
+            delta = bic(rss, len(est), 4 + terms.shape[2]) - bic0
+            p, row = _weigh(fitter, val, err0, model, name, delta, alpha)
+            history.append(row)
+            if p < alpha:
+                chosen = (None, terms, name)
+    declared, _ = fitter.fit(fit)
+    added: list[dict[str, Any]] = []
+    final = declared
+    if chosen is not None:
+        named, gen_terms, name = chosen
+        final, _ = fitter.fit(fit, named, gen_terms)
+        ci = _profile_ci(fitter, fit, named, final) if named is not None else {}
+        params = {k: v for k, v in final.values.items() if k not in CALIBRATION}
+        added.append(effect_entry(name, history[-1]["evidence"], params, ci))
+    return Selection(fit, test, declared, final, added, history, alpha)
+
+
+def _weigh(
+    fitter: RunsFitter,
+    val: np.ndarray,
+    err0: np.ndarray,
+    model: RunsModel,
+    name: str,
+    delta_bic: float,
+    alpha: float,
+) -> tuple[float, dict[str, Any]]:
+    y = fitter.measured[val]
+    err = y - fitter.predict(model, val)
+    p = validation_gain_p(err0, err, n_blocks=len(err))  # runs are independent: one a block
+    sd = float(np.std(y)) or 1.0
+    now, cand = float(np.sqrt(np.mean(err0**2))) / sd, float(np.sqrt(np.mean(err**2))) / sd
+    evidence = (
+        f"BIC {delta_bic:+.1f} on the estimation rows; validation NRMSE {now:.2%} -> "
+        f"{cand:.2%}, block t-test p = {p:.2g} (level {alpha:.2g})"
+    )
+    return p, {"name": name, "delta_bic": delta_bic, "admitted": p < alpha, "evidence": evidence}
+
+
+def generic_terms(
+    fitter: RunsFitter, runs: HisloRuns, fit: np.ndarray, est: np.ndarray, current: RunsModel
+) -> tuple[str, np.ndarray] | None:
+    """The sparse search: the declared residual on each column (and its square) times the
+    surface's sensitivity of the seat RMS to a common strut-rate and a common damping factor.
+
+    :return: the name and (n, 8, t) strut shifts per unit coefficient, or None.
+    """
+    table = runs.table
+    n = len(table)
+    all_rows = np.arange(n)
+    base = fitter.predict(current, all_rows)
+    step = 1e-3
+    sens = {}
+    for what, d in (("k", E_K), ("c", E_C)):
+        moved = replace_model(current, strut_shift=np.tile(step * d, (n, 1)))
+        sens[what] = (fitter.predict(moved, all_rows) - base) / step
+    labels, cols, shifts = [], [], []
+    for col in [c for c in table.columns if c not in REQUIRED or c == GROUP_COLUMN]:
+        x = table[col].to_numpy(dtype=np.float64)
+        if np.ptp(x[fit]) == 0:
+            continue
+        z = (x - x[fit].mean()) / x[fit].std()
+        for power, label in ((z, col), (z**2, f"{col}^2")):
+            for what, d in (("k", E_K), ("c", E_C)):
+                labels.append(f"{what}*{label}")
+                cols.append(sens[what] * power)
+                shifts.append(np.outer(power, d))
+    if not cols:
+        return None
+    resid = fitter.measured[est] - base[est]
+    found = sparse_terms(labels, np.column_stack(cols), est, resid)
+    if found is None:
+        return None
+    name, chosen = found
+    picked = [j for j in range(len(cols)) if any(np.array_equal(cols[j], c) for c in chosen.T)]
+    return name, np.stack([shifts[j] for j in picked], axis=2)
+
+
+def _profile_ci(
+    fitter: RunsFitter, fit: np.ndarray, effect: RunsEffect, model: RunsModel
+) -> dict[str, list[float]]:
+    """95 % interval of ``g``: where the RSS (calibration held) rises by the F(1, n-5) quantile."""
+    y = fitter.measured[fit]
+    g = model.values["exponent_or_rate"]
+
+    def rss(x: float) -> float:
+        if effect.component:
+            m = replace_model(model, component_shift=-x * effect.h)
+        else:
+            assert effect.direction is not None
+            m = replace_model(model, strut_shift=np.outer(x * effect.h, effect.direction))
+        pred = fitter.predict(m, fit)
+        return float(np.sum((y - _level(pred, y) * pred) ** 2))
+
+    dof = max(len(fit) - 5, 1)
+    limit = rss(g) * (1 + stats.f.ppf(0.95, 1, dof) / dof)
+    lo, hi = effect.bounds
+    ends = []
+    for edge in (lo, hi):
+        if edge == g or rss(edge) <= limit:
+            ends.append(edge)  # the data do not bound it on this side
+        else:
+            ends.append(
+                float(optimize.brentq(lambda x: rss(x) - limit, *sorted((g, edge)), xtol=1e-3))
+            )
+    return {"exponent_or_rate": [min(ends), max(ends)]}
+
+
+# -- diagnostics --------------------------------------------------------------------------------
 def diagnose(
     runs: HisloRuns, rows: np.ndarray, resid: np.ndarray, pred: np.ndarray
 ) -> list[dict[str, Any]]:
@@ -281,33 +614,19 @@ def diagnose(
         if np.ptp(x) == 0:
             continue
         r, p = stats.pearsonr(x, resid)
-        out.append(_row(f"corr_residual_{col}", float(r), float(p)))
+        out.append(diagnostic_row(f"corr_residual_{col}", float(r), float(p)))
         groups = [resid[x == v] for v in np.unique(x)]
         if 2 <= len(groups) <= 10 and all(len(g) >= 2 for g in groups):
             f, p = stats.f_oneway(*groups)
-            out.append(_row(f"anova_residual_by_{col}", float(f), float(p)))
+            out.append(diagnostic_row(f"anova_residual_by_{col}", float(f), float(p)))
     aug = np.column_stack([np.ones_like(pred), pred, pred**2, pred**3])
     coef, *_ = np.linalg.lstsq(aug, resid, rcond=None)
     rss1 = float(np.sum((resid - aug @ coef) ** 2))
     rss0 = float(np.sum((resid - resid.mean()) ** 2))
     df2 = max(len(resid) - 4, 1)
     f_stat = ((rss0 - rss1) / 3) / (rss1 / df2) if rss1 > 0 else 0.0
-    out.append(_row("reset_f", float(f_stat), float(stats.f.sf(f_stat, 3, df2))))
+    out.append(diagnostic_row("reset_f", float(f_stat), float(stats.f.sf(f_stat, 3, df2))))
     return out
-
-
-_row = diagnostic_row
-
-
-def split_rows(
-    n: int, seed: int, test_rows: np.ndarray | None = None
-) -> tuple[np.ndarray, np.ndarray]:
-    """Fit and test rows: the given test rows, or a seeded 25 % of the rows."""
-    if test_rows is None:
-        rng = np.random.default_rng(seed)
-        test_rows = np.sort(rng.choice(n, size=max(1, round(0.25 * n)), replace=False))
-    fit_rows = np.setdiff1d(np.arange(n), test_rows)
-    return fit_rows, np.asarray(test_rows)
 
 
 @dataclass
@@ -327,85 +646,125 @@ class RunsLoopResult(LoopResult):
         return runs_figure(self.runs, self.test_rows, self.before, self.after)
 
 
+def _calibrated_surface(
+    physics: RunsPhysics, strut_log: np.ndarray, measured: np.ndarray, fit: np.ndarray
+) -> tuple[Surface, list[dict[str, Any]]]:
+    """The surface rebuilt around the declared calibration of ``fit`` until it lies inside."""
+    centre = np.zeros(3)
+    trail = []
+    for i in range(REBUILDS + 1):
+        surface = build_surface(physics, strut_log, centre, seed=i)
+        model, _ = RunsFitter(physics, surface, strut_log, measured).fit(fit)
+        trail.append(
+            {
+                "centre": dict(zip(CALIBRATION, np.exp(centre).tolist(), strict=True)),
+                "exact_runs": surface.events,
+                "held_out_rms_rel_error": surface.cv_rms,
+                "held_out_max_rel_error": surface.cv_max,
+            }
+        )
+        if surface.inside(model.cal) or i == REBUILDS:
+            return surface, trail
+        centre = np.clip(model.cal, -CALIBRATION_LIMIT, CALIBRATION_LIMIT)
+    raise AssertionError("unreachable")
+
+
 def run_runs_loop(runs: HisloRuns, seed: int = 0, truck: Truck | None = None) -> RunsLoopResult:
     """The loop on a runs table (see the module docstring).
 
     :param runs: the runs table.
-    :param seed: seed of the held-out 25 %.
+    :param seed: seed of the held-out groups or rows (and of the validation part).
     :param truck: the declared truck (default: linear struts).
-    :return: the report and the declared and final predictions.
+    :return: the report and the declared and final predictions (exact runs).
     """
     truck = truck or Truck(TruckConfig(strut_model="linear"))
     measured = runs.table["rms_vertical"].to_numpy(dtype=np.float64)
     n = len(measured)
     if n < 8:
         raise ValueError(f"{runs.source}: {n} runs; at least 8 are needed to fit and hold out")
-    fit, test = split_rows(n, seed)
-    struts = runs.struts()
-    base = _simulate_rms(truck, struts)
-    level = _level(base[fit], measured[fit])
-    pred = level * base
-    before = _errors(pred[test], measured[test])
-    diagnostics = diagnose(runs, fit, measured[fit] - pred[fit], pred[fit])
-    context = RunsContext(runs, measured, fit, pred, _residual_bic(measured[fit] - pred[fit], 1))
-    added: list[dict[str, Any]] = []
-    best_pred = pred
-    scored = [effect.extend(context) for effect in candidate_effects(runs, truck, struts, fit)]
-    supported = [x for x in scored if x.admitted]
-    if supported:
-        best = min(supported, key=lambda x: x.delta_bic)
-        best_pred = best.model.predict()
-        ci95 = _profile_ci(best.model.effect, fit, measured, best.model.parameter)
-        added.append(effect_entry(best.name, best.evidence, best.values, ci95))
+    groups = grouping(runs)
+    all_rows = np.arange(n)
+    fit, test = split_rows(all_rows, seed, groups)
+    physics = RunsPhysics(truck)
+    strut_log = strut_logs(runs)
+    surface, trail = _calibrated_surface(physics, strut_log, measured, fit)
+    fitter = RunsFitter(physics, surface, strut_log, measured)
+    chosen = select(fitter, runs, fit, test, seed)
+    # Exact runs of the declared and the final model, every row, in one batch.
+    models = [chosen.declared] + ([chosen.final] if chosen.added else [])
+    inputs = [m.run_inputs(strut_log, all_rows) for m in models]
+    exact = physics.rms(
+        np.vstack([c for c, _ in inputs]), np.vstack([s for _, s in inputs])
+    ).reshape(len(models), n)
+    before_pred = chosen.declared.level * exact[0]
+    after_pred = chosen.final.level * exact[-1]
+    surf_pred = [fitter.predict(m, all_rows) for m in models]
+    surf_err = max(
+        float(np.max(np.abs(sp / (m.level * e) - 1)))
+        for sp, m, e in zip(surf_pred, models, exact, strict=True)
+    )
+    splits = {
+        "primary": _split_summary(
+            fitter, chosen, "grouped" if groups is not None else "random rows"
+        )
+    }
+    notes = []
+    if groups is not None:
+        r_fit, r_test = split_rows(all_rows, seed)
+        splits["random_rows"] = _split_summary(
+            fitter, select(fitter, runs, r_fit, r_test, seed), "random rows"
+        )
     else:
-        generic = FALLBACK.extend(context)
-        if generic is not None and generic.admitted:
-            best_pred = generic.model.predict()
-            added.append(effect_entry(generic.name, generic.evidence, generic.values, {}))
-    after = _errors(best_pred[test], measured[test])
-    diag_after = diagnose(runs, fit, measured[fit] - best_pred[fit], best_pred[fit])
+        notes.append(
+            f"no grouping column ({GROUP_COLUMN} with three or more shared values): the test "
+            "rows are a seeded 25 %"
+        )
+    fit_err = _errors(before_pred[fit], measured[fit])
     report = {
-        "declared_model": "MuJoCo truck with linear struts (k, c per strut), one level factor",
+        "declared_model": "MuJoCo truck with linear struts (k, c per strut), calibrated on the "
+        "fit rows: level, " + ", ".join(CALIBRATION),
         "n_fit": len(fit),
         "n_test": len(test),
+        "split": "whole groups of " + GROUP_COLUMN if groups is not None else "seeded 25 % of rows",
         "test_rows": test.tolist(),
-        "before": {**before, "params": {"level": level}},
-        "diagnostics": diagnostics,
-        "candidates": [
-            {"name": x.name, "delta_bic": x.delta_bic, "parameter": x.model.parameter}
-            for x in scored
-        ],
-        "effects_added": added,
-        "after": {**after, "params": added[0]["params"] if added else {"level": level}},
-        "diagnostics_after": diag_after,
-        "residual_structure_left": any(d["verdict"] == "structure" for d in diag_after),
+        "calibration": {
+            "params": {k: v for k, v in chosen.declared.values.items()},
+            "fit_rmse": fit_err["rmse"],
+            "fit_nrmse": fit_err["nrmse"],
+        },
+        "surface": {
+            "rebuilds": trail,
+            "max_rel_error_vs_exact": surf_err,
+            "exact_runs": physics.events,
+        },
+        "before": {**_errors(before_pred[test], measured[test]), "params": chosen.declared.values},
+        "diagnostics": diagnose(runs, fit, measured[fit] - before_pred[fit], before_pred[fit]),
+        "selection": {
+            "rule": "BIC on the estimation rows ranks; admitted when the validation rows' error "
+            "falls (block t-test of log MSE ratios), Bonferroni over "
+            f"{len(candidate_effects(runs, fit)) + 1} candidates: per-test level "
+            f"{chosen.alpha:.3g} (family-wise 0.05); the chosen model "
+            "refitted with the calibration on all fit rows",
+            "candidates": chosen.history,
+        },
+        "effects_added": chosen.added,
+        "after": {**_errors(after_pred[test], measured[test]), "params": chosen.final.values},
+        "splits": splits,
+        "notes": notes,
     }
-    return RunsLoopResult(report, runs, test, pred, best_pred)
+    diag_after = diagnose(runs, fit, measured[fit] - after_pred[fit], after_pred[fit])
+    report["diagnostics_after"] = diag_after
+    report["residual_structure_left"] = any(d["verdict"] == "structure" for d in diag_after)
+    return RunsLoopResult(report, runs, test, before_pred, after_pred)
 
 
-def _profile_ci(
-    effect: RunsEffect, fit: np.ndarray, measured: np.ndarray, g: float
-) -> dict[str, list[float]]:
-    """95 % interval of the effect parameter by profiling the residual sum of squares:
-    where it rises by the F(1, n-2) quantile (root finding on each side of the optimum)."""
-
-    def rss(x: float) -> float:
-        sim = effect.simulate(fit, x)
-        return float(np.sum((measured[fit] - _level(sim, measured[fit]) * sim) ** 2))
-
-    n = len(fit)
-    limit = rss(g) * (1 + stats.f.ppf(0.95, 1, max(n - 2, 1)) / max(n - 2, 1))
-    lo, hi = effect.bounds
-    ends = []
-    for edge in (lo, hi):
-        if rss(edge) <= limit:
-            ends.append(edge)  # the data do not bound it on this side
-        else:
-            ends.append(
-                float(
-                    optimize.brentq(
-                        lambda x: rss(x) - limit, *sorted((g, edge)), xtol=1e-3 * (hi - lo)
-                    )
-                )
-            )
-    return {"exponent_or_rate": [min(ends), max(ends)]}
+def _split_summary(fitter: RunsFitter, sel: Selection, how: str) -> dict[str, Any]:
+    """A split's test error before and after, from the surface (comparable across splits)."""
+    y = fitter.measured[sel.test]
+    return {
+        "split": how,
+        "n_test": len(sel.test),
+        "effects_added": [e["name"] for e in sel.added],
+        "before_nrmse": _errors(fitter.predict(sel.declared, sel.test), y)["nrmse"],
+        "after_nrmse": _errors(fitter.predict(sel.final, sel.test), y)["nrmse"],
+    }

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import copy
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeAlias
@@ -353,12 +353,18 @@ class Truck:
 
     # -- simulation ----------------------------------------------------------------------------
     def simulate(
-        self, variants: Sequence[StrutVariant], nthread: int | None = None
+        self,
+        variants: Sequence[StrutVariant],
+        nthread: int | None = None,
+        edit: Callable[[int, mujoco.MjModel], None] | None = None,
     ) -> SeatResponse:
         """Simulate one HISLO event per strut variant, batched with ``mujoco.rollout``.
 
         :param variants: strut parameters (linear) or conditions (hydropneumatic), one per run.
         :param nthread: rollout threads (default: the CPUs available, at most one per run).
+        :param edit: ``edit(i, model)`` changes run i's model copy (e.g. its tyre or cab
+            parameters) after its struts are set and before its equilibrium is solved, so runs
+            of differently tuned trucks share one batch.
         """
         from mujoco import rollout
 
@@ -366,6 +372,9 @@ class Truck:
             raise ValueError("no strut variants to simulate")
         joints = [self.strut_joints(v) for v in variants]
         models = [self.mj_model(v) for v in variants]
+        if edit is not None:
+            for i, m in enumerate(models):
+                edit(i, m)
         states = np.stack([self.initial_state(m, j) for m, j in zip(models, joints, strict=True)])
         threads = nthread or min(len(models), os.cpu_count() or 1)
         datas = [mujoco.MjData(models[0]) for _ in range(threads)]
