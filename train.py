@@ -45,6 +45,7 @@ class Args:
     """The parsed command line; :func:`parse_args` describes each option."""
 
     config: Path
+    env_config: Path | None
     seed: int | None
     total_timesteps: int | None
     run_dir: Path | None
@@ -65,6 +66,13 @@ def parse_args(argv: list[str] | None = None) -> Args:
         metavar="YAML",
         help="the PPO config (rl-baselines3-zoo conventions); ignored with --resume "
         "(default: %(default)s)",
+    )
+    p.add_argument(
+        "--env-config",
+        type=Path,
+        metavar="YAML",
+        help="a cost scenario (env kwargs YAML, e.g. configs/scenarios/health-first.yaml) in "
+        "place of the config's env_config; ignored with --resume (default: the config's)",
     )
     p.add_argument(
         "--seed",
@@ -96,7 +104,7 @@ def parse_args(argv: list[str] | None = None) -> Args:
     ns = p.parse_args(argv)
     if ns.total_timesteps is not None and ns.total_timesteps < 1:
         p.error(f"--total-timesteps must be at least 1, got {ns.total_timesteps}")
-    return Args(ns.config, ns.seed, ns.total_timesteps, ns.run_dir, ns.resume)
+    return Args(ns.config, ns.env_config, ns.seed, ns.total_timesteps, ns.run_dir, ns.resume)
 
 
 def load_config(args: Args) -> PPOConfig:
@@ -108,7 +116,11 @@ def load_config(args: Args) -> PPOConfig:
     """
     from hislo.agents.ppo_config import load_ppo_config
 
-    cfg = load_ppo_config(args.resume / "config.yaml" if args.resume else args.config)
+    if args.resume:
+        cfg = load_ppo_config(args.resume / "config.yaml")
+    else:
+        scenario = {"env_config": args.env_config} if args.env_config else {}
+        cfg = load_ppo_config(args.config, scenario)
     if args.seed is not None:
         cfg.seed = args.seed
     if args.total_timesteps is not None:

@@ -200,11 +200,12 @@ class PPOConfig(BaseModel):
         return kw
 
 
-def load_ppo_config(path: str | Path) -> PPOConfig:
+def load_ppo_config(path: str | Path, updates: dict[str, Any] | None = None) -> PPOConfig:
     """Read and validate a PPO YAML config.
 
     :param path: the YAML file.
+    :param updates: keys set over the file's (``train.py``'s overrides), validated with it.
     :return: the config.
     :raises HisloInputError: a missing or unreadable file, or a wrong or unknown key (named).
     """
-    return load_yaml_model(path, PPOConfig)
+    return load_yaml_model(path, PPOConfig, updates)

@@ -104,6 +104,10 @@ def behaviour_clone(
     obs = torch.as_tensor(demos.observations, device=policy.device)
     actions = torch.as_tensor(demos.actions, device=policy.device)
     returns = torch.as_tensor(demos.returns, device=policy.device)
+    # Adam moves a weight by about the learning rate per step: a critic starting at 0 would
+    # need thousands of steps to reach returns of tens of units, so start it at their mean.
+    with torch.no_grad():
+        policy.value_net.bias.fill_(float(returns.mean()))
     gen = torch.Generator().manual_seed(seed)
     n = len(actions)
     ce = value = 0.0

@@ -176,11 +176,15 @@ def read_yaml_mapping(path: str | os.PathLike[str], what: str = "config") -> dic
     return raw
 
 
-def load_yaml_model(path: str | os.PathLike[str], model: type[ModelT]) -> ModelT:
+def load_yaml_model(
+    path: str | os.PathLike[str], model: type[ModelT], updates: dict[str, Any] | None = None
+) -> ModelT:
     """Load a YAML file into a pydantic model, raising :class:`HisloInputError` on any problem.
 
     :param path: the YAML file.
     :param model: the pydantic model class (``extra="forbid"`` so a mistyped key is an error).
+    :param updates: top-level keys set over the file's before validation (command-line
+        overrides).
     """
     p = Path(path)
     raw = read_yaml(p)
@@ -192,6 +196,6 @@ def load_yaml_model(path: str | os.PathLike[str], model: type[ModelT]) -> ModelT
     if not isinstance(raw, dict):
         raise HisloInputError(f"{p}: expected a mapping of keys at the top level, got {raw!r}")
     try:
-        return model.model_validate(raw)
+        return model.model_validate(raw | (updates or {}))
     except ValidationError as e:
         raise HisloInputError(format_validation_error(str(p), e)) from e
