@@ -80,3 +80,42 @@ def test_behaviour_cloning_learns_the_teachers_schedule() -> None:
     fit = behaviour_clone(model, demos, epochs=150, batch_size=256, learning_rate=3e-3)
     assert fit["agreement"] > 0.97, fit
     assert fit["value_mse"] < 0.2 * before, (fit, before)
+
+
+def test_seed_summary_iqm_and_interval(tmp_path) -> None:
+    """IQM is the mean of the middle half (one failed seed does not move it), its interval
+    covers it, and a run without its report is named."""
+    import json
+
+    from hislo.agents.seeds import iqm, seed_summary
+    from hislo.sims.errors import HisloInputError
+
+    assert iqm(np.array([0.95, 0.96, 0.97, 0.98, 3.0])) == pytest.approx(0.97)
+    runs = []
+    for i, ratio in enumerate([0.99, 0.98, 0.97, 1.01, 2.5]):
+        run = tmp_path / f"r{i}"
+        (run / "comparison").mkdir(parents=True)
+        report = {
+            "seed": 1000,
+            "policies": {
+                "fixed-sm-40": {"total_cost": {"mean": 100.0}},
+                "ppo:r": {"total_cost": {"mean": 100.0 * ratio}},
+            },
+            "paired_vs_fixed_sm_40": {
+                "ppo:r": {
+                    "total_cost": {
+                        "mean_difference": 100 * (ratio - 1),
+                        "ci95": [100 * (ratio - 1) - 0.5, 100 * (ratio - 1) + 0.5],
+                    }
+                }
+            },
+        }
+        (run / "comparison" / "report.json").write_text(json.dumps(report))
+        runs.append(run)
+    summary = seed_summary(runs, reps=2_000)
+    assert summary["iqm"] == pytest.approx((0.98 + 0.99 + 1.01) / 3)
+    lo, hi = summary["iqm_ci95"]
+    assert lo <= summary["iqm"] <= hi and hi < 2.5
+    assert summary["seeds_cheaper_with_ci"] == 3
+    with pytest.raises(HisloInputError, match="r9"):
+        seed_summary([*runs, tmp_path / "r9"])

@@ -1,0 +1,78 @@
+"""Statistics over training seeds, as rliable reports them: the interquartile mean (IQM) of
+each seed's cost ratio to fixed-sm-40 and a bootstrap interval over seeds.
+
+Each train.py run directory holds ``comparison/report.json``: its PPO against the baselines on
+the same paired episodes. One number per seed is taken from it (the ratio of mean costs, PPO
+over fixed-sm-40, on those episodes); the IQM over seeds is the mean of the middle half
+(``scipy.stats.trim_mean(x, 0.25)``, rliable's definition), robust to one seed that failed, and
+its 95 % interval is a percentile bootstrap over seeds. With few seeds the interval is wide:
+it is reported, not hidden.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+from hislo.sims.errors import HisloInputError
+
+
+def iqm(values: np.ndarray) -> float:
+    """Interquartile mean (rliable's aggregate_iqm)."""
+    return float(stats.trim_mean(np.asarray(values, dtype=float), proportiontocut=0.25))
+
+
+def seed_ratios(run_dirs: list[Path], against: str = "fixed-sm-40") -> dict[str, dict[str, Any]]:
+    """Per run: PPO's and each baseline's ratio of mean cost to ``against``, with PPO's paired
+    difference (mean and 95 % CI), from ``comparison/report.json``."""
+    rows: dict[str, dict[str, Any]] = {}
+    for run in run_dirs:
+        path = Path(run) / "comparison" / "report.json"
+        try:
+            report = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError) as e:
+            raise HisloInputError(f"{path}: no readable comparison report ({e})") from e
+        mean = {name: s["total_cost"]["mean"] for name, s in report["policies"].items()}
+        ppo = [n for n in mean if n.startswith("ppo:")]
+        if len(ppo) != 1 or against not in mean:
+            raise HisloInputError(f"{path}: expected one ppo:* policy and {against}")
+        paired = report["paired_vs_fixed_sm_40"][ppo[0]]["total_cost"]
+        rows[str(run)] = {
+            "ratio": {n: m / mean[against] for n, m in mean.items()},
+            "ppo": ppo[0],
+            "paired_difference": paired["mean_difference"],
+            "paired_ci95": paired["ci95"],
+            "ci_excludes_zero": paired["ci95"][1] < 0 or paired["ci95"][0] > 0,
+            "seed": report.get("seed"),
+        }
+    return rows
+
+
+def seed_summary(
+    run_dirs: list[Path], reps: int = 10_000, seed: int = 0, against: str = "fixed-sm-40"
+) -> dict[str, Any]:
+    """IQM over seeds of PPO's cost ratio to ``against``, with a bootstrap 95 % interval, and
+    how many seeds beat it with a paired interval that excludes zero."""
+    rows = seed_ratios(run_dirs, against)
+    ratios = np.array([r["ratio"][r["ppo"]] for r in rows.values()])
+    if len(ratios) < 2:
+        raise HisloInputError("an interval over seeds needs at least two runs")
+    rng = np.random.default_rng(seed)
+    boot = np.array([iqm(rng.choice(ratios, len(ratios))) for _ in range(reps)])
+    better = sum(r["ci_excludes_zero"] and r["paired_difference"] < 0 for r in rows.values())
+    return {
+        "seeds": len(ratios),
+        "ratios": ratios.tolist(),
+        "iqm": iqm(ratios),
+        "iqm_ci95": [float(np.percentile(boot, 2.5)), float(np.percentile(boot, 97.5))],
+        "mean": float(ratios.mean()),
+        "seeds_cheaper_with_ci": int(better),
+        "runs": rows,
+    }
+
+
+__all__ = ["iqm", "seed_ratios", "seed_summary"]
