@@ -137,9 +137,10 @@ def add_evaluate(sub: argparse._SubParsersAction) -> None:
         help="compare maintenance policies on the same shock sequences",
         description="Run every policy on the same episodes (common random numbers, paired by "
         "episode) of hislo/StrutMaintenance-v0 and report total cost, seat RMS and "
-        "aw, hours above the EU action value, maintenance counts and downtime with "
+        "aw, the operators' daily A(8) and VDV (ISO 2631-1) and the days above the EU VDV "
+        "action value, maintenance counts and downtime with "
         "95 % intervals, and paired differences to fixed-sm-40. Policies: "
-        "fixed-sm-40, tuned-fixed, do-nothing, condition-based, or a trained model "
+        "fixed-sm-40, tuned-fixed, do-nothing, condition-based, optimal, or a trained model "
         "(.zip or a train.py run directory).",
     )
     p.add_argument(
