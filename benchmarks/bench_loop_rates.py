@@ -45,13 +45,17 @@ def _series(make: Callable[[np.random.Generator], tuple[Any, ...]]) -> Callable[
     return lambda seed: cases.loop(*make(np.random.default_rng(seed)))
 
 
-def _log(beta: float) -> Callable[[int], dict[str, Any]]:
+def _log(beta: float, drift: float = 0.0) -> Callable[[int], dict[str, Any]]:
     def run(seed: int) -> dict[str, Any]:
         from hislo.sims.loop.log import run_log_loop
 
-        return run_log_loop(cases.synthetic_log(beta=beta, seed=seed)).report
+        return run_log_loop(cases.synthetic_log(beta=beta, seed=seed, drift=drift)).report
 
     return run
+
+
+def _runs(effect: str | None) -> Callable[[int], dict[str, Any]]:
+    return lambda seed: cases.runs_loop(cases.other_truck_runs(seed, effect=effect))
 
 
 CASES = [
@@ -61,7 +65,12 @@ CASES = [
     Case("null series", _series(cases.null_case), None),
     Case("pure noise", _series(cases.noise_case), None),
     Case("NHPP shocks, beta = 2 (log)", _log(2.0), "age_dependent_shock_rate"),
+    Case("drifting SM quality, drift -1e-3 per SM (log)", _log(1.0, -1e-3), "drifting"),
     Case("null log, beta = 1", _log(1.0), None),
+    Case(
+        "temperature stiffness, another truck (runs)", _runs("temperature"), "temperature_stiffness"
+    ),
+    Case("null runs, another truck", _runs(None), None),
 ]
 
 

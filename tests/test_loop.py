@@ -314,11 +314,13 @@ def test_runs_bad_table_exits_2(tmp_path) -> None:
     assert res.returncode == 2 and "missing column(s)" in res.stderr
 
 
-def synthetic_log(beta: float, seed: int, hours: float = 20_000.0, n_shocks: int = 150):
+def synthetic_log(
+    beta: float, seed: int, hours: float = 20_000.0, n_shocks: int = 150, drift: float = 0.0
+):
     """A strut log from the declared model's own replay, shocks a power-law NHPP of shape beta.
 
     SM every 40 h (the clock restarting at each CM), CM 12 h after each shock, PI measured at
-    every SM with 2e-5 noise.
+    every SM with 2e-5 noise; ``drift``: the k-th SM gives back ``CSM (1 + drift k)``.
     """
     from hislo.sims.ageing.fit import deterministic_pi
     from hislo.sims.ageing.strut_log import StrutLog
@@ -341,7 +343,8 @@ def synthetic_log(beta: float, seed: int, hours: float = 20_000.0, n_shocks: int
             t.append(last + 40.0), ev.append("sm")
         last = t[-1]
     t_arr, ev_arr = np.array(t), np.array(ev)
-    pi = deterministic_pi(truth, StrutLog(t_arr, ev_arr, np.zeros(len(t)), {}))[0]
+    log0 = StrutLog(t_arr, ev_arr, np.zeros(len(t)), {})
+    pi = deterministic_pi(truth, log0, sm_quality_drift=drift)[0]
     pi = np.where(ev_arr == "sm", pi + 2e-5 * rng.standard_normal(len(t)), np.nan)
     return StrutLog(t_arr, ev_arr, pi, {}, "synthetic")
 
