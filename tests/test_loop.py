@@ -75,6 +75,30 @@ def noise_case(rng):  # type: ignore[no-untyped-def]
     return rng.normal(size=N), rng.normal(size=N), None
 
 
+def test_validation_gain_p_uses_an_explicit_block_count_as_given() -> None:
+    """Ten validation runs with ``n_blocks=10`` are ten blocks (one run each), not paired into
+    five; left to the default, ten samples make five blocks of two."""
+    from scipy import stats
+
+    from hislo.sims.loop.criteria import VALIDATION_BLOCKS, validation_gain_p
+
+    rng = np.random.default_rng(0)
+    cur = rng.normal(size=VALIDATION_BLOCKS)
+    cand = 0.8 * cur + 0.3 * rng.normal(size=VALIDATION_BLOCKS)
+
+    def expected(blocks: int) -> float:
+        ratio = [
+            np.log(np.mean(a**2) / np.mean(b**2))
+            for a, b in zip(np.array_split(cur, blocks), np.array_split(cand, blocks), strict=True)
+        ]
+        return float(stats.ttest_1samp(ratio, 0.0, alternative="greater").pvalue)
+
+    assert expected(10) != pytest.approx(expected(5))
+    assert validation_gain_p(cur, cand, n_blocks=len(cur)) == pytest.approx(expected(10))
+    assert validation_gain_p(cur, cand) == pytest.approx(expected(5))
+    assert validation_gain_p(cur, cand, n_blocks=20) == pytest.approx(expected(10))
+
+
 def test_finds_an_undeclared_cubic_spring() -> None:
     for report in _rate(cubic_case):
         assert report["effects_added"][0]["name"] == "cubic_stiffness"

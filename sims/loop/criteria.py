@@ -93,11 +93,12 @@ VALIDATION_BLOCKS = 10
 
 
 def validation_gain_p(
-    err_current: np.ndarray, err_candidate: np.ndarray, n_blocks: int = VALIDATION_BLOCKS
+    err_current: np.ndarray, err_candidate: np.ndarray, n_blocks: int | None = None
 ) -> float:
     """One-sided p-value that the candidate's error on the validation part is lower.
 
-    The validation samples are cut into :data:`VALIDATION_BLOCKS` contiguous blocks; in each the
+    The validation samples are cut into contiguous blocks (by default :data:`VALIDATION_BLOCKS`,
+    fewer when there are under two samples a block); in each the
     log ratio of the current model's mean squared error to the candidate's is one observation,
     and a one-sided t-test asks whether their mean exceeds 0. Blocks, not samples: a free-run
     simulation's errors stay correlated over hundreds of samples, so a per-sample test would
@@ -106,15 +107,18 @@ def validation_gain_p(
 
     :param err_current: the current model's errors on the validation part (in time order).
     :param err_candidate: the candidate's errors on the same samples.
-    :param n_blocks: the most blocks (runs, independent simulations, pass their number: one
-        run per block).
+    :param n_blocks: the number of blocks, used as given (at most one sample a block); None:
+        :data:`VALIDATION_BLOCKS`, or ``len // 2`` when that is fewer. Runs, independent
+        simulations, pass their number: one run a block.
     :return: the p-value; 1.0 when there are too few samples for three blocks.
     """
     from scipy import stats
 
     cur = np.asarray(err_current, dtype=np.float64) ** 2
     cand = np.asarray(err_candidate, dtype=np.float64) ** 2
-    n_blocks = min(n_blocks, len(cur) // 2 if n_blocks == VALIDATION_BLOCKS else len(cur))
+    if n_blocks is None:
+        n_blocks = min(VALIDATION_BLOCKS, len(cur) // 2)
+    n_blocks = min(n_blocks, len(cur))
     if n_blocks < 3 or not (np.all(np.isfinite(cur)) and np.all(np.isfinite(cand))):
         return 1.0
     ratio = np.array(
