@@ -146,6 +146,15 @@ def check_env_kwargs(cfg: PPOConfig) -> None:
         StrutMaintenanceCore(1, framing=framing, **cfg.training_env_kwargs())
     except (ValueError, TypeError) as e:
         raise HisloInputError(f"config: {e}") from e
+    if cfg.warm_start is not None:
+        from hislo.agents.evaluate import baselines_for
+
+        teachers = [*baselines_for(cfg.env_id, cfg.env_kwargs), "tuned-fixed", "optimal"]
+        if cfg.warm_start.teacher not in teachers:
+            raise HisloInputError(
+                f"config: `warm_start.teacher` {cfg.warm_start.teacher!r} is not a baseline of "
+                f"{cfg.env_id}; use one of {', '.join(teachers)}"
+            )
 
 
 def make_run_dir(args: Args, cfg: PPOConfig) -> Path:
@@ -161,8 +170,10 @@ def make_run_dir(args: Args, cfg: PPOConfig) -> Path:
         args.resume or args.run_dir or Path("runs") / f"{cfg.name}-{time.strftime('%Y%m%d-%H%M%S')}"
     )
     run_dir.mkdir(parents=True, exist_ok=True)
+    from hislo.sims.io import write_text
+
     dumped = yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False)  # paths as text
-    (run_dir / "config.yaml").write_text(dumped)
+    write_text(run_dir / "config.yaml", dumped)
     with open(run_dir / "command.txt", "a", encoding="utf-8") as fh:
         fh.write(shlex.join([sys.executable, *sys.argv]) + "\n")
     return run_dir

@@ -14,7 +14,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from hislo.sims.io import load_yaml_model, read_yaml_mapping
+from hislo.sims.io import load_yaml_model, merged_mapping, read_yaml_mapping
 
 Schedule = float | str
 
@@ -83,7 +83,8 @@ class PPOConfig(BaseModel):
     env_id: str = "hislo.envs:hislo/StrutMaintenance-v0"
     env_config: Path | None = None
     """A YAML of env kwargs (a cost scenario, ``configs/scenarios/``), read at load; the keys of
-    ``env_kwargs`` apply on top of it. A relative path is taken from the working directory."""
+    ``env_kwargs`` apply on top of it, mappings key by key (``costs: {cost_sm: 3000}`` changes
+    one cost). A relative path is taken from the working directory."""
     env_kwargs: dict[str, Any] = Field(default_factory=dict)
     train_env_kwargs: dict[str, Any] = Field(default_factory=dict)
     """Added to ``env_kwargs`` for the training envs only, for what helps learning but must not
@@ -102,8 +103,8 @@ class PPOConfig(BaseModel):
     policy_kwargs: dict[str, Any] = Field(default_factory=dict)
     normalize: bool | NormalizeConfig = True
     warm_start: WarmStartConfig | None = None
-    """Clone a teacher before PPO trains (None: PPO from scratch); needs observations fed as
-    they are (``normalize: false`` or ``norm_obs: false``): they already lie in [0, 1]."""
+    """Clone a teacher before PPO trains (None: PPO from scratch); needs ``normalize: false``
+    (observations already lie in [0, 1]; rewards take a fixed ``reward_scale``)."""
     reward_scale: float | None = Field(default=None, gt=0)
     """Multiply rewards by this before PPO (and VecNormalize) see them: a fixed scale, to use
     with ``normalize: {norm_reward: false}`` (:mod:`hislo.agents.reward_scale` says why).
@@ -144,7 +145,9 @@ class PPOConfig(BaseModel):
     def _read_env_config(self) -> PPOConfig:
         if self.env_config is not None:
             scenario = read_yaml_mapping(self.env_config, "env config")
-            self.env_kwargs = scenario | self.env_kwargs
+            self.env_kwargs = merged_mapping(scenario, self.env_kwargs)
+            # Absolute, so a resumed run or a sweep trial elsewhere finds the same file.
+            self.env_config = self.env_config.resolve()
         return self
 
     @model_validator(mode="after")
@@ -160,10 +163,11 @@ class PPOConfig(BaseModel):
     @model_validator(mode="after")
     def _warm_start_sees_raw_observations(self) -> PPOConfig:
         norm = self.normalize_kwargs()
-        if self.warm_start is not None and norm is not None and norm["norm_obs"]:
+        if self.warm_start is not None and norm is not None:
             raise ValueError(
-                "`warm_start` clones on the env's observations, which VecNormalize would change "
-                "during training; set `normalize: false` (or `norm_obs: false`): they lie in [0, 1]"
+                "`warm_start` clones on the env's observations and fits the critic to its "
+                "rewards, which VecNormalize would change during training; set `normalize: "
+                "false` (observations lie in [0, 1]) and a fixed `reward_scale`"
             )
         return self
 

@@ -6,7 +6,8 @@ the same paired episodes. One number per seed is taken from it (the ratio of mea
 over fixed-sm-40, on those episodes); the IQM over seeds is the mean of the middle half
 (``scipy.stats.trim_mean(x, 0.25)``, rliable's definition), robust to one seed that failed, and
 its 95 % interval is a percentile bootstrap over seeds. With few seeds the interval is wide:
-it is reported, not hidden.
+it is reported, not hidden; below four seeds ``trim_mean`` trims nothing and the IQM is the
+plain mean.
 """
 
 from __future__ import annotations
@@ -26,38 +27,57 @@ def iqm(values: np.ndarray) -> float:
     return float(stats.trim_mean(np.asarray(values, dtype=float), proportiontocut=0.25))
 
 
-def seed_ratios(run_dirs: list[Path], against: str = "fixed-sm-40") -> dict[str, dict[str, Any]]:
-    """Per run: PPO's and each baseline's ratio of mean cost to ``against``, with PPO's paired
-    difference (mean and 95 % CI), from ``comparison/report.json``."""
+REFERENCE = "fixed-sm-40"
+
+
+def _training_seed(run: Path) -> int | None:
+    import yaml
+
+    try:
+        cfg = yaml.safe_load((run / "config.yaml").read_text(encoding="utf-8")) or {}
+    except OSError:
+        return None
+    seed = cfg.get("seed")
+    return int(seed) if seed is not None else None
+
+
+def seed_ratios(run_dirs: list[Path]) -> dict[str, dict[str, Any]]:
+    """Per run: PPO's and each baseline's ratio of mean cost to fixed-sm-40, with PPO's paired
+    difference to it (mean and 95 % CI), from ``comparison/report.json``, and the run's
+    training seed (from its ``config.yaml``)."""
     rows: dict[str, dict[str, Any]] = {}
-    for run in run_dirs:
-        path = Path(run) / "comparison" / "report.json"
+    for run in map(Path, run_dirs):
+        if str(run) in rows:
+            raise HisloInputError(f"{run}: given twice; one run is one training seed")
+        path = run / "comparison" / "report.json"
         try:
             report = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError) as e:
-            raise HisloInputError(f"{path}: no readable comparison report ({e})") from e
-        mean = {name: s["total_cost"]["mean"] for name, s in report["policies"].items()}
-        ppo = [n for n in mean if n.startswith("ppo:")]
-        if len(ppo) != 1 or against not in mean:
-            raise HisloInputError(f"{path}: expected one ppo:* policy and {against}")
-        paired = report["paired_vs_fixed_sm_40"][ppo[0]]["total_cost"]
+            mean = {name: s["total_cost"]["mean"] for name, s in report["policies"].items()}
+            ppo = [n for n in mean if n.startswith("ppo:")]
+            if len(ppo) != 1 or REFERENCE not in mean:
+                raise HisloInputError(f"{path}: expected one ppo:* policy and {REFERENCE}")
+            paired = report["paired_vs_fixed_sm_40"][ppo[0]]["total_cost"]
+            lo, hi = paired["ci95"]
+            difference = paired["mean_difference"]
+        except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError) as e:
+            if isinstance(e, HisloInputError):
+                raise
+            raise HisloInputError(f"{path}: not a readable train.py comparison ({e!r})") from e
         rows[str(run)] = {
-            "ratio": {n: m / mean[against] for n, m in mean.items()},
+            "ratio": {n: m / mean[REFERENCE] for n, m in mean.items()},
             "ppo": ppo[0],
-            "paired_difference": paired["mean_difference"],
-            "paired_ci95": paired["ci95"],
-            "ci_excludes_zero": paired["ci95"][1] < 0 or paired["ci95"][0] > 0,
-            "seed": report.get("seed"),
+            "paired_difference": difference,
+            "paired_ci95": [lo, hi],
+            "ci_excludes_zero": hi < 0 or lo > 0,
+            "training_seed": _training_seed(run),
         }
     return rows
 
 
-def seed_summary(
-    run_dirs: list[Path], reps: int = 10_000, seed: int = 0, against: str = "fixed-sm-40"
-) -> dict[str, Any]:
-    """IQM over seeds of PPO's cost ratio to ``against``, with a bootstrap 95 % interval, and
+def seed_summary(run_dirs: list[Path], reps: int = 10_000, seed: int = 0) -> dict[str, Any]:
+    """IQM over seeds of PPO's cost ratio to fixed-sm-40, with a bootstrap 95 % interval, and
     how many seeds beat it with a paired interval that excludes zero."""
-    rows = seed_ratios(run_dirs, against)
+    rows = seed_ratios(run_dirs)
     ratios = np.array([r["ratio"][r["ppo"]] for r in rows.values()])
     if len(ratios) < 2:
         raise HisloInputError("an interval over seeds needs at least two runs")

@@ -32,7 +32,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from hislo.agents.ppo_config import PPOConfig, load_ppo_config
 from hislo.sims.errors import HisloInputError
-from hislo.sims.io import format_validation_error, load_yaml_model
+from hislo.sims.io import format_validation_error, load_yaml_model, merged_mapping, write_text
 
 METRIC = "cost_ratio"
 """Paired ratio of mean total costs, the trial's PPO over fixed-sm-40 (lower is better)."""
@@ -174,9 +174,10 @@ class Sweep:
         """
         scenario = params.get("scenario", "base")
         values = {k: v for k, v in params.items() if k != "scenario"}
-        data = _merged(self.base.model_dump(), self.config.overrides)
+        data = merged_mapping(self.base.model_dump(mode="json"), self.config.overrides)
         data.update(values)
-        data["env_kwargs"] = _merged(data["env_kwargs"], self.config.scenarios.get(scenario, {}))
+        scenario_kwargs = self.config.scenarios.get(scenario, {})
+        data["env_kwargs"] = merged_mapping(data["env_kwargs"], scenario_kwargs)
         data["name"] = f"{self.base.name}-sweep"
         return PPOConfig.model_validate(data)
 
@@ -221,18 +222,6 @@ class Sweep:
         else:
             space["scenario"] = tune.grid_search(names)
         return space
-
-
-def _merged(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:
-    """``base`` with ``extra`` on top, mappings merged key by key (``costs: {cost_sm: ..}``
-    changes that one cost)."""
-    out = dict(base)
-    for key, value in extra.items():
-        if isinstance(value, dict) and isinstance(out.get(key), dict):
-            out[key] = _merged(out[key], value)
-        else:
-            out[key] = value
-    return out
 
 
 def train_module() -> ModuleType:
@@ -305,7 +294,7 @@ def run_trial(params: dict[str, Any], sweep_path: str, out: str) -> None:
             config_path = Path(out) / "trial-configs" / f"{trial_id}.yaml"
             config_path.parent.mkdir(parents=True, exist_ok=True)
             cfg = Sweep(sweep_path).trial_config(params)
-            config_path.write_text(yaml.safe_dump(cfg.model_dump(), sort_keys=False))
+            write_text(config_path, yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False))
             argv = ["--config", str(config_path), "--run-dir", str(run_dir)]
         sys.argv = [str(train.__file__), *argv]  # what command.txt records
         code = train.main(argv)

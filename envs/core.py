@@ -213,7 +213,8 @@ class StrutMaintenanceCore:
         self.n_obs = observation_size(observe_pi)
         self.last_rms_m_s2 = np.zeros(self.n)
         # Interval framing: every step ends with an SM, so hours since SM would always read 0;
-        # the agent sees the length of the interval just ended (shorter where a CM cut it).
+        # the agent sees the hours from the last SM or CM to that closing SM: the interval it
+        # chose, or the hours since a CM that fell within it (a CM includes an SM).
         self.last_interval_h = np.zeros(self.n, dtype=np.int64)
         self._rngs: list[np.random.Generator] = []
         self._noise = np.zeros((self.n, NOISE_BLOCK))

@@ -46,8 +46,9 @@ class ObservationEntry:
 OBSERVATION: tuple[ObservationEntry, ...] = (
     ObservationEntry(
         Obs.HOURS_SINCE_SM,
-        # Every interval-env step ends with an SM: hours since it would always read 0.
-        "hours since the last SM or CM (interval env: the interval just worked)",
+        # Every interval-env step ends with an SM: hours since it would always read 0, so the
+        # entry holds the hours from the last SM or CM to that SM (a CM resets the count).
+        "hours since the last SM or CM (interval env: up to the step's closing SM)",
         "h",
         "/ 200",
     ),

@@ -131,7 +131,7 @@ class StrutMaintenanceEnv(_StrutEnvBase):
 
     | index | observation | unit | scale |
     |---|---|---|---|
-    | 0 | hours since the last SM or CM (interval env: the interval just worked) | h | / 200 |
+    | 0 | hours since the last SM or CM (interval env: up to the step's closing SM) | h | / 200 |
     | 1 | hours since the last CM | h | / 5,000 |
     | 2 | hours since the last rebuild | h | / horizon |
     | 3 | pending (unrepaired) shocks on the worst strut | count | / max_pending_shocks |
@@ -148,7 +148,8 @@ class StrutMaintenanceEnv(_StrutEnvBase):
       2631-1 ``aw`` (``"aw"``); or, over the operator days (8 working hours) that end in the
       epoch, the daily A(8) above the EU action value 0.5 m/s² (``"a8_excess"``) or the daily
       VDV above 9.1 m/s^1.75 (``"vdv_excess"``), composed as ISO 2631-1 does
-      (:mod:`hislo.sims.wbv.daily`; ``background_aw_m_s2`` adds haul-road driving);
+      (:mod:`hislo.sims.wbv.daily`; ``background_aw_m_s2`` adds haul-road driving; the day
+      still open when the episode ends is not scored);
     - maintenance cost and downtime cost (``downtime_h * downtime_cost_per_h``);
     - failure cost when PI falls below ``pi_floor``: a fixed cost plus a cost per working hour
       left to the horizon (every reward is a cost, so without the second part ending the

@@ -165,6 +165,18 @@ def read_yaml(path: str | os.PathLike[str], what: str = "config") -> Any:
         raise HisloInputError(f"{p}: not valid YAML: {e}") from e
 
 
+def merged_mapping(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:
+    """``base`` with ``extra`` on top, mappings merged key by key: env kwargs
+    ``costs: {cost_sm: 3000}`` over a scenario change that one cost and keep the others."""
+    out = dict(base)
+    for key, value in extra.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = merged_mapping(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
 def read_yaml_mapping(path: str | os.PathLike[str], what: str = "config") -> dict[str, Any]:
     """A YAML file whose top level is a mapping (an empty file: ``{}``), or
     :class:`HisloInputError` naming the file."""

@@ -124,3 +124,49 @@ def test_train_py_names_a_bad_training_only_kwarg(tmp_path) -> None:
     assert proc.returncode != 0
     assert "train_env_kwargs" in proc.stderr and "start_age_hours" in proc.stderr
     assert not (tmp_path / "r").exists()
+
+
+def test_scenario_with_one_cost_changed_keeps_the_others() -> None:
+    from hislo.agents.ppo_config import PPOConfig
+
+    cfg = PPOConfig(
+        env_config=REPO / "configs" / "scenarios" / "production-first.yaml",
+        env_kwargs={"costs": {"cost_sm": 3000.0}},
+    )
+    costs = cfg.env_kwargs["costs"]
+    assert costs["cost_sm"] == 3000.0
+    assert costs["downtime_cost_per_h"] == 2000.0  # the scenario's, not the default 600
+    assert cfg.env_config is not None and cfg.env_config.is_absolute()
+
+
+def test_warm_start_needs_raw_rewards_and_a_known_teacher(tmp_path) -> None:
+    import subprocess
+    import sys
+
+    from pydantic import ValidationError
+
+    from hislo.agents.ppo_config import PPOConfig
+
+    with pytest.raises(ValidationError, match="normalize: false"):
+        PPOConfig(warm_start={}, normalize={"norm_obs": False, "norm_reward": True})
+    cfg = tmp_path / "ws.yaml"
+    cfg.write_text("normalize: false\nreward_scale: 0.01\nwarm_start: {teacher: fixed-sm-41}\n")
+    proc = subprocess.run(
+        [
+            sys.executable,
+            str(REPO / "train.py"),
+            "--config",
+            str(cfg),
+            "--run-dir",
+            str(tmp_path / "r"),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+    )
+    assert (
+        proc.returncode == 2
+        and "warm_start.teacher" in proc.stderr
+        and "fixed-sm-40" in proc.stderr
+    )
+    assert not (tmp_path / "r").exists()

@@ -267,16 +267,22 @@ def test_random_start_ages_lie_in_range_and_vary() -> None:
 
 def test_interval_env_observes_the_interval_it_worked() -> None:
     """Every interval step ends with an SM, so hours since SM would always be 0: the entry holds
-    the hours of the interval just worked (the chosen one, or less where a CM cut it short)."""
+    the hours from the last SM or CM to that SM: the chosen interval, or the hours since a CM
+    within it (never more than the interval)."""
     from hislo.envs.observation import SM_SCALE_H, Obs
 
     env = gym.make("hislo.envs:hislo/StrutMaintenanceInterval-v0")
     env.reset(seed=3)
     intervals = env.unwrapped.sm_intervals_h
-    seen = []
-    for step in range(40):
+    full = cut = 0
+    for step in range(200):
         a = step % len(intervals)
-        obs, *_ = env.step(a)
-        seen.append(round(float(obs[Obs.HOURS_SINCE_SM]) * SM_SCALE_H))
-        assert 0 < seen[-1] <= intervals[a]
-    assert len(set(seen)) >= len(intervals)
+        obs, _, _, _, info = env.step(a)
+        seen = round(float(obs[Obs.HOURS_SINCE_SM]) * SM_SCALE_H)
+        assert 0 <= seen <= intervals[a]
+        if info["n_cm"] == 0:
+            assert seen == intervals[a]  # no CM in the interval: exactly the one chosen
+            full += 1
+        else:
+            cut += 1
+    assert full > 100 and cut > 0  # both cases were seen

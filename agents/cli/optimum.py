@@ -10,7 +10,7 @@ from typing import Any
 
 from hislo.agents.cli.common import positive_int, print_json, shown_out
 from hislo.sims.errors import HisloInputError
-from hislo.sims.io import read_yaml_mapping
+from hislo.sims.io import merged_mapping, read_yaml_mapping
 
 ENV_IDS = ("hislo/StrutMaintenance-v0", "hislo/StrutMaintenanceInterval-v0")
 
@@ -72,7 +72,7 @@ def _cmd_optimum(args: argparse.Namespace) -> int:
             raise HisloInputError(f"--env-kwargs: not JSON: {e}") from e
         if not isinstance(extra, dict):
             raise HisloInputError("--env-kwargs: expected a JSON object of env arguments")
-        env_kwargs = env_kwargs | extra
+        env_kwargs = merged_mapping(env_kwargs, extra)
     try:
         grid = OptimumGrid.parse(args.grid or "")
     except (ValueError, TypeError) as e:

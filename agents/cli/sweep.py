@@ -25,7 +25,8 @@ def _save_sweep(sweep: Any, out: Path) -> Path:
 
     from hislo.sims.io import write_text
 
-    write_text(out / "base-ppo.yaml", yaml.safe_dump(sweep.base.model_dump(), sort_keys=False))
+    base = yaml.safe_dump(sweep.base.model_dump(mode="json"), sort_keys=False)  # paths as text
+    write_text(out / "base-ppo.yaml", base)
     data = sweep.config.model_dump(mode="json", exclude_defaults=True)
     data["base"] = "base-ppo.yaml"
     write_text(out / "sweep.yaml", yaml.safe_dump(data, sort_keys=False))

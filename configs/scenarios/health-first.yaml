@@ -4,9 +4,11 @@
 # events plus haul-road driving. Money as in configs/scenarios/default.yaml; the exposure figures
 # are ASSUMPTIONS of the right order, not data.
 exposure_metric: vdv_excess  # per operator day: max(VDV - 9.1 m/s^1.75, 0)
-background_aw_m_s2: 0.5      # haul-road aw between HISLO events; with it the daily VDV is 9.6
-                             # (new struts) to 10.2 m/s^1.75 (PI 0.5), above the action value;
-                             # HISLO alone stays below it (6.2-7.9) and would price nothing
+background_aw_m_s2: 0.5      # haul-road aw between HISLO events: its own daily VDV (9.11) is
+                             # already above the 9.1 action value, so every day exceeds it;
+                             # with HISLO the day's VDV is 9.6 (new struts) to 10.2 m/s^1.75
+                             # (PI 0.5), so strut condition moves the excess (0.5-1.1). HISLO
+                             # alone stays below it (6.2-7.9) and would price nothing
 w_wbv: 2.0                   # x cost_scale = $2,000 per m/s^1.75 above the action value per
                              # operator day: health surveillance, controls and claims, priced
                              # to weigh as much as maintenance (about $1,500 a day at 0.75)
