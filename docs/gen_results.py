@@ -95,11 +95,12 @@ def table() -> str:
                     name = next(n for n in rep["policies"] if n.startswith("ppo:"))
                     rms.append(rep["policies"][name]["mean_rms"]["mean"])
                 ppo_rms = f"{sum(rms) / len(rms):.3f}"
+            tuned_cost, opt_cost = tuned["total_cost"]["mean"], opt["total_cost"]["mean"]
+            schedule = tuned_name.removeprefix("tuned-fixed ")
             lines.append(
                 f"| {scenario} | {framing} | {_money(base['fixed-sm-40']['total_cost'])} | "
-                f"{tuned['total_cost']['mean'] / 1e6:.3f} ({tuned['total_cost']['mean'] / fixed:.3f}"
-                f", {tuned_name.removeprefix('tuned-fixed ')}) | "
-                f"{opt['total_cost']['mean'] / 1e6:.3f} ({opt['total_cost']['mean'] / fixed:.3f})"
+                f"{tuned_cost / 1e6:.3f} ({tuned_cost / fixed:.3f}, {schedule}) | "
+                f"{opt_cost / 1e6:.3f} ({opt_cost / fixed:.3f})"
                 f" | {ppo_cell} | {better_cell} | "
                 f"{base['fixed-sm-40']['mean_rms']['mean']:.3f} / "
                 f"{opt['mean_rms']['mean']:.3f} / {ppo_rms} |"
