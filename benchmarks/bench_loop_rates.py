@@ -4,7 +4,9 @@ Each case generates its data from a seed (the generators of ``tests/test_loop.py
 not told what was put in) and runs the loop. Per case it prints the detection rate (the planted
 effect is the first one added), the false-discovery rate (runs that add an effect that was not
 planted: any effect for a null case), both with Wilson 95 % intervals, and the median relative
-cut of the test error. ``--json FILE`` writes the table for ``docs/gen_closed_loop.py``.
+cut of the test error. ``--json FILE`` writes the table for ``docs/gen_closed_loop.py``, with
+each seed's added effects and weighed candidates (``per_seed``: name, BIC change, admitted,
+evidence) for checking a threshold.
 
     python benchmarks/bench_loop_rates.py [--seeds 20] [--cases cubic,null] [--json FILE]
 """
@@ -86,12 +88,23 @@ def measure(case: Case, seeds: range) -> dict[str, Any]:
     """Rates of one case over the seeds."""
     detected = false = 0
     cuts = []
+    per_seed = []
     start = time.perf_counter()
     for seed in seeds:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             report = case.run(seed)
         names = [e["name"] for e in report["effects_added"]]
+        per_seed.append(
+            {
+                "seed": seed,
+                "added": names,
+                "candidates": [
+                    {k: c.get(k) for k in ("name", "delta_bic", "admitted", "evidence")}
+                    for c in report.get("selection", {}).get("candidates", [])
+                ],
+            }
+        )
         if case.planted is None:
             false += bool(names)
         else:
@@ -111,6 +124,7 @@ def measure(case: Case, seeds: range) -> dict[str, Any]:
         "false_discovery_ci95": wilson(false, n),
         "median_error_cut": float(np.median(cuts)) if cuts else None,
         "seconds_per_run": (time.perf_counter() - start) / n,
+        "per_seed": per_seed,
     }
 
 

@@ -331,6 +331,27 @@ def test_runs_from_another_truck_calibrate_then_find_temperature_stiffness(tmp_p
     assert any("no grouping column" in n for n in report["notes"])
 
 
+def test_runs_admission_needs_the_bic_margin_as_well_as_validation() -> None:
+    """A candidate whose validation error falls clearly is still not admitted when BIC on the
+    estimation rows does not fall by more than ``RUNS_BIC_MARGIN``."""
+    from types import SimpleNamespace
+
+    from hislo.sims.loop.criteria import RUNS_BIC_MARGIN
+    from hislo.sims.loop.runs import _weigh
+
+    rng = np.random.default_rng(0)
+    measured = 1 + 0.1 * rng.normal(size=12)
+    val = np.arange(12)
+    err0 = 0.05 * rng.normal(size=12)
+    fitter = SimpleNamespace(measured=measured, predict=lambda model, rows: measured[rows] - model)
+    better = 0.1 * err0  # the validation error falls tenfold in every run
+    cases = ((-RUNS_BIC_MARGIN - 1, True), (-RUNS_BIC_MARGIN + 1, False), (3.0, False))
+    for delta, admitted in cases:
+        row = _weigh(fitter, val, err0, better, "x", delta, 0.01)  # type: ignore[arg-type]
+        assert row["admitted"] is admitted, row
+        assert ("does not fall" in row["evidence"]) is not admitted
+
+
 def test_runs_bad_table_exits_2(tmp_path) -> None:
     path = tmp_path / "runs.csv"
     path.write_text("run_id,age_y\nr1,3\n")

@@ -1,11 +1,14 @@
 """When ``hislo loop`` admits an effect: the information criterion and every threshold.
 
-All choices are made on the fit part. An effect is admitted when it lowers the Bayesian
-information criterion by more than the kind's margin (and passes the kind's extra test). A BIC
-change of -2 ln K approximates a Bayes factor K for the extended model; Kass and Raftery (1995)
-call a fall of more than 6 strong evidence and of more than 10 very strong. Series take the
-stricter margin: their residuals are tens of thousands of autocorrelated samples, on which a
-term that does not carry over to the free-run simulation still gains a few BIC units.
+All choices are made on the fit part. An effect must lower the Bayesian information criterion
+by more than the kind's margin; series and runs then also need their **validation part** (carved
+from the fit part, see :func:`validation_gain_p`) to show a lower error at the Bonferroni level
+of :func:`per_test_alpha`, while a log is still admitted on its fit part alone (BIC, and the
+likelihood-ratio test for the shock rate). A BIC change of -2 ln K approximates a Bayes factor K
+for the extended model; Kass and Raftery (1995) call a fall of more than 6 strong evidence and of
+more than 10 very strong. Series take the stricter margin: their residuals are tens of thousands
+of autocorrelated samples, on which a term that does not carry over to the free-run simulation
+still gains a few BIC units.
 """
 
 from __future__ import annotations
@@ -14,22 +17,21 @@ import numpy as np
 
 # -- series (time series, thousands of samples) --------------------------------------------------
 SERIES_BIC_MARGIN = 10.0
-"""A named effect must lower BIC by more than this (Kass and Raftery: "very strong" evidence)."""
+"""A candidate must lower BIC (equation error, estimation part) by more than this to be weighed
+on the validation part (Kass and Raftery: "very strong" evidence)."""
 SERIES_GENERIC_PENALTY = 10.0
 """Added to the generic search's BIC change before it is compared with ``SERIES_BIC_MARGIN``:
 the generic terms must beat the named effects by this much more (20 in all), so that a named
 physical effect wins when it explains as much."""
-T_MIN = 4.0
-"""The largest |t| of an effect's terms must exceed this, not the usual 2: the equation-error
-residuals of a misspecified model are autocorrelated, so least-squares standard errors are too
-small."""
 SERIES_DIAGNOSTIC_ALPHA = 1e-3
 """A residual test of a series reports "structure" below this p-value: with thousands of
 samples, p < 0.01 finds structure of no practical size."""
 
 # -- runs (tables of tens of HISLO runs) ---------------------------------------------------------
 RUNS_BIC_MARGIN = 6.0
-"""An effect must lower BIC on the fit rows by more than this ("strong" evidence)."""
+"""An effect must lower BIC on the estimation rows by more than this ("strong" evidence), besides
+lowering the validation rows' error: a few tens of rows give the validation t-test few blocks,
+and this keeps an effect the estimation rows do not favour out."""
 
 # -- log (strut logs, tens to hundreds of measured points) ---------------------------------------
 LOG_BIC_MARGIN = 6.0

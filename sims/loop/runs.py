@@ -34,9 +34,9 @@ estimation rows. Every covariate is tried on the strut **stiffness** and on the 
 **Selection.** The test rows are whole groups of the grouping column (``age_y``, when it has
 at least three values shared by several rows), else a seeded 25 %. The fit rows are cut the
 same way into estimation and validation rows. BIC on the estimation rows ranks the candidates;
-the first whose validation error falls (:func:`.criteria.validation_gain_p`, one run a block:
-runs are separate events)
-at the Bonferroni level of :func:`.criteria.per_test_alpha` over every candidate is added, then
+the first that lowers it by more than :data:`.criteria.RUNS_BIC_MARGIN` **and** whose validation
+error falls (:func:`.criteria.validation_gain_p`, one run a block: runs are separate events) at
+the Bonferroni level of :func:`.criteria.per_test_alpha` over every candidate is added, then
 refitted with the calibration on all fit rows. The report also gives the error of the same
 procedure on a random-row split (``splits``), read from the surface.
 """
@@ -53,6 +53,7 @@ from scipy.stats import qmc
 
 from hislo.sims.loop.common import diagnostic_row, sparse_terms
 from hislo.sims.loop.criteria import (
+    RUNS_BIC_MARGIN,
     VALIDATION_FRACTION,
     bic,
     per_test_alpha,
@@ -485,9 +486,9 @@ def select(
     history: list[dict[str, Any]] = []
     chosen: tuple[RunsEffect | None, np.ndarray | None, str] | None = None
     for delta, effect, model in sorted(scored, key=lambda x: x[0]):
-        p, row = _weigh(fitter, val, err0, model, effect.name, delta, alpha)
+        row = _weigh(fitter, val, err0, model, effect.name, delta, alpha)
         history.append(row)
-        if p < alpha and chosen is None:
+        if row["admitted"]:
             chosen = (effect, None, effect.name)
             break
     if chosen is None:
@@ -496,9 +497,9 @@ def select(
             name, terms = generic
             model, rss = fitter.fit(est, terms=terms)
             delta = bic(rss, len(est), 4 + terms.shape[2]) - bic0
-            p, row = _weigh(fitter, val, err0, model, name, delta, alpha)
+            row = _weigh(fitter, val, err0, model, name, delta, alpha)
             history.append(row)
-            if p < alpha:
+            if row["admitted"]:
                 chosen = (None, terms, name)
     declared, _ = fitter.fit(fit)
     added: list[dict[str, Any]] = []
@@ -520,7 +521,9 @@ def _weigh(
     name: str,
     delta_bic: float,
     alpha: float,
-) -> tuple[float, dict[str, Any]]:
+) -> dict[str, Any]:
+    """A candidate's row: admitted when BIC falls by more than :data:`.criteria.RUNS_BIC_MARGIN`
+    on the estimation rows and the validation rows' error falls at level ``alpha``."""
     y = fitter.measured[val]
     err = y - fitter.predict(model, val)
     p = validation_gain_p(err0, err, n_blocks=len(err))  # runs are independent: one a block
@@ -530,7 +533,10 @@ def _weigh(
         f"BIC {delta_bic:+.1f} on the estimation rows; validation NRMSE {now:.2%} -> "
         f"{cand:.2%}, block t-test p = {p:.2g} (level {alpha:.2g})"
     )
-    return p, {"name": name, "delta_bic": delta_bic, "admitted": p < alpha, "evidence": evidence}
+    admitted = bool(p < alpha and delta_bic < -RUNS_BIC_MARGIN)
+    if p < alpha and not admitted:
+        evidence += f"; BIC does not fall by more than {RUNS_BIC_MARGIN:g}"
+    return {"name": name, "delta_bic": delta_bic, "admitted": admitted, "evidence": evidence}
 
 
 def generic_terms(
@@ -740,7 +746,8 @@ def run_runs_loop(runs: HisloRuns, seed: int = 0, truck: Truck | None = None) ->
         "before": {**_errors(before_pred[test], measured[test]), "params": chosen.declared.values},
         "diagnostics": diagnose(runs, fit, measured[fit] - before_pred[fit], before_pred[fit]),
         "selection": {
-            "rule": "BIC on the estimation rows ranks; admitted when the validation rows' error "
+            "rule": "BIC on the estimation rows ranks; admitted when it falls by more than "
+            f"{RUNS_BIC_MARGIN:g} and the validation rows' error "
             "falls (block t-test of log MSE ratios), Bonferroni over "
             f"{len(candidate_effects(runs, fit)) + 1} candidates: per-test level "
             f"{chosen.alpha:.3g} (family-wise 0.05); the chosen model "
