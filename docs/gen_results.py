@@ -24,19 +24,18 @@ from typing import Any
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from hislo.agents.seeds import seed_summary  # noqa: E402
+from hislo.agents.seeds import seed_ratios, seed_summary  # noqa: E402
 
 BEGIN = "<!-- gen_results: begin -->"
 END = "<!-- gen_results: end -->"
 SCENARIOS = ("default", "production-first", "health-first")
 PPO_RUNS: dict[tuple[str, str], list[str]] = {
-    ("default", "interval"): [
-        "runs/exp-i2",
-        *(f"runs/ppo-default-s{s}" for s in range(1, 5)),
-    ],
-    ("production-first", "interval"): [f"runs/ppo-production-first-s{s}" for s in (0, 1)],
-    ("health-first", "interval"): [f"runs/ppo-health-first-s{s}" for s in (0, 1)],
-    ("default", "shift"): ["runs/exp-s3", "runs/exp-s4"],
+    # configs/ppo.yaml (seed 0 ran as runs/exp-s4 with the same config under another name)
+    ("default", "shift"): ["runs/exp-s4", *(f"runs/ppo-shift-default-s{s}" for s in range(1, 5))],
+    ("production-first", "shift"): ["runs/ppo-shift-production-first-s0"],
+    ("health-first", "shift"): ["runs/ppo-shift-health-first-s0"],
+    # configs/ppo-interval.yaml (seed 0 ran as runs/exp-i2, the same config under another name)
+    ("default", "interval"): ["runs/exp-i2", "runs/ppo-default-s1"],
 }
 
 
@@ -88,6 +87,12 @@ def table() -> str:
                 ratios = ", ".join(f"{r:.3f}" for r in s["ratios"])
                 ppo_cell = f"{s['iqm']:.3f} [{lo:.3f}, {hi:.3f}] ({s['seeds']} seeds: {ratios})"
                 better_cell = f"{s['seeds_cheaper_with_ci']} of {s['seeds']}"
+            elif runs:
+                row = next(iter(seed_ratios(runs).values()))
+                ppo_cell = f"{row['ratio'][row['ppo']]:.3f} (1 seed: no interval over seeds)"
+                cheaper = row["ci_excludes_zero"] and row["paired_difference"] < 0
+                better_cell = f"{int(cheaper)} of 1"
+            if runs:
                 rms = []
                 for run in runs:
                     rep = _load(run / "comparison" / "report.json")
