@@ -5,20 +5,29 @@ rewritten whole, so the document cannot drift from what the code does:
 
 - ``silverbox``: ``hislo loop`` on Silverbox (both test windows), when the file is present;
 - ``emps``: ``hislo loop --model inverse --test-data`` on EMPS, when the files are present;
-- ``rates``: ``benchmarks/bench_loop_rates.py`` over ``--seeds`` seeds per case (slow: about
-  7 s per run on one core), or the rows of a JSON file it wrote (``--rates-json``).
+- ``runs_source``: ``hislo loop --kind runs`` on ``data/source/hislo-runs.csv`` (calibration,
+  grouped and random-row splits, the response surface, the candidates);
+- ``runs_synthetic``: the same on the 48 runs of ``tests/test_loop.py``'s ``other_truck_runs``
+  (seed 7: another truck, strut rates scaled by T_ref/T);
+- ``rates``: ``benchmarks/bench_loop_rates.py`` over ``--seeds`` seeds per case other than the
+  runs cases (slow: about 7 s per run on one core), or the rows of a JSON file it wrote
+  (``--rates-json``);
+- ``rates_runs``: the same for the runs cases (``--runs-rates-json``; 10-30 s per run).
 
-    python docs/gen_closed_loop.py [--seeds 20] [--rates-json FILE] [--only silverbox,emps]
+    python docs/gen_closed_loop.py [--seeds 20] [--rates-json FILE] [--runs-rates-json FILE]
+        [--only silverbox,emps,runs_source,runs_synthetic,rates,rates_runs]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import re
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +37,9 @@ MEASURED = REPO.parent / "shared" / "measured"
 SILVERBOX = MEASURED / "silverbox" / "SNLS80mV.csv"
 EMPS_FIT = MEASURED / "emps" / "DATA_EMPS.csv"
 EMPS_TEST = MEASURED / "emps" / "DATA_EMPS_PULSES.csv"
+SOURCE_RUNS = REPO / "data" / "source" / "hislo-runs.csv"
+SYNTHETIC_RUNS_SEED = 7
+BLOCKS = ("silverbox", "emps", "runs_source", "runs_synthetic", "rates", "rates_runs")
 
 
 def _loop(*args: str) -> dict[str, Any]:
@@ -52,6 +64,115 @@ def _loop(*args: str) -> dict[str, Any]:
 
 def _pct(x: float | None) -> str:
     return "unstable" if x is None else f"{100 * x:.2f} %"
+
+
+def _timed_loop(*args: str) -> tuple[dict[str, Any], float]:
+    start = time.perf_counter()
+    report = _loop(*args)
+    return report, time.perf_counter() - start
+
+
+def _runs_tables(r: dict[str, Any], seconds: float) -> list[str]:
+    """Calibration, splits, surface and candidates of one runs report."""
+    from hislo.sims.loop.runs import TRUST_RADIUS
+
+    cal = r["calibration"]
+    lines = [
+        f"Split: {r['split']}, {r['n_fit']} fit rows, {r['n_test']} test rows. Wall time "
+        f"{seconds:.0f} s (`nice -n 10` on the shared 2-core machine, beside PPO training).",
+        "",
+        "Calibration on the fit rows (factors on this truck's values):",
+        "",
+        "| parameter | fitted |",
+        "|---|---|",
+    ]
+    lines += [f"| {k} | {v:.3f} |" for k, v in cal["params"].items()]
+    lines += [
+        f"| fit error (declared, calibrated) | RMSE {cal['fit_rmse']:.3g} m/s², "
+        f"NRMSE {_pct(cal['fit_nrmse'])} |",
+        "",
+        "Test error before and after (exact runs; the splits below are read from the surface):",
+        "",
+        "| split | test rows | effects added | test NRMSE before | after |",
+        "|---|---|---|---|---|",
+        f"| {r['split']} (reported) | {r['n_test']} | "
+        f"{', '.join(e['name'] for e in r['effects_added']) or 'none'} | "
+        f"{_pct(r['before']['nrmse'])} (RMSE {r['before']['rmse']:.3g}) | "
+        f"{_pct(r['after']['nrmse'])} (RMSE {r['after']['rmse']:.3g}) |",
+    ]
+    lines += [
+        f"| {s['split']} (surface) | {s['n_test']} | {', '.join(s['effects_added']) or 'none'} "
+        f"| {_pct(s['before_nrmse'])} | {_pct(s['after_nrmse'])} |"
+        for s in r["splits"].values()
+    ]
+    surf = r["surface"]
+    last = surf["rebuilds"][-1]["centre"]
+    edge = [
+        k
+        for k in last
+        if abs(math.log(cal["params"][k] / last[k])) >= 0.9 * TRUST_RADIUS  # Surface.inside
+    ]
+    if edge:
+        lines += [
+            "",
+            f"**Not converged:** the calibration ({', '.join(edge)}) lies at the edge of the last "
+            f"surface's box after {len(surf['rebuilds']) - 1} rebuilds (the most allowed).",
+        ]
+    lines += [
+        "",
+        "Response surface (each built around the centre, one batch of exact runs):",
+        "",
+        "| build | centre: tyre, cab mount, seat | exact runs | held-out error rms / max |",
+        "|---|---|---|---|",
+    ]
+    lines += [
+        f"| {i} | {', '.join(f'{v:.3f}' for v in b['centre'].values())} | {b['exact_runs']} | "
+        f"{_pct(b['held_out_rms_rel_error'])} / {_pct(b['held_out_max_rel_error'])} |"
+        for i, b in enumerate(surf["rebuilds"])
+    ]
+    lines += [
+        "",
+        f"Exact runs in all: {surf['exact_runs']}; the surface's largest error against the exact "
+        f"runs of the reported models: {_pct(surf['max_rel_error_vs_exact'])}.",
+        "",
+        "| candidate | ΔBIC (estimation rows) | admitted | evidence |",
+        "|---|---|---|---|",
+    ]
+    lines += [
+        f"| {c['name']} | {c['delta_bic']:+.1f} | {'yes' if c['admitted'] else 'no'} | "
+        f"{c['evidence']} |"
+        for c in r["selection"]["candidates"]
+    ]
+    added = r["effects_added"]
+    if added:
+        e = added[0]
+        ci = e["ci95"].get("exponent_or_rate")
+        lines += [
+            "",
+            f"Added: {e['name']}, g = {e['params']['exponent_or_rate']:.3f}"
+            + (f" (95 % {ci[0]:.3f}-{ci[1]:.3f})" if ci else "")
+            + ".",
+        ]
+    lines += ["", f"Rule: {r['selection']['rule']}."]
+    return lines
+
+
+def runs_source() -> str:
+    """The source's HISLO runs through the runs kind."""
+    r, seconds = _timed_loop(str(SOURCE_RUNS), "--kind", "runs")
+    return "\n".join(_runs_tables(r, seconds))
+
+
+def runs_synthetic() -> str:
+    """The 48 synthetic runs of the tests (another truck, temperature stiffness)."""
+    sys.path.insert(0, str(REPO))
+    from tests.test_loop import other_truck_runs
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "runs.csv"
+        other_truck_runs(seed=SYNTHETIC_RUNS_SEED).to_csv(path, index=False)
+        r, seconds = _timed_loop(str(path), "--kind", "runs")
+    return "\n".join(_runs_tables(r, seconds))
 
 
 def silverbox() -> str:
@@ -116,15 +237,16 @@ def emps() -> str:
     )
 
 
-def rates(seeds: int, rates_json: Path | None) -> str:
-    """The rates table of the benchmark."""
+def rates(seeds: int, rates_json: Path | None, runs: bool) -> str:
+    """The rates table of the benchmark: the runs cases (``runs``) or every other case."""
     sys.path.insert(0, str(REPO))
     from benchmarks import bench_loop_rates as bench
 
     if rates_json is not None:
         rows = json.loads(rates_json.read_text())["rows"]
     else:
-        rows = [bench.measure(c, range(seeds)) for c in bench.CASES]
+        chosen = [c for c in bench.CASES if ("runs" in c.name) == runs]
+        rows = [bench.measure(c, range(seeds)) for c in chosen]
     return bench.markdown(rows)
 
 
@@ -140,16 +262,27 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--rates-json", type=Path, help="rows written by bench_loop_rates --json")
-    parser.add_argument("--only", help="comma-separated blocks (silverbox, emps, rates)")
+    parser.add_argument(
+        "--runs-rates-json", type=Path, help="runs-case rows written by bench_loop_rates --json"
+    )
+    parser.add_argument("--only", help="comma-separated blocks: " + ", ".join(BLOCKS))
     args = parser.parse_args()
-    only = set(args.only.split(",")) if args.only else {"silverbox", "emps", "rates"}
+    only = set(args.only.split(",")) if args.only else set(BLOCKS)
+    if unknown := only - set(BLOCKS):
+        raise SystemExit(f"--only: unknown block(s) {sorted(unknown)}; expected {BLOCKS}")
     text = DOC.read_text()
     if "silverbox" in only and SILVERBOX.exists():
         text = replace_block(text, "silverbox", silverbox())
     if "emps" in only and EMPS_FIT.exists() and EMPS_TEST.exists():
         text = replace_block(text, "emps", emps())
+    if "runs_source" in only:
+        text = replace_block(text, "runs_source", runs_source())
+    if "runs_synthetic" in only:
+        text = replace_block(text, "runs_synthetic", runs_synthetic())
     if "rates" in only:
-        text = replace_block(text, "rates", rates(args.seeds, args.rates_json))
+        text = replace_block(text, "rates", rates(args.seeds, args.rates_json, runs=False))
+    if "rates_runs" in only:
+        text = replace_block(text, "rates_runs", rates(args.seeds, args.runs_rates_json, True))
     from hislo.sims.io import write_text
 
     write_text(DOC, text)

@@ -347,7 +347,7 @@ def test_runs_admission_needs_the_bic_margin_as_well_as_validation() -> None:
     better = 0.1 * err0  # the validation error falls tenfold in every run
     cases = ((-RUNS_BIC_MARGIN - 1, True), (-RUNS_BIC_MARGIN + 1, False), (3.0, False))
     for delta, admitted in cases:
-        row = _weigh(fitter, val, err0, better, "x", delta, 0.01)  # type: ignore[arg-type]
+        row = _weigh(fitter, val, err0, better, "x", delta, 0.01)
         assert row["admitted"] is admitted, row
         assert ("does not fall" in row["evidence"]) is not admitted
 
