@@ -331,7 +331,14 @@ def warm_start(cfg: PPOConfig, model: PPO, run_dir: Path) -> None:
         cfg.gamma,
         cfg.reward_scale or 1.0,
     )
-    fit = behaviour_clone(model, demos, ws.epochs, learning_rate=ws.learning_rate, seed=cfg.seed)
+    fit = behaviour_clone(
+        model,
+        demos,
+        ws.epochs,
+        learning_rate=ws.learning_rate,
+        seed=cfg.seed,
+        label_smoothing=ws.label_smoothing,
+    )
     model.save(run_dir / "bc_model.zip")
     summary = {
         "teacher": ws.teacher,

@@ -70,6 +70,9 @@ class WarmStartConfig(BaseModel):
     episodes: int = Field(default=16, ge=1)
     epochs: int = Field(default=20, ge=1)
     learning_rate: float = Field(default=1e-3, gt=0)
+    label_smoothing: float = Field(default=0.0, ge=0, lt=1)
+    """Share of each cloned action's target spread over all actions (keeps the clone
+    stochastic enough for PPO to explore around it)."""
     seed: int = 50_000
     """First seed of the teacher's episodes (away from training, evaluation and comparison)."""
 

@@ -89,8 +89,12 @@ def behaviour_clone(
     batch_size: int = 1024,
     learning_rate: float = 1e-3,
     seed: int = 0,
+    label_smoothing: float = 0.0,
 ) -> dict[str, float]:
     """Fit ``model.policy`` (SB3 PPO or MaskablePPO) to the demonstrations in place.
+
+    :param label_smoothing: share of each target spread over all actions: a clone fitted to
+        one-hot targets is almost deterministic, so PPO's own samples would rarely leave it.
 
     :return: the last epoch's mean cross-entropy, value error, and the share of the teacher's
         actions the cloned policy takes (deterministic), for the log.
@@ -116,9 +120,11 @@ def behaviour_clone(
         ce_sum = value_sum = 0.0
         for start in range(0, n, batch_size):
             idx = order[start : start + batch_size]
-            # evaluate_actions: (values, log-probabilities, entropy) of SB3's ActorCriticPolicy.
-            values, log_prob, _ = policy.evaluate_actions(obs[idx], actions[idx])
-            loss_ce = -log_prob.mean()
+            # Categorical logits are normalised log-probabilities, one column per action.
+            log_p = policy.get_distribution(obs[idx]).distribution.logits
+            chosen = log_p.gather(1, actions[idx, None]).squeeze(1)
+            loss_ce = -((1.0 - label_smoothing) * chosen + label_smoothing * log_p.mean(1)).mean()
+            values = policy.predict_values(obs[idx])
             loss_v = functional.mse_loss(values.flatten(), returns[idx])
             loss = loss_ce + 0.5 * loss_v
             optimiser.zero_grad()
