@@ -84,12 +84,12 @@ def table() -> str:
             if len(runs) >= 2:
                 s = seed_summary(runs)
                 lo, hi = s["iqm_ci95"]
-                ratios = ", ".join(f"{r:.3f}" for r in s["ratios"])
-                ppo_cell = f"{s['iqm']:.3f} [{lo:.3f}, {hi:.3f}] ({s['seeds']} seeds: {ratios})"
+                ratios = ", ".join(f"{r:.4f}" for r in s["ratios"])
+                ppo_cell = f"{s['iqm']:.4f} [{lo:.4f}, {hi:.4f}] ({s['seeds']} seeds: {ratios})"
                 better_cell = f"{s['seeds_cheaper_with_ci']} of {s['seeds']}"
             elif runs:
                 row = next(iter(seed_ratios(runs).values()))
-                ppo_cell = f"{row['ratio'][row['ppo']]:.3f} (1 seed: no interval over seeds)"
+                ppo_cell = f"{row['ratio'][row['ppo']]:.4f} (1 seed: no interval over seeds)"
                 cheaper = row["ci_excludes_zero"] and row["paired_difference"] < 0
                 better_cell = f"{int(cheaper)} of 1"
             if runs:
@@ -101,7 +101,7 @@ def table() -> str:
                     rms.append(rep["policies"][name]["mean_rms"]["mean"])
                 ppo_rms = f"{sum(rms) / len(rms):.3f}"
             tuned_cost, opt_cost = tuned["total_cost"]["mean"], opt["total_cost"]["mean"]
-            schedule = tuned_name.removeprefix("tuned-fixed ")
+            schedule = tuned_name.removeprefix("tuned-fixed ").strip("()")
             lines.append(
                 f"| {scenario} | {framing} | {_money(base['fixed-sm-40']['total_cost'])} | "
                 f"{tuned_cost / 1e6:.3f} ({tuned_cost / fixed:.3f}, {schedule}) | "
