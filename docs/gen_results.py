@@ -36,6 +36,8 @@ PPO_RUNS: dict[tuple[str, str], list[str]] = {
     ("health-first", "shift"): ["runs/ppo-shift-health-first-s0"],
     # configs/ppo-interval.yaml (seed 0 ran as runs/exp-i2, the same config under another name)
     ("default", "interval"): ["runs/exp-i2", "runs/ppo-default-s1"],
+    ("production-first", "interval"): ["runs/ppo-interval-production-first-s0"],
+    ("health-first", "interval"): ["runs/ppo-interval-health-first-s0"],
 }
 
 
