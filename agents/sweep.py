@@ -328,13 +328,9 @@ def run_sweep(
 
     started = False
     if not ray.is_initialized():
-        env = {"env_vars": {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}}
-        if address is not None:
-            ray.init(address=address, runtime_env=env, log_to_driver=False)
-        else:
-            ray.init(
-                num_cpus=num_cpus, include_dashboard=False, log_to_driver=False, runtime_env=env
-            )
+        from hislo.sims.truck.engine import ray_init
+
+        ray_init(address, num_cpus)
         started = True
     try:
         trainable = tune.with_resources(

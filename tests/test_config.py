@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+from pathlib import Path
+
 import pytest
 
 from hislo.sims.ageing.config import AgeingConfig, load_ageing_config
@@ -102,25 +106,17 @@ def test_ppo_config_reward_scale_and_training_only_env_kwargs() -> None:
         np.testing.assert_allclose(r_scaled, 0.01 * r_raw, rtol=1e-12)
 
 
-def test_train_py_names_a_bad_training_only_kwarg(tmp_path) -> None:
-    import subprocess
-    import sys
+def _train_py(config: Path, run_dir: Path) -> subprocess.CompletedProcess[str]:
+    """``train.py --config CONFIG --run-dir RUN_DIR`` in a subprocess, output captured."""
+    cmd = [sys.executable, str(REPO / "train.py"), "--config", str(config)]
+    cmd += ["--run-dir", str(run_dir)]
+    return subprocess.run(cmd, capture_output=True, text=True, cwd=REPO)
 
+
+def test_train_py_names_a_bad_training_only_kwarg(tmp_path) -> None:
     cfg = tmp_path / "bad.yaml"
     cfg.write_text("train_env_kwargs: {start_age_hours: 100}\n")
-    proc = subprocess.run(
-        [
-            sys.executable,
-            str(REPO / "train.py"),
-            "--config",
-            str(cfg),
-            "--run-dir",
-            str(tmp_path / "r"),
-        ],
-        capture_output=True,
-        text=True,
-        cwd=REPO,
-    )
+    proc = _train_py(cfg, tmp_path / "r")
     assert proc.returncode != 0
     assert "train_env_kwargs" in proc.stderr and "start_age_hours" in proc.stderr
     assert not (tmp_path / "r").exists()
@@ -140,9 +136,6 @@ def test_scenario_with_one_cost_changed_keeps_the_others() -> None:
 
 
 def test_warm_start_needs_raw_rewards_and_a_known_teacher(tmp_path) -> None:
-    import subprocess
-    import sys
-
     from pydantic import ValidationError
 
     from hislo.agents.ppo_config import PPOConfig
@@ -151,19 +144,7 @@ def test_warm_start_needs_raw_rewards_and_a_known_teacher(tmp_path) -> None:
         PPOConfig(warm_start={}, normalize={"norm_obs": False, "norm_reward": True})
     cfg = tmp_path / "ws.yaml"
     cfg.write_text("normalize: false\nreward_scale: 0.01\nwarm_start: {teacher: fixed-sm-41}\n")
-    proc = subprocess.run(
-        [
-            sys.executable,
-            str(REPO / "train.py"),
-            "--config",
-            str(cfg),
-            "--run-dir",
-            str(tmp_path / "r"),
-        ],
-        capture_output=True,
-        text=True,
-        cwd=REPO,
-    )
+    proc = _train_py(cfg, tmp_path / "r")
     assert (
         proc.returncode == 2
         and "warm_start.teacher" in proc.stderr

@@ -18,16 +18,11 @@ from hislo.sims.errors import HisloInputError
 
 # -- evaluate ------------------------------------------------------------------------------------
 def _cmd_evaluate(args: argparse.Namespace) -> int:
-    import yaml
+    from hislo.sims.io import read_yaml_mapping
 
     env_kwargs: dict[str, Any] = {}
     if args.env_config is not None:
-        try:
-            env_kwargs = yaml.safe_load(Path(args.env_config).read_text(encoding="utf-8")) or {}
-        except (OSError, yaml.YAMLError) as e:
-            raise HisloInputError(f"{args.env_config}: cannot read env kwargs: {e}") from e
-        if not isinstance(env_kwargs, dict):
-            raise HisloInputError(f"{args.env_config}: expected a mapping of env kwargs")
+        env_kwargs = read_yaml_mapping(args.env_config, "env config")
     specs = list(args.baseline or []) + list(args.policy or [])
     if not specs:
         specs = ["fixed-sm-40", "tuned-fixed"]

@@ -117,6 +117,21 @@ def _ray_chunk(
     return {m: np.asarray(part[m]) for m in metrics}
 
 
+def ray_init(address: str | None, num_cpus: int | None) -> None:
+    """Start a local Ray (``num_cpus``, no dashboard) or join ``address``; the one place both
+    the engine and ``hislo sweep`` start Ray.
+
+    Workers inherit the driver's environment: BLAS and torch are kept to one thread each.
+    """
+    import ray
+
+    env = {"env_vars": {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}}
+    if address is not None:
+        ray.init(address=address, runtime_env=env, log_to_driver=False)
+    else:
+        ray.init(num_cpus=num_cpus, include_dashboard=False, log_to_driver=False, runtime_env=env)
+
+
 class RayEngine:
     """Chunks as Ray tasks, one CPU each, merged in chunk order.
 
@@ -162,17 +177,7 @@ class RayEngine:
                 "the ray engine needs Ray: pip install -e '.[scale]' (ray[tune])"
             ) from e
         if not ray.is_initialized():
-            # Workers inherit the driver's environment: keep BLAS and torch to one thread each.
-            env = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
-            if self.address is not None:
-                ray.init(address=self.address, runtime_env={"env_vars": env})
-            else:
-                ray.init(
-                    num_cpus=self.num_cpus,
-                    include_dashboard=False,
-                    log_to_driver=False,
-                    runtime_env={"env_vars": env},
-                )
+            ray_init(self.address, self.num_cpus)
             self._started = True
         if self._task is None:
             self._task = ray.remote(num_cpus=1, max_retries=self.max_retries)(_ray_chunk)
