@@ -147,9 +147,11 @@ def check_env_kwargs(cfg: PPOConfig) -> None:
     except (ValueError, TypeError) as e:
         raise HisloInputError(f"config: {e}") from e
     if cfg.warm_start is not None:
-        from hislo.agents.evaluate import baselines_for
+        from hislo.agents.evaluate import baselines_for, is_interval_env
 
         teachers = [*baselines_for(cfg.env_id, cfg.env_kwargs), "tuned-fixed", "optimal"]
+        if not is_interval_env(cfg.env_id):
+            teachers.append("certainty-equivalent")
         if cfg.warm_start.teacher not in teachers:
             raise HisloInputError(
                 f"config: `warm_start.teacher` {cfg.warm_start.teacher!r} is not a baseline of "
@@ -483,6 +485,11 @@ def compare_with_baselines(
     # tuned-fixed is listed by the schedule it chose, e.g. "tuned-fixed (SM 60 h)".
     tuned_name = getattr(tuned, "name", "tuned-fixed")
     policies = {**baselines_for(cfg.env_id, cfg.env_kwargs), tuned_name: tuned}
+    if cfg.warm_start is not None:  # the teacher, beside its clone and PPO
+        from hislo.agents.evaluate import load_policy
+
+        name, teacher = load_policy(cfg.warm_start.teacher, cfg.env_kwargs, cfg.env_id)
+        policies.setdefault(name, teacher)
     if (run_dir / "bc_model.zip").exists():  # the warm start, before PPO trained it
         policies["behaviour clone (before PPO)"] = load_sb3_policy(run_dir / "bc_model.zip")[1]
     policies[ppo_name] = ppo

@@ -82,8 +82,13 @@ def run_episode(
     failed = False
     trace: dict[str, list[float]] = {"age_h": [], "pi": [], "rms": [], "action": []}
     done = False
+    # SB3's recurrent convention: a policy with a memory gets it back with the episode's start.
+    memory, start = None, np.ones(1, dtype=bool)
     while not done:
-        action, _ = policy.predict(obs, deterministic=True)
+        action, memory = policy.predict(
+            obs, state=memory, episode_start=start, deterministic=True
+        )
+        start = np.zeros(1, dtype=bool)
         a = int(np.asarray(action).item())
         obs, reward, term, trunc, info = env.step(a)
         done = term or trunc
@@ -161,8 +166,10 @@ def run_episodes(
     live = np.ones(n, dtype=bool)
     trace: dict[str, list[float]] = {"age_h": [], "pi": [], "rms": [], "action": []}
     money_keys = [f"cost_{label}" for label in MAINTENANCE_LABELS.values()]
+    memory, start = None, np.ones(n, dtype=bool)
     while live.any():
-        action, _ = policy.predict(obs, deterministic=True)
+        action, memory = policy.predict(obs, state=memory, episode_start=start, deterministic=True)
+        start = np.zeros(n, dtype=bool)
         a = np.where(live, np.asarray(action).reshape(n), 0)  # ended trucks idle along
         obs, reward, term, trunc, info = core.step(a)
         step_money = sum(info[k] for k in money_keys) + info["cost_downtime"] + info["cost_failure"]
@@ -432,6 +439,10 @@ def load_policy(
 
         env = make_env(env_kwargs, env_id)
         return "optimal", OptimalPolicy(solve(env.unwrapped), env, "optimal")
+    if spec == "certainty-equivalent":
+        from hislo.agents.certainty_equivalent import CertaintyEquivalentPolicy
+
+        return spec, CertaintyEquivalentPolicy.from_env(make_env(env_kwargs, env_id))
     if spec in BASELINES:
         raise ValueError(
             f"baseline {spec!r} does not apply to {env_id}; use one of "

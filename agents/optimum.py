@@ -174,6 +174,9 @@ class StrutProblem:
     table_shock: np.ndarray
     table_exposure: np.ndarray
     """Exposure of one working hour at (loss, pending shock loss) nodes."""
+    table_rms: np.ndarray
+    """Vertical seat RMS of one HISLO event (what the observation measures), m/s², at the
+    same nodes: the certainty-equivalent policy reads PI back from it."""
     _interp: Any = field(default=None, repr=False)
 
     @classmethod
@@ -221,6 +224,7 @@ class StrutProblem:
             table_loss=table_loss,
             table_shock=table_shock,
             table_exposure=exposure.reshape(mesh_l.shape),
+            table_rms=np.asarray(metrics["rms_vertical"]).reshape(mesh_l.shape),
         )
 
     def exposure_per_h(self, loss: np.ndarray, shock: np.ndarray | float) -> np.ndarray:

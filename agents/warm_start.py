@@ -58,8 +58,12 @@ def collect_demonstrations(
         obs, _ = env.reset(seed=seed + e)
         rewards: list[float] = []
         done = False
+        memory, start = None, np.ones(1, dtype=bool)  # SB3's recurrent convention
         while not done:
-            action, _ = policy.predict(obs, deterministic=True)
+            action, memory = policy.predict(
+                obs, state=memory, episode_start=start, deterministic=True
+            )
+            start = np.zeros(1, dtype=bool)
             a = int(np.asarray(action).item())
             obs_all.append(obs)
             act_all.append(a)

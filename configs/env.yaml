@@ -9,6 +9,8 @@ strut_model: hydropneumatic  # the linear one-to-one mapping lowers seat RMS wit
                              # (docs/truck.md): maintenance would only ever avoid failures
 physics: surrogate           # or exact: MuJoCo every working hour (about 20 ms each)
 observe_pi: false
+observe_trend: false         # per-shift env only: append the oldest pending shock's age and the
+                             # mean RMS since the last service, kept from the observations
 rms_noise_m_s2: 0.05         # seat sensor noise, standard deviation
 w_wbv: 0.02                  # reward per (m/s^2 x HISLO event): 1,000 events at 3 m/s^2 = -60
 exposure_metric: rms         # rms (the source's metric) | aw (ISO 2631-1) | a8_excess | vdv_excess

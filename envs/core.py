@@ -22,7 +22,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from hislo.envs.observation import encode, observation_size
+from hislo.envs.observation import ObservedTrend, encode, observation_size
 from hislo.sims.ageing.config import AgeingConfig
 from hislo.sims.ageing.process import STRUT_LIFE_H, Maintenance
 from hislo.sims.maintenance import (
@@ -86,6 +86,9 @@ class StrutMaintenanceCore:
     :param strut_model: a registered strut model.
     :param physics: ``"surrogate"`` or ``"exact"``.
     :param observe_pi: add the true PI to the observation.
+    :param observe_trend: append :class:`~hislo.envs.observation.ObservedTrend` of the
+        observations so far (per-shift framing): the oldest pending shock's age and the mean
+        RMS since the last maintenance action, memory an MLP policy lacks (no new information).
     :param rms_noise_m_s2: seat RMS sensor noise (standard deviation).
     :param w_wbv: weight of the exposure term.
     :param exposure_metric: what the exposure term sums: ``"rms"`` or ``"aw"`` of every HISLO
@@ -116,6 +119,7 @@ class StrutMaintenanceCore:
         strut_model: str = "hydropneumatic",
         physics: Physics = "surrogate",
         observe_pi: bool = False,
+        observe_trend: bool = False,
         rms_noise_m_s2: float = 0.05,
         w_wbv: float = 0.02,
         exposure_metric: ExposureMetric = "rms",
@@ -200,6 +204,12 @@ class StrutMaintenanceCore:
         self.rebuild_pi = float(rebuild_pi)
         self.horizon_h = int(horizon_h)
         self.observe_pi = observe_pi
+        if observe_trend and framing != "shift":
+            raise ValueError(
+                "`observe_trend` applies to the per-shift framing (hislo/StrutMaintenance-v0): "
+                "every interval-env decision follows an SM"
+            )
+        self.observe_trend = bool(observe_trend)
         self.rms_noise_m_s2 = rms_noise_m_s2
         self.w_wbv = w_wbv
         self.exposure_metric: ExposureMetric = exposure_metric
@@ -210,8 +220,10 @@ class StrutMaintenanceCore:
             ageing_cfg, truck_cfg, physics, cost_obj, pi_floor, self.n, self.background_aw_m_s2
         )
         self.n_actions = len(Maintenance) if framing == "shift" else len(self.sm_intervals_h)
-        self.n_obs = observation_size(observe_pi)
+        self.n_obs = observation_size(observe_pi, self.observe_trend)
         self.last_rms_m_s2 = np.zeros(self.n)
+        self.trend = ObservedTrend(self.n)
+        self._serviced = np.zeros(self.n, dtype=bool)
         # Interval framing: every step ends with an SM, so hours since SM would always read 0;
         # the agent sees the hours from the last SM or CM to that closing SM: the interval it
         # chose, or the hours since a CM that fell within it (a CM includes an SM).
@@ -257,6 +269,8 @@ class StrutMaintenanceCore:
         self.last_interval_h[index] = self.sim.state.hours_since_sm[index]
         # The seat of each truck as it stands, at its worst strut's PI.
         self.last_rms_m_s2[index] = self.sim.seat_metrics_now(index)["rms_vertical"]
+        self.trend.restart(index)
+        self._serviced[index] = False
         obs = self._observation(index)
         return obs, {"pi": self.pi[index], "age_h": self.age_h[index]}
 
@@ -303,6 +317,7 @@ class StrutMaintenanceCore:
         a = self.check_actions(actions)
         out = StepTotals(self.n)
         if self.framing == "shift":
+            self._serviced = a != int(Maintenance.OPERATE)
             self.sim.maintain(a, out)
             hours = np.maximum(np.minimum(self.decision_hours, self.horizon_h - self.age_h), 1)
             self.sim.work(hours, out, self.exposure_metric)
@@ -400,16 +415,22 @@ class StrutMaintenanceCore:
             0.0, self.last_rms_m_s2[trucks] + self.rms_noise_m_s2 * self._standard_normal(trucks)
         )
         since_sm = self.last_interval_h if self.framing == "interval" else s.hours_since_sm
+        pending = s.pending_shocks[trucks].max(axis=1)
+        trend = None
+        if self.observe_trend:
+            self.trend.update(trucks, pending, measured, self._serviced[trucks])
+            trend = self.trend.columns(trucks, self.decision_hours)
         return encode(
             since_sm[trucks],
             s.hours_since_cm[trucks],
             s.hours_since_rebuild[trucks],
-            s.pending_shocks[trucks].max(axis=1),
+            pending,
             measured,
             s.age_h[trucks],
             horizon_h=self.horizon_h,
             max_pending_shocks=self.sim.ageing.max_pending_shocks,
             pi=self.pi[trucks] if self.observe_pi else None,
+            trend=trend,
         )
 
 

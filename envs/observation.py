@@ -18,6 +18,8 @@ CM_SCALE_H = 5_000.0
 """Hours since CM are seen up to about a year of working hours."""
 RMS_SCALE_M_S2 = 10.0
 """Seat RMS is seen up to 10 m/s² (new trucks score about 3)."""
+SHOCK_SCALE_H = 100.0
+"""The oldest pending shock's age is seen up to 100 h (the optimum repairs by about 40 h)."""
 
 
 class Obs(IntEnum):
@@ -69,11 +71,93 @@ OBSERVATION: tuple[ObservationEntry, ...] = (
     ObservationEntry(Obs.AGE, "truck age", "h", "/ horizon"),
     ObservationEntry(Obs.PI, "true PI of the worst strut (only with observe_pi=True)", "-", "1"),
 )
+TREND_OBSERVATION: tuple[tuple[str, str, str], ...] = (
+    (
+        "hours since the oldest pending shock was first seen (0: none pending)",
+        "h",
+        "/ 100",
+    ),
+    ("mean measured seat RMS since the last maintenance action", "m/s²", "/ 10"),
+)
+"""(meaning, unit, scale) of the entries ``observe_trend=True`` appends after the others:
+:class:`ObservedTrend` of the observations so far, memory rather than new information."""
 
 
-def observation_size(observe_pi: bool) -> int:
+def observation_size(observe_pi: bool, observe_trend: bool = False) -> int:
     """Length of the observation vector."""
-    return len(OBSERVATION) if observe_pi else len(OBSERVATION) - 1
+    base = len(OBSERVATION) if observe_pi else len(OBSERVATION) - 1
+    return base + (len(TREND_OBSERVATION) if observe_trend else 0)
+
+
+def trend_index(observe_pi: bool) -> tuple[int, int]:
+    """Indices of the trend entries (oldest pending shock, mean RMS): after the PI if seen."""
+    first = observation_size(observe_pi)
+    return first, first + 1
+
+
+class ObservedTrend:
+    """What the observations so far say beyond the latest one, per truck.
+
+    An MLP policy sees one observation; the optimum's actions depend on how long a shock has
+    been pending and on PI, which one noisy RMS reading places only to about ±0.03. Both are
+    recoverable from the observation history, and this keeps them: the ages in decisions of
+    the two oldest pending shocks, counted from the decision at which the pending count rose
+    (a shock seen at a decision arrived in the epoch just worked: age 0) and forgotten when
+    the count falls to zero (a CM or rebuild), and the sum and number of RMS readings since the
+    last maintenance action (which restored PI). The env appends it to its observation with
+    ``observe_trend=True``; the certainty-equivalent policy keeps its own.
+    """
+
+    def __init__(self, n: int) -> None:
+        self.oldest = np.full(n, -1, dtype=np.int64)
+        """Age in decisions of the oldest pending shock (-1: none)."""
+        self.second = np.full(n, -1, dtype=np.int64)
+        """Age in decisions of the second-oldest pending shock (-1: none)."""
+        self.pending = np.zeros(n, dtype=np.int64)
+        """The pending-shock count last seen."""
+        self.rms_sum = np.zeros(n)
+        self.readings = np.zeros(n, dtype=np.int64)
+
+    def restart(self, rows: np.ndarray) -> None:
+        """Forget trucks ``rows`` (indices or a bool mask): a new episode."""
+        self.oldest[rows] = -1
+        self.second[rows] = -1
+        self.pending[rows] = 0
+        self.rms_sum[rows] = 0.0
+        self.readings[rows] = 0
+
+    def update(
+        self,
+        rows: np.ndarray,
+        pending: np.ndarray,
+        measured_rms_m_s2: np.ndarray,
+        serviced: np.ndarray,
+    ) -> None:
+        """Add one decision's observation of trucks ``rows`` (indices).
+
+        :param pending: the pending-shock count observed.
+        :param measured_rms_m_s2: the RMS reading observed.
+        :param serviced: whether a maintenance action opened the epoch just observed.
+        """
+        pending = np.asarray(pending, dtype=np.int64)
+        oldest, second = self.oldest[rows], self.second[rows]
+        oldest[oldest >= 0] += 1
+        second[second >= 0] += 1
+        new = np.maximum(pending - self.pending[rows], 0)
+        first = (new > 0) & (oldest < 0)
+        oldest[first] = 0
+        second[(first & (new > 1)) | ((new > 0) & ~first & (second < 0))] = 0
+        oldest[pending == 0] = -1
+        second[pending == 0] = -1
+        self.oldest[rows], self.second[rows], self.pending[rows] = oldest, second, pending
+        restart = np.asarray(serviced, dtype=bool)
+        self.rms_sum[rows] = np.where(restart, 0.0, self.rms_sum[rows]) + measured_rms_m_s2
+        self.readings[rows] = np.where(restart, 0, self.readings[rows]) + 1
+
+    def columns(self, rows: np.ndarray, decision_hours: float) -> list[np.ndarray]:
+        """The trend entries of trucks ``rows``, in physical units (h, m/s²)."""
+        oldest_h = np.maximum(self.oldest[rows], 0) * float(decision_hours)
+        return [oldest_h, self.rms_sum[rows] / np.maximum(self.readings[rows], 1)]
 
 
 def encode(
@@ -87,11 +171,13 @@ def encode(
     horizon_h: float,
     max_pending_shocks: float,
     pi: np.ndarray | None = None,
+    trend: list[np.ndarray] | None = None,
 ) -> np.ndarray:
     """Observations ``(n, size)`` (float32, clipped to ``[0, 1]``) of physical values, one
     array of ``n`` trucks per entry.
 
     :param pi: the true PI; given only when the observation includes it.
+    :param trend: :meth:`ObservedTrend.columns`; given only when the observation includes it.
     """
     columns = [
         np.asarray(hours_since_sm) / SM_SCALE_H,
@@ -103,6 +189,9 @@ def encode(
     ]
     if pi is not None:
         columns.append(np.asarray(pi))
+    if trend is not None:
+        oldest_shock_h, mean_rms_m_s2 = trend
+        columns += [np.asarray(oldest_shock_h) / SHOCK_SCALE_H, mean_rms_m_s2 / RMS_SCALE_M_S2]
     return np.clip(np.column_stack(columns).astype(np.float32), 0.0, 1.0)
 
 
@@ -110,6 +199,11 @@ def markdown_table() -> str:
     """The observation as the markdown table of the env docstrings and docs."""
     rows = ["| index | observation | unit | scale |", "|---|---|---|---|"]
     rows += [f"| {e.index.value} | {e.meaning} | {e.unit} | {e.scale} |" for e in OBSERVATION]
+    rows += [
+        f"| next ({k + 1} of {len(TREND_OBSERVATION)}) | {m} (only with observe_trend=True) "
+        f"| {u} | {sc} |"
+        for k, (m, u, sc) in enumerate(TREND_OBSERVATION)
+    ]
     return "\n".join(rows)
 
 

@@ -16,20 +16,29 @@ def _singles(env_id: str, n: int, **kwargs):  # type: ignore[no-untyped-def]
     return [gym.make(f"hislo.envs:{env_id}", **(SHORT | kwargs)) for _ in range(n)]
 
 
-@pytest.mark.parametrize("strut_model", ["hydropneumatic", "linear"])
-@pytest.mark.parametrize("env_id", ENV_IDS)
-def test_gymnasium_vector_env_equals_single_envs_bit_for_bit(env_id, strut_model) -> None:
+# The observed trend (per-shift env only) is memory per truck: it must survive batching and
+# resets too.
+VARIANTS = [(e, m) for e in ENV_IDS for m in ("hydropneumatic", "linear")]
+VARIANTS.append(("hislo/StrutMaintenance-v0", "hydropneumatic+trend"))
+
+
+@pytest.mark.parametrize(("env_id", "variant"), VARIANTS)
+def test_gymnasium_vector_env_equals_single_envs_bit_for_bit(env_id, variant) -> None:
+    strut_model, _, trend = variant.partition("+")
+    kwargs: dict[str, object] = {"strut_model": strut_model}
+    if trend:
+        kwargs["observe_trend"] = True
     n, seed, steps = 4, 21, 750  # 3,000 truck-steps with random actions
     venv = gym.make_vec(
         f"hislo.envs:{env_id}",
         num_envs=n,
         vectorization_mode="vector_entry_point",
-        strut_model=strut_model,
+        **kwargs,
         **SHORT,
     )
     assert isinstance(venv.unwrapped, StrutMaintenanceVectorEnv)
     assert venv.metadata["autoreset_mode"] == gym.vector.AutoresetMode.SAME_STEP
-    singles = _singles(env_id, n, strut_model=strut_model)
+    singles = _singles(env_id, n, **kwargs)
     obs, info = venv.reset(seed=seed)
     single_obs = [e.reset(seed=seed + i) for i, e in enumerate(singles)]
     np.testing.assert_array_equal(obs, np.stack([o for o, _ in single_obs]))

@@ -135,7 +135,8 @@ def add_evaluate(sub: argparse._SubParsersAction) -> None:
         "aw, the operators' daily A(8) and VDV (ISO 2631-1) and the days above the EU VDV "
         "action value, maintenance counts and downtime with "
         "95 % intervals, and paired differences to fixed-sm-40. Policies: "
-        "fixed-sm-40, tuned-fixed, do-nothing, condition-based, optimal, or a trained model "
+        "fixed-sm-40, tuned-fixed, do-nothing, condition-based, optimal, certainty-equivalent, "
+        "or a trained model "
         "(.zip or a train.py run directory).",
     )
     p.add_argument(
@@ -157,10 +158,13 @@ def add_evaluate(sub: argparse._SubParsersAction) -> None:
             "condition-based",
             "longest-interval",
             "optimal",
+            "certainty-equivalent",
         ),
         help="a baseline (repeatable): fixed-sm-40, tuned-fixed (the best fixed schedule on "
         "its own seeds), do-nothing, condition-based, longest-interval (interval env), "
-        "optimal (dynamic programming on the true state, a yardstick; about a minute to solve)",
+        "optimal (dynamic programming on the true state, a yardstick; about a minute to "
+        "solve), certainty-equivalent (per-shift env: the optimum's action at the state "
+        "estimated from the observations so far)",
     )
     p.add_argument("--episodes", type=positive_int, default=30, help="paired episodes")
     p.add_argument("--seed", type=int, default=1000, help="seed of the first episode")

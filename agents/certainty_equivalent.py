@@ -1,0 +1,197 @@
+"""The optimum's actions on what the observation tells: a certainty-equivalent policy.
+
+:class:`~hislo.agents.optimum.OptimalPolicy` reads the true state; an agent sees only the
+observation (hours since SM, the pending-shock count, a noisy seat RMS, the age). This policy
+closes the gap the simplest way that is still honest: it *estimates* the DP's state from the
+observations seen so far and takes the DP's action at the estimate, as if it were certain.
+Its cost is therefore achievable with the default observation, and bounds the value of
+information from below (``docs/results.md``), where the optimum bounds it from above.
+
+The estimate, per truck, from the observations alone:
+
+- pending shocks: their ages in shifts, counted from the step at which the pending count rose
+  (a shock seen at a decision arrived during the shift just worked: age 0 shifts), cleared
+  when the count falls to zero (a CM or rebuild);
+- ``L`` (PI points lost apart from pending shocks): each RMS reading is inverted through the
+  DP's own seat table at the expected damage of the pending shocks, and the readings since the
+  last maintenance action are averaged (the sensor noise, 0.05 m/s², is about 0.03 PI in one
+  reading; ageing moves ``L`` far less within one service interval).
+
+It is stateful (SB3's recurrent convention): ``predict`` takes and returns ``state`` and reads
+``episode_start``; :func:`hislo.agents.evaluate.run_episodes` threads both.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from hislo.agents.optimum import OptimumGrid, ShiftSolution, solve
+from hislo.envs.observation import RMS_SCALE_M_S2, SM_SCALE_H, Obs, ObservedTrend
+from hislo.sims.ageing.process import Maintenance
+
+
+@dataclass
+class Belief:
+    """The policy's memory of each truck (arrays over the batch)."""
+
+    trend: ObservedTrend
+    """Pending shocks' ages (the RMS sums in it are not used: ``loss_sum`` replaces them)."""
+    loss_sum: np.ndarray
+    """Sum of this cycle's loss readings (each RMS reading inverted)."""
+    readings: np.ndarray
+    last_action: np.ndarray
+
+    @classmethod
+    def empty(cls, n: int) -> Belief:
+        return cls(
+            ObservedTrend(n),
+            np.zeros(n),
+            np.zeros(n, dtype=np.int64),
+            np.full(n, int(Maintenance.OPERATE)),
+        )
+
+    def restart(self, rows: np.ndarray) -> None:
+        """Forget trucks ``rows`` (a bool mask): a new episode."""
+        self.trend.restart(rows)
+        self.loss_sum[rows] = 0.0
+        self.readings[rows] = 0
+        self.last_action[rows] = int(Maintenance.OPERATE)
+
+
+class CertaintyEquivalentPolicy:
+    """The per-shift DP's action at the state estimated from the observation.
+
+    Build it with :meth:`from_env`, which solves the env's DP (about a minute).
+
+    :param solution: the solved ``hislo/StrutMaintenance-v0`` (:func:`~hislo.agents.optimum.solve`).
+    :param max_pending_shocks: the env's pending-shock scale of the observation.
+    :param name: label in reports.
+    """
+
+    def __init__(
+        self,
+        solution: ShiftSolution,
+        max_pending_shocks: float,
+        name: str = "certainty-equivalent",
+    ) -> None:
+        if not isinstance(solution, ShiftSolution):
+            raise ValueError(
+                "the certainty-equivalent policy is built on the per-shift solution; it "
+                "applies to hislo/StrutMaintenance-v0, not the interval env"
+            )
+        self.solution = solution
+        self.horizon_h = float(solution.problem.horizon_h)
+        self.max_pending_shocks = float(max_pending_shocks)
+        self.name = name
+        problem = solution.problem
+        self._table_loss = problem.table_loss
+        self._table_shock = problem.table_shock
+        self._table_rms = problem.table_rms
+        # The RMS reading names a loss only where it is monotone in the loss: it rises with it
+        # for the hydro-pneumatic strut, falls for the linear one (docs/truck.md); flat where
+        # PI is clipped to the scored range.
+        steps = np.diff(self._table_rms, axis=0)
+        if (steps >= 0).all():
+            self._order = slice(None)
+        elif (steps <= 0).all():
+            self._order = slice(None, None, -1)
+        else:
+            raise ValueError(
+                "the seat RMS of this truck is not monotone in PI, so one reading cannot be "
+                "read back as PI; the certainty-equivalent policy needs a strut model whose "
+                "RMS rises (or falls) with wear"
+            )
+        h = solution.decision_hours
+        k_max = solution.grid.max_pending_shifts
+        # Expected damage of a shock k shifts old (its arrival hour within the shift uniform),
+        # as the DP prices it; index k + 1, so that -1 (no shock) reads 0.
+        ages_h = h * np.arange(k_max + 1)[:, None] + np.arange(h)[None, :]
+        self._damage_k = np.concatenate(([0.0], problem.shock_damage(ages_h).mean(axis=1)))
+        # The DP's pending-state index of each (oldest, second) pair, offset by one.
+        self._pending_index = np.zeros((k_max + 2, k_max + 2), dtype=np.int64)
+        for i, (k1, k2) in enumerate(solution.pending):
+            self._pending_index[k1 + 1, k2 + 1] = i
+
+    @classmethod
+    def from_env(
+        cls, env: Any, grid: OptimumGrid | None = None, name: str = "certainty-equivalent"
+    ) -> CertaintyEquivalentPolicy:
+        """Solve ``env``'s DP (:func:`~hislo.agents.optimum.solve`) and act on its solution.
+
+        :raises ValueError: for the interval env.
+        """
+        return cls(solve(env, grid), env.unwrapped.sim.ageing.max_pending_shocks, name)
+
+    def loss_from_rms(self, rms_m_s2: np.ndarray, shock_loss: np.ndarray) -> np.ndarray:
+        """``L`` at which the DP's seat table gives ``rms_m_s2`` with pending shock loss
+        ``shock_loss`` (linear in the shock axis, then inverted along the loss axis, which is
+        monotone; clamped to the table: a reading beyond the new strut's RMS reads loss 0)."""
+        s = np.clip(shock_loss, self._table_shock[0], self._table_shock[-1])
+        j = np.clip(
+            np.searchsorted(self._table_shock, s, side="right") - 1, 0, len(self._table_shock) - 2
+        )
+        w = (s - self._table_shock[j]) / (self._table_shock[j + 1] - self._table_shock[j])
+        curves = (1 - w)[:, None] * self._table_rms[:, j].T + w[:, None] * self._table_rms[:, j + 1].T
+        o = self._order
+        loss = self._table_loss[o]
+        return np.array([np.interp(r, c[o], loss) for r, c in zip(rms_m_s2, curves, strict=True)])
+
+    def _observe(self, belief: Belief, obs: np.ndarray) -> np.ndarray:
+        """Update the belief with this step's observations; the loss estimate per truck."""
+        n = len(obs)
+        pending = np.rint(obs[:, Obs.PENDING_SHOCKS] * self.max_pending_shocks).astype(np.int64)
+        rms = obs[:, Obs.MEASURED_RMS] * RMS_SCALE_M_S2
+        serviced = belief.last_action != int(Maintenance.OPERATE)
+        belief.trend.update(np.arange(n), pending, rms, serviced)
+        k_max = self.solution.grid.max_pending_shifts
+        oldest = np.minimum(belief.trend.oldest, k_max)
+        second = np.minimum(belief.trend.second, k_max)
+        shock = self._damage_k[oldest + 1] + self._damage_k[second + 1]
+        # A maintenance action restored PI: this cycle's readings start afresh.
+        belief.loss_sum[serviced] = 0.0
+        belief.readings[serviced] = 0
+        belief.loss_sum += self.loss_from_rms(rms, shock)
+        belief.readings += 1
+        return belief.loss_sum / belief.readings
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Belief | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Belief]:
+        """SB3-style, with a memory: observations ``(n, size)`` (or one) to actions and the
+        updated belief. ``state=None`` or ``episode_start`` true starts a truck afresh."""
+        obs = np.asarray(observation, dtype=np.float64)
+        single = obs.ndim == 1
+        obs = np.atleast_2d(obs)
+        n = len(obs)
+        belief = state if state is not None and len(state.readings) == n else Belief.empty(n)
+        if episode_start is not None:
+            belief.restart(np.asarray(episode_start, dtype=bool).reshape(n))
+        loss = self._observe(belief, obs)
+        sol = self.solution
+        h = sol.decision_hours
+        age_h = obs[:, Obs.AGE] * self.horizon_h
+        step = np.minimum((age_h + 0.5).astype(np.int64) // h, sol.policy.shape[0] - 1)
+        # The node at or above the estimate, as OptimalPolicy looks the true loss up.
+        i = np.minimum(np.searchsorted(sol.loss_nodes, loss), len(sol.loss_nodes) - 1)
+        since_sm_h = obs[:, Obs.HOURS_SINCE_SM] * SM_SCALE_H
+        tau = np.minimum((since_sm_h + 0.5).astype(np.int64) // h, sol.policy.shape[2] - 1)
+        k_max = sol.grid.max_pending_shifts
+        oldest = np.minimum(belief.trend.oldest, k_max)
+        second = np.minimum(belief.trend.second, k_max)
+        actions = sol.policy[step, i, tau, self._pending_index[oldest + 1, second + 1]]
+        actions = actions.astype(np.int64)
+        # CM with nothing pending is an SM at ten times the price: the env's mask forbids it.
+        nothing_pending = belief.trend.pending == 0
+        actions[(actions == int(Maintenance.CM)) & nothing_pending] = int(Maintenance.SM)
+        belief.last_action = actions.copy()
+        return (actions[0] if single else actions), belief
+
+
+__all__ = ["Belief", "CertaintyEquivalentPolicy"]

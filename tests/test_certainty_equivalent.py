@@ -1,0 +1,132 @@
+"""The observed trend (memory from the observations) and the certainty-equivalent policy."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from hislo.agents.evaluate import ENV_ID, baselines_for, make_env, run_episodes
+from hislo.envs.observation import SM_SCALE_H, Obs, ObservedTrend, trend_index
+from hislo.sims.ageing.process import Maintenance
+
+SHIFT = "hislo.envs:hislo/StrutMaintenance-v0"
+INTERVAL = "hislo.envs:hislo/StrutMaintenanceInterval-v0"
+
+
+def test_observed_trend_counts_shock_ages_and_restarts_the_rms_mean() -> None:
+    trend = ObservedTrend(1)
+    rows = np.array([0])
+    # (pending count, RMS reading, serviced before this reading) per decision
+    script = [(0, 3.0, False), (1, 3.2, False), (1, 3.4, False), (3, 3.6, False), (0, 2.0, True)]
+    seen = []
+    for pending, rms, serviced in script:
+        trend.update(rows, np.array([pending]), np.array([rms]), np.array([serviced]))
+        oldest_h, mean_rms = trend.columns(rows, 8)
+        seen.append((int(trend.oldest[0]), int(trend.second[0]), float(oldest_h[0]), mean_rms[0]))
+    assert [s[:3] for s in seen] == [
+        (-1, -1, 0.0),  # nothing pending
+        (0, -1, 0.0),  # a shock in the shift just worked
+        (1, -1, 8.0),  # one shift older
+        (2, 0, 16.0),  # two more shocks: the second-oldest is new
+        (-1, -1, 0.0),  # repaired
+    ]
+    assert seen[3][3] == pytest.approx(np.mean([3.0, 3.2, 3.4, 3.6]))
+    assert seen[4][3] == pytest.approx(2.0)  # the service started a new mean
+
+
+def test_trend_observation_is_memory_of_the_default_one() -> None:
+    """Same seed and actions: the first entries equal the default observation's; the shock age
+    is within one shift of the true age; the mean RMS (noise-free) is the mean of the readings
+    since the last maintenance action, recomputed here by hand."""
+    kwargs = {"horizon_h": 3000, "rms_noise_m_s2": 0.0}
+    plain = gym.make(SHIFT, **kwargs)
+    trended = gym.make(SHIFT, observe_trend=True, **kwargs)
+    assert trended.observation_space.shape == (plain.observation_space.shape[0] + 2,)
+    i_shock, i_rms = trend_index(observe_pi=False)
+    o_plain, _ = plain.reset(seed=5)
+    o, _ = trended.reset(seed=5)
+    rng = np.random.default_rng(1)
+    readings: list[float] = []
+    pending_steps = 0
+    for _ in range(375):
+        np.testing.assert_array_equal(o[: len(o_plain)], o_plain)
+        readings.append(float(o[Obs.MEASURED_RMS]) * 10)
+        assert o[i_rms] * 10 == pytest.approx(np.mean(readings), rel=1e-5)
+        state = trended.unwrapped.sim.state
+        true_age_h = state.oldest_pending_shock_h[0]
+        if true_age_h >= 0:
+            pending_steps += 1
+            seen_h = o[i_shock] * 100
+            assert seen_h <= true_age_h < seen_h + 8 + 1e-6
+        else:
+            assert o[i_shock] == 0
+        # operate mostly, sometimes a service; CM only with a shock (the mask)
+        a = int(rng.choice([0, 0, 0, 0, 0, 0, 1, 2 if true_age_h >= 0 else 0]))
+        if a != int(Maintenance.OPERATE):
+            readings = []
+        o_plain = plain.step(a)[0]
+        o, _, term, trunc, _ = trended.step(a)
+        if term or trunc:
+            break
+    assert pending_steps > 10  # shocks were seen and aged
+
+
+def test_trend_env_passes_the_checker_and_the_interval_env_refuses_it() -> None:
+    from gymnasium.utils.env_checker import check_env
+
+    check_env(gym.make(SHIFT, observe_trend=True, horizon_h=200).unwrapped)
+    with pytest.raises(ValueError, match="observe_trend"):
+        gym.make(INTERVAL, observe_trend=True)
+
+
+@pytest.fixture(scope="module")
+def short_ce():  # type: ignore[no-untyped-def]
+    from hislo.agents.certainty_equivalent import CertaintyEquivalentPolicy
+    from hislo.agents.optimum import OptimumGrid
+
+    kwargs = {"horizon_h": 2000}
+    env = make_env(kwargs, ENV_ID)
+    env.reset(seed=0)
+    return kwargs, CertaintyEquivalentPolicy.from_env(env, OptimumGrid(n_loss=21))
+
+
+def test_loss_from_rms_inverts_the_seat_table(short_ce) -> None:  # type: ignore[no-untyped-def]
+    _, ce = short_ce
+    problem = ce.solution.problem
+    rows = np.arange(0, 100, 7)  # losses below the failure floor, where the RMS rises
+    for j in (0, 4, 8):
+        rms = problem.table_rms[rows, j]
+        shock = np.full(len(rows), problem.table_shock[j])
+        np.testing.assert_allclose(ce.loss_from_rms(rms, shock), problem.table_loss[rows], atol=1e-9)
+    # between shock nodes the curve is interpolated: a reading halfway reads the same loss
+    mid = 0.5 * (problem.table_rms[rows, 4] + problem.table_rms[rows, 5])
+    half = np.full(len(rows), 0.5 * (problem.table_shock[4] + problem.table_shock[5]))
+    np.testing.assert_allclose(ce.loss_from_rms(mid, half), problem.table_loss[rows], atol=1e-9)
+
+
+def test_certainty_equivalent_keeps_memory_and_beats_fixed_sm_40(short_ce) -> None:  # type: ignore[no-untyped-def]
+    """On 8 paired 2,000-hour episodes the policy (observation only) costs less than
+    fixed-sm-40 on average and never fails; it is stateful: a fresh belief at each start."""
+    kwargs, ce = short_ce
+    seeds = list(range(1000, 1008))
+    ce_eps = run_episodes(ENV_ID, kwargs, ce, seeds)
+    ref_eps = run_episodes(ENV_ID, kwargs, baselines_for(ENV_ID, kwargs)["fixed-sm-40"], seeds)
+    assert not any(e.failed for e in ce_eps)
+    assert np.mean([e.total_cost for e in ce_eps]) < np.mean([e.total_cost for e in ref_eps])
+    # predict threads the memory: a one-truck belief passes back and restarts on request
+    obs = np.zeros((1, 6), dtype=np.float32)
+    obs[0, Obs.HOURS_SINCE_SM] = 8 / SM_SCALE_H
+    _, belief = ce.predict(obs)
+    assert belief.readings[0] == 1
+    _, belief = ce.predict(obs, state=belief, episode_start=np.array([False]))
+    assert belief.readings[0] == 2
+    _, belief = ce.predict(obs, state=belief, episode_start=np.array([True]))
+    assert belief.readings[0] == 1
+
+
+def test_certainty_equivalent_is_a_baseline_of_the_shift_env_only() -> None:
+    from hislo.agents.evaluate import load_policy
+
+    with pytest.raises(ValueError, match="StrutMaintenance-v0"):
+        load_policy("certainty-equivalent", {"horizon_h": 200}, INTERVAL)
