@@ -134,7 +134,9 @@ class CertaintyEquivalentPolicy:
             np.searchsorted(self._table_shock, s, side="right") - 1, 0, len(self._table_shock) - 2
         )
         w = (s - self._table_shock[j]) / (self._table_shock[j + 1] - self._table_shock[j])
-        curves = (1 - w)[:, None] * self._table_rms[:, j].T + w[:, None] * self._table_rms[:, j + 1].T
+        curves = (1 - w)[:, None] * self._table_rms[:, j].T + w[:, None] * self._table_rms[
+            :, j + 1
+        ].T
         o = self._order
         loss = self._table_loss[o]
         return np.array([np.interp(r, c[o], loss) for r, c in zip(rms_m_s2, curves, strict=True)])

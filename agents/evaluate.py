@@ -85,9 +85,7 @@ def run_episode(
     # SB3's recurrent convention: a policy with a memory gets it back with the episode's start.
     memory, start = None, np.ones(1, dtype=bool)
     while not done:
-        action, memory = policy.predict(
-            obs, state=memory, episode_start=start, deterministic=True
-        )
+        action, memory = policy.predict(obs, state=memory, episode_start=start, deterministic=True)
         start = np.zeros(1, dtype=bool)
         a = int(np.asarray(action).item())
         obs, reward, term, trunc, info = env.step(a)

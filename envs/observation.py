@@ -72,12 +72,8 @@ OBSERVATION: tuple[ObservationEntry, ...] = (
     ObservationEntry(Obs.PI, "true PI of the worst strut (only with observe_pi=True)", "-", "1"),
 )
 TREND_OBSERVATION: tuple[tuple[str, str, str], ...] = (
-    (
-        "hours since the oldest pending shock was first seen (0: none pending)",
-        "h",
-        "/ 100",
-    ),
-    ("mean measured seat RMS since the last maintenance action", "m/s²", "/ 10"),
+    ("age of the oldest pending shock, from first seen (0: none; observe_trend)", "h", "/ 100"),
+    ("mean measured seat RMS since the last maintenance (observe_trend)", "m/s²", "/ 10"),
 )
 """(meaning, unit, scale) of the entries ``observe_trend=True`` appends after the others:
 :class:`ObservedTrend` of the observations so far, memory rather than new information."""
@@ -199,11 +195,7 @@ def markdown_table() -> str:
     """The observation as the markdown table of the env docstrings and docs."""
     rows = ["| index | observation | unit | scale |", "|---|---|---|---|"]
     rows += [f"| {e.index.value} | {e.meaning} | {e.unit} | {e.scale} |" for e in OBSERVATION]
-    rows += [
-        f"| next ({k + 1} of {len(TREND_OBSERVATION)}) | {m} (only with observe_trend=True) "
-        f"| {u} | {sc} |"
-        for k, (m, u, sc) in enumerate(TREND_OBSERVATION)
-    ]
+    rows += [f"| +{k + 1} | {m} | {u} | {sc} |" for k, (m, u, sc) in enumerate(TREND_OBSERVATION)]
     return "\n".join(rows)
 
 

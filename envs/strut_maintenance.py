@@ -138,11 +138,11 @@ class StrutMaintenanceEnv(_StrutEnvBase):
     | 4 | last measured seat RMS (vertical, the source's metric) + N(0, rms_noise) | m/s² | / 10 |
     | 5 | truck age | h | / horizon |
     | 6 | true PI of the worst strut (only with observe_pi=True) | - | 1 |
-    | next (1 of 2) | hours since the oldest pending shock was first seen (0: none pending) (only with observe_trend=True) | h | / 100 |
-    | next (2 of 2) | mean measured seat RMS since the last maintenance action (only with observe_trend=True) | m/s² | / 10 |
+    | +1 | age of the oldest pending shock, from first seen (0: none; observe_trend) | h | / 100 |
+    | +2 | mean measured seat RMS since the last maintenance (observe_trend) | m/s² | / 10 |
 
-    The trend entries are computed from the observations so far
-    (:class:`~hislo.envs.observation.ObservedTrend`): memory for a policy that sees one
+    ``+1``, ``+2`` come after the entries above. They are computed from the observations so
+    far (:class:`~hislo.envs.observation.ObservedTrend`): memory for a policy that sees one
     observation at a time, not information the default observation lacks.
 
     ## Rewards
@@ -196,7 +196,7 @@ class StrutMaintenanceEnv(_StrutEnvBase):
     | strut_model | str | "hydropneumatic" | "linear" (PI -> k, c) or "hydropneumatic" |
     | physics | str | "surrogate" | "surrogate" or "exact" (MuJoCo every hour) |
     | observe_pi | bool | False | add the true PI to the observation |
-    | observe_trend | bool | False | append the observed trend (oldest pending shock's age, mean RMS since maintenance) |
+    | observe_trend | bool | False | append the observed trend: shock age, mean RMS (below) |
     | rms_noise_m_s2 | float | 0.05 | seat RMS sensor noise (standard deviation) |
     | w_wbv | float | 0.02 | weight of the exposure term |
     | exposure_metric | str | "rms" | "rms", "aw", "a8_excess" or "vdv_excess" |

@@ -98,7 +98,9 @@ def test_loss_from_rms_inverts_the_seat_table(short_ce) -> None:  # type: ignore
     for j in (0, 4, 8):
         rms = problem.table_rms[rows, j]
         shock = np.full(len(rows), problem.table_shock[j])
-        np.testing.assert_allclose(ce.loss_from_rms(rms, shock), problem.table_loss[rows], atol=1e-9)
+        np.testing.assert_allclose(
+            ce.loss_from_rms(rms, shock), problem.table_loss[rows], atol=1e-9
+        )
     # between shock nodes the curve is interpolated: a reading halfway reads the same loss
     mid = 0.5 * (problem.table_rms[rows, 4] + problem.table_rms[rows, 5])
     half = np.full(len(rows), 0.5 * (problem.table_shock[4] + problem.table_shock[5]))
