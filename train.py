@@ -324,30 +324,51 @@ def warm_start(cfg: PPOConfig, model: PPO, run_dir: Path) -> None:
     ws = cfg.warm_start
     assert ws is not None
     t0 = time.perf_counter()
-    demos = collect_demonstrations(
-        ws.teacher,
-        cfg.env_id,
-        cfg.training_env_kwargs(),
-        ws.episodes,
-        ws.seed,
-        cfg.gamma,
-        cfg.reward_scale or 1.0,
-    )
-    fit = behaviour_clone(
-        model,
-        demos,
-        ws.epochs,
-        learning_rate=ws.learning_rate,
-        seed=cfg.seed,
-        label_smoothing=ws.label_smoothing,
-    )
+    rounds = []
+    demos = None
+    # Round 0: the teacher acts. Then DAgger: the clone acts, the teacher labels where it went.
+    for r in range(ws.dagger_rounds + 1):
+        new = collect_demonstrations(
+            ws.teacher,
+            cfg.env_id,
+            cfg.training_env_kwargs(),
+            ws.episodes,
+            ws.seed + r * ws.episodes,
+            cfg.gamma,
+            cfg.reward_scale or 1.0,
+            student=model if r > 0 else None,
+        )
+        demos = new if demos is None else demos.merged(new)
+        fit = behaviour_clone(
+            model,
+            demos,
+            ws.epochs,
+            learning_rate=ws.learning_rate,
+            seed=cfg.seed + r,
+            label_smoothing=ws.label_smoothing,
+            class_weighting=ws.class_weighting,
+        )
+        acted = "teacher" if r == 0 else "clone"
+        rounds.append(
+            {
+                "round": r,
+                "acted": acted,
+                "failures": new.failures,
+                "mean_cost": new.mean_cost,
+                "steps": len(demos.actions),
+                **fit,
+            }
+        )
+        print(f"warm start round {r} ({acted} acted): {json.dumps(rounds[-1])}")
+    assert demos is not None
     model.save(run_dir / "bc_model.zip")
     summary = {
         "teacher": ws.teacher,
         "episodes": demos.episodes,
         "steps": len(demos.actions),
-        "teacher_failures": demos.failures,
+        "teacher_failures": rounds[0]["failures"],
         **fit,
+        "rounds": rounds,
         "seconds": round(time.perf_counter() - t0, 1),
     }
     write_json(run_dir / "warm_start.json", summary)

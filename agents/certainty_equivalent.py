@@ -13,11 +13,14 @@ The estimate, per truck, from the observations alone:
   (a shock seen at a decision arrived during the shift just worked: age 0 shifts), cleared
   when the count falls to zero (a CM or rebuild);
 - ``L`` (PI points lost apart from pending shocks): each RMS reading is inverted through the
-  DP's own seat table at the expected damage of the pending shocks, and the readings since the
-  last maintenance action are averaged (the sensor noise, 0.05 m/s², is about 0.03 PI in one
-  reading; ageing moves ``L`` far less within one service interval).
+  DP's own seat table at the expected damage of the pending shocks; within the cycle since the
+  last maintenance action (seen in the hours since SM) ``L`` follows the DP's expected ageing
+  path from an unknown start, which the readings estimate together (the sensor noise,
+  0.05 m/s², is about 0.03 PI in one reading).
 
-It is stateful (SB3's recurrent convention): ``predict`` takes and returns ``state`` and reads
+The belief reads only observations, not the policy's own actions, so it can label the states
+another policy visits (DAgger, :mod:`hislo.agents.warm_start`). It is stateful (SB3's
+recurrent convention): ``predict`` takes and returns ``state`` and reads
 ``episode_start``; :func:`hislo.agents.evaluate.run_episodes` threads both.
 """
 
@@ -38,27 +41,25 @@ class Belief:
     """The policy's memory of each truck (arrays over the batch)."""
 
     trend: ObservedTrend
-    """Pending shocks' ages (the RMS sums in it are not used: ``loss_sum`` replaces them)."""
-    loss_sum: np.ndarray
-    """Sum of this cycle's loss readings (each RMS reading inverted)."""
+    """Pending shocks' ages (the RMS sums in it are not used: ``offset_sum`` replaces them)."""
+    cycle_h: np.ndarray
+    """Working hours since the last maintenance action, by the policy's own count (the
+    observation shows hours since SM only up to 200 h)."""
+    offset_sum: np.ndarray
+    """Sum over this cycle's readings of (loss read from the RMS) - (expected ageing since the
+    cycle began, at that reading): each an estimate of the loss the cycle began with."""
     readings: np.ndarray
-    last_action: np.ndarray
 
     @classmethod
     def empty(cls, n: int) -> Belief:
-        return cls(
-            ObservedTrend(n),
-            np.zeros(n),
-            np.zeros(n, dtype=np.int64),
-            np.full(n, int(Maintenance.OPERATE)),
-        )
+        return cls(ObservedTrend(n), np.zeros(n), np.zeros(n), np.zeros(n, dtype=np.int64))
 
     def restart(self, rows: np.ndarray) -> None:
         """Forget trucks ``rows`` (a bool mask): a new episode."""
         self.trend.restart(rows)
-        self.loss_sum[rows] = 0.0
+        self.cycle_h[rows] = 0.0
+        self.offset_sum[rows] = 0.0
         self.readings[rows] = 0
-        self.last_action[rows] = int(Maintenance.OPERATE)
 
 
 class CertaintyEquivalentPolicy:
@@ -90,6 +91,7 @@ class CertaintyEquivalentPolicy:
         self._table_loss = problem.table_loss
         self._table_shock = problem.table_shock
         self._table_rms = problem.table_rms
+        self._q = float(problem.ageing.virtual_age_factor)
         # The RMS reading names a loss only where it is monotone in the loss: it rises with it
         # for the hydro-pneumatic strut, falls for the linear one (docs/truck.md); flat where
         # PI is clipped to the scored range.
@@ -144,20 +146,30 @@ class CertaintyEquivalentPolicy:
     def _observe(self, belief: Belief, obs: np.ndarray) -> np.ndarray:
         """Update the belief with this step's observations; the loss estimate per truck."""
         n = len(obs)
+        sol = self.solution
         pending = np.rint(obs[:, Obs.PENDING_SHOCKS] * self.max_pending_shocks).astype(np.int64)
         rms = obs[:, Obs.MEASURED_RMS] * RMS_SCALE_M_S2
-        serviced = belief.last_action != int(Maintenance.OPERATE)
-        belief.trend.update(np.arange(n), pending, rms, serviced)
-        k_max = self.solution.grid.max_pending_shifts
+        since_sm_h = obs[:, Obs.HOURS_SINCE_SM] * SM_SCALE_H
+        serviced = belief.trend.update(np.arange(n), since_sm_h, pending, rms, sol.decision_hours)
+        k_max = sol.grid.max_pending_shifts
         oldest = np.minimum(belief.trend.oldest, k_max)
         second = np.minimum(belief.trend.second, k_max)
         shock = self._damage_k[oldest + 1] + self._damage_k[second + 1]
-        # A maintenance action restored PI: this cycle's readings start afresh.
-        belief.loss_sum[serviced] = 0.0
-        belief.readings[serviced] = 0
-        belief.loss_sum += self.loss_from_rms(rms, shock)
+        # A maintenance action restarted the ageing cycle: its readings start afresh.
+        fresh = serviced | (belief.readings == 0)
+        belief.cycle_h = np.where(fresh, since_sm_h, belief.cycle_h + sol.decision_hours)
+        belief.offset_sum[fresh] = 0.0
+        belief.readings[fresh] = 0
+        # Within a cycle the loss grows along the expected ageing path (the DP's, with its
+        # virtual age q * (age - hours in the cycle)): each reading, less the growth since the
+        # cycle began, estimates the loss it began with; their mean plus the growth to now is
+        # the estimate (a plain mean of the readings would lag a fast-ageing cycle).
+        age_h = obs[:, Obs.AGE] * self.horizon_h
+        virtual_h = self._q * np.maximum(age_h - belief.cycle_h, 0.0)
+        growth = self.solution.problem.ageing_loss(virtual_h, np.zeros(n), belief.cycle_h)
+        belief.offset_sum += self.loss_from_rms(rms, shock) - growth
         belief.readings += 1
-        return belief.loss_sum / belief.readings
+        return np.maximum(belief.offset_sum / belief.readings + growth, 0.0)
 
     def predict(
         self,
@@ -192,7 +204,6 @@ class CertaintyEquivalentPolicy:
         # CM with nothing pending is an SM at ten times the price: the env's mask forbids it.
         nothing_pending = belief.trend.pending == 0
         actions[(actions == int(Maintenance.CM)) & nothing_pending] = int(Maintenance.SM)
-        belief.last_action = actions.copy()
         return (actions[0] if single else actions), belief
 
 

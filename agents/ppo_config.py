@@ -73,8 +73,15 @@ class WarmStartConfig(BaseModel):
     label_smoothing: float = Field(default=0.0, ge=0, lt=1)
     """Share of each cloned action's target spread over all actions (keeps the clone
     stochastic enough for PPO to explore around it)."""
+    class_weighting: float = Field(default=0.0, ge=0, le=1)
+    """Cross-entropy weight ``(share of the action) ** -class_weighting`` (1: balanced)."""
+    dagger_rounds: int = Field(default=0, ge=0)
+    """After the first clone, rounds in which the clone acts, the teacher labels the states it
+    reaches, and the clone is refitted on everything so far (DAgger; needs a teacher that reads
+    the observation)."""
     seed: int = 50_000
-    """First seed of the teacher's episodes (away from training, evaluation and comparison)."""
+    """First seed of the teacher's episodes (away from training, evaluation and comparison);
+    DAgger round ``r`` uses ``seed + r * episodes``."""
 
 
 class PPOConfig(BaseModel):

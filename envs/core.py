@@ -223,7 +223,6 @@ class StrutMaintenanceCore:
         self.n_obs = observation_size(observe_pi, self.observe_trend)
         self.last_rms_m_s2 = np.zeros(self.n)
         self.trend = ObservedTrend(self.n)
-        self._serviced = np.zeros(self.n, dtype=bool)
         # Interval framing: every step ends with an SM, so hours since SM would always read 0;
         # the agent sees the hours from the last SM or CM to that closing SM: the interval it
         # chose, or the hours since a CM that fell within it (a CM includes an SM).
@@ -270,7 +269,6 @@ class StrutMaintenanceCore:
         # The seat of each truck as it stands, at its worst strut's PI.
         self.last_rms_m_s2[index] = self.sim.seat_metrics_now(index)["rms_vertical"]
         self.trend.restart(index)
-        self._serviced[index] = False
         obs = self._observation(index)
         return obs, {"pi": self.pi[index], "age_h": self.age_h[index]}
 
@@ -317,7 +315,6 @@ class StrutMaintenanceCore:
         a = self.check_actions(actions)
         out = StepTotals(self.n)
         if self.framing == "shift":
-            self._serviced = a != int(Maintenance.OPERATE)
             self.sim.maintain(a, out)
             hours = np.maximum(np.minimum(self.decision_hours, self.horizon_h - self.age_h), 1)
             self.sim.work(hours, out, self.exposure_metric)
@@ -418,7 +415,9 @@ class StrutMaintenanceCore:
         pending = s.pending_shocks[trucks].max(axis=1)
         trend = None
         if self.observe_trend:
-            self.trend.update(trucks, pending, measured, self._serviced[trucks])
+            self.trend.update(
+                trucks, since_sm[trucks], pending, measured, self.decision_hours
+            )
             trend = self.trend.columns(trucks, self.decision_hours)
         return encode(
             since_sm[trucks],

@@ -125,15 +125,21 @@ class ObservedTrend:
     def update(
         self,
         rows: np.ndarray,
+        hours_since_sm_h: np.ndarray,
         pending: np.ndarray,
         measured_rms_m_s2: np.ndarray,
-        serviced: np.ndarray,
-    ) -> None:
+        decision_hours: float,
+    ) -> np.ndarray:
         """Add one decision's observation of trucks ``rows`` (indices).
 
+        A maintenance action (SM, CM and rebuild all restart the SM clock) opened the epoch just
+        observed when the hours since SM are at most one epoch: read from the observation, so
+        the trend follows whatever policy acted.
+
+        :param hours_since_sm_h: the hours since SM observed.
         :param pending: the pending-shock count observed.
         :param measured_rms_m_s2: the RMS reading observed.
-        :param serviced: whether a maintenance action opened the epoch just observed.
+        :return: which trucks were serviced (bool, per row).
         """
         pending = np.asarray(pending, dtype=np.int64)
         oldest, second = self.oldest[rows], self.second[rows]
@@ -146,9 +152,10 @@ class ObservedTrend:
         oldest[pending == 0] = -1
         second[pending == 0] = -1
         self.oldest[rows], self.second[rows], self.pending[rows] = oldest, second, pending
-        restart = np.asarray(serviced, dtype=bool)
-        self.rms_sum[rows] = np.where(restart, 0.0, self.rms_sum[rows]) + measured_rms_m_s2
-        self.readings[rows] = np.where(restart, 0, self.readings[rows]) + 1
+        serviced = np.asarray(hours_since_sm_h) <= float(decision_hours) + 1e-3
+        self.rms_sum[rows] = np.where(serviced, 0.0, self.rms_sum[rows]) + measured_rms_m_s2
+        self.readings[rows] = np.where(serviced, 0, self.readings[rows]) + 1
+        return serviced
 
     def columns(self, rows: np.ndarray, decision_hours: float) -> list[np.ndarray]:
         """The trend entries of trucks ``rows``, in physical units (h, m/s²)."""

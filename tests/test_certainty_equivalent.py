@@ -17,11 +17,11 @@ INTERVAL = "hislo.envs:hislo/StrutMaintenanceInterval-v0"
 def test_observed_trend_counts_shock_ages_and_restarts_the_rms_mean() -> None:
     trend = ObservedTrend(1)
     rows = np.array([0])
-    # (pending count, RMS reading, serviced before this reading) per decision
-    script = [(0, 3.0, False), (1, 3.2, False), (1, 3.4, False), (3, 3.6, False), (0, 2.0, True)]
+    # (hours since SM, pending count, RMS reading) per decision; 8 h: serviced an epoch ago
+    script = [(16, 0, 3.0), (24, 1, 3.2), (32, 1, 3.4), (40, 3, 3.6), (8, 0, 2.0)]
     seen = []
-    for pending, rms, serviced in script:
-        trend.update(rows, np.array([pending]), np.array([rms]), np.array([serviced]))
+    for since_sm, pending, rms in script:
+        trend.update(rows, np.array([since_sm]), np.array([pending]), np.array([rms]), 8)
         oldest_h, mean_rms = trend.columns(rows, 8)
         seen.append((int(trend.oldest[0]), int(trend.second[0]), float(oldest_h[0]), mean_rms[0]))
     assert [s[:3] for s in seen] == [
@@ -37,8 +37,9 @@ def test_observed_trend_counts_shock_ages_and_restarts_the_rms_mean() -> None:
 
 def test_trend_observation_is_memory_of_the_default_one() -> None:
     """Same seed and actions: the first entries equal the default observation's; the shock age
-    is within one shift of the true age; the mean RMS (noise-free) is the mean of the readings
-    since the last maintenance action, recomputed here by hand."""
+    is within one shift of the true age; the hours since SM restart to one shift exactly after
+    each maintenance action (the rule the trend reads services by), and the mean RMS is the
+    mean of the readings since then, recomputed here by hand."""
     kwargs = {"horizon_h": 3000, "rms_noise_m_s2": 0.0}
     plain = gym.make(SHIFT, **kwargs)
     trended = gym.make(SHIFT, observe_trend=True, **kwargs)
@@ -49,8 +50,14 @@ def test_trend_observation_is_memory_of_the_default_one() -> None:
     rng = np.random.default_rng(1)
     readings: list[float] = []
     pending_steps = 0
-    for _ in range(375):
+    a = int(Maintenance.OPERATE)
+    for step in range(375):
         np.testing.assert_array_equal(o[: len(o_plain)], o_plain)
+        since_sm_h = float(o[Obs.HOURS_SINCE_SM]) * SM_SCALE_H
+        if step > 1:  # (a new truck's clock starts at 0 too)
+            assert (since_sm_h == pytest.approx(8)) == (a != int(Maintenance.OPERATE))
+        if since_sm_h <= 8:
+            readings = []
         readings.append(float(o[Obs.MEASURED_RMS]) * 10)
         assert o[i_rms] * 10 == pytest.approx(np.mean(readings), rel=1e-5)
         state = trended.unwrapped.sim.state
@@ -58,13 +65,15 @@ def test_trend_observation_is_memory_of_the_default_one() -> None:
         if true_age_h >= 0:
             pending_steps += 1
             seen_h = o[i_shock] * 100
-            assert seen_h <= true_age_h < seen_h + 8 + 1e-6
+            if seen_h < 100:
+                assert seen_h <= true_age_h < seen_h + 8 + 1e-6
+            else:  # seen up to 100 h
+                assert true_age_h >= 100
         else:
             assert o[i_shock] == 0
         # operate mostly, sometimes a service; CM only with a shock (the mask)
-        a = int(rng.choice([0, 0, 0, 0, 0, 0, 1, 2 if true_age_h >= 0 else 0]))
-        if a != int(Maintenance.OPERATE):
-            readings = []
+        choices = [0] * 12 + [1, 1, 2 if true_age_h >= 0 else 0, 3]
+        a = int(rng.choice(choices))
         o_plain = plain.step(a)[0]
         o, _, term, trunc, _ = trended.step(a)
         if term or trunc:
@@ -118,7 +127,7 @@ def test_certainty_equivalent_keeps_memory_and_beats_fixed_sm_40(short_ce) -> No
     assert np.mean([e.total_cost for e in ce_eps]) < np.mean([e.total_cost for e in ref_eps])
     # predict threads the memory: a one-truck belief passes back and restarts on request
     obs = np.zeros((1, 6), dtype=np.float32)
-    obs[0, Obs.HOURS_SINCE_SM] = 8 / SM_SCALE_H
+    obs[0, Obs.HOURS_SINCE_SM] = 24 / SM_SCALE_H  # not just serviced
     _, belief = ce.predict(obs)
     assert belief.readings[0] == 1
     _, belief = ce.predict(obs, state=belief, episode_start=np.array([False]))
