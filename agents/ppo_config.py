@@ -131,6 +131,9 @@ class PPOConfig(BaseModel):
     ent_coef: float = Field(default=0.0, ge=0)
     vf_coef: float = Field(default=0.5, ge=0)
     max_grad_norm: float = Field(default=0.5, gt=0)
+    target_kl: float | None = Field(default=None, gt=0)
+    """Stop a rollout's epochs once the approximate KL to the rollout's policy passes 1.5x
+    this (None: all ``n_epochs``): keeps a cloned policy from being pushed far at once."""
     # Run bookkeeping.
     eval_freq: int = Field(default=50_000, ge=1)
     """Environment steps between evaluations (over all envs)."""
@@ -198,6 +201,7 @@ class PPOConfig(BaseModel):
             "ent_coef": self.ent_coef,
             "vf_coef": self.vf_coef,
             "max_grad_norm": self.max_grad_norm,
+            "target_kl": self.target_kl,
             "policy_kwargs": self.policy_kwargs,
         }
 

@@ -1,13 +1,16 @@
 # The README's main job: python train.py --config configs/ppo.yaml [--env-config SCENARIO.yaml]
 # MaskablePPO deciding every shift on hislo/StrutMaintenance-v0: operate, SM, CM or rebuild
-# (CM is masked without a pending shock: it would be an SM at ten times the price).
+# (CM is masked without a pending shock: it would be an SM at ten times the price), cloned
+# from the certainty-equivalent policy with DAgger, then trained by PPO.
 # rl-baselines3-zoo conventions; validated at load, unknown keys fail. Each choice below was
 # measured (docs/results.md, "What made PPO learn"); configs/ppo-interval.yaml chooses SM
 # intervals with CM and rebuild by rule.
 name: ppo
 algo: maskable_ppo
 env_id: hislo.envs:hislo/StrutMaintenance-v0
-env_kwargs: {}               # configs/env.yaml lists the defaults (costs are assumptions)
+env_kwargs:                  # configs/env.yaml lists the defaults (costs are assumptions)
+  observe_trend: true        # + the oldest pending shock's age and the mean RMS since service,
+                             # kept from the observations: the memory the teacher's belief has
 # env_config: configs/scenarios/production-first.yaml   # a cost scenario instead of defaults
 train_env_kwargs:
   start_age_max_h: 30000     # training episodes start at random ages: late life seen early
@@ -20,11 +23,16 @@ policy_kwargs:
 normalize: false             # observations already lie in [0, 1]; rewards take a fixed scale
 reward_scale: 0.01           # a shift's ~1.9 reward units reach PPO as ~0.02, a failure as
                              # 2.5-175: VecNormalize's statistics never forget early failures
-warm_start:                  # behaviour cloning before PPO (agents/warm_start.py): the actor
-  teacher: fixed-sm-40       # learns the schedule (a function of what it observes), the critic
-  episodes: 24               # its returns; PPO then trains from a truck that survives. A teacher
-  epochs: 60                 # reading the true PI (optimal) cannot be imitated from the
-  learning_rate: 1.0e-3      # observation: its clone let every strut fail
+warm_start:                  # behaviour cloning before PPO (agents/warm_start.py)
+  teacher: certainty-equivalent  # the optimum's action at the state it estimates from the
+                             # observations (0.943x fixed-sm-40; the optimum on the true
+                             # state: 0.939x); fixed-sm-40's clone never left fixed-sm-40
+  episodes: 64               # per round, all at once in one batched core
+  epochs: 20
+  class_weighting: 0.5       # rebuilds are 1 in 1,000 shifts: a plain clone missed 26 % of them
+  dagger_rounds: 3           # the clone acts, the teacher labels where it went: a plain clone
+                             # failed in every episode (its misses compound), after 3 rounds none
+  learning_rate: 1.0e-3
 seed: 0
 learning_rate: 1.0e-4        # small steps from the cloned policy
 n_steps: 64                  # x 64 trucks = 4,096 steps a rollout

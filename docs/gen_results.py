@@ -8,6 +8,8 @@ Inputs (``runs/`` is output only, not committed; each is one command, listed in 
   tuned-fixed optimal --env-config configs/scenarios/<scenario>.yaml`` on seeds 1000-1029;
   ``runs/scen2-<scenario>-shift/report.json`` where present supersedes its tuned-fixed (the
   per-shift grid was refined after the first reports);
+- ``runs/ce-<scenario>-shift/report.json``: ``hislo evaluate --baseline fixed-sm-40
+  certainty-equivalent`` on the same seeds;
 - PPO run directories (``train.py``), each with ``comparison/report.json`` on the same seeds.
 
 Every figure in the tables comes from those files; nothing is typed in.
@@ -29,16 +31,27 @@ from hislo.agents.seeds import seed_ratios, seed_summary  # noqa: E402
 BEGIN = "<!-- gen_results: begin -->"
 END = "<!-- gen_results: end -->"
 SCENARIOS = ("default", "production-first", "health-first")
+# (scenario, row): the PPO runs of the row; each row's framing is the row name's first word.
 PPO_RUNS: dict[tuple[str, str], list[str]] = {
-    # configs/ppo.yaml (seed 0 ran as runs/exp-s4 with the same config under another name)
-    ("default", "shift"): ["runs/exp-s4", *(f"runs/ppo-shift-default-s{s}" for s in range(1, 5))],
-    ("production-first", "shift"): ["runs/ppo-shift-production-first-s0"],
-    ("health-first", "shift"): ["runs/ppo-shift-health-first-s0"],
+    # configs/ppo.yaml (seed 0 ran as runs/exp-ce-s1 with the same config under another name)
+    ("default", "shift"): ["runs/exp-ce-s1", *(f"runs/ppo2-default-s{s}" for s in range(1, 5))],
+    ("production-first", "shift"): [f"runs/ppo2-production-first-s{s}" for s in range(2)],
+    ("health-first", "shift"): [f"runs/ppo2-health-first-s{s}" for s in range(2)],
+    # the earlier per-shift config: cloned from fixed-sm-40, no trend, no DAgger (exp-s4: seed 0)
+    ("default", "shift, fixed-sm-40 clone"): [
+        "runs/exp-s4",
+        *(f"runs/ppo-shift-default-s{s}" for s in range(1, 5)),
+    ],
+    ("production-first", "shift, fixed-sm-40 clone"): ["runs/ppo-shift-production-first-s0"],
+    ("health-first", "shift, fixed-sm-40 clone"): ["runs/ppo-shift-health-first-s0"],
     # configs/ppo-interval.yaml (seed 0 ran as runs/exp-i2, the same config under another name)
     ("default", "interval"): ["runs/exp-i2", "runs/ppo-default-s1"],
-    ("production-first", "interval"): ["runs/ppo-interval-production-first-s0"],
-    ("health-first", "interval"): ["runs/ppo-interval-health-first-s0"],
+    ("production-first", "interval"): [
+        f"runs/ppo-interval-production-first-s{s}" for s in range(2)
+    ],
+    ("health-first", "interval"): [f"runs/ppo-interval-health-first-s{s}" for s in range(2)],
 }
+ROWS = ("interval", "shift", "shift, fixed-sm-40 clone")
 
 
 def _load(path: Path) -> dict[str, Any] | None:
@@ -62,15 +75,27 @@ def _baseline_rows(scenario: str, framing: str) -> dict[str, dict[str, Any]]:
     return policies
 
 
+def _certainty_equivalent(scenario: str, framing: str) -> str:
+    """The certainty-equivalent cell (per-shift env only): cost and ratio on the same seeds."""
+    report = _load(REPO / "runs" / f"ce-{scenario}-{framing}" / "report.json")
+    if report is None:
+        return "-"
+    ce = report["policies"]["certainty-equivalent"]["total_cost"]["mean"]
+    fixed = report["policies"]["fixed-sm-40"]["total_cost"]["mean"]
+    return f"{ce / 1e6:.3f} ({ce / fixed:.3f})"
+
+
 def table() -> str:
     lines = [
         "| scenario | framing | fixed-sm-40 $M | tuned-fixed $M (ratio) | optimum $M (ratio) | "
+        "certainty-equivalent $M (ratio) | "
         "PPO: IQM ratio [95 % CI] over seeds | PPO seeds cheaper than fixed-sm-40 (paired CI) "
-        "| seat RMS m/s²: fixed / optimum / PPO |",
-        "|---|---|---|---|---|---|---|---|",
+        "| PPO IQM above the optimum | seat RMS m/s²: fixed / optimum / PPO |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for scenario in SCENARIOS:
-        for framing in ("interval", "shift"):
+        for row_name in ROWS:
+            framing = row_name.split(",")[0]
             base = _baseline_rows(scenario, framing)
             if not base:
                 continue
@@ -79,21 +104,26 @@ def table() -> str:
             tuned, opt = base[tuned_name], base["optimal"]
             runs = [
                 REPO / r
-                for r in PPO_RUNS.get((scenario, framing), [])
+                for r in PPO_RUNS.get((scenario, row_name), [])
                 if (REPO / r / "comparison" / "report.json").exists()
             ]
-            ppo_cell, better_cell, ppo_rms = "not trained", "", "-"
+            ppo_cell, better_cell, ppo_rms, above_cell = "not trained", "", "-", "-"
+            tuned_cost, opt_cost = tuned["total_cost"]["mean"], opt["total_cost"]["mean"]
             if len(runs) >= 2:
                 s = seed_summary(runs)
                 lo, hi = s["iqm_ci95"]
                 ratios = ", ".join(f"{r:.4f}" for r in s["ratios"])
                 ppo_cell = f"{s['iqm']:.4f} [{lo:.4f}, {hi:.4f}] ({s['seeds']} seeds: {ratios})"
                 better_cell = f"{s['seeds_cheaper_with_ci']} of {s['seeds']}"
+                iqm = s["iqm"]
             elif runs:
                 row = next(iter(seed_ratios(runs).values()))
-                ppo_cell = f"{row['ratio'][row['ppo']]:.4f} (1 seed: no interval over seeds)"
+                iqm = row["ratio"][row["ppo"]]
+                ppo_cell = f"{iqm:.4f} (1 seed: no interval over seeds)"
                 cheaper = row["ci_excludes_zero"] and row["paired_difference"] < 0
                 better_cell = f"{int(cheaper)} of 1"
+            if runs:
+                above_cell = f"{100 * (iqm * fixed / opt_cost - 1):+.1f} %"
             if runs:
                 rms = []
                 for run in runs:
@@ -102,13 +132,13 @@ def table() -> str:
                     name = next(n for n in rep["policies"] if n.startswith("ppo:"))
                     rms.append(rep["policies"][name]["mean_rms"]["mean"])
                 ppo_rms = f"{sum(rms) / len(rms):.3f}"
-            tuned_cost, opt_cost = tuned["total_cost"]["mean"], opt["total_cost"]["mean"]
             schedule = tuned_name.removeprefix("tuned-fixed ").strip("()")
             lines.append(
-                f"| {scenario} | {framing} | {_money(base['fixed-sm-40']['total_cost'])} | "
+                f"| {scenario} | {row_name} | {_money(base['fixed-sm-40']['total_cost'])} | "
                 f"{tuned_cost / 1e6:.3f} ({tuned_cost / fixed:.3f}, {schedule}) | "
-                f"{opt_cost / 1e6:.3f} ({opt_cost / fixed:.3f})"
-                f" | {ppo_cell} | {better_cell} | "
+                f"{opt_cost / 1e6:.3f} ({opt_cost / fixed:.3f}) | "
+                f"{_certainty_equivalent(scenario, framing)}"
+                f" | {ppo_cell} | {better_cell} | {above_cell} | "
                 f"{base['fixed-sm-40']['mean_rms']['mean']:.3f} / "
                 f"{opt['mean_rms']['mean']:.3f} / {ppo_rms} |"
             )

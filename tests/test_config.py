@@ -151,3 +151,14 @@ def test_warm_start_needs_raw_rewards_and_a_known_teacher(tmp_path) -> None:
         and "fixed-sm-40" in proc.stderr
     )
     assert not (tmp_path / "r").exists()
+
+
+def test_target_kl_reaches_ppo_and_must_be_positive() -> None:
+    from pydantic import ValidationError
+
+    from hislo.agents.ppo_config import PPOConfig
+
+    assert PPOConfig(target_kl=0.02).ppo_kwargs()["target_kl"] == 0.02
+    assert PPOConfig().ppo_kwargs()["target_kl"] is None
+    with pytest.raises(ValidationError, match="target_kl"):
+        PPOConfig(target_kl=0)

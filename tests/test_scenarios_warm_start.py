@@ -119,3 +119,57 @@ def test_seed_summary_iqm_and_interval(tmp_path) -> None:
     assert summary["seeds_cheaper_with_ci"] == 3
     with pytest.raises(HisloInputError, match="r9"):
         seed_summary([*runs, tmp_path / "r9"])
+
+
+def test_batched_demonstrations_are_the_single_env_episodes() -> None:
+    """An observation-only teacher runs all its episodes in one batched core: the same
+    observations, actions and returns as each episode run alone in a gymnasium env."""
+    from hislo.agents.baselines import fixed_sm_40
+    from hislo.agents.warm_start import collect_demonstrations
+
+    env_id = "hislo.envs:hislo/StrutMaintenance-v0"
+    kwargs = {"horizon_h": 1_200, "start_age_max_h": 800, "strut_model": "linear"}
+    demos = collect_demonstrations("fixed-sm-40", env_id, kwargs, 3, 11, 0.99, 0.01)
+    teacher = fixed_sm_40()
+    env = gym.make(env_id, **kwargs)
+    obs_all, act_all, ret_all = [], [], []
+    for e in range(3):
+        obs, _ = env.reset(seed=11 + e)
+        rewards, done = [], False
+        while not done:
+            a = int(teacher.predict(obs)[0])
+            obs_all.append(obs)
+            act_all.append(a)
+            obs, r, term, trunc, _ = env.step(a)
+            rewards.append(r * 0.01)
+            done = term or trunc
+        running, returns = 0.0, []
+        for r in reversed(rewards):
+            running = r + 0.99 * running
+            returns.append(running)
+        ret_all += returns[::-1]
+    np.testing.assert_array_equal(demos.observations, np.array(obs_all))
+    np.testing.assert_array_equal(demos.actions, act_all)
+    np.testing.assert_allclose(demos.returns, ret_all, rtol=1e-6)
+
+
+def test_dagger_round_records_the_teachers_labels_on_the_students_states() -> None:
+    from sb3_contrib import MaskablePPO
+
+    from hislo.agents.baselines import fixed_sm_40
+    from hislo.agents.warm_start import collect_demonstrations
+
+    env_id = "hislo.envs:hislo/StrutMaintenance-v0"
+    kwargs = {"horizon_h": 1_200, "strut_model": "linear"}
+    env = gym.make(env_id, **kwargs)
+    student = MaskablePPO("MlpPolicy", env, seed=3, device="cpu")
+    taught = collect_demonstrations("fixed-sm-40", env_id, kwargs, 4, 5, 1.0, 1.0)
+    dagger = collect_demonstrations("fixed-sm-40", env_id, kwargs, 4, 5, 1.0, 1.0, student)
+    labels = fixed_sm_40().predict(dagger.observations)[0]
+    np.testing.assert_array_equal(dagger.actions, labels)  # the teacher labelled every state
+    # the untrained student acted: its states are not the teacher's own episodes
+    assert dagger.observations.shape != taught.observations.shape or not np.array_equal(
+        dagger.observations, taught.observations
+    )
+    with pytest.raises(ValueError, match="true state"):
+        collect_demonstrations("optimal", env_id, {"horizon_h": 200}, 1, 5, 1.0, 1.0, student)

@@ -26,8 +26,12 @@ def test_smoke_config_has_four_trials() -> None:
     assert sweep.config.n_trials() == 4
     trial = sweep.trial_config({"seed": 1, "scenario": "dear-service"})
     assert trial.seed == 1 and trial.n_timesteps == 512
-    # Scenario env_kwargs go on top of the overrides', key by key.
-    assert trial.env_kwargs == {"horizon_h": 2000, "costs": {"cost_sm": 3000.0}}
+    # Scenario env_kwargs go on top of the overrides', and those on the base's, key by key.
+    assert trial.env_kwargs == {
+        "observe_trend": True,
+        "horizon_h": 2000,
+        "costs": {"cost_sm": 3000.0},
+    }
 
 
 @pytest.mark.parametrize(
