@@ -415,9 +415,7 @@ class StrutMaintenanceCore:
         pending = s.pending_shocks[trucks].max(axis=1)
         trend = None
         if self.observe_trend:
-            self.trend.update(
-                trucks, since_sm[trucks], pending, measured, self.decision_hours
-            )
+            self.trend.update(trucks, since_sm[trucks], pending, measured, self.decision_hours)
             trend = self.trend.columns(trucks, self.decision_hours)
         return encode(
             since_sm[trucks],
