@@ -464,3 +464,66 @@ def test_test_data_file_is_the_test_part(tmp_path) -> None:
     assert report["n_fit"] == N and report["n_test"] == N
     assert report["effects_added"][0]["name"] == "cubic_stiffness"
     assert any("pulse_n" in n for n in report["notes"])
+
+
+def _axis(rng: np.random.Generator, n: int = 12_000, fs: float = 1000.0) -> tuple:
+    """A positioning axis under a smooth back-and-forth motion: the force of a mass with
+    viscous and dry friction and an offset, plus measurement noise."""
+    t = np.arange(n) / fs
+    q = 0.1 * np.sin(2 * np.pi * 0.5 * t) + 0.03 * np.sin(2 * np.pi * 1.7 * t + 1.0)
+    v = np.gradient(q, 1 / fs)
+    a = np.gradient(v, 1 / fs)
+    force = 95.0 * a + 200.0 * v + 20.0 * np.sign(v) - 3.0
+    return q + 2e-6 * rng.standard_normal(n), force + 2.0 * rng.standard_normal(n)
+
+
+def test_inverse_model_names_dry_friction_and_keeps_out_the_edges() -> None:
+    """--model inverse on a simulated axis: Coulomb friction first, its force near the truth,
+    and the parts shrink by the border the filters need."""
+    from hislo.sims.loop.series import INVERSE_BORDER
+
+    rng = np.random.default_rng(3)
+    q, force = _axis(rng)
+    series = Series(q, force, {}, 1000.0, "q", "F")
+    n = len(q)
+    result = run_series_loop(series, slice(0, 9_000), slice(9_000, n), model="inverse")
+    report = result.report
+    assert report["effects_added"][0]["name"] == "coulomb_friction"
+    assert report["after"]["params"]["Fc"] == pytest.approx(20.0, rel=0.05)
+    assert report["after"]["relative_error"] < 0.5 * report["before"]["relative_error"]
+    assert report["n_fit"] == 9_000 - 2 * INVERSE_BORDER
+
+
+EMPS = SHARED / "measured" / "emps"
+
+
+@pytest.mark.skipif(
+    not (EMPS / "DATA_EMPS.csv").exists(), reason="EMPS data not in ../shared/measured/emps"
+)
+def test_emps_coulomb_friction_within_six_percent_on_the_test_record(tmp_path) -> None:
+    report = json.loads(
+        run(
+            "loop",
+            str(EMPS / "DATA_EMPS.csv"),
+            "--test-data",
+            str(EMPS / "DATA_EMPS_PULSES.csv"),
+            "--kind",
+            "series",
+            "--model",
+            "inverse",
+            "--input",
+            "qm",
+            "--output",
+            "vir",
+            "--fs",
+            "1000",
+            "--covariates",
+            "",
+            "--out",
+            str(tmp_path / "emps"),
+            "--json",
+        ).stdout
+    )
+    assert report["effects_added"][0]["name"] == "coulomb_friction"
+    assert report["after"]["relative_error"] <= 0.06
+    assert report["after"]["params"]["M"] * 35.15 == pytest.approx(95.11, rel=0.02)

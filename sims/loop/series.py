@@ -81,10 +81,22 @@ INVERSE_CUTOFF_FRACTION = 0.1
 """Low-pass cut-off of the inverse model's derivatives as a fraction of the sampling rate
 (100 Hz at 1 kHz, as the EMPS publishers filter)."""
 
-INVERSE_V0_FRACTION = 0.01
+INVERSE_V0_FRACTION = 0.001
 """The inverse model's Coulomb term ``tanh(v / v0)`` takes v0 as this fraction of the fit
 part's velocity spread: measured velocities are smooth (filtered), so a nearly sharp sign
-function is identifiable; the forward model keeps a tenth (its velocity is simulated)."""
+function is identifiable (on EMPS the validation part's error is 4.10 % at 0.001, 4.33 % at
+0.01); the forward model keeps a tenth (its velocity is simulated)."""
+
+INVERSE_PARALLEL_DECIMATION = 10
+"""Parallel filtering of the inverse model (as IDIM does): the force and every regressor
+column, ``sign(q')`` included, pass the same low-pass, the anti-aliasing filter of a
+decimation by this factor (``scipy.signal.decimate``'s Chebyshev I, order 8, at 0.8 / 10 of
+Nyquist: 40 Hz at 1 kHz), zero-phase. A term that is nonlinear in the motion is filtered after
+the nonlinearity, so model and measured force see the same band; rows stay at full rate."""
+
+INVERSE_BORDER = 50
+"""Samples left out at each end of every part of the inverse model, where the zero-phase
+filters and the central differences see the record's ends."""
 
 ModelKind = Literal["forward", "inverse"]
 
@@ -243,12 +255,13 @@ def simulate_forward(
 
 
 def _inverse_signals(series: Series) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Position, velocity, acceleration and force, zero-phase low-pass filtered per segment
-    (Butterworth, 4th order, at :data:`INVERSE_CUTOFF_FRACTION` of fs); central differences."""
+    """Position, velocity and acceleration, zero-phase low-pass filtered per segment
+    (Butterworth, 4th order, at :data:`INVERSE_CUTOFF_FRACTION` of fs; central differences),
+    and the force through the parallel filter (:func:`_parallel_filter`)."""
     from scipy.signal import butter, filtfilt
 
     b, a = butter(4, 2 * INVERSE_CUTOFF_FRACTION)
-    q, v, acc, force = (np.empty(len(series.y)) for _ in range(4))
+    q, v, acc = (np.empty(len(series.y)) for _ in range(3))
     bounds = [*series.segments, len(series.y)]
     dt = 1.0 / series.fs_hz
     for lo, hi in pairwise(bounds):
@@ -256,8 +269,31 @@ def _inverse_signals(series: Series) -> tuple[np.ndarray, np.ndarray, np.ndarray
         q[lo:hi] = qf
         v[lo:hi] = np.gradient(qf, dt)
         acc[lo:hi] = np.gradient(v[lo:hi], dt)
-        force[lo:hi] = filtfilt(b, a, series.y[lo:hi])
-    return q, v, acc, force
+    return q, v, acc, _parallel_filter(series.y, series)
+
+
+def _parallel_filter(column: np.ndarray, series: Series) -> np.ndarray:
+    """``column`` through :data:`INVERSE_PARALLEL_DECIMATION`'s anti-aliasing low-pass,
+    zero-phase, per segment."""
+    from scipy.signal import cheby1, filtfilt
+
+    b, a = cheby1(8, 0.05, 0.8 / INVERSE_PARALLEL_DECIMATION)
+    out = np.empty(len(column))
+    for lo, hi in pairwise([*series.segments, len(column)]):
+        out[lo:hi] = filtfilt(b, a, column[lo:hi])
+    return out
+
+
+def _inverse_columns(
+    structure: Structure, series: Series, signals: tuple[np.ndarray, ...], extra: list[Any]
+) -> np.ndarray:
+    """Regressor columns of the inverse model over the whole series, parallel filtered:
+    ``M``, ``Fv`` and offset, then ``extra`` terms of the motion state."""
+    full = np.arange(len(series.y))
+    _, v, acc, _ = signals
+    state = _state(structure, series, full, signals)
+    cols = [acc, v, np.ones(len(full))] + [np.broadcast_to(f(*state), full.shape) for f in extra]
+    return np.column_stack([_parallel_filter(np.asarray(c, float), series) for c in cols])
 
 
 def _state(
@@ -292,12 +328,11 @@ def _design(
     """The regressor matrix of the equation-error (one-step) fit at samples ``idx``."""
     if structure.kind == "inverse":
         assert signals is not None
-        _, v, acc, _ = signals
-        cols = [acc[idx], v[idx], np.ones(len(idx))]
-    else:
-        n = structure.order
-        cols = [series.y[idx - i] for i in range(1, n + 1)]
-        cols += [series.u[idx - j] for j in range(n + 1)] + [np.ones(len(idx))]
+        terms = [f for e in structure.effects for f in e.terms.values()]
+        return _inverse_columns(structure, series, signals, terms)[idx]
+    n = structure.order
+    cols = [series.y[idx - i] for i in range(1, n + 1)]
+    cols += [series.u[idx - j] for j in range(n + 1)] + [np.ones(len(idx))]
     state = _state(structure, series, idx, signals)
     cols += [
         np.broadcast_to(f(*state), (len(idx),)) for e in structure.effects for f in e.terms.values()
@@ -478,8 +513,11 @@ def generic_effect(
 
     series = fitter.series
     idx = _rows(structure, part)
-    x1, x2, x3, _, cov = _state(structure, series, idx, fitter.signals)
-    if structure.kind == "inverse":
+    inverse = structure.kind == "inverse"
+    # Inverse: the candidate columns pass the parallel filter, as the model's own columns do.
+    rows = np.arange(len(series.y)) if inverse else idx
+    x1, x2, x3, _, cov = _state(structure, series, rows, fitter.signals)
+    if inverse:
         base = {"q": x1, "v": x2, "a": x3, **cov}
         skip_cube = "q"
     else:
@@ -499,6 +537,8 @@ def generic_effect(
         if a != skip_cube:  # the cube of the displacement is the named cubic stiffness
             cols.append(base[a] ** 3)
             labels.append(f"{a}^3")
+    if inverse:
+        cols = [_parallel_filter(c, series)[idx] for c in cols]
     theta = np.column_stack(cols)
     scale = theta.std(axis=0)
     scale[scale == 0] = 1.0
@@ -742,6 +782,14 @@ def run_series_loop(
         reported too, read from the run over the whole test part.
     :return: the report and the declared and final models.
     """
+    if model == "inverse":  # the filters' and the differences' edges stay out of every part
+        n = len(series.y)
+        fit, test = (
+            slice(
+                (p.start or 0) + INVERSE_BORDER, (n if p.stop is None else p.stop) - INVERSE_BORDER
+            )
+            for p in (fit, test)
+        )
     fitter = SeriesFitter(series, model)
     est, val = split_fit(fit)
     named = named_effects(series, est, model)
