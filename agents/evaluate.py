@@ -67,6 +67,77 @@ class Episode:
     trace: dict[str, list[float]] = field(default_factory=dict)
 
 
+class _Totals:
+    """Per-episode sums over the steps of ``n`` episodes run side by side (a batched core), or
+    of one (a gymnasium env): every :class:`Episode` field from the step infos."""
+
+    _SUMS = ("a8_sum", "vdv_sum", "downtime_h")
+    _COUNTS = ("hours", "days", "days_vdv_above_action", "n_sm", "n_cm", "n_rebuild")
+    _MONEY = (
+        *(f"cost_{label}" for label in MAINTENANCE_LABELS.values()),
+        "cost_downtime",
+        "cost_failure",
+    )
+
+    def __init__(self, n: int, keep_trace: bool) -> None:
+        self.ret, self.money, self.rms, self.aw = (np.zeros(n) for _ in range(4))
+        self.sums = {k: np.zeros(n) for k in self._SUMS}
+        self.counts = {k: np.zeros(n, dtype=np.int64) for k in self._COUNTS}
+        self.failed = np.zeros(n, dtype=bool)
+        self.keep_trace = keep_trace
+        self.trace: dict[str, list[float]] = {"age_h": [], "pi": [], "rms": [], "action": []}
+
+    def add(
+        self,
+        live: np.ndarray,
+        actions: np.ndarray,
+        reward: np.ndarray,
+        term: np.ndarray,
+        info: dict[str, Any],
+    ) -> None:
+        """One step; only the episodes still ``live`` count it."""
+        get = {k: np.asarray(v, dtype=np.float64).reshape(-1) for k, v in info.items()}
+        self.ret[live] += np.asarray(reward, dtype=np.float64).reshape(-1)[live]
+        self.money[live] += sum(get[k] for k in self._MONEY)[live]
+        self.rms[live] += (get["rms"] * get["hours"])[live]
+        self.aw[live] += (get["aw"] * get["hours"])[live]
+        for k in self._SUMS:
+            self.sums[k][live] += get[k][live]
+        for k in self._COUNTS:
+            self.counts[k][live] += get[k][live].astype(np.int64)
+        self.failed |= np.asarray(term, dtype=bool).reshape(-1) & live
+        if self.keep_trace and live[0]:
+            for key, value in (
+                ("age_h", get["age_h"][0]),
+                ("pi", get["pi"][0]),
+                ("rms", get["rms"][0]),
+                ("action", actions[0]),
+            ):
+                self.trace[key].append(float(value))
+
+    def episodes(self, cost_scale: float) -> list[Episode]:
+        hours = np.maximum(self.counts["hours"], 1)
+        days = np.maximum(self.counts["days"], 1)
+        return [
+            Episode(
+                total_cost=float(-self.ret[i] * cost_scale),
+                money_cost=float(self.money[i]),
+                mean_rms=float(self.rms[i] / hours[i]),
+                mean_aw=float(self.aw[i] / hours[i]),
+                mean_a8=float(self.sums["a8_sum"][i] / days[i]),
+                mean_vdv=float(self.sums["vdv_sum"][i] / days[i]),
+                days_vdv_above_action=int(self.counts["days_vdv_above_action"][i]),
+                n_sm=int(self.counts["n_sm"][i]),
+                n_cm=int(self.counts["n_cm"][i]),
+                n_rebuild=int(self.counts["n_rebuild"][i]),
+                downtime_h=float(self.sums["downtime_h"][i]),
+                failed=bool(self.failed[i]),
+                trace=self.trace if self.keep_trace and i == 0 else {},
+            )
+            for i in range(len(self.ret))
+        ]
+
+
 def run_episode(
     env: gym.Env,
     policy: MaintenancePolicy,
@@ -75,62 +146,18 @@ def run_episode(
 ) -> Episode:
     """One episode of ``policy`` from ``reset(seed=seed)``."""
     obs, _ = env.reset(seed=seed)
-    scale = env.unwrapped.cost_scale  # type: ignore[attr-defined]
-    ret = money = rms = aw = downtime = 0.0
-    hours = above = days = n_sm = n_cm = n_rb = 0
-    a8 = vdv = 0.0
-    failed = False
-    trace: dict[str, list[float]] = {"age_h": [], "pi": [], "rms": [], "action": []}
-    done = False
+    totals = _Totals(1, keep_trace)
+    live = np.ones(1, dtype=bool)
     # SB3's recurrent convention: a policy with a memory gets it back with the episode's start.
     memory, start = None, np.ones(1, dtype=bool)
-    while not done:
+    while live[0]:
         action, memory = policy.predict(obs, state=memory, episode_start=start, deterministic=True)
         start = np.zeros(1, dtype=bool)
         a = int(np.asarray(action).item())
         obs, reward, term, trunc, info = env.step(a)
-        done = term or trunc
-        ret += float(reward)
-        money += (
-            sum(info[f"cost_{label}"] for label in MAINTENANCE_LABELS.values())
-            + info["cost_downtime"]
-            + info["cost_failure"]
-        )
-        rms += info["rms"] * info["hours"]
-        aw += info["aw"] * info["hours"]
-        hours += info["hours"]
-        days += info["days"]
-        a8 += info["a8_sum"]
-        vdv += info["vdv_sum"]
-        above += info["days_vdv_above_action"]
-        downtime += info["downtime_h"]
-        n_sm += info["n_sm"]
-        n_cm += info["n_cm"]
-        n_rb += info["n_rebuild"]
-        failed = failed or term
-        if keep_trace:
-            for key, value in (
-                ("age_h", info["age_h"]),
-                ("pi", info["pi"]),
-                ("rms", info["rms"]),
-                ("action", a),
-            ):
-                trace[key].append(float(value))
-    return Episode(
-        total_cost=-ret * scale,
-        money_cost=money,
-        mean_rms=rms / max(hours, 1),
-        mean_aw=aw / max(hours, 1),
-        mean_a8=a8 / max(days, 1),
-        mean_vdv=vdv / max(days, 1),
-        days_vdv_above_action=above,
-        n_sm=n_sm,
-        n_cm=n_cm,
-        n_rebuild=n_rb,
-        downtime_h=downtime,
-        failed=failed,
-        trace=trace if keep_trace else {},
-    )
+        totals.add(live, np.array([a]), np.array([reward]), np.array([term]), info)
+        live[0] = not (term or trunc)
+    return totals.episodes(env.unwrapped.cost_scale)[0]  # type: ignore[attr-defined]
 
 
 def run_episodes(
@@ -158,61 +185,17 @@ def run_episodes(
     n = len(seeds)
     core = StrutMaintenanceCore(n, framing=framing_of(env_id), **(env_kwargs or {}))
     obs, _ = core.reset(np.arange(n), [seeding.np_random(s)[0] for s in seeds])
-    ret, money, rms, aw, a8, vdv, downtime = (np.zeros(n) for _ in range(7))
-    hours, days, above, n_sm, n_cm, n_rb = (np.zeros(n, dtype=np.int64) for _ in range(6))
-    failed = np.zeros(n, dtype=bool)
+    totals = _Totals(n, keep_trace)
     live = np.ones(n, dtype=bool)
-    trace: dict[str, list[float]] = {"age_h": [], "pi": [], "rms": [], "action": []}
-    money_keys = [f"cost_{label}" for label in MAINTENANCE_LABELS.values()]
     memory, start = None, np.ones(n, dtype=bool)
     while live.any():
         action, memory = policy.predict(obs, state=memory, episode_start=start, deterministic=True)
         start = np.zeros(n, dtype=bool)
         a = np.where(live, np.asarray(action).reshape(n), 0)  # ended trucks idle along
         obs, reward, term, trunc, info = core.step(a)
-        step_money = sum(info[k] for k in money_keys) + info["cost_downtime"] + info["cost_failure"]
-        ret[live] += reward[live]
-        money[live] += step_money[live]
-        rms[live] += (info["rms"] * info["hours"])[live]
-        aw[live] += (info["aw"] * info["hours"])[live]
-        hours[live] += info["hours"][live]
-        days[live] += info["days"][live]
-        a8[live] += info["a8_sum"][live]
-        vdv[live] += info["vdv_sum"][live]
-        above[live] += info["days_vdv_above_action"][live]
-        downtime[live] += info["downtime_h"][live]
-        n_sm[live] += info["n_sm"][live]
-        n_cm[live] += info["n_cm"][live]
-        n_rb[live] += info["n_rebuild"][live]
-        failed |= term & live
-        if keep_trace and live[0]:
-            for key, value in (
-                ("age_h", info["age_h"][0]),
-                ("pi", info["pi"][0]),
-                ("rms", info["rms"][0]),
-                ("action", a[0]),
-            ):
-                trace[key].append(float(value))
+        totals.add(live, a, reward, term, info)
         live &= ~(term | trunc)
-    scale = core.cost_scale
-    return [
-        Episode(
-            total_cost=float(-ret[i] * scale),
-            money_cost=float(money[i]),
-            mean_rms=float(rms[i] / max(hours[i], 1)),
-            mean_aw=float(aw[i] / max(hours[i], 1)),
-            mean_a8=float(a8[i] / max(days[i], 1)),
-            mean_vdv=float(vdv[i] / max(days[i], 1)),
-            days_vdv_above_action=int(above[i]),
-            n_sm=int(n_sm[i]),
-            n_cm=int(n_cm[i]),
-            n_rebuild=int(n_rb[i]),
-            downtime_h=float(downtime[i]),
-            failed=bool(failed[i]),
-            trace=trace if keep_trace and i == 0 else {},
-        )
-        for i in range(n)
-    ]
+    return totals.episodes(core.cost_scale)
 
 
 def _ci95(x: np.ndarray) -> list[float]:
