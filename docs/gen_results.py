@@ -23,10 +23,14 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from hislo.agents.seeds import seed_ratios, seed_summary  # noqa: E402
+from hislo.agents.seeds import iqm, seed_ratios, seed_summary  # noqa: E402
+
+CLONE = "behaviour clone (before PPO)"
 
 BEGIN = "<!-- gen_results: begin -->"
 END = "<!-- gen_results: end -->"
@@ -90,8 +94,9 @@ def table() -> str:
         "| scenario | framing | fixed-sm-40 $M | tuned-fixed $M (ratio) | optimum $M (ratio) | "
         "certainty-equivalent $M (ratio) | "
         "PPO: IQM ratio [95 % CI] over seeds | PPO seeds cheaper than fixed-sm-40 (paired CI) "
-        "| PPO IQM above the optimum | seat RMS m/s²: fixed / optimum / PPO |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| PPO IQM above the optimum | its clone before PPO: IQM ratio "
+        "| seat RMS m/s²: fixed / optimum / PPO |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for scenario in SCENARIOS:
         for row_name in ROWS:
@@ -115,15 +120,22 @@ def table() -> str:
                 ratios = ", ".join(f"{r:.4f}" for r in s["ratios"])
                 ppo_cell = f"{s['iqm']:.4f} [{lo:.4f}, {hi:.4f}] ({s['seeds']} seeds: {ratios})"
                 better_cell = f"{s['seeds_cheaper_with_ci']} of {s['seeds']}"
-                iqm = s["iqm"]
+                iqm_ratio = s["iqm"]
             elif runs:
                 row = next(iter(seed_ratios(runs).values()))
-                iqm = row["ratio"][row["ppo"]]
-                ppo_cell = f"{iqm:.4f} (1 seed: no interval over seeds)"
+                iqm_ratio = row["ratio"][row["ppo"]]
+                ppo_cell = f"{iqm_ratio:.4f} (1 seed: no interval over seeds)"
                 cheaper = row["ci_excludes_zero"] and row["paired_difference"] < 0
                 better_cell = f"{int(cheaper)} of 1"
+            clone_cell = "-"
             if runs:
-                above_cell = f"{100 * (iqm * fixed / opt_cost - 1):+.1f} %"
+                above_cell = f"{100 * (iqm_ratio * fixed / opt_cost - 1):+.1f} %"
+                clones = [
+                    r["ratio"][CLONE] for r in seed_ratios(runs).values() if CLONE in r["ratio"]
+                ]
+                if clones:
+                    seeds = f"{len(clones)} seed" + ("s" if len(clones) > 1 else "")
+                    clone_cell = f"{iqm(np.array(clones)):.4f} ({seeds})"
             if runs:
                 rms = []
                 for run in runs:
@@ -138,7 +150,7 @@ def table() -> str:
                 f"{tuned_cost / 1e6:.3f} ({tuned_cost / fixed:.3f}, {schedule}) | "
                 f"{opt_cost / 1e6:.3f} ({opt_cost / fixed:.3f}) | "
                 f"{_certainty_equivalent(scenario, framing)}"
-                f" | {ppo_cell} | {better_cell} | {above_cell} | "
+                f" | {ppo_cell} | {better_cell} | {above_cell} | {clone_cell} | "
                 f"{base['fixed-sm-40']['mean_rms']['mean']:.3f} / "
                 f"{opt['mean_rms']['mean']:.3f} / {ppo_rms} |"
             )
