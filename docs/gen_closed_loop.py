@@ -9,13 +9,14 @@ rewritten whole, so the document cannot drift from what the code does:
   grouped and random-row splits, the response surface, the candidates);
 - ``runs_synthetic``: the same on the 48 runs of ``tests/test_loop.py``'s ``other_truck_runs``
   (seed 7: another truck, strut rates scaled by T_ref/T);
-- ``rates``: ``benchmarks/bench_loop_rates.py`` over ``--seeds`` seeds per case other than the
-  runs cases (slow: about 7 s per run on one core), or the rows of a JSON file it wrote
-  (``--rates-json``);
+- ``rates``: ``benchmarks/bench_loop_rates.py`` over ``--seeds`` seeds per series case (slow:
+  about 7 s per run on one core), or the rows of a JSON file it wrote (``--rates-json``);
+- ``rates_log``: the same for the strut-log cases (``--log-rates-json``; 5-15 s per run);
 - ``rates_runs``: the same for the runs cases (``--runs-rates-json``; 10-30 s per run).
 
-    python docs/gen_closed_loop.py [--seeds 20] [--rates-json FILE] [--runs-rates-json FILE]
-        [--only silverbox,emps,runs_source,runs_synthetic,rates,rates_runs]
+    python docs/gen_closed_loop.py [--seeds 20] [--rates-json FILE] [--log-rates-json FILE]
+        [--runs-rates-json FILE]
+        [--only silverbox,emps,runs_source,runs_synthetic,rates,rates_log,rates_runs]
 """
 
 from __future__ import annotations
@@ -39,7 +40,15 @@ EMPS_FIT = MEASURED / "emps" / "DATA_EMPS.csv"
 EMPS_TEST = MEASURED / "emps" / "DATA_EMPS_PULSES.csv"
 SOURCE_RUNS = REPO / "data" / "source" / "hislo-runs.csv"
 SYNTHETIC_RUNS_SEED = 7
-BLOCKS = ("silverbox", "emps", "runs_source", "runs_synthetic", "rates", "rates_runs")
+BLOCKS = (
+    "silverbox",
+    "emps",
+    "runs_source",
+    "runs_synthetic",
+    "rates",
+    "rates_log",
+    "rates_runs",
+)
 
 
 def _loop(*args: str) -> dict[str, Any]:
@@ -237,16 +246,20 @@ def emps() -> str:
     )
 
 
-def rates(seeds: int, rates_json: Path | None, runs: bool) -> str:
-    """The rates table of the benchmark: the runs cases (``runs``) or every other case."""
+def _group(name: str) -> str:
+    """A benchmark case's kind, from its name: ``series``, ``log`` or ``runs``."""
+    return "runs" if "runs" in name else "log" if "log" in name else "series"
+
+
+def rates(seeds: int, rates_json: Path | None, group: str) -> str:
+    """The rates table of the benchmark's cases of one ``group`` (:func:`_group`)."""
     sys.path.insert(0, str(REPO))
     from benchmarks import bench_loop_rates as bench
 
     if rates_json is not None:
-        rows = json.loads(rates_json.read_text())["rows"]
+        rows = [r for r in json.loads(rates_json.read_text())["rows"] if _group(r["case"]) == group]
     else:
-        chosen = [c for c in bench.CASES if ("runs" in c.name) == runs]
-        rows = [bench.measure(c, range(seeds)) for c in chosen]
+        rows = [bench.measure(c, range(seeds)) for c in bench.CASES if _group(c.name) == group]
     return bench.markdown(rows)
 
 
@@ -262,6 +275,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--rates-json", type=Path, help="rows written by bench_loop_rates --json")
+    parser.add_argument(
+        "--log-rates-json", type=Path, help="log-case rows written by bench_loop_rates --json"
+    )
     parser.add_argument(
         "--runs-rates-json", type=Path, help="runs-case rows written by bench_loop_rates --json"
     )
@@ -280,9 +296,11 @@ def main() -> None:
     if "runs_synthetic" in only:
         text = replace_block(text, "runs_synthetic", runs_synthetic())
     if "rates" in only:
-        text = replace_block(text, "rates", rates(args.seeds, args.rates_json, runs=False))
+        text = replace_block(text, "rates", rates(args.seeds, args.rates_json, "series"))
+    if "rates_log" in only:
+        text = replace_block(text, "rates_log", rates(args.seeds, args.log_rates_json, "log"))
     if "rates_runs" in only:
-        text = replace_block(text, "rates_runs", rates(args.seeds, args.runs_rates_json, True))
+        text = replace_block(text, "rates_runs", rates(args.seeds, args.runs_rates_json, "runs"))
     from hislo.sims.io import write_text
 
     write_text(DOC, text)

@@ -35,12 +35,14 @@ and this keeps an effect the estimation rows do not favour out."""
 
 # -- log (strut logs, tens to hundreds of measured points) ---------------------------------------
 LOG_BIC_MARGIN = 6.0
-"""An effect must lower BIC by more than this ("strong" evidence), as for runs."""
-LOG_SHOCK_RATE_P_MAX = 0.01
-"""The age-dependent shock rate also needs its likelihood-ratio test against a constant rate
-(chi-squared, one degree of freedom) below this p-value, the conventional test its evidence
-states. With three or more CM times (the fewest it is tried on) ``LOG_BIC_MARGIN`` already
-implies p < 0.008, so this test does not decide on its own; it guards a smaller margin."""
+"""A maintenance-quality drift or a covariate correction must lower BIC on the estimation
+part by more than this ("strong" evidence), as for runs, besides the validation part's test."""
+LOG_SHOCK_RATE_SCREEN_P = 0.05
+"""The age-dependent shock rate goes to the validation part when its likelihood-ratio test
+against a constant rate on the estimation part's CM times (chi-squared, one degree of freedom)
+is below this p-value. It is a screen, not the evidence: the estimation part holds a few tens
+of CM times, and the admission rests on the validation part's CM times (predictive likelihood
+against the constant rate, at the Bonferroni level)."""
 
 # -- every kind -----------------------------------------------------------------------------------
 DIAGNOSTIC_ALPHA = 0.01

@@ -26,7 +26,7 @@ or :data:`FALLBACK`; thresholds are in :mod:`.criteria`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any, ClassVar, Protocol
 
 import numpy as np
@@ -37,10 +37,13 @@ from hislo.sims.ageing.fit import FIT_PARAMS, LOWER, UPPER, deterministic_pi, to
 from hislo.sims.ageing.strut_log import StrutLog
 from hislo.sims.loop.common import additive_fit, diagnostic_row, generic_values, sparse_columns
 from hislo.sims.loop.criteria import (
+    FAMILY_ALPHA,
     LOG_BIC_MARGIN,
-    LOG_SHOCK_RATE_P_MAX,
+    LOG_SHOCK_RATE_SCREEN_P,
     bic,
     likelihood_ratio_delta_bic,
+    per_test_alpha,
+    validation_gain_p,
 )
 from hislo.sims.loop.effects import Effect, Extension, effect_entry
 from hislo.sims.loop.report import LoopResult
@@ -86,19 +89,42 @@ class LogModel:
         return self.params["ccm"] - self.shock_loss
 
 
-def _fit_params(
-    log: StrutLog, rows: np.ndarray, with_drift: bool, start: dict[str, float] | None = None
-) -> tuple[dict[str, float], float, float]:
-    """Least squares of (a, b, c, d, CSM, CCM[, drift]) on the measured points ``rows``.
+LOG_FIT_RESTARTS = 4
+"""A least-squares run is restarted from its own result until its cost stops falling (by more
+than :data:`~hislo.sims.loop.series.CONVERGED_RTOL`) or this many times: a run can stop on its
+evaluation budget far from the optimum."""
 
-    ``start`` (the declared fit) seeds the drift fit, so a lower residual is the drift's doing,
-    not a better optimum found from elsewhere.
+
+@dataclass
+class ParamFit:
+    """A least-squares fit of the ageing parameters (and the drift) from several starts."""
+
+    params: dict[str, float]
+    drift: float
+    rss: float
+    convergence: dict[str, Any]
+
+
+def _fit_params(
+    log: StrutLog,
+    rows: np.ndarray,
+    with_drift: bool,
+    starts: list[dict[str, float]] | None = None,
+) -> ParamFit:
+    """Least squares of (a, b, c, d, CSM, CCM[, drift]) on the measured points ``rows``, to
+    convergence from several starts.
+
+    Each start is restarted from its own result until the cost stops falling; the best is kept,
+    and the fit counts as converged when at least two starts end within the relative tolerance
+    of it. Starts: ``starts`` (default: the source's solution No. 36), then the middle of the
+    parameter bounds. The drift is fitted from the declared fit's own optimum as well, so an
+    extended model is compared with a declared fit that has itself converged.
     """
+    from hislo.sims.loop.series import CONVERGED_RTOL
+
     target = log.pi[rows]
-    x0 = np.clip(to_x(start or SOLUTION_36), LOWER, UPPER)
     lower, upper = LOWER, UPPER
     if with_drift:
-        x0 = np.append(x0, 0.0)
         lower, upper = np.append(lower, -0.02), np.append(upper, 0.02)
 
     def residual(x: np.ndarray) -> np.ndarray:
@@ -107,10 +133,33 @@ def _fit_params(
             deterministic_pi(to_params(x[:6]), log, sm_quality_drift=drift)[0, rows] - target
         ) * 1e3
 
-    sol = optimize.least_squares(residual, x0, bounds=(lower, upper), max_nfev=3000)
-    params = {n: float(v[0]) for n, v in to_params(sol.x[:6]).items()}
-    rss = float(np.sum((residual(sol.x) / 1e3) ** 2))
-    return params, float(sol.x[6]) if with_drift else 0.0, rss
+    x_starts = [np.clip(to_x(st), LOWER, UPPER) for st in (starts or [SOLUTION_36])]
+    x_starts.append(0.5 * (LOWER + UPPER))
+    runs = []
+    for x0 in x_starts:
+        x = np.append(x0, 0.0) if with_drift else x0
+        cost, nfev = np.inf, 0
+        for _ in range(LOG_FIT_RESTARTS + 1):
+            sol = optimize.least_squares(residual, x, bounds=(lower, upper), max_nfev=3000)
+            nfev += int(sol.nfev)
+            improved = sol.cost < cost * (1 - CONVERGED_RTOL)
+            x, cost = sol.x, min(cost, float(sol.cost))
+            if not improved:
+                break
+        runs.append((cost, x, nfev))
+    best_cost, best_x, _ = min(runs, key=lambda r: r[0])
+    agree = sum(abs(c - best_cost) <= CONVERGED_RTOL * max(best_cost, 1e-300) for c, _, _ in runs)
+    params = {n: float(v[0]) for n, v in to_params(best_x[:6]).items()}
+    rss = float(np.sum((residual(best_x) / 1e3) ** 2))
+    convergence = {
+        "method": "least squares, each start restarted until its cost stops falling",
+        "starts": len(runs),
+        "starts_agreeing": int(agree),
+        "costs": [float(c) for c, _, _ in runs],
+        "evaluations": [n for _, _, n in runs],
+        "converged": bool(agree >= 2),
+    }
+    return ParamFit(params, float(best_x[6]) if with_drift else 0.0, rss, convergence)
 
 
 def _shock_times(log: StrutLog) -> np.ndarray:
@@ -233,6 +282,8 @@ class LogContext:
     declared_pred: np.ndarray
     """The declared model's replay and forecast, every row."""
     model: LogModel
+    convergence: dict[str, Any] = field(default_factory=dict)
+    """How the declared fit converged."""
 
     @property
     def n_fit(self) -> int:
@@ -242,6 +293,42 @@ class LogContext:
     def declared_bic(self) -> float:
         """BIC of the declared fit (its six parameters) on the fit points."""
         return bic(self.declared_rss, self.n_fit, len(FIT_PARAMS))
+
+
+@dataclass
+class ValidationPart:
+    """The fit part's last quarter in time: its measured rows and CM times."""
+
+    rows: np.ndarray
+    shock_times: np.ndarray
+    start_h: float
+    end_h: float
+
+
+def replay_validation(
+    context: LogContext, candidate: LogModel, val: ValidationPart
+) -> tuple[float, str]:
+    """The candidate's PI at the validation part's measured points against the current
+    model's, both fitted on the estimation part and replayed through the part's logged SMs
+    and CMs (what changes PI is asked, not when shocks come: the shock rate has its own test):
+    p of the block t-test of log MSE ratios."""
+    pi = context.log.pi[val.rows]
+    err_now = forecast(context.log, val.end_h, context.model)[val.rows] - pi
+    err_new = forecast(context.log, val.end_h, candidate)[val.rows] - pi
+    p = validation_gain_p(err_now, err_new)
+    rmse = [float(np.sqrt(np.mean(e**2))) if len(e) else float("nan") for e in (err_now, err_new)]
+    return p, f"PI RMSE {rmse[0]:.3g} -> {rmse[1]:.3g}"
+
+
+LOG_RATE_MONTE_CARLO = 2000
+"""Simulated validation windows for the shock rate's validation p-value."""
+
+
+def _rate_loglik(times: np.ndarray, start_h: float, end_h: float, model: LogModel) -> float:
+    """Log-likelihood of CM times in (start_h, end_h] under the model's fitted rate."""
+    alpha = model.n_shocks / model.t_fit_h**model.beta
+    intensity = alpha * model.beta * np.asarray(times) ** (model.beta - 1)
+    return float(np.sum(np.log(intensity))) - alpha * (end_h**model.beta - start_h**model.beta)
 
 
 @dataclass
@@ -268,11 +355,33 @@ class AgeDependentShockRate:
             parameters=self.parameters,
             model=replace(context.model, beta=beta),
             delta_bic=delta_bic,
-            admitted=delta_bic < -LOG_BIC_MARGIN and p < LOG_SHOCK_RATE_P_MAX,
+            admitted=p < LOG_SHOCK_RATE_SCREEN_P,
             evidence=f"likelihood ratio {lr:.1f} on {len(times)} CM times "
             f"(p = {p:.2g}), BIC {delta_bic:+.1f}",
             values={"beta": beta},
         )
+
+    def validate(
+        self, context: LogContext, candidate: LogModel, val: ValidationPart
+    ) -> tuple[float, str]:
+        """How much better the fitted rate predicts the validation part's CM times than the
+        constant rate does (log-likelihood gain), and the share of validation windows drawn
+        from the constant rate that do as well (the p-value)."""
+        flat = replace(candidate, beta=1.0)
+        gain = _rate_loglik(val.shock_times, val.start_h, val.end_h, candidate) - _rate_loglik(
+            val.shock_times, val.start_h, val.end_h, flat
+        )
+        rng = np.random.default_rng(0)
+        mean = flat.n_shocks / flat.t_fit_h * (val.end_h - val.start_h)
+        as_good = 0
+        for k in rng.poisson(mean, LOG_RATE_MONTE_CARLO):
+            sim = rng.uniform(val.start_h, val.end_h, k)
+            g = _rate_loglik(sim, val.start_h, val.end_h, candidate) - _rate_loglik(
+                sim, val.start_h, val.end_h, flat
+            )
+            as_good += g >= gain
+        p = (1 + as_good) / (1 + LOG_RATE_MONTE_CARLO)
+        return p, f"{len(val.shock_times)} CM times, log-likelihood gain {gain:+.2f}"
 
     def ci95(self, extension: Extension[LogModel]) -> dict[str, list[float]]:
         """Asymptotic 95 % interval of beta (its MLE's standard error is beta / sqrt(n))."""
@@ -298,9 +407,22 @@ class DriftingMaintenanceQuality:
         n_fit = context.n_fit
         if n_fit <= len(FIT_PARAMS) + 2:
             return None
-        params_d, drift, rss_d = _fit_params(
-            context.fit_log, context.fit_rows, with_drift=True, start=context.declared.params
+        fit_d = _fit_params(
+            context.fit_log,
+            context.fit_rows,
+            with_drift=True,
+            starts=[context.declared.params, SOLUTION_36],
         )
+        params_d, drift, rss_d = fit_d.params, fit_d.drift, fit_d.rss
+        # The drift fit's starts may find a better optimum of the six parameters too: refit
+        # them without the drift from there, and keep it as the model the drift must beat
+        # (else its gain would be the optimiser's, not the drift's).
+        again = _fit_params(context.fit_log, context.fit_rows, with_drift=False, starts=[params_d])
+        if again.rss < context.declared_rss:
+            loss, _ = _cycle_stats(context.fit_log, again.params)
+            context.declared = replace(context.declared, params=again.params, shock_loss=loss)
+            context.model = replace(context.model, params=again.params, shock_loss=loss)
+            context.declared_rss = again.rss
         delta_bic = bic(rss_d, n_fit, len(FIT_PARAMS) + 1) - context.declared_bic()
         loss_d, _ = _cycle_stats(context.fit_log, params_d)
         return Extension(
@@ -312,6 +434,8 @@ class DriftingMaintenanceQuality:
             evidence=f"BIC {delta_bic:+.1f} on {n_fit} fit points",
             values={"drift_per_sm": drift},
         )
+
+    validate = staticmethod(replay_validation)
 
     def ci95(self, extension: Extension[LogModel]) -> dict[str, list[float]]:
         """No interval is computed for the drift (it is refitted jointly with the six)."""
@@ -354,13 +478,23 @@ class GenericCovariates:
             values=values,
         )
 
+    validate = staticmethod(replay_validation)
+
     def ci95(self, extension: Extension[LogModel]) -> dict[str, list[float]]:
         """No intervals for a search's coefficients."""
         return {}
 
 
 class LogEffect(Effect[LogContext, LogModel], Protocol):
-    """A log effect also states the 95 % intervals of what it adds."""
+    """A log effect also says what the validation part makes of it, and states the 95 %
+    intervals of what it adds."""
+
+    def validate(
+        self, context: LogContext, candidate: LogModel, val: ValidationPart
+    ) -> tuple[float, str]:
+        """p-value that ``candidate`` (fitted on the estimation part) predicts the validation
+        part better than ``context.model``, and the evidence as the report states it."""
+        ...
 
     def ci95(self, extension: Extension[LogModel]) -> dict[str, list[float]]:
         """95 % intervals of the added parameters that have one."""
@@ -391,6 +525,25 @@ class LogLoopResult(LoopResult):
         return log_figure(self.log, self.before, self.after, self.fit_rows, self.test_rows)
 
 
+def _context(log: StrutLog, cut: float) -> LogContext:
+    """The declared model fitted (to convergence) on the log's measured points up to ``cut``."""
+    measured = log.measured
+    rows = measured[log.t_h[measured] <= cut]
+    fit_log = _sub(log, np.flatnonzero(log.t_h <= cut))
+    times = _shock_times(fit_log)
+    # The fit sees the log only up to the cut: replaying the whole log would date a fit point's
+    # shock cycle from a CM after the cut (the replay fills a cycle's onset back from its CM).
+    fit = _fit_params(fit_log, rows, with_drift=False)
+    loss, ts = _cycle_stats(fit_log, fit.params)
+    declared = LogModel(
+        fit.params, n_shocks=len(times), t_fit_h=cut, shock_loss=loss, sm_interval_h=ts
+    )
+    pred = forecast(log, cut, declared)
+    return LogContext(
+        log, cut, rows, fit_log, times, declared, fit.rss, pred, declared, fit.convergence
+    )
+
+
 def run_log_loop(log: StrutLog) -> LogLoopResult:
     """The loop on a strut log (see the module docstring).
 
@@ -408,13 +561,20 @@ def run_log_loop(log: StrutLog) -> LogLoopResult:
             f"the log's time and {len(test_rows)} after it; need at least 2 and 1"
         )
     fit_log = _sub(log, np.flatnonzero(log.t_h <= cut))
-    times = _shock_times(fit_log)
-    # The fit sees the log only up to the cut: replaying the whole log would date a fit point's
-    # shock cycle from a CM after the cut (the replay fills a cycle's onset back from its CM).
-    params, _, rss = _fit_params(fit_log, fit_rows, with_drift=False)
-    loss, ts = _cycle_stats(fit_log, params)
-    declared = LogModel(params, n_shocks=len(times), t_fit_h=cut, shock_loss=loss, sm_interval_h=ts)
-    pred = forecast(log, cut, declared)
+    # The fit part's last quarter in time is the validation part: candidates are fitted on
+    # the estimation part before it and judged by what they predict of it.
+    est_cut = t0 + FIT_FRACTION * (cut - t0)
+    full = _context(log, cut)
+    val = ValidationPart(
+        rows=fit_rows[log.t_h[fit_rows] > est_cut],
+        shock_times=full.shock_times[full.shock_times > est_cut],
+        start_h=est_cut,
+        end_h=cut,
+    )
+    n_est = len(fit_rows) - len(val.rows)
+    # Without points on both sides of the validation cut no candidate can be judged.
+    est = _context(fit_log, est_cut) if n_est >= 2 and len(val.rows) >= 1 else None
+    declared, pred = full.declared, full.declared_pred
     before = _errors(pred[test_rows], log.pi[test_rows])
     diagnostics = diagnose(log, fit_rows, log.pi[fit_rows] - pred[fit_rows], cut)
     notes = []
@@ -423,19 +583,44 @@ def run_log_loop(log: StrutLog) -> LogLoopResult:
             f"{len(fit_rows)} fit point(s) for {len(FIT_PARAMS)} parameters: the fit is "
             "underdetermined; no effect can be supported by so few points"
         )
-    context = LogContext(log, cut, fit_rows, fit_log, times, declared, rss, pred, declared)
+    alpha = per_test_alpha(len(LOG_EFFECTS) + 1, 1)
     added: list[dict[str, Any]] = []
+    tried: list[dict[str, Any]] = []
+
+    if est is None:
+        notes.append(
+            f"{n_est} measured point(s) before the validation part and {len(val.rows)} in it: "
+            "no candidate effect can be judged"
+        )
+
+    def weigh(effect: LogEffect) -> None:
+        """Fit on the estimation part, admit on its evidence there and on the validation
+        part, then refit on the whole fit part."""
+        if est is None:
+            return
+        on_est = effect.extend(est)
+        if on_est is None:
+            return
+        p, held_out = effect.validate(est, on_est.model, val)
+        evidence = (
+            f"{on_est.evidence} on the estimation part; validation: {held_out}, "
+            f"p = {p:.2g} (level {alpha:.2g})"
+        )
+        admitted = on_est.admitted and p < alpha
+        tried.append({"name": on_est.name, "admitted": bool(admitted), "evidence": evidence})
+        if not admitted:
+            return
+        est.model = on_est.model
+        on_full = effect.extend(full)
+        assert on_full is not None  # it was fitted on fewer points already
+        full.model = on_full.model
+        added.append(_entry(effect, replace(on_full, evidence=evidence)))
+
     for effect in LOG_EFFECTS:
-        extension = effect.extend(context)
-        if extension is not None and extension.admitted:
-            context.model = extension.model
-            added.append(_entry(effect, extension))
+        weigh(effect)
     if not added:
-        extension = FALLBACK.extend(context)
-        if extension is not None and extension.admitted:
-            context.model = extension.model
-            added.append(_entry(FALLBACK, extension))
-    model = context.model
+        weigh(FALLBACK)
+    model = full.model
     after_pred = forecast(log, cut, model)
     after = _errors(after_pred[test_rows], log.pi[test_rows])
     diag_after = diagnose(log, fit_rows, log.pi[fit_rows] - after_pred[fit_rows], cut)
@@ -443,9 +628,27 @@ def run_log_loop(log: StrutLog) -> LogLoopResult:
         "declared_model": "source's ageing model: power-law ageing and shock cycles, homogeneous "
         "Poisson shocks, constant maintenance quality",
         "n_fit": int(len(fit_rows)),
+        "n_validation": int(len(val.rows)),
         "n_test": int(len(test_rows)),
         "cut_h": cut,
-        "before": {**before, "params": {**declared.params, "shock_rate_per_h": len(times) / cut}},
+        "validation_from_h": est_cut,
+        "selection": {
+            "rule": "each candidate fitted on the estimation part (the fit part before its last "
+            "quarter in time) and admitted when its evidence there passes (drift, covariates: "
+            f"BIC below -{LOG_BIC_MARGIN:g}; the shock rate: its likelihood-ratio p below "
+            f"{LOG_SHOCK_RATE_SCREEN_P:g}, a screen) and the validation part supports it (the "
+            "shock rate: the predictive likelihood of its CM times against the constant rate, "
+            "by Monte Carlo; the others: PI replayed through the logged maintenance, block "
+            f"t-test of log MSE ratios), Bonferroni over {len(LOG_EFFECTS) + 1} candidates: "
+            f"per-test level {alpha:.3g} (family-wise {FAMILY_ALPHA:g}); an admitted effect is "
+            "refitted on the whole fit part",
+            "candidates": tried,
+        },
+        "before": {
+            **before,
+            "params": {**declared.params, "shock_rate_per_h": len(full.shock_times) / cut},
+            "convergence": full.convergence,
+        },
         "diagnostics": diagnostics,
         "effects_added": added,
         "after": {
