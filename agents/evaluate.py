@@ -98,7 +98,7 @@ class _Totals:
         """One step; only the episodes still ``live`` count it."""
         get = {k: np.asarray(v, dtype=np.float64).reshape(-1) for k, v in info.items()}
         self.ret[live] += np.asarray(reward, dtype=np.float64).reshape(-1)[live]
-        self.money[live] += sum(get[k] for k in self._MONEY)[live]
+        self.money[live] += np.sum([get[k] for k in self._MONEY], axis=0)[live]
         self.rms[live] += (get["rms"] * get["hours"])[live]
         self.aw[live] += (get["aw"] * get["hours"])[live]
         for k in self._SUMS:

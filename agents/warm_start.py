@@ -112,7 +112,7 @@ def collect_demonstrations(
             rewards.append(float(reward))
             done = bool(term or trunc)
             failures += int(term)
-        cost -= sum(rewards) * env.unwrapped.cost_scale  # type: ignore[attr-defined]
+        cost -= sum(rewards) * env.unwrapped.cost_scale
         ret_all.append(_discounted(np.asarray(rewards) * reward_scale, gamma))
     return Demonstrations(
         np.asarray(obs_all, dtype=np.float32),
