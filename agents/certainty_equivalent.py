@@ -151,10 +151,12 @@ class CertaintyEquivalentPolicy:
         rms = obs[:, Obs.MEASURED_RMS] * RMS_SCALE_M_S2
         since_sm_h = obs[:, Obs.HOURS_SINCE_SM] * SM_SCALE_H
         serviced = belief.trend.update(np.arange(n), since_sm_h, pending, rms, sol.decision_hours)
+        # The pending shocks' expected damage, as the DP prices it.
         k_max = sol.grid.max_pending_shifts
-        oldest = np.minimum(belief.trend.oldest, k_max)
-        second = np.minimum(belief.trend.second, k_max)
-        shock = self._damage_k[oldest + 1] + self._damage_k[second + 1]
+        shock = sum(
+            sol.problem.shock_damage_after(np.minimum(ages, k_max), sol.decision_hours)
+            for ages in (belief.trend.oldest, belief.trend.second)
+        )
         # A maintenance action restarted the ageing cycle: its readings start afresh.
         fresh = serviced | (belief.readings == 0)
         belief.cycle_h = np.where(fresh, since_sm_h, belief.cycle_h + sol.decision_hours)
@@ -188,19 +190,12 @@ class CertaintyEquivalentPolicy:
         if episode_start is not None:
             belief.restart(np.asarray(episode_start, dtype=bool).reshape(n))
         loss = self._observe(belief, obs)
-        sol = self.solution
-        h = sol.decision_hours
-        age_h = obs[:, Obs.AGE] * self.horizon_h
-        step = np.minimum((age_h + 0.5).astype(np.int64) // h, sol.policy.shape[0] - 1)
-        # The node at or above the estimate, as OptimalPolicy looks the true loss up.
-        i = np.minimum(np.searchsorted(sol.loss_nodes, loss), len(sol.loss_nodes) - 1)
-        since_sm_h = obs[:, Obs.HOURS_SINCE_SM] * SM_SCALE_H
-        tau = np.minimum((since_sm_h + 0.5).astype(np.int64) // h, sol.policy.shape[2] - 1)
-        k_max = sol.grid.max_pending_shifts
-        oldest = np.minimum(belief.trend.oldest, k_max)
-        second = np.minimum(belief.trend.second, k_max)
-        actions = sol.policy[step, i, tau, self._pending_index[oldest + 1, second + 1]]
-        actions = actions.astype(np.int64)
+        # Whole working hours, as the sim counts them (the observation is float32).
+        age_h = (obs[:, Obs.AGE] * self.horizon_h + 0.5).astype(np.int64)
+        since_sm_h = (obs[:, Obs.HOURS_SINCE_SM] * SM_SCALE_H + 0.5).astype(np.int64)
+        actions = self.solution.actions(
+            age_h, loss, since_sm_h, belief.trend.oldest, belief.trend.second
+        ).astype(np.int64)
         # CM with nothing pending is an SM at ten times the price: the env's mask forbids it.
         nothing_pending = belief.trend.pending == 0
         actions[(actions == int(Maintenance.CM)) & nothing_pending] = int(Maintenance.SM)

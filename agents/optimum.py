@@ -53,6 +53,7 @@ import math
 import resource
 import time
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -264,6 +265,14 @@ class StrutProblem:
         """Expected damage of one shock ``age_h`` hours after it opened."""
         return _mean(self.ageing.c) * _mean_power(np.asarray(age_h, float), self.ageing.d)
 
+    def shock_damage_after(self, shifts: np.ndarray, decision_hours: int) -> np.ndarray:
+        """Expected damage of a shock ``shifts`` decisions old (0 where ``shifts`` < 0: none):
+        its arrival hour within its first shift is uniform, so its age is h*k + u, u < h."""
+        k = np.asarray(shifts)
+        u = np.arange(decision_hours)
+        d = self.shock_damage(decision_hours * np.maximum(k, 0)[..., None] + u).mean(axis=-1)
+        return np.where(k >= 0, d, 0.0)
+
     def price(self, action: Maintenance) -> float:
         """Money of one maintenance action, downtime included."""
         money, downtime_h = self.costs.price(action)
@@ -374,20 +383,51 @@ class ShiftSolution:
     def action(self, state: AgeingState) -> int:
         """The DP's action at the true state of the (single) truck."""
         h = self.decision_hours
-        step = min(int(state.age_h[0]) // h, self.policy.shape[0] - 1)
-        # The node at or above the true loss: on the safe side of the failure floor.
-        i = min(int(np.searchsorted(self.loss_nodes, _dp_loss(state))), len(self.loss_nodes) - 1)
-        tau = min(int(state.hours_since_sm[0]) // h, self.policy.shape[2] - 1)
-        return int(self.policy[step, i, tau, self.pending_index(state)])
-
-    def pending_index(self, state: AgeingState) -> int:
-        """Index of the state's pending shocks (ages in shifts, capped) in :attr:`pending`."""
         ages = np.sort(state.shock_age_h[0].reshape(-1))[::-1]
         ages = ages[ages >= 0]
+        oldest = int(ages[0]) // h if len(ages) else -1
+        second = int(ages[1]) // h if len(ages) > 1 else -1
+        return int(
+            self.actions(
+                np.array([int(state.age_h[0])]),
+                np.array([_dp_loss(state)]),
+                np.array([int(state.hours_since_sm[0])]),
+                np.array([oldest]),
+                np.array([second]),
+            )[0]
+        )
+
+    def actions(
+        self,
+        age_h: np.ndarray,
+        loss: np.ndarray,
+        hours_since_sm_h: np.ndarray,
+        oldest_shifts: np.ndarray,
+        second_shifts: np.ndarray,
+    ) -> np.ndarray:
+        """The policy table at states given per truck: whole working hours of age and since SM,
+        the loss ``L``, and the ages in shifts of the two oldest pending shocks (-1: none;
+        capped at the grid's ``max_pending_shifts``)."""
+        h = self.decision_hours
+        step = np.minimum(np.asarray(age_h, dtype=np.int64) // h, self.policy.shape[0] - 1)
+        # The node at or above the loss: on the safe side of the failure floor.
+        i = np.minimum(np.searchsorted(self.loss_nodes, loss), len(self.loss_nodes) - 1)
+        tau = np.minimum(
+            np.asarray(hours_since_sm_h, dtype=np.int64) // h, self.policy.shape[2] - 1
+        )
         k_max = self.grid.max_pending_shifts
-        k1 = min(int(ages[0]) // self.decision_hours, k_max) if len(ages) else -1
-        k2 = min(int(ages[1]) // self.decision_hours, k_max) if len(ages) > 1 else -1
-        return self.pending.index((k1, k2))
+        oldest = np.minimum(oldest_shifts, k_max)
+        second = np.minimum(second_shifts, k_max)
+        return self.policy[step, i, tau, self._pending_lookup[oldest + 1, second + 1]]
+
+    @cached_property
+    def _pending_lookup(self) -> np.ndarray:
+        """Index in :attr:`pending` of each (oldest, second) pair of ages, offset by one."""
+        k_max = self.grid.max_pending_shifts
+        lookup = np.zeros((k_max + 2, k_max + 2), dtype=np.int64)
+        for i, (k1, k2) in enumerate(self.pending):
+            lookup[k1 + 1, k2 + 1] = i
+        return lookup
 
 
 def _dp_loss(state: AgeingState) -> float:
@@ -429,13 +469,8 @@ def solve_shift(problem: StrutProblem, decision_hours: int, grid: OptimumGrid) -
     def flat(il: np.ndarray, it: np.ndarray, ip: np.ndarray) -> np.ndarray:
         return (il * n_tau + it) * n_p + ip
 
-    # Expected damage of a shock k shifts old at an epoch: its arrival hour within its first
-    # shift is uniform, so its age in hours is h*k + u, u = 0..h-1.
     def damage_k(k: np.ndarray) -> np.ndarray:
-        k = np.asarray(k)
-        u = np.arange(h)
-        d = problem.shock_damage(h * np.maximum(k, 0)[..., None] + u).mean(axis=-1)
-        return np.where(k >= 0, d, 0.0)
+        return problem.shock_damage_after(k, h)
 
     k1 = np.array([p[0] for p in pend])
     k2 = np.array([p[1] for p in pend])

@@ -79,102 +79,88 @@ def collect_demonstrations(
         the student meets the states its own mistakes lead to); None: the teacher acts.
     :raises ValueError: for a student with a teacher that reads the true state.
     """
-    from hislo.agents.evaluate import load_policy, make_env
-
-    _, policy = load_policy(teacher, env_kwargs, env_id)
-    if not getattr(policy, "needs_env", False):
-        return _collect_batched(
-            policy, env_id, env_kwargs, episodes, seed, gamma, reward_scale, student
-        )
-    if student is not None:
-        raise ValueError(
-            f"teacher {teacher!r} reads the true state of its own env, so it cannot label the "
-            "states a student visits; use a teacher that reads the observation "
-            "(certainty-equivalent) for DAgger rounds"
-        )
-    env = getattr(policy, "env", None) or make_env(env_kwargs, env_id)
-    obs_all, act_all, ret_all = [], [], []
-    failures, cost = 0, 0.0
-    for e in range(episodes):
-        obs, _ = env.reset(seed=seed + e)
-        rewards: list[float] = []
-        done = False
-        memory, start = None, np.ones(1, dtype=bool)  # SB3's recurrent convention
-        while not done:
-            action, memory = policy.predict(
-                obs, state=memory, episode_start=start, deterministic=True
-            )
-            start = np.zeros(1, dtype=bool)
-            a = int(np.asarray(action).item())
-            obs_all.append(obs)
-            act_all.append(a)
-            obs, reward, term, trunc, _ = env.step(a)
-            rewards.append(float(reward))
-            done = bool(term or trunc)
-            failures += int(term)
-        cost -= sum(rewards) * env.unwrapped.cost_scale
-        ret_all.append(_discounted(np.asarray(rewards) * reward_scale, gamma))
-    return Demonstrations(
-        np.asarray(obs_all, dtype=np.float32),
-        np.asarray(act_all, dtype=np.int64),
-        np.concatenate(ret_all).astype(np.float32),
-        episodes,
-        failures,
-        cost / episodes,
-    )
-
-
-def _collect_batched(
-    teacher: Any,
-    env_id: str,
-    env_kwargs: dict[str, Any],
-    episodes: int,
-    seed: int,
-    gamma: float,
-    reward_scale: float,
-    student: Any,
-) -> Demonstrations:
     from gymnasium.utils import seeding
 
+    from hislo.agents.evaluate import load_policy, make_env
     from hislo.agents.sb3_policy import SB3Policy
     from hislo.envs.core import StrutMaintenanceCore
     from hislo.envs.vector import framing_of
 
-    n = episodes
-    core = StrutMaintenanceCore(n, framing=framing_of(env_id), **env_kwargs)
-    obs, _ = core.reset(np.arange(n), [seeding.np_random(seed + i)[0] for i in range(n)])
+    _, policy = load_policy(teacher, env_kwargs, env_id)
     actor = None if student is None else SB3Policy(student, None)
+    if getattr(policy, "needs_env", False):
+        if student is not None:
+            raise ValueError(
+                f"teacher {teacher!r} reads the true state of its own env, so it cannot label "
+                "the states a student visits; use a teacher that reads the observation "
+                "(certainty-equivalent) for DAgger rounds"
+            )
+        env = getattr(policy, "env", None) or make_env(env_kwargs, env_id)
+        cost_scale = float(env.unwrapped.cost_scale)
+        parts = []
+        for e in range(episodes):
+            obs, _ = env.reset(seed=seed + e)
+            parts.append(_rollout(_SingleEnv(env), obs[None], policy, None))
+    else:
+        core = StrutMaintenanceCore(episodes, framing=framing_of(env_id), **env_kwargs)
+        rngs = [seeding.np_random(seed + i)[0] for i in range(episodes)]
+        obs, _ = core.reset(np.arange(episodes), rngs)
+        cost_scale = float(core.cost_scale)
+        parts = [_rollout(core, obs, policy, actor)]
+    trucks = [truck for part in parts for truck in part]
+    rewards = [r for _, _, r, _ in trucks]
+    return Demonstrations(
+        np.concatenate([o for o, _, _, _ in trucks]).astype(np.float32),
+        np.concatenate([a for _, a, _, _ in trucks]).astype(np.int64),
+        np.concatenate([_discounted(r * reward_scale, gamma) for r in rewards]).astype(np.float32),
+        episodes,
+        sum(int(failed) for *_, failed in trucks),
+        float(-sum(r.sum() for r in rewards) * cost_scale / episodes),
+    )
+
+
+class _SingleEnv:
+    """One gymnasium env behind the batched core's ``step`` (one truck's arrays), for a
+    teacher that reads its env's true state."""
+
+    def __init__(self, env: Any) -> None:
+        self.env = env
+
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, ...]:
+        obs, reward, term, trunc, info = self.env.step(int(actions[0]))
+        return obs[None], np.array([reward]), np.array([term]), np.array([trunc]), info
+
+
+def _rollout(
+    stepper: Any, obs: np.ndarray, teacher: Any, actor: Any
+) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, bool]]:
+    """Episodes of the trucks of ``stepper`` (a batched core, or :class:`_SingleEnv`) from
+    their reset observations ``obs`` to their ends: per truck, its observations, the teacher's
+    label of each, its rewards, and whether it failed. ``actor`` acts when given, else the
+    teacher."""
+    n = len(obs)
     obs_steps, act_steps, reward_steps, live_steps = [], [], [], []
     live = np.ones(n, dtype=bool)
     failed = np.zeros(n, dtype=bool)
-    memory, start = None, np.ones(n, dtype=bool)
+    memory, start = None, np.ones(n, dtype=bool)  # SB3's recurrent convention
     while live.any():
-        label, memory = teacher.predict(obs, state=memory, episode_start=start)
+        label, memory = teacher.predict(obs, state=memory, episode_start=start, deterministic=True)
         start = np.zeros(n, dtype=bool)
         label = np.asarray(label, dtype=np.int64).reshape(n)
         acted = label if actor is None else np.asarray(actor.predict(obs)[0]).reshape(n)
         obs_steps.append(obs)
         act_steps.append(label)
         live_steps.append(live.copy())
-        obs, reward, term, trunc, _ = core.step(np.where(live, acted, 0))
+        obs, reward, term, trunc, _ = stepper.step(np.where(live, acted, 0))
         reward_steps.append(np.where(live, reward, 0.0))
         failed |= term & live
         live &= ~(term | trunc)
     alive = np.array(live_steps)  # (steps, n): the steps each truck's episode had
-    rewards = np.array(reward_steps)
-    obs_all = np.array(obs_steps).transpose(1, 0, 2)[alive.T]  # truck by truck, in time order
-    act_all = np.array(act_steps).T[alive.T]
-    returns = np.concatenate(
-        [_discounted(rewards[alive[:, i], i] * reward_scale, gamma) for i in range(n)]
-    )
-    return Demonstrations(
-        obs_all.astype(np.float32),
-        act_all,
-        returns.astype(np.float32),
-        n,
-        int(failed.sum()),
-        float(-rewards.sum() * core.cost_scale / n),
-    )
+    observations, labels, rewards = np.array(obs_steps), np.array(act_steps), np.array(reward_steps)
+    return [
+        (observations[alive[:, i], i], labels[alive[:, i], i], rewards[alive[:, i], i], failed[i])
+        for i in range(n)
+    ]
 
 
 def behaviour_clone(

@@ -121,8 +121,9 @@ def table() -> str:
                 ppo_cell = f"{s['iqm']:.4f} [{lo:.4f}, {hi:.4f}] ({s['seeds']} seeds: {ratios})"
                 better_cell = f"{s['seeds_cheaper_with_ci']} of {s['seeds']}"
                 iqm_ratio = s["iqm"]
-            elif runs:
-                row = next(iter(seed_ratios(runs).values()))
+            per_run = list(seed_ratios(runs).values()) if runs else []
+            if len(runs) == 1:
+                row = per_run[0]
                 iqm_ratio = row["ratio"][row["ppo"]]
                 ppo_cell = f"{iqm_ratio:.4f} (1 seed: no interval over seeds)"
                 cheaper = row["ci_excludes_zero"] and row["paired_difference"] < 0
@@ -130,13 +131,10 @@ def table() -> str:
             clone_cell = "-"
             if runs:
                 above_cell = f"{100 * (iqm_ratio * fixed / opt_cost - 1):+.1f} %"
-                clones = [
-                    r["ratio"][CLONE] for r in seed_ratios(runs).values() if CLONE in r["ratio"]
-                ]
+                clones = [r["ratio"][CLONE] for r in per_run if CLONE in r["ratio"]]
                 if clones:
                     seeds = f"{len(clones)} seed" + ("s" if len(clones) > 1 else "")
                     clone_cell = f"{iqm(np.array(clones)):.4f} ({seeds})"
-            if runs:
                 rms = []
                 for run in runs:
                     rep = _load(run / "comparison" / "report.json")
