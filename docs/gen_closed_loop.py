@@ -12,18 +12,20 @@ rewritten whole, so the document cannot drift from what the code does:
 - ``rates``: ``benchmarks/bench_loop_rates.py`` over ``--seeds`` seeds per series case (slow:
   about 7 s per run on one core), or the rows of a JSON file it wrote (``--rates-json``);
 - ``rates_log``: the same for the strut-log cases (``--log-rates-json``; 5-15 s per run);
-- ``rates_runs``: the same for the runs cases (``--runs-rates-json``; 10-30 s per run).
+- ``rates_runs``: the same for the runs cases (``--runs-rates-json``; 10-30 s per run);
+- ``rates_log_power``: ``benchmarks/bench_log_rate_power.py``, the shock-rate decision against
+  the log's length over ``--power-seeds`` seeds (about 70 s for 1000).
 
     python docs/gen_closed_loop.py [--seeds 20] [--rates-json FILE] [--log-rates-json FILE]
-        [--runs-rates-json FILE]
-        [--only silverbox,emps,runs_source,runs_synthetic,rates,rates_log,rates_runs]
+        [--runs-rates-json FILE] [--power-seeds 1000]
+        [--only silverbox,emps,runs_source,runs_synthetic,rates,rates_log,rates_runs,
+                rates_log_power]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import math
 import re
 import subprocess
 import sys
@@ -48,6 +50,7 @@ BLOCKS = (
     "rates",
     "rates_log",
     "rates_runs",
+    "rates_log_power",
 )
 
 
@@ -83,8 +86,6 @@ def _timed_loop(*args: str) -> tuple[dict[str, Any], float]:
 
 def _runs_tables(r: dict[str, Any], seconds: float) -> list[str]:
     """Calibration, splits, surface and candidates of one runs report."""
-    from hislo.sims.loop.runs import TRUST_RADIUS
-
     cal = r["calibration"]
     lines = [
         f"Split: {r['split']}, {r['n_fit']} fit rows, {r['n_test']} test rows. Wall time "
@@ -115,28 +116,37 @@ def _runs_tables(r: dict[str, Any], seconds: float) -> list[str]:
         for s in r["splits"].values()
     ]
     surf = r["surface"]
-    last = surf["rebuilds"][-1]["centre"]
-    edge = [
-        k
-        for k in last
-        if abs(math.log(cal["params"][k] / last[k])) >= 0.9 * TRUST_RADIUS  # Surface.inside
+    n_rebuilds = len(surf["rebuilds"]) - 1
+    lines += [
+        "",
+        f"The surface was rebuilt {n_rebuilds} time(s); the walk ended ({surf['stopped']}), "
+        f"and build {surf['kept_build']} (the lowest fit RSS) is used.",
     ]
-    if edge:
+    if surf["at_box_edge"]:
         lines += [
             "",
-            f"**Not converged:** the calibration ({', '.join(edge)}) lies at the edge of the last "
-            f"surface's box after {len(surf['rebuilds']) - 1} rebuilds (the most allowed).",
+            f"**Not converged:** the calibration ({', '.join(surf['at_box_edge'])}) lies at the "
+            "edge of that surface's box.",
+        ]
+    if surf["at_limit"]:
+        lines += [
+            "",
+            "**At the calibration limit** (1/4..4 of this truck's values): "
+            f"{', '.join(surf['at_limit'])}. The data ask this truck for more than "
+            "the limit allows: a structural mismatch, not an unconverged fit.",
         ]
     lines += [
         "",
         "Response surface (each built around the centre, one batch of exact runs):",
         "",
-        "| build | centre: tyre, cab mount, seat | exact runs | held-out error rms / max |",
-        "|---|---|---|---|",
+        "| build | centre: tyre, cab mount, seat | exact runs | held-out error rms / max | "
+        "fit RSS |",
+        "|---|---|---|---|---|",
     ]
     lines += [
         f"| {i} | {', '.join(f'{v:.3f}' for v in b['centre'].values())} | {b['exact_runs']} | "
-        f"{_pct(b['held_out_rms_rel_error'])} / {_pct(b['held_out_max_rel_error'])} |"
+        f"{_pct(b['held_out_rms_rel_error'])} / {_pct(b['held_out_max_rel_error'])} | "
+        f"{b['fit_rss']:.4g} |"
         for i, b in enumerate(surf["rebuilds"])
     ]
     lines += [
@@ -281,6 +291,7 @@ def main() -> None:
     parser.add_argument(
         "--runs-rates-json", type=Path, help="runs-case rows written by bench_loop_rates --json"
     )
+    parser.add_argument("--power-seeds", type=int, default=1000, help="seeds per power row")
     parser.add_argument("--only", help="comma-separated blocks: " + ", ".join(BLOCKS))
     args = parser.parse_args()
     only = set(args.only.split(",")) if args.only else set(BLOCKS)
@@ -301,6 +312,11 @@ def main() -> None:
         text = replace_block(text, "rates_log", rates(args.seeds, args.log_rates_json, "log"))
     if "rates_runs" in only:
         text = replace_block(text, "rates_runs", rates(args.seeds, args.runs_rates_json, "runs"))
+    if "rates_log_power" in only:
+        sys.path.insert(0, str(REPO))
+        from benchmarks.bench_log_rate_power import POWER_SHOCKS, power_table
+
+        text = replace_block(text, "rates_log_power", power_table(args.power_seeds, POWER_SHOCKS))
     from hislo.sims.io import write_text
 
     write_text(DOC, text)

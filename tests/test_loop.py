@@ -352,6 +352,26 @@ def test_runs_admission_needs_the_bic_margin_as_well_as_validation() -> None:
         assert ("does not fall" in row["evidence"]) is not admitted
 
 
+def test_runs_calibration_settles_inside_the_box_or_at_the_limit() -> None:
+    """A calibration at the box's edge asks for another build, unless that edge is the
+    calibration limit, where no build can move it (reported as at the limit)."""
+    from hislo.sims.loop.runs import CALIBRATION_LIMIT, TRUST_RADIUS, Surface
+
+    def surface(centre: list[float]) -> Surface:
+        return Surface(np.array(centre), np.zeros((8, 0)), np.zeros(0), 0.0, 0.0, 0)
+
+    box = surface([0.0, 0.0, 0.0])
+    assert box.inside(np.array([0.1, -0.2, 0.0]))
+    assert not box.inside(np.array([TRUST_RADIUS, 0.0, 0.0]))
+    assert box.at_edge(np.array([0.0, -TRUST_RADIUS, 0.0])).tolist() == [False, True, False]
+    top = CALIBRATION_LIMIT - 0.1
+    near_limit = surface([top, 0.0, 0.0])
+    pinned = np.array([CALIBRATION_LIMIT, 0.0, 0.0])  # the box is clipped at the limit
+    assert near_limit.at_limit(pinned).tolist() == [True, False, False]
+    assert near_limit.inside(pinned)
+    assert not near_limit.inside(np.array([top - TRUST_RADIUS, 0.0, 0.0]))
+
+
 def test_runs_bad_table_exits_2(tmp_path) -> None:
     path = tmp_path / "runs.csv"
     path.write_text("run_id,age_y\nr1,3\n")

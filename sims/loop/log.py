@@ -221,7 +221,7 @@ def _errors(pred: np.ndarray, measured: np.ndarray) -> dict[str, float | None]:
     return {"rmse": rmse, "nrmse": rmse / std if std > 0 else None}
 
 
-def _power_law_lr(times: np.ndarray, t_end: float) -> tuple[float, float]:
+def power_law_lr(times: np.ndarray, t_end: float) -> tuple[float, float]:
     """MLE beta of a power-law NHPP on (0, t_end] and the likelihood-ratio statistic vs 1."""
     n = len(times)
     if n < 3:
@@ -324,11 +324,38 @@ LOG_RATE_MONTE_CARLO = 2000
 """Simulated validation windows for the shock rate's validation p-value."""
 
 
-def _rate_loglik(times: np.ndarray, start_h: float, end_h: float, model: LogModel) -> float:
-    """Log-likelihood of CM times in (start_h, end_h] under the model's fitted rate."""
-    alpha = model.n_shocks / model.t_fit_h**model.beta
-    intensity = alpha * model.beta * np.asarray(times) ** (model.beta - 1)
-    return float(np.sum(np.log(intensity))) - alpha * (end_h**model.beta - start_h**model.beta)
+def shock_rate_validation(
+    beta: float, n_shocks: int, t_fit_h: float, times: np.ndarray, start_h: float, end_h: float
+) -> tuple[float, float]:
+    """How much better a power-law rate fitted on (0, t_fit_h] predicts the CM times of the
+    validation window (start_h, end_h] than the constant rate fitted there does.
+
+    Both rates pass through ``n_shocks`` expected shocks at ``t_fit_h``. The gain is the
+    difference of their log-likelihoods of ``times``; p is the share of windows drawn from the
+    constant rate whose gain is as large (Monte Carlo, :data:`LOG_RATE_MONTE_CARLO` windows),
+    and 1 when the gain is not positive: a window can be unlikely under the constant rate and
+    still be predicted worse by the fitted one, and admission needs the validation part's
+    likelihood to rise.
+
+    :return: (log-likelihood gain, p).
+    """
+    rate_flat = n_shocks / t_fit_h
+    alpha = n_shocks / t_fit_h**beta
+    # The log-intensity ratio at each time, less the difference of expected counts.
+    missing = alpha * (end_h**beta - start_h**beta) - rate_flat * (end_h - start_h)
+
+    def gains(t: np.ndarray, counts: np.ndarray) -> np.ndarray:
+        per_time = np.log(alpha * beta / rate_flat) + (beta - 1) * np.log(t)
+        at = np.concatenate([[0], np.cumsum(counts)])
+        return np.add.reduceat(np.append(per_time, 0.0), at[:-1]) * (counts > 0) - missing
+
+    gain = float(gains(np.asarray(times, dtype=float), np.array([len(times)]))[0])
+    if gain <= 0:
+        return gain, 1.0
+    rng = np.random.default_rng(0)
+    counts = rng.poisson(rate_flat * (end_h - start_h), LOG_RATE_MONTE_CARLO)
+    as_good = int(np.sum(gains(rng.uniform(start_h, end_h, counts.sum()), counts) >= gain))
+    return gain, (1 + as_good) / (1 + LOG_RATE_MONTE_CARLO)
 
 
 @dataclass
@@ -347,7 +374,7 @@ class AgeDependentShockRate:
         times = context.shock_times
         if len(times) < 3:
             return None
-        beta, lr = _power_law_lr(times, context.cut_h)
+        beta, lr = power_law_lr(times, context.cut_h)
         delta_bic = likelihood_ratio_delta_bic(lr, len(times))
         p = stats.chi2.sf(lr, 1)
         return Extension(
@@ -367,20 +394,14 @@ class AgeDependentShockRate:
         """How much better the fitted rate predicts the validation part's CM times than the
         constant rate does (log-likelihood gain), and the share of validation windows drawn
         from the constant rate that do as well (the p-value)."""
-        flat = replace(candidate, beta=1.0)
-        gain = _rate_loglik(val.shock_times, val.start_h, val.end_h, candidate) - _rate_loglik(
-            val.shock_times, val.start_h, val.end_h, flat
+        gain, p = shock_rate_validation(
+            candidate.beta,
+            candidate.n_shocks,
+            candidate.t_fit_h,
+            val.shock_times,
+            val.start_h,
+            val.end_h,
         )
-        rng = np.random.default_rng(0)
-        mean = flat.n_shocks / flat.t_fit_h * (val.end_h - val.start_h)
-        as_good = 0
-        for k in rng.poisson(mean, LOG_RATE_MONTE_CARLO):
-            sim = rng.uniform(val.start_h, val.end_h, k)
-            g = _rate_loglik(sim, val.start_h, val.end_h, candidate) - _rate_loglik(
-                sim, val.start_h, val.end_h, flat
-            )
-            as_good += g >= gain
-        p = (1 + as_good) / (1 + LOG_RATE_MONTE_CARLO)
         return p, f"{len(val.shock_times)} CM times, log-likelihood gain {gain:+.2f}"
 
     def ci95(self, extension: Extension[LogModel]) -> dict[str, list[float]]:
@@ -544,14 +565,30 @@ def _context(log: StrutLog, cut: float) -> LogContext:
     )
 
 
+def split_times(log: StrutLog) -> tuple[float, float]:
+    """The fit part's end (the first 75 % of the log's time; the test part follows) and the
+    validation part's start (the fit part's last quarter in time): candidates are fitted on
+    the estimation part before it and judged by what they predict of it.
+
+    :return: (cut_h, validation_from_h).
+    """
+    t0, t1 = float(log.t_h[0]), float(log.t_h[-1])
+    cut = t0 + FIT_FRACTION * (t1 - t0)
+    return cut, t0 + FIT_FRACTION * (cut - t0)
+
+
+def validation_alpha() -> float:
+    """Per-test level of the validation tests: Bonferroni over the log kind's candidates."""
+    return per_test_alpha(len(LOG_EFFECTS) + 1, 1)
+
+
 def run_log_loop(log: StrutLog) -> LogLoopResult:
     """The loop on a strut log (see the module docstring).
 
     :param log: the strut log.
     :return: the report and the declared and final PI.
     """
-    t0, t1 = float(log.t_h[0]), float(log.t_h[-1])
-    cut = t0 + FIT_FRACTION * (t1 - t0)
+    cut, est_cut = split_times(log)
     measured = log.measured
     fit_rows = measured[log.t_h[measured] <= cut]
     test_rows = measured[log.t_h[measured] > cut]
@@ -561,9 +598,6 @@ def run_log_loop(log: StrutLog) -> LogLoopResult:
             f"the log's time and {len(test_rows)} after it; need at least 2 and 1"
         )
     fit_log = _sub(log, np.flatnonzero(log.t_h <= cut))
-    # The fit part's last quarter in time is the validation part: candidates are fitted on
-    # the estimation part before it and judged by what they predict of it.
-    est_cut = t0 + FIT_FRACTION * (cut - t0)
     full = _context(log, cut)
     val = ValidationPart(
         rows=fit_rows[log.t_h[fit_rows] > est_cut],
@@ -583,7 +617,7 @@ def run_log_loop(log: StrutLog) -> LogLoopResult:
             f"{len(fit_rows)} fit point(s) for {len(FIT_PARAMS)} parameters: the fit is "
             "underdetermined; no effect can be supported by so few points"
         )
-    alpha = per_test_alpha(len(LOG_EFFECTS) + 1, 1)
+    alpha = validation_alpha()
     added: list[dict[str, Any]] = []
     tried: list[dict[str, Any]] = []
 

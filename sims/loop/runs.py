@@ -83,8 +83,12 @@ STRUT_MARGIN = 0.3
 DESIGN_PER_COEFFICIENT = 3
 """Exact runs per coefficient of the surface, at least (rounded up to a power of 2 for the Sobol
 design; a quarter of them held out to measure its error)."""
-REBUILDS = 2
-"""The surface is rebuilt around the fitted calibration at most this many times."""
+REBUILD_RSS_GAIN = 0.01
+"""A rebuild that lowers the calibrated fit's RSS by less than this share ends the walk."""
+REBUILDS = 6
+"""The surface is rebuilt around the fitted calibration at most this many times: enough for a
+factor to walk from this truck's value to :data:`CALIBRATION_LIMIT` (at most TRUST_RADIUS a
+step), with one to spare."""
 GROUP_COLUMN = "age_y"
 
 
@@ -171,9 +175,19 @@ class Surface:
         """Seat RMS at each row's calibration and struts."""
         return np.exp(_features(self.coordinates(cal, strut_log)) @ self.coef)
 
+    def at_edge(self, cal: np.ndarray) -> np.ndarray:
+        """Per calibration factor: whether ``cal`` lies at the edge of the box, where the
+        quadratic was not fitted beyond and another build is needed."""
+        return np.abs(cal - self.centre) >= 0.9 * TRUST_RADIUS
+
+    def at_limit(self, cal: np.ndarray) -> np.ndarray:
+        """Per calibration factor: whether ``cal`` lies at :data:`CALIBRATION_LIMIT`, where no
+        rebuild can move it (the data ask for more than the limit allows)."""
+        return np.abs(cal) >= 0.99 * CALIBRATION_LIMIT
+
     def inside(self, cal: np.ndarray) -> bool:
-        """Whether a calibration lies well inside the box (not at its edge)."""
-        return bool(np.all(np.abs(cal - self.centre) < 0.9 * TRUST_RADIUS))
+        """Whether a calibration is settled: each factor well inside the box or at the limit."""
+        return bool(np.all(~self.at_edge(cal) | self.at_limit(cal)))
 
 
 def _features(x: np.ndarray) -> np.ndarray:
@@ -654,25 +668,49 @@ class RunsLoopResult(LoopResult):
 
 def _calibrated_surface(
     physics: RunsPhysics, strut_log: np.ndarray, measured: np.ndarray, fit: np.ndarray
-) -> tuple[Surface, list[dict[str, Any]]]:
-    """The surface rebuilt around the declared calibration of ``fit`` until it lies inside."""
+) -> tuple[Surface, dict[str, Any]]:
+    """The surface rebuilt around the declared calibration of ``fit`` until it settles (each
+    factor inside the box or at the limit) or the fit's RSS stops falling by
+    :data:`REBUILD_RSS_GAIN` (a flat valley, where the walk would wander from edge to edge),
+    and how it settled. The build with the lowest RSS is kept."""
     centre = np.zeros(3)
-    trail = []
+    trail: list[dict[str, Any]] = []
+    best: tuple[float, Surface, RunsModel] | None = None
+    stop = "the most rebuilds allowed"
     for i in range(REBUILDS + 1):
         surface = build_surface(physics, strut_log, centre, seed=i)
-        model, _ = RunsFitter(physics, surface, strut_log, measured).fit(fit)
+        model, rss = RunsFitter(physics, surface, strut_log, measured).fit(fit)
         trail.append(
             {
                 "centre": dict(zip(CALIBRATION, np.exp(centre).tolist(), strict=True)),
                 "exact_runs": surface.events,
                 "held_out_rms_rel_error": surface.cv_rms,
                 "held_out_max_rel_error": surface.cv_max,
+                "fit_rss": rss,
             }
         )
-        if surface.inside(model.cal) or i == REBUILDS:
-            return surface, trail
+        stalled = best is not None and rss > (1 - REBUILD_RSS_GAIN) * best[0]
+        if best is None or rss < best[0]:
+            best = (rss, surface, model)
+        if surface.inside(model.cal):
+            stop = "inside the box or at the limit"
+            break
+        if stalled:
+            stop = f"the fit's RSS fell by less than {REBUILD_RSS_GAIN:.0%} on the last rebuild"
+            break
         centre = np.clip(model.cal, -CALIBRATION_LIMIT, CALIBRATION_LIMIT)
-    raise AssertionError("unreachable")
+    assert best is not None
+    _, surface, model = best
+    names = np.array(CALIBRATION)
+    edge = surface.at_edge(model.cal) & ~surface.at_limit(model.cal)
+    return surface, {
+        "rebuilds": trail,
+        "kept_build": next(i for i, b in enumerate(trail) if b["fit_rss"] == best[0]),
+        "stopped": stop,
+        "settled": surface.inside(model.cal),
+        "at_box_edge": names[edge].tolist(),
+        "at_limit": names[surface.at_limit(model.cal)].tolist(),
+    }
 
 
 def run_runs_loop(runs: HisloRuns, seed: int = 0, truck: Truck | None = None) -> RunsLoopResult:
@@ -693,7 +731,7 @@ def run_runs_loop(runs: HisloRuns, seed: int = 0, truck: Truck | None = None) ->
     fit, test = split_rows(all_rows, seed, groups)
     physics = RunsPhysics(truck)
     strut_log = strut_logs(runs)
-    surface, trail = _calibrated_surface(physics, strut_log, measured, fit)
+    surface, settling = _calibrated_surface(physics, strut_log, measured, fit)
     fitter = RunsFitter(physics, surface, strut_log, measured)
     chosen = select(fitter, runs, fit, test, seed)
     # Exact runs of the declared and the final model, every row, in one batch.
@@ -739,7 +777,7 @@ def run_runs_loop(runs: HisloRuns, seed: int = 0, truck: Truck | None = None) ->
             "fit_nrmse": fit_err["nrmse"],
         },
         "surface": {
-            "rebuilds": trail,
+            **settling,
             "max_rel_error_vs_exact": surf_err,
             "exact_runs": physics.events,
         },
