@@ -226,8 +226,14 @@ def latest_checkpoint(run_dir: Path) -> tuple[Path, Path | None]:
     return model, stats if stats.exists() else None
 
 
+def eval_seed(cfg: PPOConfig) -> int:
+    """The seed of the evaluation episodes: not the training ones, nor the comparison's."""
+    return cfg.seed + 10_000
+
+
 def make_envs(cfg: PPOConfig, vecnormalize_stats: Path | None) -> tuple[VecEnv, VecEnv]:
-    """The ``cfg.n_envs`` training environments and the one evaluation environment.
+    """The ``cfg.n_envs`` training environments and the evaluation environments (one per
+    evaluation episode, so an evaluation runs its episodes side by side).
 
     Training envs take ``env_kwargs`` with ``train_env_kwargs`` on top (random start ages, say);
     the evaluation env takes ``env_kwargs`` alone: the task the policy is judged on.
@@ -245,8 +251,6 @@ def make_envs(cfg: PPOConfig, vecnormalize_stats: Path | None) -> tuple[VecEnv, 
 
     import hislo.envs  # noqa: F401  (registers the environments)
 
-    # Evaluation uses another seed, so that its episodes are not the training ones.
-    eval_seed = cfg.seed + 10_000
     if cfg.vec_env == "batched":
         from stable_baselines3.common.vec_env import VecMonitor
 
@@ -257,12 +261,16 @@ def make_envs(cfg: PPOConfig, vecnormalize_stats: Path | None) -> tuple[VecEnv, 
         env = VecMonitor(
             make_sb3_vec_env(cfg.env_id, cfg.n_envs, cfg.seed, **cfg.training_env_kwargs())
         )
-        eval_env = VecMonitor(make_sb3_vec_env(cfg.env_id, 1, eval_seed, **cfg.env_kwargs))
+        eval_env = VecMonitor(
+            make_sb3_vec_env(cfg.env_id, cfg.eval_episodes, eval_seed(cfg), **cfg.env_kwargs)
+        )
     else:
         env = make_vec_env(
             cfg.env_id, n_envs=cfg.n_envs, seed=cfg.seed, env_kwargs=cfg.training_env_kwargs()
         )
-        eval_env = make_vec_env(cfg.env_id, n_envs=1, seed=eval_seed, env_kwargs=cfg.env_kwargs)
+        eval_env = make_vec_env(
+            cfg.env_id, n_envs=cfg.eval_episodes, seed=eval_seed(cfg), env_kwargs=cfg.env_kwargs
+        )
     if cfg.reward_scale is not None:
         from hislo.agents.reward_scale import ScaleReward
 
@@ -387,9 +395,14 @@ def make_callbacks(cfg: PPOConfig, eval_env: VecEnv, run_dir: Path) -> CallbackL
     :param run_dir: the run directory.
     :return: the callbacks, in one list.
     """
-    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
+    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
 
-    from hislo.agents.callbacks import HParamsLogger, MaintenanceLogger, SaveStatsWithBestModel
+    from hislo.agents.callbacks import (
+        HParamsLogger,
+        MaintenanceLogger,
+        PairedEvalCallback,
+        SaveStatsWithBestModel,
+    )
 
     per_env = max(1, cfg.n_envs)
     return CallbackList(
@@ -400,8 +413,9 @@ def make_callbacks(cfg: PPOConfig, eval_env: VecEnv, run_dir: Path) -> CallbackL
                 name_prefix="ppo",  # as checkpoint_paths() names them
                 save_vecnormalize=True,
             ),
-            EvalCallback(
+            PairedEvalCallback(
                 eval_env,
+                eval_seed(cfg),
                 best_model_save_path=str(run_dir),
                 log_path=str(run_dir / "eval"),
                 eval_freq=max(1, cfg.eval_freq // per_env),

@@ -5,7 +5,8 @@ from __future__ import annotations
 from collections import defaultdict
 
 import numpy as np
-from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
+from stable_baselines3.common.vec_env import VecEnv
 
 from hislo.sims.maintenance import MAINTENANCE_LABELS
 
@@ -62,6 +63,35 @@ class MaintenanceLogger(BaseCallback):
         norm = self.model.get_vec_normalize_env()
         if norm is not None and norm.norm_reward:
             self.logger.record("reward_seen/return_std", float(np.sqrt(norm.ret_rms.var)))
+
+
+class PairedEvalCallback(EvalCallback):
+    """SB3's EvalCallback, judging every evaluation on the same episodes, and once before PPO's
+    first step.
+
+    The evaluation env is reseeded with ``eval_seed`` before each evaluation, so two
+    evaluations differ by the policy alone (common random numbers): with whole-life episodes a
+    few of them differ by more between seeds than between nearby policies. The first
+    evaluation, at the training's start (a new run only), lets a warm-started model compete
+    for ``best_model.zip`` with what PPO makes of it.
+
+    :param eval_env: the evaluation environments (one episode each per evaluation is cheapest).
+    :param eval_seed: the seed of every evaluation's episodes.
+    :param kwargs: EvalCallback's other arguments.
+    """
+
+    def __init__(self, eval_env: VecEnv, eval_seed: int, **kwargs: object) -> None:
+        super().__init__(eval_env, **kwargs)  # type: ignore[arg-type]
+        self.eval_seed = eval_seed
+
+    def _on_training_start(self) -> None:
+        if self.model.num_timesteps == 0:
+            self._on_step()  # n_calls is 0 here: an evaluation
+
+    def _on_step(self) -> bool:
+        if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
+            self.eval_env.seed(self.eval_seed)
+        return super()._on_step()
 
 
 BEST_STATS = "best_vecnormalize.pkl"

@@ -138,6 +138,8 @@ class PPOConfig(BaseModel):
     eval_freq: int = Field(default=50_000, ge=1)
     """Environment steps between evaluations (over all envs)."""
     eval_episodes: int = Field(default=3, ge=1)
+    """Episodes of each evaluation, run side by side and the same at every evaluation (seeds
+    ``seed + 10000`` on): ``best_model.zip`` is the best of these, the warm start included."""
     checkpoint_freq: int = Field(default=100_000, ge=1)
     """Environment steps between checkpoints (over all envs)."""
     compare_episodes: int = Field(default=30, ge=2)

@@ -33,7 +33,8 @@ ent_coef: 0.005
 vf_coef: 0.5
 max_grad_norm: 0.5
 eval_freq: 200000
-eval_episodes: 2
+eval_episodes: 16            # side by side, the same 16 at every evaluation (and before the
+                             # first step): best_model.zip is the best of these
 checkpoint_freq: 1000000
 compare_episodes: 30
 compare_seed: 1000

@@ -45,7 +45,9 @@ ent_coef: 0.0                # no push away from the cloned schedule
 vf_coef: 0.5
 max_grad_norm: 0.5
 eval_freq: 250000
-eval_episodes: 2
+eval_episodes: 16            # side by side, the same 16 at every evaluation and before PPO's
+                             # first step: best_model.zip is the best of these (2 let PPO's
+                             # worse late policies replace the clone)
 checkpoint_freq: 1000000
 compare_episodes: 30
 compare_seed: 1000

@@ -214,3 +214,26 @@ def test_tuned_fixed_reads_the_env_horizon() -> None:
         {"horizon_h": 400}, episodes=2, sm_grid_h=(40,), rebuild_grid_y=(None,)
     )
     assert policy.horizon_h == 400 and len(table) == 1  # type: ignore[attr-defined]
+
+
+def test_every_evaluation_runs_the_same_episodes_from_the_start(tmp_path) -> None:
+    """A policy that does not change scores the same at every evaluation (the episodes are
+    reseeded each time), and the first evaluation comes before PPO's first step."""
+    import numpy as np
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from hislo.agents.callbacks import PairedEvalCallback
+    from hislo.envs import make_sb3_vec_env
+
+    env_id = "hislo.envs:hislo/StrutMaintenance-v0"
+    env = make_sb3_vec_env(env_id, 2, 0, horizon_h=400)
+    eval_env = VecMonitor(make_sb3_vec_env(env_id, 2, 10_000, horizon_h=400))
+    model = PPO("MlpPolicy", env, n_steps=64, batch_size=64, n_epochs=1, learning_rate=0.0)
+    callback = PairedEvalCallback(
+        eval_env, 10_000, eval_freq=64, n_eval_episodes=2, log_path=str(tmp_path), verbose=0
+    )
+    model.learn(total_timesteps=256, callback=callback)
+    log = np.load(tmp_path / "evaluations.npz")
+    assert log["timesteps"][0] == 0 and len(log["timesteps"]) >= 3
+    assert np.all(log["results"] == log["results"][0])
