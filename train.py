@@ -384,8 +384,8 @@ def warm_start(cfg: PPOConfig, model: PPO, run_dir: Path) -> None:
 
 
 def make_callbacks(cfg: PPOConfig, eval_env: VecEnv, run_dir: Path) -> CallbackList:
-    """Checkpoints (for --resume), evaluations (``best_model.zip``, ``eval/``), and the
-    maintenance scalars in TensorBoard.
+    """Checkpoints (for --resume), evaluations (``best_model.zip``, ``eval/``), the maintenance
+    scalars in TensorBoard, and after a warm start the critic's warm-up where configured.
 
     The config counts its frequencies in environment steps over all envs, SB3 in calls of the
     callback, each of which steps every env once: hence the division by ``n_envs``.
@@ -398,6 +398,7 @@ def make_callbacks(cfg: PPOConfig, eval_env: VecEnv, run_dir: Path) -> CallbackL
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
 
     from hislo.agents.callbacks import (
+        CriticWarmup,
         HParamsLogger,
         MaintenanceLogger,
         PairedEvalCallback,
@@ -405,8 +406,10 @@ def make_callbacks(cfg: PPOConfig, eval_env: VecEnv, run_dir: Path) -> CallbackL
     )
 
     per_env = max(1, cfg.n_envs)
+    warmup = cfg.warm_start.critic_warmup_steps if cfg.warm_start is not None else 0
     return CallbackList(
         [
+            *([CriticWarmup(warmup)] if warmup else []),
             CheckpointCallback(
                 save_freq=max(1, cfg.checkpoint_freq // per_env),
                 save_path=str(run_dir / "checkpoints"),

@@ -94,6 +94,42 @@ class PairedEvalCallback(EvalCallback):
         return super()._on_step()
 
 
+class CriticWarmup(BaseCallback):
+    """Freezes the actor (its hidden layers and action head) for the first ``steps``
+    environment steps, so PPO's first updates fit only the value function to the returns of
+    the policy as it is (a warm-started one, typically).
+
+    :param steps: environment steps (over all envs) with the actor frozen.
+    """
+
+    def __init__(self, steps: int) -> None:
+        super().__init__()
+        self.steps = steps
+        self.frozen = False
+
+    def _actor(self) -> list:  # type: ignore[type-arg]
+        policy = self.model.policy
+        return [*policy.mlp_extractor.policy_net.parameters(), *policy.action_net.parameters()]
+
+    def _set_frozen(self, frozen: bool) -> None:
+        for param in self._actor():
+            param.requires_grad_(not frozen)
+        self.frozen = frozen
+
+    def _on_training_start(self) -> None:
+        if self.model.num_timesteps < self.steps:
+            self._set_frozen(True)
+
+    def _on_rollout_start(self) -> None:
+        # After the previous rollout's update: the first update past ``steps`` moves the actor.
+        if self.frozen and self.model.num_timesteps >= self.steps:
+            self._set_frozen(False)
+
+    def _on_step(self) -> bool:
+        self.logger.record("train/actor_frozen", float(self.frozen))
+        return True
+
+
 BEST_STATS = "best_vecnormalize.pkl"
 """VecNormalize statistics saved beside ``best_model.zip`` when it is written."""
 

@@ -79,6 +79,10 @@ class WarmStartConfig(BaseModel):
     """After the first clone, rounds in which the clone acts, the teacher labels the states it
     reaches, and the clone is refitted on everything so far (DAgger; needs a teacher that reads
     the observation)."""
+    critic_warmup_steps: int = Field(default=0, ge=0)
+    """Environment steps (over all envs) at the start of PPO in which only the critic learns,
+    the cloned actor frozen: the critic was fitted to the teacher's returns, and until it
+    knows the clone's own, its advantages are noise that moves the actor."""
     seed: int = 50_000
     """First seed of the teacher's episodes (away from training, evaluation and comparison);
     DAgger round ``r`` uses ``seed + r * episodes``."""

@@ -30,16 +30,19 @@ warm_start:                  # behaviour cloning before PPO (agents/warm_start.p
   episodes: 64               # per round, all at once in one batched core
   epochs: 20
   class_weighting: 0.5       # rebuilds are 1 in 1,000 shifts: a plain clone missed 26 % of them
-  dagger_rounds: 3           # the clone acts, the teacher labels where it went: a plain clone
-                             # failed in every episode (its misses compound), after 3 rounds none
+  dagger_rounds: 6           # the clone acts, the teacher labels where it went: a plain clone
+                             # failed in every episode (its misses compound), after 3 rounds
+                             # none (0.954x), after 6 0.949x
   learning_rate: 1.0e-3
+  critic_warmup_steps: 500000  # PPO first fits the critic to the clone's own returns, the
+                             # actor frozen: without it the clone degraded within 500k steps
 seed: 0
-learning_rate: 1.0e-4        # small steps from the cloned policy
-n_steps: 64                  # x 64 trucks = 4,096 steps a rollout
-batch_size: 1024
+learning_rate: 3.0e-5        # small steps from the cloned policy (1e-4: it degraded after 750k)
+n_steps: 256                 # x 64 trucks = 16,384 steps a rollout
+batch_size: 4096
 n_epochs: 5
 gamma: 1.0                   # undiscounted, as the cost is; the truck's age is observed
-gae_lambda: 0.95
+gae_lambda: 0.99             # failures come hundreds of shifts after the skipped service
 clip_range: 0.1
 ent_coef: 0.0                # no push away from the cloned schedule
 vf_coef: 0.5

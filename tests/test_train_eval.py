@@ -237,3 +237,33 @@ def test_every_evaluation_runs_the_same_episodes_from_the_start(tmp_path) -> Non
     log = np.load(tmp_path / "evaluations.npz")
     assert log["timesteps"][0] == 0 and len(log["timesteps"]) >= 3
     assert np.all(log["results"] == log["results"][0])
+
+
+def test_critic_warmup_moves_the_critic_and_not_the_actor() -> None:
+    """Within the warm-up only the value function learns; after it the actor does too."""
+    import torch
+    from stable_baselines3 import PPO
+
+    from hislo.agents.callbacks import CriticWarmup
+    from hislo.envs import make_sb3_vec_env
+
+    env = make_sb3_vec_env("hislo.envs:hislo/StrutMaintenance-v0", 2, 0, horizon_h=400)
+    model = PPO("MlpPolicy", env, n_steps=64, batch_size=64, n_epochs=2, learning_rate=1e-3)
+
+    def snapshot() -> tuple[list[torch.Tensor], list[torch.Tensor]]:
+        p = model.policy
+        actor = [*p.mlp_extractor.policy_net.parameters(), *p.action_net.parameters()]
+        critic = [*p.mlp_extractor.value_net.parameters(), *p.value_net.parameters()]
+        return [a.detach().clone() for a in actor], [c.detach().clone() for c in critic]
+
+    def moved(before: list[torch.Tensor], after: list[torch.Tensor]) -> bool:
+        return any(not torch.equal(b, a) for b, a in zip(before, after, strict=True))
+
+    warmup = CriticWarmup(256)
+    actor0, critic0 = snapshot()
+    model.learn(total_timesteps=256, callback=warmup)
+    actor1, critic1 = snapshot()
+    assert not moved(actor0, actor1) and moved(critic0, critic1)
+    model.learn(total_timesteps=256, callback=warmup, reset_num_timesteps=False)
+    actor2, _ = snapshot()
+    assert moved(actor1, actor2) and not warmup.frozen
