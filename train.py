@@ -15,7 +15,8 @@ A run directory holds:
 - ``command.txt``: one line per invocation;
 - ``ppo_1/``: TensorBoard events (--resume goes on writing there);
 - ``checkpoints/ppo_<steps>_steps.zip`` and ``ppo_vecnormalize_<steps>_steps.pkl``;
-- ``eval/evaluations.npz`` and ``best_model.zip``: SB3's EvalCallback;
+- ``eval/evaluations.npz`` and ``best_model.zip``: SB3's EvalCallback on the same episodes
+  every time, the first before PPO's first step (a warm start competes too);
 - ``final_model.zip`` and ``vecnormalize.pkl``: the model and statistics at the last step;
 - ``comparison/``: ``report.json``, ``report.md`` and the figures.
 """

@@ -37,10 +37,20 @@ END = "<!-- gen_results: end -->"
 SCENARIOS = ("default", "production-first", "health-first")
 # (scenario, row): the PPO runs of the row; each row's framing is the row name's first word.
 PPO_RUNS: dict[tuple[str, str], list[str]] = {
-    # configs/ppo.yaml (seed 0 ran as runs/exp-ce-s1 with the same config under another name)
-    ("default", "shift"): ["runs/exp-ce-s1", *(f"runs/ppo2-default-s{s}" for s in range(1, 5))],
-    ("production-first", "shift"): [f"runs/ppo2-production-first-s{s}" for s in range(2)],
-    ("health-first", "shift"): [f"runs/ppo2-health-first-s{s}" for s in range(2)],
+    # configs/ppo.yaml: 6 DAgger rounds, critic warm-up, lr 3e-5, lambda 0.99, paired evaluation
+    ("default", "shift"): [f"runs/ppo3-default-s{s}" for s in range(5)],
+    ("production-first", "shift"): [f"runs/ppo3-production-first-s{s}" for s in range(2)],
+    ("health-first", "shift"): [f"runs/ppo3-health-first-s{s}" for s in range(2)],
+    # the previous main config: 3 DAgger rounds, lr 1e-4, lambda 0.95, best of 2 new episodes
+    # (seed 0 ran as runs/exp-ce-s1 with the same config under another name)
+    ("default", "shift, 3 DAgger rounds"): [
+        "runs/exp-ce-s1",
+        *(f"runs/ppo2-default-s{s}" for s in range(1, 5)),
+    ],
+    ("production-first", "shift, 3 DAgger rounds"): [
+        f"runs/ppo2-production-first-s{s}" for s in range(2)
+    ],
+    ("health-first", "shift, 3 DAgger rounds"): [f"runs/ppo2-health-first-s{s}" for s in range(2)],
     # the earlier per-shift config: cloned from fixed-sm-40, no trend, no DAgger (exp-s4: seed 0)
     ("default", "shift, fixed-sm-40 clone"): [
         "runs/exp-s4",
@@ -55,7 +65,7 @@ PPO_RUNS: dict[tuple[str, str], list[str]] = {
     ],
     ("health-first", "interval"): [f"runs/ppo-interval-health-first-s{s}" for s in range(2)],
 }
-ROWS = ("interval", "shift", "shift, fixed-sm-40 clone")
+ROWS = ("interval", "shift", "shift, 3 DAgger rounds", "shift, fixed-sm-40 clone")
 
 
 def _load(path: Path) -> dict[str, Any] | None:
