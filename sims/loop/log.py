@@ -21,7 +21,12 @@ Candidate effects:
   PI residual on the covariate columns, added to the forecast.
 
 Each is an object in :data:`LOG_EFFECTS` (named, each added when its evidence passes, in order)
-or :data:`FALLBACK`; thresholds are in :mod:`.criteria`.
+or :data:`FALLBACK`; thresholds are in :mod:`.criteria`. Each candidate is fitted on the
+estimation part (the fit part before its last quarter in time, :func:`split_times`) and admitted
+only if the validation part (that last quarter) supports it at the Bonferroni level
+(:func:`validation_alpha`): the shock rate by the predictive likelihood of the validation part's
+CM times, which must rise (:func:`shock_rate_validation`), the others by the PI at the
+validation points replayed through their logged maintenance (:func:`replay_validation`).
 """
 
 from __future__ import annotations
