@@ -14,6 +14,8 @@ import pytest
 from tests.conftest import REPO
 
 HISLO = [sys.executable, "-m", "hislo.agents.cli"]
+OUT = "{out}"
+"""Stands for the case's own output folder in a command."""
 TRAIN = [sys.executable, str(REPO / "train.py")]
 
 STRUT_TYPO = "front_left: {k_n_per_m: 1.3e7, c_n_s_perm: 1.2e6}\n"
@@ -33,7 +35,7 @@ def cases(tmp: Path) -> list[tuple[str, list[str], str]]:
     for name, text in BAD_TRAIN.items():
         configs[name] = tmp / f"{name.replace(' ', '_')}.yaml"
         configs[name].write_text(text)
-    out = str(tmp / "out")
+    out = OUT  # each case gets its own output folder (the cases run side by side)
     return [
         ("wbv on a directory", [*HISLO, "wbv", str(REPO / "runs")], "is a directory"),
         ("fit-ageing on a directory", [*HISLO, "fit-ageing", str(REPO / "data")], "is a directory"),
@@ -125,14 +127,25 @@ def cases(tmp: Path) -> list[tuple[str, list[str], str]]:
 
 
 def test_every_bad_input_exits_2_naming_it_and_writes_nothing(tmp_path) -> None:
-    failures = []
-    for name, command, needle in cases(tmp_path):
+    from concurrent.futures import ThreadPoolExecutor
+
+    def check(i: int, name: str, command: list[str], needle: str) -> list[str]:
+        out = tmp_path / f"out{i}"
+        command = [str(out) if a == OUT else a for a in command]
         res = subprocess.run(command, capture_output=True, text=True, cwd=REPO, timeout=300)
-        named = needle.lower() in res.stderr.lower()
-        if res.returncode != 2 or not named or "Traceback" in res.stderr:
-            failures.append(f"{name}: exit {res.returncode}, stderr {res.stderr[-400:]!r}")
-        if (tmp_path / "out").exists():
-            failures.append(f"{name}: left {tmp_path / 'out'} behind")
+        found = []
+        if res.returncode != 2 or needle.lower() not in res.stderr.lower():
+            found.append(f"{name}: exit {res.returncode}, stderr {res.stderr[-400:]!r}")
+        elif "Traceback" in res.stderr:
+            found.append(f"{name}: traceback in {res.stderr[-400:]!r}")
+        if out.exists():
+            found.append(f"{name}: left {out} behind")
+        return found
+
+    # Each case is a fresh interpreter, mostly importing: two at a time on two cores.
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        results = pool.map(lambda c: check(c[0], *c[1]), enumerate(cases(tmp_path)))
+    failures = [f for found in results for f in found]
     assert not failures, "\n".join(failures)
 
 

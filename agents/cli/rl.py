@@ -9,7 +9,7 @@ from typing import Any
 from hislo.agents.cli.common import (
     add_engine_options,
     engine_from_args,
-    positive_int,
+    int_at_least,
     print_json,
     shown_out,
 )
@@ -166,7 +166,12 @@ def add_evaluate(sub: argparse._SubParsersAction) -> None:
         "solve), certainty-equivalent (per-shift env: the optimum's action at the state "
         "estimated from the observations so far)",
     )
-    p.add_argument("--episodes", type=positive_int, default=30, help="paired episodes")
+    p.add_argument(
+        "--episodes",
+        type=int_at_least(2, "a confidence interval needs two"),
+        default=30,
+        help="paired episodes",
+    )
     p.add_argument("--seed", type=int, default=1000, help="seed of the first episode")
     p.add_argument("--env-config", type=Path, help="env kwargs YAML (default: env defaults)")
     p.add_argument(
