@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections import defaultdict
+from typing import Any
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
@@ -107,8 +108,10 @@ class CriticWarmup(BaseCallback):
         self.steps = steps
         self.frozen = False
 
-    def _actor(self) -> list:  # type: ignore[type-arg]
-        policy = self.model.policy
+    def _actor(self) -> list[Any]:
+        # SB3 types the policy as BasePolicy; its actor-critic policies (MaskablePPO's too)
+        # hold the actor's hidden layers in mlp_extractor.policy_net and its head in action_net.
+        policy: Any = self.model.policy
         return [*policy.mlp_extractor.policy_net.parameters(), *policy.action_net.parameters()]
 
     def _set_frozen(self, frozen: bool) -> None:
