@@ -227,7 +227,7 @@ def test_every_evaluation_runs_the_same_episodes_from_the_start(tmp_path) -> Non
     from hislo.envs import make_sb3_vec_env
 
     env_id = "hislo.envs:hislo/StrutMaintenance-v0"
-    env = make_sb3_vec_env(env_id, 2, 0, horizon_h=400)
+    env = VecMonitor(make_sb3_vec_env(env_id, 2, 0, horizon_h=400))
     eval_env = VecMonitor(make_sb3_vec_env(env_id, 2, 10_000, horizon_h=400))
     model = PPO("MlpPolicy", env, n_steps=64, batch_size=64, n_epochs=1, learning_rate=0.0)
     callback = PairedEvalCallback(
