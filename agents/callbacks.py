@@ -128,8 +128,10 @@ class CriticWarmup(BaseCallback):
         if self.frozen and self.model.num_timesteps >= self.steps:
             self._set_frozen(False)
 
-    def _on_step(self) -> bool:
+    def _on_rollout_end(self) -> None:
         self.logger.record("train/actor_frozen", float(self.frozen))
+
+    def _on_step(self) -> bool:
         return True
 
 

@@ -23,16 +23,14 @@ import time
 from pathlib import Path
 
 import numpy as np
-from scipy import stats
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks.bench_loop_rates import wilson
 from hislo.sims.loop.log import (
-    LOG_SHOCK_RATE_SCREEN_P,
     _shock_times,
     _sub,
-    power_law_lr,
+    shock_rate_screen,
     shock_rate_validation,
     split_times,
     validation_alpha,
@@ -52,9 +50,8 @@ def decide(beta: float, n_shocks: int, seed: int) -> tuple[bool, bool, int, int]
     cut, est_cut = split_times(log)
     times = _shock_times(_sub(log, np.flatnonzero(log.t_h <= cut)))
     est, val = times[times <= est_cut], times[times > est_cut]
-    beta_hat, lr = power_law_lr(est, est_cut)
+    beta_hat, _, _, screened = shock_rate_screen(est, est_cut)
     gain, p = shock_rate_validation(beta_hat, len(est), est_cut, val, est_cut, cut)
-    screened = len(est) >= 3 and stats.chi2.sf(lr, 1) < LOG_SHOCK_RATE_SCREEN_P
     return bool(screened and p < validation_alpha()), gain > 0, len(est), len(val)
 
 

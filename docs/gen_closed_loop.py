@@ -35,6 +35,7 @@ from pathlib import Path
 from typing import Any
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))  # tests/ and benchmarks/ hold the synthetic cases
 DOC = REPO / "docs" / "closed-loop.md"
 MEASURED = REPO.parent / "shared" / "measured"
 SILVERBOX = MEASURED / "silverbox" / "SNLS80mV.csv"
@@ -184,7 +185,6 @@ def runs_source() -> str:
 
 def runs_synthetic() -> str:
     """The 48 synthetic runs of the tests (another truck, temperature stiffness)."""
-    sys.path.insert(0, str(REPO))
     from tests.test_loop import other_truck_runs
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -263,7 +263,6 @@ def _group(name: str) -> str:
 
 def rates(seeds: int, rates_json: Path | None, group: str) -> str:
     """The rates table of the benchmark's cases of one ``group`` (:func:`_group`)."""
-    sys.path.insert(0, str(REPO))
     from benchmarks import bench_loop_rates as bench
 
     if rates_json is not None:
@@ -313,7 +312,6 @@ def main() -> None:
     if "rates_runs" in only:
         text = replace_block(text, "rates_runs", rates(args.seeds, args.runs_rates_json, "runs"))
     if "rates_log_power" in only:
-        sys.path.insert(0, str(REPO))
         from benchmarks.bench_log_rate_power import POWER_SHOCKS, power_table
 
         text = replace_block(text, "rates_log_power", power_table(args.power_seeds, POWER_SHOCKS))

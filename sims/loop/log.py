@@ -245,6 +245,16 @@ def power_law_lr(times: np.ndarray, t_end: float) -> tuple[float, float]:
     return beta, 2 * (loglik(beta) - loglik(1.0))
 
 
+def shock_rate_screen(times: np.ndarray, t_end: float) -> tuple[float, float, float, bool]:
+    """The shock rate's screen on the CM times in (0, t_end]: the MLE beta, the
+    likelihood-ratio statistic against a constant rate, its p (chi-squared, one degree of
+    freedom), and whether it passes :data:`LOG_SHOCK_RATE_SCREEN_P` (never with fewer than
+    three CM times)."""
+    beta, lr = power_law_lr(times, t_end)
+    p = float(stats.chi2.sf(lr, 1))
+    return beta, lr, p, len(times) >= 3 and p < LOG_SHOCK_RATE_SCREEN_P
+
+
 _row = diagnostic_row
 
 
@@ -379,15 +389,14 @@ class AgeDependentShockRate:
         times = context.shock_times
         if len(times) < 3:
             return None
-        beta, lr = power_law_lr(times, context.cut_h)
+        beta, lr, p, passed = shock_rate_screen(times, context.cut_h)
         delta_bic = likelihood_ratio_delta_bic(lr, len(times))
-        p = stats.chi2.sf(lr, 1)
         return Extension(
             name=self.name,
             parameters=self.parameters,
             model=replace(context.model, beta=beta),
             delta_bic=delta_bic,
-            admitted=p < LOG_SHOCK_RATE_SCREEN_P,
+            admitted=passed,
             evidence=f"likelihood ratio {lr:.1f} on {len(times)} CM times "
             f"(p = {p:.2g}), BIC {delta_bic:+.1f}",
             values={"beta": beta},

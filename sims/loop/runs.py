@@ -675,7 +675,7 @@ def _calibrated_surface(
     and how it settled. The build with the lowest RSS is kept."""
     centre = np.zeros(3)
     trail: list[dict[str, Any]] = []
-    best: tuple[float, Surface, RunsModel] | None = None
+    best: tuple[float, int, Surface, RunsModel] | None = None
     stop = "the most rebuilds allowed"
     for i in range(REBUILDS + 1):
         surface = build_surface(physics, strut_log, centre, seed=i)
@@ -691,7 +691,7 @@ def _calibrated_surface(
         )
         stalled = best is not None and rss > (1 - REBUILD_RSS_GAIN) * best[0]
         if best is None or rss < best[0]:
-            best = (rss, surface, model)
+            best = (rss, i, surface, model)
         if surface.inside(model.cal):
             stop = "inside the box or at the limit"
             break
@@ -700,16 +700,16 @@ def _calibrated_surface(
             break
         centre = np.clip(model.cal, -CALIBRATION_LIMIT, CALIBRATION_LIMIT)
     assert best is not None
-    _, surface, model = best
+    _, kept, surface, model = best
     names = np.array(CALIBRATION)
-    edge = surface.at_edge(model.cal) & ~surface.at_limit(model.cal)
+    at_limit = surface.at_limit(model.cal)
     return surface, {
         "rebuilds": trail,
-        "kept_build": next(i for i, b in enumerate(trail) if b["fit_rss"] == best[0]),
+        "kept_build": kept,
         "stopped": stop,
         "settled": surface.inside(model.cal),
-        "at_box_edge": names[edge].tolist(),
-        "at_limit": names[surface.at_limit(model.cal)].tolist(),
+        "at_box_edge": names[surface.at_edge(model.cal) & ~at_limit].tolist(),
+        "at_limit": names[at_limit].tolist(),
     }
 
 
