@@ -148,11 +148,14 @@ def check_env_kwargs(cfg: PPOConfig) -> None:
     except (ValueError, TypeError) as e:
         raise HisloInputError(f"config: {e}") from e
     if cfg.warm_start is not None:
-        from hislo.agents.evaluate import baselines_for, is_interval_env
+        from hislo.agents.evaluate import baselines_for
 
-        teachers = [*baselines_for(cfg.env_id, cfg.env_kwargs), "tuned-fixed", "optimal"]
-        if not is_interval_env(cfg.env_id):
-            teachers.append("certainty-equivalent")
+        teachers = [
+            *baselines_for(cfg.env_id, cfg.env_kwargs),
+            "tuned-fixed",
+            "optimal",
+            "certainty-equivalent",
+        ]
         if cfg.warm_start.teacher not in teachers:
             raise HisloInputError(
                 f"config: `warm_start.teacher` {cfg.warm_start.teacher!r} is not a baseline of "

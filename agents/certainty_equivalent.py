@@ -1,4 +1,4 @@
-"""The optimum's actions on what the observation tells: a certainty-equivalent policy.
+"""The optimum's actions on what the observation tells: certainty-equivalent policies.
 
 :class:`~hislo.agents.optimum.OptimalPolicy` reads the true state; an agent sees only the
 observation (hours since SM, the pending-shock count, a noisy seat RMS, the age). This policy
@@ -22,6 +22,10 @@ The belief reads only observations, not the policy's own actions, so it can labe
 another policy visits (DAgger, :mod:`hislo.agents.warm_start`). It is stateful (SB3's
 recurrent convention): ``predict`` takes and returns ``state`` and reads
 ``episode_start``; :func:`hislo.agents.evaluate.run_episodes` threads both.
+
+The interval env decides once per SM, and its reading is of the interval's last hour:
+:class:`IntervalCertaintyEquivalentPolicy` reads the loss from it alone, with no memory.
+:func:`certainty_equivalent_policy` builds the one for an env's framing.
 """
 
 from __future__ import annotations
@@ -31,9 +35,52 @@ from typing import Any
 
 import numpy as np
 
-from hislo.agents.optimum import OptimumGrid, ShiftSolution, solve
+from hislo.agents.optimum import IntervalSolution, OptimumGrid, ShiftSolution, StrutProblem, solve
 from hislo.envs.observation import RMS_SCALE_M_S2, SM_SCALE_H, Obs, ObservedTrend
 from hislo.sims.ageing.process import Maintenance
+
+
+class SeatReading:
+    """A seat RMS reading read back as PI points lost, through the DP's own seat table.
+
+    :param problem: the solved env's model (its ``table_rms`` over loss and shock loss).
+    :raises ValueError: for a truck whose seat RMS is not monotone in PI.
+    """
+
+    def __init__(self, problem: StrutProblem) -> None:
+        self._table_loss = problem.table_loss
+        self._table_shock = problem.table_shock
+        self._table_rms = problem.table_rms
+        # The RMS reading names a loss only where it is monotone in the loss: it rises with it
+        # for the hydro-pneumatic strut, falls for the linear one (docs/truck.md); flat where
+        # PI is clipped to the scored range.
+        steps = np.diff(self._table_rms, axis=0)
+        if (steps >= 0).all():
+            self._order = slice(None)
+        elif (steps <= 0).all():
+            self._order = slice(None, None, -1)
+        else:
+            raise ValueError(
+                "the seat RMS of this truck is not monotone in PI, so one reading cannot be "
+                "read back as PI; the certainty-equivalent policy needs a strut model whose "
+                "RMS rises (or falls) with wear"
+            )
+
+    def loss(self, rms_m_s2: np.ndarray, shock_loss: np.ndarray) -> np.ndarray:
+        """``L`` at which the seat table gives ``rms_m_s2`` with pending shock loss
+        ``shock_loss`` (linear in the shock axis, then inverted along the loss axis, which is
+        monotone; clamped to the table: a reading beyond the new strut's RMS reads loss 0)."""
+        s = np.clip(shock_loss, self._table_shock[0], self._table_shock[-1])
+        j = np.clip(
+            np.searchsorted(self._table_shock, s, side="right") - 1, 0, len(self._table_shock) - 2
+        )
+        w = (s - self._table_shock[j]) / (self._table_shock[j + 1] - self._table_shock[j])
+        curves = (1 - w)[:, None] * self._table_rms[:, j].T + w[:, None] * self._table_rms[
+            :, j + 1
+        ].T
+        o = self._order
+        loss = self._table_loss[o]
+        return np.array([np.interp(r, c[o], loss) for r, c in zip(rms_m_s2, curves, strict=True)])
 
 
 @dataclass
@@ -65,7 +112,8 @@ class Belief:
 class CertaintyEquivalentPolicy:
     """The per-shift DP's action at the state estimated from the observation.
 
-    Build it with :meth:`from_env`, which solves the env's DP (about a minute).
+    Build it with :func:`certainty_equivalent_policy`, which solves the env's DP (about a
+    minute).
 
     :param solution: the solved ``hislo/StrutMaintenance-v0`` (:func:`~hislo.agents.optimum.solve`).
     :param max_pending_shocks: the env's pending-shock scale of the observation.
@@ -80,68 +128,16 @@ class CertaintyEquivalentPolicy:
     ) -> None:
         if not isinstance(solution, ShiftSolution):
             raise ValueError(
-                "the certainty-equivalent policy is built on the per-shift solution; it "
-                "applies to hislo/StrutMaintenance-v0, not the interval env"
+                "CertaintyEquivalentPolicy is built on the per-shift solution "
+                "(hislo/StrutMaintenance-v0); for the interval env use "
+                "IntervalCertaintyEquivalentPolicy, or certainty_equivalent_policy(env)"
             )
         self.solution = solution
         self.horizon_h = float(solution.problem.horizon_h)
         self.max_pending_shocks = float(max_pending_shocks)
         self.name = name
-        problem = solution.problem
-        self._table_loss = problem.table_loss
-        self._table_shock = problem.table_shock
-        self._table_rms = problem.table_rms
-        self._q = float(problem.ageing.virtual_age_factor)
-        # The RMS reading names a loss only where it is monotone in the loss: it rises with it
-        # for the hydro-pneumatic strut, falls for the linear one (docs/truck.md); flat where
-        # PI is clipped to the scored range.
-        steps = np.diff(self._table_rms, axis=0)
-        if (steps >= 0).all():
-            self._order = slice(None)
-        elif (steps <= 0).all():
-            self._order = slice(None, None, -1)
-        else:
-            raise ValueError(
-                "the seat RMS of this truck is not monotone in PI, so one reading cannot be "
-                "read back as PI; the certainty-equivalent policy needs a strut model whose "
-                "RMS rises (or falls) with wear"
-            )
-        h = solution.decision_hours
-        k_max = solution.grid.max_pending_shifts
-        # Expected damage of a shock k shifts old (its arrival hour within the shift uniform),
-        # as the DP prices it; index k + 1, so that -1 (no shock) reads 0.
-        ages_h = h * np.arange(k_max + 1)[:, None] + np.arange(h)[None, :]
-        self._damage_k = np.concatenate(([0.0], problem.shock_damage(ages_h).mean(axis=1)))
-        # The DP's pending-state index of each (oldest, second) pair, offset by one.
-        self._pending_index = np.zeros((k_max + 2, k_max + 2), dtype=np.int64)
-        for i, (k1, k2) in enumerate(solution.pending):
-            self._pending_index[k1 + 1, k2 + 1] = i
-
-    @classmethod
-    def from_env(
-        cls, env: Any, grid: OptimumGrid | None = None, name: str = "certainty-equivalent"
-    ) -> CertaintyEquivalentPolicy:
-        """Solve ``env``'s DP (:func:`~hislo.agents.optimum.solve`) and act on its solution.
-
-        :raises ValueError: for the interval env.
-        """
-        return cls(solve(env, grid), env.unwrapped.sim.ageing.max_pending_shocks, name)
-
-    def loss_from_rms(self, rms_m_s2: np.ndarray, shock_loss: np.ndarray) -> np.ndarray:
-        """``L`` at which the DP's seat table gives ``rms_m_s2`` with pending shock loss
-        ``shock_loss`` (linear in the shock axis, then inverted along the loss axis, which is
-        monotone; clamped to the table: a reading beyond the new strut's RMS reads loss 0)."""
-        s = np.clip(shock_loss, self._table_shock[0], self._table_shock[-1])
-        j = np.clip(
-            np.searchsorted(self._table_shock, s, side="right") - 1, 0, len(self._table_shock) - 2
-        )
-        w = (s - self._table_shock[j]) / (self._table_shock[j + 1] - self._table_shock[j])
-        curves = (1 - w)[:, None] * self._table_rms[:, j].T + w[:, None] * self._table_rms[
-            :, j + 1
-        ].T
-        o = self._order
-        loss = self._table_loss[o]
-        return np.array([np.interp(r, c[o], loss) for r, c in zip(rms_m_s2, curves, strict=True)])
+        self.reader = SeatReading(solution.problem)
+        self._q = float(solution.problem.ageing.virtual_age_factor)
 
     def _observe(self, belief: Belief, obs: np.ndarray) -> np.ndarray:
         """Update the belief with this step's observations; the loss estimate per truck."""
@@ -169,7 +165,7 @@ class CertaintyEquivalentPolicy:
         age_h = obs[:, Obs.AGE] * self.horizon_h
         virtual_h = self._q * np.maximum(age_h - belief.cycle_h, 0.0)
         growth = self.solution.problem.ageing_loss(virtual_h, np.zeros(n), belief.cycle_h)
-        belief.offset_sum += self.loss_from_rms(rms, shock) - growth
+        belief.offset_sum += self.reader.loss(rms, shock) - growth
         belief.readings += 1
         return np.maximum(belief.offset_sum / belief.readings + growth, 0.0)
 
@@ -202,4 +198,102 @@ class CertaintyEquivalentPolicy:
         return (actions[0] if single else actions), belief
 
 
-__all__ = ["Belief", "CertaintyEquivalentPolicy"]
+class IntervalCertaintyEquivalentPolicy:
+    """The interval DP's choice at the state estimated from the observation.
+
+    At each SM the interval env shows the RMS measured in the interval's last working hour,
+    before the closing SM; the DP's state is the loss ``L`` after that SM, the age of a shock
+    still pending, and the age. The estimate, per truck, from the observation alone:
+
+    - the loss before the SM: the reading inverted through the DP's seat table (the pending
+      shock, whose age the observation does not show, at its mean damage over the
+      ``cm_delay_h`` hours it can have been pending);
+    - then the rules that closed the interval, as the observation tells them: a rebuild in the
+      last hour (hours since rebuild 0: ``L`` = 0); a CM in the last hour (hours since SM or CM
+      0: the mean CCM restored); then the SM's mean CSM;
+    - a pending shock's age uniform over those hours: the DP's expected costs are averaged over
+      them.
+
+    At an episode's first decision the reading is of the state the truck starts in, with no SM
+    after it. Build it with :func:`certainty_equivalent_policy` (solves the env's DP, about a
+    minute).
+
+    :param solution: the solved ``hislo/StrutMaintenanceInterval-v0``.
+    :param max_pending_shocks: the env's pending-shock scale of the observation.
+    :param name: label in reports.
+    """
+
+    def __init__(
+        self,
+        solution: IntervalSolution,
+        max_pending_shocks: float,
+        name: str = "certainty-equivalent",
+    ) -> None:
+        self.solution = solution
+        self.horizon_h = float(solution.problem.horizon_h)
+        self.max_pending_shocks = float(max_pending_shocks)
+        self.name = name
+        problem = solution.problem
+        self.reader = SeatReading(problem)
+        self._csm = problem.mean_restoration(Maintenance.SM)
+        self._ccm = problem.mean_restoration(Maintenance.CM)
+        self._pending_damage = float(problem.shock_damage(np.arange(solution.cm_delay_h)).mean())
+
+    def estimate(
+        self, obs: np.ndarray, episode_start: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The DP's state read from observations ``(n, size)``: the loss ``L`` after the SM
+        that closed the interval, and whether a shock is pending (bool), per truck.
+
+        :param episode_start: trucks whose observation is their episode's first (the reading
+            is of the state they start in, with no SM after it).
+        """
+        n = len(obs)
+        pending = obs[:, Obs.PENDING_SHOCKS] * self.max_pending_shocks > 0.5
+        shock = np.where(pending, self._pending_damage, 0.0)
+        read = self.reader.loss(obs[:, Obs.MEASURED_RMS] * RMS_SCALE_M_S2, shock)
+        # Hours are whole in the sim: an entry below half an hour is 0.
+        rebuilt = obs[:, Obs.HOURS_SINCE_REBUILD] * self.horizon_h < 0.5
+        repaired = ~rebuilt & (obs[:, Obs.HOURS_SINCE_SM] * SM_SCALE_H < 0.5)
+        before_sm = np.where(repaired, np.maximum(read - self._ccm, 0.0), read)
+        loss = np.where(rebuilt, 0.0, np.maximum(before_sm - self._csm, 0.0))
+        if episode_start is not None:
+            loss = np.where(np.asarray(episode_start, dtype=bool).reshape(n), read, loss)
+        return loss, pending
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: object = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, None]:
+        """SB3-style: observations ``(n, size)`` (or one) to interval indices."""
+        obs = np.atleast_2d(np.asarray(observation, dtype=np.float64))
+        loss, pending = self.estimate(obs, episode_start)
+        age_h = (obs[:, Obs.AGE] * self.horizon_h + 0.5).astype(np.int64)
+        q = self.solution.expected_costs(age_h, loss)
+        q = np.where(pending[:, None], q[:, :, 1:].mean(axis=2), q[:, :, 0])
+        actions = np.argmin(q, axis=1).astype(np.int64)
+        return (actions if np.ndim(observation) == 2 else actions[0]), None
+
+
+def certainty_equivalent_policy(
+    env: Any, grid: OptimumGrid | None = None, name: str = "certainty-equivalent"
+) -> CertaintyEquivalentPolicy | IntervalCertaintyEquivalentPolicy:
+    """Solve ``env``'s DP (:func:`~hislo.agents.optimum.solve`, either framing) and return the
+    certainty-equivalent policy on its solution."""
+    solution = solve(env, grid)
+    max_pending = env.unwrapped.sim.ageing.max_pending_shocks
+    if isinstance(solution, IntervalSolution):
+        return IntervalCertaintyEquivalentPolicy(solution, max_pending, name)
+    return CertaintyEquivalentPolicy(solution, max_pending, name)
+
+
+__all__ = [
+    "Belief",
+    "CertaintyEquivalentPolicy",
+    "IntervalCertaintyEquivalentPolicy",
+    "SeatReading",
+    "certainty_equivalent_policy",
+]

@@ -421,9 +421,9 @@ def load_policy(
         env = make_env(env_kwargs, env_id)
         return "optimal", OptimalPolicy(solve(env.unwrapped), env, "optimal")
     if spec == "certainty-equivalent":
-        from hislo.agents.certainty_equivalent import CertaintyEquivalentPolicy
+        from hislo.agents.certainty_equivalent import certainty_equivalent_policy
 
-        return spec, CertaintyEquivalentPolicy.from_env(make_env(env_kwargs, env_id))
+        return spec, certainty_equivalent_policy(make_env(env_kwargs, env_id))
     if spec in BASELINES:
         raise ValueError(
             f"baseline {spec!r} does not apply to {env_id}; use one of "

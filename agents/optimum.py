@@ -273,6 +273,11 @@ class StrutProblem:
         d = self.shock_damage(decision_hours * np.maximum(k, 0)[..., None] + u).mean(axis=-1)
         return np.where(k >= 0, d, 0.0)
 
+    def mean_restoration(self, action: Maintenance) -> float:
+        """PI points an SM or a CM restores on average (the DP's CSM; CCM's mean)."""
+        restoration = {Maintenance.SM: self.ageing.sm, Maintenance.CM: self.ageing.cm}[action]
+        return _mean(restoration.amount)
+
     def price(self, action: Maintenance) -> float:
         """Money of one maintenance action, downtime included."""
         money, downtime_h = self.costs.price(action)
@@ -512,7 +517,7 @@ def solve_shift(problem: StrutProblem, decision_hours: int, grid: OptimumGrid) -
     )
     q = problem.ageing.virtual_age_factor
     p_shock = 1.0 - math.exp(-problem.ageing.shock_rate_per_h * h)
-    csm = _mean(problem.ageing.sm.amount)
+    csm = problem.mean_restoration(Maintenance.SM)
     ccm, ccm_w = _quadrature(problem.ageing.cm.amount, grid.n_ccm_nodes)
     e_cost = problem.exposure_cost_per_unit
 
@@ -650,12 +655,20 @@ class IntervalSolution:
 
     def action(self, state: AgeingState) -> int:
         """The DP's interval index at the true state (a decision epoch of the env)."""
-        e = min(int(state.age_h[0]) // self.epoch_h, self.q_values.shape[0] - 1)
         s = int(state.oldest_pending_shock_h[0])
         js = 0 if s < 0 else 1 + min(s, self.cm_delay_h - 1)
-        i, w = _interp_weights(self.loss_nodes, np.array(_dp_loss(state)))
-        q = (1 - w) * self.q_values[e, :, i, js] + w * self.q_values[e, :, i + 1, js]
-        return int(np.argmin(q))
+        q = self.expected_costs(np.array([int(state.age_h[0])]), np.array([_dp_loss(state)]))
+        return int(np.argmin(q[0, :, js]))
+
+    def expected_costs(self, age_h: np.ndarray, loss: np.ndarray) -> np.ndarray:
+        """Expected cost to the horizon of each interval choice, ``(n, intervals, 1 +
+        cm_delay_h)``, at decisions of trucks aged ``age_h`` (working hours) with loss ``L``
+        after the SM (linear between loss nodes); the last axis is the pending shock (0 none,
+        1 + s a shock ``s`` hours old)."""
+        e = np.minimum(np.asarray(age_h, dtype=np.int64) // self.epoch_h, len(self.q_values) - 1)
+        i, w = _interp_weights(self.loss_nodes, np.asarray(loss, dtype=np.float64))
+        w = w[:, None, None]
+        return (1 - w) * self.q_values[e, :, i] + w * self.q_values[e, :, i + 1]
 
 
 def solve_interval(
@@ -696,7 +709,7 @@ def solve_interval(
     epochs = np.arange(0, H, g)
     n_e = len(epochs)
     p = 1.0 - math.exp(-problem.ageing.shock_rate_per_h)
-    csm = _mean(problem.ageing.sm.amount)
+    csm = problem.mean_restoration(Maintenance.SM)
     ccm, ccm_w = _quadrature(problem.ageing.cm.amount, grid.n_ccm_nodes)
     e_cost = problem.exposure_cost_per_unit
     c_sm = problem.price(Maintenance.SM)

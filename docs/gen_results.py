@@ -8,7 +8,7 @@ Inputs (``runs/`` is output only, not committed; each is one command, listed in 
   tuned-fixed optimal --env-config configs/scenarios/<scenario>.yaml`` on seeds 1000-1029;
   ``runs/scen2-<scenario>-shift/report.json`` where present supersedes its tuned-fixed (the
   per-shift grid was refined after the first reports);
-- ``runs/ce-<scenario>-shift/report.json``: ``hislo evaluate --baseline fixed-sm-40
+- ``runs/ce-<scenario>-<framing>/report.json``: ``hislo evaluate --baseline fixed-sm-40
   certainty-equivalent`` on the same seeds;
 - PPO run directories (``train.py``), each with ``comparison/report.json`` on the same seeds.
 
@@ -90,7 +90,7 @@ def _baseline_rows(scenario: str, framing: str) -> dict[str, dict[str, Any]]:
 
 
 def _certainty_equivalent(scenario: str, framing: str) -> str:
-    """The certainty-equivalent cell (per-shift env only): cost and ratio on the same seeds."""
+    """The certainty-equivalent cell: cost and ratio on the same seeds."""
     report = _load(REPO / "runs" / f"ce-{scenario}-{framing}" / "report.json")
     if report is None:
         return "-"

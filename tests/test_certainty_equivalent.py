@@ -91,13 +91,13 @@ def test_trend_env_passes_the_checker_and_the_interval_env_refuses_it() -> None:
 
 @pytest.fixture(scope="module")
 def short_ce():  # type: ignore[no-untyped-def]
-    from hislo.agents.certainty_equivalent import CertaintyEquivalentPolicy
+    from hislo.agents.certainty_equivalent import certainty_equivalent_policy
     from hislo.agents.optimum import OptimumGrid
 
     kwargs = {"horizon_h": 2000}
     env = make_env(kwargs, ENV_ID)
     env.reset(seed=0)
-    return kwargs, CertaintyEquivalentPolicy.from_env(env, OptimumGrid(n_loss=21))
+    return kwargs, certainty_equivalent_policy(env, OptimumGrid(n_loss=21))
 
 
 def test_loss_from_rms_inverts_the_seat_table(short_ce) -> None:  # type: ignore[no-untyped-def]
@@ -107,13 +107,11 @@ def test_loss_from_rms_inverts_the_seat_table(short_ce) -> None:  # type: ignore
     for j in (0, 4, 8):
         rms = problem.table_rms[rows, j]
         shock = np.full(len(rows), problem.table_shock[j])
-        np.testing.assert_allclose(
-            ce.loss_from_rms(rms, shock), problem.table_loss[rows], atol=1e-9
-        )
+        np.testing.assert_allclose(ce.reader.loss(rms, shock), problem.table_loss[rows], atol=1e-9)
     # between shock nodes the curve is interpolated: a reading halfway reads the same loss
     mid = 0.5 * (problem.table_rms[rows, 4] + problem.table_rms[rows, 5])
     half = np.full(len(rows), 0.5 * (problem.table_shock[4] + problem.table_shock[5]))
-    np.testing.assert_allclose(ce.loss_from_rms(mid, half), problem.table_loss[rows], atol=1e-9)
+    np.testing.assert_allclose(ce.reader.loss(mid, half), problem.table_loss[rows], atol=1e-9)
 
 
 def test_certainty_equivalent_keeps_memory_and_beats_fixed_sm_40(short_ce) -> None:  # type: ignore[no-untyped-def]
@@ -136,8 +134,72 @@ def test_certainty_equivalent_keeps_memory_and_beats_fixed_sm_40(short_ce) -> No
     assert belief.readings[0] == 1
 
 
-def test_certainty_equivalent_is_a_baseline_of_the_shift_env_only() -> None:
+@pytest.fixture(scope="module")
+def short_interval_ce():  # type: ignore[no-untyped-def]
     from hislo.agents.evaluate import load_policy
 
-    with pytest.raises(ValueError, match="StrutMaintenance-v0"):
-        load_policy("certainty-equivalent", {"horizon_h": 200}, INTERVAL)
+    kwargs = {"horizon_h": 4000}
+    name, ce = load_policy("certainty-equivalent", kwargs, INTERVAL)
+    assert name == "certainty-equivalent"
+    return kwargs, ce
+
+
+def test_interval_certainty_equivalent_reads_the_rules_that_closed_the_interval(
+    short_interval_ce,
+) -> None:  # type: ignore[no-untyped-def]
+    """The loss after the closing SM, from one reading: less the mean CSM; less the mean CCM
+    too after a CM in the last hour; 0 after a rebuild in it; the reading itself at a start."""
+    from hislo.sims.ageing.process import Maintenance
+
+    _, ce = short_interval_ce
+    problem = ce.solution.problem
+    loss = problem.table_loss[[10, 30, 60]]
+    obs = np.zeros((3, 6))
+    obs[:, Obs.MEASURED_RMS] = problem.table_rms[[10, 30, 60], 0] / 10.0
+    obs[:, Obs.HOURS_SINCE_SM] = 40 / SM_SCALE_H
+    obs[:, Obs.HOURS_SINCE_REBUILD] = 0.5
+    csm = problem.mean_restoration(Maintenance.SM)
+    ccm = problem.mean_restoration(Maintenance.CM)
+    np.testing.assert_allclose(ce.estimate(obs)[0], np.maximum(loss - csm, 0), atol=1e-9)
+    cm_last = obs.copy()
+    cm_last[:, Obs.HOURS_SINCE_SM] = 0.0
+    np.testing.assert_allclose(ce.estimate(cm_last)[0], np.maximum(loss - ccm - csm, 0), atol=1e-9)
+    rebuilt = cm_last.copy()
+    rebuilt[:, Obs.HOURS_SINCE_REBUILD] = 0.0
+    np.testing.assert_array_equal(ce.estimate(rebuilt)[0], 0.0)
+    start = ce.estimate(rebuilt, episode_start=np.array([True, False, True]))[0]
+    np.testing.assert_allclose(start, [loss[0], 0.0, loss[2]], atol=1e-9)
+    # the action is the DP's best interval at that estimate (no shock pending)
+    age = (obs[:, Obs.AGE] * ce.horizon_h).astype(int)
+    best = ce.solution.expected_costs(age, ce.estimate(obs)[0])[:, :, 0].argmin(axis=1)
+    np.testing.assert_array_equal(ce.predict(obs)[0], best)
+
+
+def test_interval_certainty_equivalent_is_near_the_optimum(short_interval_ce) -> None:  # type: ignore[no-untyped-def]
+    """On 8 paired 4,000-hour episodes it never fails, costs less than fixed-sm-40 and at
+    most 1 % more than the DP policy on the true state."""
+    from hislo.agents.optimum import OptimalPolicy
+
+    kwargs, ce = short_interval_ce
+    seeds = list(range(1000, 1008))
+    env = make_env(kwargs, INTERVAL)
+    runs = {
+        name: run_episodes(INTERVAL, kwargs, policy, seeds)
+        for name, policy in {
+            "ce": ce,
+            "optimum": OptimalPolicy(ce.solution, env),
+            "fixed": baselines_for(INTERVAL, kwargs)["fixed-sm-40"],
+        }.items()
+    }
+    assert not any(e.failed for e in runs["ce"])
+    costs = {name: np.array([e.total_cost for e in eps]) for name, eps in runs.items()}
+    assert costs["ce"].mean() < costs["fixed"].mean()
+    assert costs["ce"].mean() <= 1.01 * costs["optimum"].mean()
+
+
+def test_the_per_shift_policy_refuses_the_interval_solution(short_interval_ce) -> None:  # type: ignore[no-untyped-def]
+    from hislo.agents.certainty_equivalent import CertaintyEquivalentPolicy
+
+    _, ce = short_interval_ce
+    with pytest.raises(ValueError, match="IntervalCertaintyEquivalentPolicy"):
+        CertaintyEquivalentPolicy(ce.solution, 3)  # type: ignore[arg-type]

@@ -173,3 +173,21 @@ def test_dagger_round_records_the_teachers_labels_on_the_students_states() -> No
     )
     with pytest.raises(ValueError, match="true state"):
         collect_demonstrations("optimal", env_id, {"horizon_h": 200}, 1, 5, 1.0, 1.0, student)
+
+
+def test_the_interval_certainty_equivalent_teaches_a_student_by_dagger() -> None:
+    """The interval env's teacher reads one observation (no memory), so its labels of the
+    states a student visited are its actions on those observations (the episodes start new,
+    where the start's reading and the estimate after an SM agree), all valid intervals."""
+    from stable_baselines3 import PPO
+
+    from hislo.agents.evaluate import load_policy
+    from hislo.agents.warm_start import collect_demonstrations
+
+    env_id = "hislo.envs:hislo/StrutMaintenanceInterval-v0"
+    kwargs = {"horizon_h": 2_000}
+    student = PPO("MlpPolicy", gym.make(env_id, **kwargs), seed=3, device="cpu")
+    dagger = collect_demonstrations("certainty-equivalent", env_id, kwargs, 4, 5, 1.0, 1.0, student)
+    _, teacher = load_policy("certainty-equivalent", kwargs, env_id)
+    np.testing.assert_array_equal(dagger.actions, teacher.predict(dagger.observations)[0])
+    assert set(np.unique(dagger.actions)) <= set(range(5))

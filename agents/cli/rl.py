@@ -163,8 +163,8 @@ def add_evaluate(sub: argparse._SubParsersAction) -> None:
         help="a baseline (repeatable): fixed-sm-40, tuned-fixed (the best fixed schedule on "
         "its own seeds), do-nothing, condition-based, longest-interval (interval env), "
         "optimal (dynamic programming on the true state, a yardstick; about a minute to "
-        "solve), certainty-equivalent (per-shift env: the optimum's action at the state "
-        "estimated from the observations so far)",
+        "solve), certainty-equivalent (the optimum's action at the state estimated from "
+        "the observations: so far per shift, the last reading per interval)",
     )
     p.add_argument(
         "--episodes",
