@@ -198,7 +198,8 @@ def run_episodes(
     return totals.episodes(core.cost_scale)
 
 
-def _ci95(x: np.ndarray) -> list[float]:
+def ci95(x: np.ndarray) -> list[float]:
+    """95 % confidence interval (Student's t) of the mean of ``x``; a constant gives a point."""
     if len(x) < 2 or np.allclose(x, x[0]):
         return [float(x.mean()), float(x.mean())]
     lo, hi = stats.t.interval(0.95, len(x) - 1, loc=x.mean(), scale=stats.sem(x))
@@ -210,7 +211,7 @@ def summarise(episodes: list[Episode]) -> dict[str, dict[str, Any]]:
     out = {}
     for m in METRICS:
         x = np.array([float(getattr(e, m)) for e in episodes])
-        out[m] = {"mean": float(x.mean()), "ci95": _ci95(x)}
+        out[m] = {"mean": float(x.mean()), "ci95": ci95(x)}
     return out
 
 
@@ -227,7 +228,7 @@ def paired(episodes: list[Episode], reference: list[Episode]) -> dict[str, dict[
         ref = np.mean([float(getattr(b, m)) for b in reference])
         out[m] = {
             "mean_difference": float(d.mean()),
-            "ci95": _ci95(d),
+            "ci95": ci95(d),
             "ratio_of_means": float((ref + d.mean()) / ref) if ref else None,
         }
     return out

@@ -34,6 +34,8 @@ CLONE = "behaviour clone (before PPO)"
 
 BEGIN = "<!-- gen_results: begin -->"
 END = "<!-- gen_results: end -->"
+VOI_BEGIN = "<!-- gen_results: value of information begin -->"
+VOI_END = "<!-- gen_results: value of information end -->"
 SCENARIOS = ("default", "production-first", "health-first")
 # (scenario, row): the PPO runs of the row; each row's framing is the row name's first word.
 PPO_RUNS: dict[tuple[str, str], list[str]] = {
@@ -165,16 +167,59 @@ def table() -> str:
     return "\n".join(lines)
 
 
+def value_of_information_table() -> str:
+    """Certainty-equivalent (observation only) against the optimum (true state), paired by
+    episode: both reports ran seeds 1000-1029, the same shocks."""
+    from hislo.agents.evaluate import ci95
+
+    lines = [
+        "| scenario | framing | optimum (true state) $M | certainty-equivalent (observation) $M "
+        "| CE - optimum, paired $ [95 % CI] | CE cheaper in | value of information |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for framing in ("shift", "interval"):
+        for scenario in SCENARIOS:
+            base = _load(REPO / "runs" / f"scen-{scenario}-{framing}" / "report.json")
+            ce = _load(REPO / "runs" / f"ce-{scenario}-{framing}" / "report.json")
+            if base is None or ce is None:
+                continue
+            if (base["seed"], base["episodes"]) != (ce["seed"], ce["episodes"]):
+                raise SystemExit(f"{scenario} {framing}: the two reports ran other episodes")
+            opt = np.array([e["total_cost"] for e in base["per_episode"]["optimal"]])
+            cep = np.array([e["total_cost"] for e in ce["per_episode"]["certainty-equivalent"]])
+            fixed = np.mean([e["total_cost"] for e in ce["per_episode"]["fixed-sm-40"]])
+            d = cep - opt
+            lo, hi = ci95(d)
+            share = 100 * d.mean() / opt.mean()
+            if hi < 0:
+                verdict = "none measurable (the CE is cheaper)"
+            elif lo <= 0:
+                verdict = f"none measurable ({share:+.1f} %, interval spans 0)"
+            else:
+                verdict = f"at most ${d.mean() / 1e3:,.0f}k a life ({share:.1f} %)"
+            lines.append(
+                f"| {scenario} | {framing} | {opt.mean() / 1e6:.3f} | {cep.mean() / 1e6:.3f} "
+                f"({cep.mean() / fixed:.3f}x fixed-sm-40) | {d.mean():+,.0f} [{lo:+,.0f}, "
+                f"{hi:+,.0f}] | {int((d < 0).sum())} of {len(d)} | {verdict} |"
+            )
+    return "\n".join(lines)
+
+
+def _replace_block(text: str, begin: str, end: str, body: str, doc: Path) -> str:
+    head, _, rest = text.partition(begin)
+    _, _, tail = rest.partition(end)
+    if not rest:
+        raise SystemExit(f"{doc}: no {begin} marker")
+    return f"{head}{begin}\n{body}\n{end}{tail}"
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--doc", type=Path, default=REPO / "docs" / "results.md")
     args = p.parse_args()
     text = args.doc.read_text(encoding="utf-8")
-    head, _, rest = text.partition(BEGIN)
-    _, _, tail = rest.partition(END)
-    if not rest:
-        raise SystemExit(f"{args.doc}: no {BEGIN} marker")
-    new = f"{head}{BEGIN}\n{table()}\n{END}{tail}"
+    new = _replace_block(text, BEGIN, END, table(), args.doc)
+    new = _replace_block(new, VOI_BEGIN, VOI_END, value_of_information_table(), args.doc)
     tmp = args.doc.with_suffix(".md.tmp")
     tmp.write_text(new, encoding="utf-8")
     tmp.replace(args.doc)
