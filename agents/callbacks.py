@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from collections import defaultdict
 from typing import Any
 
@@ -76,6 +77,11 @@ class PairedEvalCallback(EvalCallback):
     evaluation, at the training's start (a new run only), lets a warm-started model compete
     for ``best_model.zip`` with what PPO makes of it.
 
+    A resumed run (the model's step counter above 0) takes up the evaluations already in
+    ``log_path``'s ``evaluations.npz`` up to that step: ``best_model.zip`` is then replaced only
+    by a model better than every earlier one, and the file keeps the whole history (SB3's
+    callback would start both afresh, so its first evaluation after a resume always "won").
+
     :param eval_env: the evaluation environments (one episode each per evaluation is cheapest).
     :param eval_seed: the seed of every evaluation's episodes.
     :param kwargs: EvalCallback's other arguments.
@@ -88,6 +94,20 @@ class PairedEvalCallback(EvalCallback):
     def _on_training_start(self) -> None:
         if self.model.num_timesteps == 0:
             self._on_step()  # n_calls is 0 here: an evaluation
+        else:
+            self._take_up_history(self.model.num_timesteps)
+
+    def _take_up_history(self, up_to_step: int) -> None:
+        """The evaluations of the run so far (EvalCallback's lists and its best mean)."""
+        if self.log_path is None or not os.path.exists(f"{self.log_path}.npz"):
+            return
+        with np.load(f"{self.log_path}.npz") as log:
+            keep = log["timesteps"] <= up_to_step
+            self.evaluations_timesteps = [int(t) for t in log["timesteps"][keep]]
+            self.evaluations_results = [list(r) for r in log["results"][keep]]
+            self.evaluations_length = [list(n) for n in log["ep_lengths"][keep]]
+        if self.evaluations_results:
+            self.best_mean_reward = max(float(np.mean(r)) for r in self.evaluations_results)
 
     def _on_step(self) -> bool:
         if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:

@@ -239,6 +239,51 @@ def test_every_evaluation_runs_the_same_episodes_from_the_start(tmp_path) -> Non
     assert np.all(log["results"] == log["results"][0])
 
 
+def test_a_resumed_evaluation_keeps_the_history_and_the_best(tmp_path) -> None:
+    """After a resume the evaluations go on in the same file, and ``best_model.zip`` is
+    replaced only by a model better than every earlier evaluation (SB3's EvalCallback alone
+    would crown the first evaluation after the resume)."""
+    import numpy as np
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from hislo.agents.callbacks import PairedEvalCallback
+    from hislo.envs import make_sb3_vec_env
+
+    env_id = "hislo.envs:hislo/StrutMaintenance-v0"
+    env = VecMonitor(make_sb3_vec_env(env_id, 2, 0, horizon_h=400))
+    model = PPO("MlpPolicy", env, n_steps=64, batch_size=64, n_epochs=1, learning_rate=0.0)
+
+    def evaluations(steps: int) -> None:
+        eval_env = VecMonitor(make_sb3_vec_env(env_id, 2, 10_000, horizon_h=400))
+        callback = PairedEvalCallback(
+            eval_env,
+            10_000,
+            eval_freq=32,  # calls of 2 envs: every 64 steps
+            n_eval_episodes=2,
+            log_path=str(tmp_path),
+            best_model_save_path=str(tmp_path),
+            verbose=0,
+        )
+        model.learn(total_timesteps=steps, callback=callback, reset_num_timesteps=False)
+
+    evaluations(128)
+    first = np.load(tmp_path / "evaluations.npz")
+    assert (tmp_path / "best_model.zip").exists()
+    # An earlier evaluation better than anything this policy scores (a forged history).
+    np.savez(
+        tmp_path / "evaluations.npz",
+        timesteps=first["timesteps"],
+        results=np.where(first["timesteps"][:, None] == 64, 0.0, first["results"]),
+        ep_lengths=first["ep_lengths"],
+    )
+    (tmp_path / "best_model.zip").unlink()
+    evaluations(128)  # resumed: the step counter goes on from 128
+    log = np.load(tmp_path / "evaluations.npz")
+    assert list(log["timesteps"]) == [*first["timesteps"], 192, 256]
+    assert not (tmp_path / "best_model.zip").exists()  # none beat the earlier best
+
+
 def test_critic_warmup_moves_the_critic_and_not_the_actor() -> None:
     """Within the warm-up only the value function learns; after it the actor does too."""
     import torch
