@@ -39,10 +39,17 @@ VOI_END = "<!-- gen_results: value of information end -->"
 SCENARIOS = ("default", "production-first", "health-first")
 # (scenario, row): the PPO runs of the row; each row's framing is the row name's first word.
 PPO_RUNS: dict[tuple[str, str], list[str]] = {
-    # configs/ppo.yaml: 6 DAgger rounds, critic warm-up, lr 3e-5, lambda 0.99, paired evaluation
+    # configs/ppo.yaml: 6 DAgger rounds, critic warm-up, lr 3e-5, lambda 0.99, paired
+    # evaluation; 3M steps (each seed trained to 2M, then resumed to 3M)
     ("default", "shift"): [f"runs/ppo3-default-s{s}" for s in range(5)],
     ("production-first", "shift"): [f"runs/ppo3-production-first-s{s}" for s in range(2)],
     ("health-first", "shift"): [f"runs/ppo3-health-first-s{s}" for s in range(2)],
+    # the same seeds at 2M steps (their comparisons before the resume)
+    ("default", "shift, 2M steps"): [f"runs/ppo3at2m-default-s{s}" for s in range(5)],
+    ("production-first", "shift, 2M steps"): [
+        f"runs/ppo3at2m-production-first-s{s}" for s in range(2)
+    ],
+    ("health-first", "shift, 2M steps"): [f"runs/ppo3at2m-health-first-s{s}" for s in range(2)],
     # the previous main config: 3 DAgger rounds, lr 1e-4, lambda 0.95, best of 2 new episodes
     # (seed 0 ran as runs/exp-ce-s1 with the same config under another name)
     ("default", "shift, 3 DAgger rounds"): [
@@ -60,14 +67,28 @@ PPO_RUNS: dict[tuple[str, str], list[str]] = {
     ],
     ("production-first", "shift, fixed-sm-40 clone"): ["runs/ppo-shift-production-first-s0"],
     ("health-first", "shift, fixed-sm-40 clone"): ["runs/ppo-shift-health-first-s0"],
-    # configs/ppo-interval.yaml (seed 0 ran as runs/exp-i2, the same config under another name)
-    ("default", "interval"): ["runs/exp-i2", "runs/ppo-default-s1"],
-    ("production-first", "interval"): [
+    # configs/ppo-interval.yaml: DAgger from the interval certainty-equivalent policy, then PPO
+    # (health-first seed 0 ran as runs/e-i256-health-first-s0, the same config)
+    ("default", "interval"): [f"runs/ppo4i-default-s{s}" for s in range(2)],
+    ("production-first", "interval"): [f"runs/ppo4i-production-first-s{s}" for s in range(2)],
+    ("health-first", "interval"): ["runs/e-i256-health-first-s0", "runs/ppo4i-health-first-s1"],
+    # configs/ppo-interval-scratch.yaml, PPO from scratch (default seed 0 ran as runs/exp-i2)
+    ("default", "interval, from scratch"): ["runs/exp-i2", "runs/ppo-default-s1"],
+    ("production-first", "interval, from scratch"): [
         f"runs/ppo-interval-production-first-s{s}" for s in range(2)
     ],
-    ("health-first", "interval"): [f"runs/ppo-interval-health-first-s{s}" for s in range(2)],
+    ("health-first", "interval, from scratch"): [
+        f"runs/ppo-interval-health-first-s{s}" for s in range(2)
+    ],
 }
-ROWS = ("interval", "shift", "shift, 3 DAgger rounds", "shift, fixed-sm-40 clone")
+ROWS = (
+    "interval",
+    "interval, from scratch",
+    "shift",
+    "shift, 2M steps",
+    "shift, 3 DAgger rounds",
+    "shift, fixed-sm-40 clone",
+)
 
 
 def _load(path: Path) -> dict[str, Any] | None:
