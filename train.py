@@ -330,18 +330,21 @@ def warm_start(cfg: PPOConfig, model: PPO, run_dir: Path) -> None:
     :param model: the new model, changed in place.
     :param run_dir: the run directory.
     """
+    from hislo.agents.evaluate import load_policy
     from hislo.agents.warm_start import behaviour_clone, collect_demonstrations
     from hislo.sims.io import write_json
 
     ws = cfg.warm_start
     assert ws is not None
     t0 = time.perf_counter()
+    # Loaded once for every round: the DP-based teachers solve the env's DP when loaded.
+    _, teacher = load_policy(ws.teacher, cfg.training_env_kwargs(), cfg.env_id)
     rounds = []
     demos = None
     # Round 0: the teacher acts. Then DAgger: the clone acts, the teacher labels where it went.
     for r in range(ws.dagger_rounds + 1):
         new = collect_demonstrations(
-            ws.teacher,
+            teacher,
             cfg.env_id,
             cfg.training_env_kwargs(),
             ws.episodes,

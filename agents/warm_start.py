@@ -56,7 +56,7 @@ def _discounted(rewards: np.ndarray, gamma: float) -> np.ndarray:
 
 
 def collect_demonstrations(
-    teacher: str,
+    teacher: str | Any,
     env_id: str,
     env_kwargs: dict[str, Any],
     episodes: int,
@@ -65,8 +65,11 @@ def collect_demonstrations(
     reward_scale: float,
     student: Any = None,
 ) -> Demonstrations:
-    """Run ``teacher`` (a baseline name of :func:`hislo.agents.evaluate.load_policy`) for
-    ``episodes`` episodes from seeds ``seed, seed + 1, ...``.
+    """Run ``teacher`` (a baseline name of :func:`hislo.agents.evaluate.load_policy`, or the
+    policy it loaded) for ``episodes`` episodes from seeds ``seed, seed + 1, ...``.
+
+    Pass the loaded policy when collecting several times (DAgger rounds): loading
+    ``optimal`` or ``certainty-equivalent`` solves the env's DP, 0.5-1 minute each time.
 
     A teacher that reads only the observation runs all episodes at once in one batched core
     (the same episodes as single envs, :mod:`hislo.envs.core`); one that reads the true state
@@ -86,12 +89,13 @@ def collect_demonstrations(
     from hislo.envs.core import StrutMaintenanceCore
     from hislo.envs.vector import framing_of
 
-    _, policy = load_policy(teacher, env_kwargs, env_id)
+    policy = load_policy(teacher, env_kwargs, env_id)[1] if isinstance(teacher, str) else teacher
     actor = None if student is None else SB3Policy(student, None)
     if getattr(policy, "needs_env", False):
         if student is not None:
             raise ValueError(
-                f"teacher {teacher!r} reads the true state of its own env, so it cannot label "
+                f"teacher {getattr(policy, 'name', teacher)!r} reads the true state of its own "
+                "env, so it cannot label "
                 "the states a student visits; use a teacher that reads the observation "
                 "(certainty-equivalent) for DAgger rounds"
             )

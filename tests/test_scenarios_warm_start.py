@@ -190,4 +190,8 @@ def test_the_interval_certainty_equivalent_teaches_a_student_by_dagger() -> None
     dagger = collect_demonstrations("certainty-equivalent", env_id, kwargs, 4, 5, 1.0, 1.0, student)
     _, teacher = load_policy("certainty-equivalent", kwargs, env_id)
     np.testing.assert_array_equal(dagger.actions, teacher.predict(dagger.observations)[0])
+    # the loaded teacher (train.py loads it once for all rounds) says the same
+    again = collect_demonstrations(teacher, env_id, kwargs, 4, 5, 1.0, 1.0, student)
+    np.testing.assert_array_equal(again.observations, dagger.observations)
+    np.testing.assert_array_equal(again.actions, dagger.actions)
     assert set(np.unique(dagger.actions)) <= set(range(5))
