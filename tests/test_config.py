@@ -162,3 +162,16 @@ def test_target_kl_reaches_ppo_and_must_be_positive() -> None:
     assert PPOConfig().ppo_kwargs()["target_kl"] is None
     with pytest.raises(ValidationError, match="target_kl"):
         PPOConfig(target_kl=0)
+
+
+@pytest.mark.parametrize("path", sorted((REPO / "configs").glob("ppo*.yaml")), ids=lambda p: p.name)
+def test_every_shipped_ppo_config_loads_and_builds_its_env(path: Path) -> None:
+    """Each training config in configs/ validates, is named after its file (so its runs are
+    found by name), and its training env builds (the scenarios: test_scenarios_warm_start)."""
+    from hislo.agents.ppo_config import load_ppo_config
+    from hislo.envs.core import StrutMaintenanceCore
+    from hislo.envs.vector import framing_of
+
+    cfg = load_ppo_config(path)
+    assert cfg.name == path.stem
+    StrutMaintenanceCore(1, framing=framing_of(cfg.env_id), **cfg.training_env_kwargs())
