@@ -40,16 +40,19 @@ SCENARIOS = ("default", "production-first", "health-first")
 # (scenario, row): the PPO runs of the row; each row's framing is the row name's first word.
 PPO_RUNS: dict[tuple[str, str], list[str]] = {
     # configs/ppo.yaml: 6 DAgger rounds, critic warm-up, lr 3e-5, lambda 0.99, paired
-    # evaluation; 3M steps (each seed trained to 2M, then resumed to 3M)
-    ("default", "shift"): [f"runs/ppo3-default-s{s}" for s in range(5)],
-    ("production-first", "shift"): [f"runs/ppo3-production-first-s{s}" for s in range(2)],
-    ("health-first", "shift"): [f"runs/ppo3-health-first-s{s}" for s in range(2)],
-    # the same seeds at 2M steps (their comparisons before the resume)
-    ("default", "shift, 2M steps"): [f"runs/ppo3at2m-default-s{s}" for s in range(5)],
-    ("production-first", "shift, 2M steps"): [
-        f"runs/ppo3at2m-production-first-s{s}" for s in range(2)
+    # evaluation, 2M steps (runs/ppo3-*, whose comparisons were copied to runs/ppo3at2m-*
+    # before the runs were resumed)
+    ("default", "shift"): [f"runs/ppo3at2m-default-s{s}" for s in range(5)],
+    ("production-first", "shift"): [f"runs/ppo3at2m-production-first-s{s}" for s in range(2)],
+    ("health-first", "shift"): [f"runs/ppo3at2m-health-first-s{s}" for s in range(2)],
+    # the same seeds resumed from 2M to 3M steps (train.py --resume --total-timesteps 3000000)
+    ("default", "shift, resumed to 3M steps"): [f"runs/ppo3-default-s{s}" for s in range(5)],
+    ("production-first", "shift, resumed to 3M steps"): [
+        f"runs/ppo3-production-first-s{s}" for s in range(2)
     ],
-    ("health-first", "shift, 2M steps"): [f"runs/ppo3at2m-health-first-s{s}" for s in range(2)],
+    ("health-first", "shift, resumed to 3M steps"): [
+        f"runs/ppo3-health-first-s{s}" for s in range(2)
+    ],
     # the previous main config: 3 DAgger rounds, lr 1e-4, lambda 0.95, best of 2 new episodes
     # (seed 0 ran as runs/exp-ce-s1 with the same config under another name)
     ("default", "shift, 3 DAgger rounds"): [
@@ -85,7 +88,7 @@ ROWS = (
     "interval",
     "interval, from scratch",
     "shift",
-    "shift, 2M steps",
+    "shift, resumed to 3M steps",
     "shift, 3 DAgger rounds",
     "shift, fixed-sm-40 clone",
 )
