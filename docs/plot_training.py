@@ -6,7 +6,9 @@
 Each run's EvalCallback episodes are new trucks over the whole horizon; their returns are in
 the env's reward units (VecMonitor sits inside any fixed reward scale), so the cost in dollars
 is minus the return times the env's ``cost_scale``. A horizontal line marks a reference cost
-(``--reference LABEL=DOLLARS``, e.g. fixed-sm-40's paired mean).
+(``--reference LABEL=DOLLARS``, e.g. fixed-sm-40's paired mean). ``--relative`` plots each
+run against its own first evaluation instead (a warm-started run's clone), in percent, so
+runs of different cost scenarios share one axis.
 """
 
 from __future__ import annotations
@@ -34,6 +36,9 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("runs", nargs="+", help="RUN_DIR:label")
     p.add_argument("--reference", action="append", default=[], metavar="LABEL=DOLLARS")
+    p.add_argument(
+        "--relative", action="store_true", help="percent change from each run's first evaluation"
+    )
     p.add_argument("--title", default="")
     p.add_argument("--out", type=Path, required=True)
     args = p.parse_args()
@@ -41,7 +46,8 @@ def main() -> None:
     for spec in args.runs:
         path, _, label = spec.partition(":")
         steps, cost = cost_curve(Path(path))
-        ax.plot(steps / 1e6, cost / 1e6, marker="o", ms=3, label=label or Path(path).name)
+        y = 100 * (cost / cost[0] - 1) if args.relative else cost / 1e6
+        ax.plot(steps / 1e6, y, marker="o", ms=3, label=label or Path(path).name)
     for ref in args.reference:
         label, _, dollars = ref.partition("=")
         ax.axhline(float(dollars) / 1e6, ls="--", lw=1, color="grey")
@@ -56,7 +62,11 @@ def main() -> None:
             color="grey",
         )
     ax.set_xlabel("training steps (millions)")
-    ax.set_ylabel("evaluation cost per truck life ($M)")
+    if args.relative:
+        ax.axhline(0.0, ls="--", lw=1, color="grey")
+        ax.set_ylabel("evaluation cost against the first evaluation (%)")
+    else:
+        ax.set_ylabel("evaluation cost per truck life ($M)")
     ax.set_title(args.title)
     ax.legend(fontsize=8)
     fig.tight_layout()
