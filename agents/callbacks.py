@@ -78,9 +78,10 @@ class PairedEvalCallback(EvalCallback):
     for ``best_model.zip`` with what PPO makes of it.
 
     A resumed run (the model's step counter above 0) takes up the evaluations already in
-    ``log_path``'s ``evaluations.npz`` up to that step: ``best_model.zip`` is then replaced only
-    by a model better than every earlier one, and the file keeps the whole history (SB3's
-    callback would start both afresh, so its first evaluation after a resume always "won").
+    ``log_path``'s ``evaluations.npz`` up to that step, and the best score of all of them:
+    ``best_model.zip`` is then replaced only by a model better than every earlier one, and the
+    file keeps the run's history (SB3's callback would start both afresh, so its first
+    evaluation after a resume always "won").
 
     :param eval_env: the evaluation environments (one episode each per evaluation is cheapest).
     :param eval_seed: the seed of every evaluation's episodes.
@@ -106,8 +107,10 @@ class PairedEvalCallback(EvalCallback):
             self.evaluations_timesteps = [int(t) for t in log["timesteps"][keep]]
             self.evaluations_results = [list(r) for r in log["results"][keep]]
             self.evaluations_length = [list(n) for n in log["ep_lengths"][keep]]
-        if self.evaluations_results:
-            self.best_mean_reward = max(float(np.mean(r)) for r in self.evaluations_results)
+            # The best over every row: after a crash between checkpoints, best_model.zip may
+            # come from an evaluation past the checkpoint, whose row the history drops.
+            if len(log["results"]):
+                self.best_mean_reward = float(log["results"].mean(axis=1).max())
 
     def _on_step(self) -> bool:
         if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:

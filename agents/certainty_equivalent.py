@@ -210,7 +210,8 @@ class IntervalCertaintyEquivalentPolicy:
       ``cm_delay_h`` hours it can have been pending);
     - then the rules that closed the interval, as the observation tells them: a rebuild in the
       last hour (hours since rebuild 0: ``L`` = 0); a CM in the last hour (hours since SM or CM
-      0: the mean CCM restored); then the SM's mean CSM;
+      0: the reading had the repaired shock at its full damage, and the CM restores the mean
+      CCM); then the SM's mean CSM;
     - a pending shock's age uniform over those hours: the DP's expected costs are averaged over
       them.
 
@@ -238,6 +239,7 @@ class IntervalCertaintyEquivalentPolicy:
         self._csm = problem.mean_restoration(Maintenance.SM)
         self._ccm = problem.mean_restoration(Maintenance.CM)
         self._pending_damage = float(problem.shock_damage(np.arange(solution.cm_delay_h)).mean())
+        self._cm_damage = float(problem.shock_damage(np.array(float(solution.cm_delay_h))))
 
     def estimate(
         self, obs: np.ndarray, episode_start: np.ndarray | None = None
@@ -251,11 +253,17 @@ class IntervalCertaintyEquivalentPolicy:
         n = len(obs)
         pending = obs[:, Obs.PENDING_SHOCKS] * self.max_pending_shocks > 0.5
         shock = np.where(pending, self._pending_damage, 0.0)
-        read = self.reader.loss(obs[:, Obs.MEASURED_RMS] * RMS_SCALE_M_S2, shock)
+        rms = obs[:, Obs.MEASURED_RMS] * RMS_SCALE_M_S2
+        read = self.reader.loss(rms, shock)
         # Hours are whole in the sim: an entry below half an hour is 0.
         rebuilt = obs[:, Obs.HOURS_SINCE_REBUILD] * self.horizon_h < 0.5
         repaired = ~rebuilt & (obs[:, Obs.HOURS_SINCE_SM] * SM_SCALE_H < 0.5)
-        before_sm = np.where(repaired, np.maximum(read - self._ccm, 0.0), read)
+        # A CM in the last hour: the reading is of the hour before it, with the repaired shock
+        # still pending at its full damage D(cm_delay_h) (the count shown is already 0); the
+        # CM leaves L + D - CCM, as the DP has it.
+        d_cm = np.full(n, self._cm_damage)
+        after_cm = np.maximum(self.reader.loss(rms, d_cm) + d_cm - self._ccm, 0.0)
+        before_sm = np.where(repaired, after_cm, read)
         loss = np.where(rebuilt, 0.0, np.maximum(before_sm - self._csm, 0.0))
         if episode_start is not None:
             loss = np.where(np.asarray(episode_start, dtype=bool).reshape(n), read, loss)

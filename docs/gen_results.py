@@ -207,7 +207,8 @@ def value_of_information_table() -> str:
             ce = _load(REPO / "runs" / f"ce-{scenario}-{framing}" / "report.json")
             if base is None or ce is None:
                 continue
-            if (base["seed"], base["episodes"]) != (ce["seed"], ce["episodes"]):
+            keys = ("env_id", "env_kwargs", "seed", "episodes")
+            if any(base[k] != ce[k] for k in keys):
                 raise SystemExit(f"{scenario} {framing}: the two reports ran other episodes")
             opt = np.array([e["total_cost"] for e in base["per_episode"]["optimal"]])
             cep = np.array([e["total_cost"] for e in ce["per_episode"]["certainty-equivalent"]])

@@ -147,8 +147,9 @@ def short_interval_ce():  # type: ignore[no-untyped-def]
 def test_interval_certainty_equivalent_reads_the_rules_that_closed_the_interval(
     short_interval_ce,
 ) -> None:  # type: ignore[no-untyped-def]
-    """The loss after the closing SM, from one reading: less the mean CSM; less the mean CCM
-    too after a CM in the last hour; 0 after a rebuild in it; the reading itself at a start."""
+    """The loss after the closing SM, from one reading: less the mean CSM; after a CM in the
+    last hour, the reading (with the repaired shock's full damage) plus that damage less the
+    mean CCM, then the CSM; 0 after a rebuild in it; the reading itself at a start."""
     from hislo.sims.ageing.process import Maintenance
 
     _, ce = short_interval_ce
@@ -161,10 +162,21 @@ def test_interval_certainty_equivalent_reads_the_rules_that_closed_the_interval(
     csm = problem.mean_restoration(Maintenance.SM)
     ccm = problem.mean_restoration(Maintenance.CM)
     np.testing.assert_allclose(ce.estimate(obs)[0], np.maximum(loss - csm, 0), atol=1e-9)
+    # a CM in the last hour: its reading had the repaired shock at its full damage
+    d_cm = float(problem.shock_damage(np.array(float(ce.solution.cm_delay_h))))
+    j = np.searchsorted(problem.table_shock, d_cm) - 1  # d_cm lies between shock nodes j, j+1
+    w = (d_cm - problem.table_shock[j]) / (problem.table_shock[j + 1] - problem.table_shock[j])
+    rows = [10, 30, 60]
     cm_last = obs.copy()
     cm_last[:, Obs.HOURS_SINCE_SM] = 0.0
-    np.testing.assert_allclose(ce.estimate(cm_last)[0], np.maximum(loss - ccm - csm, 0), atol=1e-9)
-    rebuilt = cm_last.copy()
+    cm_last[:, Obs.MEASURED_RMS] = (
+        (1 - w) * problem.table_rms[rows, j] + w * problem.table_rms[rows, j + 1]
+    ) / 10.0
+    np.testing.assert_allclose(
+        ce.estimate(cm_last)[0], np.maximum(loss + d_cm - ccm - csm, 0), atol=1e-6
+    )
+    rebuilt = obs.copy()
+    rebuilt[:, Obs.HOURS_SINCE_SM] = 0.0
     rebuilt[:, Obs.HOURS_SINCE_REBUILD] = 0.0
     np.testing.assert_array_equal(ce.estimate(rebuilt)[0], 0.0)
     start = ce.estimate(rebuilt, episode_start=np.array([True, False, True]))[0]

@@ -270,12 +270,14 @@ def test_a_resumed_evaluation_keeps_the_history_and_the_best(tmp_path) -> None:
     evaluations(128)
     first = np.load(tmp_path / "evaluations.npz")
     assert (tmp_path / "best_model.zip").exists()
-    # An earlier evaluation better than anything this policy scores (a forged history).
+    # A forged history: the kept evaluations far worse than this policy, and one past the
+    # checkpoint (a crash before the next one) better than it; that row goes, its score stays
+    # the best, so no evaluation after the resume may replace best_model.zip.
     np.savez(
         tmp_path / "evaluations.npz",
-        timesteps=first["timesteps"],
-        results=np.where(first["timesteps"][:, None] == 64, 0.0, first["results"]),
-        ep_lengths=first["ep_lengths"],
+        timesteps=[*first["timesteps"], 160],
+        results=np.vstack([np.full_like(first["results"], -1e9), np.zeros((1, 2))]),
+        ep_lengths=np.vstack([first["ep_lengths"], first["ep_lengths"][-1:]]),
     )
     (tmp_path / "best_model.zip").unlink()
     evaluations(128)  # resumed: the step counter goes on from 128
