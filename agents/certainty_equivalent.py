@@ -109,7 +109,29 @@ class Belief:
         self.readings[rows] = 0
 
 
-class CertaintyEquivalentPolicy:
+class _ObservationReader:
+    """What both certainty-equivalent policies hold: their DP's solution, the observation's
+    scales, and the DP's seat table read backwards (:class:`SeatReading`).
+
+    :param solution: the solved env (:func:`~hislo.agents.optimum.solve`).
+    :param max_pending_shocks: the env's pending-shock scale of the observation.
+    :param name: label in reports.
+    """
+
+    def __init__(
+        self,
+        solution: ShiftSolution | IntervalSolution,
+        max_pending_shocks: float,
+        name: str,
+    ) -> None:
+        self.solution = solution
+        self.horizon_h = float(solution.problem.horizon_h)
+        self.max_pending_shocks = float(max_pending_shocks)
+        self.name = name
+        self.reader = SeatReading(solution.problem)
+
+
+class CertaintyEquivalentPolicy(_ObservationReader):
     """The per-shift DP's action at the state estimated from the observation.
 
     Build it with :func:`certainty_equivalent_policy`, which solves the env's DP (about a
@@ -119,6 +141,8 @@ class CertaintyEquivalentPolicy:
     :param max_pending_shocks: the env's pending-shock scale of the observation.
     :param name: label in reports.
     """
+
+    solution: ShiftSolution
 
     def __init__(
         self,
@@ -132,11 +156,7 @@ class CertaintyEquivalentPolicy:
                 "(hislo/StrutMaintenance-v0); for the interval env use "
                 "IntervalCertaintyEquivalentPolicy, or certainty_equivalent_policy(env)"
             )
-        self.solution = solution
-        self.horizon_h = float(solution.problem.horizon_h)
-        self.max_pending_shocks = float(max_pending_shocks)
-        self.name = name
-        self.reader = SeatReading(solution.problem)
+        super().__init__(solution, max_pending_shocks, name)
         self._q = float(solution.problem.ageing.virtual_age_factor)
 
     def _observe(self, belief: Belief, obs: np.ndarray) -> np.ndarray:
@@ -198,7 +218,7 @@ class CertaintyEquivalentPolicy:
         return (actions[0] if single else actions), belief
 
 
-class IntervalCertaintyEquivalentPolicy:
+class IntervalCertaintyEquivalentPolicy(_ObservationReader):
     """The interval DP's choice at the state estimated from the observation.
 
     At each SM the interval env shows the RMS measured in the interval's last working hour,
@@ -224,18 +244,16 @@ class IntervalCertaintyEquivalentPolicy:
     :param name: label in reports.
     """
 
+    solution: IntervalSolution
+
     def __init__(
         self,
         solution: IntervalSolution,
         max_pending_shocks: float,
         name: str = "certainty-equivalent",
     ) -> None:
-        self.solution = solution
-        self.horizon_h = float(solution.problem.horizon_h)
-        self.max_pending_shocks = float(max_pending_shocks)
-        self.name = name
+        super().__init__(solution, max_pending_shocks, name)
         problem = solution.problem
-        self.reader = SeatReading(problem)
         self._csm = problem.mean_restoration(Maintenance.SM)
         self._ccm = problem.mean_restoration(Maintenance.CM)
         self._pending_damage = float(problem.shock_damage(np.arange(solution.cm_delay_h)).mean())
@@ -261,9 +279,11 @@ class IntervalCertaintyEquivalentPolicy:
         # A CM in the last hour: the reading is of the hour before it, with the repaired shock
         # still pending at its full damage D(cm_delay_h) (the count shown is already 0); the
         # CM leaves L + D - CCM, as the DP has it.
-        d_cm = np.full(n, self._cm_damage)
-        after_cm = np.maximum(self.reader.loss(rms, d_cm) + d_cm - self._ccm, 0.0)
-        before_sm = np.where(repaired, after_cm, read)
+        before_sm = read.copy()
+        d_cm = np.full(int(repaired.sum()), self._cm_damage)
+        before_sm[repaired] = np.maximum(
+            self.reader.loss(rms[repaired], d_cm) + d_cm - self._ccm, 0.0
+        )
         loss = np.where(rebuilt, 0.0, np.maximum(before_sm - self._csm, 0.0))
         if episode_start is not None:
             loss = np.where(np.asarray(episode_start, dtype=bool).reshape(n), read, loss)
