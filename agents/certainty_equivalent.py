@@ -78,9 +78,24 @@ class SeatReading:
         curves = (1 - w)[:, None] * self._table_rms[:, j].T + w[:, None] * self._table_rms[
             :, j + 1
         ].T
-        o = self._order
-        loss = self._table_loss[o]
-        return np.array([np.interp(r, c[o], loss) for r, c in zip(rms_m_s2, curves, strict=True)])
+        return _interp_rows(
+            np.asarray(rms_m_s2, dtype=np.float64),
+            curves[:, self._order],
+            self._table_loss[self._order],
+        )
+
+
+def _interp_rows(x: np.ndarray, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:
+    """``np.interp(x[i], xp[i], fp)`` for every row ``i`` of the non-decreasing ``xp``, in one
+    pass (the same arithmetic: the segment is the last knot at or below ``x``; ends clamp)."""
+    n, m = xp.shape
+    j = np.clip((xp <= x[:, None]).sum(axis=1) - 1, 0, m - 2)
+    rows = np.arange(n)
+    x0, x1 = xp[rows, j], xp[rows, j + 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        slope = (fp[j + 1] - fp[j]) / (x1 - x0)
+        inside = slope * (x - x0) + fp[j]
+    return np.where(x < xp[:, 0], fp[0], np.where(x >= xp[:, -1], fp[-1], inside))
 
 
 @dataclass

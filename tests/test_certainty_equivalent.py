@@ -114,6 +114,21 @@ def test_loss_from_rms_inverts_the_seat_table(short_ce) -> None:  # type: ignore
     np.testing.assert_allclose(ce.reader.loss(mid, half), problem.table_loss[rows], atol=1e-9)
 
 
+def test_row_interpolation_is_np_interp_on_every_row() -> None:
+    # The seat reading inverts every truck's curve at once; it must give np.interp's numbers
+    # exactly, on flat stretches (PI clipped to the scored range), at knots and beyond the ends.
+    from hislo.agents.certainty_equivalent import _interp_rows
+
+    rng = np.random.default_rng(0)
+    steps = rng.uniform(0.0, 1.0, (300, 40)) * (rng.uniform(size=(300, 40)) > 0.2)
+    xp = np.cumsum(steps, axis=1)
+    fp = np.linspace(0.0, 0.5, 40)
+    x = rng.uniform(-1.0, xp.max() + 1.0, 300)
+    x[::5] = xp[np.arange(0, 300, 5), rng.integers(0, 40, 60)]
+    expected = np.array([np.interp(a, b, fp) for a, b in zip(x, xp, strict=True)])
+    np.testing.assert_array_equal(_interp_rows(x, xp, fp), expected)
+
+
 def test_certainty_equivalent_keeps_memory_and_beats_fixed_sm_40(short_ce) -> None:  # type: ignore[no-untyped-def]
     """On 8 paired 2,000-hour episodes the policy (observation only) costs less than
     fixed-sm-40 on average and never fails; it is stateful: a fresh belief at each start."""
