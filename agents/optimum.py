@@ -49,10 +49,13 @@ Approximations (also in docs/optimum.md):
 
 from __future__ import annotations
 
+import hashlib
 import math
+import pickle
 import resource
 import time
-from dataclasses import dataclass, field
+from collections import OrderedDict
+from dataclasses import asdict, dataclass, field
 from functools import cached_property
 from typing import Any
 
@@ -287,6 +290,21 @@ class StrutProblem:
         """Cost of a failure with ``remaining_h`` working hours left to the horizon."""
         c = self.costs
         return c.failure_cost + c.failure_cost_per_remaining_h * np.maximum(remaining_h, 0.0)
+
+    def fingerprint(self) -> str:
+        """A digest of everything the DP reads from this problem: equal digests, equal DPs."""
+        content = (
+            self.ageing.model_dump(),
+            asdict(self.costs),
+            self.pi_floor,
+            self.horizon_h,
+            self.exposure_cost_per_unit,
+            self.table_loss,
+            self.table_shock,
+            self.table_exposure,
+            self.table_rms,
+        )
+        return hashlib.sha256(pickle.dumps(content, protocol=4)).hexdigest()
 
     @property
     def loss_max(self) -> float:
@@ -878,8 +896,18 @@ def is_interval(env: Any) -> bool:
     return isinstance(env.unwrapped, StrutMaintenanceIntervalEnv)
 
 
+_SOLVED: OrderedDict[tuple[Any, ...], ShiftSolution | IntervalSolution] = OrderedDict()
+_SOLVED_KEPT = 2
+"""Solutions kept in memory (about 250 MB each per shift): a training run solves its teacher's
+DP for the warm start and the comparison, an evaluation its optimum's and its CE's."""
+
+
 def solve(env: Any, grid: OptimumGrid | None = None) -> ShiftSolution | IntervalSolution:
     """Solve the env's MDP by backward induction (either framing).
+
+    The last solutions are kept: an env whose model, framing and grid equal an earlier one's
+    (its :meth:`StrutProblem.fingerprint`) gets that solution back instead of another
+    0.5-1 minute solve. Solutions are read, never changed, by the policies built on them.
 
     :param env: a ``hislo/StrutMaintenance-v0`` or ``-Interval-v0`` env.
     :param grid: the resolution; default :class:`OptimumGrid` ().
@@ -887,14 +915,29 @@ def solve(env: Any, grid: OptimumGrid | None = None) -> ShiftSolution | Interval
     grid = grid or OptimumGrid()
     problem = StrutProblem.from_env(env)
     if is_interval(env):
-        return solve_interval(
-            problem,
+        framing: tuple[Any, ...] = (
+            "interval",
             tuple(_setting(env, "sm_intervals_h")),
             int(_setting(env, "cm_delay_h")),
             float(_setting(env, "rebuild_pi")),
-            grid,
         )
-    return solve_shift(problem, int(_setting(env, "decision_hours")), grid)
+    else:
+        framing = ("shift", int(_setting(env, "decision_hours")))
+    key = (problem.fingerprint(), framing, grid)
+    if key in _SOLVED:
+        _SOLVED.move_to_end(key)
+        return _SOLVED[key]
+    if framing[0] == "interval":
+        _, intervals_h, cm_delay_h, rebuild_pi = framing
+        solution: ShiftSolution | IntervalSolution = solve_interval(
+            problem, intervals_h, cm_delay_h, rebuild_pi, grid
+        )
+    else:
+        solution = solve_shift(problem, framing[1], grid)
+    _SOLVED[key] = solution
+    while len(_SOLVED) > _SOLVED_KEPT:
+        _SOLVED.popitem(last=False)
+    return solution
 
 
 class OptimalPolicy:

@@ -211,3 +211,17 @@ def test_evaluate_takes_the_optimum_as_a_policy() -> None:
     report, _ = evaluate({"fixed-sm-40": fixed_sm_40(), name: optimal}, 3, 1000, kwargs)
     paired = report["paired_vs_fixed_sm_40"]["optimal"]["total_cost"]
     assert paired["mean_difference"] <= 0  # the optimum is never worse on average here
+
+
+@pytest.mark.parametrize("env_id", [ENV_ID, INTERVAL_ENV_ID])
+def test_solve_gives_an_equal_model_its_earlier_solution(env_id) -> None:
+    # A training run solves its teacher's DP for the warm start and again for the comparison,
+    # from envs made apart: the second must be the first's solution, not a new solve; a model
+    # that differs in anything the DP reads (one price) must be solved afresh.
+    kwargs = {"horizon_h": 400, "strut_model": "linear"}
+    first = solve(make_env(kwargs, env_id), TINY)
+    assert solve(make_env({**kwargs, "start_age_max_h": 200}, env_id), TINY) is first
+    dearer = solve(make_env({**kwargs, "costs": {"cost_sm": 3000.0}}, env_id), TINY)
+    assert dearer is not first
+    assert dearer.problem.fingerprint() != first.problem.fingerprint()
+    assert solve(make_env(kwargs, env_id), OptimumGrid(n_loss=4)) is not first
