@@ -89,6 +89,8 @@ def _interp_rows(x: np.ndarray, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:
     """``np.interp(x[i], xp[i], fp)`` for every row ``i`` of the non-decreasing ``xp``, in one
     pass (the same arithmetic: the segment is the last knot at or below ``x``; ends clamp)."""
     n, m = xp.shape
+    if x.shape != (n,):
+        raise ValueError(f"one reading per curve: {x.shape[0] if x.ndim else 1} for {n} curves")
     j = np.clip((xp <= x[:, None]).sum(axis=1) - 1, 0, m - 2)
     rows = np.arange(n)
     x0, x1 = xp[rows, j], xp[rows, j + 1]

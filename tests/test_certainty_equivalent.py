@@ -126,7 +126,8 @@ def test_row_interpolation_is_np_interp_on_every_row() -> None:
     x = rng.uniform(-1.0, xp.max() + 1.0, 300)
     x[::5] = xp[np.arange(0, 300, 5), rng.integers(0, 40, 60)]
     expected = np.array([np.interp(a, b, fp) for a, b in zip(x, xp, strict=True)])
-    np.testing.assert_array_equal(_interp_rows(x, xp, fp), expected)
+    # np.interp's arithmetic: equal here; a platform's fused multiply-add may move the last bit
+    np.testing.assert_allclose(_interp_rows(x, xp, fp), expected, rtol=0.0, atol=1e-15)
 
 
 def test_certainty_equivalent_keeps_memory_and_beats_fixed_sm_40(short_ce) -> None:  # type: ignore[no-untyped-def]

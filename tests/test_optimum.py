@@ -96,6 +96,7 @@ def test_shift_dp_on_the_env_model_equals_brute_force() -> None:
         return original(n_steps, decision, work, block_of_step, work_cost_of_step)
 
     opt.backward_induction = spy
+    opt._SOLVED.clear()  # an earlier test's solution of this model would skip the spy
     try:
         sol = opt.solve(env, TINY)
     finally:
