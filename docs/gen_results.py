@@ -45,6 +45,14 @@ PPO_RUNS: dict[tuple[str, str], list[str]] = {
     ("default", "shift"): [f"runs/ppo3at2m-default-s{s}" for s in range(5)],
     ("production-first", "shift"): [f"runs/ppo3at2m-production-first-s{s}" for s in range(2)],
     ("health-first", "shift"): [f"runs/ppo3at2m-health-first-s{s}" for s in range(2)],
+    # the same clones trained by PPO with lr 1e-4 instead of 3e-5 (default seed 0 ran as
+    # runs/e-lr1e4-default-s0, the same config under another name)
+    ("default", "shift, lr 1e-4"): [
+        "runs/e-lr1e4-default-s0",
+        *(f"runs/ppo5-default-s{s}" for s in range(1, 5)),
+    ],
+    ("production-first", "shift, lr 1e-4"): [f"runs/ppo5-production-first-s{s}" for s in range(2)],
+    ("health-first", "shift, lr 1e-4"): [f"runs/ppo5-health-first-s{s}" for s in range(2)],
     # the same seeds resumed from 2M to 3M steps (train.py --resume --total-timesteps 3000000)
     ("default", "shift, resumed to 3M steps"): [f"runs/ppo3-default-s{s}" for s in range(5)],
     ("production-first", "shift, resumed to 3M steps"): [
@@ -88,6 +96,7 @@ ROWS = (
     "interval",
     "interval, from scratch",
     "shift",
+    "shift, lr 1e-4",
     "shift, resumed to 3M steps",
     "shift, 3 DAgger rounds",
     "shift, fixed-sm-40 clone",
