@@ -79,10 +79,20 @@ PPO_RUNS: dict[tuple[str, str], list[str]] = {
     ("production-first", "shift, fixed-sm-40 clone"): ["runs/ppo-shift-production-first-s0"],
     ("health-first", "shift, fixed-sm-40 clone"): ["runs/ppo-shift-health-first-s0"],
     # configs/ppo-interval.yaml: DAgger from the interval certainty-equivalent policy, then PPO
-    # (health-first seed 0 ran as runs/e-i256-health-first-s0, the same config)
-    ("default", "interval"): [f"runs/ppo4i-default-s{s}" for s in range(2)],
-    ("production-first", "interval"): [f"runs/ppo4i-production-first-s{s}" for s in range(2)],
-    ("health-first", "interval"): ["runs/e-i256-health-first-s0", "runs/ppo4i-health-first-s1"],
+    # (health-first seed 0 ran as runs/e-ifix-health-first-s0, the same config)
+    ("default", "interval"): [f"runs/ppo6i-default-s{s}" for s in range(2)],
+    ("production-first", "interval"): [f"runs/ppo6i-production-first-s{s}" for s in range(2)],
+    ("health-first", "interval"): ["runs/e-ifix-health-first-s0", "runs/ppo6i-health-first-s1"],
+    # the same, cloned from the interval CE before its CM-in-the-last-hour fix (health-first
+    # seed 0 ran as runs/e-i256-health-first-s0)
+    ("default", "interval, CE before its CM fix"): [f"runs/ppo4i-default-s{s}" for s in range(2)],
+    ("production-first", "interval, CE before its CM fix"): [
+        f"runs/ppo4i-production-first-s{s}" for s in range(2)
+    ],
+    ("health-first", "interval, CE before its CM fix"): [
+        "runs/e-i256-health-first-s0",
+        "runs/ppo4i-health-first-s1",
+    ],
     # configs/ppo-interval-scratch.yaml, PPO from scratch (default seed 0 ran as runs/exp-i2)
     ("default", "interval, from scratch"): ["runs/exp-i2", "runs/ppo-default-s1"],
     ("production-first", "interval, from scratch"): [
@@ -94,6 +104,7 @@ PPO_RUNS: dict[tuple[str, str], list[str]] = {
 }
 ROWS = (
     "interval",
+    "interval, CE before its CM fix",
     "interval, from scratch",
     "shift",
     "shift, lr 1e-4",
