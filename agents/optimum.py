@@ -55,8 +55,9 @@ import pickle
 import resource
 import time
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
-from functools import cached_property
+from functools import cached_property, partial
 from typing import Any
 
 import numpy as np
@@ -914,26 +915,24 @@ def solve(env: Any, grid: OptimumGrid | None = None) -> ShiftSolution | Interval
     """
     grid = grid or OptimumGrid()
     problem = StrutProblem.from_env(env)
+    framing: tuple[Any, ...]
+    run: Callable[[], ShiftSolution | IntervalSolution]
     if is_interval(env):
-        framing: tuple[Any, ...] = (
+        framing = (
             "interval",
             tuple(_setting(env, "sm_intervals_h")),
             int(_setting(env, "cm_delay_h")),
             float(_setting(env, "rebuild_pi")),
         )
+        run = partial(solve_interval, problem, *framing[1:], grid=grid)
     else:
         framing = ("shift", int(_setting(env, "decision_hours")))
+        run = partial(solve_shift, problem, *framing[1:], grid=grid)
     key = (problem.fingerprint(), framing, grid)
     if key in _SOLVED:
         _SOLVED.move_to_end(key)
         return _SOLVED[key]
-    if framing[0] == "interval":
-        _, intervals_h, cm_delay_h, rebuild_pi = framing
-        solution: ShiftSolution | IntervalSolution = solve_interval(
-            problem, intervals_h, cm_delay_h, rebuild_pi, grid
-        )
-    else:
-        solution = solve_shift(problem, framing[1], grid)
+    solution = run()
     _SOLVED[key] = solution
     while len(_SOLVED) > _SOLVED_KEPT:
         _SOLVED.popitem(last=False)

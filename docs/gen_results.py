@@ -38,69 +38,56 @@ VOI_BEGIN = "<!-- gen_results: value of information begin -->"
 VOI_END = "<!-- gen_results: value of information end -->"
 SCENARIOS = ("default", "production-first", "health-first")
 # (scenario, row): the PPO runs of the row; each row's framing is the row name's first word.
+
+
+def _seeds(prefix: str, scenario: str, n: int, first: int = 0) -> list[str]:
+    """``runs/<prefix>-<scenario>-s<seed>`` for seeds ``first`` .. ``n - 1``."""
+    return [f"runs/{prefix}-{scenario}-s{s}" for s in range(first, n)]
+
+
+D, PF, HF = SCENARIOS
 PPO_RUNS: dict[tuple[str, str], list[str]] = {
     # configs/ppo.yaml: 6 DAgger rounds, critic warm-up, lr 3e-5, lambda 0.99, paired
     # evaluation, 2M steps (runs/ppo3-*, whose comparisons were copied to runs/ppo3at2m-*
     # before the runs were resumed)
-    ("default", "shift"): [f"runs/ppo3at2m-default-s{s}" for s in range(5)],
-    ("production-first", "shift"): [f"runs/ppo3at2m-production-first-s{s}" for s in range(2)],
-    ("health-first", "shift"): [f"runs/ppo3at2m-health-first-s{s}" for s in range(2)],
+    (D, "shift"): _seeds("ppo3at2m", D, 5),
+    (PF, "shift"): _seeds("ppo3at2m", PF, 2),
+    (HF, "shift"): _seeds("ppo3at2m", HF, 2),
     # the same clones trained by PPO with lr 1e-4 instead of 3e-5 (default seed 0 ran as
     # runs/e-lr1e4-default-s0, the same config under another name)
-    ("default", "shift, lr 1e-4"): [
-        "runs/e-lr1e4-default-s0",
-        *(f"runs/ppo5-default-s{s}" for s in range(1, 5)),
-    ],
-    ("production-first", "shift, lr 1e-4"): [f"runs/ppo5-production-first-s{s}" for s in range(2)],
-    ("health-first", "shift, lr 1e-4"): [f"runs/ppo5-health-first-s{s}" for s in range(2)],
+    (D, "shift, lr 1e-4"): ["runs/e-lr1e4-default-s0", *_seeds("ppo5", D, 5, first=1)],
+    (PF, "shift, lr 1e-4"): _seeds("ppo5", PF, 2),
+    (HF, "shift, lr 1e-4"): _seeds("ppo5", HF, 2),
     # the same seeds resumed from 2M to 3M steps (train.py --resume --total-timesteps 3000000)
-    ("default", "shift, resumed to 3M steps"): [f"runs/ppo3-default-s{s}" for s in range(5)],
-    ("production-first", "shift, resumed to 3M steps"): [
-        f"runs/ppo3-production-first-s{s}" for s in range(2)
-    ],
-    ("health-first", "shift, resumed to 3M steps"): [
-        f"runs/ppo3-health-first-s{s}" for s in range(2)
-    ],
+    (D, "shift, resumed to 3M steps"): _seeds("ppo3", D, 5),
+    (PF, "shift, resumed to 3M steps"): _seeds("ppo3", PF, 2),
+    (HF, "shift, resumed to 3M steps"): _seeds("ppo3", HF, 2),
     # the previous main config: 3 DAgger rounds, lr 1e-4, lambda 0.95, best of 2 new episodes
     # (seed 0 ran as runs/exp-ce-s1 with the same config under another name)
-    ("default", "shift, 3 DAgger rounds"): [
-        "runs/exp-ce-s1",
-        *(f"runs/ppo2-default-s{s}" for s in range(1, 5)),
-    ],
-    ("production-first", "shift, 3 DAgger rounds"): [
-        f"runs/ppo2-production-first-s{s}" for s in range(2)
-    ],
-    ("health-first", "shift, 3 DAgger rounds"): [f"runs/ppo2-health-first-s{s}" for s in range(2)],
+    (D, "shift, 3 DAgger rounds"): ["runs/exp-ce-s1", *_seeds("ppo2", D, 5, first=1)],
+    (PF, "shift, 3 DAgger rounds"): _seeds("ppo2", PF, 2),
+    (HF, "shift, 3 DAgger rounds"): _seeds("ppo2", HF, 2),
     # the earlier per-shift config: cloned from fixed-sm-40, no trend, no DAgger (exp-s4: seed 0)
-    ("default", "shift, fixed-sm-40 clone"): [
-        "runs/exp-s4",
-        *(f"runs/ppo-shift-default-s{s}" for s in range(1, 5)),
-    ],
-    ("production-first", "shift, fixed-sm-40 clone"): ["runs/ppo-shift-production-first-s0"],
-    ("health-first", "shift, fixed-sm-40 clone"): ["runs/ppo-shift-health-first-s0"],
+    (D, "shift, fixed-sm-40 clone"): ["runs/exp-s4", *_seeds("ppo-shift", D, 5, first=1)],
+    (PF, "shift, fixed-sm-40 clone"): _seeds("ppo-shift", PF, 1),
+    (HF, "shift, fixed-sm-40 clone"): _seeds("ppo-shift", HF, 1),
     # configs/ppo-interval.yaml: DAgger from the interval certainty-equivalent policy, then PPO
     # (health-first seed 0 ran as runs/e-ifix-health-first-s0, the same config)
-    ("default", "interval"): [f"runs/ppo6i-default-s{s}" for s in range(2)],
-    ("production-first", "interval"): [f"runs/ppo6i-production-first-s{s}" for s in range(2)],
-    ("health-first", "interval"): ["runs/e-ifix-health-first-s0", "runs/ppo6i-health-first-s1"],
+    (D, "interval"): _seeds("ppo6i", D, 2),
+    (PF, "interval"): _seeds("ppo6i", PF, 2),
+    (HF, "interval"): ["runs/e-ifix-health-first-s0", *_seeds("ppo6i", HF, 2, first=1)],
     # the same, cloned from the interval CE before its CM-in-the-last-hour fix (health-first
     # seed 0 ran as runs/e-i256-health-first-s0)
-    ("default", "interval, CE before its CM fix"): [f"runs/ppo4i-default-s{s}" for s in range(2)],
-    ("production-first", "interval, CE before its CM fix"): [
-        f"runs/ppo4i-production-first-s{s}" for s in range(2)
-    ],
-    ("health-first", "interval, CE before its CM fix"): [
+    (D, "interval, CE before its CM fix"): _seeds("ppo4i", D, 2),
+    (PF, "interval, CE before its CM fix"): _seeds("ppo4i", PF, 2),
+    (HF, "interval, CE before its CM fix"): [
         "runs/e-i256-health-first-s0",
-        "runs/ppo4i-health-first-s1",
+        *_seeds("ppo4i", HF, 2, first=1),
     ],
     # configs/ppo-interval-scratch.yaml, PPO from scratch (default seed 0 ran as runs/exp-i2)
-    ("default", "interval, from scratch"): ["runs/exp-i2", "runs/ppo-default-s1"],
-    ("production-first", "interval, from scratch"): [
-        f"runs/ppo-interval-production-first-s{s}" for s in range(2)
-    ],
-    ("health-first", "interval, from scratch"): [
-        f"runs/ppo-interval-health-first-s{s}" for s in range(2)
-    ],
+    (D, "interval, from scratch"): ["runs/exp-i2", "runs/ppo-default-s1"],
+    (PF, "interval, from scratch"): _seeds("ppo-interval", PF, 2),
+    (HF, "interval, from scratch"): _seeds("ppo-interval", HF, 2),
 }
 ROWS = (
     "interval",
