@@ -161,6 +161,14 @@ def check_env_kwargs(cfg: PPOConfig) -> None:
                 f"config: `warm_start.teacher` {cfg.warm_start.teacher!r} is not a baseline of "
                 f"{cfg.env_id}; use one of {', '.join(teachers)}"
             )
+        if cfg.warm_start.regret_scale is not None and (
+            cfg.warm_start.teacher != "certainty-equivalent" or framing != "shift"
+        ):
+            raise HisloInputError(
+                "config: `warm_start.regret_scale` needs the teacher certainty-equivalent on "
+                f"hislo/StrutMaintenance-v0 (it prices every action); got teacher "
+                f"{cfg.warm_start.teacher!r} on {cfg.env_id}: remove regret_scale"
+            )
 
 
 def make_run_dir(args: Args, cfg: PPOConfig) -> Path:
@@ -330,7 +338,8 @@ def warm_start(cfg: PPOConfig, model: PPO, run_dir: Path) -> None:
     :param model: the new model, changed in place.
     :param run_dir: the run directory.
     """
-    from hislo.agents.evaluate import load_policy
+    from hislo.agents.certainty_equivalent import certainty_equivalent_policy
+    from hislo.agents.evaluate import load_policy, make_env
     from hislo.agents.warm_start import behaviour_clone, collect_demonstrations
     from hislo.sims.io import write_json
 
@@ -338,7 +347,13 @@ def warm_start(cfg: PPOConfig, model: PPO, run_dir: Path) -> None:
     assert ws is not None
     t0 = time.perf_counter()
     # Loaded once for every round: the DP-based teachers solve the env's DP when loaded.
-    _, teacher = load_policy(ws.teacher, cfg.training_env_kwargs(), cfg.env_id)
+    costed = ws.regret_scale is not None
+    if costed:  # the teacher that prices its actions (checked at load: per shift, the CE)
+        teacher = certainty_equivalent_policy(
+            make_env(cfg.training_env_kwargs(), cfg.env_id), keep_action_costs=True
+        )
+    else:
+        _, teacher = load_policy(ws.teacher, cfg.training_env_kwargs(), cfg.env_id)
     rounds = []
     demos = None
     # Round 0: the teacher acts. Then DAgger: the clone acts, the teacher labels where it went.
@@ -352,6 +367,7 @@ def warm_start(cfg: PPOConfig, model: PPO, run_dir: Path) -> None:
             cfg.gamma,
             cfg.reward_scale or 1.0,
             student=model if r > 0 else None,
+            regrets=costed,
         )
         demos = new if demos is None else demos.merged(new)
         fit = behaviour_clone(
@@ -362,6 +378,8 @@ def warm_start(cfg: PPOConfig, model: PPO, run_dir: Path) -> None:
             seed=cfg.seed + r,
             label_smoothing=ws.label_smoothing,
             class_weighting=ws.class_weighting,
+            regret_scale=ws.regret_scale,
+            regret_cap=ws.regret_cap,
         )
         acted = "teacher" if r == 0 else "clone"
         rounds.append(

@@ -217,7 +217,46 @@ class CertaintyEquivalentPolicy(_ObservationReader):
         updated belief. ``state=None`` or ``episode_start`` true starts a truck afresh."""
         obs = np.asarray(observation, dtype=np.float64)
         single = obs.ndim == 1
-        obs = np.atleast_2d(obs)
+        belief, estimate = self._estimate(np.atleast_2d(obs), state, episode_start)
+        actions = self._allowed(self.solution.actions(*estimate), belief)
+        return (actions[0] if single else actions), belief
+
+    def label(
+        self,
+        observation: np.ndarray,
+        state: Belief | None = None,
+        episode_start: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, Belief]:
+        """:meth:`predict`'s actions for observations ``(n, size)``, and what each action
+        would cost more than the best (money, ``(n, 4)``) at the estimated state, by the DP's
+        expected costs: the teacher's regret of every action, for cost-sensitive cloning.
+
+        An action the env masks (CM with nothing pending) or the DP does not price there is
+        ``nan``. Needs a solution solved with ``keep_action_costs``.
+        """
+        obs = np.atleast_2d(np.asarray(observation, dtype=np.float64))
+        belief, estimate = self._estimate(obs, state, episode_start)
+        actions = self._allowed(self.solution.actions(*estimate), belief)
+        costs = self.solution.action_costs(*estimate)
+        costs[belief.trend.pending == 0, int(Maintenance.CM)] = np.inf
+        regret = costs - costs.min(axis=1, keepdims=True)
+        return actions, np.where(np.isfinite(regret), regret, np.nan), belief
+
+    @staticmethod
+    def _allowed(actions: np.ndarray, belief: Belief) -> np.ndarray:
+        """The DP's actions as the env allows them: CM with nothing pending is an SM at ten
+        times the price, and the env's mask forbids it."""
+        actions = actions.astype(np.int64)
+        actions[(actions == int(Maintenance.CM)) & (belief.trend.pending == 0)] = int(
+            Maintenance.SM
+        )
+        return actions
+
+    def _estimate(
+        self, obs: np.ndarray, state: Belief | None, episode_start: np.ndarray | None
+    ) -> tuple[Belief, tuple[np.ndarray, ...]]:
+        """The updated belief, and the DP's state it estimates per truck (the arguments of
+        :meth:`~hislo.agents.optimum.ShiftSolution.actions`)."""
         n = len(obs)
         belief = state if state is not None and len(state.readings) == n else Belief.empty(n)
         if episode_start is not None:
@@ -226,13 +265,7 @@ class CertaintyEquivalentPolicy(_ObservationReader):
         # Whole working hours, as the sim counts them (the observation is float32).
         age_h = (obs[:, Obs.AGE] * self.horizon_h + 0.5).astype(np.int64)
         since_sm_h = (obs[:, Obs.HOURS_SINCE_SM] * SM_SCALE_H + 0.5).astype(np.int64)
-        actions = self.solution.actions(
-            age_h, loss, since_sm_h, belief.trend.oldest, belief.trend.second
-        ).astype(np.int64)
-        # CM with nothing pending is an SM at ten times the price: the env's mask forbids it.
-        nothing_pending = belief.trend.pending == 0
-        actions[(actions == int(Maintenance.CM)) & nothing_pending] = int(Maintenance.SM)
-        return (actions[0] if single else actions), belief
+        return belief, (age_h, loss, since_sm_h, belief.trend.oldest, belief.trend.second)
 
 
 class IntervalCertaintyEquivalentPolicy(_ObservationReader):
@@ -324,11 +357,15 @@ class IntervalCertaintyEquivalentPolicy(_ObservationReader):
 
 
 def certainty_equivalent_policy(
-    env: Any, grid: OptimumGrid | None = None, name: str = "certainty-equivalent"
+    env: Any,
+    grid: OptimumGrid | None = None,
+    name: str = "certainty-equivalent",
+    keep_action_costs: bool = False,
 ) -> CertaintyEquivalentPolicy | IntervalCertaintyEquivalentPolicy:
     """Solve ``env``'s DP (:func:`~hislo.agents.optimum.solve`, either framing) and return the
-    certainty-equivalent policy on its solution."""
-    solution = solve(env, grid)
+    certainty-equivalent policy on its solution (``keep_action_costs``: per shift, one whose
+    :meth:`CertaintyEquivalentPolicy.label` gives regrets)."""
+    solution = solve(env, grid, keep_action_costs=keep_action_costs)
     max_pending = env.unwrapped.sim.ageing.max_pending_shocks
     if isinstance(solution, IntervalSolution):
         return IntervalCertaintyEquivalentPolicy(solution, max_pending, name)

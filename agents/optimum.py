@@ -355,6 +355,7 @@ def backward_induction(
     work: list[StageOperator],
     block_of_step: np.ndarray,
     work_cost_of_step: Any = None,
+    post_out: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Finite-horizon backward induction with a decision stage then a work stage per step.
 
@@ -367,6 +368,8 @@ def backward_induction(
     :param block_of_step: which block's operators each step uses.
     :param work_cost_of_step: optional ``f(step, block) -> cost`` replacing ``work.cost``
         (time-dependent parts such as the failure cost per remaining hour).
+    :param post_out: optional ``(n_steps, states)`` array filled with ``W_t`` (the
+        post-decision values), from which ``Q_t`` of every action can be rebuilt later.
     :return: ``V_0`` over states and the policy (n_steps, states) as int8 action indices.
     """
     n_states = work[0].cost.shape[0]
@@ -377,6 +380,8 @@ def backward_induction(
         wk = work[b]
         cost = wk.cost if work_cost_of_step is None else work_cost_of_step(t, b)
         post = cost + np.einsum("sk,sk->s", wk.weight, value[wk.index])
+        if post_out is not None:
+            post_out[t] = post
         dec = decision[b]
         q = dec.cost + np.einsum("ask,ask->as", dec.weight, post[dec.index])
         policy[t] = np.argmin(q, axis=0)
@@ -403,6 +408,11 @@ class ShiftSolution:
     wall_s: float
     memory_mb: float
     n_states: int
+    decision: StageOperator | None = None
+    """The decision stage (time-independent), kept with :attr:`post_value`."""
+    post_value: np.ndarray | None = None
+    """(steps, states) float32 expected cost after each decision (``W_t``), kept only when
+    solved with ``keep_action_costs`` (about 1 GB at the default grid)."""
 
     def action(self, state: AgeingState) -> int:
         """The DP's action at the true state of the (single) truck."""
@@ -432,17 +442,54 @@ class ShiftSolution:
         """The policy table at states given per truck: whole working hours of age and since SM,
         the loss ``L``, and the ages in shifts of the two oldest pending shocks (-1: none;
         capped at the grid's ``max_pending_shifts``)."""
+        step, node = self._nodes(age_h, loss, hours_since_sm_h, oldest_shifts, second_shifts)
+        return self.policy.reshape(len(self.policy), -1)[step, node]
+
+    def action_costs(
+        self,
+        age_h: np.ndarray,
+        loss: np.ndarray,
+        hours_since_sm_h: np.ndarray,
+        oldest_shifts: np.ndarray,
+        second_shifts: np.ndarray,
+    ) -> np.ndarray:
+        """Expected cost to the horizon (money) of each action, ``(n, 4)`` in
+        :class:`~hislo.sims.ageing.process.Maintenance` order, at the nodes :meth:`actions`
+        reads; the policy's action is their argmin. An action the DP does not allow there
+        (operating on a shock older than the pending axis) is ``inf``.
+
+        :raises ValueError: for a solution solved without ``keep_action_costs``.
+        """
+        if self.post_value is None or self.decision is None:
+            raise ValueError(
+                "this solution kept no action costs: solve it with keep_action_costs=True "
+                "(solve(env, keep_action_costs=True))"
+            )
+        step, node = self._nodes(age_h, loss, hours_since_sm_h, oldest_shifts, second_shifts)
+        dec = self.decision
+        post = self.post_value[step[None, :, None], dec.index[:, node]].astype(np.float64)
+        costs = dec.cost[:, node] + np.einsum("ank,ank->an", dec.weight[:, node], post)
+        return np.where(dec.cost[:, node] >= _FORBIDDEN, np.inf, costs).T
+
+    def _nodes(
+        self,
+        age_h: np.ndarray,
+        loss: np.ndarray,
+        hours_since_sm_h: np.ndarray,
+        oldest_shifts: np.ndarray,
+        second_shifts: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The decision step and the flat state index of each truck's state."""
         h = self.decision_hours
-        step = np.minimum(np.asarray(age_h, dtype=np.int64) // h, self.policy.shape[0] - 1)
+        n_steps, n_loss, n_tau, n_p = self.policy.shape
+        step = np.minimum(np.asarray(age_h, dtype=np.int64) // h, n_steps - 1)
         # The node at or above the loss: on the safe side of the failure floor.
-        i = np.minimum(np.searchsorted(self.loss_nodes, loss), len(self.loss_nodes) - 1)
-        tau = np.minimum(
-            np.asarray(hours_since_sm_h, dtype=np.int64) // h, self.policy.shape[2] - 1
-        )
+        i = np.minimum(np.searchsorted(self.loss_nodes, loss), n_loss - 1)
+        tau = np.minimum(np.asarray(hours_since_sm_h, dtype=np.int64) // h, n_tau - 1)
         k_max = self.grid.max_pending_shifts
         oldest = np.minimum(oldest_shifts, k_max)
         second = np.minimum(second_shifts, k_max)
-        return self.policy[step, i, tau, self._pending_lookup[oldest + 1, second + 1]]
+        return step, (i * n_tau + tau) * n_p + self._pending_lookup[oldest + 1, second + 1]
 
     @cached_property
     def _pending_lookup(self) -> np.ndarray:
@@ -468,12 +515,20 @@ def _pending_states(k_max: int) -> list[tuple[int, int]]:
     return states
 
 
-def solve_shift(problem: StrutProblem, decision_hours: int, grid: OptimumGrid) -> ShiftSolution:
+def solve_shift(
+    problem: StrutProblem,
+    decision_hours: int,
+    grid: OptimumGrid,
+    keep_action_costs: bool = False,
+) -> ShiftSolution:
     """Backward induction for ``hislo/StrutMaintenance-v0``.
 
     :param problem: the env's model (:meth:`StrutProblem.from_env`).
     :param decision_hours: working hours per step.
     :param grid: the resolution.
+    :param keep_action_costs: keep what :meth:`ShiftSolution.action_costs` needs (the
+        post-decision values of every step: ``steps x states`` float32, about 1 GB at the
+        default grid).
     """
     t0 = time.perf_counter()
     h = int(decision_hours)
@@ -625,12 +680,13 @@ def solve_shift(problem: StrutProblem, decision_hours: int, grid: OptimumGrid) -
         end_h = min((t + 1) * h, H)
         return works[b].cost + fails[b] * problem.failure_cost(H - end_h)
 
+    post = np.empty((n_steps, n_states), dtype=np.float32) if keep_action_costs else None
     value, policy = backward_induction(
-        n_steps, [decision] * len(works), works, block_of_step, work_cost
+        n_steps, [decision] * len(works), works, block_of_step, work_cost, post_out=post
     )
     start = flat(np.array(0), np.array(0), np.array(pidx[(-1, -1)]))
     mem = policy.nbytes + sum(w.weight.nbytes + w.index.nbytes for w in works)
-    mem += d_w.nbytes + d_i.nbytes
+    mem += d_w.nbytes + d_i.nbytes + (0 if post is None else post.nbytes)
     return ShiftSolution(
         problem=problem,
         grid=grid,
@@ -642,6 +698,8 @@ def solve_shift(problem: StrutProblem, decision_hours: int, grid: OptimumGrid) -
         wall_s=time.perf_counter() - t0,
         memory_mb=max(mem / 2**20, _peak_rss_mb()),
         n_states=n_states,
+        decision=decision if keep_action_costs else None,
+        post_value=post,
     )
 
 
@@ -899,11 +957,14 @@ def is_interval(env: Any) -> bool:
 
 _SOLVED: OrderedDict[tuple[Any, ...], ShiftSolution | IntervalSolution] = OrderedDict()
 _SOLVED_KEPT = 2
-"""Solutions kept in memory (about 250 MB each per shift): a training run solves its teacher's
-DP for the warm start and the comparison, an evaluation its optimum's and its CE's."""
+"""Solutions kept in memory (about 250 MB each per shift, 1.25 GB with action costs): a
+training run solves its teacher's DP for the warm start and the comparison, an evaluation its
+optimum's and its CE's."""
 
 
-def solve(env: Any, grid: OptimumGrid | None = None) -> ShiftSolution | IntervalSolution:
+def solve(
+    env: Any, grid: OptimumGrid | None = None, keep_action_costs: bool = False
+) -> ShiftSolution | IntervalSolution:
     """Solve the env's MDP by backward induction (either framing).
 
     The last solutions are kept: an env whose model, framing and grid equal an earlier one's
@@ -912,6 +973,9 @@ def solve(env: Any, grid: OptimumGrid | None = None) -> ShiftSolution | Interval
 
     :param env: a ``hislo/StrutMaintenance-v0`` or ``-Interval-v0`` env.
     :param grid: the resolution; default :class:`OptimumGrid` ().
+    :param keep_action_costs: per shift, keep every action's expected cost
+        (:meth:`ShiftSolution.action_costs`, about 1 GB more); the interval solution always
+        has them (:meth:`IntervalSolution.expected_costs`).
     """
     grid = grid or OptimumGrid()
     problem = StrutProblem.from_env(env)
@@ -927,13 +991,18 @@ def solve(env: Any, grid: OptimumGrid | None = None) -> ShiftSolution | Interval
         run = partial(solve_interval, problem, *framing[1:], grid=grid)
     else:
         framing = ("shift", int(_setting(env, "decision_hours")))
-        run = partial(solve_shift, problem, *framing[1:], grid=grid)
+        run = partial(
+            solve_shift, problem, *framing[1:], grid=grid, keep_action_costs=keep_action_costs
+        )
     key = (problem.fingerprint(), framing, grid)
-    if key in _SOLVED:
+    kept = _SOLVED.get(key)
+    lacks_costs = isinstance(kept, ShiftSolution) and keep_action_costs and kept.post_value is None
+    if kept is not None and not lacks_costs:
         _SOLVED.move_to_end(key)
-        return _SOLVED[key]
+        return kept
     solution = run()
     _SOLVED[key] = solution
+    _SOLVED.move_to_end(key)  # a re-solve with action costs replaces the kept one in place
     while len(_SOLVED) > _SOLVED_KEPT:
         _SOLVED.popitem(last=False)
     return solution

@@ -33,9 +33,14 @@ class Demonstrations:
     """Episodes that ended in a strut failure, under the policy that acted."""
     mean_cost: float = float("nan")
     """Mean episode cost (money) of the policy that acted."""
+    regrets: np.ndarray | None = None
+    """``(n, actions)`` what each action costs more than the teacher's best (money, by the
+    teacher's own expected costs; ``nan``: masked or not priced), when the teacher gives it."""
 
     def merged(self, other: Demonstrations) -> Demonstrations:
         """Both sets of demonstrations (DAgger aggregates every round's)."""
+        if (self.regrets is None) != (other.regrets is None):
+            raise ValueError("cannot merge demonstrations with regrets and without")
         return Demonstrations(
             np.concatenate([self.observations, other.observations]),
             np.concatenate([self.actions, other.actions]),
@@ -43,6 +48,9 @@ class Demonstrations:
             self.episodes + other.episodes,
             self.failures + other.failures,
             float("nan"),
+            None
+            if self.regrets is None or other.regrets is None
+            else np.concatenate([self.regrets, other.regrets]),
         )
 
 
@@ -64,6 +72,7 @@ def collect_demonstrations(
     gamma: float,
     reward_scale: float,
     student: Any = None,
+    regrets: bool = False,
 ) -> Demonstrations:
     """Run ``teacher`` (a baseline name of :func:`hislo.agents.evaluate.load_policy`, or the
     policy it loaded) for ``episodes`` episodes from seeds ``seed, seed + 1, ...``.
@@ -80,7 +89,11 @@ def collect_demonstrations(
     :param reward_scale: PPO's reward factor (1 without a fixed scale).
     :param student: an SB3 model that acts while the teacher only labels what it sees (DAgger:
         the student meets the states its own mistakes lead to); None: the teacher acts.
-    :raises ValueError: for a student with a teacher that reads the true state.
+    :param regrets: record the teacher's regret of every action (its ``label`` method, e.g.
+        :meth:`~hislo.agents.certainty_equivalent.CertaintyEquivalentPolicy.label` on a
+        solution kept with action costs) for cost-sensitive cloning.
+    :raises ValueError: for a student with a teacher that reads the true state, or regrets
+        from a teacher that cannot price its actions.
     """
     from gymnasium.utils import seeding
 
@@ -91,6 +104,12 @@ def collect_demonstrations(
 
     policy = load_policy(teacher, env_kwargs, env_id)[1] if isinstance(teacher, str) else teacher
     actor = None if student is None else SB3Policy(student, None)
+    if regrets and not hasattr(policy, "label"):
+        raise ValueError(
+            f"teacher {getattr(policy, 'name', teacher)!r} does not price its actions, so it "
+            "gives no regrets; use the per-shift certainty-equivalent teacher for "
+            "cost-sensitive cloning (warm_start.regret_scale), or leave regret_scale unset"
+        )
     if getattr(policy, "needs_env", False):
         if student is not None:
             raise ValueError(
@@ -104,23 +123,36 @@ def collect_demonstrations(
         parts = []
         for e in range(episodes):
             obs, _ = env.reset(seed=seed + e)
-            parts.append(_rollout(_SingleEnv(env), obs[None], policy, None))
+            parts.append(_rollout(_SingleEnv(env), obs[None], policy, None, regrets))
     else:
         core = StrutMaintenanceCore(episodes, framing=framing_of(env_id), **env_kwargs)
         rngs = [seeding.np_random(seed + i)[0] for i in range(episodes)]
         obs, _ = core.reset(np.arange(episodes), rngs)
         cost_scale = float(core.cost_scale)
-        parts = [_rollout(core, obs, policy, actor)]
+        parts = [_rollout(core, obs, policy, actor, regrets)]
     trucks = [truck for part in parts for truck in part]
-    rewards = [r for _, _, r, _ in trucks]
+    rewards = [t.rewards for t in trucks]
     return Demonstrations(
-        np.concatenate([o for o, _, _, _ in trucks]).astype(np.float32),
-        np.concatenate([a for _, a, _, _ in trucks]).astype(np.int64),
+        np.concatenate([t.observations for t in trucks]).astype(np.float32),
+        np.concatenate([t.labels for t in trucks]).astype(np.int64),
         np.concatenate([_discounted(r * reward_scale, gamma) for r in rewards]).astype(np.float32),
         episodes,
-        sum(int(failed) for *_, failed in trucks),
+        sum(int(t.failed) for t in trucks),
         float(-sum(r.sum() for r in rewards) * cost_scale / episodes),
+        np.concatenate([t.regrets for t in trucks]).astype(np.float32) if regrets else None,
     )
+
+
+@dataclass
+class _TruckEpisode:
+    """One truck's episode in a rollout: what it saw, the teacher's labels (and regrets, or
+    an empty array), the rewards, and whether it failed."""
+
+    observations: np.ndarray
+    labels: np.ndarray
+    regrets: np.ndarray
+    rewards: np.ndarray
+    failed: bool
 
 
 class _SingleEnv:
@@ -136,19 +168,24 @@ class _SingleEnv:
 
 
 def _rollout(
-    stepper: Any, obs: np.ndarray, teacher: Any, actor: Any
-) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, bool]]:
+    stepper: Any, obs: np.ndarray, teacher: Any, actor: Any, regrets: bool = False
+) -> list[_TruckEpisode]:
     """Episodes of the trucks of ``stepper`` (a batched core, or :class:`_SingleEnv`) from
-    their reset observations ``obs`` to their ends: per truck, its observations, the teacher's
-    label of each, its rewards, and whether it failed. ``actor`` acts when given, else the
-    teacher."""
+    their reset observations ``obs`` to their ends. ``actor`` acts when given, else the
+    teacher; ``regrets``: the teacher labels with its ``label`` method."""
     n = len(obs)
-    obs_steps, act_steps, reward_steps, live_steps = [], [], [], []
+    obs_steps, act_steps, regret_steps, reward_steps, live_steps = [], [], [], [], []
     live = np.ones(n, dtype=bool)
     failed = np.zeros(n, dtype=bool)
     memory, start = None, np.ones(n, dtype=bool)  # SB3's recurrent convention
     while live.any():
-        label, memory = teacher.predict(obs, state=memory, episode_start=start, deterministic=True)
+        if regrets:
+            label, regret, memory = teacher.label(obs, state=memory, episode_start=start)
+            regret_steps.append(regret)
+        else:
+            label, memory = teacher.predict(
+                obs, state=memory, episode_start=start, deterministic=True
+            )
         start = np.zeros(n, dtype=bool)
         label = np.asarray(label, dtype=np.int64).reshape(n)
         acted = label if actor is None else np.asarray(actor.predict(obs)[0]).reshape(n)
@@ -161,8 +198,15 @@ def _rollout(
         live &= ~(term | trunc)
     alive = np.array(live_steps)  # (steps, n): the steps each truck's episode had
     observations, labels, rewards = np.array(obs_steps), np.array(act_steps), np.array(reward_steps)
+    regret_all = np.array(regret_steps) if regrets else np.zeros((len(alive), n, 0))
     return [
-        (observations[alive[:, i], i], labels[alive[:, i], i], rewards[alive[:, i], i], failed[i])
+        _TruckEpisode(
+            observations[alive[:, i], i],
+            labels[alive[:, i], i],
+            regret_all[alive[:, i], i],
+            rewards[alive[:, i], i],
+            bool(failed[i]),
+        )
         for i in range(n)
     ]
 
@@ -176,6 +220,8 @@ def behaviour_clone(
     seed: int = 0,
     label_smoothing: float = 0.0,
     class_weighting: float = 0.0,
+    regret_scale: float | None = None,
+    regret_cap: float = float("inf"),
 ) -> dict[str, float]:
     """Fit ``model.policy`` (SB3 PPO or MaskablePPO) to the demonstrations in place.
 
@@ -184,9 +230,19 @@ def behaviour_clone(
     :param class_weighting: each demonstration's cross-entropy is weighted by
         ``(share of its action) ** -class_weighting`` (0: unweighted, 1: balanced): the rare
         actions (a rebuild every few thousand shifts) are the ones a clone must not miss.
+    :param regret_scale: cost-sensitive cloning (money): the loss adds the student's expected
+        regret, ``sum_a p(a) * regret(a) / regret_scale`` over the actions the env allows, so
+        a regret of ``regret_scale`` weighs like one nat of cross-entropy. Agreement alone
+        counts every mistake alike; most of the clone's disagreements with the teacher cost it
+        dollars, a few cost thousands (docs/results.md). Needs demonstrations with regrets.
+    :param regret_cap: regrets above it count as it (money): the teacher prices a state it
+        believes at the failure floor at millions, and a few such samples would own every
+        clipped gradient step.
 
-    :return: the last epoch's mean cross-entropy, value error, and the share of the teacher's
-        actions the cloned policy takes (deterministic), overall and per teacher action.
+    :return: the last epoch's mean cross-entropy, value error, expected regret (money per
+        step, with ``regret_scale``), and the share of the teacher's actions the cloned policy
+        takes (deterministic), overall and per teacher action.
+    :raises ValueError: for ``regret_scale`` without regrets in the demonstrations.
     """
     import torch
     from torch.nn import functional
@@ -201,16 +257,29 @@ def behaviour_clone(
     share = np.maximum(counts, 1) / counts.sum()
     weight_np = share[demos.actions] ** -class_weighting
     weights = torch.as_tensor(weight_np / weight_np.mean(), dtype=torch.float32)
+    if regret_scale is not None:
+        if demos.regrets is None:
+            raise ValueError(
+                "regret_scale needs demonstrations with regrets: collect them with "
+                "collect_demonstrations(..., regrets=True)"
+            )
+        if not regret_scale > 0:
+            raise ValueError(f"`regret_scale` must be positive, got {regret_scale}")
+        regret_np = np.minimum(demos.regrets.astype(np.float64), regret_cap) / regret_scale
+        allowed = torch.as_tensor(np.isfinite(regret_np), device=policy.device)
+        regret = torch.as_tensor(
+            np.nan_to_num(regret_np), dtype=torch.float32, device=policy.device
+        )
     # Adam moves a weight by about the learning rate per step: a critic starting at 0 would
     # need thousands of steps to reach returns of tens of units, so start it at their mean.
     with torch.no_grad():
         policy.value_net.bias.fill_(float(returns.mean()))
     gen = torch.Generator().manual_seed(seed)
     n = len(actions)
-    ce = value = 0.0
+    ce = value = regret_mean = 0.0
     for _ in range(epochs):
         order = torch.randperm(n, generator=gen)
-        ce_sum = value_sum = 0.0
+        ce_sum = value_sum = regret_sum = 0.0
         for start in range(0, n, batch_size):
             idx = order[start : start + batch_size]
             # Categorical logits are normalised log-probabilities, one column per action.
@@ -221,18 +290,30 @@ def behaviour_clone(
             values = policy.predict_values(obs[idx])
             loss_v = functional.mse_loss(values.flatten(), returns[idx])
             loss = loss_ce + 0.5 * loss_v
+            if regret_scale is not None:
+                # The env masks what is not allowed: the student's odds among the rest.
+                p = log_p.exp() * allowed[idx]
+                p = p / p.sum(1, keepdim=True)
+                loss_r = (p * regret[idx]).sum(1).mean()
+                loss = loss + loss_r
+                regret_sum += loss_r.item() * len(idx)
             optimiser.zero_grad()
             loss.backward()
             torch.nn.utils.clip_grad_norm_(policy.parameters(), 1.0)
             optimiser.step()
             ce_sum += loss_ce.item() * len(idx)
             value_sum += loss_v.item() * len(idx)
-        ce, value = ce_sum / n, value_sum / n
+        ce, value, regret_mean = ce_sum / n, value_sum / n, regret_sum / n
     policy.set_training_mode(False)
     with torch.no_grad():
         chosen = policy.get_distribution(obs).distribution.probs.argmax(dim=1)
     hit = (chosen == actions).cpu().numpy()
     fit = {"cross_entropy": ce, "value_mse": value, "agreement": float(hit.mean())}
+    if regret_scale is not None:
+        # Per step, in money: the loss's term, and the regret of the clone's own choices.
+        fit["expected_regret"] = regret_mean * regret_scale
+        taken = regret.gather(1, chosen[:, None]).squeeze(1).cpu().numpy()
+        fit["regret_of_choice"] = float(taken.mean()) * regret_scale
     # Agreement per teacher action: the overall figure hides the rare ones.
     for a in np.unique(demos.actions):
         fit[f"agreement_action_{a}"] = float(hit[demos.actions == a].mean())

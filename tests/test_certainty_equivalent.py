@@ -231,3 +231,42 @@ def test_the_per_shift_policy_refuses_the_interval_solution(short_interval_ce) -
     _, ce = short_interval_ce
     with pytest.raises(ValueError, match="IntervalCertaintyEquivalentPolicy"):
         CertaintyEquivalentPolicy(ce.solution, 3)  # type: ignore[arg-type]
+
+
+def test_label_prices_every_action_at_the_belief(short_ce) -> None:  # type: ignore[no-untyped-def]
+    """``label`` gives ``predict``'s actions on the same observations, and each action's
+    regret by the DP's expected costs at the estimated state: the label's is (within float32
+    rounding) the least, CM is masked (nan) with nothing pending."""
+    from gymnasium.utils import seeding
+
+    from hislo.agents.certainty_equivalent import certainty_equivalent_policy
+    from hislo.agents.optimum import OptimumGrid
+    from hislo.envs.core import StrutMaintenanceCore
+
+    kwargs, ce = short_ce
+    with pytest.raises(ValueError, match="keep_action_costs"):
+        ce.label(np.zeros((1, 6), dtype=np.float32))
+    costed = certainty_equivalent_policy(
+        make_env(kwargs, ENV_ID), OptimumGrid(n_loss=21), keep_action_costs=True
+    )
+    n = 4
+    core = StrutMaintenanceCore(n, **kwargs)
+    obs, _ = core.reset(np.arange(n), [seeding.np_random(s)[0] for s in range(n)])
+    labelled = predicted = None
+    start = np.ones(n, dtype=bool)
+    seen_cm = 0
+    for _ in range(200):
+        actions, regret, labelled = costed.label(obs, labelled, start)
+        expected, predicted = ce.predict(obs, predicted, start)
+        start[:] = False
+        np.testing.assert_array_equal(actions, expected)
+        assert regret.shape == (n, 4)
+        assert (np.nanmin(regret, axis=1) == 0).all()
+        assert (regret[np.arange(n), actions] <= 1.0).all()  # dollars
+        nothing = obs[:, Obs.PENDING_SHOCKS] == 0
+        assert np.isnan(regret[nothing, int(Maintenance.CM)]).all()
+        assert np.isfinite(regret[~nothing, int(Maintenance.CM)]).all()
+        seen_cm += int((~nothing).sum())
+        obs, _, term, trunc, _ = core.step(actions)
+        assert not (term | trunc).any()
+    assert seen_cm > 0  # some shocks were pending

@@ -151,6 +151,16 @@ def test_warm_start_needs_raw_rewards_and_a_known_teacher(tmp_path) -> None:
         and "fixed-sm-40" in proc.stderr
     )
     assert not (tmp_path / "r").exists()
+    # cost-sensitive cloning needs a teacher that prices its actions
+    cfg.write_text(
+        "normalize: false\nreward_scale: 0.01\n"
+        "warm_start: {teacher: fixed-sm-40, regret_scale: 1000}\n"
+    )
+    proc = _train_py(cfg, tmp_path / "r")
+    assert proc.returncode == 2 and "warm_start.regret_scale" in proc.stderr, proc.stderr
+    assert "certainty-equivalent" in proc.stderr and not (tmp_path / "r").exists()
+    with pytest.raises(ValidationError, match="regret_scale"):
+        PPOConfig(warm_start={"regret_scale": 0}, normalize=False)
 
 
 def test_target_kl_reaches_ppo_and_must_be_positive() -> None:

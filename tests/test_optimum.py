@@ -18,6 +18,7 @@ from hislo.agents.evaluate import ENV_ID, INTERVAL_ENV_ID, baselines_for, make_e
 from hislo.agents.optimum import (
     OptimalPolicy,
     OptimumGrid,
+    ShiftSolution,
     StageOperator,
     backward_induction,
     solve,
@@ -91,9 +92,9 @@ def test_shift_dp_on_the_env_model_equals_brute_force() -> None:
     captured: dict[str, object] = {}
     original = opt.backward_induction
 
-    def spy(n_steps, decision, work, block_of_step, work_cost_of_step=None):
+    def spy(n_steps, decision, work, block_of_step, work_cost_of_step=None, **kwargs):
         captured.update(n=n_steps, d=decision, w=work, b=block_of_step, c=work_cost_of_step)
-        return original(n_steps, decision, work, block_of_step, work_cost_of_step)
+        return original(n_steps, decision, work, block_of_step, work_cost_of_step, **kwargs)
 
     opt.backward_induction = spy
     opt._SOLVED.clear()  # an earlier test's solution of this model would skip the spy
@@ -226,3 +227,35 @@ def test_solve_gives_an_equal_model_its_earlier_solution(env_id) -> None:
     assert dearer is not first
     assert dearer.problem.fingerprint() != first.problem.fingerprint()
     assert solve(make_env(kwargs, env_id), OptimumGrid(n_loss=4)) is not first
+
+
+def test_shift_action_costs_rebuild_the_policy_and_the_value() -> None:
+    # The post-decision values kept by the solve give every action's expected cost: their
+    # argmin is the policy table at every node, and at the start state their minimum is
+    # the DP's value.
+    env = make_env({"horizon_h": 96, "strut_model": "linear"}, ENV_ID)
+    grid = OptimumGrid(n_loss=5, max_hours_since_sm_h=24, max_pending_shifts=2)
+    plain = solve(env, grid)
+    with pytest.raises(ValueError, match="keep_action_costs"):
+        plain.action_costs(*(np.zeros(1, dtype=np.int64),) * 5)
+    sol = solve(env, grid, keep_action_costs=True)
+    assert isinstance(sol, ShiftSolution) and sol.post_value is not None
+    assert solve(env, grid) is sol  # the kept solution now serves both requests
+    n_steps, n_loss, n_tau, _ = sol.policy.shape
+    h = sol.decision_hours
+    for step, li, ti, (k1, k2) in itertools.product(
+        range(n_steps), range(n_loss), range(n_tau), sol.pending
+    ):
+        args = (
+            np.array([step * h]),
+            np.array([sol.loss_nodes[li]]),
+            np.array([ti * h]),
+            np.array([k1]),
+            np.array([k2]),
+        )
+        costs = sol.action_costs(*args)[0]
+        assert costs.shape == (4,)
+        # float32 post values: a tie within a dollar may break either way
+        assert costs[sol.actions(*args)[0]] <= costs.min() + 1.0
+    start = sol.action_costs(*(np.array([v]) for v in (0, 0.0, 0, -1, -1)))[0]
+    assert start.min() == pytest.approx(sol.value_start, rel=1e-6)

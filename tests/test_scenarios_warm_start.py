@@ -14,6 +14,7 @@ from hislo.sims.io import read_yaml_mapping
 from tests.conftest import REPO
 
 SCENARIOS = REPO / "configs" / "scenarios"
+ENV_ID = "hislo.envs:hislo/StrutMaintenance-v0"
 
 
 @pytest.mark.parametrize("name", ["default", "production-first", "health-first"])
@@ -195,3 +196,47 @@ def test_the_interval_certainty_equivalent_teaches_a_student_by_dagger() -> None
     np.testing.assert_array_equal(again.observations, dagger.observations)
     np.testing.assert_array_equal(again.actions, dagger.actions)
     assert set(np.unique(dagger.actions)) <= set(range(5))
+
+
+def test_cost_sensitive_cloning_avoids_the_costly_mistake() -> None:
+    """Where the student cannot tell two states apart (the same observation), cross-entropy
+    takes the teacher's majority action; with regrets it takes the action whose mistakes cost
+    less: 99 % of labels say operate (wrong by $5 elsewhere), 1 % say SM (operate there
+    costs $50,000)."""
+    from stable_baselines3 import PPO
+
+    from hislo.agents.warm_start import Demonstrations, behaviour_clone
+
+    env = gym.make("hislo.envs:hislo/StrutMaintenance-v0", horizon_h=400)
+    n = 2_000
+    actions = np.zeros(n, dtype=np.int64)
+    actions[::100] = 1  # SM
+    regrets = np.full((n, 4), 1e5, dtype=np.float32)  # CM and rebuild: far dearer
+    regrets[:, :2] = np.where(actions[:, None] == 1, [5e4, 0.0], [0.0, 5.0])
+    regrets[:, 2] = np.nan  # masked: nothing pending
+    demos = Demonstrations(
+        np.full((n, 6), 0.3, dtype=np.float32), actions, np.zeros(n, np.float32), 1, 0
+    )
+    costed = Demonstrations(**{**demos.__dict__, "regrets": regrets})
+
+    def clone(d: Demonstrations, regret_scale: float | None) -> tuple[int, dict[str, float]]:
+        model = PPO("MlpPolicy", env, seed=0, device="cpu")
+        fit = behaviour_clone(
+            model, d, 40, batch_size=500, learning_rate=3e-3, regret_scale=regret_scale
+        )
+        return int(model.predict(d.observations[:1], deterministic=True)[0][0]), fit
+
+    # Per nat of cross-entropy $100: the loss is -0.99 log p0 - 0.01 log p1 + 5 p0 +
+    # 0.0495 p1, least at p1 = 0.8.
+    assert clone(demos, None)[0] == 0
+    action, fit = clone(costed, 100.0)
+    assert action == 1
+    assert fit["regret_of_choice"] == pytest.approx(0.99 * 5.0, rel=1e-6)
+    with pytest.raises(ValueError, match="regrets=True"):
+        behaviour_clone(PPO("MlpPolicy", env, device="cpu"), demos, 1, regret_scale=1.0)
+    with pytest.raises(ValueError, match="with regrets and without"):
+        demos.merged(costed)
+    from hislo.agents.warm_start import collect_demonstrations
+
+    with pytest.raises(ValueError, match="does not price"):
+        collect_demonstrations("fixed-sm-40", ENV_ID, {"horizon_h": 80}, 1, 0, 1, 1, regrets=True)
