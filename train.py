@@ -162,12 +162,17 @@ def check_env_kwargs(cfg: PPOConfig) -> None:
                 f"{cfg.env_id}; use one of {', '.join(teachers)}"
             )
         if cfg.warm_start.regret_scale is not None and (
-            cfg.warm_start.teacher != "certainty-equivalent" or framing != "shift"
+            cfg.warm_start.teacher != "certainty-equivalent"
+            or framing != "shift"
+            or cfg.algo != "maskable_ppo"
         ):
+            # The teacher prices every action; the regret term leaves out the ones the env
+            # masks, which only MaskablePPO never takes.
             raise HisloInputError(
                 "config: `warm_start.regret_scale` needs the teacher certainty-equivalent on "
-                f"hislo/StrutMaintenance-v0 (it prices every action); got teacher "
-                f"{cfg.warm_start.teacher!r} on {cfg.env_id}: remove regret_scale"
+                "hislo/StrutMaintenance-v0 with algo maskable_ppo; got teacher "
+                f"{cfg.warm_start.teacher!r} on {cfg.env_id} with algo {cfg.algo}: remove "
+                "regret_scale"
             )
 
 
@@ -340,6 +345,7 @@ def warm_start(cfg: PPOConfig, model: PPO, run_dir: Path) -> None:
     """
     from hislo.agents.certainty_equivalent import certainty_equivalent_policy
     from hislo.agents.evaluate import load_policy, make_env
+    from hislo.agents.optimum import forget_action_costs
     from hislo.agents.warm_start import behaviour_clone, collect_demonstrations
     from hislo.sims.io import write_json
 
@@ -394,6 +400,8 @@ def warm_start(cfg: PPOConfig, model: PPO, run_dir: Path) -> None:
         )
         print(f"warm start round {r} ({acted} acted): {json.dumps(rounds[-1])}")
     assert demos is not None
+    if costed:  # the comparison needs the teacher's policy only, not its 1 GB of costs
+        forget_action_costs()
     model.save(run_dir / "bc_model.zip")
     summary = {
         "teacher": ws.teacher,

@@ -231,16 +231,18 @@ class CertaintyEquivalentPolicy(_ObservationReader):
         would cost more than the best (money, ``(n, 4)``) at the estimated state, by the DP's
         expected costs: the teacher's regret of every action, for cost-sensitive cloning.
 
-        An action the env masks (CM with nothing pending) or the DP does not price there is
-        ``nan``. Needs a solution solved with ``keep_action_costs``.
+        An action the env masks (CM with nothing pending) is ``nan``; one the env allows but
+        the DP does not price there (operate or SM on a shock as old as the DP's pending
+        axis) is ``inf``. The label's regret is 0 (within float32 rounding) unless the DP
+        chose CM with nothing pending, which :meth:`predict` takes as SM. Needs a solution
+        solved with ``keep_action_costs``.
         """
         obs = np.atleast_2d(np.asarray(observation, dtype=np.float64))
         belief, estimate = self._estimate(obs, state, episode_start)
         actions = self._allowed(self.solution.actions(*estimate), belief)
         costs = self.solution.action_costs(*estimate)
-        costs[belief.trend.pending == 0, int(Maintenance.CM)] = np.inf
-        regret = costs - costs.min(axis=1, keepdims=True)
-        return actions, np.where(np.isfinite(regret), regret, np.nan), belief
+        costs[belief.trend.pending == 0, int(Maintenance.CM)] = np.nan
+        return actions, costs - np.nanmin(costs, axis=1, keepdims=True), belief
 
     @staticmethod
     def _allowed(actions: np.ndarray, belief: Belief) -> np.ndarray:

@@ -56,7 +56,7 @@ import resource
 import time
 from collections import OrderedDict
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from functools import cached_property, partial
 from typing import Any
 
@@ -411,8 +411,9 @@ class ShiftSolution:
     decision: StageOperator | None = None
     """The decision stage (time-independent), kept with :attr:`post_value`."""
     post_value: np.ndarray | None = None
-    """(steps, states) float32 expected cost after each decision (``W_t``), kept only when
-    solved with ``keep_action_costs`` (about 1 GB at the default grid)."""
+    """(steps, states) float32 expected cost (money) after each decision to the horizon
+    (``W_t``), kept only when solved with ``keep_action_costs`` (about 1 GB at the default
+    grid)."""
 
     def action(self, state: AgeingState) -> int:
         """The DP's action at the true state of the (single) truck."""
@@ -455,8 +456,9 @@ class ShiftSolution:
     ) -> np.ndarray:
         """Expected cost to the horizon (money) of each action, ``(n, 4)`` in
         :class:`~hislo.sims.ageing.process.Maintenance` order, at the nodes :meth:`actions`
-        reads; the policy's action is their argmin. An action the DP does not allow there
-        (operating on a shock older than the pending axis) is ``inf``.
+        reads; the policy's action is their argmin (within the float32 rounding of
+        :attr:`post_value`). An action the DP does not allow there (operating on a shock
+        as old as the pending axis) is ``inf``.
 
         :raises ValueError: for a solution solved without ``keep_action_costs``.
         """
@@ -1008,6 +1010,14 @@ def solve(
     return solution
 
 
+def forget_action_costs() -> None:
+    """Drop the action costs of the kept per-shift solutions (1 GB each at the default grid),
+    keeping their policies: a training run needs them for its warm start only."""
+    for key, solution in list(_SOLVED.items()):
+        if isinstance(solution, ShiftSolution) and solution.post_value is not None:
+            _SOLVED[key] = replace(solution, decision=None, post_value=None)
+
+
 class OptimalPolicy:
     """The DP's action at the TRUE state of the env it acts in (not an observation policy).
 
@@ -1051,6 +1061,7 @@ __all__ = [
     "ShiftSolution",
     "StrutProblem",
     "backward_induction",
+    "forget_action_costs",
     "solve",
     "solve_interval",
     "solve_shift",

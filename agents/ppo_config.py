@@ -75,14 +75,15 @@ class WarmStartConfig(BaseModel):
     stochastic enough for PPO to explore around it)."""
     class_weighting: float = Field(default=0.0, ge=0, le=1)
     """Cross-entropy weight ``(share of the action) ** -class_weighting`` (1: balanced)."""
-    regret_scale: float | None = Field(default=None, gt=0)
+    regret_scale: float | None = Field(default=None, gt=0, allow_inf_nan=False)
     """Cost-sensitive cloning (money): the loss adds the clone's expected regret by the
     teacher's own expected costs, a regret of ``regret_scale`` weighing like one nat of
     cross-entropy (:func:`~hislo.agents.warm_start.behaviour_clone`); needs the per-shift
     ``certainty-equivalent`` teacher. None: cross-entropy only."""
-    regret_cap: float = Field(default=float("inf"), gt=0)
-    """Regrets above it count as it (money): the teacher prices a state it believes at the
-    failure floor at millions, and a few such samples would own the clipped gradient."""
+    regret_cap: float = Field(default=10_000.0, gt=0, allow_inf_nan=False)
+    """Regrets above it count as it (money), with ``regret_scale``: the teacher prices a state
+    it believes at the failure floor at millions, and a few such samples would own the
+    clipped gradient (uncapped, and capped at $30,000, the clone got worse)."""
     dagger_rounds: int = Field(default=0, ge=0)
     """After the first clone, rounds in which the clone acts, the teacher labels the states it
     reaches, and the clone is refitted on everything so far (DAgger; needs a teacher that reads

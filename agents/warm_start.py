@@ -40,7 +40,10 @@ class Demonstrations:
     def merged(self, other: Demonstrations) -> Demonstrations:
         """Both sets of demonstrations (DAgger aggregates every round's)."""
         if (self.regrets is None) != (other.regrets is None):
-            raise ValueError("cannot merge demonstrations with regrets and without")
+            raise ValueError(
+                "cannot merge demonstrations with regrets and without: collect every round "
+                "with the same `regrets` flag"
+            )
         return Demonstrations(
             np.concatenate([self.observations, other.observations]),
             np.concatenate([self.actions, other.actions]),
@@ -104,11 +107,12 @@ def collect_demonstrations(
 
     policy = load_policy(teacher, env_kwargs, env_id)[1] if isinstance(teacher, str) else teacher
     actor = None if student is None else SB3Policy(student, None)
-    if regrets and not hasattr(policy, "label"):
+    if regrets and getattr(getattr(policy, "solution", None), "post_value", None) is None:
         raise ValueError(
             f"teacher {getattr(policy, 'name', teacher)!r} does not price its actions, so it "
-            "gives no regrets; use the per-shift certainty-equivalent teacher for "
-            "cost-sensitive cloning (warm_start.regret_scale), or leave regret_scale unset"
+            "gives no regrets; use the per-shift certainty-equivalent teacher solved with "
+            "keep_action_costs=True for cost-sensitive cloning (warm_start.regret_scale), or "
+            "leave regret_scale unset"
         )
     if getattr(policy, "needs_env", False):
         if student is not None:
@@ -221,7 +225,7 @@ def behaviour_clone(
     label_smoothing: float = 0.0,
     class_weighting: float = 0.0,
     regret_scale: float | None = None,
-    regret_cap: float = float("inf"),
+    regret_cap: float = 10_000.0,
 ) -> dict[str, float]:
     """Fit ``model.policy`` (SB3 PPO or MaskablePPO) to the demonstrations in place.
 
@@ -231,18 +235,21 @@ def behaviour_clone(
         ``(share of its action) ** -class_weighting`` (0: unweighted, 1: balanced): the rare
         actions (a rebuild every few thousand shifts) are the ones a clone must not miss.
     :param regret_scale: cost-sensitive cloning (money): the loss adds the student's expected
-        regret, ``sum_a p(a) * regret(a) / regret_scale`` over the actions the env allows, so
-        a regret of ``regret_scale`` weighs like one nat of cross-entropy. Agreement alone
+        regret, ``sum_a p(a) * min(regret(a), regret_cap) / regret_scale`` over the actions
+        the env allows (``nan`` regrets are masked; MaskablePPO's odds among the rest), so a
+        regret of ``regret_scale`` weighs like one nat of cross-entropy. Agreement alone
         counts every mistake alike; most of the clone's disagreements with the teacher cost it
         dollars, a few cost thousands (docs/results.md). Needs demonstrations with regrets.
-    :param regret_cap: regrets above it count as it (money): the teacher prices a state it
-        believes at the failure floor at millions, and a few such samples would own every
-        clipped gradient step.
+    :param regret_cap: regrets above it count as it (money; an action the DP does not price
+        too): the teacher prices a state it believes at the failure floor at millions, and a
+        few such samples would own every clipped gradient step.
 
-    :return: the last epoch's mean cross-entropy, value error, expected regret (money per
-        step, with ``regret_scale``), and the share of the teacher's actions the cloned policy
+    :return: the last epoch's mean cross-entropy, value error, expected capped regret and
+        the capped regret of the clone's own choices (money per step, with
+        ``regret_scale``), and the share of the teacher's actions the cloned policy
         takes (deterministic), overall and per teacher action.
-    :raises ValueError: for ``regret_scale`` without regrets in the demonstrations.
+    :raises ValueError: for ``regret_scale`` without regrets in the demonstrations, or a
+        scale or cap that is not positive and finite.
     """
     import torch
     from torch.nn import functional
@@ -256,20 +263,26 @@ def behaviour_clone(
     counts = np.bincount(demos.actions, minlength=int(demos.actions.max()) + 1)
     share = np.maximum(counts, 1) / counts.sum()
     weight_np = share[demos.actions] ** -class_weighting
-    weights = torch.as_tensor(weight_np / weight_np.mean(), dtype=torch.float32)
+    weights = torch.as_tensor(
+        weight_np / weight_np.mean(), dtype=torch.float32, device=policy.device
+    )
     if regret_scale is not None:
         if demos.regrets is None:
             raise ValueError(
                 "regret_scale needs demonstrations with regrets: collect them with "
                 "collect_demonstrations(..., regrets=True)"
             )
-        if not regret_scale > 0:
-            raise ValueError(f"`regret_scale` must be positive, got {regret_scale}")
-        regret_np = np.minimum(demos.regrets.astype(np.float64), regret_cap) / regret_scale
-        allowed = torch.as_tensor(np.isfinite(regret_np), device=policy.device)
-        regret = torch.as_tensor(
-            np.nan_to_num(regret_np), dtype=torch.float32, device=policy.device
-        )
+        if not 0 < regret_scale < np.inf or not 0 < regret_cap < np.inf:
+            raise ValueError(
+                f"`regret_scale` and `regret_cap` must be positive and finite, got "
+                f"{regret_scale} and {regret_cap}"
+            )
+        # nan: masked by the env (out of the student's odds); inf: allowed but not priced by
+        # the DP, so at the cap like any other regret above it.
+        masked = np.isnan(demos.regrets)
+        regret_np = np.minimum(np.nan_to_num(demos.regrets, nan=0.0), regret_cap) / regret_scale
+        allowed = torch.as_tensor(~masked, device=policy.device)
+        regret = torch.as_tensor(regret_np, dtype=torch.float32, device=policy.device)
     # Adam moves a weight by about the learning rate per step: a critic starting at 0 would
     # need thousands of steps to reach returns of tens of units, so start it at their mean.
     with torch.no_grad():
@@ -291,9 +304,8 @@ def behaviour_clone(
             loss_v = functional.mse_loss(values.flatten(), returns[idx])
             loss = loss_ce + 0.5 * loss_v
             if regret_scale is not None:
-                # The env masks what is not allowed: the student's odds among the rest.
-                p = log_p.exp() * allowed[idx]
-                p = p / p.sum(1, keepdim=True)
+                # MaskablePPO masks what the env does not allow: the odds among the rest.
+                p = torch.softmax(log_p.masked_fill(~allowed[idx], -torch.inf), dim=1)
                 loss_r = (p * regret[idx]).sum(1).mean()
                 loss = loss + loss_r
                 regret_sum += loss_r.item() * len(idx)
@@ -310,9 +322,13 @@ def behaviour_clone(
     hit = (chosen == actions).cpu().numpy()
     fit = {"cross_entropy": ce, "value_mse": value, "agreement": float(hit.mean())}
     if regret_scale is not None:
-        # Per step, in money: the loss's term, and the regret of the clone's own choices.
+        # Per step, in money, capped: the loss's term, and the regret of the clone's own
+        # choices among the actions the env allows (as MaskablePPO takes them).
         fit["expected_regret"] = regret_mean * regret_scale
-        taken = regret.gather(1, chosen[:, None]).squeeze(1).cpu().numpy()
+        with torch.no_grad():
+            logits = policy.get_distribution(obs).distribution.logits
+            own = logits.masked_fill(~allowed, -torch.inf).argmax(dim=1)
+        taken = regret.gather(1, own[:, None]).squeeze(1).cpu().numpy()
         fit["regret_of_choice"] = float(taken.mean()) * regret_scale
     # Agreement per teacher action: the overall figure hides the rare ones.
     for a in np.unique(demos.actions):

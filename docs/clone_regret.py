@@ -11,7 +11,7 @@ actions summed over a life (all, and each capped at ``--cap``: the teacher price
 believes at the failure floor at millions, and a student that knows better does not pay
 them), how often they disagree, and how the regrets of the disagreements spread. Where the
 summed regret matches the cost difference, the teacher's prices explain the student's excess
-cost (docs/results.md, "Cost-sensitive cloning").
+cost (docs/results.md, "What made PPO learn", cost-sensitive cloning).
 """
 
 from __future__ import annotations
@@ -42,18 +42,21 @@ def audit(
     core = StrutMaintenanceCore(n, framing="shift", **env_kwargs)
     obs, _ = core.reset(np.arange(n), [seeding.np_random(s)[0] for s in seeds])
     live, start, belief = np.ones(n, dtype=bool), np.ones(n, dtype=bool), None
-    cost, regret, capped, disagree = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
+    cost, regret, capped, disagree, unpriced = (np.zeros(n) for _ in range(5))
     regrets = []
     while live.any():
         label, priced, belief = teacher.label(obs, belief, start)
         start[:] = False
         acted = label if student is None else np.asarray(student.predict(obs)[0]).reshape(n)  # type: ignore[attr-defined]
-        r = np.nan_to_num(priced[np.arange(n), acted])  # nan: masked, never taken
+        # nan: masked by the env (MaskablePPO never takes it); inf: the DP does not price it
+        # (operate on a shock as old as its pending axis), at the cap in the capped sum.
+        r = np.nan_to_num(priced[np.arange(n), acted], nan=0.0)
         differs = live & (acted != label)
-        regret += np.where(live, r, 0.0)
+        regret += np.where(live & np.isfinite(r), r, 0.0)
+        unpriced += live & np.isinf(r)
         capped += np.where(live, np.minimum(r, cap), 0.0)
         disagree += differs
-        regrets.append(r[differs])
+        regrets.append(r[differs & np.isfinite(r)])
         obs, reward, term, trunc, _ = core.step(np.where(live, acted, 0))
         cost -= np.where(live, reward, 0.0) * core.cost_scale
         live &= ~(term | trunc)
@@ -63,6 +66,7 @@ def audit(
         "cost": float(cost.mean()),
         "regret_per_life": float(regret.mean()),
         "capped_regret_per_life": float(capped.mean()),
+        "unpriced_per_life": float(unpriced.mean()),
         "disagreements_per_life": float(disagree.mean()),
         "regret_p50": float(q[0]),
         "regret_p90": float(q[1]),
@@ -91,7 +95,8 @@ def main() -> None:
             f"{name}: cost {row['cost'] - base['cost']:+,.0f} against the teacher; teacher's "
             f"regret of its actions ${row['regret_per_life']:,.0f} a life (each capped at "
             f"${args.cap:,.0f}: ${row['capped_regret_per_life']:,.0f}) over "
-            f"{row['disagreements_per_life']:.1f} disagreements; regret of a disagreement: "
+            f"{row['disagreements_per_life']:.1f} disagreements ({row['unpriced_per_life']:.1f} "
+            "of them actions the DP does not price); regret of a disagreement: "
             f"median ${row['regret_p50']:,.0f}, 90 % ${row['regret_p90']:,.0f}, "
             f"99 % ${row['regret_p99']:,.0f}"
         )

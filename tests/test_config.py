@@ -159,8 +159,15 @@ def test_warm_start_needs_raw_rewards_and_a_known_teacher(tmp_path) -> None:
     proc = _train_py(cfg, tmp_path / "r")
     assert proc.returncode == 2 and "warm_start.regret_scale" in proc.stderr, proc.stderr
     assert "certainty-equivalent" in proc.stderr and not (tmp_path / "r").exists()
-    with pytest.raises(ValidationError, match="regret_scale"):
-        PPOConfig(warm_start={"regret_scale": 0}, normalize=False)
+    cfg.write_text(  # plain PPO would take the CM the regret term leaves out as masked
+        "normalize: false\nreward_scale: 0.01\nalgo: ppo\n"
+        "warm_start: {teacher: certainty-equivalent, regret_scale: 1000}\n"
+    )
+    proc = _train_py(cfg, tmp_path / "r")
+    assert proc.returncode == 2 and "maskable_ppo" in proc.stderr, proc.stderr
+    for bad in ({"regret_scale": 0}, {"regret_scale": 1e3, "regret_cap": float("inf")}):
+        with pytest.raises(ValidationError, match="regret_"):
+            PPOConfig(warm_start=bad, normalize=False)
 
 
 def test_target_kl_reaches_ppo_and_must_be_positive() -> None:

@@ -21,6 +21,7 @@ from hislo.agents.optimum import (
     ShiftSolution,
     StageOperator,
     backward_induction,
+    forget_action_costs,
     solve,
 )
 
@@ -259,3 +260,10 @@ def test_shift_action_costs_rebuild_the_policy_and_the_value() -> None:
         assert costs[sol.actions(*args)[0]] <= costs.min() + 1.0
     start = sol.action_costs(*(np.array([v]) for v in (0, 0.0, 0, -1, -1)))[0]
     assert start.min() == pytest.approx(sol.value_start, rel=1e-6)
+    # a shock as old as the pending axis: the DP may not operate or service on it
+    capped = sol.action_costs(*(np.array([v]) for v in (0, 0.0, 0, 2, -1)))[0]
+    assert np.isinf(capped[:2]).all() and np.isfinite(capped[2:]).all()
+    # after a warm start the costs are dropped, the policy kept
+    forget_action_costs()
+    light = solve(env, grid)
+    assert light.post_value is None and light.policy is sol.policy

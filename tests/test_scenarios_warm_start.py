@@ -212,7 +212,8 @@ def test_cost_sensitive_cloning_avoids_the_costly_mistake() -> None:
     actions = np.zeros(n, dtype=np.int64)
     actions[::100] = 1  # SM
     regrets = np.full((n, 4), 1e5, dtype=np.float32)  # CM and rebuild: far dearer
-    regrets[:, :2] = np.where(actions[:, None] == 1, [5e4, 0.0], [0.0, 5.0])
+    # operate where SM is due: not priced by the teacher's DP (inf), so at the cap
+    regrets[:, :2] = np.where(actions[:, None] == 1, [np.inf, 0.0], [0.0, 5.0])
     regrets[:, 2] = np.nan  # masked: nothing pending
     demos = Demonstrations(
         np.full((n, 6), 0.3, dtype=np.float32), actions, np.zeros(n, np.float32), 1, 0
@@ -222,7 +223,13 @@ def test_cost_sensitive_cloning_avoids_the_costly_mistake() -> None:
     def clone(d: Demonstrations, regret_scale: float | None) -> tuple[int, dict[str, float]]:
         model = PPO("MlpPolicy", env, seed=0, device="cpu")
         fit = behaviour_clone(
-            model, d, 40, batch_size=500, learning_rate=3e-3, regret_scale=regret_scale
+            model,
+            d,
+            40,
+            batch_size=500,
+            learning_rate=3e-3,
+            regret_scale=regret_scale,
+            regret_cap=5e4,
         )
         return int(model.predict(d.observations[:1], deterministic=True)[0][0]), fit
 
@@ -234,6 +241,8 @@ def test_cost_sensitive_cloning_avoids_the_costly_mistake() -> None:
     assert fit["regret_of_choice"] == pytest.approx(0.99 * 5.0, rel=1e-6)
     with pytest.raises(ValueError, match="regrets=True"):
         behaviour_clone(PPO("MlpPolicy", env, device="cpu"), demos, 1, regret_scale=1.0)
+    with pytest.raises(ValueError, match="finite"):
+        behaviour_clone(PPO("MlpPolicy", env), costed, 1, regret_scale=1.0, regret_cap=np.inf)
     with pytest.raises(ValueError, match="with regrets and without"):
         demos.merged(costed)
     from hislo.agents.warm_start import collect_demonstrations
