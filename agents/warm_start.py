@@ -330,6 +330,8 @@ def behaviour_clone(
             own = logits.masked_fill(~allowed, -torch.inf).argmax(dim=1)
         taken = regret.gather(1, own[:, None]).squeeze(1).cpu().numpy()
         fit["regret_of_choice"] = float(taken.mean()) * regret_scale
+        # States where the DP does not price an allowed action (at the cap above).
+        fit["unpriced_share"] = float(np.isinf(demos.regrets).any(axis=1).mean())
     # Agreement per teacher action: the overall figure hides the rare ones.
     for a in np.unique(demos.actions):
         fit[f"agreement_action_{a}"] = float(hit[demos.actions == a].mean())

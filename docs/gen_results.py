@@ -47,18 +47,22 @@ def _seeds(prefix: str, scenario: str, n: int, first: int = 0) -> list[str]:
 
 D, PF, HF = SCENARIOS
 PPO_RUNS: dict[tuple[str, str], list[str]] = {
-    # configs/ppo.yaml: 6 DAgger rounds, critic warm-up, lr 3e-5, lambda 0.99, paired
-    # evaluation, 2M steps (runs/ppo3-*, whose comparisons were copied to runs/ppo3at2m-*
-    # before the runs were resumed)
-    (D, "shift"): _seeds("ppo3at2m", D, 5),
-    (PF, "shift"): _seeds("ppo3at2m", PF, 2),
-    (HF, "shift"): _seeds("ppo3at2m", HF, 2),
-    # the same clones trained by PPO with lr 1e-4 instead of 3e-5 (default seed 0 ran as
+    # configs/ppo.yaml: cost-sensitive DAgger clone (6 rounds, regret scale $1,000 capped at
+    # $10,000), critic warm-up, lr 3e-5, lambda 0.99, paired evaluation, 2M steps
+    (D, "shift"): _seeds("ppo7", D, 5),
+    (PF, "shift"): _seeds("ppo7", PF, 2),
+    (HF, "shift"): _seeds("ppo7", HF, 2),
+    # the previous main config, the same without the regret term (runs/ppo3-*, whose
+    # comparisons were copied to runs/ppo3at2m-* before the runs were resumed)
+    (D, "shift, cross-entropy clone"): _seeds("ppo3at2m", D, 5),
+    (PF, "shift, cross-entropy clone"): _seeds("ppo3at2m", PF, 2),
+    (HF, "shift, cross-entropy clone"): _seeds("ppo3at2m", HF, 2),
+    # its clones trained by PPO with lr 1e-4 instead of 3e-5 (default seed 0 ran as
     # runs/e-lr1e4-default-s0, the same config under another name)
     (D, "shift, lr 1e-4"): ["runs/e-lr1e4-default-s0", *_seeds("ppo5", D, 5, first=1)],
     (PF, "shift, lr 1e-4"): _seeds("ppo5", PF, 2),
     (HF, "shift, lr 1e-4"): _seeds("ppo5", HF, 2),
-    # the same seeds resumed from 2M to 3M steps (train.py --resume --total-timesteps 3000000)
+    # its seeds resumed from 2M to 3M steps (train.py --resume --total-timesteps 3000000)
     (D, "shift, resumed to 3M steps"): _seeds("ppo3", D, 5),
     (PF, "shift, resumed to 3M steps"): _seeds("ppo3", PF, 2),
     (HF, "shift, resumed to 3M steps"): _seeds("ppo3", HF, 2),
@@ -94,6 +98,7 @@ ROWS = (
     "interval, CE before its CM fix",
     "interval, from scratch",
     "shift",
+    "shift, cross-entropy clone",
     "shift, lr 1e-4",
     "shift, resumed to 3M steps",
     "shift, 3 DAgger rounds",
