@@ -31,10 +31,10 @@ warm_start:                  # behaviour cloning before PPO (agents/warm_start.p
   epochs: 20
   class_weighting: 0.5       # rebuilds are 1 in 1,000 shifts: a plain clone missed 26 % of them
   regret_scale: 1000.0       # cost-sensitive cloning: + the clone's expected regret by the
-                             # teacher's DP costs, $1,000 weighing as one nat; the clone's
-                             # mistakes cost it $39.7k a life, mostly a few of $1-20k each
+                             # teacher's DP costs, $1,000 weighing as one nat (a cross-entropy
+                             # clone's 61 disagreements a life cost $39.7k, half under $12)
   regret_cap: 10000.0        # the teacher prices states it believes at the floor at $millions:
-                             # uncapped (and capped at $30k) the clone got worse
+                             # uncapped, or capped at $30k, the clone got worse
   dagger_rounds: 6           # the clone acts, the teacher labels where it went: a plain clone
                              # failed in every episode (its misses compound), after 3 rounds
                              # none (0.954x), after 6 0.949x
