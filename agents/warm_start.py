@@ -280,6 +280,7 @@ def behaviour_clone(
         # nan: masked by the env (out of the student's odds); inf: allowed but not priced by
         # the DP, so at the cap like any other regret above it.
         masked = np.isnan(demos.regrets)
+        unpriced = float(np.isinf(demos.regrets).any(axis=1).mean())
         regret_np = np.minimum(np.nan_to_num(demos.regrets, nan=0.0), regret_cap) / regret_scale
         allowed = torch.as_tensor(~masked, device=policy.device)
         regret = torch.as_tensor(regret_np, dtype=torch.float32, device=policy.device)
@@ -331,7 +332,7 @@ def behaviour_clone(
         taken = regret.gather(1, own[:, None]).squeeze(1).cpu().numpy()
         fit["regret_of_choice"] = float(taken.mean()) * regret_scale
         # States where the DP does not price an allowed action (at the cap above).
-        fit["unpriced_share"] = float(np.isinf(demos.regrets).any(axis=1).mean())
+        fit["unpriced_share"] = unpriced
     # Agreement per teacher action: the overall figure hides the rare ones.
     for a in np.unique(demos.actions):
         fit[f"agreement_action_{a}"] = float(hit[demos.actions == a].mean())
