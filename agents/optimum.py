@@ -446,19 +446,12 @@ class ShiftSolution:
         step, node = self._nodes(age_h, loss, hours_since_sm_h, oldest_shifts, second_shifts)
         return self.policy.reshape(len(self.policy), -1)[step, node]
 
-    def action_costs(
-        self,
-        age_h: np.ndarray,
-        loss: np.ndarray,
-        hours_since_sm_h: np.ndarray,
-        oldest_shifts: np.ndarray,
-        second_shifts: np.ndarray,
-    ) -> np.ndarray:
+    def action_costs(self, *state: np.ndarray) -> np.ndarray:
         """Expected cost to the horizon (money) of each action, ``(n, 4)`` in
-        :class:`~hislo.sims.ageing.process.Maintenance` order, at the nodes :meth:`actions`
-        reads; the policy's action is their argmin (within the float32 rounding of
-        :attr:`post_value`). An action the DP does not allow there (operating on a shock
-        as old as the pending axis) is ``inf``.
+        :class:`~hislo.sims.ageing.process.Maintenance` order, at the states given as to
+        :meth:`actions` and the nodes it reads; the policy's action is their argmin (within
+        the float32 rounding of :attr:`post_value`). An action the DP does not allow there
+        (operating on a shock as old as the pending axis) is ``inf``.
 
         :raises ValueError: for a solution solved without ``keep_action_costs``.
         """
@@ -467,21 +460,16 @@ class ShiftSolution:
                 "this solution kept no action costs: solve it with keep_action_costs=True "
                 "(solve(env, keep_action_costs=True))"
             )
-        step, node = self._nodes(age_h, loss, hours_since_sm_h, oldest_shifts, second_shifts)
+        step, node = self._nodes(*state)
         dec = self.decision
         post = self.post_value[step[None, :, None], dec.index[:, node]].astype(np.float64)
         costs = dec.cost[:, node] + np.einsum("ank,ank->an", dec.weight[:, node], post)
         return np.where(dec.cost[:, node] >= _FORBIDDEN, np.inf, costs).T
 
-    def _nodes(
-        self,
-        age_h: np.ndarray,
-        loss: np.ndarray,
-        hours_since_sm_h: np.ndarray,
-        oldest_shifts: np.ndarray,
-        second_shifts: np.ndarray,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """The decision step and the flat state index of each truck's state."""
+    def _nodes(self, *state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The decision step and the flat state index of each truck's state (the arguments
+        of :meth:`actions`)."""
+        age_h, loss, hours_since_sm_h, oldest_shifts, second_shifts = state
         h = self.decision_hours
         n_steps, n_loss, n_tau, n_p = self.policy.shape
         step = np.minimum(np.asarray(age_h, dtype=np.int64) // h, n_steps - 1)

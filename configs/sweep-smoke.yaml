@@ -12,7 +12,8 @@ overrides:
     horizon_h: 2000          # short episodes: the comparison and tuned-fixed's search too
   train_env_kwargs:
     start_age_max_h: 1000    # within the short horizon
-  warm_start: {teacher: fixed-sm-40, episodes: 2, epochs: 2, dagger_rounds: 0}  # a token clone
+  warm_start:                # a token clone, by cross-entropy alone (fixed-sm-40 prices nothing)
+    {teacher: fixed-sm-40, episodes: 2, epochs: 2, dagger_rounds: 0, regret_scale: null}
   n_envs: 4
   n_timesteps: 512
   n_steps: 128
