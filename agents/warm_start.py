@@ -319,16 +319,15 @@ def behaviour_clone(
         ce, value, regret_mean = ce_sum / n, value_sum / n, regret_sum / n
     policy.set_training_mode(False)
     with torch.no_grad():
-        chosen = policy.get_distribution(obs).distribution.probs.argmax(dim=1)
+        logits = policy.get_distribution(obs).distribution.logits
+        chosen = logits.argmax(dim=1)
     hit = (chosen == actions).cpu().numpy()
     fit = {"cross_entropy": ce, "value_mse": value, "agreement": float(hit.mean())}
     if regret_scale is not None:
         # Per step, in money, capped: the loss's term, and the regret of the clone's own
         # choices among the actions the env allows (as MaskablePPO takes them).
         fit["expected_regret"] = regret_mean * regret_scale
-        with torch.no_grad():
-            logits = policy.get_distribution(obs).distribution.logits
-            own = logits.masked_fill(~allowed, -torch.inf).argmax(dim=1)
+        own = logits.masked_fill(~allowed, -torch.inf).argmax(dim=1)
         taken = regret.gather(1, own[:, None]).squeeze(1).cpu().numpy()
         fit["regret_of_choice"] = float(taken.mean()) * regret_scale
         # States where the DP does not price an allowed action (at the cap above).

@@ -45,53 +45,46 @@ def _seeds(prefix: str, scenario: str, n: int, first: int = 0) -> list[str]:
     return [f"runs/{prefix}-{scenario}-s{s}" for s in range(first, n)]
 
 
+def _row(
+    name: str, prefix: str, seeds: tuple[int, int, int] = (5, 2, 2), seed0: dict | None = None
+) -> dict[tuple[str, str], list[str]]:
+    """One row's runs per scenario: ``seeds`` training seeds each (default, production-first,
+    health-first) named by :func:`_seeds`; ``seed0`` names the run of a scenario whose seed 0
+    ran under another name (the same config)."""
+    seed0 = seed0 or {}
+    return {
+        (sc, name): [seed0[sc], *_seeds(prefix, sc, n, first=1)]
+        if sc in seed0
+        else _seeds(prefix, sc, n)
+        for sc, n in zip(SCENARIOS, seeds, strict=True)
+    }
+
+
 D, PF, HF = SCENARIOS
 PPO_RUNS: dict[tuple[str, str], list[str]] = {
     # configs/ppo.yaml: cost-sensitive DAgger clone (6 rounds, regret scale $1,000 capped at
     # $10,000), critic warm-up, lr 3e-5, lambda 0.99, paired evaluation, 2M steps
-    (D, "shift"): _seeds("ppo7", D, 5),
-    (PF, "shift"): _seeds("ppo7", PF, 2),
-    (HF, "shift"): _seeds("ppo7", HF, 2),
+    **_row("shift", "ppo7"),
     # the previous main config, the same without the regret term (runs/ppo3-*, whose
     # comparisons were copied to runs/ppo3at2m-* before the runs were resumed)
-    (D, "shift, cross-entropy clone"): _seeds("ppo3at2m", D, 5),
-    (PF, "shift, cross-entropy clone"): _seeds("ppo3at2m", PF, 2),
-    (HF, "shift, cross-entropy clone"): _seeds("ppo3at2m", HF, 2),
-    # its clones trained by PPO with lr 1e-4 instead of 3e-5 (default seed 0 ran as
-    # runs/e-lr1e4-default-s0, the same config under another name)
-    (D, "shift, lr 1e-4"): ["runs/e-lr1e4-default-s0", *_seeds("ppo5", D, 5, first=1)],
-    (PF, "shift, lr 1e-4"): _seeds("ppo5", PF, 2),
-    (HF, "shift, lr 1e-4"): _seeds("ppo5", HF, 2),
+    **_row("shift, cross-entropy clone", "ppo3at2m"),
+    # its clones trained by PPO with lr 1e-4 instead of 3e-5
+    **_row("shift, lr 1e-4", "ppo5", seed0={D: "runs/e-lr1e4-default-s0"}),
     # its seeds resumed from 2M to 3M steps (train.py --resume --total-timesteps 3000000)
-    (D, "shift, resumed to 3M steps"): _seeds("ppo3", D, 5),
-    (PF, "shift, resumed to 3M steps"): _seeds("ppo3", PF, 2),
-    (HF, "shift, resumed to 3M steps"): _seeds("ppo3", HF, 2),
+    **_row("shift, resumed to 3M steps", "ppo3"),
     # the previous main config: 3 DAgger rounds, lr 1e-4, lambda 0.95, best of 2 new episodes
-    # (seed 0 ran as runs/exp-ce-s1 with the same config under another name)
-    (D, "shift, 3 DAgger rounds"): ["runs/exp-ce-s1", *_seeds("ppo2", D, 5, first=1)],
-    (PF, "shift, 3 DAgger rounds"): _seeds("ppo2", PF, 2),
-    (HF, "shift, 3 DAgger rounds"): _seeds("ppo2", HF, 2),
-    # the earlier per-shift config: cloned from fixed-sm-40, no trend, no DAgger (exp-s4: seed 0)
-    (D, "shift, fixed-sm-40 clone"): ["runs/exp-s4", *_seeds("ppo-shift", D, 5, first=1)],
-    (PF, "shift, fixed-sm-40 clone"): _seeds("ppo-shift", PF, 1),
-    (HF, "shift, fixed-sm-40 clone"): _seeds("ppo-shift", HF, 1),
+    **_row("shift, 3 DAgger rounds", "ppo2", seed0={D: "runs/exp-ce-s1"}),
+    # the earlier per-shift config: cloned from fixed-sm-40, no trend, no DAgger
+    **_row("shift, fixed-sm-40 clone", "ppo-shift", (5, 1, 1), seed0={D: "runs/exp-s4"}),
     # configs/ppo-interval.yaml: DAgger from the interval certainty-equivalent policy, then PPO
-    # (health-first seed 0 ran as runs/e-ifix-health-first-s0, the same config)
-    (D, "interval"): _seeds("ppo6i", D, 2),
-    (PF, "interval"): _seeds("ppo6i", PF, 2),
-    (HF, "interval"): ["runs/e-ifix-health-first-s0", *_seeds("ppo6i", HF, 2, first=1)],
-    # the same, cloned from the interval CE before its CM-in-the-last-hour fix (health-first
-    # seed 0 ran as runs/e-i256-health-first-s0)
-    (D, "interval, CE before its CM fix"): _seeds("ppo4i", D, 2),
-    (PF, "interval, CE before its CM fix"): _seeds("ppo4i", PF, 2),
-    (HF, "interval, CE before its CM fix"): [
-        "runs/e-i256-health-first-s0",
-        *_seeds("ppo4i", HF, 2, first=1),
-    ],
-    # configs/ppo-interval-scratch.yaml, PPO from scratch (default seed 0 ran as runs/exp-i2)
+    **_row("interval", "ppo6i", (2, 2, 2), seed0={HF: "runs/e-ifix-health-first-s0"}),
+    # the same, cloned from the interval CE before its CM-in-the-last-hour fix
+    **_row(
+        "interval, CE before its CM fix", "ppo4i", (2, 2, 2), {HF: "runs/e-i256-health-first-s0"}
+    ),
+    # configs/ppo-interval-scratch.yaml, PPO from scratch (default: two differently named runs)
+    **_row("interval, from scratch", "ppo-interval", (2, 2, 2)),
     (D, "interval, from scratch"): ["runs/exp-i2", "runs/ppo-default-s1"],
-    (PF, "interval, from scratch"): _seeds("ppo-interval", PF, 2),
-    (HF, "interval, from scratch"): _seeds("ppo-interval", HF, 2),
 }
 ROWS = (
     "interval",
