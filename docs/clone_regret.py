@@ -27,6 +27,8 @@ from hislo.agents.evaluate import make_env
 from hislo.agents.ppo_config import load_ppo_config
 from hislo.agents.sb3_policy import load_sb3_policy
 from hislo.envs.core import StrutMaintenanceCore
+from hislo.envs.vector import framing_of
+from hislo.sims.errors import HisloInputError
 
 
 def audit(
@@ -80,16 +82,24 @@ def main() -> None:
     p.add_argument("models", nargs="+", help="model files in it, e.g. bc_model.zip")
     p.add_argument("--cap", type=float, default=10_000.0, help="regret cap, money (10000)")
     args = p.parse_args()
-    cfg = load_ppo_config(args.run / "config.yaml")
+    # Every input is read before the DP solve (a minute): a bad path fails at once, exit 2.
+    try:
+        cfg = load_ppo_config(args.run / "config.yaml")
+        students = {name: load_sb3_policy(args.run / name)[1] for name in args.models}
+    except HisloInputError as e:
+        p.error(str(e))
+    if framing_of(cfg.env_id) != "shift":
+        p.error(f"{args.run}: a per-shift run is needed (its env is {cfg.env_id})")
+    if not 0 < args.cap < np.inf:
+        p.error(f"--cap must be positive and finite, got {args.cap}")
     teacher = certainty_equivalent_policy(
         make_env(cfg.env_kwargs, cfg.env_id), keep_action_costs=True
     )
-    assert isinstance(teacher, CertaintyEquivalentPolicy), "a per-shift run is needed"
+    assert isinstance(teacher, CertaintyEquivalentPolicy)
     seeds = list(range(cfg.compare_seed, cfg.compare_seed + cfg.compare_episodes))
     base = audit(teacher, None, cfg.env_kwargs, seeds, args.cap)
     print(f"teacher: cost ${base['cost']:,.0f} a life on {len(seeds)} episodes")
-    for name in args.models:
-        _, student = load_sb3_policy(args.run / name)
+    for name, student in students.items():
         row = audit(teacher, student, cfg.env_kwargs, seeds, args.cap)
         print(
             f"{name}: cost {row['cost'] - base['cost']:+,.0f} against the teacher; teacher's "
