@@ -248,7 +248,9 @@ def eval_seed(cfg: PPOConfig) -> int:
     return cfg.seed + 10_000
 
 
-def make_envs(cfg: PPOConfig, vecnormalize_stats: Path | None) -> tuple[VecEnv, VecEnv]:
+def make_envs(
+    cfg: PPOConfig, vecnormalize_stats: Path | None, observer: Any = None
+) -> tuple[VecEnv, VecEnv]:
     """The ``cfg.n_envs`` training environments and the evaluation environments (one per
     evaluation episode, so an evaluation runs its episodes side by side).
 
@@ -261,6 +263,8 @@ def make_envs(cfg: PPOConfig, vecnormalize_stats: Path | None) -> tuple[VecEnv, 
 
     :param cfg: the config.
     :param vecnormalize_stats: VecNormalize statistics to continue from (None: fresh ones).
+    :param observer: appends the teacher's belief to both envs' observations
+        (``observe_belief``), next to the env so every other wrapper sees it.
     :return: ``(env, eval_env)``.
     """
     from stable_baselines3.common.env_util import make_vec_env
@@ -288,6 +292,11 @@ def make_envs(cfg: PPOConfig, vecnormalize_stats: Path | None) -> tuple[VecEnv, 
         eval_env = make_vec_env(
             cfg.env_id, n_envs=cfg.eval_episodes, seed=eval_seed(cfg), env_kwargs=cfg.env_kwargs
         )
+    if observer is not None:
+        from hislo.agents.belief_observation import BeliefObservationVecEnv
+
+        env = BeliefObservationVecEnv(env, observer)
+        eval_env = BeliefObservationVecEnv(eval_env, observer)
     if cfg.reward_scale is not None:
         from hislo.agents.reward_scale import ScaleReward
 
@@ -335,13 +344,14 @@ def make_model(cfg: PPOConfig, env: VecEnv, run_dir: Path, checkpoint: Path | No
     )
 
 
-def warm_start(cfg: PPOConfig, model: PPO, run_dir: Path) -> None:
+def warm_start(cfg: PPOConfig, model: PPO, run_dir: Path, observer: Any = None) -> None:
     """Behaviour-clone ``cfg.warm_start.teacher`` into the new model before PPO trains, and save
     the clone as ``bc_model.zip`` (the comparison reports it beside the trained model).
 
     :param cfg: the config (teacher, episodes, epochs; the training env's kwargs and discount).
     :param model: the new model, changed in place.
     :param run_dir: the run directory.
+    :param observer: the belief entries the model sees (``observe_belief``), or None.
     """
     from hislo.agents.certainty_equivalent import certainty_equivalent_policy
     from hislo.agents.evaluate import load_policy, make_env
@@ -374,6 +384,7 @@ def warm_start(cfg: PPOConfig, model: PPO, run_dir: Path) -> None:
             cfg.reward_scale or 1.0,
             student=model if r > 0 else None,
             regrets=costed,
+            observer=observer,
         )
         demos = new if demos is None else demos.merged(new)
         fit = behaviour_clone(
@@ -631,13 +642,19 @@ def main(argv: list[str] | None = None) -> int:
     seed_everything(cfg.seed)
 
     # -- 5. environments; with --resume, normalised by the last checkpoint's statistics
+    #    (with observe_belief, the observations carry the teacher's estimate: its DP solved)
     checkpoint, stats = latest_checkpoint(run_dir) if args.resume else (None, None)
-    env, eval_env = make_envs(cfg, stats)
+    observer = None
+    if cfg.observe_belief:
+        from hislo.agents.belief_observation import belief_observer
+
+        observer = belief_observer(cfg.env_id, cfg.env_kwargs)
+    env, eval_env = make_envs(cfg, stats, observer)
 
     # -- 6. model: new, or the last checkpoint's; a new one may first clone a teacher
     model = make_model(cfg, env, run_dir, checkpoint)
     if cfg.warm_start is not None and checkpoint is None:
-        warm_start(cfg, model, run_dir)
+        warm_start(cfg, model, run_dir, observer)
 
     # -- 7. train (Ctrl-C stops it early; what was learned is still saved below)
     callbacks = make_callbacks(cfg, eval_env, run_dir)

@@ -217,7 +217,7 @@ class CertaintyEquivalentPolicy(_ObservationReader):
         updated belief. ``state=None`` or ``episode_start`` true starts a truck afresh."""
         obs = np.asarray(observation, dtype=np.float64)
         single = obs.ndim == 1
-        belief, estimate = self._estimate(np.atleast_2d(obs), state, episode_start)
+        estimate, belief = self.estimate(np.atleast_2d(obs), state, episode_start)
         actions = self._allowed(self.solution.actions(*estimate), belief)
         return (actions[0] if single else actions), belief
 
@@ -238,7 +238,7 @@ class CertaintyEquivalentPolicy(_ObservationReader):
         solved with ``keep_action_costs``.
         """
         obs = np.atleast_2d(np.asarray(observation, dtype=np.float64))
-        belief, estimate = self._estimate(obs, state, episode_start)
+        estimate, belief = self.estimate(obs, state, episode_start)
         actions = self._allowed(self.solution.actions(*estimate), belief)
         costs = self.solution.action_costs(*estimate)
         costs[belief.trend.pending == 0, int(Maintenance.CM)] = np.nan
@@ -254,11 +254,17 @@ class CertaintyEquivalentPolicy(_ObservationReader):
         )
         return actions
 
-    def _estimate(
-        self, obs: np.ndarray, state: Belief | None, episode_start: np.ndarray | None
-    ) -> tuple[Belief, tuple[np.ndarray, ...]]:
-        """The updated belief, and the DP's state it estimates per truck (the arguments of
-        :meth:`~hislo.agents.optimum.ShiftSolution.actions`)."""
+    def estimate(
+        self,
+        observation: np.ndarray,
+        state: Belief | None = None,
+        episode_start: np.ndarray | None = None,
+    ) -> tuple[tuple[np.ndarray, ...], Belief]:
+        """The DP's state each truck is estimated in after observations ``(n, size)`` (the
+        arguments of :meth:`~hislo.agents.optimum.ShiftSolution.actions`: whole hours of age
+        and since SM, ``L``, the pending shocks' ages in shifts), and the updated belief;
+        ``state`` and ``episode_start`` as in :meth:`predict`."""
+        obs = np.atleast_2d(np.asarray(observation, dtype=np.float64))
         n = len(obs)
         belief = state if state is not None and len(state.readings) == n else Belief.empty(n)
         if episode_start is not None:
@@ -267,7 +273,7 @@ class CertaintyEquivalentPolicy(_ObservationReader):
         # Whole working hours, as the sim counts them (the observation is float32).
         age_h = (obs[:, Obs.AGE] * self.horizon_h + 0.5).astype(np.int64)
         since_sm_h = (obs[:, Obs.HOURS_SINCE_SM] * SM_SCALE_H + 0.5).astype(np.int64)
-        return belief, (age_h, loss, since_sm_h, belief.trend.oldest, belief.trend.second)
+        return (age_h, loss, since_sm_h, belief.trend.oldest, belief.trend.second), belief
 
 
 class IntervalCertaintyEquivalentPolicy(_ObservationReader):

@@ -124,6 +124,11 @@ class PPOConfig(BaseModel):
     n_timesteps: int = Field(default=1_000_000, ge=1)
     policy: Literal["MlpPolicy"] = "MlpPolicy"
     policy_kwargs: dict[str, Any] = Field(default_factory=dict)
+    observe_belief: bool = False
+    """Append the certainty-equivalent teacher's estimate of the state (the loss ``L`` and the
+    pending shocks' ages) to what the policy sees, in training, the warm start and every
+    evaluation (:mod:`hislo.agents.belief_observation`: memory of the observations, not new
+    information). Per-shift env only; each load of the model solves its DP again."""
     normalize: bool | NormalizeConfig = True
     warm_start: WarmStartConfig | None = None
     """Clone a teacher before PPO trains (None: PPO from scratch); needs ``normalize: false``
@@ -196,6 +201,15 @@ class PPOConfig(BaseModel):
                 "`warm_start` clones on the env's observations and fits the critic to its "
                 "rewards, which VecNormalize would change during training; set `normalize: "
                 "false` (observations lie in [0, 1]) and a fixed `reward_scale`"
+            )
+        return self
+
+    @model_validator(mode="after")
+    def _belief_per_shift(self) -> PPOConfig:
+        if self.observe_belief and not self.env_id.endswith("/StrutMaintenance-v0"):
+            raise ValueError(
+                f"`observe_belief` is the per-shift certainty-equivalent estimate; env_id "
+                f"{self.env_id!r} is not hislo/StrutMaintenance-v0 (set observe_belief: false)"
             )
         return self
 

@@ -1,4 +1,5 @@
-"""A trained stable-baselines3 model as a maintenance policy, with its observation scaling."""
+"""A trained stable-baselines3 model as a maintenance policy, with its observation scaling (and
+the belief entries it was trained with, :mod:`hislo.agents.belief_observation`)."""
 
 from __future__ import annotations
 
@@ -31,16 +32,25 @@ class SB3Policy:
     :param obs_rms: the running mean/variance of observations (None: no normalisation).
     :param clip_obs: VecNormalize's clip.
     :param epsilon: VecNormalize's epsilon.
+    :param observer: appends the belief entries the model was trained with
+        (``observe_belief``; None: the env's observation as it is). With one, the policy has a
+        memory: ``predict`` takes and returns it (SB3's recurrent convention).
     """
 
     def __init__(
-        self, model: object, obs_rms: object | None, clip_obs: float = 10.0, epsilon: float = 1e-8
+        self,
+        model: object,
+        obs_rms: object | None,
+        clip_obs: float = 10.0,
+        epsilon: float = 1e-8,
+        observer: Any = None,
     ) -> None:
         self.model = model
         self.masked = type(model).__name__ == "MaskablePPO"
         self.obs_rms = obs_rms
         self.clip_obs = clip_obs
         self.epsilon = epsilon
+        self.observer = observer
 
     def predict(
         self,
@@ -50,6 +60,17 @@ class SB3Policy:
         deterministic: bool = True,
     ) -> tuple[np.ndarray, object]:
         obs = np.asarray(observation, dtype=np.float32)
+        if self.observer is not None:
+            single = obs.ndim == 1
+            obs, memory = self.observer.observe(obs, state, episode_start)
+            action, _ = self._act(obs[0] if single else obs, observation, deterministic)
+            return action, memory
+        return self._act(obs, observation, deterministic)
+
+    def _act(
+        self, obs: np.ndarray, observation: np.ndarray, deterministic: bool
+    ) -> tuple[np.ndarray, object]:
+        """The model's action on ``obs`` (the env's ``observation`` with any belief entries)."""
         if self.obs_rms is not None:
             mean, var = self.obs_rms.mean, self.obs_rms.var  # type: ignore[attr-defined]
             obs = np.clip(
@@ -65,17 +86,20 @@ class SB3Policy:
         return self.model.predict(obs, deterministic=deterministic)  # type: ignore[attr-defined]
 
 
-def _run_algo(run_dir: Path) -> str:
-    """The ``algo`` of the train.py run a model file sits in (``ppo`` outside a run)."""
+def _run_config(run_dir: Path) -> dict[str, Any]:
+    """The config of the train.py run a model file sits in (empty outside a run)."""
     import yaml
 
     config = run_dir / "config.yaml"
     if not config.is_file():
-        return "ppo"
+        return {}
     try:
-        return str((yaml.safe_load(config.read_text(encoding="utf-8")) or {}).get("algo", "ppo"))
+        loaded = yaml.safe_load(config.read_text(encoding="utf-8")) or {}
     except (OSError, yaml.YAMLError) as e:
-        raise HisloInputError(f"{config}: cannot read the run's algo: {e}") from e
+        raise HisloInputError(f"{config}: cannot read the run's config: {e}") from e
+    if not isinstance(loaded, dict):
+        raise HisloInputError(f"{config}: not a mapping of config keys")
+    return loaded
 
 
 def stats_for(zip_path: Path) -> Path:
@@ -90,14 +114,16 @@ def stats_for(zip_path: Path) -> Path:
 
 def load_sb3_policy(path: Path) -> tuple[str, SB3Policy]:
     """Load ``best_model.zip`` (or the given ``.zip``) with the statistics that belong to it
-    (:func:`stats_for`)."""
+    (:func:`stats_for`), and the belief entries of a run trained with ``observe_belief`` (its
+    env's DP solved again, about half a minute)."""
     zip_path = path / "best_model.zip" if path.is_dir() else path
     if not zip_path.exists():
         raise HisloInputError(
             f"{path}: no trained model here; give a baseline name (fixed-sm-40, tuned-fixed, "
             "do-nothing, condition-based), a model .zip, or a run directory with best_model.zip"
         )
-    model = algorithm_class(_run_algo(zip_path.parent)).load(zip_path, device="cpu")
+    run = _run_config(zip_path.parent)
+    model = algorithm_class(str(run.get("algo", "ppo"))).load(zip_path, device="cpu")
     stats_path = stats_for(zip_path)
     obs_rms, clip = None, 10.0
     if stats_path.exists():
@@ -105,5 +131,10 @@ def load_sb3_policy(path: Path) -> tuple[str, SB3Policy]:
             vecnorm = pickle.load(fh)
         if getattr(vecnorm, "norm_obs", False):
             obs_rms, clip = vecnorm.obs_rms, vecnorm.clip_obs
+    observer = None
+    if run.get("observe_belief"):
+        from hislo.agents.belief_observation import belief_observer
+
+        observer = belief_observer(str(run["env_id"]), dict(run.get("env_kwargs") or {}))
     name = zip_path.parent.name if zip_path.name == "best_model.zip" else zip_path.stem
-    return f"ppo:{name}", SB3Policy(model, obs_rms, clip)
+    return f"ppo:{name}", SB3Policy(model, obs_rms, clip, observer=observer)

@@ -76,6 +76,7 @@ def collect_demonstrations(
     reward_scale: float,
     student: Any = None,
     regrets: bool = False,
+    observer: Any = None,
 ) -> Demonstrations:
     """Run ``teacher`` (a baseline name of :func:`hislo.agents.evaluate.load_policy`, or the
     policy it loaded) for ``episodes`` episodes from seeds ``seed, seed + 1, ...``.
@@ -95,6 +96,9 @@ def collect_demonstrations(
     :param regrets: record the teacher's regret of every action (its ``label`` method, e.g.
         :meth:`~hislo.agents.certainty_equivalent.CertaintyEquivalentPolicy.label` on a
         solution kept with action costs) for cost-sensitive cloning.
+    :param observer: a :class:`~hislo.agents.belief_observation.BeliefObserver` whose entries
+        the student sees (``observe_belief``): the demonstrations' observations carry them,
+        and the student acts on them; the teacher reads the env's observation.
     :raises ValueError: for a student with a teacher that reads the true state, or regrets
         from a teacher that cannot price its actions.
     """
@@ -115,25 +119,25 @@ def collect_demonstrations(
             "leave regret_scale unset"
         )
     if getattr(policy, "needs_env", False):
-        if student is not None:
+        if student is not None or observer is not None:
             raise ValueError(
                 f"teacher {getattr(policy, 'name', teacher)!r} reads the true state of its own "
                 "env, so it cannot label "
                 "the states a student visits; use a teacher that reads the observation "
-                "(certainty-equivalent) for DAgger rounds"
+                "(certainty-equivalent) for DAgger rounds or belief entries"
             )
         env = getattr(policy, "env", None) or make_env(env_kwargs, env_id)
         cost_scale = float(env.unwrapped.cost_scale)
         parts = []
         for e in range(episodes):
             obs, _ = env.reset(seed=seed + e)
-            parts.append(_rollout(_SingleEnv(env), obs[None], policy, None, regrets))
+            parts.append(_rollout(_SingleEnv(env), obs[None], policy, None, regrets, None))
     else:
         core = StrutMaintenanceCore(episodes, framing=framing_of(env_id), **env_kwargs)
         rngs = [seeding.np_random(seed + i)[0] for i in range(episodes)]
         obs, _ = core.reset(np.arange(episodes), rngs)
         cost_scale = float(core.cost_scale)
-        parts = [_rollout(core, obs, policy, actor, regrets)]
+        parts = [_rollout(core, obs, policy, actor, regrets, observer)]
     trucks = [truck for part in parts for truck in part]
     rewards = [t.rewards for t in trucks]
     return Demonstrations(
@@ -172,17 +176,27 @@ class _SingleEnv:
 
 
 def _rollout(
-    stepper: Any, obs: np.ndarray, teacher: Any, actor: Any, regrets: bool = False
+    stepper: Any,
+    obs: np.ndarray,
+    teacher: Any,
+    actor: Any,
+    regrets: bool = False,
+    observer: Any = None,
 ) -> list[_TruckEpisode]:
     """Episodes of the trucks of ``stepper`` (a batched core, or :class:`_SingleEnv`) from
     their reset observations ``obs`` to their ends. ``actor`` acts when given, else the
-    teacher; ``regrets``: the teacher labels with its ``label`` method."""
+    teacher; ``regrets``: the teacher labels with its ``label`` method; ``observer``: what is
+    recorded and what the actor sees carry its entries."""
     n = len(obs)
     obs_steps, act_steps, regret_steps, reward_steps, live_steps = [], [], [], [], []
     live = np.ones(n, dtype=bool)
     failed = np.zeros(n, dtype=bool)
     memory, start = None, np.ones(n, dtype=bool)  # SB3's recurrent convention
+    seen_memory = None
     while live.any():
+        seen = obs
+        if observer is not None:
+            seen, seen_memory = observer.observe(obs, seen_memory, start)
         if regrets:
             label, regret, memory = teacher.label(obs, state=memory, episode_start=start)
             regret_steps.append(regret)
@@ -192,8 +206,8 @@ def _rollout(
             )
         start = np.zeros(n, dtype=bool)
         label = np.asarray(label, dtype=np.int64).reshape(n)
-        acted = label if actor is None else np.asarray(actor.predict(obs)[0]).reshape(n)
-        obs_steps.append(obs)
+        acted = label if actor is None else np.asarray(actor.predict(seen)[0]).reshape(n)
+        obs_steps.append(seen)
         act_steps.append(label)
         live_steps.append(live.copy())
         obs, reward, term, trunc, _ = stepper.step(np.where(live, acted, 0))

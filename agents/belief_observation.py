@@ -1,0 +1,154 @@
+"""The certainty-equivalent teacher's estimate of the state, appended to the observation.
+
+The per-shift teacher (:class:`~hislo.agents.certainty_equivalent.CertaintyEquivalentPolicy`)
+acts on the DP's state as it estimates it from every observation so far: the loss ``L``, read
+from each RMS reading of the service cycle along the expected ageing path, and the pending
+shocks' ages. An MLP sees one observation; with ``observe_trend`` it also sees the mean RMS
+since the last service, from which the teacher's estimate can only be approximated (the
+readings' expected ageing growth and the pending shocks they included are gone). Here the
+student sees what the teacher acts on. It is memory, not new information: a function of the
+observations so far, computed the same way in training, in the warm start and in every
+evaluation (:class:`~hislo.agents.sb3_policy.SB3Policy` keeps its own).
+
+The entries appended, each in ``[0, 1]`` (float32, after the env's):
+
+- the estimated loss ``L`` (PI points lost apart from pending shocks) / the DP's ``L`` range
+  (``1 - pi_floor``);
+- the oldest pending shock's age, ``(shifts + 1) * decision_hours / 100`` h, counting the
+  shift it arrived in (0: none);
+- the second-oldest pending shock's age, the same way (0: none or one).
+
+``train.py`` uses it with ``observe_belief: true``.
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+import numpy as np
+
+from hislo.agents.certainty_equivalent import Belief, CertaintyEquivalentPolicy
+from hislo.envs.observation import SHOCK_SCALE_H
+
+BELIEF_OBSERVATION: tuple[tuple[str, str, str], ...] = (
+    ("estimated loss L apart from pending shocks (observe_belief)", "PI", "/ (1 - pi_floor)"),
+    ("oldest pending shock's age, its shift counted (0: none; observe_belief)", "h", "/ 100"),
+    ("second-oldest pending shock's age, the same (0: none or one)", "h", "/ 100"),
+)
+"""(meaning, unit, scale) of the entries :class:`BeliefObserver` appends."""
+
+
+class BeliefObserver:
+    """Appends a certainty-equivalent policy's state estimate to observations.
+
+    Stateful in SB3's recurrent convention: :meth:`observe` takes and returns the memory (a
+    :class:`~hislo.agents.certainty_equivalent.Belief`) and reads ``episode_start``.
+
+    :param estimator: a per-shift certainty-equivalent policy (only its estimate is used).
+    """
+
+    size = len(BELIEF_OBSERVATION)
+
+    def __init__(self, estimator: CertaintyEquivalentPolicy) -> None:
+        if not isinstance(estimator, CertaintyEquivalentPolicy):
+            raise ValueError(
+                "the belief observation is the per-shift certainty-equivalent policy's "
+                f"estimate; got {type(estimator).__name__} (observe_belief needs "
+                "hislo/StrutMaintenance-v0)"
+            )
+        self.estimator = estimator
+        self._loss_max = float(estimator.solution.problem.loss_max)
+        self._shift_h = float(estimator.solution.decision_hours)
+
+    def observe(
+        self,
+        observation: np.ndarray,
+        state: Belief | None = None,
+        episode_start: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, Belief]:
+        """Observations ``(n, size)`` (raw, as the env gives them) with the estimate appended,
+        ``(n, size + 3)`` float32, and the updated memory."""
+        obs = np.atleast_2d(np.asarray(observation, dtype=np.float32))
+        (_, loss, _, oldest, second), belief = self.estimator.estimate(obs, state, episode_start)
+        # Shifts pending counting the one it arrived in, so a shock of age 0 is not "none".
+        columns = [
+            loss / self._loss_max,
+            *[(np.maximum(k, -1) + 1) * self._shift_h / SHOCK_SCALE_H for k in (oldest, second)],
+        ]
+        extra = np.clip(np.column_stack(columns), 0.0, 1.0).astype(np.float32)
+        return np.concatenate([obs, extra], axis=1), belief
+
+
+def belief_observer(env_id: str, env_kwargs: dict[str, Any]) -> BeliefObserver:
+    """The observer of ``env_id`` with ``env_kwargs``: solves its DP (about half a minute, or
+    the solution kept from an earlier solve of the same model).
+
+    :raises ValueError: for the interval env (its certainty-equivalent policy has no memory
+        to share).
+    """
+    from hislo.agents.certainty_equivalent import certainty_equivalent_policy
+    from hislo.agents.evaluate import make_env
+
+    estimator = certainty_equivalent_policy(make_env(env_kwargs, env_id))
+    if not isinstance(estimator, CertaintyEquivalentPolicy):
+        raise ValueError(
+            f"observe_belief is for the per-shift env (hislo/StrutMaintenance-v0), not "
+            f"{env_id}: the interval certainty-equivalent policy reads one observation, "
+            "with no memory to share"
+        )
+    return BeliefObserver(estimator)
+
+
+def _vec_env_wrapper_base() -> type:
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    return VecEnvWrapper
+
+
+class BeliefObservationVecEnv(_vec_env_wrapper_base()):  # type: ignore[misc]
+    """An SB3 ``VecEnv`` whose observations carry :class:`BeliefObserver`'s entries.
+
+    Wrap the env's own VecEnv (raw observations), below VecMonitor, ScaleReward and
+    VecNormalize. An ended truck's ``info["terminal_observation"]`` gets the entries of its
+    episode's memory, and its memory restarts with the reset observation returned.
+
+    :param venv: the vector env (``hislo/StrutMaintenance-v0``'s trucks).
+    :param observer: the observer (:func:`belief_observer`).
+    """
+
+    def __init__(self, venv: Any, observer: BeliefObserver) -> None:
+        from gymnasium import spaces
+
+        size = int(np.prod(venv.observation_space.shape)) + observer.size
+        super().__init__(venv, observation_space=spaces.Box(0.0, 1.0, (size,), np.float32))
+        self.observer = observer
+        self._memory: Belief | None = None
+
+    def reset(self) -> np.ndarray:
+        obs = self.venv.reset()
+        out, self._memory = self.observer.observe(obs, None, np.ones(self.num_envs, dtype=bool))
+        return out
+
+    def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
+        obs, rewards, dones, infos = self.venv.step_wait()
+        dones = np.asarray(dones, dtype=bool)
+        if dones.any():
+            # The last observations end their episodes' memories: read on a copy, so the
+            # trucks that go on are updated once, with their own new observations, below.
+            last = np.array(obs, dtype=np.float32)
+            for i in np.flatnonzero(dones):
+                last[i] = infos[i]["terminal_observation"]
+            ended, _ = self.observer.observe(last, copy.deepcopy(self._memory))
+            for i in np.flatnonzero(dones):
+                infos[i]["terminal_observation"] = ended[i]
+        out, self._memory = self.observer.observe(obs, self._memory, dones)
+        return out, rewards, dones, infos
+
+
+__all__ = [
+    "BELIEF_OBSERVATION",
+    "BeliefObservationVecEnv",
+    "BeliefObserver",
+    "belief_observer",
+]
