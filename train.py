@@ -646,9 +646,17 @@ def main(argv: list[str] | None = None) -> int:
     checkpoint, stats = latest_checkpoint(run_dir) if args.resume else (None, None)
     observer = None
     if cfg.observe_belief:
-        from hislo.agents.belief_observation import belief_observer
+        from hislo.agents.belief_observation import (
+            belief_observer,
+            check_belief_model,
+            save_belief_model,
+        )
 
         observer = belief_observer(cfg.env_id, cfg.env_kwargs)
+        if checkpoint is None:
+            save_belief_model(observer, run_dir)
+        else:
+            check_belief_model(observer, run_dir)
     env, eval_env = make_envs(cfg, stats, observer)
 
     # -- 6. model: new, or the last checkpoint's; a new one may first clone a teacher

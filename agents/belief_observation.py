@@ -24,6 +24,7 @@ The entries appended, each in ``[0, 1]`` (float32, after the env's):
 from __future__ import annotations
 
 import copy
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -58,6 +59,9 @@ class BeliefObserver:
                 "hislo/StrutMaintenance-v0)"
             )
         self.estimator = estimator
+        self.fingerprint = estimator.solution.problem.fingerprint()
+        """The digest of the DP model the estimate reads (a saved model's entries came from
+        it: :func:`~hislo.agents.sb3_policy.load_sb3_policy` checks it)."""
         self._loss_max = float(estimator.solution.problem.loss_max)
         self._shift_h = float(estimator.solution.decision_hours)
 
@@ -67,8 +71,8 @@ class BeliefObserver:
         state: Belief | None = None,
         episode_start: np.ndarray | None = None,
     ) -> tuple[np.ndarray, Belief]:
-        """Observations ``(n, size)`` (raw, as the env gives them) with the estimate appended,
-        ``(n, size + 3)`` float32, and the updated memory."""
+        """Observations ``(n, n_obs)`` (raw, as the env gives them) with the estimate
+        appended, ``(n, n_obs + 3)`` float32, and the updated memory."""
         obs = np.atleast_2d(np.asarray(observation, dtype=np.float32))
         (_, loss, _, oldest, second), belief = self.estimator.estimate(obs, state, episode_start)
         # Shifts pending counting the one it arrived in, so a shock of age 0 is not "none".
@@ -100,6 +104,45 @@ def belief_observer(env_id: str, env_kwargs: dict[str, Any]) -> BeliefObserver:
     return BeliefObserver(estimator)
 
 
+BELIEF_FILE = "belief.json"
+"""In a run directory: the digest of the DP model its belief entries came from."""
+
+
+def save_belief_model(observer: BeliefObserver, run_dir: Path) -> None:
+    """Record in ``run_dir`` which DP model the run's belief entries read; a run resumed or
+    loaded later is checked against it (:func:`check_belief_model`)."""
+    from hislo.sims.io import write_json
+
+    write_json(run_dir / BELIEF_FILE, {"dp_fingerprint": observer.fingerprint})
+
+
+def check_belief_model(observer: BeliefObserver, run_dir: Path) -> None:
+    """Refuse an observer whose DP model differs from the one ``run_dir``'s model was trained
+    with (changed env defaults, seat table or ageing code would change what the model sees).
+    A run without the record (trained before it was kept) is not checked.
+
+    :raises HisloInputError: the digests differ.
+    """
+    import json
+
+    from hislo.sims.errors import HisloInputError
+
+    path = run_dir / BELIEF_FILE
+    if not path.is_file():
+        return
+    try:
+        saved = json.loads(path.read_text(encoding="utf-8"))["dp_fingerprint"]
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise HisloInputError(f"{path}: cannot read the run's DP fingerprint: {e}") from e
+    if saved != observer.fingerprint:
+        raise HisloInputError(
+            f"{run_dir}: the model was trained on belief entries from another DP model "
+            f"(fingerprint {saved[:12]}, this code's {observer.fingerprint[:12]}): the env's "
+            "defaults, seat table or ageing model changed since; use the code it was trained "
+            "with, or train it again"
+        )
+
+
 def _vec_env_wrapper_base() -> type:
     from stable_baselines3.common.vec_env import VecEnvWrapper
 
@@ -109,8 +152,9 @@ def _vec_env_wrapper_base() -> type:
 class BeliefObservationVecEnv(_vec_env_wrapper_base()):  # type: ignore[misc]
     """An SB3 ``VecEnv`` whose observations carry :class:`BeliefObserver`'s entries.
 
-    Wrap the env's own VecEnv (raw observations), below VecMonitor, ScaleReward and
-    VecNormalize. An ended truck's ``info["terminal_observation"]`` gets the entries of its
+    Wrap the env's own VecEnv (raw observations), below ScaleReward and VecNormalize (which
+    must see the entries too); VecMonitor, which reads only rewards and ends, may be on
+    either side. An ended truck's ``info["terminal_observation"]`` gets the entries of its
     episode's memory, and its memory restarts with the reset observation returned.
 
     :param venv: the vector env (``hislo/StrutMaintenance-v0``'s trucks).
@@ -147,8 +191,11 @@ class BeliefObservationVecEnv(_vec_env_wrapper_base()):  # type: ignore[misc]
 
 
 __all__ = [
+    "BELIEF_FILE",
     "BELIEF_OBSERVATION",
     "BeliefObservationVecEnv",
     "BeliefObserver",
     "belief_observer",
+    "check_belief_model",
+    "save_belief_model",
 ]

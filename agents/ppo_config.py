@@ -128,7 +128,8 @@ class PPOConfig(BaseModel):
     """Append the certainty-equivalent teacher's estimate of the state (the loss ``L`` and the
     pending shocks' ages) to what the policy sees, in training, the warm start and every
     evaluation (:mod:`hislo.agents.belief_observation`: memory of the observations, not new
-    information). Per-shift env only; each load of the model solves its DP again."""
+    information). Per-shift env only, with a teacher that reads the observation; loading the
+    model solves its DP (once a process)."""
     normalize: bool | NormalizeConfig = True
     warm_start: WarmStartConfig | None = None
     """Clone a teacher before PPO trains (None: PPO from scratch); needs ``normalize: false``
@@ -206,10 +207,25 @@ class PPOConfig(BaseModel):
 
     @model_validator(mode="after")
     def _belief_per_shift(self) -> PPOConfig:
-        if self.observe_belief and not self.env_id.endswith("/StrutMaintenance-v0"):
+        if not self.observe_belief:
+            return self
+        if not self.env_id.endswith("/StrutMaintenance-v0"):
             raise ValueError(
                 f"`observe_belief` is the per-shift certainty-equivalent estimate; env_id "
                 f"{self.env_id!r} is not hislo/StrutMaintenance-v0 (set observe_belief: false)"
+            )
+        if self.warm_start is not None and self.warm_start.teacher == "optimal":
+            raise ValueError(
+                "`observe_belief` with warm_start.teacher 'optimal': that teacher acts on the "
+                "true state in its own env, one episode at a time, and its demonstrations "
+                "carry no belief; use teacher certainty-equivalent"
+            )
+        # The estimate is built from env_kwargs' model; the training envs must be that model.
+        other = sorted(set(self.train_env_kwargs) - {"start_age_max_h"})
+        if other:
+            raise ValueError(
+                f"`observe_belief` reads the training envs through env_kwargs' model, so "
+                f"train_env_kwargs may set only start_age_max_h; move {other} to env_kwargs"
             )
         return self
 

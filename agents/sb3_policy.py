@@ -86,6 +86,15 @@ class SB3Policy:
         return self.model.predict(obs, deterministic=deterministic)  # type: ignore[attr-defined]
 
 
+def _run_dir_of(zip_path: Path) -> Path:
+    """The train.py run a model file belongs to: its folder, or the run above
+    ``checkpoints/``."""
+    parent = zip_path.parent
+    if not (parent / "config.yaml").is_file() and parent.name == "checkpoints":
+        return parent.parent
+    return parent
+
+
 def _run_config(run_dir: Path) -> dict[str, Any]:
     """The config of the train.py run a model file sits in (empty outside a run)."""
     import yaml
@@ -122,7 +131,8 @@ def load_sb3_policy(path: Path) -> tuple[str, SB3Policy]:
             f"{path}: no trained model here; give a baseline name (fixed-sm-40, tuned-fixed, "
             "do-nothing, condition-based), a model .zip, or a run directory with best_model.zip"
         )
-    run = _run_config(zip_path.parent)
+    run_dir = _run_dir_of(zip_path)
+    run = _run_config(run_dir)
     model = algorithm_class(str(run.get("algo", "ppo"))).load(zip_path, device="cpu")
     stats_path = stats_for(zip_path)
     obs_rms, clip = None, 10.0
@@ -133,8 +143,9 @@ def load_sb3_policy(path: Path) -> tuple[str, SB3Policy]:
             obs_rms, clip = vecnorm.obs_rms, vecnorm.clip_obs
     observer = None
     if run.get("observe_belief"):
-        from hislo.agents.belief_observation import belief_observer
+        from hislo.agents.belief_observation import belief_observer, check_belief_model
 
         observer = belief_observer(str(run["env_id"]), dict(run.get("env_kwargs") or {}))
+        check_belief_model(observer, run_dir)
     name = zip_path.parent.name if zip_path.name == "best_model.zip" else zip_path.stem
     return f"ppo:{name}", SB3Policy(model, obs_rms, clip, observer=observer)

@@ -44,12 +44,16 @@ def audit(
     core = StrutMaintenanceCore(n, framing="shift", **env_kwargs)
     obs, _ = core.reset(np.arange(n), [seeding.np_random(s)[0] for s in seeds])
     live, start, belief = np.ones(n, dtype=bool), np.ones(n, dtype=bool), None
+    memory = None  # the student's own (a model trained with observe_belief has one)
     cost, regret, capped, disagree, unpriced = (np.zeros(n) for _ in range(5))
     regrets = []
     while live.any():
         label, priced, belief = teacher.label(obs, belief, start)
+        acted = label
+        if student is not None:
+            action, memory = student.predict(obs, memory, start)  # type: ignore[attr-defined]
+            acted = np.asarray(action).reshape(n)
         start[:] = False
-        acted = label if student is None else np.asarray(student.predict(obs)[0]).reshape(n)  # type: ignore[attr-defined]
         # nan: masked by the env (MaskablePPO never takes it); inf: the DP does not price it
         # (operate on a shock as old as its pending axis), at the cap in the capped sum.
         r = np.nan_to_num(priced[np.arange(n), acted], nan=0.0)

@@ -108,24 +108,49 @@ def test_vec_env_wrapper_keeps_one_memory_per_episode(observer) -> None:  # type
     assert ends >= n * 2
 
 
-def test_sb3_policy_acts_on_the_entries_and_keeps_the_memory(observer, tmp_path) -> None:  # type: ignore[no-untyped-def]
-    from sb3_contrib import MaskablePPO
+class _RecordingModel:
+    """A stand-in for an SB3 model: records what it is shown, operates unless told by a rule
+    (SM every fifth call), so episodes carry services and shocks."""
 
+    def __init__(self) -> None:
+        self.seen: list[np.ndarray] = []
+
+    def predict(self, obs, deterministic=True):  # type: ignore[no-untyped-def]
+        obs = np.atleast_2d(obs)
+        self.seen.append(obs.copy())
+        action = np.full(len(obs), 1 if len(self.seen) % 5 == 0 else 0)
+        return action, None
+
+
+def test_sb3_policy_sees_what_training_saw_over_whole_episodes(observer) -> None:  # type: ignore[no-untyped-def]
+    """What an evaluation shows the model (SB3Policy threading its memory through
+    run_episodes) equals what the training wrapper shows it, step by step."""
     from hislo.agents.sb3_policy import SB3Policy
 
-    _, wrapped = _raw_and_wrapped(observer, 2, 400)
-    model = MaskablePPO("MlpPolicy", wrapped, seed=0, device="cpu", n_steps=64, batch_size=64)
-    policy = SB3Policy(model, None, observer=observer)
-    obs = make_env({"horizon_h": 400}, ENV_ID).reset(seed=3)[0]
-    action, memory = policy.predict(obs, None, np.ones(1, dtype=bool))
-    seen, _ = observer.observe(obs, None, np.ones(1, dtype=bool))
-    expect, _ = model.predict(seen[0], deterministic=True, action_masks=np.ones(4, dtype=bool))
-    assert memory is not None and int(action) == int(expect)
-    episodes = run_episodes(ENV_ID, {"horizon_h": 400}, policy, [0, 1])
-    assert len(episodes) == 2 and all(np.isfinite(e.total_cost) for e in episodes)
+    kwargs = {"horizon_h": 400}
+    evaluated = _RecordingModel()
+    run_episodes(ENV_ID, kwargs, SB3Policy(evaluated, None, observer=observer), [11])
+    trained = _RecordingModel()
+    from hislo.agents.belief_observation import BeliefObservationVecEnv
+    from hislo.envs import make_sb3_vec_env
+
+    venv = BeliefObservationVecEnv(make_sb3_vec_env(ENV_ID, 1, 11, **kwargs), observer)
+    obs = venv.reset()
+    for _ in range(len(evaluated.seen)):
+        action, _ = trained.predict(obs)
+        venv.step_async(action)
+        obs, _, done, _ = venv.step_wait()
+    assert done[0], "the recorded episode should end where the evaluated one did"
+    assert len(evaluated.seen) == 50  # 400 h in 8-hour shifts
+    np.testing.assert_array_equal(np.concatenate(evaluated.seen), np.concatenate(trained.seen))
+    # The memory mattered: an estimate from each reading alone would differ somewhere.
+    alone = np.concatenate(
+        [observer.observe(o[:, :-3], None, np.ones(1, dtype=bool))[0] for o in trained.seen]
+    )
+    assert not np.array_equal(alone, np.concatenate(trained.seen))
 
 
-def test_the_interval_env_has_no_belief_to_share() -> None:
+def test_belief_entries_refuse_what_they_cannot_read() -> None:
     from pydantic import ValidationError
 
     from hislo.agents.belief_observation import BeliefObserver, belief_observer
@@ -133,6 +158,11 @@ def test_the_interval_env_has_no_belief_to_share() -> None:
 
     with pytest.raises(ValidationError, match="observe_belief"):
         PPOConfig(env_id=INTERVAL_ENV_ID, observe_belief=True)
+    with pytest.raises(ValidationError, match="teacher 'optimal'"):
+        PPOConfig(observe_belief=True, normalize=False, warm_start={"teacher": "optimal"})
+    with pytest.raises(ValidationError, match=r"move \['horizon_h'\] to env_kwargs"):
+        PPOConfig(observe_belief=True, train_env_kwargs={"horizon_h": 800})
+    PPOConfig(observe_belief=True, train_env_kwargs={"start_age_max_h": 800})
     with pytest.raises(ValueError, match="per-shift"):
         belief_observer(INTERVAL_ENV_ID, {"horizon_h": 2000})
     with pytest.raises(ValueError, match="per-shift"):
@@ -166,6 +196,7 @@ def test_a_run_with_belief_entries_trains_clones_and_evaluates(tmp_path) -> None
 
     from hislo.agents.belief_observation import BeliefObserver
     from hislo.agents.sb3_policy import load_sb3_policy
+    from hislo.sims.errors import HisloInputError
 
     cfg = tmp_path / "belief.yaml"
     cfg.write_text(BELIEF_SMOKE)
@@ -183,6 +214,15 @@ def test_a_run_with_belief_entries_trains_clones_and_evaluates(tmp_path) -> None
         assert MaskablePPO.load(run_dir / name, device="cpu").observation_space.shape == (11,)
     _, policy = load_sb3_policy(run_dir)
     assert isinstance(policy.observer, BeliefObserver)
+    # A checkpoint finds its run's config above checkpoints/.
+    checkpoint = next((run_dir / "checkpoints").glob("*.zip"))
+    assert isinstance(load_sb3_policy(checkpoint)[1].observer, BeliefObserver)
+    # A model whose belief came from another DP model is refused, naming both digests.
+    record = run_dir / "belief.json"
+    assert json.loads(record.read_text())["dp_fingerprint"] == policy.observer.fingerprint
+    record.write_text(json.dumps({"dp_fingerprint": "0" * 64}))
+    with pytest.raises(HisloInputError, match="another DP model"):
+        load_sb3_policy(run_dir)
     report = json.loads((run_dir / "comparison" / "report.json").read_text())
     assert "behaviour clone (before PPO)" in report["policies"]
     warm = json.loads((run_dir / "warm_start.json").read_text())
