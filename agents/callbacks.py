@@ -7,7 +7,8 @@ from collections import defaultdict
 from typing import Any
 
 import numpy as np
-from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
+from sb3_contrib.common.maskable.callbacks import MaskableEvalCallback
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv
 
 from hislo.sims.maintenance import MAINTENANCE_LABELS
@@ -67,9 +68,10 @@ class MaintenanceLogger(BaseCallback):
             self.logger.record("reward_seen/return_std", float(np.sqrt(norm.ret_rms.var)))
 
 
-class PairedEvalCallback(EvalCallback):
+class PairedEvalCallback(MaskableEvalCallback):
     """SB3's EvalCallback, judging every evaluation on the same episodes, and once before PPO's
-    first step.
+    first step; a MaskablePPO model acts with its action masks, as in training and in the
+    comparison (SB3's EvalCallback would ask it unmasked: sb3-contrib's MaskableEvalCallback).
 
     The evaluation env is reseeded with ``eval_seed`` before each evaluation, so two
     evaluations differ by the policy alone (common random numbers): with whole-life episodes a
@@ -113,6 +115,9 @@ class PairedEvalCallback(EvalCallback):
                 self.best_mean_reward = float(log["results"].mean(axis=1).max())
 
     def _on_step(self) -> bool:
+        from sb3_contrib import MaskablePPO
+
+        self.use_masking = isinstance(self.model, MaskablePPO)  # plain PPO takes no masks
         if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
             self.eval_env.seed(self.eval_seed)
         return super()._on_step()

@@ -239,6 +239,52 @@ def test_every_evaluation_runs_the_same_episodes_from_the_start(tmp_path) -> Non
     assert np.all(log["results"] == log["results"][0])
 
 
+def test_evaluations_of_a_maskable_model_use_its_masks(tmp_path) -> None:
+    """A MaskablePPO model that would take CM with nothing pending if asked unmasked never does
+    in the training's evaluations (it never does in training or in the comparison)."""
+    import numpy as np
+    import torch
+    from sb3_contrib import MaskablePPO
+    from stable_baselines3.common.vec_env import VecEnvWrapper, VecMonitor
+
+    from hislo.agents.callbacks import PairedEvalCallback
+    from hislo.envs import make_sb3_vec_env
+    from hislo.envs.observation import maintenance_action_masks
+    from hislo.sims.ageing.process import Maintenance
+
+    class RecordActions(VecEnvWrapper):  # type: ignore[misc]
+        def __init__(self, venv) -> None:  # type: ignore[no-untyped-def]
+            super().__init__(venv)
+            self.masked_taken = 0
+            self.taken = 0
+
+        def reset(self):  # type: ignore[no-untyped-def]
+            self.obs = self.venv.reset()
+            return self.obs
+
+        def step_async(self, actions) -> None:  # type: ignore[no-untyped-def]
+            masks = maintenance_action_masks(self.obs)
+            self.masked_taken += int((~masks[np.arange(len(actions)), actions]).sum())
+            self.taken += len(actions)
+            self.venv.step_async(actions)
+
+        def step_wait(self):  # type: ignore[no-untyped-def]
+            self.obs, *rest = self.venv.step_wait()
+            return (self.obs, *rest)
+
+    env_id = "hislo.envs:hislo/StrutMaintenance-v0"
+    env = RecordActions(VecMonitor(make_sb3_vec_env(env_id, 2, 0, horizon_h=400)))
+    eval_env = RecordActions(VecMonitor(make_sb3_vec_env(env_id, 2, 10_000, horizon_h=400)))
+    model = MaskablePPO("MlpPolicy", env, n_steps=64, batch_size=64, n_epochs=1, learning_rate=0.0)
+    with torch.no_grad():  # CM's logit far above the others: unmasked, always CM
+        model.policy.action_net.bias[int(Maintenance.CM)] = 100.0
+    callback = PairedEvalCallback(
+        eval_env, 10_000, eval_freq=64, n_eval_episodes=2, log_path=str(tmp_path), verbose=0
+    )
+    model.learn(total_timesteps=128, callback=callback)
+    assert eval_env.taken >= 100 and eval_env.masked_taken == 0
+
+
 def test_a_resumed_evaluation_keeps_the_history_and_the_best(tmp_path) -> None:
     """After a resume the evaluations go on in the same file, and ``best_model.zip`` is
     replaced only by a model better than every earlier evaluation (SB3's EvalCallback alone
