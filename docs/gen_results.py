@@ -62,9 +62,13 @@ def _row(
 
 D, PF, HF = SCENARIOS
 PPO_RUNS: dict[tuple[str, str], list[str]] = {
-    # configs/ppo.yaml: cost-sensitive DAgger clone (6 rounds, regret scale $1,000 capped at
-    # $10,000), critic warm-up, lr 3e-5, lambda 0.99, paired evaluation, 2M steps
-    **_row("shift", "ppo7"),
+    # configs/ppo.yaml: the teacher's belief in the observation, cost-sensitive DAgger clone
+    # (6 rounds, regret scale $1,000 capped at $10,000), critic warm-up, lr 3e-5, lambda 0.99,
+    # paired evaluation, 2M steps (production-first's two seeds ran from an identical copy of
+    # the config before it was committed: their config.yaml is the record)
+    **_row("shift", "ppo8"),
+    # the same without the belief entries (the previous main config)
+    **_row("shift, without belief entries", "ppo7"),
     # the previous main config, the same without the regret term (runs/ppo3-*, whose
     # comparisons were copied to runs/ppo3at2m-* before the runs were resumed)
     **_row("shift, cross-entropy clone", "ppo3at2m"),
@@ -91,6 +95,7 @@ ROWS = (
     "interval, CE before its CM fix",
     "interval, from scratch",
     "shift",
+    "shift, without belief entries",
     "shift, cross-entropy clone",
     "shift, lr 1e-4",
     "shift, resumed to 3M steps",

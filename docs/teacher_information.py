@@ -1,0 +1,86 @@
+"""Which part of what the certainty-equivalent teacher does not know costs it: its estimate of
+the loss ``L``, or its count of the pending shocks' ages.
+
+    python docs/teacher_information.py configs/scenarios/production-first.yaml
+
+On the comparison's 30 paired episodes (seeds 1000-1029) the per-shift DP acts on four states:
+the teacher's estimate (the certainty-equivalent policy), the estimate with the true ``L`` put
+in, with the true pending ages put in, and with both (the DP policy on the true state, the
+optimum of docs/results.md). Each line: the mean cost a life and the paired difference from the
+teacher with its 95 % interval (docs/results.md, "What made PPO learn", belief entries).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+from gymnasium.utils import seeding
+
+from hislo.agents.certainty_equivalent import CertaintyEquivalentPolicy, certainty_equivalent_policy
+from hislo.agents.evaluate import ci95, make_env
+from hislo.envs.core import StrutMaintenanceCore
+from hislo.sims.ageing.process import Maintenance
+from hislo.sims.io import read_yaml_mapping
+
+
+def costs(
+    teacher: CertaintyEquivalentPolicy,
+    env_kwargs: dict,
+    seeds: list[int],
+    true_loss: bool,
+    true_ages: bool,
+) -> np.ndarray:
+    """Cost a life per episode of the DP acting on the teacher's estimate, with the true loss
+    and/or the true pending shocks' ages put in."""
+    sol = teacher.solution
+    n, h = len(seeds), sol.decision_hours
+    core = StrutMaintenanceCore(n, framing="shift", **env_kwargs)
+    obs, _ = core.reset(np.arange(n), [seeding.np_random(s)[0] for s in seeds])
+    live, start, belief = np.ones(n, dtype=bool), np.ones(n, dtype=bool), None
+    cost = np.zeros(n)
+    while live.any():
+        (age, loss, since_sm, oldest, second), belief = teacher.estimate(obs, belief, start)
+        start[:] = False
+        state = core.sim.state
+        assert state is not None
+        if true_loss:  # the DP's L: ageing loss plus what earlier CMs left (worst strut)
+            residual = state.loss_shock - state.cycle_loss_shock
+            loss = (state.loss_ageing + residual).reshape(n, -1).max(axis=1)
+        if true_ages:  # the two oldest pending shocks, in whole shifts (-1: none)
+            ages = -np.sort(-state.shock_age_h.reshape(n, -1), axis=1)
+            oldest, second = (np.where(a >= 0, a // h, -1).astype(np.int64) for a in ages.T[:2])
+        actions = sol.actions(age, loss, since_sm, oldest, second).astype(np.int64)
+        # As the teacher: a CM with nothing pending (masked by the env) is an SM.
+        cm = (actions == int(Maintenance.CM)) & (belief.trend.pending == 0)
+        actions[cm] = int(Maintenance.SM)
+        obs, reward, term, trunc, _ = core.step(np.where(live, actions, 0))
+        cost -= np.where(live, reward, 0.0) * core.cost_scale
+        live &= ~(term | trunc)
+    return cost
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("env_config", type=Path, help="a cost scenario (configs/scenarios/*.yaml)")
+    p.add_argument("--episodes", type=int, default=30)
+    p.add_argument("--seed", type=int, default=1000)
+    args = p.parse_args()
+    env_kwargs = read_yaml_mapping(args.env_config, "env config")
+    teacher = certainty_equivalent_policy(make_env(env_kwargs))
+    assert isinstance(teacher, CertaintyEquivalentPolicy)
+    seeds = list(range(args.seed, args.seed + args.episodes))
+    base = costs(teacher, env_kwargs, seeds, False, False)
+    print(f"teacher's estimate: ${base.mean():,.0f} a life")
+    for name, loss, ages in (("true L", 1, 0), ("true pending ages", 0, 1), ("both", 1, 1)):
+        c = costs(teacher, env_kwargs, seeds, bool(loss), bool(ages))
+        lo, hi = ci95(c - base)
+        print(
+            f"{name}: ${c.mean():,.0f} a life, {c.mean() - base.mean():+,.0f} "
+            f"[{lo:+,.0f}, {hi:+,.0f}] against the teacher"
+        )
+
+
+if __name__ == "__main__":
+    main()
