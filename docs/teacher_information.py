@@ -8,6 +8,13 @@ the teacher's estimate (the certainty-equivalent policy), the estimate with the 
 in, with the true pending ages put in, and with both (the DP policy on the true state, the
 optimum of docs/results.md). Each line: the mean cost a life and the paired difference from the
 teacher with its 95 % interval (docs/results.md, "What made PPO learn", belief entries).
+
+    python docs/teacher_information.py configs/scenarios/production-first.yaml --spread 0.005 0.01
+
+``--spread S``: the teacher weighing its uncertainty instead (QMDP): each action's expected cost
+averaged over three Gauss-Hermite nodes of ``L`` around the estimate, with a standard deviation
+of ``S / sqrt(readings in the cycle)`` PI, the argmin taken (solves the DP with its action costs
+kept, 1 GB more).
 """
 
 from __future__ import annotations
@@ -61,25 +68,65 @@ def costs(
     return cost
 
 
+def weighing_costs(
+    teacher: CertaintyEquivalentPolicy, env_kwargs: dict, seeds: list[int], spread: float
+) -> np.ndarray:
+    """Cost a life per episode of the teacher choosing by its expected action costs averaged
+    over its uncertainty in ``L`` (``spread / sqrt(readings)``, three nodes)."""
+    sol = teacher.solution
+    nodes, weights = np.polynomial.hermite_e.hermegauss(3)
+    weights = weights / weights.sum()
+    n = len(seeds)
+    core = StrutMaintenanceCore(n, framing="shift", **env_kwargs)
+    obs, _ = core.reset(np.arange(n), [seeding.np_random(s)[0] for s in seeds])
+    live, start, belief = np.ones(n, dtype=bool), np.ones(n, dtype=bool), None
+    cost = np.zeros(n)
+    while live.any():
+        (age, loss, since_sm, oldest, second), belief = teacher.estimate(obs, belief, start)
+        start[:] = False
+        sd = spread / np.sqrt(np.maximum(belief.readings, 1))
+        expected = sum(
+            w * sol.action_costs(age, np.clip(loss + z * sd, 0.0, None), since_sm, oldest, second)
+            for z, w in zip(nodes, weights, strict=True)
+        )
+        expected[belief.trend.pending == 0, int(Maintenance.CM)] = np.inf  # masked by the env
+        actions = np.argmin(np.nan_to_num(expected, nan=np.inf), axis=1)
+        obs, reward, term, trunc, _ = core.step(np.where(live, actions, 0))
+        cost -= np.where(live, reward, 0.0) * core.cost_scale
+        live &= ~(term | trunc)
+    return cost
+
+
+def _line(name: str, c: np.ndarray, base: np.ndarray) -> str:
+    lo, hi = ci95(c - base)
+    return (
+        f"{name}: ${c.mean():,.0f} a life, {c.mean() - base.mean():+,.0f} "
+        f"[{lo:+,.0f}, {hi:+,.0f}] against the teacher"
+    )
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("env_config", type=Path, help="a cost scenario (configs/scenarios/*.yaml)")
     p.add_argument("--episodes", type=int, default=30)
     p.add_argument("--seed", type=int, default=1000)
+    p.add_argument("--spread", type=float, nargs="+", metavar="S", help="PI, one reading's")
     args = p.parse_args()
+    if args.spread and min(args.spread) <= 0:
+        p.error(f"--spread must be positive, got {args.spread}")
     env_kwargs = read_yaml_mapping(args.env_config, "env config")
-    teacher = certainty_equivalent_policy(make_env(env_kwargs))
+    teacher = certainty_equivalent_policy(make_env(env_kwargs), keep_action_costs=bool(args.spread))
     assert isinstance(teacher, CertaintyEquivalentPolicy)
     seeds = list(range(args.seed, args.seed + args.episodes))
     base = costs(teacher, env_kwargs, seeds, False, False)
     print(f"teacher's estimate: ${base.mean():,.0f} a life")
+    if args.spread:
+        for spread in args.spread:
+            c = weighing_costs(teacher, env_kwargs, seeds, spread)
+            print(_line(f"weighing L +- {spread:g} / sqrt(readings)", c, base))
+        return
     for name, loss, ages in (("true L", 1, 0), ("true pending ages", 0, 1), ("both", 1, 1)):
-        c = costs(teacher, env_kwargs, seeds, bool(loss), bool(ages))
-        lo, hi = ci95(c - base)
-        print(
-            f"{name}: ${c.mean():,.0f} a life, {c.mean() - base.mean():+,.0f} "
-            f"[{lo:+,.0f}, {hi:+,.0f}] against the teacher"
-        )
+        print(_line(name, costs(teacher, env_kwargs, seeds, bool(loss), bool(ages)), base))
 
 
 if __name__ == "__main__":
