@@ -20,38 +20,58 @@ kept, 1 GB more).
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from gymnasium.utils import seeding
 
-from hislo.agents.certainty_equivalent import CertaintyEquivalentPolicy, certainty_equivalent_policy
+from hislo.agents.certainty_equivalent import (
+    Belief,
+    CertaintyEquivalentPolicy,
+    certainty_equivalent_policy,
+)
 from hislo.agents.evaluate import ci95, make_env
 from hislo.envs.core import StrutMaintenanceCore
 from hislo.sims.ageing.process import Maintenance
 from hislo.sims.io import read_yaml_mapping
 
+Chooser = Callable[[tuple[np.ndarray, ...], Belief, Any], np.ndarray]
+"""The actions of the trucks, from the teacher's estimate, its belief and the core (whose true
+state a chooser may read)."""
 
-def costs(
-    teacher: CertaintyEquivalentPolicy,
-    env_kwargs: dict,
-    seeds: list[int],
-    true_loss: bool,
-    true_ages: bool,
+
+def episode_costs(
+    teacher: CertaintyEquivalentPolicy, env_kwargs: dict, seeds: list[int], choose: Chooser
 ) -> np.ndarray:
-    """Cost a life per episode of the DP acting on the teacher's estimate, with the true loss
-    and/or the true pending shocks' ages put in."""
-    sol = teacher.solution
-    n, h = len(seeds), sol.decision_hours
+    """Cost a life per episode (seeds ``seeds``, all trucks in one batched core) of ``choose``
+    acting on the teacher's estimate, belief and the core."""
+    n = len(seeds)
     core = StrutMaintenanceCore(n, framing="shift", **env_kwargs)
     obs, _ = core.reset(np.arange(n), [seeding.np_random(s)[0] for s in seeds])
     live, start, belief = np.ones(n, dtype=bool), np.ones(n, dtype=bool), None
     cost = np.zeros(n)
     while live.any():
-        (age, loss, since_sm, oldest, second), belief = teacher.estimate(obs, belief, start)
+        estimate, belief = teacher.estimate(obs, belief, start)
         start[:] = False
+        actions = choose(estimate, belief, core)
+        obs, reward, term, trunc, _ = core.step(np.where(live, actions, 0))
+        cost -= np.where(live, reward, 0.0) * core.cost_scale
+        live &= ~(term | trunc)
+    return cost
+
+
+def with_truth(teacher: CertaintyEquivalentPolicy, true_loss: bool, true_ages: bool) -> Chooser:
+    """The DP's action at the teacher's estimate with the true loss and/or the true pending
+    shocks' ages put in."""
+    sol = teacher.solution
+    h = sol.decision_hours
+
+    def choose(estimate: tuple[np.ndarray, ...], belief: Belief, core: Any) -> np.ndarray:
+        age, loss, since_sm, oldest, second = estimate
         state = core.sim.state
-        assert state is not None
+        n = len(age)
         if true_loss:  # the DP's L: ageing loss plus what earlier CMs left (worst strut)
             residual = state.loss_shock - state.cycle_loss_shock
             loss = (state.loss_ageing + residual).reshape(n, -1).max(axis=1)
@@ -62,39 +82,29 @@ def costs(
         # As the teacher: a CM with nothing pending (masked by the env) is an SM.
         cm = (actions == int(Maintenance.CM)) & (belief.trend.pending == 0)
         actions[cm] = int(Maintenance.SM)
-        obs, reward, term, trunc, _ = core.step(np.where(live, actions, 0))
-        cost -= np.where(live, reward, 0.0) * core.cost_scale
-        live &= ~(term | trunc)
-    return cost
+        return actions
+
+    return choose
 
 
-def weighing_costs(
-    teacher: CertaintyEquivalentPolicy, env_kwargs: dict, seeds: list[int], spread: float
-) -> np.ndarray:
-    """Cost a life per episode of the teacher choosing by its expected action costs averaged
-    over its uncertainty in ``L`` (``spread / sqrt(readings)``, three nodes)."""
+def weighing(teacher: CertaintyEquivalentPolicy, spread: float) -> Chooser:
+    """The argmin of the expected action costs averaged over the teacher's uncertainty in
+    ``L`` (``spread / sqrt(readings)``, three Gauss-Hermite nodes)."""
     sol = teacher.solution
     nodes, weights = np.polynomial.hermite_e.hermegauss(3)
     weights = weights / weights.sum()
-    n = len(seeds)
-    core = StrutMaintenanceCore(n, framing="shift", **env_kwargs)
-    obs, _ = core.reset(np.arange(n), [seeding.np_random(s)[0] for s in seeds])
-    live, start, belief = np.ones(n, dtype=bool), np.ones(n, dtype=bool), None
-    cost = np.zeros(n)
-    while live.any():
-        (age, loss, since_sm, oldest, second), belief = teacher.estimate(obs, belief, start)
-        start[:] = False
+
+    def choose(estimate: tuple[np.ndarray, ...], belief: Belief, core: Any) -> np.ndarray:
+        age, loss, since_sm, oldest, second = estimate
         sd = spread / np.sqrt(np.maximum(belief.readings, 1))
         expected = sum(
             w * sol.action_costs(age, np.clip(loss + z * sd, 0.0, None), since_sm, oldest, second)
             for z, w in zip(nodes, weights, strict=True)
         )
         expected[belief.trend.pending == 0, int(Maintenance.CM)] = np.inf  # masked by the env
-        actions = np.argmin(np.nan_to_num(expected, nan=np.inf), axis=1)
-        obs, reward, term, trunc, _ = core.step(np.where(live, actions, 0))
-        cost -= np.where(live, reward, 0.0) * core.cost_scale
-        live &= ~(term | trunc)
-    return cost
+        return np.argmin(np.nan_to_num(expected, nan=np.inf), axis=1)
+
+    return choose
 
 
 def _line(name: str, c: np.ndarray, base: np.ndarray) -> str:
@@ -118,15 +128,16 @@ def main() -> None:
     teacher = certainty_equivalent_policy(make_env(env_kwargs), keep_action_costs=bool(args.spread))
     assert isinstance(teacher, CertaintyEquivalentPolicy)
     seeds = list(range(args.seed, args.seed + args.episodes))
-    base = costs(teacher, env_kwargs, seeds, False, False)
+    base = episode_costs(teacher, env_kwargs, seeds, with_truth(teacher, False, False))
     print(f"teacher's estimate: ${base.mean():,.0f} a life")
     if args.spread:
         for spread in args.spread:
-            c = weighing_costs(teacher, env_kwargs, seeds, spread)
+            c = episode_costs(teacher, env_kwargs, seeds, weighing(teacher, spread))
             print(_line(f"weighing L +- {spread:g} / sqrt(readings)", c, base))
         return
     for name, loss, ages in (("true L", 1, 0), ("true pending ages", 0, 1), ("both", 1, 1)):
-        print(_line(name, costs(teacher, env_kwargs, seeds, bool(loss), bool(ages)), base))
+        c = episode_costs(teacher, env_kwargs, seeds, with_truth(teacher, bool(loss), bool(ages)))
+        print(_line(name, c, base))
 
 
 if __name__ == "__main__":
