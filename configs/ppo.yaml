@@ -20,6 +20,9 @@ n_timesteps: 2000000
 policy: MlpPolicy
 policy_kwargs:
   net_arch: [64, 64]
+observe_belief: true         # + the teacher's estimate of L and of the pending shocks' ages
+                             # (agents/belief_observation.py): the student sees what the
+                             # teacher acts on; production-first clones moved closer to it
 normalize: false             # observations already lie in [0, 1]; rewards take a fixed scale
 reward_scale: 0.01           # a shift's ~1.9 reward units reach PPO as ~0.02, a failure as
                              # 2.5-175: VecNormalize's statistics never forget early failures
