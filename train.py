@@ -155,6 +155,7 @@ def check_env_kwargs(cfg: PPOConfig) -> None:
             "tuned-fixed",
             "optimal",
             "certainty-equivalent",
+            "certainty-equivalent-carried",
         ]
         if cfg.warm_start.teacher not in teachers:
             raise HisloInputError(
@@ -162,7 +163,7 @@ def check_env_kwargs(cfg: PPOConfig) -> None:
                 f"{cfg.env_id}; use one of {', '.join(teachers)}"
             )
         if cfg.warm_start.regret_scale is not None and (
-            cfg.warm_start.teacher != "certainty-equivalent"
+            not cfg.warm_start.teacher.startswith("certainty-equivalent")
             or framing != "shift"
             or cfg.algo != "maskable_ppo"
         ):
@@ -353,7 +354,7 @@ def warm_start(cfg: PPOConfig, model: PPO, run_dir: Path, observer: Any = None) 
     :param run_dir: the run directory.
     :param observer: the belief entries the model sees (``observe_belief``), or None.
     """
-    from hislo.agents.certainty_equivalent import certainty_equivalent_policy
+    from hislo.agents.certainty_equivalent import CARRIED, certainty_equivalent_policy
     from hislo.agents.evaluate import load_policy, make_env
     from hislo.agents.optimum import forget_action_costs
     from hislo.agents.warm_start import behaviour_clone, collect_demonstrations
@@ -366,7 +367,10 @@ def warm_start(cfg: PPOConfig, model: PPO, run_dir: Path, observer: Any = None) 
     costed = ws.regret_scale is not None
     if costed:  # the teacher that prices its actions (checked at load: per shift, the CE)
         teacher = certainty_equivalent_policy(
-            make_env(cfg.training_env_kwargs(), cfg.env_id), keep_action_costs=True
+            make_env(cfg.training_env_kwargs(), cfg.env_id),
+            name=ws.teacher,
+            keep_action_costs=True,
+            carry_over=ws.teacher == CARRIED,
         )
     else:
         _, teacher = load_policy(ws.teacher, cfg.training_env_kwargs(), cfg.env_id)
@@ -648,11 +652,12 @@ def main(argv: list[str] | None = None) -> int:
     if cfg.observe_belief:
         from hislo.agents.belief_observation import (
             belief_observer,
+            belief_teacher,
             check_belief_model,
             save_belief_model,
         )
 
-        observer = belief_observer(cfg.env_id, cfg.env_kwargs)
+        observer = belief_observer(cfg.env_id, cfg.env_kwargs, belief_teacher(cfg))
         if checkpoint is None:
             save_belief_model(observer, run_dir)
         else:

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from hislo.agents.certainty_equivalent import Belief, CertaintyEquivalentPolicy
+from hislo.agents.certainty_equivalent import CARRIED, Belief, CertaintyEquivalentPolicy
 from hislo.envs.observation import SHOCK_SCALE_H
 
 BELIEF_OBSERVATION: tuple[tuple[str, str, str], ...] = (
@@ -84,17 +84,31 @@ class BeliefObserver:
         return np.concatenate([obs, extra], axis=1), belief
 
 
-def belief_observer(env_id: str, env_kwargs: dict[str, Any]) -> BeliefObserver:
+def belief_teacher(config: Any) -> str:
+    """Whose estimate a run's belief entries are (a PPOConfig or a run's config mapping): its
+    certainty-equivalent teacher's, else the plain certainty-equivalent policy's."""
+    ws = config.get("warm_start") if isinstance(config, dict) else config.warm_start
+    teacher = ws.get("teacher") if isinstance(ws, dict) else getattr(ws, "teacher", None)
+    return CARRIED if teacher == CARRIED else "certainty-equivalent"
+
+
+def belief_observer(
+    env_id: str, env_kwargs: dict[str, Any], teacher: str = "certainty-equivalent"
+) -> BeliefObserver:
     """The observer of ``env_id`` with ``env_kwargs``: solves its DP (about half a minute, or
     the solution kept from an earlier solve of the same model).
 
+    :param teacher: ``certainty-equivalent`` or ``certainty-equivalent-carried``, whose
+        estimate the entries carry (:func:`belief_teacher`).
     :raises ValueError: for the interval env (its certainty-equivalent policy has no memory
         to share).
     """
     from hislo.agents.certainty_equivalent import certainty_equivalent_policy
     from hislo.agents.evaluate import make_env
 
-    estimator = certainty_equivalent_policy(make_env(env_kwargs, env_id))
+    estimator = certainty_equivalent_policy(
+        make_env(env_kwargs, env_id), carry_over=teacher == CARRIED
+    )
     if not isinstance(estimator, CertaintyEquivalentPolicy):
         raise ValueError(
             f"observe_belief is for the per-shift env (hislo/StrutMaintenance-v0), not "
@@ -196,6 +210,7 @@ __all__ = [
     "BeliefObservationVecEnv",
     "BeliefObserver",
     "belief_observer",
+    "belief_teacher",
     "check_belief_model",
     "save_belief_model",
 ]

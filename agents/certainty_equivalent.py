@@ -30,13 +30,13 @@ The interval env decides once per SM, and its reading is of the interval's last 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from hislo.agents.optimum import IntervalSolution, OptimumGrid, ShiftSolution, StrutProblem, solve
-from hislo.envs.observation import RMS_SCALE_M_S2, SM_SCALE_H, Obs, ObservedTrend
+from hislo.envs.observation import CM_SCALE_H, RMS_SCALE_M_S2, SM_SCALE_H, Obs, ObservedTrend
 from hislo.sims.ageing.process import Maintenance
 
 
@@ -113,10 +113,35 @@ class Belief:
     """Sum over this cycle's readings of (loss read from the RMS) - (expected ageing since the
     cycle began, at that reading): each an estimate of the loss the cycle began with."""
     readings: np.ndarray
+    weighted_offset_sum: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """With ``carry_over``: ``offset_sum``'s terms, each weighted by its reading's precision
+    (1 / PI²: the sensor noise over the seat table's local slope), and ..."""
+    weight_sum: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """... the sum of those precisions."""
+    prior_mean: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """With ``carry_over``: the loss this cycle began with, as the last cycle's estimate and
+    the action that closed it tell it (PI), ..."""
+    prior_precision: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """... and its precision (1 / PI², 0: nothing known, a new episode)."""
+    last_loss: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """The last estimate of the loss (nan before the first reading) and ..."""
+    last_variance: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """... its variance (PI²)."""
 
     @classmethod
     def empty(cls, n: int) -> Belief:
-        return cls(ObservedTrend(n), np.zeros(n), np.zeros(n), np.zeros(n, dtype=np.int64))
+        return cls(
+            ObservedTrend(n),
+            np.zeros(n),
+            np.zeros(n),
+            np.zeros(n, dtype=np.int64),
+            np.zeros(n),
+            np.zeros(n),
+            np.zeros(n),
+            np.zeros(n),
+            np.full(n, np.nan),
+            np.full(n, np.inf),
+        )
 
     def restart(self, rows: np.ndarray) -> None:
         """Forget trucks ``rows`` (a bool mask): a new episode."""
@@ -124,6 +149,21 @@ class Belief:
         self.cycle_h[rows] = 0.0
         self.offset_sum[rows] = 0.0
         self.readings[rows] = 0
+        self.weighted_offset_sum[rows] = 0.0
+        self.weight_sum[rows] = 0.0
+        self.prior_mean[rows] = 0.0
+        self.prior_precision[rows] = 0.0
+        self.last_loss[rows] = np.nan
+        self.last_variance[rows] = np.inf
+
+
+_SM_VARIANCE = 3e-6
+"""PI² a service cycle adds to the carried estimate's variance (the ageing path's and the
+SM's spread; chosen on seeds 5000-5029 of production-first among 1e-6 to 1e-3, docs/optimum.md)."""
+_CM_VARIANCE = 1e-3
+"""PI² after a CM: the repaired shock's residual is not observed (about one reading's worth)."""
+_NEW_STRUT_VARIANCE = 1e-8
+"""PI² after a rebuild: the strut is new."""
 
 
 class _ObservationReader:
@@ -166,6 +206,8 @@ class CertaintyEquivalentPolicy(_ObservationReader):
         solution: ShiftSolution,
         max_pending_shocks: float,
         name: str = "certainty-equivalent",
+        carry_over: bool = False,
+        rms_noise_m_s2: float = 0.05,
     ) -> None:
         if not isinstance(solution, ShiftSolution):
             raise ValueError(
@@ -173,8 +215,19 @@ class CertaintyEquivalentPolicy(_ObservationReader):
                 "(hislo/StrutMaintenance-v0); for the interval env use "
                 "IntervalCertaintyEquivalentPolicy, or certainty_equivalent_policy(env)"
             )
+        if not rms_noise_m_s2 > 0:
+            raise ValueError(f"`rms_noise_m_s2` must be positive, got {rms_noise_m_s2}")
         super().__init__(solution, max_pending_shocks, name)
         self._q = float(solution.problem.ageing.virtual_age_factor)
+        self.carry_over = carry_over
+        # A reading's precision in PI at each loss: (local slope of the seat table / noise)²
+        # (new struts, no pending shock); 0 where the table is flat (PI clipped): such a
+        # reading tells nothing.
+        problem = solution.problem
+        slope = np.abs(np.diff(problem.table_rms[:, 0]) / np.diff(problem.table_loss))
+        self._precision_loss = 0.5 * (problem.table_loss[1:] + problem.table_loss[:-1])
+        self._precision = (slope / rms_noise_m_s2) ** 2
+        self._csm = solution.problem.mean_restoration(Maintenance.SM)
 
     def _observe(self, belief: Belief, obs: np.ndarray) -> np.ndarray:
         """Update the belief with this step's observations; the loss estimate per truck."""
@@ -192,9 +245,13 @@ class CertaintyEquivalentPolicy(_ObservationReader):
         )
         # A maintenance action restarted the ageing cycle: its readings start afresh.
         fresh = serviced | (belief.readings == 0)
+        if self.carry_over:
+            self._carry_into(belief, obs, fresh)
         belief.cycle_h = np.where(fresh, since_sm_h, belief.cycle_h + sol.decision_hours)
         belief.offset_sum[fresh] = 0.0
         belief.readings[fresh] = 0
+        belief.weighted_offset_sum[fresh] = 0.0
+        belief.weight_sum[fresh] = 0.0
         # Within a cycle the loss grows along the expected ageing path (the DP's, with its
         # virtual age q * (age - hours in the cycle)): each reading, less the growth since the
         # cycle began, estimates the loss it began with; their mean plus the growth to now is
@@ -202,9 +259,45 @@ class CertaintyEquivalentPolicy(_ObservationReader):
         age_h = obs[:, Obs.AGE] * self.horizon_h
         virtual_h = self._q * np.maximum(age_h - belief.cycle_h, 0.0)
         growth = self.solution.problem.ageing_loss(virtual_h, np.zeros(n), belief.cycle_h)
-        belief.offset_sum += self.reader.loss(rms, shock) - growth
+        read = self.reader.loss(rms, shock)
+        belief.offset_sum += read - growth
         belief.readings += 1
-        return np.maximum(belief.offset_sum / belief.readings + growth, 0.0)
+        if not self.carry_over:
+            return np.maximum(belief.offset_sum / belief.readings + growth, 0.0)
+        # The cycle's start from its readings and its prior together, each by its precision.
+        weight = np.interp(read, self._precision_loss, self._precision)
+        belief.weighted_offset_sum += weight * (read - growth)
+        belief.weight_sum += weight
+        precision = belief.prior_precision + belief.weight_sum
+        start = belief.prior_mean * belief.prior_precision + belief.weighted_offset_sum
+        with np.errstate(divide="ignore", invalid="ignore"):
+            start = np.where(precision > 0, start / precision, belief.offset_sum / belief.readings)
+            belief.last_variance = 1.0 / precision
+        belief.last_loss = np.maximum(start + growth, 0.0)
+        return belief.last_loss
+
+    def _carry_into(self, belief: Belief, obs: np.ndarray, fresh: np.ndarray) -> None:
+        """The prior of the cycles that begin now (``fresh``), from how the last one ended:
+        after an SM the last estimate less the SM's mean restoration (it restores about
+        0.0014 PI, with little spread: restarting from nothing threw away the whole cycle's
+        readings), after a CM the last estimate (the shock's residual unknown, a wide prior),
+        after a rebuild a new strut; at an episode's start, nothing."""
+        h = self.solution.decision_hours + 0.5
+        rebuilt = obs[:, Obs.HOURS_SINCE_REBUILD] * self.horizon_h < h
+        repaired = obs[:, Obs.HOURS_SINCE_CM] * CM_SCALE_H < h
+        mean = np.where(
+            rebuilt, 0.0, np.maximum(belief.last_loss - np.where(repaired, 0.0, self._csm), 0.0)
+        )
+        variance = np.where(
+            rebuilt,
+            _NEW_STRUT_VARIANCE,
+            belief.last_variance + np.where(repaired, _CM_VARIANCE, _SM_VARIANCE),
+        )
+        known = fresh & (np.isfinite(belief.last_loss) | rebuilt)
+        belief.prior_mean = np.where(fresh, np.where(known, mean, 0.0), belief.prior_mean)
+        belief.prior_precision = np.where(
+            fresh, np.where(known, 1.0 / variance, 0.0), belief.prior_precision
+        )
 
     def predict(
         self,
@@ -364,23 +457,42 @@ class IntervalCertaintyEquivalentPolicy(_ObservationReader):
         return (actions if np.ndim(observation) == 2 else actions[0]), None
 
 
+CARRIED = "certainty-equivalent-carried"
+"""The baseline name of the per-shift policy whose estimate is carried across services."""
+
+
 def certainty_equivalent_policy(
     env: Any,
     grid: OptimumGrid | None = None,
     name: str = "certainty-equivalent",
     keep_action_costs: bool = False,
+    carry_over: bool = False,
 ) -> CertaintyEquivalentPolicy | IntervalCertaintyEquivalentPolicy:
     """Solve ``env``'s DP (:func:`~hislo.agents.optimum.solve`, either framing) and return the
     certainty-equivalent policy on its solution (``keep_action_costs``: per shift, one whose
-    :meth:`CertaintyEquivalentPolicy.label` gives regrets)."""
+    :meth:`CertaintyEquivalentPolicy.label` gives regrets; ``carry_over``: per shift, its
+    estimate of ``L`` carried across services, each reading weighed by the env's sensor noise
+    read through the seat table).
+
+    :raises ValueError: ``carry_over`` for the interval env (it reads one reading, no memory).
+    """
     solution = solve(env, grid, keep_action_costs=keep_action_costs)
     max_pending = env.unwrapped.sim.ageing.max_pending_shocks
     if isinstance(solution, IntervalSolution):
+        if carry_over:
+            raise ValueError(
+                f"{CARRIED} is per shift: the interval policy reads the interval's last "
+                "reading alone, with no estimate to carry; use certainty-equivalent"
+            )
         return IntervalCertaintyEquivalentPolicy(solution, max_pending, name)
-    return CertaintyEquivalentPolicy(solution, max_pending, name)
+    if not carry_over:
+        return CertaintyEquivalentPolicy(solution, max_pending, name)
+    noise = float(env.unwrapped.core.rms_noise_m_s2)
+    return CertaintyEquivalentPolicy(solution, max_pending, name, True, max(noise, 1e-9))
 
 
 __all__ = [
+    "CARRIED",
     "Belief",
     "CertaintyEquivalentPolicy",
     "IntervalCertaintyEquivalentPolicy",

@@ -421,10 +421,11 @@ def load_policy(
 
         env = make_env(env_kwargs, env_id)
         return "optimal", OptimalPolicy(solve(env.unwrapped), env, "optimal")
-    if spec == "certainty-equivalent":
-        from hislo.agents.certainty_equivalent import certainty_equivalent_policy
+    if spec in ("certainty-equivalent", "certainty-equivalent-carried"):
+        from hislo.agents.certainty_equivalent import CARRIED, certainty_equivalent_policy
 
-        return spec, certainty_equivalent_policy(make_env(env_kwargs, env_id))
+        env = make_env(env_kwargs, env_id)
+        return spec, certainty_equivalent_policy(env, name=spec, carry_over=spec == CARRIED)
     if spec in BASELINES:
         raise ValueError(
             f"baseline {spec!r} does not apply to {env_id}; use one of "

@@ -12,9 +12,15 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from hislo.sims.io import load_yaml_model, merged_mapping, read_yaml_mapping
+from hislo.sims.errors import HisloInputError
+from hislo.sims.io import (
+    format_validation_error,
+    load_yaml_model,
+    merged_mapping,
+    read_yaml_mapping,
+)
 
 Schedule = float | str
 
@@ -266,9 +272,33 @@ class PPOConfig(BaseModel):
 def load_ppo_config(path: str | Path, updates: dict[str, Any] | None = None) -> PPOConfig:
     """Read and validate a PPO YAML config.
 
+    A config may start from another: ``base: ppo.yaml`` (relative to the file) takes that
+    file's keys, and this file's keys apply on top, mappings key by key (``warm_start:
+    {teacher: ...}`` changes the teacher and keeps the rest of the warm start).
+
     :param path: the YAML file.
     :param updates: keys set over the file's (``train.py``'s overrides), validated with it.
     :return: the config.
-    :raises HisloInputError: a missing or unreadable file, or a wrong or unknown key (named).
+    :raises HisloInputError: a missing or unreadable file, a base that names itself, or a
+        wrong or unknown key (named).
     """
-    return load_yaml_model(path, PPOConfig, updates)
+    raw = _with_base(Path(path), ())
+    if raw is None:
+        return load_yaml_model(path, PPOConfig, updates)
+    try:
+        return PPOConfig.model_validate(raw | (updates or {}))
+    except ValidationError as e:
+        raise HisloInputError(format_validation_error(str(path), e)) from e
+
+
+def _with_base(path: Path, seen: tuple[Path, ...]) -> dict[str, Any] | None:
+    """The keys of a config with ``base:``, its base's merged under them; None without one."""
+    raw = read_yaml_mapping(path, "PPO config")
+    if "base" not in raw:
+        return None if not seen else raw
+    base = path.parent / str(raw.pop("base"))
+    if base.resolve() in {p.resolve() for p in (*seen, path)}:
+        raise HisloInputError(f"{path}: `base: {base.name}` leads back to itself")
+    if not base.is_file():
+        raise HisloInputError(f"{path}: `base` {base} is not a file")
+    return merged_mapping(_with_base(base, (*seen, path)) or {}, raw)

@@ -143,9 +143,14 @@ def load_sb3_policy(path: Path) -> tuple[str, SB3Policy]:
             obs_rms, clip = vecnorm.obs_rms, vecnorm.clip_obs
     observer = None
     if run.get("observe_belief"):
-        from hislo.agents.belief_observation import belief_observer, check_belief_model
+        from hislo.agents.belief_observation import (
+            belief_observer,
+            belief_teacher,
+            check_belief_model,
+        )
 
-        observer = belief_observer(str(run["env_id"]), dict(run.get("env_kwargs") or {}))
+        env_kwargs = dict(run.get("env_kwargs") or {})
+        observer = belief_observer(str(run["env_id"]), env_kwargs, belief_teacher(run))
         check_belief_model(observer, run_dir)
     name = zip_path.parent.name if zip_path.name == "best_model.zip" else zip_path.stem
     return f"ppo:{name}", SB3Policy(model, obs_rms, clip, observer=observer)

@@ -227,3 +227,16 @@ def test_a_run_with_belief_entries_trains_clones_and_evaluates(tmp_path) -> None
     assert "behaviour clone (before PPO)" in report["policies"]
     warm = json.loads((run_dir / "warm_start.json").read_text())
     assert warm["rounds"][1]["acted"] == "clone"
+
+
+def test_the_belief_is_the_teachers_estimate_kind() -> None:
+    from hislo.agents.belief_observation import belief_teacher
+    from hislo.agents.certainty_equivalent import CARRIED
+    from hislo.agents.ppo_config import PPOConfig
+
+    assert belief_teacher({"warm_start": {"teacher": CARRIED}}) == CARRIED
+    assert belief_teacher({"warm_start": None}) == "certainty-equivalent"
+    assert belief_teacher({}) == "certainty-equivalent"
+    cfg = PPOConfig(normalize=False, warm_start={"teacher": CARRIED})
+    assert belief_teacher(cfg) == CARRIED
+    assert belief_teacher(PPOConfig(normalize=False)) == "certainty-equivalent"

@@ -270,3 +270,42 @@ def test_label_prices_every_action_at_the_belief(short_ce) -> None:  # type: ign
         obs, _, term, trunc, _ = core.step(actions)
         assert not (term | trunc).any()
     assert seen_cm > 0  # some shocks were pending
+
+
+def test_the_carried_estimate_is_closer_to_the_true_loss() -> None:
+    """Carried across services, the estimate of L errs less than one restarted at every SM
+    (same trucks, same observations, SM every 40 hours); with carry_over off the policy is the
+    plain one, and the interval env refuses it."""
+    from gymnasium.utils import seeding
+
+    from hislo.agents.certainty_equivalent import CARRIED, certainty_equivalent_policy
+    from hislo.agents.evaluate import load_policy
+    from hislo.agents.optimum import OptimumGrid
+    from hislo.envs.core import StrutMaintenanceCore
+
+    kwargs = {"horizon_h": 2000, "start_age_max_h": 1500}
+    env = make_env(kwargs, ENV_ID)
+    grid = OptimumGrid(n_loss=21)
+    plain = certainty_equivalent_policy(env, grid)
+    carried = certainty_equivalent_policy(env, grid, carry_over=True)
+    assert not plain.carry_over and carried.carry_over  # type: ignore[union-attr]
+    n = 16
+    core = StrutMaintenanceCore(n, framing="shift", **kwargs)
+    obs, _ = core.reset(np.arange(n), [seeding.np_random(s)[0] for s in range(n)])
+    beliefs: list = [None, None]
+    errors: list[list[np.ndarray]] = [[], []]
+    start = np.ones(n, dtype=bool)
+    for step in range(200):
+        state = core.sim.state
+        truth = (state.loss_ageing + state.loss_shock - state.cycle_loss_shock).max(axis=1)
+        for i, policy in enumerate((plain, carried)):
+            (_, loss, *_), beliefs[i] = policy.estimate(obs, beliefs[i], start)  # type: ignore[union-attr]
+            errors[i].append(np.where(core.action_masks()[:, 2], np.nan, loss - truth))
+        start[:] = False
+        obs, *_ = core.step(np.full(n, 1 if step % 5 == 4 else 0))  # SM every fifth shift
+    rms_plain, rms_carried = (np.sqrt(np.nanmean(np.square(e[40:]))) for e in errors)
+    assert rms_carried < 0.9 * rms_plain, (rms_carried, rms_plain)  # measured: 0.80x
+    name, loaded = load_policy(CARRIED, {"horizon_h": 2000}, ENV_ID)
+    assert name == CARRIED and loaded.carry_over  # type: ignore[union-attr]
+    with pytest.raises(ValueError, match="per shift"):
+        certainty_equivalent_policy(make_env({"horizon_h": 4000}, INTERVAL), carry_over=True)

@@ -192,3 +192,28 @@ def test_every_shipped_ppo_config_loads_and_builds_its_env(path: Path) -> None:
     cfg = load_ppo_config(path)
     assert cfg.name == path.stem
     StrutMaintenanceCore(1, framing=framing_of(cfg.env_id), **cfg.training_env_kwargs())
+
+
+def test_a_ppo_config_starts_from_its_base(tmp_path) -> None:
+    """``base:`` takes the other file's keys, this file's on top, mappings key by key; a base
+    that leads back to itself or is missing is an error naming it."""
+    from hislo.agents.ppo_config import load_ppo_config
+
+    (tmp_path / "main.yaml").write_text(
+        "n_envs: 8\nwarm_start: {teacher: certainty-equivalent, episodes: 4}\nnormalize: false\n"
+    )
+    (tmp_path / "child.yaml").write_text(
+        "base: main.yaml\nwarm_start: {teacher: certainty-equivalent-carried}\n"
+    )
+    cfg = load_ppo_config(tmp_path / "child.yaml")
+    assert cfg.n_envs == 8 and cfg.warm_start is not None
+    assert (cfg.warm_start.teacher, cfg.warm_start.episodes) == ("certainty-equivalent-carried", 4)
+    (tmp_path / "loop.yaml").write_text("base: loop.yaml\nn_envs: 2\n")
+    with pytest.raises(HisloInputError, match="leads back to itself"):
+        load_ppo_config(tmp_path / "loop.yaml")
+    (tmp_path / "orphan.yaml").write_text("base: nowhere.yaml\n")
+    with pytest.raises(HisloInputError, match=r"nowhere\.yaml"):
+        load_ppo_config(tmp_path / "orphan.yaml")
+    (tmp_path / "typo.yaml").write_text("base: main.yaml\nn_env: 2\n")
+    with pytest.raises(HisloInputError, match="n_env"):
+        load_ppo_config(tmp_path / "typo.yaml")

@@ -159,12 +159,14 @@ def add_evaluate(sub: argparse._SubParsersAction) -> None:
             "longest-interval",
             "optimal",
             "certainty-equivalent",
+            "certainty-equivalent-carried",
         ),
         help="a baseline (repeatable): fixed-sm-40, tuned-fixed (the best fixed schedule on "
         "its own seeds), do-nothing, condition-based, longest-interval (interval env), "
         "optimal (dynamic programming on the true state, a yardstick; about a minute to "
         "solve), certainty-equivalent (the optimum's action at the state estimated from "
-        "the observations: so far per shift, the last reading per interval)",
+        "the observations: so far per shift, the last reading per interval), "
+        "certainty-equivalent-carried (per shift, its estimate carried across services)",
     )
     p.add_argument(
         "--episodes",
