@@ -69,6 +69,8 @@ PPO_RUNS: dict[tuple[str, str], list[str]] = {
     **_row("shift", "ppo8"),
     # the same without the belief entries (the previous main config)
     **_row("shift, without belief entries", "ppo7"),
+    # configs/ppo-production-first.yaml: the main config taught by the carried estimate
+    (PF, "shift, carried-estimate teacher"): _seeds("ppo9", PF, 2),
     # the previous main config, the same without the regret term (runs/ppo3-*, whose
     # comparisons were copied to runs/ppo3at2m-* before the runs were resumed)
     **_row("shift, cross-entropy clone", "ppo3at2m"),
@@ -96,6 +98,7 @@ ROWS = (
     "interval, from scratch",
     "shift",
     "shift, without belief entries",
+    "shift, carried-estimate teacher",
     "shift, cross-entropy clone",
     "shift, lr 1e-4",
     "shift, resumed to 3M steps",
@@ -125,12 +128,18 @@ def _baseline_rows(scenario: str, framing: str) -> dict[str, dict[str, Any]]:
     return policies
 
 
-def _certainty_equivalent(scenario: str, framing: str) -> str:
-    """The certainty-equivalent cell: cost and ratio on the same seeds."""
-    report = _load(REPO / "runs" / f"ce-{scenario}-{framing}" / "report.json")
+CARRIED_ROWS = {"shift, carried-estimate teacher"}
+"""Rows taught by the certainty-equivalent policy with its estimate carried across services:
+their teacher's cell is that policy's (``runs/cec-*``)."""
+
+
+def _certainty_equivalent(scenario: str, framing: str, carried: bool = False) -> str:
+    """The certainty-equivalent cell (the row's teacher): cost and ratio on the same seeds."""
+    prefix, name = ("cec", "certainty-equivalent-carried") if carried else ("ce", None)
+    report = _load(REPO / "runs" / f"{prefix}-{scenario}-{framing}" / "report.json")
     if report is None:
         return "-"
-    ce = report["policies"]["certainty-equivalent"]["total_cost"]["mean"]
+    ce = report["policies"][name or "certainty-equivalent"]["total_cost"]["mean"]
     fixed = report["policies"]["fixed-sm-40"]["total_cost"]["mean"]
     return f"{ce / 1e6:.3f} ({ce / fixed:.3f})"
 
@@ -138,7 +147,7 @@ def _certainty_equivalent(scenario: str, framing: str) -> str:
 def table() -> str:
     lines = [
         "| scenario | framing | fixed-sm-40 $M | tuned-fixed $M (ratio) | optimum $M (ratio) | "
-        "certainty-equivalent $M (ratio) | "
+        "certainty-equivalent (the row's teacher) $M (ratio) | "
         "PPO: IQM ratio [95 % CI] over seeds | PPO seeds cheaper than fixed-sm-40 (paired CI) "
         "| PPO IQM above the optimum | its clone before PPO: IQM ratio "
         "| seat RMS m/s²: fixed / optimum / PPO |",
@@ -193,7 +202,7 @@ def table() -> str:
                 f"| {scenario} | {row_name} | {_money(base['fixed-sm-40']['total_cost'])} | "
                 f"{tuned_cost / 1e6:.3f} ({tuned_cost / fixed:.3f}, {schedule}) | "
                 f"{opt_cost / 1e6:.3f} ({opt_cost / fixed:.3f}) | "
-                f"{_certainty_equivalent(scenario, framing)}"
+                f"{_certainty_equivalent(scenario, framing, row_name in CARRIED_ROWS)}"
                 f" | {ppo_cell} | {better_cell} | {above_cell} | {clone_cell} | "
                 f"{base['fixed-sm-40']['mean_rms']['mean']:.3f} / "
                 f"{opt['mean_rms']['mean']:.3f} / {ppo_rms} |"
