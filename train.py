@@ -148,24 +148,17 @@ def check_env_kwargs(cfg: PPOConfig) -> None:
     except (ValueError, TypeError) as e:
         raise HisloInputError(f"config: {e}") from e
     if cfg.warm_start is not None:
+        from hislo.agents.certainty_equivalent import NAMES
         from hislo.agents.evaluate import baselines_for
 
-        teachers = [
-            *baselines_for(cfg.env_id, cfg.env_kwargs),
-            "tuned-fixed",
-            "optimal",
-            "certainty-equivalent",
-            "certainty-equivalent-carried",
-        ]
+        teachers = [*baselines_for(cfg.env_id, cfg.env_kwargs), "tuned-fixed", "optimal", *NAMES]
         if cfg.warm_start.teacher not in teachers:
             raise HisloInputError(
                 f"config: `warm_start.teacher` {cfg.warm_start.teacher!r} is not a baseline of "
                 f"{cfg.env_id}; use one of {', '.join(teachers)}"
             )
         if cfg.warm_start.regret_scale is not None and (
-            not cfg.warm_start.teacher.startswith("certainty-equivalent")
-            or framing != "shift"
-            or cfg.algo != "maskable_ppo"
+            cfg.warm_start.teacher not in NAMES or framing != "shift" or cfg.algo != "maskable_ppo"
         ):
             # The teacher prices every action; the regret term leaves out the ones the env
             # masks, which only MaskablePPO never takes.

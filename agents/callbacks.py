@@ -7,6 +7,7 @@ from collections import defaultdict
 from typing import Any
 
 import numpy as np
+from sb3_contrib import MaskablePPO
 from sb3_contrib.common.maskable.callbacks import MaskableEvalCallback
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv
@@ -114,10 +115,11 @@ class PairedEvalCallback(MaskableEvalCallback):
             if len(log["results"]):
                 self.best_mean_reward = float(log["results"].mean(axis=1).max())
 
-    def _on_step(self) -> bool:
-        from sb3_contrib import MaskablePPO
-
+    def _init_callback(self) -> None:
+        super()._init_callback()
         self.use_masking = isinstance(self.model, MaskablePPO)  # plain PPO takes no masks
+
+    def _on_step(self) -> bool:
         if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
             self.eval_env.seed(self.eval_seed)
         return super()._on_step()

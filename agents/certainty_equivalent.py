@@ -30,7 +30,7 @@ The interval env decides once per SM, and its reading is of the interval's last 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -113,20 +113,19 @@ class Belief:
     """Sum over this cycle's readings of (loss read from the RMS) - (expected ageing since the
     cycle began, at that reading): each an estimate of the loss the cycle began with."""
     readings: np.ndarray
-    weighted_offset_sum: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    weighted_offset_sum: np.ndarray
     """With ``carry_over``: ``offset_sum``'s terms, each weighted by its reading's precision
     (1 / PI²: the sensor noise over the seat table's local slope), and ..."""
-    weight_sum: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    weight_sum: np.ndarray
     """... the sum of those precisions."""
-    prior_mean: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    prior_mean: np.ndarray
     """With ``carry_over``: the loss this cycle began with, as the last cycle's estimate and
     the action that closed it tell it (PI), ..."""
-    prior_precision: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    """... and its precision (1 / PI², 0: nothing known, a new episode)."""
-    last_loss: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    """The last estimate of the loss (nan before the first reading) and ..."""
-    last_variance: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    """... its variance (PI²)."""
+    prior_precision: np.ndarray
+    """... and its precision (1 / PI², 0: nothing known, a new episode); with ``weight_sum``
+    the precision of the last estimate."""
+    last_loss: np.ndarray
+    """The last estimate of the loss (nan before the first reading)."""
 
     @classmethod
     def empty(cls, n: int) -> Belief:
@@ -140,7 +139,6 @@ class Belief:
             np.zeros(n),
             np.zeros(n),
             np.full(n, np.nan),
-            np.full(n, np.inf),
         )
 
     def restart(self, rows: np.ndarray) -> None:
@@ -154,7 +152,6 @@ class Belief:
         self.prior_mean[rows] = 0.0
         self.prior_precision[rows] = 0.0
         self.last_loss[rows] = np.nan
-        self.last_variance[rows] = np.inf
 
 
 _SM_VARIANCE = 3e-6
@@ -272,7 +269,6 @@ class CertaintyEquivalentPolicy(_ObservationReader):
         start = belief.prior_mean * belief.prior_precision + belief.weighted_offset_sum
         with np.errstate(divide="ignore", invalid="ignore"):
             start = np.where(precision > 0, start / precision, belief.offset_sum / belief.readings)
-            belief.last_variance = 1.0 / precision
         belief.last_loss = np.maximum(start + growth, 0.0)
         return belief.last_loss
 
@@ -288,10 +284,12 @@ class CertaintyEquivalentPolicy(_ObservationReader):
         mean = np.where(
             rebuilt, 0.0, np.maximum(belief.last_loss - np.where(repaired, 0.0, self._csm), 0.0)
         )
+        with np.errstate(divide="ignore"):  # nothing read yet: infinite, and not known below
+            last_variance = 1.0 / (belief.prior_precision + belief.weight_sum)
         variance = np.where(
             rebuilt,
             _NEW_STRUT_VARIANCE,
-            belief.last_variance + np.where(repaired, _CM_VARIANCE, _SM_VARIANCE),
+            last_variance + np.where(repaired, _CM_VARIANCE, _SM_VARIANCE),
         )
         known = fresh & (np.isfinite(belief.last_loss) | rebuilt)
         belief.prior_mean = np.where(fresh, np.where(known, mean, 0.0), belief.prior_mean)
@@ -459,6 +457,8 @@ class IntervalCertaintyEquivalentPolicy(_ObservationReader):
 
 CARRIED = "certainty-equivalent-carried"
 """The baseline name of the per-shift policy whose estimate is carried across services."""
+NAMES = ("certainty-equivalent", CARRIED)
+"""The baseline names of the certainty-equivalent policies (teachers that price actions)."""
 
 
 def certainty_equivalent_policy(
@@ -493,6 +493,7 @@ def certainty_equivalent_policy(
 
 __all__ = [
     "CARRIED",
+    "NAMES",
     "Belief",
     "CertaintyEquivalentPolicy",
     "IntervalCertaintyEquivalentPolicy",

@@ -421,9 +421,9 @@ def load_policy(
 
         env = make_env(env_kwargs, env_id)
         return "optimal", OptimalPolicy(solve(env.unwrapped), env, "optimal")
-    if spec in ("certainty-equivalent", "certainty-equivalent-carried"):
-        from hislo.agents.certainty_equivalent import CARRIED, certainty_equivalent_policy
+    from hislo.agents.certainty_equivalent import CARRIED, NAMES, certainty_equivalent_policy
 
+    if spec in NAMES:
         env = make_env(env_kwargs, env_id)
         return spec, certainty_equivalent_policy(env, name=spec, carry_over=spec == CARRIED)
     if spec in BASELINES:

@@ -131,7 +131,7 @@ def collect_demonstrations(
         parts = []
         for e in range(episodes):
             obs, _ = env.reset(seed=seed + e)
-            parts.append(_rollout(_SingleEnv(env), obs[None], policy, None, regrets, None))
+            parts.append(_rollout(_SingleEnv(env), obs[None], policy, None, regrets))
     else:
         core = StrutMaintenanceCore(episodes, framing=framing_of(env_id), **env_kwargs)
         rngs = [seeding.np_random(seed + i)[0] for i in range(episodes)]
