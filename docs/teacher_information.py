@@ -35,6 +35,7 @@ from hislo.agents.certainty_equivalent import (
 from hislo.agents.evaluate import ci95, make_env
 from hislo.envs.core import StrutMaintenanceCore
 from hislo.sims.ageing.process import Maintenance
+from hislo.sims.errors import HisloInputError
 from hislo.sims.io import read_yaml_mapping
 
 Chooser = Callable[[tuple[np.ndarray, ...], Belief, Any], np.ndarray]
@@ -124,8 +125,14 @@ def main() -> None:
     args = p.parse_args()
     if args.spread and min(args.spread) <= 0:
         p.error(f"--spread must be positive, got {args.spread}")
-    env_kwargs = read_yaml_mapping(args.env_config, "env config")
-    teacher = certainty_equivalent_policy(make_env(env_kwargs), keep_action_costs=bool(args.spread))
+    if args.episodes < 2:
+        p.error(f"--episodes must be at least 2 (a paired interval), got {args.episodes}")
+    try:  # a bad file or env kwarg: its message and exit status 2, before the DP solve
+        env_kwargs = read_yaml_mapping(args.env_config, "env config")
+        env = make_env(env_kwargs)
+    except (HisloInputError, TypeError, ValueError) as e:
+        p.error(str(e) if isinstance(e, HisloInputError) else f"{args.env_config}: {e}")
+    teacher = certainty_equivalent_policy(env, keep_action_costs=bool(args.spread))
     assert isinstance(teacher, CertaintyEquivalentPolicy)
     seeds = list(range(args.seed, args.seed + args.episodes))
     base = episode_costs(teacher, env_kwargs, seeds, with_truth(teacher, False, False))
