@@ -56,6 +56,11 @@ class Maintenance(IntEnum):
     REBUILD = 3
 
 
+# Plain ints for the hot paths: looking a member up on an Enum class goes through
+# EnumType.__getattr__ (about a microsecond in Python 3.11), and these run every truck-hour.
+_OPERATE, _SM, _CM, _REBUILD = (int(m) for m in Maintenance)
+
+
 @dataclass
 class AgeingState:
     """Everything needed to continue the process; arrays over trucks (n) and struts (S).
@@ -154,15 +159,15 @@ class FixedSchedule:
 
     def __call__(self, state: AgeingState) -> np.ndarray:
         n = state.age_h.shape[0]
-        action = np.full(n, Maintenance.OPERATE, dtype=np.int8)
+        action = np.full(n, _OPERATE, dtype=np.int8)
         if self.sm_interval_h is not None:
-            action[state.hours_since_sm >= self.sm_interval_h] = Maintenance.SM
+            action[state.hours_since_sm >= self.sm_interval_h] = _SM
         if self.cm_delay_h is not None:
-            action[state.oldest_pending_shock_h >= self.cm_delay_h] = Maintenance.CM
+            action[state.oldest_pending_shock_h >= self.cm_delay_h] = _CM
         if self.rebuild_pi is not None:
-            action[state.pi.min(axis=1) < self.rebuild_pi] = Maintenance.REBUILD
+            action[state.pi.min(axis=1) < self.rebuild_pi] = _REBUILD
         if self.rebuild_interval_h is not None:
-            action[state.hours_since_rebuild >= self.rebuild_interval_h] = Maintenance.REBUILD
+            action[state.hours_since_rebuild >= self.rebuild_interval_h] = _REBUILD
         return action
 
 
@@ -375,13 +380,13 @@ class AgeingProcess:
             raise ValueError(
                 f"expected one action per truck, shape {state.age_h.shape}, got {actions.shape}"
             )
-        if ((actions < Maintenance.OPERATE) | (actions > Maintenance.REBUILD)).any():
+        if ((actions < _OPERATE) | (actions > _REBUILD)).any():
             raise ValueError(f"actions must be 0..3 (operate, SM, CM, rebuild), got {actions}")
-        if (sm := actions == Maintenance.SM).any():
+        if (sm := actions == _SM).any():
             self._scheduled_maintenance(state, sm)
-        if (cm := actions == Maintenance.CM).any():
+        if (cm := actions == _CM).any():
             self._corrective_maintenance(state, cm)
-        if (rb := actions == Maintenance.REBUILD).any():
+        if (rb := actions == _REBUILD).any():
             self._rebuild(state, rb)
 
     def inject_shock(self, state: AgeingState, trucks: np.ndarray) -> None:
