@@ -1,12 +1,16 @@
 """Truck benchmarks, each measured side by side in one run.
 
-(a) exact batch cost per HISLO event (Truck.simulate: models, equilibria, rollout, metrics) vs
-    the raw stepping of the same steps on the same threads (mujoco.rollout alone);
-(b) the exact 7-year life (34,650 events) wall time (``--life``; about 10 minutes on 2 cores);
+(a) exact cost per HISLO event on the serial engine (struts, model copies, equilibria,
+    rollout, ISO 2631-1 metrics; pipelined) against the raw ``mujoco.rollout`` stepping of the
+    same models on the same threads (the plain call, and one recording the sensors alone), and
+    against the same work chunk by chunk, not pipelined: medians of 3 interleaved rounds
+    (``--tune``: over chunk sizes and thread counts);
+(b) the exact 7-year life (34,651 events) wall time (``--life``; about 8 minutes on 2 cores),
+    against raw stepping of a sample of the life's own events on the same threads;
 (c) the surrogate life wall time, and the surrogate's largest relative error against exact runs
     at 200 random strut states.
 
-    python benchmarks/bench_truck.py [--events 200] [--life] [--strut-model linear]
+    python benchmarks/bench_truck.py [--events 1024] [--tune] [--life] [--strut-model linear]
 """
 
 from __future__ import annotations
@@ -14,61 +18,131 @@ from __future__ import annotations
 import argparse
 import os
 import time
+from typing import Any
 
 import mujoco
 import numpy as np
 from mujoco import rollout
+from tqdm import tqdm
 
-from hislo.sims.ageing.process import STRUT_LIFE_H
-from hislo.sims.life import strut_life
-from hislo.sims.struts.linear import one_to_one
+from hislo.sims.ageing.process import STRUT_LIFE_H, FixedSchedule
+from hislo.sims.life import EXACT_CHUNK, age_one_truck, strut_life
 from hislo.sims.truck.config import TruckConfig
+from hislo.sims.truck.engine import SerialEngine, chunk_metrics
 from hislo.sims.truck.model import Truck
-from hislo.sims.truck.surrogate import SeatSurrogate
+from hislo.sims.truck.surrogate import METRICS, SeatSurrogate, state_variants
 
 
-def batch_overhead(truck: Truck, n: int, threads: int) -> tuple[float, float, float]:
-    """Seconds per event: Truck.simulate (models, equilibria, rollout, sensor extraction), the
-    seat metrics of the batch, and rollout stepping alone on the same models and threads."""
-    variants = [one_to_one(np.array([p])) for p in np.linspace(0.7, 1.0, n)]
+def life_variants(truck: Truck, n: int, seed: int = 0) -> list[Any]:
+    """``n`` strut variants spread over a 7-year life under the 40-hour schedule."""
+    frame = age_one_truck(STRUT_LIFE_H, FixedSchedule(), np.random.default_rng(seed), None)
+    states = truck.strut_model.state(frame["pi"].to_numpy(), frame["loss_shock"].to_numpy())
+    rows = np.linspace(0, len(frame) - 1, n).round().astype(int)
+    return state_variants(truck, np.asarray(states)[rows])
+
+
+def raw_stepping_s(
+    truck: Truck, variants: list[Any], chunk: int, threads: int, sensors_only: bool = False
+) -> float:
+    """Seconds of ``mujoco.rollout`` alone on the chunks' prepared models (preparation untimed):
+    the plain call, or (``sensors_only``) recording the sensors alone, as the engine does."""
+    total = 0.0
+    control = np.broadcast_to(truck.bed_force_n[None, :, None], (chunk, truck.n_steps, 1))
+    for start in range(0, len(variants), chunk):
+        batch = truck.prepare(variants[start : start + chunk])
+        datas = [mujoco.MjData(batch.models[0]) for _ in range(threads)]
+        n = len(batch.models)
+        ctrl = control[:n].copy()
+        if sensors_only:
+            out = np.empty((n, truck.n_steps, batch.models[0].nsensordata))
+            t0 = time.perf_counter()
+            rollout.rollout(
+                batch.models,
+                datas,
+                batch.initial_state,
+                ctrl,
+                nstep=truck.n_steps,
+                skip_checks=True,
+                state=None,
+                sensordata=out,
+                chunk_size=max(1, n // (threads * 10)),
+            )
+        else:
+            t0 = time.perf_counter()
+            rollout.rollout(batch.models, datas, batch.initial_state, ctrl, nstep=truck.n_steps)
+        total += time.perf_counter() - t0
+    return total
+
+
+def engine_s(truck: Truck, variants: list[Any], chunk: int, threads: int) -> float:
+    """Seconds of the serial engine (pipelined) for every metric of every event."""
     t0 = time.perf_counter()
-    response = truck.simulate(variants, nthread=threads)
-    sim = (time.perf_counter() - t0) / n
+    with tqdm(disable=True) as bar:
+        SerialEngine(nthread=threads).run(truck, variants, chunk, METRICS, bar)
+    return time.perf_counter() - t0
+
+
+def unpipelined_s(truck: Truck, variants: list[Any], chunk: int, threads: int) -> float:
+    """Seconds of the same work chunk by chunk (prepare, step, score, in turn)."""
     t0 = time.perf_counter()
-    response.all_metrics()
-    metrics = (time.perf_counter() - t0) / n
-    models = [truck.mj_model(v) for v in variants]
-    states = np.stack(
-        [
-            truck.initial_state(m, truck.strut_joints(v))
-            for m, v in zip(models, variants, strict=True)
-        ]
-    )
-    datas = [mujoco.MjData(models[0]) for _ in range(threads)]
-    control = np.broadcast_to(truck.bed_force_n[None, :, None], (n, truck.n_steps, 1)).copy()
-    t0 = time.perf_counter()
-    rollout.rollout(models, datas, states, control, nstep=truck.n_steps)
-    raw = (time.perf_counter() - t0) / n
-    return sim, metrics, raw
+    for start in range(0, len(variants), chunk):
+        chunk_metrics(truck, variants[start : start + chunk], threads)
+    return time.perf_counter() - t0
+
+
+def per_event_ms(
+    truck: Truck,
+    variants: list[Any],
+    chunk: int,
+    threads: int,
+    unpipelined: bool = True,
+    rounds: int = 3,
+) -> dict[str, float]:
+    """Median ms per event over ``rounds`` interleaved rounds (this machine is noisy): raw
+    stepping (plain, and sensors alone), the engine and (optionally) the unpipelined loop."""
+    n = len(variants)
+    runs: dict[str, Any] = {
+        "raw": lambda: raw_stepping_s(truck, variants, chunk, threads),
+        "raw_sensors": lambda: raw_stepping_s(truck, variants, chunk, threads, True),
+        "engine": lambda: engine_s(truck, variants, chunk, threads),
+    }
+    if unpipelined:
+        runs["unpipelined"] = lambda: unpipelined_s(truck, variants, chunk, threads)
+    times: dict[str, list[float]] = {k: [] for k in runs}
+    for _ in range(rounds):
+        for k, run in runs.items():
+            times[k].append(run() / n * 1e3)
+    return {k: float(np.median(v)) for k, v in times.items()}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--events", type=int, default=200)
+    parser.add_argument("--events", type=int, default=768)
+    parser.add_argument("--tune", action="store_true", help="(a) over chunk sizes and threads")
     parser.add_argument("--life", action="store_true", help="also time the exact 7-year life")
     parser.add_argument("--strut-model", default="linear", choices=("linear", "hydropneumatic"))
     args = parser.parse_args()
     threads = os.cpu_count() or 1
     truck = Truck(TruckConfig(strut_model=args.strut_model))
 
-    if args.strut_model == "linear":
-        sim, metrics, raw = batch_overhead(truck, args.events, threads)
-        print(
-            f"(a) {args.events} events, {truck.n_steps} steps each, {threads} threads: "
-            f"simulate {sim * 1e3:.1f} ms/event vs raw rollout stepping {raw * 1e3:.1f} "
-            f"ms/event: overhead {sim / raw - 1:+.1%}; with the ISO 2631-1 seat metrics "
-            f"({metrics * 1e3:.1f} ms/event) {(sim + metrics) / raw - 1:+.1%}"
-        )
+    variants = life_variants(truck, args.events)
+    ms = per_event_ms(truck, variants, EXACT_CHUNK, threads)
+    print(
+        f"(a) {args.events} events of {truck.n_steps} steps, chunk {EXACT_CHUNK}, {threads} "
+        f"threads: engine {ms['engine']:.2f} ms/event, raw rollout stepping {ms['raw']:.2f} "
+        f"({ms['engine'] / ms['raw']:.3f}x raw); raw recording the sensors alone "
+        f"{ms['raw_sensors']:.2f} ({ms['engine'] / ms['raw_sensors']:.3f}x); not pipelined "
+        f"{ms['unpipelined']:.2f} ({ms['unpipelined'] / ms['raw']:.3f}x raw)"
+    )
+    if args.tune:
+        grid = [(c, threads) for c in (128, 256, 1024)] + [(EXACT_CHUNK, t) for t in (1, 3)]
+        for chunk, nthread in grid:
+            ms = per_event_ms(truck, variants, chunk, nthread, unpipelined=False)
+            print(
+                f"(a) chunk {chunk}, {nthread} threads: engine {ms['engine']:.2f} ms/event, "
+                f"raw {ms['raw']:.2f} ({ms['engine'] / ms['raw']:.3f}x raw), sensors alone "
+                f"{ms['raw_sensors']:.2f} ({ms['engine'] / ms['raw_sensors']:.3f}x)"
+            )
 
     t0 = time.perf_counter()
     table = SeatSurrogate.build(truck)
@@ -87,12 +161,17 @@ def main() -> None:
         t0 = time.perf_counter()
         exact = strut_life(truck, STRUT_LIFE_H, rng=0, exact=True, progress=True)
         exact_s = time.perf_counter() - t0
+        events = STRUT_LIFE_H + 1
+        sample = life_variants(truck, 2 * EXACT_CHUNK)
+        raw = raw_stepping_s(truck, sample, EXACT_CHUNK, threads) / len(sample)
         diff = np.max(np.abs(life.table["rms_vertical"] / exact.table["rms_vertical"] - 1))
         print(
             f"(b) exact 7-year life: {exact_s:.0f} s ({exact_s / 60:.1f} min), "
-            f"{exact_s / (STRUT_LIFE_H + 1) * 1e3:.1f} ms/event; surrogate life vs exact: "
-            f"max relative difference in seat RMS {diff:.2e}; ratio exact/surrogate "
-            f"{exact_s / life_s:.0f}x"
+            f"{exact_s / events * 1e3:.2f} ms/event; raw rollout stepping of {len(sample)} of its "
+            f"events on {threads} threads {raw * 1e3:.2f} ms/event: "
+            f"{exact_s / events / raw:.3f}x raw (raw alone for the life: "
+            f"{raw * events / 60:.1f} min); surrogate life vs exact: max relative difference in "
+            f"seat RMS {diff:.2e}; ratio exact/surrogate {exact_s / life_s:.0f}x"
         )
 
 

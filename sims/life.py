@@ -17,6 +17,9 @@ from hislo.sims.ageing.process import AgeingProcess, FixedSchedule, Maintenance,
 from hislo.sims.truck.model import Truck
 from hislo.sims.truck.surrogate import METRICS, SeatSurrogate, exact_metrics, state_variants
 
+EXACT_CHUNK = 128
+"""Exact events per ``mujoco.rollout`` batch of a life (tuned: docs/benchmarks.md)."""
+
 
 @dataclass
 class StrutLife:
@@ -139,7 +142,7 @@ def _score(
     ]
     every = np.concatenate(states)
     if exact:
-        metrics = exact_metrics(truck, state_variants(truck, every), 512, progress)
+        metrics = exact_metrics(truck, state_variants(truck, every), EXACT_CHUNK, progress)
     else:
         metrics = (surrogate or SeatSurrogate.build(truck))(every)
     lives, start = [], 0

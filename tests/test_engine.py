@@ -85,6 +85,17 @@ def serial_metrics(events) -> dict[str, np.ndarray]:
     return exact_metrics(truck, variants, 512)
 
 
+def test_pipelined_chunks_identical_to_one_batch(events, serial_metrics) -> None:
+    """The serial engine steps a chunk while it prepares the next on the other set of model
+    copies and scores the last: five uneven chunks give the one batch's metrics bit for bit."""
+    truck, variants = events
+    bar = _Bar()
+    got = SerialEngine().run(truck, variants, 5, METRICS, bar)
+    for m in METRICS:
+        assert got[m].tobytes() == serial_metrics[m].tobytes(), m
+    assert bar.n == bar.total == len(variants)
+
+
 def test_ray_engine_identical_to_serial(ray_local, events, serial_metrics) -> None:
     truck, variants = events
     # Uneven chunks (5 events each, the last 4): the order of the merge is what is tested.
@@ -143,8 +154,8 @@ class _Bar:
     def reset(self, total: int) -> None:
         self.total = total
 
-    def update(self) -> None:
-        self.n += 1
+    def update(self, n: int = 1) -> None:
+        self.n += n
 
 
 def test_life_fleet_on_ray_identical_to_serial(ray_local, tmp_path) -> None:

@@ -54,6 +54,49 @@ def test_rollout_matches_dm_control_stepping(truck) -> None:
     np.testing.assert_allclose(batch.accel, stepped.accel, atol=1e-9)
 
 
+def test_physics_only_model_steps_bit_for_bit(hydro) -> None:
+    """Rollouts step a model without geoms; the full model (the one rendered) gives the same
+    seat acceleration bit for bit, also in a batch where a strut reaches its bump stop."""
+    import mujoco
+    from mujoco import rollout
+
+    in_table = StrutCondition(np.full(4, 0.8), np.full(4, 0.001), np.full(4, 0.2))
+    bottoming = StrutCondition(np.full(4, 0.2), np.full(4, 0.004), np.zeros(4))
+    for variants in ([in_table, bottoming], [bottoming]):
+        ours = hydro.simulate(variants).accel  # the second batch reuses the first's models
+        full = []
+        for v in variants:
+            model = hydro.physics(v).model.ptr
+            assert model.ngeom > 0
+            full.append(model)
+        states = np.stack(
+            [
+                hydro.initial_state(m, hydro.strut_joints(v))
+                for m, v in zip(full, variants, strict=True)
+            ]
+        )
+        control = np.broadcast_to(hydro.bed_force_n[None, :, None], (len(full), hydro.n_steps, 1))
+        _, sensordata = rollout.rollout(
+            full, [mujoco.MjData(full[0])], states, control.copy(), nstep=hydro.n_steps
+        )
+        np.testing.assert_array_equal(ours, hydro._response(full[0], sensordata).accel)
+    # The bump stop is reached (a constraint row), so the limit path is compared too.
+    model = hydro.mj_model(bottoming)
+    data = mujoco.MjData(model)
+    mujoco.mj_setState(
+        model,
+        data,
+        hydro.initial_state(model, hydro.strut_joints(bottoming)),
+        mujoco.mjtState.mjSTATE_FULLPHYSICS,
+    )
+    rows = 0
+    for force in hydro.bed_force_n[:1500]:
+        data.ctrl[:] = force
+        mujoco.mj_step(model, data)
+        rows = max(rows, data.nefc)
+    assert rows > 0
+
+
 def test_bed_force_is_weight_ramp_plus_impact() -> None:
     load = HisloLoad(n_passes=1, dump_duration_s=1.0, drop_height_m=5.0, step_s=0.01)
     t = np.array([0.0, 0.5, 2.0])

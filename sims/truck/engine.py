@@ -4,7 +4,8 @@
 hands them to the engine in force:
 
 - :class:`SerialEngine` (default): the chunks one after another in this process, each a
-  multithreaded ``mujoco.rollout``;
+  multithreaded ``mujoco.rollout``, the next chunk's equilibria and the last one's metrics
+  computed while it steps;
 - :class:`RayEngine`: the chunks as Ray tasks, on this machine (``ray.init(num_cpus=N)``) or a
   cluster (``address="auto"`` or ``"ray://host:10001"``). Each worker process builds the truck's
   MuJoCo model once (a module-level cache keyed by the truck config) and runs its chunk's
@@ -62,13 +63,19 @@ class ExactEngine(Protocol):
         :param variants: strut variants.
         :param chunk: events per rollout batch asked for by the caller.
         :param metrics: which metrics to return.
-        :param bar: a tqdm bar (``total`` is set here to the number of chunks).
+        :param bar: a tqdm bar (``total`` is set here to the number of events).
         """
         ...
 
 
 class SerialEngine:
-    """Chunks one after another in this process.
+    """Chunks one after another in this process, pipelined.
+
+    While one chunk steps (``mujoco.rollout`` releases the GIL), this thread prepares the next
+    (struts, model copies, static equilibria) and scores the one before (the ISO 2631-1
+    weighting): per event that Python work costs about a fifth of the stepping, which it would
+    otherwise add. Every event depends on its variant alone, so the metrics are the same, bit for
+    bit, as chunk by chunk.
 
     :param nthread: rollout threads per chunk (default: the CPUs available).
     """
@@ -81,13 +88,32 @@ class SerialEngine:
     def run(
         self, truck: Truck, variants: Sequence[Any], chunk: int, metrics: Sequence[str], bar: Any
     ) -> dict[str, np.ndarray]:
-        starts = range(0, len(variants), chunk)
-        bar.reset(total=len(starts))
-        parts = []
-        for start in starts:
-            part = chunk_metrics(truck, variants[start : start + chunk], self.nthread)
+        from concurrent.futures import Future, ThreadPoolExecutor
+
+        from hislo.sims.truck.model import SeatResponse
+
+        window_s = truck.config.load.window_s
+        chunks = [variants[start : start + chunk] for start in range(0, len(variants), chunk)]
+        bar.reset(total=len(variants))
+        # Two sets of model copies: one chunk steps on one while the next is prepared on the other.
+        pools: tuple[list[Any], list[Any]] = ([], [])
+        parts: list[dict[str, np.ndarray]] = []
+
+        def score(response: SeatResponse) -> None:
+            part = response.all_metrics(window_s)
             parts.append({m: part[m] for m in metrics})
-            bar.update()
+            bar.update(len(response.accel))
+
+        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="hislo-rollout") as stepper:
+            stepping: Future[SeatResponse] | None = None
+            for i, part in enumerate(chunks):
+                batch = truck.prepare(part, pool=pools[i % 2])
+                stepped = stepping.result() if stepping is not None else None
+                stepping = stepper.submit(truck.roll_out, batch, self.nthread)
+                if stepped is not None:
+                    score(stepped)
+            if stepping is not None:
+                score(stepping.result())
         return {m: np.concatenate([p[m] for p in parts]) for m in metrics}
 
     def close(self) -> None:
@@ -202,7 +228,7 @@ class RayEngine:
         ray = self._connect()
         size = self.task_chunk(len(variants), chunk)
         starts = list(range(0, len(variants), size))
-        bar.reset(total=len(starts))
+        bar.reset(total=len(variants))
         config = ray.put(truck.config)
         # A bounded window of tasks in flight keeps the driver's memory flat on long runs.
         window = 2 * self.cluster_cpus()
@@ -216,8 +242,9 @@ class RayEngine:
         while pending:
             done, _ = ray.wait(list(pending), num_returns=1)
             for ref in done:
-                parts[pending.pop(ref)] = ray.get(ref)
-                bar.update()
+                i = pending.pop(ref)
+                parts[i] = ray.get(ref)
+                bar.update(min(size, len(variants) - starts[i]))
             for i, start in queue:
                 pending[self._task.remote(config, variants[start : start + size], metrics)] = i
                 if len(pending) >= window:

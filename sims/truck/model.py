@@ -38,6 +38,7 @@ from hislo.sims.wbv import iso2631 as wbv
 MODEL_XML = Path(__file__).with_name("truck.xml")
 StrutVariant: TypeAlias = StrutParameters | StrutCondition
 _GRAVITY = np.array([0.0, 0.0, G_M_S2])
+_ROLLOUT_STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS  # what mujoco.rollout starts runs from
 
 
 class TruckPhysics(mjcf.Physics):
@@ -112,8 +113,8 @@ def batch_seat_metrics(
         "rms_fore_aft": rms(seg[:, :, 0]),
         "aw_z": aw_z,
         "aw_x": rms(wx),
-        "vdv_z": (np.sum(wz**4, axis=-1) / fs_hz) ** 0.25,
-        "vdv_x": (np.sum(wx**4, axis=-1) / fs_hz) ** 0.25,
+        "vdv_z": wbv.vdv_along(wz, fs_hz),
+        "vdv_x": wbv.vdv_along(wx, fs_hz),
         "mtvv_z": wbv.running_rms(wz, fs_hz).max(axis=-1),
         "crest_factor_z": np.max(np.abs(wz), axis=-1) / aw_z,
         "peak_vertical": np.max(np.abs(seg[:, :, 2]), axis=-1),
@@ -128,8 +129,47 @@ def seat_metrics(
     return {k: float(v[0]) for k, v in batch_seat_metrics(accel[None], fs_hz, window_s).items()}
 
 
+def _physics_only(root: mjcf.RootElement) -> mjcf.RootElement:
+    """``root`` without its geoms, lights and cameras: the model that rollouts step.
+
+    Contacts are disabled and every inertia is given (``inertiafromgeom="false"``), so the geoms
+    take no part in the dynamics, yet MuJoCo still places each one every step (about a tenth of
+    a step's cost). Without them the seat acceleration is the same bit for bit
+    (``test_physics_only_model_steps_bit_for_bit``).
+    """
+    for kind in ("geom", "light", "camera"):
+        for element in root.find_all(kind):
+            element.remove()
+    return root
+
+
+_DATA_SIZES = (
+    *("nq", "nv", "nu", "na", "nbody", "njnt", "ngeom", "nsite", "ncam", "nlight"),
+    *("ntendon", "nwrap", "nsensor", "nsensordata", "neq", "nmocap", "nuserdata", "narena"),
+)
+
+
+def _size_signature(model: mujoco.MjModel) -> tuple[int, ...]:
+    """The sizes an ``MjData`` is allocated by: models that share them can share one."""
+    return tuple(int(getattr(model, f)) for f in _DATA_SIZES)
+
+
+@dataclass
+class EventBatch:
+    """HISLO events ready to step: a model copy per event and its state at static equilibrium.
+
+    ``initial_state`` is (events, nstate), MuJoCo's full physics state.
+    """
+
+    models: list[mujoco.MjModel]
+    initial_state: np.ndarray
+
+
 class Truck:
     """The truck of one :class:`TruckConfig`, ready to simulate HISLO events.
+
+    A truck reuses its model copies and scratch ``MjData`` from batch to batch, so one truck
+    serves one thread at a time (the Ray engine builds one per worker process).
 
     :param config: the truck, its load and strut model.
     """
@@ -141,6 +181,12 @@ class Truck:
         self.payload_kg = simulated_payload_kg(load, self.duration_s)
         self._root = self._build_mjcf(self.payload_kg)
         self._physics = TruckPhysics.from_mjcf_model(self._root)
+        self._sim_model = self._compile_sim_model(self.payload_kg)
+        """The physics-only model (:func:`_physics_only`) that :meth:`mj_model` copies."""
+        self._model_pool: list[mujoco.MjModel] = []
+        self._scratch: dict[tuple[int, ...], mujoco.MjData] = {}
+        self._control = np.empty((0, 0, 1))  # the bed force of every run of a batch, reused
+        self._sensordata = np.empty((0, 0, 0))  # rollout's sensor output, reused
         self.dt_s = float(self._physics.model.opt.timestep)
         self.n_steps = int(round(self.duration_s / self.dt_s))
         self.t_s = np.arange(self.n_steps) * self.dt_s
@@ -210,6 +256,19 @@ class Truck:
         )
         return root
 
+    def _compile_sim_model(self, payload_kg: float) -> mujoco.MjModel:
+        return mjcf.Physics.from_mjcf_model(_physics_only(self._build_mjcf(payload_kg))).model.ptr
+
+    def _scratch_data(self, model: mujoco.MjModel) -> mujoco.MjData:
+        """A reset ``MjData`` for ``model``, reused (allocating one costs about 0.6 ms)."""
+        key = _size_signature(model)
+        data = self._scratch.get(key)
+        if data is None:
+            data = self._scratch[key] = mujoco.MjData(model)
+        else:
+            mujoco.mj_resetData(model, data)
+        return data
+
     # -- struts --------------------------------------------------------------------------------
     def strut_joints(self, variant: StrutVariant) -> list[StrutJoint]:
         """MuJoCo properties of the four struts for a variant under this truck's strut model."""
@@ -233,11 +292,12 @@ class Truck:
                 model.jnt_limited[jid] = 0
 
     def mj_model(self, variant: StrutVariant, payload_kg: float | None = None) -> mujoco.MjModel:
-        """A raw ``MjModel`` with this variant's struts (a copy; the base is untouched)."""
+        """A raw, physics-only ``MjModel`` with this variant's struts (a copy; the base is
+        untouched)."""
         if payload_kg is None or payload_kg == self.payload_kg:
-            model = copy.copy(self._physics.model.ptr)
+            model = copy.copy(self._sim_model)
         else:
-            model = TruckPhysics.from_mjcf_model(self._build_mjcf(payload_kg)).model.ptr
+            model = self._compile_sim_model(payload_kg)
         self._apply_struts(model, self.strut_joints(variant))
         return model
 
@@ -337,7 +397,7 @@ class Truck:
         :param joints: the struts in ``model``; their expected static strokes seed the solver
             (a sagged strut sits far from the design position).
         """
-        data = mujoco.MjData(model)
+        data = self._scratch_data(model)
         data.ctrl[:] = self.bed_force_n[0]
         if joints is not None:
             q = np.array([j.static_q_m for j in joints])
@@ -346,44 +406,98 @@ class Truck:
             # The frame drops by the struts' sag so the tyres keep their deflection.
             data.qpos[model.jnt_qposadr[model.joint("frame_heave").id]] = -float(q.mean())
         self._solve_equilibrium(model, data)
-        spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        spec = _ROLLOUT_STATE
         state = np.empty(mujoco.mj_stateSize(model, spec))
         mujoco.mj_getState(model, data, state, spec)
         return state
 
     # -- simulation ----------------------------------------------------------------------------
+    def prepare(
+        self,
+        variants: Sequence[StrutVariant],
+        edit: Callable[[int, mujoco.MjModel], None] | None = None,
+        pool: list[mujoco.MjModel] | None = None,
+    ) -> EventBatch:
+        """HISLO events ready to step: one model copy per variant, each at its equilibrium.
+
+        :param variants: strut parameters (linear) or conditions (hydropneumatic), one per run.
+        :param edit: ``edit(i, model)`` changes run i's model copy (e.g. its tyre or cab
+            parameters) after its struts are set and before its equilibrium is solved, so runs
+            of differently tuned trucks share one batch.
+        :param pool: model copies to reuse, grown as needed (without ``edit`` only: every strut
+            field is set anew, nothing else differs); the batch holds them until stepped.
+        """
+        if len(variants) == 0:
+            raise ValueError("no strut variants to simulate")
+        joints = [self.strut_joints(v) for v in variants]
+        if edit is None and pool is not None:
+            while len(pool) < len(variants):
+                pool.append(copy.copy(self._sim_model))
+            models = pool[: len(variants)]
+            for m, j in zip(models, joints, strict=True):
+                self._apply_struts(m, j)
+        else:
+            models = [self.mj_model(v) for v in variants]
+            for i, m in enumerate(models):
+                if edit is not None:
+                    edit(i, m)
+        states = np.stack([self.initial_state(m, j) for m, j in zip(models, joints, strict=True)])
+        return EventBatch(models, states)
+
+    def roll_out(self, batch: EventBatch, nthread: int | None = None) -> SeatResponse:
+        """Step a prepared batch with ``mujoco.rollout`` (which releases the GIL, so the next
+        batch can be prepared meanwhile: :class:`~hislo.sims.truck.engine.SerialEngine`).
+
+        Only the sensors are recorded, into a buffer the truck keeps for the next batch: the
+        full state at every step, which the seat metrics do not need, would cost about 15 % of
+        the stepping (``benchmarks/bench_truck.py``).
+
+        :param nthread: rollout threads (default: the CPUs available, at most one per run).
+        """
+        from mujoco import rollout
+
+        n = len(batch.models)
+        threads = nthread or min(n, os.cpu_count() or 1)
+        model = batch.models[0]
+        if self._control.shape[0] < n:
+            shape = (n, self.n_steps, 1)
+            self._control = np.ascontiguousarray(
+                np.broadcast_to(self.bed_force_n[None, :, None], shape)
+            )
+            self._sensordata = np.empty((n, self.n_steps, model.nsensordata))
+        initial_state = np.ascontiguousarray(batch.initial_state, dtype=np.float64)
+        if initial_state.shape != (n, mujoco.mj_stateSize(model, _ROLLOUT_STATE)):
+            raise ValueError(f"initial_state is {initial_state.shape}, not one state per model")
+        sensordata = self._sensordata[:n]
+        # The shapes are right by construction, and skip_checks is what lets `state` be None
+        # (not recorded); the chunk size is rollout's own default.
+        rollout.rollout(
+            batch.models,
+            [mujoco.MjData(model) for _ in range(threads)],
+            initial_state,
+            self._control[:n],
+            nstep=self.n_steps,
+            skip_checks=True,
+            state=None,
+            sensordata=sensordata,
+            chunk_size=max(1, n // (threads * 10)),
+        )
+        return self._response(model, sensordata)
+
     def simulate(
         self,
         variants: Sequence[StrutVariant],
         nthread: int | None = None,
         edit: Callable[[int, mujoco.MjModel], None] | None = None,
     ) -> SeatResponse:
-        """Simulate one HISLO event per strut variant, batched with ``mujoco.rollout``.
+        """Simulate one HISLO event per strut variant, batched with ``mujoco.rollout``
+        (:meth:`prepare`, then :meth:`roll_out`).
 
         :param variants: strut parameters (linear) or conditions (hydropneumatic), one per run.
         :param nthread: rollout threads (default: the CPUs available, at most one per run).
-        :param edit: ``edit(i, model)`` changes run i's model copy (e.g. its tyre or cab
-            parameters) after its struts are set and before its equilibrium is solved, so runs
-            of differently tuned trucks share one batch.
+        :param edit: see :meth:`prepare`.
         """
-        from mujoco import rollout
-
-        if len(variants) == 0:
-            raise ValueError("no strut variants to simulate")
-        joints = [self.strut_joints(v) for v in variants]
-        models = [self.mj_model(v) for v in variants]
-        if edit is not None:
-            for i, m in enumerate(models):
-                edit(i, m)
-        states = np.stack([self.initial_state(m, j) for m, j in zip(models, joints, strict=True)])
-        threads = nthread or min(len(models), os.cpu_count() or 1)
-        datas = [mujoco.MjData(models[0]) for _ in range(threads)]
-        control = np.broadcast_to(
-            self.bed_force_n[None, :, None], (len(models), self.n_steps, 1)
-        ).copy()
-        state, sensordata = rollout.rollout(models, datas, states, control, nstep=self.n_steps)
-        del state
-        return self._response(models[0], sensordata)
+        return self.roll_out(self.prepare(variants, edit, self._model_pool), nthread)
 
     def _response(self, model: mujoco.MjModel, sensordata: np.ndarray) -> SeatResponse:
         adr = int(model.sensor("seat_accel").adr[0])

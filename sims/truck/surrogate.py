@@ -42,7 +42,7 @@ def exact_metrics(
 
     engine = current_engine()
     with tqdm(
-        desc=f"exact HISLO runs ({engine.name})", unit="chunk", disable=None if progress else True
+        desc=f"exact HISLO runs ({engine.name})", unit="event", disable=None if progress else True
     ) as bar:
         return engine.run(truck, variants, chunk, METRICS, bar)
 

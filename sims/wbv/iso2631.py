@@ -190,9 +190,16 @@ def running_rms(aw: np.ndarray, fs_hz: float, tau_s: float = RUNNING_RMS_TAU_S) 
     return np.sqrt(np.maximum(c[..., n:] - c[..., :-n], 0.0) / n)
 
 
+def vdv_along(aw: np.ndarray, fs_hz: float) -> np.ndarray:
+    """Vibration dose value along the last axis (a batch of records at once), m/s^1.75."""
+    # Two squarings: np.power(x, 4) calls pow() per element, about ten times slower.
+    fourth = np.square(np.square(np.asarray(aw, dtype=np.float64)))
+    return np.asarray((np.sum(fourth, axis=-1) / fs_hz) ** 0.25)
+
+
 def vdv(aw: np.ndarray, fs_hz: float) -> float:
     """Vibration dose value, m/s^1.75: (integral of aw^4 dt)^(1/4)."""
-    return float((np.sum(np.asarray(aw) ** 4) / fs_hz) ** 0.25)
+    return float(vdv_along(np.ravel(aw), fs_hz))
 
 
 def source_rms(
