@@ -4,9 +4,10 @@ at several sizes, and the bare ageing process those trucks run on.
 Every run steps ``hislo/StrutMaintenance-v0`` trucks with the same rule (SM every fifth 8-hour
 step, CM when a shock is pending), surrogate physics. The bare process advances the same number
 of trucks the same hours with per-truck random streams and the same SMs (no seat metrics,
-costs, rewards or observations). Prints truck-steps per second and the ratios.
+costs, rewards or observations). Prints truck-steps per second and the ratios: medians of
+``--rounds`` rounds, the env and the bare process in turn within each (the machine is noisy).
 
-    python benchmarks/bench_env.py [--truck-steps 40000] [--sizes 1 16 64 256 1024]
+    python benchmarks/bench_env.py [--truck-steps 40000] [--sizes 1 16 64 256 1024] [--rounds 3]
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from __future__ import annotations
 import argparse
 import os
 import time
+from collections.abc import Callable
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")  # one core, as the issue asks
 
@@ -74,14 +76,22 @@ def main() -> None:
     parser.add_argument(
         "--strut-model", default="hydropneumatic", choices=("linear", "hydropneumatic")
     )
+    parser.add_argument("--rounds", type=int, default=3)
     args = parser.parse_args()
-    single = single_env_rate(min(args.truck_steps, 5_000), args.strut_model)
+
+    def median(rate: Callable[[], float]) -> float:
+        return float(np.median([rate() for _ in range(args.rounds)]))
+
+    single = median(lambda: single_env_rate(min(args.truck_steps, 5_000), args.strut_model))
     print(f"single env ({args.strut_model}): {single:,.0f} steps/s")
     print("| N | batched env steps/s | bare process steps/s | env / bare cost | vs single env |")
     print("|---|---|---|---|---|")
     for n in args.sizes:
-        env_rate = batched_env_rate(n, args.truck_steps, args.strut_model)
-        bare = bare_process_rate(n, args.truck_steps)
+        env_rates, bare_rates = [], []
+        for _ in range(args.rounds):
+            env_rates.append(batched_env_rate(n, args.truck_steps, args.strut_model))
+            bare_rates.append(bare_process_rate(n, args.truck_steps))
+        env_rate, bare = float(np.median(env_rates)), float(np.median(bare_rates))
         print(
             f"| {n} | {env_rate:,.0f} | {bare:,.0f} | {bare / env_rate:.2f}x | "
             f"{env_rate / single:.1f}x |"
