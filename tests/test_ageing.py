@@ -19,6 +19,7 @@ from hislo.sims.ageing.process import (
     Maintenance,
     simulate_fleet,
 )
+from hislo.sims.ageing.streams import TruckStreams
 from hislo.sims.ageing.strut_log import read_strut_log
 
 A, B, C, D, CSM, CCM = (SOLUTION_36[k] for k in ("a", "b", "c", "d", "csm", "ccm"))
@@ -241,3 +242,65 @@ def test_bad_policy_and_process_arguments_are_rejected() -> None:
         process.apply(state, np.array([0]))
     with pytest.raises(ValueError, match=r"0\.\.3"):
         process.apply(state, np.array([0, 7]))
+
+
+# -- per-truck streams read ahead ---------------------------------------------------------------
+def test_truck_streams_give_each_truck_its_generators_draws_in_order() -> None:
+    """Blocks read ahead, refilled, widened and adopted: truck i still gets exactly the values
+    its generator gives one call at a time (standard normal and standard exponential)."""
+    for kind, direct in (("normal", "standard_normal"), ("exponential", "standard_exponential")):
+        streams = TruckStreams([np.random.default_rng(s) for s in range(3)], kind)
+        twins = [np.random.default_rng(s) for s in range(3)]
+        rng = np.random.default_rng(99)
+        for _ in range(400):  # up to 70 a truck at once: past a block of 64, so it widens
+            trucks = np.sort(rng.choice(3, size=int(rng.integers(0, 6)) ** 2 * 2))
+            got = streams.take(trucks)
+            want = np.concatenate(
+                [getattr(twins[i], direct)(int((trucks == i).sum())) for i in range(3)]
+            )
+            np.testing.assert_array_equal(got, want)
+        # A truck built alone joins the batch: it continues with the other's read-ahead draws.
+        alone = TruckStreams([np.random.default_rng(7)], kind)
+        alone.take(np.zeros(5, dtype=int))
+        streams.adopt(1, alone, 0)
+        twin = np.random.default_rng(7)
+        getattr(twin, direct)(5)
+        np.testing.assert_array_equal(
+            streams.take(np.ones(100, dtype=int)), getattr(twin, direct)(100)
+        )
+
+
+def test_param_dist_from_standard_normal_is_its_sample_bit_for_bit() -> None:
+    for dist in (
+        ParamDist(value=2.3, dist="normal", spread=0.05),
+        ParamDist(value=0.4, dist="lognormal", spread=0.7),
+        ParamDist(value=1.0),
+    ):
+        z = np.random.default_rng(3).standard_normal(1000)
+        sample = dist.sample(np.random.default_rng(3), (1000,))
+        np.testing.assert_array_equal(dist.from_standard_normal(z), sample)
+    with pytest.raises(ValueError, match="uniform"):
+        ParamDist(value=1.0, dist="uniform", spread=0.1).from_standard_normal(np.zeros(2))
+
+
+def test_read_ahead_draws_give_the_direct_draws_bit_for_bit() -> None:
+    """A per-truck process with its parameter draws read ahead follows the one drawing each
+    value directly (the path a uniform parameter takes), under SM, CM and rebuilds."""
+    cfg = AgeingConfig.model_validate({"shock_rate_per_h": 0.02})
+    ahead = AgeingProcess(cfg, [np.random.default_rng(s) for s in range(6)])
+    direct = AgeingProcess(cfg, [np.random.default_rng(s) for s in range(6)])
+    assert ahead._draws is not None
+    # The direct path on draw streams nothing has read ahead (the same spawns as in __init__).
+    direct._draws = None
+    direct._draw_rngs = [np.random.default_rng(s).spawn(2)[1] for s in range(6)]
+    states = [p.new_state(6) for p in (ahead, direct)]
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        hours = rng.integers(0, 9, size=6)
+        actions = rng.choice(4, size=6, p=[0.6, 0.2, 0.15, 0.05])
+        for process, state in zip((ahead, direct), states, strict=True):
+            process.advance(state, hours)
+            process.apply(state, actions)
+    for f in ("loss_ageing", "loss_shock", "a", "b", "shock_c", "shock_d", "next_shock_h"):
+        np.testing.assert_array_equal(getattr(states[0], f), getattr(states[1], f), err_msg=f)
+    assert states[0].n_shocks.sum() > 20 and states[0].n_cm.sum() > 20

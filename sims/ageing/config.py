@@ -73,13 +73,30 @@ class ParamDist(BaseModel):
 
     def sample(self, rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
         """Draw an array of ``shape`` values (float64)."""
-        if self.dist == "fixed" or self.spread == 0.0:
+        if not self.random:
             return np.full(shape, self.value, dtype=np.float64)
         if self.dist == "normal":
             return rng.normal(self.value, self.spread, size=shape)
         if self.dist == "lognormal":
             return self.value * np.exp(rng.normal(0.0, self.spread, size=shape))
         return rng.uniform(self.value - self.spread, self.value + self.spread, size=shape)
+
+    @property
+    def random(self) -> bool:
+        """Whether :meth:`sample` draws (a fixed value or zero spread does not)."""
+        return self.dist != "fixed" and self.spread != 0.0
+
+    def from_standard_normal(self, z: np.ndarray) -> np.ndarray:
+        """What :meth:`sample` gives from the standard normal draws ``z`` it would make
+        (normal: ``value + spread * z``, as numpy computes it; lognormal: ``value * exp`` of
+        that with mean 0). Uniform draws come from another kind of draw: a ``ValueError``."""
+        if not self.random:
+            return np.full(np.shape(z), self.value, dtype=np.float64)
+        if self.dist == "normal":
+            return self.value + self.spread * z
+        if self.dist == "lognormal":
+            return self.value * np.exp(0.0 + self.spread * z)
+        raise ValueError("uniform draws are not made from standard normal values")
 
     def lowest(self) -> float:
         """The smallest value a draw can take (-inf for an unbounded normal)."""

@@ -38,6 +38,7 @@ from enum import IntEnum
 import numpy as np
 
 from hislo.sims.ageing.config import AgeingConfig, ParamDist
+from hislo.sims.ageing.streams import TruckStreams, runs
 
 HOURS_PER_DAY = 15
 DAYS_PER_YEAR = 330
@@ -191,14 +192,17 @@ class AgeingProcess:
         self.truckwise = not isinstance(rng, np.random.Generator)
         if isinstance(rng, np.random.Generator):
             self._shock_rng, self._draw_rng = rng.spawn(2)
-            self._shock_rngs: list[np.random.Generator] = []
-            self._draw_rngs: list[np.random.Generator] = []
         else:
             if len(rng) < 1:
                 raise ValueError("`rng`: give one generator, or one per truck (at least one)")
             pairs = [g.spawn(2) for g in rng]
-            self._shock_rngs = [s for s, _ in pairs]
+            self._shocks = TruckStreams([s for s, _ in pairs], "exponential")
+            # The parameter draws read ahead too unless one of them is uniform (another kind of
+            # draw on the same stream); then each truck draws directly, one call at a time.
+            dists = (config.a, config.b, config.c, config.d, config.sm.amount, config.cm.amount)
+            uniform = any(d.random and d.dist == "uniform" for d in dists)
             self._draw_rngs = [d for _, d in pairs]
+            self._draws = None if uniform else TruckStreams(self._draw_rngs, "normal")
         # Floor of the type I loss: 0 keeps PI <= 1; negative only for better-than-new.
         self._floor = 1.0 - config.pi_max
 
@@ -210,11 +214,14 @@ class AgeingProcess:
 
     def adopt_truck(self, truck: int, other: AgeingProcess, other_truck: int = 0) -> None:
         """Continue one truck with the random streams of a truck of another per-truck process
-        (with :meth:`AgeingState.set_truck`, a truck built alone joins a batch unchanged)."""
+        (with :meth:`AgeingState.set_truck`, a truck built alone joins a batch unchanged; the
+        other process must not draw for that truck again)."""
         if not (self.truckwise and other.truckwise):
             raise ValueError("adopt_truck needs processes built with one generator per truck")
-        self._shock_rngs[truck] = other._shock_rngs[other_truck]
+        self._shocks.adopt(truck, other._shocks, other_truck)
         self._draw_rngs[truck] = other._draw_rngs[other_truck]
+        if self._draws is not None and other._draws is not None:
+            self._draws.adopt(truck, other._draws, other_truck)
 
     # -- random draws -------------------------------------------------------------------------
     def _sample(self, dist: ParamDist, trucks: np.ndarray) -> np.ndarray:
@@ -222,7 +229,35 @@ class AgeingProcess:
         truck's draw stream in per-truck mode."""
         if not self.truckwise:
             return dist.sample(self._draw_rng, (len(trucks),))
-        return self._per_truck(trucks, lambda i, k: dist.sample(self._draw_rngs[i], (k,)))
+        return self._per_truck_draws((dist,), trucks)[0]
+
+    def _per_truck_draws(self, dists: Sequence[ParamDist], trucks: np.ndarray) -> list[np.ndarray]:
+        """Per-truck mode: for each truck with ``k`` entries in ``trucks`` (sorted), ``k`` draws of
+        ``dists[0]`` from its draw stream, then ``k`` of ``dists[1]``, ... (as the truck alone
+        draws them); one array per dist, in the order of ``trucks``."""
+        if len(trucks) == 0:
+            return [np.empty(0) for _ in dists]
+        ids, starts, counts = runs(trucks)
+        if self._draws is None:
+            out = [np.empty(len(trucks)) for _ in dists]
+            for i, start, k in zip(ids, starts, counts, strict=True):
+                for values, dist in zip(out, dists, strict=True):
+                    values[start : start + k] = dist.sample(self._draw_rngs[i], (int(k),))
+            return out
+        # Truck i's draws, laid out as its entries are: k of the first random dist, k of the next.
+        n_random = sum(d.random for d in dists)
+        z = self._draws.take(np.repeat(ids, n_random * counts))
+        first = np.repeat(starts, counts)
+        at = n_random * first + (np.arange(len(trucks)) - first)
+        k = np.repeat(counts, counts)
+        out, j = [], 0
+        for dist in dists:
+            if dist.random:
+                out.append(dist.from_standard_normal(z[at + j * k]))
+                j += 1
+            else:
+                out.append(np.full(len(trucks), dist.value))
+        return out
 
     def _draw_interarrival(self, trucks: np.ndarray) -> np.ndarray:
         """Hours to the next shock, one per entry of ``trucks`` (sorted truck indices)."""
@@ -231,18 +266,7 @@ class AgeingProcess:
             return np.full(len(trucks), np.inf)
         if not self.truckwise:
             return self._shock_rng.exponential(1.0 / rate, size=len(trucks))
-        return self._per_truck(
-            trucks, lambda i, k: self._shock_rngs[i].exponential(1.0 / rate, size=k)
-        )
-
-    @staticmethod
-    def _per_truck(trucks: np.ndarray, draw: Callable[[int, int], np.ndarray]) -> np.ndarray:
-        if len(trucks) == 0:
-            return np.empty(0)
-        # ``trucks`` is sorted: the runs of equal values are the trucks and their counts.
-        starts = np.flatnonzero(np.r_[True, trucks[1:] != trucks[:-1]])
-        ids, counts = trucks[starts], np.diff(np.r_[starts, len(trucks)])
-        return np.concatenate([draw(int(i), int(k)) for i, k in zip(ids, counts, strict=True)])
+        return (1.0 / rate) * self._shocks.take(trucks)
 
     # -- construction -------------------------------------------------------------------------
     def new_state(self, n_trucks: int) -> AgeingState:
@@ -464,11 +488,7 @@ class AgeingProcess:
         state.cycle_loss_ageing[m] = 0.0
         trucks = np.nonzero(m)[0]
         if self.truckwise:  # per truck: its a draws, then its b draws (as one truck alone)
-            for i in np.flatnonzero(m.any(axis=1)):
-                row, gen = m[i], self._draw_rngs[i]
-                k = int(row.sum())
-                state.a[i, row] = self.config.a.sample(gen, (k,))
-                state.b[i, row] = self.config.b.sample(gen, (k,))
+            state.a[m], state.b[m] = self._per_truck_draws((self.config.a, self.config.b), trucks)
             return
         state.a[m] = self._sample(self.config.a, trucks)
         state.b[m] = self._sample(self.config.b, trucks)
@@ -486,12 +506,7 @@ class AgeingProcess:
         c = state.shock_c[due]
         d = state.shock_d[due]
         if self.truckwise:  # per truck: its c draws, then its d draws (as one truck alone)
-            c_new, d_new = np.empty(len(trucks)), np.empty(len(trucks))
-            for i in np.unique(trucks):  # few trucks open shocks at once
-                at = trucks == i
-                k, gen = int(at.sum()), self._draw_rngs[i]
-                c_new[at] = self.config.c.sample(gen, (k,))
-                d_new[at] = self.config.d.sample(gen, (k,))
+            c_new, d_new = self._per_truck_draws((self.config.c, self.config.d), trucks)
         else:
             c_new = self._sample(self.config.c, trucks)
             d_new = self._sample(self.config.d, trucks)
