@@ -27,8 +27,13 @@ BLOCK = 64
 
 def runs(trucks: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The runs of equal values of sorted ``trucks``: their values, first positions, lengths."""
-    starts = np.flatnonzero(np.r_[True, trucks[1:] != trucks[:-1]])
-    return trucks[starts], starts, np.diff(np.r_[starts, len(trucks)])
+    # np.r_ would read better but costs about 10 µs a call, and this runs several times a step.
+    first = np.ones(len(trucks), dtype=bool)
+    np.not_equal(trucks[1:], trucks[:-1], out=first[1:])
+    starts = np.flatnonzero(first)
+    ends = np.empty_like(starts)
+    ends[:-1], ends[-1:] = starts[1:], len(trucks)
+    return trucks[starts], starts, ends - starts
 
 
 class TruckStreams:
