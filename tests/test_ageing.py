@@ -270,22 +270,35 @@ def test_truck_streams_give_each_truck_its_generators_draws_in_order() -> None:
         )
 
 
-def test_param_dist_from_standard_normal_is_its_sample_bit_for_bit() -> None:
-    for dist in (
-        ParamDist(value=2.3, dist="normal", spread=0.05),
-        ParamDist(value=0.4, dist="lognormal", spread=0.7),
-        ParamDist(value=1.0),
-    ):
-        z = np.random.default_rng(3).standard_normal(1000)
-        sample = dist.sample(np.random.default_rng(3), (1000,))
-        np.testing.assert_array_equal(dist.from_standard_normal(z), sample)
+def test_param_dist_draws_are_numpys_normal_and_lognormal() -> None:
+    """``sample`` transforms its own standard normal draws (the arithmetic the read-ahead
+    streams share): numpy's ``normal`` to within an ulp (where it fuses ``loc + scale * z`` into
+    one FMA, as on aarch64) and the same draws as ``from_standard_normal``."""
+    normal = ParamDist(value=2.3, dist="normal", spread=0.05)
+    lognormal = ParamDist(value=0.4, dist="lognormal", spread=0.7)
+    z = np.random.default_rng(3).standard_normal(1000)
+    np.testing.assert_array_max_ulp(
+        normal.sample(np.random.default_rng(3), (1000,)),
+        np.random.default_rng(3).normal(2.3, 0.05, size=1000),
+        maxulp=1,
+    )
+    np.testing.assert_array_max_ulp(
+        lognormal.sample(np.random.default_rng(3), (1000,)),
+        0.4 * np.exp(np.random.default_rng(3).normal(0.0, 0.7, size=1000)),
+        maxulp=1,
+    )
+    for dist in (normal, lognormal, ParamDist(value=1.0)):
+        np.testing.assert_array_equal(
+            dist.from_standard_normal(z), dist.sample(np.random.default_rng(3), (1000,))
+        )
     with pytest.raises(ValueError, match="uniform"):
         ParamDist(value=1.0, dist="uniform", spread=0.1).from_standard_normal(np.zeros(2))
 
 
 def test_read_ahead_draws_give_the_direct_draws_bit_for_bit() -> None:
     """A per-truck process with its parameter draws read ahead follows the one drawing each
-    value directly (the path a uniform parameter takes), under SM, CM and rebuilds."""
+    value directly (the path a uniform parameter takes), under SM, CM and rebuilds; and two
+    processes that draw differently cannot swap trucks."""
     cfg = AgeingConfig.model_validate({"shock_rate_per_h": 0.02})
     ahead = AgeingProcess(cfg, [np.random.default_rng(s) for s in range(6)])
     direct = AgeingProcess(cfg, [np.random.default_rng(s) for s in range(6)])
@@ -304,3 +317,5 @@ def test_read_ahead_draws_give_the_direct_draws_bit_for_bit() -> None:
     for f in ("loss_ageing", "loss_shock", "a", "b", "shock_c", "shock_d", "next_shock_h"):
         np.testing.assert_array_equal(getattr(states[0], f), getattr(states[1], f), err_msg=f)
     assert states[0].n_shocks.sum() > 20 and states[0].n_cm.sum() > 20
+    with pytest.raises(ValueError, match="draw alike"):
+        ahead.adopt_truck(0, direct, 0)

@@ -97,6 +97,17 @@ def test_physics_only_model_steps_bit_for_bit(hydro) -> None:
     assert rows > 0
 
 
+def test_roll_out_refuses_what_its_unchecked_rollout_cannot_take(hydro) -> None:
+    """``roll_out`` turns MuJoCo's checks off, so it checks the batch itself first."""
+    condition = StrutCondition(np.full(4, 0.8), np.full(4, 0.001), np.full(4, 0.2))
+    batch = hydro.prepare([condition, condition])
+    mixed = type(batch)([batch.models[0], hydro.physics(condition).model.ptr], batch.initial_state)
+    with pytest.raises(ValueError, match="structure"):
+        hydro.roll_out(mixed)
+    with pytest.raises(ValueError, match="one state per model"):
+        hydro.roll_out(type(batch)(batch.models, batch.initial_state[:1]))
+
+
 def test_bed_force_is_weight_ramp_plus_impact() -> None:
     load = HisloLoad(n_passes=1, dump_duration_s=1.0, drop_height_m=5.0, step_s=0.01)
     t = np.array([0.0, 0.5, 2.0])

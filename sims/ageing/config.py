@@ -75,11 +75,11 @@ class ParamDist(BaseModel):
         """Draw an array of ``shape`` values (float64)."""
         if not self.random:
             return np.full(shape, self.value, dtype=np.float64)
-        if self.dist == "normal":
-            return rng.normal(self.value, self.spread, size=shape)
-        if self.dist == "lognormal":
-            return self.value * np.exp(rng.normal(0.0, self.spread, size=shape))
-        return rng.uniform(self.value - self.spread, self.value + self.spread, size=shape)
+        if self.dist == "uniform":
+            return rng.uniform(self.value - self.spread, self.value + self.spread, size=shape)
+        # The same arithmetic as draws read ahead (sims/ageing/streams.py), on every platform:
+        # numpy's own normal(loc, scale) may fuse loc + scale * z into one FMA (aarch64).
+        return self.from_standard_normal(rng.standard_normal(shape))
 
     @property
     def random(self) -> bool:
@@ -87,9 +87,9 @@ class ParamDist(BaseModel):
         return self.dist != "fixed" and self.spread != 0.0
 
     def from_standard_normal(self, z: np.ndarray) -> np.ndarray:
-        """What :meth:`sample` gives from the standard normal draws ``z`` it would make
-        (normal: ``value + spread * z``, as numpy computes it; lognormal: ``value * exp`` of
-        that with mean 0). Uniform draws come from another kind of draw: a ``ValueError``."""
+        """What :meth:`sample` gives from the standard normal draws ``z`` it makes (normal:
+        ``value + spread * z``; lognormal: ``value * exp(spread * z)``). Uniform draws come from
+        another kind of draw: a ``ValueError``."""
         if not self.random:
             return np.full(np.shape(z), self.value, dtype=np.float64)
         if self.dist == "normal":

@@ -59,7 +59,8 @@ class Maintenance(IntEnum):
 
 # Plain ints for the hot paths: looking a member up on an Enum class goes through
 # EnumType.__getattr__ (about a microsecond in Python 3.11), and these run every truck-hour.
-_OPERATE, _SM, _CM, _REBUILD = (int(m) for m in Maintenance)
+_OPERATE, _SM, _CM = int(Maintenance.OPERATE), int(Maintenance.SM), int(Maintenance.CM)
+_REBUILD = int(Maintenance.REBUILD)
 
 
 @dataclass
@@ -218,6 +219,11 @@ class AgeingProcess:
         other process must not draw for that truck again)."""
         if not (self.truckwise and other.truckwise):
             raise ValueError("adopt_truck needs processes built with one generator per truck")
+        if (self._draws is None) != (other._draws is None):
+            raise ValueError(
+                "adopt_truck needs processes that draw alike: one reads its parameter draws "
+                "ahead, the other (a uniform parameter) draws directly; give both one config"
+            )
         self._shocks.adopt(truck, other._shocks, other_truck)
         self._draw_rngs[truck] = other._draw_rngs[other_truck]
         if self._draws is not None and other._draws is not None:

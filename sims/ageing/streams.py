@@ -5,12 +5,13 @@ generators, so that truck ``i`` of a batch follows the truck alone. Drawing from
 at a time costs a Python call per truck; :class:`TruckStreams` takes a block of standard draws
 from each generator ahead and hands them out with one gather.
 
-The values are the ones the generator gives one call at a time: numpy's ``Generator`` computes
-``normal(loc, scale)`` as ``loc + scale * z`` and ``exponential(scale)`` as ``scale * e``, value
-by value, from the same standard draws ``z`` and ``e`` that ``standard_normal`` and
-``standard_exponential`` return (``tests/test_ageing.py`` checks it bit for bit). A stream that
-also drew another kind of value (a uniform) would no longer line up, so every draw of a stream
-must go through its :class:`TruckStreams`.
+The values are the ones the generator gives one call at a time: ``standard_normal(k)`` and
+``standard_exponential(k)`` give the same values as ``k`` calls in a row, and the distributions
+are made from them the same way either way (:meth:`~hislo.sims.ageing.config.ParamDist.sample`
+transforms its own standard normal draws; an exponential is ``scale * e``, as numpy computes it;
+``tests/test_ageing.py`` checks both bit for bit). A stream that also drew another kind of value
+(a uniform) would no longer line up, so every draw of a stream must go through its
+:class:`TruckStreams`.
 """
 
 from __future__ import annotations

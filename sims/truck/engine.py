@@ -95,8 +95,6 @@ class SerialEngine:
         window_s = truck.config.load.window_s
         chunks = [variants[start : start + chunk] for start in range(0, len(variants), chunk)]
         bar.reset(total=len(variants))
-        # Two sets of model copies: one chunk steps on one while the next is prepared on the other.
-        pools: tuple[list[Any], list[Any]] = ([], [])
         parts: list[dict[str, np.ndarray]] = []
 
         def score(response: SeatResponse) -> None:
@@ -107,7 +105,9 @@ class SerialEngine:
         with ThreadPoolExecutor(max_workers=1, thread_name_prefix="hislo-rollout") as stepper:
             stepping: Future[SeatResponse] | None = None
             for i, part in enumerate(chunks):
-                batch = truck.prepare(part, pool=pools[i % 2])
+                # The truck's two sets of model copies: one chunk steps on one while the next
+                # is prepared on the other.
+                batch = truck.prepare(part, pool=i % 2)
                 stepped = stepping.result() if stepping is not None else None
                 stepping = stepper.submit(truck.roll_out, batch, self.nthread)
                 if stepped is not None:

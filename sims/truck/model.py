@@ -143,17 +143,6 @@ def _physics_only(root: mjcf.RootElement) -> mjcf.RootElement:
     return root
 
 
-_DATA_SIZES = (
-    *("nq", "nv", "nu", "na", "nbody", "njnt", "ngeom", "nsite", "ncam", "nlight"),
-    *("ntendon", "nwrap", "nsensor", "nsensordata", "neq", "nmocap", "nuserdata", "narena"),
-)
-
-
-def _size_signature(model: mujoco.MjModel) -> tuple[int, ...]:
-    """The sizes an ``MjData`` is allocated by: models that share them can share one."""
-    return tuple(int(getattr(model, f)) for f in _DATA_SIZES)
-
-
 @dataclass
 class EventBatch:
     """HISLO events ready to step: a model copy per event and its state at static equilibrium.
@@ -168,8 +157,11 @@ class EventBatch:
 class Truck:
     """The truck of one :class:`TruckConfig`, ready to simulate HISLO events.
 
-    A truck reuses its model copies and scratch ``MjData`` from batch to batch, so one truck
-    serves one thread at a time (the Ray engine builds one per worker process).
+    A truck reuses its model copies, scratch ``MjData`` and rollout buffers from batch to
+    batch: use one truck from one thread, except as :class:`~hislo.sims.truck.engine.SerialEngine`
+    does (one thread in :meth:`prepare` with one set of copies, while another is in
+    :meth:`roll_out` on the other set; the two touch disjoint state). The Ray engine builds one
+    truck per worker process.
 
     :param config: the truck, its load and strut model.
     """
@@ -183,8 +175,8 @@ class Truck:
         self._physics = TruckPhysics.from_mjcf_model(self._root)
         self._sim_model = self._compile_sim_model(self.payload_kg)
         """The physics-only model (:func:`_physics_only`) that :meth:`mj_model` copies."""
-        self._model_pool: list[mujoco.MjModel] = []
-        self._scratch: dict[tuple[int, ...], mujoco.MjData] = {}
+        self._model_pools: tuple[list[mujoco.MjModel], ...] = ([], [])
+        self._scratch: dict[int, mujoco.MjData] = {}
         self._control = np.empty((0, 0, 1))  # the bed force of every run of a batch, reused
         self._sensordata = np.empty((0, 0, 0))  # rollout's sensor output, reused
         self.dt_s = float(self._physics.model.opt.timestep)
@@ -260,11 +252,12 @@ class Truck:
         return mjcf.Physics.from_mjcf_model(_physics_only(self._build_mjcf(payload_kg))).model.ptr
 
     def _scratch_data(self, model: mujoco.MjModel) -> mujoco.MjData:
-        """A reset ``MjData`` for ``model``, reused (allocating one costs about 0.6 ms)."""
-        key = _size_signature(model)
-        data = self._scratch.get(key)
+        """A reset ``MjData`` for ``model``, reused (allocating one costs about 0.6 ms) for every
+        model of the same structure (MuJoCo's ``signature``: copies and other payloads share it,
+        the rendered model with its geoms does not)."""
+        data = self._scratch.get(model.signature)
         if data is None:
-            data = self._scratch[key] = mujoco.MjData(model)
+            data = self._scratch[model.signature] = mujoco.MjData(model)
         else:
             mujoco.mj_resetData(model, data)
         return data
@@ -416,7 +409,7 @@ class Truck:
         self,
         variants: Sequence[StrutVariant],
         edit: Callable[[int, mujoco.MjModel], None] | None = None,
-        pool: list[mujoco.MjModel] | None = None,
+        pool: int | None = None,
     ) -> EventBatch:
         """HISLO events ready to step: one model copy per variant, each at its equilibrium.
 
@@ -424,16 +417,18 @@ class Truck:
         :param edit: ``edit(i, model)`` changes run i's model copy (e.g. its tyre or cab
             parameters) after its struts are set and before its equilibrium is solved, so runs
             of differently tuned trucks share one batch.
-        :param pool: model copies to reuse, grown as needed (without ``edit`` only: every strut
-            field is set anew, nothing else differs); the batch holds them until stepped.
+        :param pool: which of this truck's two sets of kept model copies to reuse (0 or 1,
+            grown as needed; the batch holds them until stepped), or None for new copies.
+            Without ``edit`` only: the struts are set anew and nothing else differs.
         """
         if len(variants) == 0:
             raise ValueError("no strut variants to simulate")
         joints = [self.strut_joints(v) for v in variants]
         if edit is None and pool is not None:
-            while len(pool) < len(variants):
-                pool.append(copy.copy(self._sim_model))
-            models = pool[: len(variants)]
+            kept = self._model_pools[pool]
+            while len(kept) < len(variants):
+                kept.append(copy.copy(self._sim_model))
+            models = kept[: len(variants)]
             for m, j in zip(models, joints, strict=True):
                 self._apply_struts(m, j)
         else:
@@ -459,12 +454,16 @@ class Truck:
         n = len(batch.models)
         threads = nthread or min(n, os.cpu_count() or 1)
         model = batch.models[0]
-        if self._control.shape[0] < n:
-            shape = (n, self.n_steps, 1)
+        # skip_checks turns MuJoCo's shape checks off (a mismatch would read past a buffer), so
+        # the few that can fail are made here.
+        if any(m.signature != model.signature for m in batch.models) or model.nu != 1:
+            raise ValueError("a batch needs models of this truck's structure (one actuator)")
+        if self._control.shape[0] < n or self._sensordata.shape[2] != model.nsensordata:
+            shape = (max(n, self._control.shape[0]), self.n_steps, 1)
             self._control = np.ascontiguousarray(
                 np.broadcast_to(self.bed_force_n[None, :, None], shape)
             )
-            self._sensordata = np.empty((n, self.n_steps, model.nsensordata))
+            self._sensordata = np.empty((shape[0], self.n_steps, model.nsensordata))
         initial_state = np.ascontiguousarray(batch.initial_state, dtype=np.float64)
         if initial_state.shape != (n, mujoco.mj_stateSize(model, _ROLLOUT_STATE)):
             raise ValueError(f"initial_state is {initial_state.shape}, not one state per model")
@@ -497,7 +496,7 @@ class Truck:
         :param nthread: rollout threads (default: the CPUs available, at most one per run).
         :param edit: see :meth:`prepare`.
         """
-        return self.roll_out(self.prepare(variants, edit, self._model_pool), nthread)
+        return self.roll_out(self.prepare(variants, edit, pool=0), nthread)
 
     def _response(self, model: mujoco.MjModel, sensordata: np.ndarray) -> SeatResponse:
         adr = int(model.sensor("seat_accel").adr[0])

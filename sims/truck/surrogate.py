@@ -34,7 +34,7 @@ def exact_metrics(
     """The :data:`METRICS` of one exact HISLO event per strut variant, in batches of ``chunk``,
     on the engine in force (:func:`~hislo.sims.truck.engine.use_engine`; serial by default).
 
-    :param progress: a progress bar over the batches (shown on a terminal only).
+    :param progress: a progress bar over the events, with an ETA (shown on a terminal only).
     """
     from tqdm import tqdm
 
