@@ -73,9 +73,10 @@ class SerialEngine:
 
     While one chunk steps (``mujoco.rollout`` releases the GIL), this thread prepares the next
     (struts, model copies, static equilibria) and scores the one before (the ISO 2631-1
-    weighting): per event that Python work costs about a fifth of the stepping, which it would
-    otherwise add. Every event depends on its variant alone, so the metrics are the same, bit for
-    bit, as chunk by chunk.
+    weighting): per event that Python work costs about a fifth of the stepping, hidden where a
+    core is free (with as many rollout threads as cores it saves about 1 %:
+    docs/benchmarks.md). Every event depends on its variant alone, so the metrics are the same,
+    bit for bit, as chunk by chunk.
 
     :param nthread: rollout threads per chunk (default: the CPUs available).
     """
