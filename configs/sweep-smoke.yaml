@@ -23,6 +23,8 @@ overrides:
   eval_episodes: 1
   checkpoint_freq: 256
   compare_episodes: 2
+  observe_belief: false      # no DP solve per trial (16 s of the smoke); tests/test_belief_observation.py
+                             # covers the belief entries
 grid:
   seed: [0, 1]
 scenarios:
