@@ -257,6 +257,11 @@ class AgeingConfig(BaseModel):
         """Number of independent PI processes per truck (1 or 4)."""
         return 4 if self.independent_struts else 1
 
+    def draws(self) -> tuple[ParamDist, ...]:
+        """Every parameter drawn per cycle or per shock (``a, b, c, d`` and the SM and CM
+        amounts): the ones :meth:`deterministic` fixes."""
+        return (self.a, self.b, self.c, self.d, self.sm.amount, self.cm.amount)
+
     def deterministic(self) -> AgeingConfig:
         """The same process with every draw fixed at its centre value (the source's case i)."""
 

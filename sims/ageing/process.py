@@ -200,8 +200,7 @@ class AgeingProcess:
             self._shocks = TruckStreams([s for s, _ in pairs], "exponential")
             # The parameter draws read ahead too unless one of them is uniform (another kind of
             # draw on the same stream); then each truck draws directly, one call at a time.
-            dists = (config.a, config.b, config.c, config.d, config.sm.amount, config.cm.amount)
-            uniform = any(d.random and d.dist == "uniform" for d in dists)
+            uniform = any(d.random and d.dist == "uniform" for d in config.draws())
             self._draw_rngs = [d for _, d in pairs]
             self._draws = None if uniform else TruckStreams(self._draw_rngs, "normal")
         # Floor of the type I loss: 0 keeps PI <= 1; negative only for better-than-new.
@@ -226,7 +225,8 @@ class AgeingProcess:
             )
         self._shocks.adopt(truck, other._shocks, other_truck)
         self._draw_rngs[truck] = other._draw_rngs[other_truck]
-        if self._draws is not None and other._draws is not None:
+        if self._draws is not None:
+            assert other._draws is not None  # both read ahead (checked above)
             self._draws.adopt(truck, other._draws, other_truck)
 
     # -- random draws -------------------------------------------------------------------------

@@ -73,20 +73,21 @@ class TruckStreams:
 
     def _refill(self, i: int) -> None:
         """Row ``i``: truck ``i``'s unused draws, then its generator's next ones."""
-        left = self.block[i, self.used[i] :].copy()
-        self.block[i, : len(left)] = left
-        self.block[i, len(left) :] = self._draw(self.generators[i], self.block.shape[1] - len(left))
-        self.used[i] = 0
+        self._fill(i, self.block[i, self.used[i] :].copy())
 
     def _widen(self, width: int) -> None:
         """Blocks of ``width`` draws (a call asked for more than a block), unused draws kept."""
         old, used = self.block, self.used.copy()
         self.block = np.empty((len(self.generators), width))
         for i in range(len(self.generators)):
-            left = old[i, used[i] :]
-            self.block[i, : len(left)] = left
-            self.block[i, len(left) :] = self._draw(self.generators[i], width - len(left))
-        self.used[:] = 0
+            self._fill(i, old[i, used[i] :])
+
+    def _fill(self, i: int, left: np.ndarray) -> None:
+        """Row ``i``: ``left`` (draws already taken from truck ``i``'s generator and not yet
+        used), then as many new draws as fit; nothing of it used yet."""
+        self.block[i, : len(left)] = left
+        self.block[i, len(left) :] = self._draw(self.generators[i], self.block.shape[1] - len(left))
+        self.used[i] = 0
 
     def adopt(self, truck: int, other: TruckStreams, other_truck: int) -> None:
         """Continue ``truck`` with ``other_truck``'s stream of ``other``: its generator and the
@@ -97,8 +98,4 @@ class TruckStreams:
         if len(left) > self.block.shape[1]:
             self._widen(len(left))
         self.generators[truck] = other.generators[other_truck]
-        self.block[truck, : len(left)] = left
-        self.block[truck, len(left) :] = self._draw(
-            self.generators[truck], self.block.shape[1] - len(left)
-        )
-        self.used[truck] = 0
+        self._fill(truck, left)
