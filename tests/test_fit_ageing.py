@@ -6,7 +6,16 @@ import numpy as np
 import pytest
 
 from hislo.sims.ageing.config import SOLUTION_36
-from hislo.sims.ageing.fit import FIT_PARAMS, deterministic_pi, fit_ageing, pi_path
+from hislo.sims.ageing.fit import (
+    FIT_PARAMS,
+    LOWER,
+    UPPER,
+    deterministic_pi,
+    fit_ageing,
+    one_call_workers,
+    pi_path,
+    to_params,
+)
 from hislo.sims.ageing.strut_log import StrutLog, read_strut_log
 from hislo.sims.errors import HisloInputError
 
@@ -64,6 +73,33 @@ def test_fit_predicts_held_out_points_of_a_well_observed_log() -> None:
     fit = fit_ageing(log, method="least-squares", holdout_last=6)
     assert fit.rmse_fit < 1e-6
     assert fit.rmse_holdout is not None and fit.rmse_holdout < 1e-5
+
+
+def test_one_call_jacobian_is_scipys_fit_bit_for_bit() -> None:
+    """The Jacobian's points in one vectorised call: the same steps, evaluations and optimum as
+    scipy's point-by-point finite differences (with a drift, rebuild and inspection rows)."""
+    from scipy.optimize import least_squares
+
+    rng = np.random.default_rng(3)
+    t = np.cumsum(rng.uniform(30.0, 45.0, 60))
+    events = np.where(rng.uniform(size=60) < 0.2, "cm", "sm").astype("<U7")
+    events[30], events[31] = "rebuild", "inspect"
+    log = StrutLog(t, events, np.zeros(60), {})
+    truth = {"a": 3e-7, "b": 2.3, "c": 5e-6, "d": 2.2, "csm": 0.0012, "ccm": 0.003}
+    target = deterministic_pi(truth, log, virtual_age_factor=0.2)[0] + 1e-5 * rng.normal(size=60)
+
+    def residuals(x: np.ndarray) -> np.ndarray:
+        pi = deterministic_pi(to_params(x), log, virtual_age_factor=0.2)
+        return (pi - target) * 1e3
+
+    def fit(**workers):  # type: ignore[no-untyped-def]
+        x0 = 0.5 * (LOWER + UPPER)
+        return least_squares(lambda x: residuals(x[None])[0], x0, bounds=(LOWER, UPPER), **workers)
+
+    plain, batched = fit(), fit(workers=one_call_workers(residuals))
+    assert plain.nfev == batched.nfev and plain.njev == batched.njev > 1
+    np.testing.assert_array_equal(plain.x, batched.x)
+    np.testing.assert_array_equal(plain.jac, batched.jac)
 
 
 def test_holdout_must_leave_a_point_to_fit(table_5_1) -> None:

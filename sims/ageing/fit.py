@@ -20,7 +20,7 @@ sets fit exactly, and the answer depends on the search. The reports say so.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -85,11 +85,11 @@ def _shock_onsets(log: StrutLog) -> np.ndarray:
     onset = np.full(len(log.t_h), np.nan)
     last_maintenance = 0.0
     last_row = -1
-    for i, ev in enumerate(log.event):
+    for i, (t, ev) in enumerate(zip(log.t_h.tolist(), log.event.tolist(), strict=True)):
         if ev == "cm":
             onset[last_row + 1 : i + 1] = last_maintenance
         if ev in ("sm", "cm", "rebuild"):
-            last_maintenance = float(log.t_h[i])
+            last_maintenance = t
             last_row = i
     return onset
 
@@ -116,19 +116,21 @@ def deterministic_pi(
     a, b, c, d, csm, ccm = (np.broadcast_to(p[n], (P,)) for n in FIT_PARAMS)
     drift = np.broadcast_to(np.asarray(sm_quality_drift, dtype=np.float64), (P,))
     n_sm = 0
-    onset = _shock_onsets(log)
+    # Python floats and strings per row: this loop runs for every residual of a fit.
+    rows = zip(log.t_h.tolist(), log.event.tolist(), _shock_onsets(log).tolist(), strict=True)
     loss_ageing_base = np.zeros(P)  # type I loss when the current ageing cycle began
     loss_shock_resid = np.zeros(P)  # shock loss left over after repairs
     v = np.zeros(P)
+    v_b = v**b  # changes only with v
     t_cycle = 0.0
     out = np.empty((P, len(log.t_h)))
     with np.errstate(over="ignore", invalid="ignore"):
-        for i, (t, ev) in enumerate(zip(log.t_h, log.event, strict=True)):
+        for i, (t, ev, onset) in enumerate(rows):
             tau = t - t_cycle
-            loss_ageing = loss_ageing_base + a * ((v + tau) ** b - v**b)
-            loss_shock = loss_shock_resid.copy()
-            if not np.isnan(onset[i]):
-                loss_shock = loss_shock + c * (t - onset[i]) ** d
+            loss_ageing = loss_ageing_base + a * ((v + tau) ** b - v_b)
+            loss_shock = loss_shock_resid
+            if onset == onset:  # not NaN: the row lies in a shock cycle
+                loss_shock = loss_shock + c * (t - onset) ** d
             out[:, i] = np.maximum(1.0 - loss_ageing - loss_shock, 0.0)
             if ev == "sm":
                 loss_ageing_base = np.maximum(loss_ageing - csm * (1.0 + drift * n_sm), 0.0)
@@ -141,8 +143,11 @@ def deterministic_pi(
                 loss_ageing_base = np.zeros(P)
                 loss_shock_resid = np.zeros(P)
                 v = np.zeros(P)
-            if ev in ("sm", "cm"):
+            if ev in ("sm", "cm") and virtual_age_factor:
                 v = v + virtual_age_factor * tau
+                v_b = v**b
+            elif ev == "rebuild":
+                v_b = v**b
             if ev in ("sm", "cm", "rebuild"):
                 t_cycle = float(t)
             if after_action:
@@ -150,6 +155,31 @@ def deterministic_pi(
                 shock_now = loss_shock_resid if ev in ("cm", "rebuild") else loss_shock
                 out[:, i] = np.maximum(1.0 - ageing_now - shock_now, 0.0)
     return out
+
+
+Residuals = Callable[[np.ndarray], np.ndarray]
+
+
+def one_call_workers(
+    residuals: Residuals,
+) -> Callable[[Residuals, Iterable[np.ndarray]], list[np.ndarray]]:
+    """A ``workers`` map for :func:`scipy.optimize.least_squares` that evaluates the perturbed
+    points of each finite-difference Jacobian in one vectorised call of ``residuals``.
+
+    scipy calls ``workers(fun, points)`` with one point per parameter; :func:`deterministic_pi`
+    costs about the same for seven parameter sets as for one (its loop is over log rows), so the
+    Jacobian costs one evaluation instead of six or seven. The steps, and so the result, are
+    scipy's own; it counts the evaluations itself.
+
+    :param residuals: ``(P, n)`` parameter points to ``(P, m)`` residuals, row by row the same
+        as the residual function given to ``least_squares``.
+    """
+
+    def workers(_fun: Residuals, points: Iterable[np.ndarray]) -> list[np.ndarray]:
+        # _fun is scipy's wrapper of the per-point residual: the same numbers, one call each.
+        return list(residuals(np.array(list(points))))
+
+    return workers
 
 
 @dataclass
@@ -302,11 +332,18 @@ def fit_ageing(
 def _least_squares(log: StrutLog, rows: np.ndarray, target: np.ndarray) -> np.ndarray:
     from scipy.optimize import least_squares
 
-    def residual(x: np.ndarray) -> np.ndarray:
-        return (deterministic_pi(to_params(x), log)[0, rows] - target) * 1e3  # in per mille
+    def residuals(x: np.ndarray) -> np.ndarray:  # (P, 6) -> (P, rows), in per mille
+        return (deterministic_pi(to_params(x), log)[:, rows] - target) * 1e3
 
     x0 = np.clip(to_x(SOLUTION_36), LOWER, UPPER)
-    res = least_squares(residual, x0, bounds=(LOWER, UPPER), method="trf", max_nfev=2000)
+    res = least_squares(
+        lambda x: residuals(x[None])[0],
+        x0,
+        bounds=(LOWER, UPPER),
+        method="trf",
+        max_nfev=2000,
+        workers=one_call_workers(residuals),
+    )
     return np.asarray(res.x)
 
 

@@ -38,7 +38,15 @@ import numpy as np
 from scipy import optimize, stats
 
 from hislo.sims.ageing.config import SOLUTION_36
-from hislo.sims.ageing.fit import FIT_PARAMS, LOWER, UPPER, deterministic_pi, to_params, to_x
+from hislo.sims.ageing.fit import (
+    FIT_PARAMS,
+    LOWER,
+    UPPER,
+    deterministic_pi,
+    one_call_workers,
+    to_params,
+    to_x,
+)
 from hislo.sims.ageing.strut_log import StrutLog
 from hislo.sims.loop.common import additive_fit, diagnostic_row, generic_values, sparse_columns
 from hislo.sims.loop.criteria import (
@@ -132,11 +140,13 @@ def _fit_params(
     if with_drift:
         lower, upper = np.append(lower, -0.02), np.append(upper, 0.02)
 
+    def residuals(x: np.ndarray) -> np.ndarray:  # (P, 6 or 7) -> (P, rows), in per mille
+        drift = x[:, 6] if with_drift else 0.0
+        pi = deterministic_pi(to_params(x[:, :6]), log, sm_quality_drift=drift)
+        return (pi[:, rows] - target) * 1e3
+
     def residual(x: np.ndarray) -> np.ndarray:
-        drift = x[6] if with_drift else 0.0
-        return (
-            deterministic_pi(to_params(x[:6]), log, sm_quality_drift=drift)[0, rows] - target
-        ) * 1e3
+        return residuals(x[None])[0]
 
     x_starts = [np.clip(to_x(st), LOWER, UPPER) for st in (starts or [SOLUTION_36])]
     x_starts.append(0.5 * (LOWER + UPPER))
@@ -145,7 +155,13 @@ def _fit_params(
         x = np.append(x0, 0.0) if with_drift else x0
         cost, nfev = np.inf, 0
         for _ in range(LOG_FIT_RESTARTS + 1):
-            sol = optimize.least_squares(residual, x, bounds=(lower, upper), max_nfev=3000)
+            sol = optimize.least_squares(
+                residual,
+                x,
+                bounds=(lower, upper),
+                max_nfev=3000,
+                workers=one_call_workers(residuals),
+            )
             nfev += int(sol.nfev)
             improved = sol.cost < cost * (1 - CONVERGED_RTOL)
             x, cost = sol.x, min(cost, float(sol.cost))
