@@ -209,7 +209,7 @@ class StrutProblem:
         pi = np.clip(1.0 - mesh_l - mesh_s, *PI_SCORED_RANGE).reshape(-1)
         # The env scores a strut through its strut model at (PI, shock loss) and the surrogate
         # (MaintenanceSim.strut_states); the same two calls here, once, on the table's nodes.
-        states = sim.surrogate.clip(sim.truck.strut_model.state(pi, mesh_s.reshape(-1)))
+        states = sim.surrogate.clip(sim.strut_model.state(pi, mesh_s.reshape(-1)))
         metrics = sim.surrogate(states)
         # Daily exposures priced per hour as if the day's hours were alike (PI moves little
         # within an 8-hour operator day): the env closes each day as it ends.

@@ -10,6 +10,7 @@ exposure and cost here.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal
@@ -18,6 +19,7 @@ import numpy as np
 
 from hislo.sims.ageing.config import AgeingConfig
 from hislo.sims.ageing.process import AgeingProcess, AgeingState, FixedSchedule, Maintenance
+from hislo.sims.struts import StrutModel, get_strut_model
 from hislo.sims.truck.config import TruckConfig
 from hislo.sims.truck.model import Truck
 from hislo.sims.truck.surrogate import SeatSurrogate, cached_surrogate, exact_at_states
@@ -245,12 +247,17 @@ class MaintenanceSim:
         if int(n_trucks) != n_trucks or n_trucks < 1:
             raise ValueError(f"`n_trucks` must be a whole number >= 1, got {n_trucks}")
         self.ageing = ageing
-        self.truck = Truck(truck_config)
+        self.truck_config = truck_config
+        self.strut_model: StrutModel = get_strut_model(truck_config.strut_model)
         self.physics = physics
         self.costs = costs
         self.pi_floor = pi_floor
         self.n_trucks = int(n_trucks)
-        self.surrogate: SeatSurrogate = cached_surrogate(self.truck)
+        # The surrogate needs no MuJoCo truck once its table is in memory: exact physics builds
+        # the truck now, the surrogate on first use of `truck` (rendering, say).
+        self.surrogate: SeatSurrogate = cached_surrogate(
+            self.truck if physics == "exact" else truck_config
+        )
         self.daily = DailyExposure(
             event_s=truck_config.load.window_s, background_aw_m_s2=background_aw_m_s2
         )
@@ -269,6 +276,11 @@ class MaintenanceSim:
         # truck works; they change only when its shock damage does): recomputed on change.
         self._line_key: np.ndarray | None = None
         self._line: np.ndarray | None = None
+
+    @functools.cached_property
+    def truck(self) -> Truck:
+        """The MuJoCo truck of ``truck_config`` (built on first use)."""
+        return Truck(self.truck_config)
 
     # -- trucks ---------------------------------------------------------------------------------
     def reset(
@@ -414,7 +426,7 @@ class MaintenanceSim:
         """Strut-model state rows at truck-level PI values and shock losses (broadcast), moved
         onto the response table where they lie beyond it."""
         p = np.clip(pi, *PI_SCORED_RANGE)
-        return self.surrogate.clip(self.truck.strut_model.state(p, shock))
+        return self.surrogate.clip(self.strut_model.state(p, shock))
 
     def _metrics_at(self, states: np.ndarray) -> dict[str, np.ndarray]:
         """Seat metrics at state rows: the response table, or MuJoCo with ``physics="exact"``."""

@@ -166,6 +166,27 @@ def test_reset_options_and_render() -> None:
         env.reset(options={"age": 3})
 
 
+def test_surrogate_envs_build_the_mujoco_truck_only_when_needed(monkeypatch) -> None:
+    """Once its table is in memory, a surrogate env steps without building the MuJoCo truck
+    (0.1-0.2 s each, and a baseline comparison makes dozens of envs); rendering builds it."""
+    import hislo.sims.maintenance as maintenance
+
+    make("hislo/StrutMaintenance-v0").reset(seed=0)  # the table, in memory from here on
+    built = []
+
+    class CountingTruck(maintenance.Truck):
+        def __init__(self, *args, **kwargs) -> None:  # type: ignore[no-untyped-def]
+            built.append(1)
+            super().__init__(*args, **kwargs)
+
+    monkeypatch.setattr(maintenance, "Truck", CountingTruck)
+    env = make("hislo/StrutMaintenance-v0", render_mode="rgb_array")
+    env.reset(seed=0)
+    env.step(1)
+    assert built == []
+    assert env.render().ndim == 3 and built == [1]
+
+
 def test_observe_pi_adds_the_true_pi() -> None:
     env = make("hislo/StrutMaintenance-v0", observe_pi=True)
     obs, info = env.reset(seed=0)

@@ -20,6 +20,8 @@ from typing import Any
 
 import numpy as np
 
+from hislo.sims.struts import get_strut_model
+from hislo.sims.truck.config import TruckConfig
 from hislo.sims.truck.model import MODEL_XML, Truck
 from hislo.sims.truck.tensor_spline import TensorSpline
 
@@ -157,8 +159,8 @@ TABLE_LAYOUT_VERSION = 3
 """Bump when the way a table is built changes (what the nodes mean, how metrics are computed)."""
 
 
-def table_key(truck: Truck) -> str:
-    """A hash of everything that changes the default table of ``truck``: its configuration, the
+def table_key(config: TruckConfig) -> str:
+    """A hash of everything that changes the default table of a truck: its configuration, the
     model XML, the strut model's nodes, the metrics, this module's layout version, and the
     versions of hislo-gym and MuJoCo."""
     from importlib.metadata import PackageNotFoundError, version
@@ -169,9 +171,9 @@ def table_key(truck: Truck) -> str:
             h.update(f"{package}=={version(package)}".encode())
         except PackageNotFoundError:  # running from a source tree that is not installed
             h.update(f"{package}==?".encode())
-    h.update(truck.config.model_dump_json().encode())
+    h.update(config.model_dump_json().encode())
     h.update(MODEL_XML.read_bytes())
-    for axis in truck.strut_model.table_nodes():
+    for axis in get_strut_model(config.strut_model).table_nodes():
         h.update(np.ascontiguousarray(axis, dtype=np.float64).tobytes())
     h.update(repr((METRICS, TABLE_LAYOUT_VERSION)).encode())
     return h.hexdigest()[:16]
@@ -198,15 +200,21 @@ def _agrees_with_exact(truck: Truck, table: SeatSurrogate, rtol: float = 1e-9) -
     )
 
 
-def cached_surrogate(truck: Truck) -> SeatSurrogate:
-    """The default surrogate of ``truck``, built once per truck configuration.
+def cached_surrogate(truck: Truck | TruckConfig) -> SeatSurrogate:
+    """The default surrogate of a truck, built once per truck configuration.
 
     Kept in memory and on disk (keyed by a hash of the configuration and this module's table
     layout), so many environments, in many processes, build it once.
+
+    :param truck: the truck, or its configuration: then the MuJoCo truck is built only when the
+        table is not in memory yet (to check the file on disk against it, or to build the
+        table), so the environments after the first in a process skip its 0.1-0.2 s build.
     """
-    key = table_key(truck)
+    key = table_key(truck if isinstance(truck, TruckConfig) else truck.config)
     if key in _MEMORY:
         return _MEMORY[key]
+    if isinstance(truck, TruckConfig):
+        truck = Truck(truck)
     path = cache_dir() / f"surrogate-{truck.config.strut_model}-{key}.npz"
     table: SeatSurrogate | None = None
     if path.exists():
