@@ -16,7 +16,7 @@ evaluates the first axis on it.
 
 from __future__ import annotations
 
-import itertools
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -93,20 +93,29 @@ class TensorSpline:
         if self.n_axes == 1:
             return np.broadcast_to(self.coef, (n, *self.coef.shape))
         fixed = fixed.reshape(n, self.n_axes - 1)
-        bases = [_basis(self.knots[ax + 1], fixed[:, ax]) for ax in range(self.n_axes - 1)]
         trailing = self.coef.shape[1:-1]
-        # Axes 2..D flattened: one np.take per combination of the four basis functions each.
-        flat = self.coef.reshape(self.coef.shape[0], -1, self.coef.shape[-1])
         strides = np.cumprod((1, *trailing[:0:-1]))[::-1]
-        out = np.zeros((self.coef.shape[0], n, self.coef.shape[-1]))
-        for offsets in itertools.product(range(DEGREE + 1), repeat=self.n_axes - 1):
-            weight = np.ones(n)
-            index = np.zeros(n, dtype=np.int64)
-            for (first, values), o, stride in zip(bases, offsets, strides, strict=True):
-                weight = weight * values[o]
-                index = index + (first + o) * stride
-            out += weight[None, :, None] * np.take(flat, index, axis=1)
-        return np.moveaxis(out, 1, 0)
+        # Every combination of the four nonzero basis functions of each trailing axis, the
+        # first axis slowest (C order): its weight, the product of its basis values in axis
+        # order, and its coefficient column in the flattened trailing axes, shape (C, N).
+        weight = np.ones((1, n))
+        index = np.zeros((1, n), dtype=np.int64)
+        offsets = np.arange(DEGREE + 1)[:, None]
+        for ax, stride in enumerate(strides):
+            first, values = _basis(self.knots[ax + 1], fixed[:, ax])
+            weight = (weight[:, None] * np.stack(values)[None]).reshape(-1, n)
+            index = (index[:, None] + ((first[None] + offsets) * stride)[None]).reshape(-1, n)
+        terms = weight[:, :, None, None] * np.take(self._trailing_first, index, axis=0)
+        # Summed one combination after another from zero (a reduction over the leading axis of
+        # a C-ordered array runs in order), so a row's value does not depend on the other rows.
+        return np.add.reduce(terms, axis=0, initial=0.0)  # (N, n_1, n_values)
+
+    @functools.cached_property
+    def _trailing_first(self) -> np.ndarray:
+        """The coefficients with axes 2..D flattened and first: ``(n_2 * ... * n_D, n_1,
+        n_values)``, so one gather gives a truck's line coefficients contiguous."""
+        flat = self.coef.reshape(self.coef.shape[0], -1, self.coef.shape[-1])
+        return np.ascontiguousarray(flat.transpose(1, 0, 2))
 
     def on_line(self, line: np.ndarray, x: np.ndarray) -> np.ndarray:
         """Values on lines from :meth:`line` at first-axis points ``x`` (``(N, H)``).
