@@ -298,7 +298,9 @@ class StrutMaintenanceCore:
     def check_actions(self, actions: np.ndarray | Sequence[int]) -> np.ndarray:
         """Actions as ``int64`` (n,), or a ``ValueError`` naming the valid range."""
         a = np.asarray(actions)
-        if a.shape != (self.n,) or not np.all(np.asarray(a, dtype=np.float64) % 1 == 0):
+        if a.shape != (self.n,) or not (
+            np.issubdtype(a.dtype, np.integer) or np.all(np.asarray(a, dtype=np.float64) % 1 == 0)
+        ):
             raise ValueError(f"expected {self.n} whole-number action(s), got {actions!r}")
         a = a.astype(np.int64)
         if self.framing == "shift":

@@ -163,8 +163,9 @@ class IntervalVectorEnv(StrutMaintenanceVectorEnv):
 def _masked(info: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, Any]:
     """Gymnasium's vector info layout: every key with its ``_key`` mask."""
     out: dict[str, Any] = {}
+    every = bool(mask.all())  # the usual step: no truck ended, nothing to blank
     for key, values in info.items():
-        out[key] = np.where(mask, values, np.zeros_like(values))
+        out[key] = values if every else np.where(mask, values, 0)
         out[f"_{key}"] = mask.copy()
     return out
 

@@ -42,6 +42,14 @@ MAINTENANCE_LABELS: dict[Maintenance, str] = {
 (``cost_<label>``, ``downtime_h_<label>``) and its counters (``n_<label>``) in reports.
 Operating costs nothing and is not listed."""
 
+HOURLY_METRICS: tuple[str, ...] = ("rms_vertical", "aw_z", "vdv_z")
+"""The seat metrics every working hour needs: the exposure terms and the operator's day."""
+
+_OPERATE = int(Maintenance.OPERATE)
+assert _OPERATE == 0, "`acts.any()` in MaintenanceSim.maintain reads 0 as operating"
+_LABELLED = tuple((int(act), label) for act, label in MAINTENANCE_LABELS.items())
+"""The table above with plain ints (an Enum member costs a lookup on every comparison)."""
+
 PI_SCORED_RANGE = (0.3, 1.0)
 """PI values scored by the seat model: below 0.3 a strut is far past any failure floor and is
 scored as at 0.3 (the response table's edge)."""
@@ -153,7 +161,9 @@ def as_actions(actions: np.ndarray | int, n: int) -> np.ndarray:
             a = np.asarray(a, dtype=np.int64)
         else:
             raise ValueError(f"expected {n} whole-number action(s), got {actions!r}")
-    a = np.broadcast_to(a.astype(np.int64), (n,))
+    a = a.astype(np.int64, copy=False)
+    if a.ndim == 0:
+        a = np.broadcast_to(a, (n,))
     if not ((a >= _ACTION_MIN) & (a <= _ACTION_MAX)).all():
         names = ", ".join(f"{int(m)} ({m.name.lower()})" for m in Maintenance)
         raise ValueError(f"unknown maintenance action in {actions!r}; valid: {names}")
@@ -331,15 +341,16 @@ class MaintenanceSim:
         assert self.process is not None and self.state is not None
         acts = as_actions(actions, self.n_trucks).copy()
         if where is not None:
-            acts[~where] = Maintenance.OPERATE
-        if not (acts != Maintenance.OPERATE).any():
+            acts[~where] = _OPERATE
+        if not acts.any():  # every truck operates
             return
         self.process.apply(self.state, acts)
-        for act, label in MAINTENANCE_LABELS.items():
+        out.downtime_h = out.downtime_h + self._downtime_h[acts]  # operating: 0 h
+        for act, label in _LABELLED:
             did = acts == act
-            out.cost[label] = out.cost[label] + np.where(did, self._money[act], 0.0)
-            out.count[label] = out.count[label] + did
-            out.downtime_h = out.downtime_h + np.where(did, self._downtime_h[act], 0.0)
+            if did.any():
+                out.cost[label] = out.cost[label] + np.where(did, self._money[act], 0.0)
+                out.count[label] = out.count[label] + did
 
     def work(self, hours: np.ndarray | int, out: StepTotals, metric: ExposureMetric) -> None:
         """Run each truck ``hours[i]`` working hours (0: idle), one HISLO evaluation an hour."""
@@ -398,10 +409,10 @@ class MaintenanceSim:
         hour_of_day = self._day_hours[rows, None] + np.arange(valid.shape[1])[None, :]
         closes = valid & ((hour_of_day + 1) % self.daily.shift_h == 0)
         r, k = np.nonzero(closes)  # row-major: each row's days in order
-        first = np.r_[True, r[1:] != r[:-1]] if len(r) else np.zeros(0, dtype=bool)
+        first = np.concatenate(([True], r[1:] != r[:-1])) if len(r) else np.zeros(0, dtype=bool)
         e_at, v_at = cum_e[r, k], cum_v[r, k]
-        day_e = e_at - np.where(first, 0.0, np.r_[0.0, e_at[:-1]])
-        day_v = v_at - np.where(first, 0.0, np.r_[0.0, v_at[:-1]])
+        day_e = e_at - np.where(first, 0.0, np.concatenate(([0.0], e_at[:-1])))
+        day_v = v_at - np.where(first, 0.0, np.concatenate(([0.0], v_at[:-1])))
         a8, vdv_day = self.daily.a8(day_e), self.daily.vdv(day_v)
         truck = rows[r]
         np.add.at(out.days, truck, 1)
@@ -425,7 +436,7 @@ class MaintenanceSim:
     def _states(self, pi: np.ndarray, shock: np.ndarray | float) -> np.ndarray:
         """Strut-model state rows at truck-level PI values and shock losses (broadcast), moved
         onto the response table where they lie beyond it."""
-        p = np.clip(pi, *PI_SCORED_RANGE)
+        p = np.minimum(np.maximum(pi, PI_SCORED_RANGE[0]), PI_SCORED_RANGE[1])
         return self.surrogate.clip(self.strut_model.state(p, shock))
 
     def _metrics_at(self, states: np.ndarray) -> dict[str, np.ndarray]:
@@ -435,7 +446,8 @@ class MaintenanceSim:
         return self.surrogate(states)
 
     def _metrics_on_hours(self, rows: np.ndarray, pi: np.ndarray) -> dict[str, np.ndarray]:
-        """Seat metrics ``(len(rows), H)`` of trucks ``rows`` at truck-level PI ``(.., H)``."""
+        """Seat metrics ``(len(rows), H)`` of trucks ``rows`` at truck-level PI ``(.., H)``
+        (at least :data:`HOURLY_METRICS`)."""
         assert self.state is not None
         shock = self.state.loss_shock[rows].mean(axis=1)
         n, h = pi.shape
@@ -445,19 +457,19 @@ class MaintenanceSim:
             # Exact runs, or trailing axes that move within a step: point by point.
             flat = self._metrics_at(states.reshape(n * h, -1))
             return {m: v.reshape(n, h) for m, v in flat.items()}
-        values = self.surrogate.on_line(self._lines(rows, fixed), states[:, :, 0])
-        return {m: values[:, :, i] for i, m in enumerate(self.surrogate.values)}
+        values = self.surrogate.on_line(self._lines(rows, fixed), states[:, :, 0], HOURLY_METRICS)
+        return {m: values[:, :, i] for i, m in enumerate(HOURLY_METRICS)}
 
     def _lines(self, rows: np.ndarray, fixed: np.ndarray) -> np.ndarray:
         """Response-table lines of trucks ``rows`` at trailing state axes ``fixed``."""
         if self._line is None or self._line_key is None:
             self._line_key = np.full((self.n_trucks, fixed.shape[1]), np.nan)
             n_coef = self.surrogate.spline.coef.shape[0]
-            self._line = np.zeros((self.n_trucks, n_coef, len(self.surrogate.values)))
+            self._line = np.zeros((self.n_trucks, n_coef, len(HOURLY_METRICS)))
         stale = ~(self._line_key[rows] == fixed).all(axis=1)
         if stale.any():
             update = rows[stale]
-            self._line[update] = self.surrogate.line(fixed[stale])
+            self._line[update] = self.surrogate.line(fixed[stale], HOURLY_METRICS)
             self._line_key[update] = fixed[stale]
         return self._line[rows]
 

@@ -124,20 +124,34 @@ class SeatSurrogate:
         out = self.spline(pts)
         return {m: out[:, i] for i, m in enumerate(self.values)}
 
-    def line(self, fixed: np.ndarray) -> np.ndarray:
+    def spline_of(self, metrics: tuple[str, ...] | None = None) -> TensorSpline:
+        """The spline of some metrics only, in the order given (default: all, :attr:`values`
+        order); each metric's values are the same as in the spline of all."""
+        if metrics is None:
+            return self.spline
+        key = "spline:" + ",".join(metrics)
+        if key not in self._interp:
+            names = list(self.values)
+            self._interp[key] = self.spline.select([names.index(m) for m in metrics])
+        return self._interp[key]
+
+    def line(self, fixed: np.ndarray, metrics: tuple[str, ...] | None = None) -> np.ndarray:
         """Spline coefficients along the first state axis, the others fixed per row (see
-        :meth:`~hislo.sims.truck.tensor_spline.TensorSpline.line`)."""
+        :meth:`~hislo.sims.truck.tensor_spline.TensorSpline.line`), of ``metrics`` (default
+        all)."""
         fixed = np.asarray(fixed, dtype=np.float64)
         self._check(np.column_stack([np.full(len(fixed), self.lower[0]), fixed]))
-        return self.spline.line(fixed)
+        return self.spline_of(metrics).line(fixed)
 
-    def on_line(self, line: np.ndarray, first_axis: np.ndarray) -> np.ndarray:
-        """Metrics ``(N, H, n_metrics)`` at first-axis values ``(N, H)`` on lines from
-        :meth:`line`, metrics in :attr:`values` order."""
+    def on_line(
+        self, line: np.ndarray, first_axis: np.ndarray, metrics: tuple[str, ...] | None = None
+    ) -> np.ndarray:
+        """Metrics ``(N, H, len(metrics))`` at first-axis values ``(N, H)`` on lines from
+        :meth:`line` of the same ``metrics`` (default all, in :attr:`values` order)."""
         x = np.asarray(first_axis, dtype=np.float64)
         if np.any(x < self.lower[0] - 1e-12) or np.any(x > self.upper[0] + 1e-12):
             raise ValueError(f"state outside the table ({self.lower[0]} .. {self.upper[0]})")
-        return self.spline.on_line(line, x)
+        return self.spline_of(metrics).on_line(line, x)
 
     def validate(self, truck: Truck, n_states: int = 200, seed: int = 0) -> float:
         """Largest relative error over all metrics at random states, against exact runs."""

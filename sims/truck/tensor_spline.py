@@ -34,7 +34,7 @@ def _basis(knots: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, list[np.ndarra
     """
     k = DEGREE
     n_coef = len(knots) - k - 1
-    span = np.clip(np.searchsorted(knots, x, side="right") - 1, k, n_coef - 1)
+    span = np.minimum(np.maximum(np.searchsorted(knots, x, side="right") - 1, k), n_coef - 1)
     values = [np.ones(x.shape)] + [np.empty(x.shape) for _ in range(k)]
     left = [np.empty(0)] + [x - knots[span + 1 - d] for d in range(1, k + 1)]
     right = [np.empty(0)] + [knots[span + d] - x for d in range(1, k + 1)]
@@ -76,6 +76,10 @@ class TensorSpline:
             coef = np.moveaxis(spline.c, 0, ax)
             knots.append(np.asarray(spline.t, dtype=np.float64))
         return cls(tuple(knots), np.ascontiguousarray(coef))
+
+    def select(self, values: list[int]) -> TensorSpline:
+        """The spline of some of the values (each is its own spline: the same numbers)."""
+        return TensorSpline(self.knots, np.ascontiguousarray(self.coef[..., values]))
 
     @property
     def n_axes(self) -> int:
