@@ -174,28 +174,82 @@ def run_episodes(
 
     :param keep_trace: keep the trace of the first episode.
     """
-    if getattr(policy, "needs_env", False):
-        env = getattr(policy, "env", None) or make_env(env_kwargs, env_id)
-        return [run_episode(env, policy, s, keep_trace and i == 0) for i, s in enumerate(seeds)]
+    return run_policies(env_id, env_kwargs, {"policy": policy}, seeds, keep_trace)["policy"]
+
+
+def run_policies(
+    env_id: str,
+    env_kwargs: dict[str, Any] | None,
+    policies: dict[str, MaintenancePolicy],
+    seeds: list[int],
+    keep_trace: bool = False,
+    progress: bool = False,
+) -> dict[str, list[Episode]]:
+    """:func:`run_episodes` of every policy, all of them in one batched core.
+
+    The core holds one block of ``len(seeds)`` trucks per policy (truck ``i`` of each block
+    seeded ``seeds[i]``); each policy predicts on its own block, the batch it would get alone,
+    so every episode is the one :func:`run_episodes` gives, and a grid of schedules costs about
+    one policy's steps, not one run per schedule.
+
+    :param keep_trace: keep the trace of each policy's first episode.
+    :param progress: a progress bar over working hours (shown on a terminal only).
+    """
     from gymnasium.utils import seeding
+    from tqdm import tqdm
 
     from hislo.envs.core import StrutMaintenanceCore
     from hislo.envs.vector import framing_of
 
-    n = len(seeds)
-    core = StrutMaintenanceCore(n, framing=framing_of(env_id), **(env_kwargs or {}))
-    obs, _ = core.reset(np.arange(n), [seeding.np_random(s)[0] for s in seeds])
-    totals = _Totals(n, keep_trace)
-    live = np.ones(n, dtype=bool)
-    memory, start = None, np.ones(n, dtype=bool)
-    while live.any():
-        action, memory = policy.predict(obs, state=memory, episode_start=start, deterministic=True)
-        start = np.zeros(n, dtype=bool)
-        a = np.where(live, np.asarray(action).reshape(n), 0)  # ended trucks idle along
-        obs, reward, term, trunc, info = core.step(a)
-        totals.add(live, a, reward, term, info)
-        live &= ~(term | trunc)
-    return totals.episodes(core.cost_scale)
+    out: dict[str, list[Episode]] = {}
+    for name, policy in policies.items():
+        if getattr(policy, "needs_env", False):
+            env = getattr(policy, "env", None) or make_env(env_kwargs, env_id)
+            out[name] = [
+                run_episode(env, policy, s, keep_trace and i == 0) for i, s in enumerate(seeds)
+            ]
+    batched = {name: p for name, p in policies.items() if name not in out}
+    if batched:
+        n = len(seeds)
+        blocks = [slice(j * n, (j + 1) * n) for j in range(len(batched))]
+        kwargs = env_kwargs or {}
+        core = StrutMaintenanceCore(n * len(batched), framing=framing_of(env_id), **kwargs)
+        rngs = [seeding.np_random(s)[0] for _ in batched for s in seeds]
+        obs, _ = core.reset(np.arange(core.n), rngs)
+        totals = [_Totals(n, keep_trace) for _ in batched]
+        live = np.ones(core.n, dtype=bool)
+        memory: list[Any] = [None] * len(batched)
+        start = np.ones(n, dtype=bool)
+        bar = tqdm(
+            total=core.horizon_h, unit="h", desc="episodes", disable=None if progress else True
+        )
+        while live.any():
+            action = np.zeros(core.n, dtype=np.int64)
+            for j, (policy, block) in enumerate(zip(batched.values(), blocks, strict=True)):
+                if live[block].any():
+                    a, memory[j] = policy.predict(
+                        obs[block], state=memory[j], episode_start=start, deterministic=True
+                    )
+                    action[block] = np.asarray(a).reshape(n)
+            start = np.zeros(n, dtype=bool)
+            action = np.where(live, action, 0)  # ended trucks idle along
+            obs, reward, term, trunc, info = core.step(action)
+            for t, block in zip(totals, blocks, strict=True):
+                if live[block].any():
+                    t.add(
+                        live[block],
+                        action[block],
+                        reward[block],
+                        term[block],
+                        {k: v[block] for k, v in info.items()},
+                    )
+            live &= ~(term | trunc)
+            if live.any():
+                bar.update(int(core.age_h[live].min()) - bar.n)
+        bar.close()
+        for name, t in zip(batched, totals, strict=True):
+            out[name] = t.episodes(core.cost_scale)
+    return {name: out[name] for name in policies}
 
 
 def ci95(x: np.ndarray) -> list[float]:
@@ -285,18 +339,22 @@ def tune_fixed(
         intervals = tuple(
             float(i) for i in (env_kwargs or {}).get("sm_intervals_h", (20, 30, 40, 60, 80))
         )
+        grid = {sm: IntervalPolicy(f"tuned-fixed (SM {sm:g} h)", sm, intervals) for sm in intervals}
+        runs = run_policies(env_id, env_kwargs, {str(sm): p for sm, p in grid.items()}, seeds)
         for sm in intervals:
-            p = IntervalPolicy(f"tuned-fixed (SM {sm:g} h)", sm, intervals)
-            costs = [e.total_cost for e in run_episodes(env_id, env_kwargs, p, seeds)]
+            costs = [e.total_cost for e in runs[str(sm)]]
             table.append({"sm_interval_h": sm, "mean_total_cost": float(np.mean(costs))})
         best = min(table, key=lambda r: float(r["mean_total_cost"]))
         return IntervalPolicy(
             f"tuned-fixed (SM {best['sm_interval_h']:g} h)", best["sm_interval_h"], intervals
         ), table
     horizon_h = float((env_kwargs or {}).get("horizon_h", STRUT_LIFE_H))
-    for sm, rb in itertools.product(sm_grid_h, rebuild_grid_y):
-        policy = tuned_fixed(sm, rb, horizon_h)
-        costs = [e.total_cost for e in run_episodes(env_id, env_kwargs, policy, seeds)]
+    schedules = list(itertools.product(sm_grid_h, rebuild_grid_y))
+    runs = run_policies(
+        env_id, env_kwargs, {str(k): tuned_fixed(*k, horizon_h) for k in schedules}, seeds
+    )
+    for sm, rb in schedules:
+        costs = [e.total_cost for e in runs[str((sm, rb))]]
         table.append(
             {"sm_interval_h": sm, "rebuild_years": rb, "mean_total_cost": float(np.mean(costs))}
         )
@@ -314,15 +372,12 @@ def evaluate(
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """Every policy on the same ``episodes`` seeds; returns (report, traces of episode 0).
 
-    :param progress: a progress bar over the policies (shown on a terminal only).
+    :param progress: a progress bar over working hours (shown on a terminal only).
     """
     if episodes < 2:
         raise ValueError(f"`episodes` must be at least 2 for confidence intervals, got {episodes}")
-    from tqdm import tqdm
-
     seeds = [seed + i for i in range(episodes)]
-    bar = tqdm(policies.items(), desc="policies", unit="policy", disable=None if progress else True)
-    runs = {name: run_episodes(env_id, env_kwargs, p, seeds, keep_trace=True) for name, p in bar}
+    runs = run_policies(env_id, env_kwargs, policies, seeds, keep_trace=True, progress=progress)
     report: dict[str, Any] = {
         "env_id": env_id,
         "episodes": episodes,

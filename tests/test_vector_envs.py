@@ -139,6 +139,38 @@ def test_batched_evaluation_equals_episode_by_episode(env_id) -> None:
     assert batched == single
 
 
+class _EveryKth:
+    """A policy with a memory (steps since its last SM, per truck), as SB3's recurrent API
+    threads it: SM every ``k``-th step."""
+
+    def __init__(self, k: int) -> None:
+        self.k = k
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):  # type: ignore[no-untyped-def]
+        steps = np.zeros(len(obs), dtype=int) if state is None else state
+        steps = np.where(episode_start, 0, steps) + 1
+        return np.where(steps % self.k == 0, 1, 0), steps
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_policies_in_one_core_equal_each_policy_alone(env_id) -> None:
+    """run_policies (every policy a block of one core) gives each policy's run_episodes, for
+    the baselines (do-nothing's trucks fail early and idle along) and a policy with a memory."""
+    from hislo.agents.evaluate import baselines_for, run_episodes, run_policies
+
+    full_id = f"hislo.envs:{env_id}"
+    policies = dict(baselines_for(env_id, SHORT))
+    if env_id == "hislo/StrutMaintenance-v0":
+        policies |= {"every-3rd": _EveryKth(3), "every-7th": _EveryKth(7)}
+    seeds = [7, 8, 9]
+    together = run_policies(full_id, SHORT, policies, seeds, keep_trace=True)
+    assert list(together) == list(policies)
+    for name, policy in policies.items():
+        assert together[name] == run_episodes(full_id, SHORT, policy, seeds, keep_trace=True), name
+    lengths = {len(eps[0].trace["age_h"]) for eps in together.values()}
+    assert len(lengths) > 1  # the blocks ended at different steps
+
+
 def test_action_masks_mark_cm_only_with_a_pending_shock_and_match_the_observation() -> None:
     from hislo.envs.observation import maintenance_action_masks
 
