@@ -252,7 +252,7 @@ class AgeingProcess:
             return out
         # Truck i's draws, laid out as its entries are: k of the first random dist, k of the next.
         n_random = sum(d.random for d in dists)
-        z = self._draws.take(np.repeat(ids, n_random * counts))
+        z = self._draws.take_runs(ids, n_random * counts)
         first = np.repeat(starts, counts)
         at = n_random * first + (np.arange(len(trucks)) - first)
         k = np.repeat(counts, counts)
@@ -388,9 +388,12 @@ class AgeingProcess:
             state.shock_age_h[truck, strut, slot] += m[truck]
         if pis is not None and shock is not None:
             full = np.maximum(1.0 - (state.loss_ageing + ageing) - (state.loss_shock + shock), 0.0)
-            if len(rows) == len(m) and m[0] == m_max and (m == m_max).all() and (
-                offset == offset[0]
-            ).all():  # the usual segment: every truck the same hours, from the same row
+            if (
+                len(rows) == len(m)
+                and m[0] == m_max
+                and (m == m_max).all()
+                and (offset == offset[0]).all()
+            ):  # the usual segment: every truck the same hours, from the same row
                 pis[offset[0] : offset[0] + m_max] = full
             else:
                 hour, who = np.nonzero(np.arange(m_max)[:, None] < m[None, :])

@@ -62,6 +62,18 @@ class TruckStreams:
         if len(trucks) == 0:
             return np.empty(0)
         ids, starts, counts = runs(trucks)
+        return self._take(trucks, ids, starts, counts)
+
+    def take_runs(self, ids: np.ndarray, counts: np.ndarray) -> np.ndarray:
+        """The next ``counts[r]`` draws of truck ``ids[r]`` for each ``r`` (distinct trucks,
+        increasing), truck after truck: :meth:`take` of ``np.repeat(ids, counts)``."""
+        ends = np.cumsum(counts)
+        return self._take(np.repeat(ids, counts), ids, ends - counts, counts)
+
+    def _take(
+        self, trucks: np.ndarray, ids: np.ndarray, starts: np.ndarray, counts: np.ndarray
+    ) -> np.ndarray:
+        """:meth:`take`, given the runs of ``trucks`` (:func:`runs`)."""
         if counts.max() > self.block.shape[1]:
             self._widen(int(counts.max()))
         for i in ids[self.used[ids] + counts > self.block.shape[1]]:
