@@ -224,15 +224,17 @@ def run_policies(
             total=core.horizon_h, unit="h", desc="episodes", disable=None if progress else True
         )
         while live.any():
-            action = np.zeros(core.n, dtype=np.int64)
+            parts = []
             for j, (policy, block) in enumerate(zip(batched.values(), blocks, strict=True)):
                 if live[block].any():
                     a, memory[j] = policy.predict(
-                        obs[block], state=memory[j], episode_start=start, deterministic=True
+                        obs[block], state=memory[j], episode_start=start.copy(), deterministic=True
                     )
-                    action[block] = np.asarray(a).reshape(n)
+                    parts.append(np.asarray(a).reshape(n))  # as given: the core checks it
+                else:
+                    parts.append(np.zeros(n, dtype=np.int64))
             start = np.zeros(n, dtype=bool)
-            action = np.where(live, action, 0)  # ended trucks idle along
+            action = np.where(live, np.concatenate(parts), 0)  # ended trucks idle along
             obs, reward, term, trunc, info = core.step(action)
             for t, block in zip(totals, blocks, strict=True):
                 if live[block].any():

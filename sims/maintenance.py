@@ -154,7 +154,8 @@ assert len(Maintenance) == _ACTION_MAX - _ACTION_MIN + 1, "Maintenance values ar
 
 
 def as_actions(actions: np.ndarray | int, n: int) -> np.ndarray:
-    """Actions as ``int64`` of shape ``(n,)``, or a ``ValueError`` naming the valid ones."""
+    """Actions as ``int64`` of shape ``(n,)``, or a ``ValueError`` naming the valid ones (an
+    ``int64`` array of that shape comes back as itself, not a copy)."""
     a = np.asarray(actions)
     if a.shape not in ((), (n,)) or not np.issubdtype(a.dtype, np.integer):
         if a.shape in ((), (n,)) and np.all(np.asarray(a, dtype=np.float64) % 1 == 0):

@@ -169,17 +169,17 @@ def test_reset_options_and_render() -> None:
 def test_surrogate_envs_build_the_mujoco_truck_only_when_needed(monkeypatch) -> None:
     """Once its table is in memory, a surrogate env steps without building the MuJoCo truck
     (0.1-0.2 s each, and a baseline comparison makes dozens of envs); rendering builds it."""
-    import hislo.sims.maintenance as maintenance
+    from hislo.sims.truck.model import Truck
 
     make("hislo/StrutMaintenance-v0").reset(seed=0)  # the table, in memory from here on
     built = []
+    build = Truck.__init__
 
-    class CountingTruck(maintenance.Truck):
-        def __init__(self, *args, **kwargs) -> None:  # type: ignore[no-untyped-def]
-            built.append(1)
-            super().__init__(*args, **kwargs)
+    def counting_init(self, *args, **kwargs) -> None:  # type: ignore[no-untyped-def]
+        built.append(1)  # whoever builds it (the sim, the surrogate's cache, the renderer)
+        build(self, *args, **kwargs)
 
-    monkeypatch.setattr(maintenance, "Truck", CountingTruck)
+    monkeypatch.setattr(Truck, "__init__", counting_init)
     env = make("hislo/StrutMaintenance-v0", render_mode="rgb_array")
     env.reset(seed=0)
     env.step(1)

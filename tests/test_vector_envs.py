@@ -147,16 +147,28 @@ class _EveryKth:
         self.k = k
 
     def predict(self, obs, state=None, episode_start=None, deterministic=True):  # type: ignore[no-untyped-def]
-        steps = np.zeros(len(obs), dtype=int) if state is None else state
+        steps = np.zeros(len(np.atleast_2d(obs)), dtype=int) if state is None else state
         steps = np.where(episode_start, 0, steps) + 1
         return np.where(steps % self.k == 0, 1, 0), steps
+
+
+def test_policies_in_one_core_check_their_actions() -> None:
+    """A policy's actions reach the core as given, so a fractional one is refused, not cut."""
+    from hislo.agents.evaluate import run_policies
+
+    class Fractional:
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):  # type: ignore[no-untyped-def]
+            return np.full(len(obs), 1.5), None
+
+    with pytest.raises(ValueError, match="whole-number"):
+        run_policies("hislo.envs:hislo/StrutMaintenance-v0", SHORT, {"f": Fractional()}, [1, 2])
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_policies_in_one_core_equal_each_policy_alone(env_id) -> None:
     """run_policies (every policy a block of one core) gives each policy's run_episodes, for
     the baselines (do-nothing's trucks fail early and idle along) and a policy with a memory."""
-    from hislo.agents.evaluate import baselines_for, run_episodes, run_policies
+    from hislo.agents.evaluate import baselines_for, make_env, run_episode, run_policies
 
     full_id = f"hislo.envs:{env_id}"
     policies = dict(baselines_for(env_id, SHORT))
@@ -165,8 +177,10 @@ def test_policies_in_one_core_equal_each_policy_alone(env_id) -> None:
     seeds = [7, 8, 9]
     together = run_policies(full_id, SHORT, policies, seeds, keep_trace=True)
     assert list(together) == list(policies)
-    for name, policy in policies.items():
-        assert together[name] == run_episodes(full_id, SHORT, policy, seeds, keep_trace=True), name
+    env = make_env(SHORT, full_id)
+    for name, policy in policies.items():  # against each episode alone in a gymnasium env
+        alone = [run_episode(env, policy, s, keep_trace=(i == 0)) for i, s in enumerate(seeds)]
+        assert together[name] == alone, name
     lengths = {len(eps[0].trace["age_h"]) for eps in together.values()}
     assert len(lengths) > 1  # the blocks ended at different steps
 

@@ -171,13 +171,20 @@ def one_call_workers(
     Jacobian costs one evaluation instead of six or seven. The steps, and so the result, are
     scipy's own; it counts the evaluations itself.
 
+    For real finite differences (``jac="2-point"``, the default, or ``"3-point"``) of a
+    residual called without ``args`` or ``kwargs``: the map stands in for scipy's wrapper of
+    that residual and passes neither on; complex steps (``"cs"``) are refused.
+
     :param residuals: ``(P, n)`` parameter points to ``(P, m)`` residuals, row by row the same
         as the residual function given to ``least_squares``.
     """
 
     def workers(_fun: Residuals, points: Iterable[np.ndarray]) -> list[np.ndarray]:
         # _fun is scipy's wrapper of the per-point residual: the same numbers, one call each.
-        return list(residuals(np.array(list(points))))
+        x = np.array(list(points))
+        if np.iscomplexobj(x):
+            raise ValueError("one_call_workers takes real finite differences, not jac='cs'")
+        return list(residuals(x))
 
     return workers
 

@@ -111,7 +111,9 @@ class TensorSpline:
             index = (index[:, None] + ((first[None] + offsets) * stride)[None]).reshape(-1, n)
         terms = weight[:, :, None, None] * np.take(self._trailing_first, index, axis=0)
         # Summed one combination after another from zero (a reduction over the leading axis of
-        # a C-ordered array runs in order), so a row's value does not depend on the other rows.
+        # a C-ordered array runs in order; numpy sums pairwise only along the innermost axis,
+        # which this is not while n_1 >= 4, as `interpolate` requires), so a row's value does
+        # not depend on the other rows.
         return np.add.reduce(terms, axis=0, initial=0.0)  # (N, n_1, n_values)
 
     @functools.cached_property
