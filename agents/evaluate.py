@@ -341,8 +341,10 @@ def tune_fixed(
         intervals = tuple(
             float(i) for i in (env_kwargs or {}).get("sm_intervals_h", (20, 30, 40, 60, 80))
         )
-        grid = {sm: IntervalPolicy(f"tuned-fixed (SM {sm:g} h)", sm, intervals) for sm in intervals}
-        runs = run_policies(env_id, env_kwargs, {str(sm): p for sm, p in grid.items()}, seeds)
+        grid = {
+            str(sm): IntervalPolicy(f"tuned-fixed (SM {sm:g} h)", sm, intervals) for sm in intervals
+        }
+        runs = run_policies(env_id, env_kwargs, grid, seeds)
         for sm in intervals:
             costs = [e.total_cost for e in runs[str(sm)]]
             table.append({"sm_interval_h": sm, "mean_total_cost": float(np.mean(costs))})

@@ -35,6 +35,7 @@ from hislo.sims.maintenance import (
     Physics,
     StepTotals,
     as_actions,
+    whole_numbers,
 )
 from hislo.sims.struts import get_strut_model
 from hislo.sims.truck.config import TruckConfig
@@ -200,6 +201,7 @@ class StrutMaintenanceCore:
         self.framing: Framing = framing
         self.decision_hours = int(decision_hours)
         self.sm_intervals_h = tuple(int(i) for i in intervals)
+        self._interval_choices_h = np.array(self.sm_intervals_h)  # indexed by the action
         self.cm_delay_h = int(cm_delay_h)
         self.rebuild_pi = float(rebuild_pi)
         self.horizon_h = int(horizon_h)
@@ -297,12 +299,7 @@ class StrutMaintenanceCore:
     # -- one step ---------------------------------------------------------------------------------
     def check_actions(self, actions: np.ndarray | Sequence[int]) -> np.ndarray:
         """Actions as ``int64`` (n,), or a ``ValueError`` naming the valid range."""
-        a = np.asarray(actions)
-        if a.shape != (self.n,) or not (
-            np.issubdtype(a.dtype, np.integer) or np.all(np.asarray(a, dtype=np.float64) % 1 == 0)
-        ):
-            raise ValueError(f"expected {self.n} whole-number action(s), got {actions!r}")
-        a = a.astype(np.int64)
+        a = whole_numbers(actions, self.n, scalar=False)
         if self.framing == "shift":
             return as_actions(a, self.n)
         if np.any((a < 0) | (a >= self.n_actions)):
@@ -321,7 +318,7 @@ class StrutMaintenanceCore:
             hours = np.maximum(np.minimum(self.decision_hours, self.horizon_h - self.age_h), 1)
             self.sim.work(hours, out, self.exposure_metric)
         else:
-            self._interval_step(np.array(self.sm_intervals_h)[a], out)
+            self._interval_step(self._interval_choices_h[a], out)
         return self._finish(out)
 
     def _interval_step(self, interval_h: np.ndarray, out: StepTotals) -> None:

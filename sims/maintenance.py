@@ -153,16 +153,21 @@ _ACTION_MIN, _ACTION_MAX = min(Maintenance), max(Maintenance)
 assert len(Maintenance) == _ACTION_MAX - _ACTION_MIN + 1, "Maintenance values are contiguous"
 
 
+def whole_numbers(actions: np.ndarray | int, n: int, scalar: bool = True) -> np.ndarray:
+    """Actions as ``int64``, shape ``(n,)`` (or ``()`` with ``scalar``), or a ``ValueError``
+    unless every one is a whole number; an ``int64`` array comes back as itself, not a copy."""
+    a = np.asarray(actions)
+    if a.shape not in (((), (n,)) if scalar else ((n,),)) or not (
+        np.issubdtype(a.dtype, np.integer) or np.all(np.asarray(a, dtype=np.float64) % 1 == 0)
+    ):
+        raise ValueError(f"expected {n} whole-number action(s), got {actions!r}")
+    return a.astype(np.int64, copy=False)
+
+
 def as_actions(actions: np.ndarray | int, n: int) -> np.ndarray:
     """Actions as ``int64`` of shape ``(n,)``, or a ``ValueError`` naming the valid ones (an
     ``int64`` array of that shape comes back as itself, not a copy)."""
-    a = np.asarray(actions)
-    if a.shape not in ((), (n,)) or not np.issubdtype(a.dtype, np.integer):
-        if a.shape in ((), (n,)) and np.all(np.asarray(a, dtype=np.float64) % 1 == 0):
-            a = np.asarray(a, dtype=np.int64)
-        else:
-            raise ValueError(f"expected {n} whole-number action(s), got {actions!r}")
-    a = a.astype(np.int64, copy=False)
+    a = whole_numbers(actions, n)
     if a.ndim == 0:
         a = np.broadcast_to(a, (n,))
     if not ((a >= _ACTION_MIN) & (a <= _ACTION_MAX)).all():

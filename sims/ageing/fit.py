@@ -189,6 +189,20 @@ def one_call_workers(
     return workers
 
 
+def batched_least_squares(residuals: Residuals, x0: np.ndarray, **kwargs: Any) -> Any:
+    """:func:`scipy.optimize.least_squares` of a residual that evaluates many points at once,
+    each Jacobian in one call (:func:`one_call_workers`); ``kwargs`` go to scipy.
+
+    :param residuals: ``(P, n)`` points to ``(P, m)`` residuals.
+    :return: scipy's ``OptimizeResult``.
+    """
+    from scipy.optimize import least_squares
+
+    return least_squares(
+        lambda x: residuals(x[None])[0], x0, workers=one_call_workers(residuals), **kwargs
+    )
+
+
 @dataclass
 class AgeingFit:
     """Result of :func:`fit_ageing`."""
@@ -337,20 +351,11 @@ def fit_ageing(
 
 
 def _least_squares(log: StrutLog, rows: np.ndarray, target: np.ndarray) -> np.ndarray:
-    from scipy.optimize import least_squares
-
     def residuals(x: np.ndarray) -> np.ndarray:  # (P, 6) -> (P, rows), in per mille
         return (deterministic_pi(to_params(x), log)[:, rows] - target) * 1e3
 
     x0 = np.clip(to_x(SOLUTION_36), LOWER, UPPER)
-    res = least_squares(
-        lambda x: residuals(x[None])[0],
-        x0,
-        bounds=(LOWER, UPPER),
-        method="trf",
-        max_nfev=2000,
-        workers=one_call_workers(residuals),
-    )
+    res = batched_least_squares(residuals, x0, bounds=(LOWER, UPPER), method="trf", max_nfev=2000)
     return np.asarray(res.x)
 
 

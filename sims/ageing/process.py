@@ -388,12 +388,8 @@ class AgeingProcess:
             state.shock_age_h[truck, strut, slot] += m[truck]
         if pis is not None and shock is not None:
             full = np.maximum(1.0 - (state.loss_ageing + ageing) - (state.loss_shock + shock), 0.0)
-            if (
-                len(rows) == len(m)
-                and m[0] == m_max
-                and (m == m_max).all()
-                and (offset == offset[0]).all()
-            ):  # the usual segment: every truck the same hours, from the same row
+            if (m == m_max).all() and (offset == offset[0]).all():
+                # the usual segment: every truck the same hours, from the same row
                 pis[offset[0] : offset[0] + m_max] = full
             else:
                 hour, who = np.nonzero(np.arange(m_max)[:, None] < m[None, :])

@@ -35,15 +35,15 @@ from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any, ClassVar, Protocol
 
 import numpy as np
-from scipy import optimize, stats
+from scipy import stats
 
 from hislo.sims.ageing.config import SOLUTION_36
 from hislo.sims.ageing.fit import (
     FIT_PARAMS,
     LOWER,
     UPPER,
+    batched_least_squares,
     deterministic_pi,
-    one_call_workers,
     to_params,
     to_x,
 )
@@ -145,9 +145,6 @@ def _fit_params(
         pi = deterministic_pi(to_params(x[:, :6]), log, sm_quality_drift=drift)
         return (pi[:, rows] - target) * 1e3
 
-    def residual(x: np.ndarray) -> np.ndarray:
-        return residuals(x[None])[0]
-
     x_starts = [np.clip(to_x(st), LOWER, UPPER) for st in (starts or [SOLUTION_36])]
     x_starts.append(0.5 * (LOWER + UPPER))
     runs = []
@@ -155,13 +152,7 @@ def _fit_params(
         x = np.append(x0, 0.0) if with_drift else x0
         cost, nfev = np.inf, 0
         for _ in range(LOG_FIT_RESTARTS + 1):
-            sol = optimize.least_squares(
-                residual,
-                x,
-                bounds=(lower, upper),
-                max_nfev=3000,
-                workers=one_call_workers(residuals),
-            )
+            sol = batched_least_squares(residuals, x, bounds=(lower, upper), max_nfev=3000)
             nfev += int(sol.nfev)
             improved = sol.cost < cost * (1 - CONVERGED_RTOL)
             x, cost = sol.x, min(cost, float(sol.cost))
@@ -171,7 +162,7 @@ def _fit_params(
     best_cost, best_x, _ = min(runs, key=lambda r: r[0])
     agree = sum(abs(c - best_cost) <= CONVERGED_RTOL * max(best_cost, 1e-300) for c, _, _ in runs)
     params = {n: float(v[0]) for n, v in to_params(best_x[:6]).items()}
-    rss = float(np.sum((residual(best_x) / 1e3) ** 2))
+    rss = float(np.sum((residuals(best_x[None])[0] / 1e3) ** 2))
     convergence = {
         "method": "least squares, each start restarted until its cost stops falling",
         "starts": len(runs),
