@@ -368,11 +368,15 @@ class AgeingProcess:
         m_max = int(m.max())
         moving = m > 0
         rows = np.flatnonzero(moving)
+        # After a mid-step shock arrival only a few trucks have hours left: compute theirs alone
+        # (element by element the same numbers as over every truck).
+        sel: slice | np.ndarray = slice(None) if len(rows) == len(m) else rows
         last = m[rows] - 1  # row of each moving truck's last hour in the segment arrays
         k = np.arange(1, m_max + 1, dtype=np.float64)[:, None, None]
-        t0 = state.virtual_age_h + state.hours_since_sm[:, None]
-        start = t0**state.b
-        ageing = state.a * ((t0 + k) ** state.b - start)  # (m, n, S), loss since segment start
+        t0 = state.virtual_age_h[sel] + state.hours_since_sm[sel, None]
+        b = state.b[sel]
+        start = t0**b
+        ageing = state.a[sel] * ((t0 + k) ** b - start)  # (m, moving, S), since segment start
         shock = np.zeros_like(ageing) if pis is not None else None
         # Shock cycles are rare (a few trucks at a time): work on the active slots only.
         truck, strut, slot = np.nonzero((state.shock_age_h != _EMPTY) & moving[:, None, None])
@@ -384,17 +388,23 @@ class AgeingProcess:
             grow = c * ((s0 + k[:, :, 0]) ** d - s0**d)  # (m, active)
             np.add.at(d_end, (truck, strut), grow[m[truck] - 1, np.arange(len(truck))])
             if shock is not None:
-                np.add.at(shock, (slice(None), truck, strut), grow)  # type: ignore[arg-type]
+                at = truck if isinstance(sel, slice) else np.searchsorted(rows, truck)
+                np.add.at(shock, (slice(None), at, strut), grow)  # type: ignore[arg-type]
             state.shock_age_h[truck, strut, slot] += m[truck]
         if pis is not None and shock is not None:
-            full = np.maximum(1.0 - (state.loss_ageing + ageing) - (state.loss_shock + shock), 0.0)
-            if (m == m_max).all() and (offset == offset[0]).all():
-                # the usual segment: every truck the same hours, from the same row
-                pis[offset[0] : offset[0] + m_max] = full
+            full = np.maximum(
+                1.0 - (state.loss_ageing[sel] + ageing) - (state.loss_shock[sel] + shock), 0.0
+            )
+            o = offset[rows]
+            if (o == o[0]).all():
+                # The usual segment: every moving truck from the same row. A truck with fewer
+                # hours gets rows past its own; its next segment writes over them, or they lie
+                # past its hours (undefined, as documented in `advance`).
+                pis[o[0] : o[0] + m_max, sel] = full
             else:
-                hour, who = np.nonzero(np.arange(m_max)[:, None] < m[None, :])
-                pis[offset[who] + hour, who] = full[hour, who]
-        step = ageing[last, rows]
+                hour, who = np.nonzero(np.arange(m_max)[:, None] < m[rows][None, :])
+                pis[offset[rows[who]] + hour, rows[who]] = full[hour, who]
+        step = ageing[last, np.arange(len(rows))]
         state.loss_ageing[rows] += step
         state.cycle_loss_ageing[rows] += step
         state.loss_shock += d_end

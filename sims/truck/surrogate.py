@@ -110,8 +110,9 @@ class SeatSurrogate:
             self._interp["spline"] = TensorSpline.interpolate(self.axes, stacked)
         return self._interp["spline"]
 
-    def _check(self, pts: np.ndarray) -> None:
-        lo, hi = self.lower, self.upper
+    def _check(self, pts: np.ndarray, axes: slice = slice(None)) -> None:
+        """Refuse points off the table: ``pts[..., j]`` on state axis ``axes[j]``."""
+        lo, hi = self.lower[axes], self.upper[axes]
         if np.any(pts < lo - 1e-12) or np.any(pts > hi + 1e-12):
             raise ValueError(
                 f"state outside the table ({lo} .. {hi}); rebuild it wider or run the exact model"
@@ -140,7 +141,7 @@ class SeatSurrogate:
         :meth:`~hislo.sims.truck.tensor_spline.TensorSpline.line`), of ``metrics`` (default
         all)."""
         fixed = np.asarray(fixed, dtype=np.float64)
-        self._check(np.column_stack([np.full(len(fixed), self.lower[0]), fixed]))
+        self._check(fixed, slice(1, None))
         return self.spline_of(metrics).line(fixed)
 
     def on_line(
@@ -149,8 +150,7 @@ class SeatSurrogate:
         """Metrics ``(N, H, len(metrics))`` at first-axis values ``(N, H)`` on lines from
         :meth:`line` of the same ``metrics`` (default all, in :attr:`values` order)."""
         x = np.asarray(first_axis, dtype=np.float64)
-        if np.any(x < self.lower[0] - 1e-12) or np.any(x > self.upper[0] + 1e-12):
-            raise ValueError(f"state outside the table ({self.lower[0]} .. {self.upper[0]})")
+        self._check(x[..., None], slice(0, 1))
         return self.spline_of(metrics).on_line(line, x)
 
     def validate(self, truck: Truck, n_states: int = 200, seed: int = 0) -> float:

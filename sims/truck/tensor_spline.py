@@ -28,24 +28,46 @@ DEGREE = 3
 def _basis(knots: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
     """First coefficient index and the ``DEGREE + 1`` nonzero B-spline basis values at ``x``.
 
-    :param knots: knot vector of a degree-3 spline.
+    :param knots: knot vector of a degree-3 spline; or ``(A, K)``, the knot vectors of ``A``
+        axes (each padded at its end with ``inf``) with ``x`` shaped ``(A, ...)``: ``x[a]`` on
+        knot vector ``a``, each value as if alone.
     :param x: points, any shape; must lie within the spline's base interval.
     :return: ``(first, values)``: ``first`` shaped like ``x``, ``values`` four arrays like ``x``.
     """
     k = DEGREE
-    n_coef = len(knots) - k - 1
-    span = np.minimum(np.maximum(np.searchsorted(knots, x, side="right") - 1, k), n_coef - 1)
-    values = [np.ones(x.shape)] + [np.empty(x.shape) for _ in range(k)]
-    left = [np.empty(0)] + [x - knots[span + 1 - d] for d in range(1, k + 1)]
-    right = [np.empty(0)] + [knots[span + d] - x for d in range(1, k + 1)]
+    if knots.ndim == 1:
+        flat, base = knots, 0
+        n_coef: int | np.ndarray = len(knots) - k - 1
+        at = np.searchsorted(knots, x, side="right")
+    else:
+        # Several axes at once: the knots <= x counted (what searchsorted's "right" side
+        # returns), and each axis's knots found at its own offset in the flattened array.
+        per_axis = (slice(None),) + (None,) * (x.ndim - 1)
+        flat, base = knots.reshape(-1), (np.arange(len(knots)) * knots.shape[1])[per_axis]
+        n_coef = (np.isfinite(knots).sum(axis=1) - k - 1)[per_axis]
+        at = (knots[(*per_axis, slice(None))] <= x[..., None]).sum(axis=-1)
+    span = np.minimum(np.maximum(at - 1, k), n_coef - 1)
+    # Knots span-2 .. span+3 in one gather, each a contiguous array:
+    # left[d] = x - t[span+1-d], right[d] = t[span+d] - x.
+    near = flat[(span + base)[None] + np.arange(1 - k, k + 1).reshape((-1,) + (1,) * x.ndim)]
+    left = [x - near[k - d] for d in range(1, k + 1)]  # left[d - 1]
+    right = [near[k - 1 + d] - x for d in range(1, k + 1)]  # right[d - 1]
+    values = [np.ones(x.shape)]
     for d in range(1, k + 1):  # de Boor / Cox recursion (Piegl & Tiller, algorithm A2.2)
-        saved = np.zeros(x.shape)
+        saved: np.ndarray | float = 0.0  # 0.0 + term: the same bits as from an array of zeros
         for r in range(d):
-            temp = values[r] / (right[r + 1] + left[d - r])
-            values[r] = saved + right[r + 1] * temp
-            saved = left[d - r] * temp
-        values[d] = saved
+            temp = values[r] / (right[r] + left[d - r - 1])
+            values[r] = saved + right[r] * temp
+            saved = left[d - r - 1] * temp
+        values.append(np.asarray(saved))
     return span - k, values
+
+
+def padded_knots(knots: tuple[np.ndarray, ...]) -> np.ndarray:
+    """Knot vectors stacked ``(A, K)``, each padded at its end with ``inf``: the layout in
+    which :func:`_basis` takes several axes at once."""
+    width = max(len(t) for t in knots)
+    return np.stack([np.pad(t, (0, width - len(t)), constant_values=np.inf) for t in knots])
 
 
 @dataclass(frozen=True)
@@ -97,24 +119,36 @@ class TensorSpline:
         if self.n_axes == 1:
             return np.broadcast_to(self.coef, (n, *self.coef.shape))
         fixed = fixed.reshape(n, self.n_axes - 1)
-        trailing = self.coef.shape[1:-1]
-        strides = np.cumprod((1, *trailing[:0:-1]))[::-1]
         # Every combination of the four nonzero basis functions of each trailing axis, the
         # first axis slowest (C order): its weight, the product of its basis values in axis
         # order, and its coefficient column in the flattened trailing axes, shape (C, N).
-        weight = np.ones((1, n))
-        index = np.zeros((1, n), dtype=np.int64)
+        first, values = _basis(self._trailing_knots, fixed.T)  # all trailing axes in one
+        basis = np.stack(values, axis=1)  # (D - 1, 4, N)
         offsets = np.arange(DEGREE + 1)[:, None]
-        for ax, stride in enumerate(strides):
-            first, values = _basis(self.knots[ax + 1], fixed[:, ax])
-            weight = (weight[:, None] * np.stack(values)[None]).reshape(-1, n)
-            index = (index[:, None] + ((first[None] + offsets) * stride)[None]).reshape(-1, n)
+        weight, index = basis[0], (first[0] + offsets) * self._strides[0]
+        for ax in range(1, self.n_axes - 1):
+            weight = (weight[:, None] * basis[ax][None]).reshape(-1, n)
+            index = (index[:, None] + ((first[ax] + offsets) * self._strides[ax])[None]).reshape(
+                -1, n
+            )
         terms = weight[:, :, None, None] * np.take(self._trailing_first, index, axis=0)
         # Summed one combination after another from zero (a reduction over the leading axis of
         # a C-ordered array runs in order; numpy sums pairwise only along the innermost axis,
         # which this is not while n_1 >= 4, as `interpolate` requires), so a row's value does
         # not depend on the other rows.
         return np.add.reduce(terms, axis=0, initial=0.0)  # (N, n_1, n_values)
+
+    @functools.cached_property
+    def _trailing_knots(self) -> np.ndarray:
+        """The knot vectors of axes 2..D, ``(D - 1, K)``, padded at their ends with ``inf``
+        (the layout of :func:`_basis` for several axes at once)."""
+        return padded_knots(self.knots[1:])
+
+    @functools.cached_property
+    def _strides(self) -> tuple[int, ...]:
+        """Strides of axes 2..D in their flattened (C-order) coefficients."""
+        trailing = self.coef.shape[1:-1]
+        return tuple(int(v) for v in np.cumprod((1, *trailing[:0:-1]))[::-1])
 
     @functools.cached_property
     def _trailing_first(self) -> np.ndarray:
