@@ -421,11 +421,14 @@ class MaintenanceSim:
         day_v = v_at - np.where(first, 0.0, np.concatenate(([0.0], v_at[:-1])))
         a8, vdv_day = self.daily.a8(day_e), self.daily.vdv(day_v)
         truck = rows[r]
-        np.add.at(out.days, truck, 1)
+        # Counts by bincount (whole numbers: any order gives them); sums of reals by add.at,
+        # which adds a truck's days in order.
+        n = self.n_trucks
+        out.days += np.bincount(truck, minlength=n)
+        out.days_a8_above_action += np.bincount(truck[a8 > A8_ACTION_M_S2], minlength=n)
+        out.days_vdv_above_action += np.bincount(truck[vdv_day > VDV_ACTION_M_S175], minlength=n)
         np.add.at(out.a8_sum, truck, a8)
         np.add.at(out.vdv_sum, truck, vdv_day)
-        np.add.at(out.days_a8_above_action, truck, a8 > A8_ACTION_M_S2)
-        np.add.at(out.days_vdv_above_action, truck, vdv_day > VDV_ACTION_M_S175)
         np.add.at(out.a8_excess, truck, np.maximum(a8 - A8_ACTION_M_S2, 0.0))
         np.add.at(out.vdv_excess, truck, np.maximum(vdv_day - VDV_ACTION_M_S175, 0.0))
         # The open day: everything after each row's last close.
