@@ -65,3 +65,50 @@ def test_basis_of_several_axes_at_once_equals_each_axis_alone(spline) -> None:
         assert np.array_equal(first[a], first_a)
         for v, v_a in zip(values, values_a, strict=True):
             assert np.array_equal(v[a], v_a) and np.array_equal(np.signbit(v[a]), np.signbit(v_a))
+
+
+def _basis_one_point(t: np.ndarray, x: float) -> tuple[int, list[float]]:
+    """Piegl & Tiller's algorithm A2.2 for one point in Python floats: IEEE additions,
+    products and quotients, so the same bits on every machine."""
+    k = 3
+    n_coef = len(t) - k - 1
+    span = min(max(int(np.searchsorted(t, x, side="right")) - 1, k), n_coef - 1)
+    left = [0.0] + [x - float(t[span + 1 - d]) for d in range(1, k + 1)]
+    right = [0.0] + [float(t[span + d]) - x for d in range(1, k + 1)]
+    values = [1.0] + [0.0] * k
+    for d in range(1, k + 1):
+        saved = 0.0
+        for r in range(d):
+            temp = values[r] / (right[r + 1] + left[d - r])
+            values[r] = saved + right[r + 1] * temp
+            saved = left[d - r] * temp
+        values[d] = saved
+    return span - k, values
+
+
+def test_basis_is_the_textbook_recursion_bit_for_bit(spline) -> None:
+    points = _points(spline, 60, seed=5)
+    for axis, t in enumerate(spline.knots):
+        x = points[:, axis]
+        first, values = _basis(t, x)
+        for i, xi in enumerate(x):
+            first_i, values_i = _basis_one_point(t, float(xi))
+            assert first[i] == first_i
+            assert [v[i] for v in values] == values_i, (xi, [v[i] for v in values], values_i)
+
+
+def test_line_sums_its_terms_in_order(spline) -> None:
+    """A line's coefficients: the trailing axes' basis products times the table's columns,
+    summed from 0.0 combination after combination (axis 2's basis slowest)."""
+    fixed = _points(spline, 5, seed=6)[:, 1:]
+    lines = spline.line(fixed)
+    for row, (x2, x3) in enumerate(fixed):
+        f2, v2 = _basis_one_point(spline.knots[1], float(x2))
+        f3, v3 = _basis_one_point(spline.knots[2], float(x3))
+        for i in range(spline.coef.shape[0]):
+            for m in range(spline.coef.shape[-1]):
+                total = 0.0
+                for a in range(4):
+                    for b in range(4):
+                        total += v2[a] * v3[b] * float(spline.coef[i, f2 + a, f3 + b, m])
+                assert lines[row, i, m] == total

@@ -331,7 +331,8 @@ class AgeingProcess:
         :param hours: working hours to advance (>= 1), or one number per truck (>= 0; per-truck
             mode only).
         :param path: return the PI at the end of every hour, shape (max hours, n, S); a truck
-            with fewer hours leaves the rest of its rows undefined.
+            with fewer hours leaves the rest of its rows undefined (NaN or finite values that
+            are not its PI: mask them by its hours, not by ``isnan``).
         """
         n = state.age_h.shape[0]
         per_truck = np.broadcast_to(np.asarray(hours, dtype=np.int64), (n,))
@@ -398,8 +399,9 @@ class AgeingProcess:
             o = offset[rows]
             if (o == o[0]).all():
                 # The usual segment: every moving truck from the same row. A truck with fewer
-                # hours gets rows past its own; its next segment writes over them, or they lie
-                # past its hours (undefined, as documented in `advance`).
+                # hours gets rows past its own: each row below its hours is written last by the
+                # later segment that covers it, and the rest lie past its hours (undefined, as
+                # `advance` documents).
                 pis[o[0] : o[0] + m_max, sel] = full
             else:
                 hour, who = np.nonzero(np.arange(m_max)[:, None] < m[rows][None, :])
