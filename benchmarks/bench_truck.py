@@ -1,10 +1,11 @@
 """Truck benchmarks, each measured side by side in one run.
 
 (a) exact cost per HISLO event on the serial engine (struts, model copies, equilibria,
-    rollout, ISO 2631-1 metrics; pipelined) against the raw ``mujoco.rollout`` stepping of the
-    same models on the same threads (the plain call, and one recording the sensors alone), and
-    against the same work chunk by chunk, not pipelined: medians of 3 interleaved rounds
-    (``--tune``: over chunk sizes and thread counts);
+    rollout of the events four to a MuJoCo model, ISO 2631-1 metrics; pipelined) against the raw
+    ``mujoco.rollout`` stepping of the same events on the same threads, one to a model (the
+    plain call, and one recording the sensors alone) and four to a model, and against the same
+    work chunk by chunk, not pipelined: medians of 3 interleaved rounds (``--tune``: over chunk
+    sizes and thread counts; ``--trucks-per-model``: the layout);
 (b) the exact 7-year life (34,651 events) wall time (``--life``; about 8 minutes on 2 cores),
     against raw stepping of a sample of the life's own events on the same threads;
 (c) the surrogate life wall time, and the surrogate's largest relative error against exact runs
@@ -29,7 +30,7 @@ from hislo.sims.ageing.process import STRUT_LIFE_H, FixedSchedule
 from hislo.sims.life import EXACT_CHUNK, age_one_truck, strut_life
 from hislo.sims.truck.config import TruckConfig
 from hislo.sims.truck.engine import SerialEngine, chunk_metrics
-from hislo.sims.truck.model import Truck
+from hislo.sims.truck.model import TRUCKS_PER_MODEL, Truck
 from hislo.sims.truck.surrogate import METRICS, SeatSurrogate, state_variants
 
 
@@ -42,24 +43,36 @@ def life_variants(truck: Truck, n: int, seed: int = 0) -> list[Any]:
 
 
 def raw_stepping_s(
-    truck: Truck, variants: list[Any], chunk: int, threads: int, sensors_only: bool = False
+    truck: Truck,
+    variants: list[Any],
+    chunk: int,
+    threads: int,
+    sensors_only: bool = False,
+    side_by_side: bool = False,
 ) -> float:
     """Seconds of ``mujoco.rollout`` alone on the chunks' prepared models (preparation untimed):
-    the plain call, or (``sensors_only``) recording the sensors alone, as the engine does."""
+    the plain call, or (``sensors_only``) recording the sensors alone, as the engine does; one
+    event a model, or (``side_by_side``) the truck's blocks of several (``Truck.trucks_per_model``),
+    the models the engine steps."""
     total = 0.0
-    control = np.broadcast_to(truck.bed_force_n[None, :, None], (chunk, truck.n_steps, 1))
     for start in range(0, len(variants), chunk):
-        batch = truck.prepare(variants[start : start + chunk])
-        datas = [mujoco.MjData(batch.models[0]) for _ in range(threads)]
-        n = len(batch.models)
-        ctrl = control[:n].copy()
+        batch = truck.prepare(variants[start : start + chunk], pool=0 if side_by_side else None)
+        models, initial_state = batch.models, batch.initial_state
+        if side_by_side:
+            assert batch.blocks is not None, "this truck steps one event a model"
+            models, initial_state = batch.blocks.models, batch.blocks.initial_state
+        datas = [mujoco.MjData(models[0]) for _ in range(threads)]
+        n = len(models)
+        ctrl = np.broadcast_to(
+            truck.bed_force_n[None, :, None], (n, truck.n_steps, models[0].nu)
+        ).copy()
         if sensors_only:
-            out = np.empty((n, truck.n_steps, batch.models[0].nsensordata))
+            out = np.empty((n, truck.n_steps, models[0].nsensordata))
             t0 = time.perf_counter()
             rollout.rollout(
-                batch.models,
+                models,
                 datas,
-                batch.initial_state,
+                initial_state,
                 ctrl,
                 nstep=truck.n_steps,
                 skip_checks=True,
@@ -69,7 +82,7 @@ def raw_stepping_s(
             )
         else:
             t0 = time.perf_counter()
-            rollout.rollout(batch.models, datas, batch.initial_state, ctrl, nstep=truck.n_steps)
+            rollout.rollout(models, datas, initial_state, ctrl, nstep=truck.n_steps)
         total += time.perf_counter() - t0
     return total
 
@@ -106,6 +119,10 @@ def per_event_ms(
         "raw_sensors": lambda: raw_stepping_s(truck, variants, chunk, threads, True),
         "engine": lambda: engine_s(truck, variants, chunk, threads),
     }
+    if truck.trucks_per_model > 1:
+        runs["raw_side_by_side"] = lambda: raw_stepping_s(
+            truck, variants, chunk, threads, sensors_only=True, side_by_side=True
+        )
     if unpipelined:
         runs["unpipelined"] = lambda: unpipelined_s(truck, variants, chunk, threads)
     times: dict[str, list[float]] = {k: [] for k in runs}
@@ -121,9 +138,10 @@ def main() -> None:
     parser.add_argument("--tune", action="store_true", help="(a) over chunk sizes and threads")
     parser.add_argument("--life", action="store_true", help="also time the exact 7-year life")
     parser.add_argument("--strut-model", default="linear", choices=("linear", "hydropneumatic"))
+    parser.add_argument("--trucks-per-model", type=int, default=TRUCKS_PER_MODEL)
     args = parser.parse_args()
     threads = os.cpu_count() or 1
-    truck = Truck(TruckConfig(strut_model=args.strut_model))
+    truck = Truck(TruckConfig(strut_model=args.strut_model), args.trucks_per_model)
 
     variants = life_variants(truck, args.events)
     ms = per_event_ms(truck, variants, EXACT_CHUNK, threads)
@@ -134,6 +152,12 @@ def main() -> None:
         f"{ms['raw_sensors']:.2f} ({ms['engine'] / ms['raw_sensors']:.3f}x); not pipelined "
         f"{ms['unpipelined']:.2f} ({ms['unpipelined'] / ms['raw']:.3f}x raw)"
     )
+    if "raw_side_by_side" in ms:
+        print(
+            f"(a) the same models {truck.trucks_per_model} to a MuJoCo model (what the engine "
+            f"steps), raw, sensors alone: {ms['raw_side_by_side']:.2f} ms/event; the engine is "
+            f"{ms['engine'] / ms['raw_side_by_side']:.3f}x that"
+        )
     if args.tune:
         grid = [(c, threads) for c in (128, 256, 1024)] + [(EXACT_CHUNK, t) for t in (1, 3)]
         for chunk, nthread in grid:
@@ -168,11 +192,19 @@ def main() -> None:
         print(
             f"(b) exact 7-year life: {exact_s:.0f} s ({exact_s / 60:.1f} min), "
             f"{exact_s / events * 1e3:.2f} ms/event; raw rollout stepping of {len(sample)} of its "
-            f"events on {threads} threads {raw * 1e3:.2f} ms/event: "
+            f"events on {threads} threads, one a model, {raw * 1e3:.2f} ms/event: "
             f"{exact_s / events / raw:.3f}x raw (raw alone for the life: "
             f"{raw * events / 60:.1f} min); surrogate life vs exact: max relative difference in "
             f"seat RMS {diff:.2e}; ratio exact/surrogate {exact_s / life_s:.0f}x"
         )
+        if truck.trucks_per_model > 1:
+            raw_blocks = raw_stepping_s(truck, sample, EXACT_CHUNK, threads, True, True)
+            raw_blocks /= len(sample)
+            print(
+                f"(b) the same sample {truck.trucks_per_model} to a MuJoCo model, raw, sensors "
+                f"alone: {raw_blocks * 1e3:.2f} ms/event; the life is "
+                f"{exact_s / events / raw_blocks:.3f}x that"
+            )
 
 
 if __name__ == "__main__":

@@ -97,6 +97,60 @@ def test_physics_only_model_steps_bit_for_bit(hydro) -> None:
     assert rows > 0
 
 
+@pytest.mark.parametrize("strut_model", ["linear", "hydropneumatic"])
+def test_trucks_side_by_side_step_as_each_alone_bit_for_bit(strut_model, monkeypatch) -> None:
+    """Several trucks in one MuJoCo model (``trucks_per_model``) give each event the seat
+    acceleration and strokes it has in a model of its own; a block where a strut reaches its
+    bump stop (a constraint: the solver then works on the whole block) steps again alone."""
+    config = TruckConfig(strut_model=strut_model)
+    blocks, alone = Truck(config, trucks_per_model=4), Truck(config, trucks_per_model=1)
+    assert blocks._truck_block() is not None and alone._truck_block() is None
+    rng = np.random.default_rng(3)
+    if strut_model == "linear":
+        variants = [one_to_one(p) for p in rng.uniform(0.3, 1.0, 7)]
+    else:
+        variants = [
+            StrutCondition(np.full(4, g), np.full(4, 0.001), np.full(4, w))
+            for g, w in zip(rng.uniform(0.5, 1.0, 6), rng.uniform(0.0, 0.5, 6), strict=True)
+        ]
+        variants.insert(5, StrutCondition(np.full(4, 0.2), np.full(4, 0.004), np.zeros(4)))
+    stepped: list[tuple[int, int]] = []  # (models, trucks per model) of each rollout
+    real_step = Truck._step
+
+    def step(self, models, initial_state, nthread):  # type: ignore[no-untyped-def]
+        stepped.append((len(models), models[0].nu))
+        return real_step(self, models, initial_state, nthread)
+
+    monkeypatch.setattr(Truck, "_step", step)
+    ours = blocks.simulate(variants)  # 7 events: two blocks, the second with a spare truck
+    theirs = alone.simulate(variants)
+    np.testing.assert_array_equal(ours.accel, theirs.accel)
+    np.testing.assert_array_equal(ours.stroke, theirs.stroke)
+    at_limit = Truck._at_limit(alone.prepare(variants).models, theirs.stroke)
+    if strut_model == "linear":
+        assert not at_limit.any() and stepped[0] == (2, 4) and len(stepped) == 2
+    else:  # the bottoming event (5) is at its stop: its block (events 4-6) steps again alone
+        assert at_limit.tolist() == [False] * 5 + [True, False]
+        assert stepped[:2] == [(2, 4), (3, 1)]
+
+
+def test_a_truck_block_is_refused_where_its_copies_could_interact(truck) -> None:
+    import copy
+
+    import mujoco
+
+    from hislo.sims.truck.model import _physics_only, _TruckBlock
+
+    xml = _physics_only(truck._build_mjcf(truck.payload_kg)).to_xml_string()
+    model = copy.copy(truck._sim_model)
+    assert _TruckBlock.build(xml, model, 2) is not None
+    model.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_CONTACT)  # contacts on
+    assert _TruckBlock.build(xml, model, 2) is None
+    model = copy.copy(truck._sim_model)
+    model.jnt_limited[model.joint("cab_heave").id] = 1  # a limit the stroke sensors do not see
+    assert _TruckBlock.build(xml, model, 2) is None
+
+
 def test_roll_out_refuses_what_its_unchecked_rollout_cannot_take(hydro) -> None:
     """``roll_out`` turns MuJoCo's checks off, so it checks the batch itself first."""
     condition = StrutCondition(np.full(4, 0.8), np.full(4, 0.001), np.full(4, 0.2))

@@ -39,6 +39,12 @@ MODEL_XML = Path(__file__).with_name("truck.xml")
 StrutVariant: TypeAlias = StrutParameters | StrutCondition
 _GRAVITY = np.array([0.0, 0.0, G_M_S2])
 _ROLLOUT_STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS  # what mujoco.rollout starts runs from
+TRUCKS_PER_MODEL = 4
+"""HISLO events stepped side by side in one MuJoCo model: that many copies of the truck, which
+do not touch (contacts are off), in one ``MjModel`` (:class:`_TruckBlock`). MuJoCo's work per
+step is per body and per degree of freedom, but each step also has a fixed cost (the pipeline's
+stages, the rollout's bookkeeping), which the copies share: measured on 2 threads, 4 copies
+step an event in about 0.7x the time of one (docs/benchmarks.md)."""
 
 
 class TruckPhysics(mjcf.Physics):
@@ -147,11 +153,110 @@ def _physics_only(root: mjcf.RootElement) -> mjcf.RootElement:
 class EventBatch:
     """HISLO events ready to step: a model copy per event and its state at static equilibrium.
 
-    ``initial_state`` is (events, nstate), MuJoCo's full physics state.
+    ``initial_state`` is (events, nstate), MuJoCo's full physics state. ``blocks``, when set,
+    holds the same events laid side by side in models of several trucks each, which
+    :meth:`Truck.roll_out` steps instead.
     """
 
     models: list[mujoco.MjModel]
     initial_state: np.ndarray
+    blocks: EventBlocks | None = None
+
+
+@dataclass
+class EventBlocks:
+    """Events in models of ``K`` trucks each (:class:`_TruckBlock`): event ``b * K + k`` is
+    truck ``k`` of model ``b``; the last model's spare trucks repeat its last event.
+
+    ``initial_state`` is (models, nstate) of the block model.
+    """
+
+    models: list[mujoco.MjModel]
+    initial_state: np.ndarray
+    n_events: int
+
+
+@dataclass
+class _TruckBlock:
+    """``K`` copies of the physics-only truck side by side in one model, truck ``k``'s names
+    prefixed ``t{k}_``: its qpos, qvel and sensors are one copy's, ``k``-th in the block's.
+
+    Only the struts' joint limits can make constraints (:meth:`build` checks it): while no strut
+    of a block is at its limit, MuJoCo has no constraint to solve and each copy steps exactly as
+    the truck alone, bit for bit (``test_trucks_side_by_side_step_as_each_alone_bit_for_bit``).
+    With a constraint the solver works on the whole block (one line search), so
+    :meth:`Truck.roll_out` steps the events of such a block again, each alone.
+    """
+
+    model: mujoco.MjModel
+    n_trucks: int
+    nq: int
+    nv: int
+    nsensordata: int
+
+    @staticmethod
+    def build(xml: str, single: mujoco.MjModel, n_trucks: int) -> _TruckBlock | None:
+        """The block of ``n_trucks`` copies of the truck ``xml`` (compiled: ``single``), or None
+        where copies could meet in the constraint solver other than by a strut's limit, or where
+        the block's layout is not the copies' one after the other (events then step alone)."""
+        struts = {single.joint(f"strut_{c}").id for c in STRUT_NAMES}
+        if (
+            not single.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT
+            or single.neq
+            or any(single.jnt_limited[j] for j in range(single.njnt) if j not in struts)
+            or single.tendon_limited.any()
+            or single.dof_frictionloss.any()
+            or single.tendon_frictionloss.any()
+            or single.na
+            or single.nmocap
+        ):
+            return None
+        spec = mujoco.MjSpec.from_string(xml)  # the options, compiler and defaults of one truck
+        for element in (*spec.worldbody.bodies, *spec.worldbody.sites, *spec.worldbody.frames):
+            spec.delete(element)
+        for element in (*spec.tendons, *spec.actuators, *spec.sensors):
+            spec.delete(element)
+        for k in range(n_trucks):
+            frame = spec.worldbody.add_frame()
+            spec.attach(mujoco.MjSpec.from_string(xml), prefix=f"t{k}_", frame=frame)
+        model = spec.compile()
+        block = _TruckBlock(model, n_trucks, single.nq, single.nv, single.nsensordata)
+        # Truck k's joints, actuator and sensors must lie where the copy-after-copy layout puts
+        # them, for the state and sensor slices of `compose` and `split`.
+        for k in range(n_trucks):
+            for j in range(single.njnt):
+                jk = model.joint(f"t{k}_{single.joint(j).name}").id
+                if (
+                    model.jnt_qposadr[jk] != k * single.nq + single.jnt_qposadr[j]
+                    or model.jnt_dofadr[jk] != k * single.nv + single.jnt_dofadr[j]
+                ):
+                    return None
+            for i in range(single.nsensor):
+                adr = model.sensor(f"t{k}_{single.sensor(i).name}").adr[0]
+                if adr != k * single.nsensordata + single.sensor_adr[i]:
+                    return None
+            if model.actuator(f"t{k}_{single.actuator(0).name}").id != k or model.nu != n_trucks:
+                return None
+        return block
+
+    def compose(
+        self,
+        data: mujoco.MjData,
+        single: mujoco.MjModel,
+        single_data: mujoco.MjData,
+        single_states: Sequence[np.ndarray],
+    ) -> np.ndarray:
+        """The block's full physics state from its ``K`` trucks' own (all at the same time)."""
+        mujoco.mj_resetData(self.model, data)
+        nq, nv = self.nq, self.nv
+        for k, state in enumerate(single_states):
+            mujoco.mj_setState(single, single_data, state, _ROLLOUT_STATE)
+            data.qpos[k * nq : (k + 1) * nq] = single_data.qpos
+            data.qvel[k * nv : (k + 1) * nv] = single_data.qvel
+        data.time = single_data.time
+        state = np.empty(mujoco.mj_stateSize(self.model, _ROLLOUT_STATE))
+        mujoco.mj_getState(self.model, data, state, _ROLLOUT_STATE)
+        return state
 
 
 class Truck:
@@ -166,8 +271,14 @@ class Truck:
     :param config: the truck, its load and strut model.
     """
 
-    def __init__(self, config: TruckConfig | None = None) -> None:
+    def __init__(
+        self, config: TruckConfig | None = None, trucks_per_model: int = TRUCKS_PER_MODEL
+    ) -> None:
+        if trucks_per_model < 1:
+            raise ValueError(f"trucks_per_model must be at least 1, got {trucks_per_model}")
         self.config = config or TruckConfig()
+        self.trucks_per_model = trucks_per_model
+        """Events stepped side by side in one MuJoCo model (:data:`TRUCKS_PER_MODEL`)."""
         load = self.config.load
         self.duration_s = load.window_s
         self.payload_kg = simulated_payload_kg(load, self.duration_s)
@@ -176,6 +287,11 @@ class Truck:
         self._sim_model = self._compile_sim_model(self.payload_kg)
         """The physics-only model (:func:`_physics_only`) that :meth:`mj_model` copies."""
         self._model_pools: tuple[list[mujoco.MjModel], ...] = ([], [])
+        self._block_pools: tuple[list[mujoco.MjModel], ...] = ([], [])
+        self._block: _TruckBlock | None = None
+        self._block_built = False
+        self._block_control = np.empty((0, 0, 0))
+        self._block_sensordata = np.empty((0, 0, 0))
         self._scratch: dict[int, mujoco.MjData] = {}
         self._control = np.empty((0, 0, 1))  # the bed force of every run of a batch, reused
         self._sensordata = np.empty((0, 0, 0))  # rollout's sensor output, reused
@@ -262,15 +378,26 @@ class Truck:
             mujoco.mj_resetData(model, data)
         return data
 
+    def _truck_block(self) -> _TruckBlock | None:
+        """The model of :attr:`trucks_per_model` trucks side by side, built on first use; None
+        for one truck a model, or where the copies could interact (:meth:`_TruckBlock.build`)."""
+        if not self._block_built:
+            if self.trucks_per_model > 1:
+                xml = _physics_only(self._build_mjcf(self.payload_kg)).to_xml_string()
+                self._block = _TruckBlock.build(xml, self._sim_model, self.trucks_per_model)
+            self._block_built = True
+        return self._block
+
     # -- struts --------------------------------------------------------------------------------
     def strut_joints(self, variant: StrutVariant) -> list[StrutJoint]:
         """MuJoCo properties of the four struts for a variant under this truck's strut model."""
         return self.strut_model.joints(variant, self.strut_context)
 
     @staticmethod
-    def _apply_struts(model: mujoco.MjModel, joints: list[StrutJoint]) -> None:
+    def _apply_struts(model: mujoco.MjModel, joints: list[StrutJoint], prefix: str = "") -> None:
+        """Set the four struts (of the truck whose names start with ``prefix``)."""
         for corner, sj in zip(STRUT_NAMES, joints, strict=True):
-            j = model.joint(f"strut_{corner}")
+            j = model.joint(f"{prefix}strut_{corner}")
             jid, dof, qadr = j.id, int(model.jnt_dofadr[j.id]), int(model.jnt_qposadr[j.id])
             model.jnt_stiffness[jid] = sj.stiffness[0]
             model.jnt_stiffnesspoly[jid] = sj.stiffness[1:]
@@ -419,7 +546,9 @@ class Truck:
             of differently tuned trucks share one batch.
         :param pool: which of this truck's two sets of kept model copies to reuse (0 or 1,
             grown as needed; the batch holds them until stepped), or None for new copies.
-            Without ``edit`` only: the struts are set anew and nothing else differs.
+            Without ``edit`` only: the struts are set anew and nothing else differs. Such a
+            batch also lays its events side by side, :attr:`trucks_per_model` to a MuJoCo model
+            (:class:`EventBlocks`), which :meth:`roll_out` steps instead.
         """
         if len(variants) == 0:
             raise ValueError("no strut variants to simulate")
@@ -437,7 +566,32 @@ class Truck:
                 if edit is not None:
                     edit(i, m)
         states = np.stack([self.initial_state(m, j) for m, j in zip(models, joints, strict=True)])
-        return EventBatch(models, states)
+        # Kept copies of unedited trucks step side by side, several to a model.
+        block = self._truck_block() if edit is None and len(variants) > 1 else None
+        if block is None or pool is None:
+            return EventBatch(models, states)
+        return EventBatch(models, states, self._lay_out(block, pool, joints, states))
+
+    def _lay_out(
+        self, block: _TruckBlock, pool: int, joints: list[list[StrutJoint]], states: np.ndarray
+    ) -> EventBlocks:
+        """The events side by side in block models (kept copies of set ``pool``), K a model."""
+        n, k_max = len(joints), block.n_trucks
+        n_blocks = -(-n // k_max)
+        kept = self._block_pools[pool]
+        while len(kept) < n_blocks:
+            kept.append(copy.copy(block.model))
+        single_data = self._scratch_data(self._sim_model)
+        block_data = self._scratch_data(block.model)
+        block_states = []
+        for b, model in enumerate(kept[:n_blocks]):
+            events = [min(b * k_max + k, n - 1) for k in range(k_max)]  # spares: the last event
+            for k, e in enumerate(events):
+                self._apply_struts(model, joints[e], prefix=f"t{k}_")
+            block_states.append(
+                block.compose(block_data, self._sim_model, single_data, [states[e] for e in events])
+            )
+        return EventBlocks(kept[:n_blocks], np.stack(block_states), n)
 
     def roll_out(self, batch: EventBatch, nthread: int | None = None) -> SeatResponse:
         """Step a prepared batch with ``mujoco.rollout`` (which releases the GIL, so the next
@@ -445,43 +599,98 @@ class Truck:
 
         Only the sensors are recorded, into a buffer the truck keeps for the next batch: the
         full state at every step, which the seat metrics do not need, would cost about 15 % of
-        the stepping (``benchmarks/bench_truck.py``).
+        the stepping (``benchmarks/bench_truck.py``). A batch laid out side by side
+        (:class:`EventBlocks`) steps its blocks; the events of a block where a strut reached its
+        limit step again alone, so every event's response is the one it has alone.
 
         :param nthread: rollout threads (default: the CPUs available, at most one per run).
         """
-        from mujoco import rollout
-
-        n = len(batch.models)
-        threads = nthread or min(n, os.cpu_count() or 1)
         model = batch.models[0]
         # skip_checks turns MuJoCo's shape checks off (a mismatch would read past a buffer), so
         # the few that can fail are made here.
         if any(m.signature != model.signature for m in batch.models) or model.nu != 1:
             raise ValueError("a batch needs models of this truck's structure (one actuator)")
-        if self._control.shape[0] < n or self._sensordata.shape[2] != model.nsensordata:
-            shape = (max(n, self._control.shape[0]), self.n_steps, 1)
-            self._control = np.ascontiguousarray(
-                np.broadcast_to(self.bed_force_n[None, :, None], shape)
+        if batch.initial_state.shape != (
+            len(batch.models),
+            mujoco.mj_stateSize(model, _ROLLOUT_STATE),
+        ):
+            raise ValueError(
+                f"initial_state is {batch.initial_state.shape}, not one state per model"
             )
-            self._sensordata = np.empty((shape[0], self.n_steps, model.nsensordata))
-        initial_state = np.ascontiguousarray(batch.initial_state, dtype=np.float64)
-        if initial_state.shape != (n, mujoco.mj_stateSize(model, _ROLLOUT_STATE)):
-            raise ValueError(f"initial_state is {initial_state.shape}, not one state per model")
-        sensordata = self._sensordata[:n]
+        block = self._block
+        if batch.blocks is None or block is None:
+            return self._response(model, self._step(batch.models, batch.initial_state, nthread))
+        blocks = batch.blocks
+        response = self._response(
+            model,
+            self._step(blocks.models, blocks.initial_state, nthread),
+            block.n_trucks,
+            blocks.n_events,
+        )
+        # Every event of a block with a strut at its limit steps again, alone.
+        first = np.flatnonzero(self._at_limit(batch.models, response.stroke))
+        first = first // block.n_trucks * block.n_trucks
+        again = np.unique((first[:, None] + np.arange(block.n_trucks)).ravel())
+        again = again[again < blocks.n_events]
+        if len(again):
+            alone = self._response(
+                model,
+                self._step([batch.models[i] for i in again], batch.initial_state[again], nthread),
+            )
+            response.accel[again] = alone.accel
+            response.stroke[again] = alone.stroke
+        return response
+
+    def _step(
+        self, models: list[mujoco.MjModel], initial_state: np.ndarray, nthread: int | None
+    ) -> np.ndarray:
+        """``mujoco.rollout`` of models of one structure from their states, recording the
+        sensors alone: ``(len(models), n_steps, nsensordata)``, a view of a kept buffer."""
+        from mujoco import rollout
+
+        n, model = len(models), models[0]
+        threads = nthread or min(n, os.cpu_count() or 1)
+        control, sensors = (
+            (self._control, self._sensordata)
+            if model.nu == 1
+            else (self._block_control, self._block_sensordata)
+        )
+        if control.shape[0] < n or sensors.shape[2] != model.nsensordata:
+            shape = (max(n, control.shape[0]), self.n_steps, model.nu)
+            control = np.ascontiguousarray(np.broadcast_to(self.bed_force_n[None, :, None], shape))
+            sensors = np.empty((shape[0], self.n_steps, model.nsensordata))
+            if model.nu == 1:
+                self._control, self._sensordata = control, sensors
+            else:
+                self._block_control, self._block_sensordata = control, sensors
+        sensordata = sensors[:n]
         # The shapes are right by construction, and skip_checks is what lets `state` be None
         # (not recorded); the chunk size is rollout's own default.
         rollout.rollout(
-            batch.models,
+            models,
             [mujoco.MjData(model) for _ in range(threads)],
-            initial_state,
-            self._control[:n],
+            np.ascontiguousarray(initial_state, dtype=np.float64),
+            control[:n],
             nstep=self.n_steps,
             skip_checks=True,
             state=None,
             sensordata=sensordata,
             chunk_size=max(1, n // (threads * 10)),
         )
-        return self._response(model, sensordata)
+        return sensordata
+
+    @staticmethod
+    def _at_limit(models: list[mujoco.MjModel], stroke: np.ndarray) -> np.ndarray:
+        """Per event (``stroke``: (events, steps, 4)): did a strut reach its limit at a step?
+        MuJoCo makes a limit constraint where a joint is less than its margin from the range's
+        end at a step's start, where the stroke sensors are read."""
+        joints = [models[0].joint(f"strut_{c}").id for c in STRUT_NAMES]
+        limited = np.array([m.jnt_limited[joints] for m in models], dtype=bool)  # (events, 4)
+        ranges = np.array([m.jnt_range[joints] for m in models])  # (events, 4, 2)
+        margin = np.array([m.jnt_margin[joints] for m in models])
+        low = np.where(limited, ranges[:, :, 0] + margin, -np.inf)
+        high = np.where(limited, ranges[:, :, 1] - margin, np.inf)
+        return ((stroke.min(axis=1) <= low) | (stroke.max(axis=1) >= high)).any(axis=1)
 
     def simulate(
         self,
@@ -498,14 +707,29 @@ class Truck:
         """
         return self.roll_out(self.prepare(variants, edit, pool=0), nthread)
 
-    def _response(self, model: mujoco.MjModel, sensordata: np.ndarray) -> SeatResponse:
+    def _response(
+        self, model: mujoco.MjModel, sensordata: np.ndarray, trucks: int = 1, n_events: int = 0
+    ) -> SeatResponse:
+        """The seat acceleration and strokes in rollout's sensor data of one-truck ``model``s,
+        or (``trucks`` > 1) of blocks of that many copies, the first ``n_events`` runs."""
+        n_models, n_steps, _ = sensordata.shape
+        per_truck = sensordata.reshape(n_models, n_steps, trucks, model.nsensordata)
         adr = int(model.sensor("seat_accel").adr[0])
-        accel = sensordata[:, :, adr : adr + 3] - _GRAVITY
-        strokes = np.stack(
-            [sensordata[:, :, int(model.sensor(f"stroke_{c}").adr[0])] for c in STRUT_NAMES],
-            axis=-1,
+        strokes = [int(model.sensor(f"stroke_{c}").adr[0]) for c in STRUT_NAMES]
+        accel = np.empty((n_models, trucks, n_steps, 3))
+        # Each strut's strokes contiguous in time (a reduction over time is then 20x faster).
+        stroke = np.empty((n_models, trucks, len(strokes), n_steps))
+        for k in range(trucks):
+            np.subtract(per_truck[:, :, k, adr : adr + 3], _GRAVITY, out=accel[:, k])
+            for c, a in enumerate(strokes):
+                stroke[:, k, c] = per_truck[:, :, k, a]
+        n = n_events or n_models * trucks
+        return SeatResponse(
+            t_s=self.t_s.copy(),
+            accel=accel.reshape(-1, n_steps, 3)[:n],
+            stroke=stroke.reshape(-1, len(strokes), n_steps)[:n].transpose(0, 2, 1),
+            fs_hz=1.0 / self.dt_s,
         )
-        return SeatResponse(t_s=self.t_s.copy(), accel=accel, stroke=strokes, fs_hz=1.0 / self.dt_s)
 
     def simulate_stepwise(self, variant: StrutVariant) -> SeatResponse:
         """One event stepped through dm_control's ``Physics`` (slower; for inspection, tests)."""
