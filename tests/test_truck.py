@@ -97,13 +97,18 @@ def test_physics_only_model_steps_bit_for_bit(hydro) -> None:
     assert rows > 0
 
 
-@pytest.mark.parametrize("strut_model", ["linear", "hydropneumatic"])
-def test_trucks_side_by_side_step_as_each_alone_bit_for_bit(strut_model, monkeypatch) -> None:
+@pytest.mark.parametrize(
+    ("strut_model", "per_model"), [("linear", 4), ("hydropneumatic", 4), ("hydropneumatic", 8)]
+)
+def test_trucks_side_by_side_step_as_each_alone_bit_for_bit(
+    strut_model, per_model, monkeypatch
+) -> None:
     """Several trucks in one MuJoCo model (``trucks_per_model``) give each event the seat
     acceleration and strokes it has in a model of its own; a block where a strut reaches its
-    bump stop (a constraint: the solver then works on the whole block) steps again alone."""
+    bump stop (a constraint, whose solve is not each truck's own: at 8 a model the bottoming
+    truck's result differs) steps again alone."""
     config = TruckConfig(strut_model=strut_model)
-    blocks, alone = Truck(config, trucks_per_model=4), Truck(config, trucks_per_model=1)
+    blocks, alone = Truck(config, trucks_per_model=per_model), Truck(config, trucks_per_model=1)
     assert blocks._truck_block() is not None and alone._truck_block() is None
     rng = np.random.default_rng(3)
     if strut_model == "linear":
@@ -122,16 +127,29 @@ def test_trucks_side_by_side_step_as_each_alone_bit_for_bit(strut_model, monkeyp
         return real_step(self, models, initial_state, nthread)
 
     monkeypatch.setattr(Truck, "_step", step)
-    ours = blocks.simulate(variants)  # 7 events: two blocks, the second with a spare truck
+    ours = blocks.simulate(variants)  # 7 events: the last block with a spare truck
     theirs = alone.simulate(variants)
     np.testing.assert_array_equal(ours.accel, theirs.accel)
     np.testing.assert_array_equal(ours.stroke, theirs.stroke)
     at_limit = Truck._at_limit(alone.prepare(variants).models, theirs.stroke)
+    n_blocks = -(-7 // per_model)
     if strut_model == "linear":
-        assert not at_limit.any() and stepped[0] == (2, 4) and len(stepped) == 2
-    else:  # the bottoming event (5) is at its stop: its block (events 4-6) steps again alone
+        assert not at_limit.any() and stepped[0] == (n_blocks, 4) and len(stepped) == 2
+    else:  # the bottoming event (5) is at its stop: its block steps again alone
         assert at_limit.tolist() == [False] * 5 + [True, False]
-        assert stepped[:2] == [(2, 4), (3, 1)]
+        assert stepped[:2] == [(n_blocks, per_model), (7 - 5 // per_model * per_model, 1)]
+
+
+def test_a_block_with_a_reset_run_steps_again_alone(hydro, monkeypatch) -> None:
+    """MuJoCo resets a whole MjData when a state goes bad, so one diverging truck would reset
+    its block's others: such a batch steps again, each event alone."""
+    diverging = StrutCondition(np.full(4, 0.5), np.full(4, 0.05), np.zeros(4))
+    fine = StrutCondition(np.full(4, 0.8), np.full(4, 0.001), np.full(4, 0.2))
+    variants = [diverging, fine, fine, fine]
+    # Only the reset can send the block back here (the diverging strut also reaches its stop).
+    monkeypatch.setattr(Truck, "_at_limit", staticmethod(lambda models, stroke: np.zeros(4, bool)))
+    alone = Truck(hydro.config, trucks_per_model=1).simulate(variants)
+    np.testing.assert_array_equal(hydro.simulate(variants).accel, alone.accel)
 
 
 def test_a_truck_block_is_refused_where_its_copies_could_interact(truck) -> None:

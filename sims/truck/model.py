@@ -184,8 +184,10 @@ class _TruckBlock:
     Only the struts' joint limits can make constraints (:meth:`build` checks it): while no strut
     of a block is at its limit, MuJoCo has no constraint to solve and each copy steps exactly as
     the truck alone, bit for bit (``test_trucks_side_by_side_step_as_each_alone_bit_for_bit``).
-    With a constraint the solver works on the whole block (one line search), so
-    :meth:`Truck.roll_out` steps the events of such a block again, each alone.
+    A constraint's solve is not guaranteed to be each copy's own (at 8 copies, with MuJoCo's
+    sparse Jacobian, the bottoming truck's result differs), and MuJoCo resets a whole ``MjData``
+    when one state goes bad, so :meth:`Truck.roll_out` steps the events of a block where a strut
+    reached its limit again, each alone, and all events after a reset.
     """
 
     model: mujoco.MjModel
@@ -220,6 +222,18 @@ class _TruckBlock:
             frame = spec.worldbody.add_frame()
             spec.attach(mujoco.MjSpec.from_string(xml), prefix=f"t{k}_", frame=frame)
         model = spec.compile()
+        same_options = all(
+            np.array_equal(getattr(model.opt, f), getattr(single.opt, f))
+            for f in ("timestep", "integrator", "disableflags", "enableflags", "gravity")
+        )
+        if (
+            not same_options
+            or model.neq
+            or model.tendon_limited.any()
+            or model.dof_frictionloss.any()
+            or model.jnt_limited.any()  # the struts' limits are set per event, later
+        ):
+            return None
         block = _TruckBlock(model, n_trucks, single.nq, single.nv, single.nsensordata)
         # Truck k's joints, actuator and sensors must lie where the copy-after-copy layout puts
         # them, for the state and sensor slices of `compose` and `split`.
@@ -619,23 +633,35 @@ class Truck:
             )
         block = self._block
         if batch.blocks is None or block is None:
-            return self._response(model, self._step(batch.models, batch.initial_state, nthread))
+            return self._response(model, self._step(batch.models, batch.initial_state, nthread)[0])
         blocks = batch.blocks
-        response = self._response(
-            model,
-            self._step(blocks.models, blocks.initial_state, nthread),
-            block.n_trucks,
-            blocks.n_events,
-        )
-        # Every event of a block with a strut at its limit steps again, alone.
-        first = np.flatnonzero(self._at_limit(batch.models, response.stroke))
-        first = first // block.n_trucks * block.n_trucks
-        again = np.unique((first[:, None] + np.arange(block.n_trucks)).ravel())
-        again = again[again < blocks.n_events]
+        if (
+            any(m.signature != block.model.signature for m in blocks.models)
+            or blocks.n_events != len(batch.models)
+            or len(blocks.models) != -(-blocks.n_events // block.n_trucks)
+            or blocks.initial_state.shape
+            != (len(blocks.models), mujoco.mj_stateSize(block.model, _ROLLOUT_STATE))
+        ):
+            raise ValueError("the batch's blocks are not this truck's layout of its events")
+        sensordata, unstable = self._step(blocks.models, blocks.initial_state, nthread)
+        response = self._response(model, sensordata, block.n_trucks, blocks.n_events)
+        if unstable:
+            # MuJoCo resets a whole MjData when a state goes bad, so one diverging truck would
+            # have reset its block's others too: every event steps again alone.
+            again = np.arange(blocks.n_events)
+        else:
+            # A strut at its limit makes a constraint, whose solve is not each copy's own (at 8
+            # copies the bottoming truck's result differs): such a block steps again alone.
+            first = np.flatnonzero(self._at_limit(batch.models, response.stroke))
+            first = first // block.n_trucks * block.n_trucks
+            again = np.unique((first[:, None] + np.arange(block.n_trucks)).ravel())
+            again = again[again < blocks.n_events]
         if len(again):
             alone = self._response(
                 model,
-                self._step([batch.models[i] for i in again], batch.initial_state[again], nthread),
+                self._step([batch.models[i] for i in again], batch.initial_state[again], nthread)[
+                    0
+                ],
             )
             response.accel[again] = alone.accel
             response.stroke[again] = alone.stroke
@@ -643,9 +669,10 @@ class Truck:
 
     def _step(
         self, models: list[mujoco.MjModel], initial_state: np.ndarray, nthread: int | None
-    ) -> np.ndarray:
+    ) -> tuple[np.ndarray, bool]:
         """``mujoco.rollout`` of models of one structure from their states, recording the
-        sensors alone: ``(len(models), n_steps, nsensordata)``, a view of a kept buffer."""
+        sensors alone: ``(len(models), n_steps, nsensordata)``, a view of a kept buffer, and
+        whether MuJoCo found a bad position, velocity or acceleration (and reset a run)."""
         from mujoco import rollout
 
         n, model = len(models), models[0]
@@ -666,9 +693,10 @@ class Truck:
         sensordata = sensors[:n]
         # The shapes are right by construction, and skip_checks is what lets `state` be None
         # (not recorded); the chunk size is rollout's own default.
+        datas = [mujoco.MjData(model) for _ in range(threads)]
         rollout.rollout(
             models,
-            [mujoco.MjData(model) for _ in range(threads)],
+            datas,
             np.ascontiguousarray(initial_state, dtype=np.float64),
             control[:n],
             nstep=self.n_steps,
@@ -677,20 +705,24 @@ class Truck:
             sensordata=sensordata,
             chunk_size=max(1, n // (threads * 10)),
         )
-        return sensordata
+        warning = mujoco.mjtWarning
+        bad = (warning.mjWARN_BADQPOS, warning.mjWARN_BADQVEL, warning.mjWARN_BADQACC)
+        return sensordata, any(d.warning[w].number for d in datas for w in bad)
 
     @staticmethod
     def _at_limit(models: list[mujoco.MjModel], stroke: np.ndarray) -> np.ndarray:
-        """Per event (``stroke``: (events, steps, 4)): did a strut reach its limit at a step?
-        MuJoCo makes a limit constraint where a joint is less than its margin from the range's
-        end at a step's start, where the stroke sensors are read."""
+        """Per event (``stroke``: (events, steps, 4)): did a strut come within its margin of its
+        range's end at a step's start, where MuJoCo makes limits and the stroke sensors read?
+        (``<=`` where MuJoCo has ``<``: a touch counts.)"""
         joints = [models[0].joint(f"strut_{c}").id for c in STRUT_NAMES]
         limited = np.array([m.jnt_limited[joints] for m in models], dtype=bool)  # (events, 4)
         ranges = np.array([m.jnt_range[joints] for m in models])  # (events, 4, 2)
         margin = np.array([m.jnt_margin[joints] for m in models])
-        low = np.where(limited, ranges[:, :, 0] + margin, -np.inf)
-        high = np.where(limited, ranges[:, :, 1] - margin, np.inf)
-        return ((stroke.min(axis=1) <= low) | (stroke.max(axis=1) >= high)).any(axis=1)
+        # MuJoCo: a limit where `stroke - range[0] < margin` or `range[1] - stroke < margin`;
+        # the smallest difference is the one of the smallest stroke (rounding is monotone).
+        below = stroke.min(axis=1) - ranges[:, :, 0] <= margin
+        above = ranges[:, :, 1] - stroke.max(axis=1) <= margin
+        return (limited & (below | above)).any(axis=1)
 
     def simulate(
         self,
