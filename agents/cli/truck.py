@@ -438,7 +438,7 @@ def add_life(sub: argparse._SubParsersAction) -> None:
         help="a whole strut life: PI and seat RMS at every working hour",
         description="Age one truck hour by hour under a policy and score a HISLO event at every "
         "working hour (the source's Figure 7.7, computed): surrogate by default, "
-        "MuJoCo at every hour with --exact (about 7 minutes for 7 years on 2 cores).",
+        "MuJoCo at every hour with --exact (5 to 8 minutes for 7 years on 2 cores).",
     )
     p.add_argument("--policy", default="fixed-sm-40", help="maintenance policy (fixed-sm-40)")
     p.add_argument("--years", type=float, default=7.0, help="truck years (default 7)")
