@@ -209,7 +209,12 @@ def test_sigint_ends_a_running_command_with_130(tmp_path) -> None:
     deadline = time.monotonic() + 240
     while not list(tmp_path.glob(".eval.partial-*")) and time.monotonic() < deadline:
         time.sleep(0.2)
-    time.sleep(2)
+    # The staging directory appears about 0.4 s in, before the command's imports (torch's C++
+    # start-up among them, where a SIGINT can abort the interpreter inside pybind11 instead of
+    # raising KeyboardInterrupt: seen once in CI with a 2 s wait). The grid runs from about 4 s
+    # to 30 s on this machine: 8 s lands in it.
+    time.sleep(8)
+    assert proc.poll() is None, "the command ended before the signal: lengthen its work"
     proc.send_signal(signal.SIGINT)
     _, stderr = proc.communicate(timeout=300)
     assert proc.returncode in (130, -signal.SIGINT), stderr[-500:]  # the shell shows 130 for both
