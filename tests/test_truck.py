@@ -109,7 +109,7 @@ def test_trucks_side_by_side_step_as_each_alone_bit_for_bit(
     truck's result differs) steps again alone."""
     config = TruckConfig(strut_model=strut_model)
     blocks, alone = Truck(config, trucks_per_model=per_model), Truck(config, trucks_per_model=1)
-    assert blocks._truck_block() is not None and alone._truck_block() is None
+    assert blocks._block is not None and alone._block is None
     rng = np.random.default_rng(3)
     if strut_model == "linear":
         variants = [one_to_one(p) for p in rng.uniform(0.3, 1.0, 7)]

@@ -13,6 +13,7 @@ from :mod:`.strut_models`, the seat acceleration goes to :mod:`.wbv` for its met
 from __future__ import annotations
 
 import copy
+import functools
 import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -176,6 +177,23 @@ class EventBlocks:
     n_events: int
 
 
+def _could_couple(model: mujoco.MjModel, limits_allowed: Sequence[int]) -> bool:
+    """Whether copies of ``model`` side by side could meet in the constraint solver (or share
+    state) other than through the limits of joints ``limits_allowed``."""
+    others = np.ones(model.njnt, dtype=bool)
+    others[list(limits_allowed)] = False
+    return bool(
+        not model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT
+        or model.neq
+        or model.jnt_limited[others].any()
+        or model.tendon_limited.any()
+        or model.dof_frictionloss.any()
+        or model.tendon_frictionloss.any()
+        or model.na
+        or model.nmocap
+    )
+
+
 @dataclass
 class _TruckBlock:
     """``K`` copies of the physics-only truck side by side in one model, truck ``k``'s names
@@ -201,17 +219,8 @@ class _TruckBlock:
         """The block of ``n_trucks`` copies of the truck ``xml`` (compiled: ``single``), or None
         where copies could meet in the constraint solver other than by a strut's limit, or where
         the block's layout is not the copies' one after the other (events then step alone)."""
-        struts = {single.joint(f"strut_{c}").id for c in STRUT_NAMES}
-        if (
-            not single.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT
-            or single.neq
-            or any(single.jnt_limited[j] for j in range(single.njnt) if j not in struts)
-            or single.tendon_limited.any()
-            or single.dof_frictionloss.any()
-            or single.tendon_frictionloss.any()
-            or single.na
-            or single.nmocap
-        ):
+        struts = [single.joint(f"strut_{c}").id for c in STRUT_NAMES]
+        if _could_couple(single, limits_allowed=struts):
             return None
         spec = mujoco.MjSpec.from_string(xml)  # the options, compiler and defaults of one truck
         for element in (*spec.worldbody.bodies, *spec.worldbody.sites, *spec.worldbody.frames):
@@ -226,17 +235,12 @@ class _TruckBlock:
             np.array_equal(getattr(model.opt, f), getattr(single.opt, f))
             for f in ("timestep", "integrator", "disableflags", "enableflags", "gravity")
         )
-        if (
-            not same_options
-            or model.neq
-            or model.tendon_limited.any()
-            or model.dof_frictionloss.any()
-            or model.jnt_limited.any()  # the struts' limits are set per event, later
-        ):
+        # The struts' limits are set per event, later: the compiled block has none yet.
+        if not same_options or _could_couple(model, limits_allowed=[]):
             return None
         block = _TruckBlock(model, n_trucks, single.nq, single.nv, single.nsensordata)
         # Truck k's joints, actuator and sensors must lie where the copy-after-copy layout puts
-        # them, for the state and sensor slices of `compose` and `split`.
+        # them, for the state and sensor slices of `compose` and `Truck._response`.
         for k in range(n_trucks):
             for j in range(single.njnt):
                 jk = model.joint(f"t{k}_{single.joint(j).name}").id
@@ -302,13 +306,10 @@ class Truck:
         """The physics-only model (:func:`_physics_only`) that :meth:`mj_model` copies."""
         self._model_pools: tuple[list[mujoco.MjModel], ...] = ([], [])
         self._block_pools: tuple[list[mujoco.MjModel], ...] = ([], [])
-        self._block: _TruckBlock | None = None
-        self._block_built = False
-        self._block_control = np.empty((0, 0, 0))
-        self._block_sensordata = np.empty((0, 0, 0))
         self._scratch: dict[int, mujoco.MjData] = {}
-        self._control = np.empty((0, 0, 1))  # the bed force of every run of a batch, reused
-        self._sensordata = np.empty((0, 0, 0))  # rollout's sensor output, reused
+        # Per number of actuators (trucks in a model): the bed force of every run of a batch
+        # and rollout's sensor output, reused.
+        self._buffers: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self.dt_s = float(self._physics.model.opt.timestep)
         self.n_steps = int(round(self.duration_s / self.dt_s))
         self.t_s = np.arange(self.n_steps) * self.dt_s
@@ -392,15 +393,14 @@ class Truck:
             mujoco.mj_resetData(model, data)
         return data
 
-    def _truck_block(self) -> _TruckBlock | None:
+    @functools.cached_property
+    def _block(self) -> _TruckBlock | None:
         """The model of :attr:`trucks_per_model` trucks side by side, built on first use; None
         for one truck a model, or where the copies could interact (:meth:`_TruckBlock.build`)."""
-        if not self._block_built:
-            if self.trucks_per_model > 1:
-                xml = _physics_only(self._build_mjcf(self.payload_kg)).to_xml_string()
-                self._block = _TruckBlock.build(xml, self._sim_model, self.trucks_per_model)
-            self._block_built = True
-        return self._block
+        if self.trucks_per_model == 1:
+            return None
+        xml = _physics_only(self._build_mjcf(self.payload_kg)).to_xml_string()
+        return _TruckBlock.build(xml, self._sim_model, self.trucks_per_model)
 
     # -- struts --------------------------------------------------------------------------------
     def strut_joints(self, variant: StrutVariant) -> list[StrutJoint]:
@@ -581,7 +581,7 @@ class Truck:
                     edit(i, m)
         states = np.stack([self.initial_state(m, j) for m, j in zip(models, joints, strict=True)])
         # Kept copies of unedited trucks step side by side, several to a model.
-        block = self._truck_block() if edit is None and len(variants) > 1 else None
+        block = self._block if edit is None and len(variants) > 1 else None
         if block is None or pool is None:
             return EventBatch(models, states)
         return EventBatch(models, states, self._lay_out(block, pool, joints, states))
@@ -631,12 +631,12 @@ class Truck:
             raise ValueError(
                 f"initial_state is {batch.initial_state.shape}, not one state per model"
             )
-        block = self._block
-        if batch.blocks is None or block is None:
+        if batch.blocks is None:
             return self._response(model, self._step(batch.models, batch.initial_state, nthread)[0])
-        blocks = batch.blocks
+        blocks, block = batch.blocks, self._block
         if (
-            any(m.signature != block.model.signature for m in blocks.models)
+            block is None
+            or any(m.signature != block.model.signature for m in blocks.models)
             or blocks.n_events != len(batch.models)
             or len(blocks.models) != -(-blocks.n_events // block.n_trucks)
             or blocks.initial_state.shape
@@ -677,19 +677,12 @@ class Truck:
 
         n, model = len(models), models[0]
         threads = nthread or min(n, os.cpu_count() or 1)
-        control, sensors = (
-            (self._control, self._sensordata)
-            if model.nu == 1
-            else (self._block_control, self._block_sensordata)
-        )
+        control, sensors = self._buffers.get(model.nu, (np.empty((0,)), np.empty((0, 0, 0))))
         if control.shape[0] < n or sensors.shape[2] != model.nsensordata:
             shape = (max(n, control.shape[0]), self.n_steps, model.nu)
             control = np.ascontiguousarray(np.broadcast_to(self.bed_force_n[None, :, None], shape))
             sensors = np.empty((shape[0], self.n_steps, model.nsensordata))
-            if model.nu == 1:
-                self._control, self._sensordata = control, sensors
-            else:
-                self._block_control, self._block_sensordata = control, sensors
+            self._buffers[model.nu] = control, sensors
         sensordata = sensors[:n]
         # The shapes are right by construction, and skip_checks is what lets `state` be None
         # (not recorded); the chunk size is rollout's own default.
