@@ -31,6 +31,13 @@ def cases(tmp: Path) -> list[tuple[str, list[str], str]]:
     """(name, command, text the message must contain); files are made under ``tmp``."""
     (tmp / "a_file").write_text("x\n")
     (tmp / "struts.yaml").write_text(STRUT_TYPO)
+    # Valid fields, yet far more oil lost than the model can step: MuJoCo diverges.
+    (tmp / "diverging.yaml").write_text(
+        "".join(
+            f"{c}: {{gas_mass_fraction: 0.5, oil_loss_m3: 0.05, orifice_wear: 0.0}}\n"
+            for c in ("front_left", "front_right", "rear_left", "rear_right")
+        )
+    )
     configs = {}
     for name, text in BAD_TRAIN.items():
         configs[name] = tmp / f"{name.replace(' ', '_')}.yaml"
@@ -56,6 +63,17 @@ def cases(tmp: Path) -> list[tuple[str, list[str], str]]:
             "simulate struts file with a typo",
             [*HISLO, "simulate", "--struts", str(tmp / "struts.yaml")],
             "c_n_s_perm",
+        ),
+        (
+            "simulate struts where MuJoCo diverges",
+            [*HISLO, "simulate", "--strut-model", "hydropneumatic", "--struts"]
+            + [str(tmp / "diverging.yaml"), "--out", out],
+            "diverging.yaml (hydropneumatic strut model): the MuJoCo simulation of run 0 diverged",
+        ),
+        (
+            "simulate struts with no static equilibrium",
+            [*HISLO, "simulate", "--strut-model", "hydropneumatic", "--pi", "0.2", "--out", out],
+            "PI 0.2 (hydropneumatic strut model): no static equilibrium",
         ),
         ("fleet --trucks 0", [*HISLO, "fleet", "--trucks", "0"], "--trucks"),
         (

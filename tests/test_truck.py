@@ -145,11 +145,37 @@ def test_a_block_with_a_reset_run_steps_again_alone(hydro, monkeypatch) -> None:
     its block's others: such a batch steps again, each event alone."""
     diverging = StrutCondition(np.full(4, 0.5), np.full(4, 0.05), np.zeros(4))
     fine = StrutCondition(np.full(4, 0.8), np.full(4, 0.001), np.full(4, 0.2))
-    variants = [diverging, fine, fine, fine]
+    # Two blocks on one thread: the reset block is not the last one its MjData steps (rollout
+    # clears the warnings of an MjData at each run's start, so they would not tell).
+    variants = [diverging, *[fine] * 7]
     # Only the reset can send the block back here (the diverging strut also reaches its stop).
-    monkeypatch.setattr(Truck, "_at_limit", staticmethod(lambda models, stroke: np.zeros(4, bool)))
-    alone = Truck(hydro.config, trucks_per_model=1).simulate(variants)
-    np.testing.assert_array_equal(hydro.simulate(variants).accel, alone.accel)
+    monkeypatch.setattr(
+        Truck, "_at_limit", staticmethod(lambda models, stroke: np.zeros(len(stroke), bool))
+    )
+    alone = Truck(hydro.config, trucks_per_model=1).simulate(variants, nthread=1)
+    side_by_side = hydro.simulate(variants, nthread=1)
+    np.testing.assert_array_equal(side_by_side.accel, alone.accel)
+    # Either way the diverged run is the one marked.
+    for response in (alone, side_by_side):
+        np.testing.assert_array_equal(response.diverged, [True] + [False] * 7)
+
+
+def test_a_diverged_run_is_marked_and_not_scored(hydro) -> None:
+    """MuJoCo resets a run whose state goes bad and goes on: what it records after is not the
+    truck's response, so its metrics are refused, naming the run; the others still score."""
+    from hislo.sims.errors import SimulationDivergedError
+
+    diverging = StrutCondition(np.full(4, 0.5), np.full(4, 0.05), np.zeros(4))
+    fine = StrutCondition(np.full(4, 0.8), np.full(4, 0.001), np.full(4, 0.2))
+    # One thread, so the diverged run is not the last its MjData steps.
+    response = Truck(hydro.config, trucks_per_model=1).simulate([fine, diverging, fine], 1)
+    np.testing.assert_array_equal(response.diverged, [False, True, False])
+    with pytest.raises(SimulationDivergedError, match="run 1 diverged") as err:
+        response.all_metrics()
+    assert err.value.runs == [1]
+    with pytest.raises(SimulationDivergedError, match="run 1 diverged"):
+        response.metrics(1)
+    assert response.metrics(0) == hydro.simulate([fine]).metrics(0)
 
 
 def test_a_truck_block_is_refused_where_its_copies_could_interact(truck) -> None:

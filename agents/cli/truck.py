@@ -270,6 +270,7 @@ def _pi_at_age(years: float) -> float:
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from hislo.sims.ageing.process import HOURS_PER_YEAR, STRUT_LIFE_H
+    from hislo.sims.errors import NoStaticEquilibriumError, SimulationDivergedError
     from hislo.sims.truck.model import Truck
     from hislo.sims.wbv.accel_record import write_accel_record
 
@@ -296,8 +297,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if args.struts is None:
         model = truck.strut_model  # the one link from PI to struts, as in the env and life
         variant = model.variant(model.state(np.array([pi]), 0.0)[0])
-    response = truck.simulate([variant])
-    metrics = response.metrics(0, config.load.window_s)
+    try:
+        response = truck.simulate([variant])
+        metrics = response.metrics(0, config.load.window_s)
+    except (NoStaticEquilibriumError, SimulationDivergedError) as e:
+        given = f"--struts {args.struts}" if args.struts is not None else f"the struts at PI {pi:g}"
+        raise HisloInputError(f"{given} ({config.strut_model} strut model): {e}") from e
     report = {
         **metrics,
         "strut_model": config.strut_model,

@@ -28,6 +28,7 @@ import mujoco
 from dm_control import mjcf
 from scipy import optimize
 
+from hislo.sims.errors import NoStaticEquilibriumError, SimulationDivergedError
 from hislo.sims.struts import StrutJoint, StrutLoads, StrutModel, get_strut_model
 from hislo.sims.struts.base import STRUT_NAMES
 from hislo.sims.struts.hydropneumatic import StrutCondition
@@ -83,13 +84,36 @@ class SeatResponse:
     accel: np.ndarray
     stroke: np.ndarray
     fs_hz: float
+    diverged: np.ndarray | None = None
+    """(n_runs,) bool: runs MuJoCo reset after a bad state (their data is not the truck's
+    response, and scoring them raises); None: none."""
+
+    def __post_init__(self) -> None:
+        if self.diverged is None:
+            self.diverged = np.zeros(len(self.accel), dtype=bool)
+
+    def _check_scored(self, runs: np.ndarray) -> None:
+        assert self.diverged is not None
+        bad = np.flatnonzero(self.diverged[runs])
+        if len(bad):
+            raise SimulationDivergedError(
+                [int(r) for r in np.arange(len(self.accel))[runs][bad]], 1.0 / self.fs_hz
+            )
 
     def metrics(self, run: int = 0, window_s: float | None = None) -> dict[str, float]:
-        """The source's and ISO 2631-1's seat metrics of one run (see :func:`seat_metrics`)."""
+        """The source's and ISO 2631-1's seat metrics of one run (see :func:`seat_metrics`).
+
+        :raises SimulationDivergedError: if the run diverged.
+        """
+        self._check_scored(np.array([run]))
         return seat_metrics(self.accel[run], self.fs_hz, window_s)
 
     def all_metrics(self, window_s: float | None = None) -> dict[str, np.ndarray]:
-        """Every run's metrics at once, one array per metric (see :func:`batch_seat_metrics`)."""
+        """Every run's metrics at once, one array per metric (see :func:`batch_seat_metrics`).
+
+        :raises SimulationDivergedError: if a run diverged, naming every one that did.
+        """
+        self._check_scored(np.arange(len(self.accel)))
         return batch_seat_metrics(self.accel, self.fs_hz, window_s)
 
 
@@ -205,7 +229,7 @@ class _TruckBlock:
     A constraint's solve is not guaranteed to be each copy's own (at 8 copies, with MuJoCo's
     sparse Jacobian, the bottoming truck's result differs), and MuJoCo resets a whole ``MjData``
     when one state goes bad, so :meth:`Truck.roll_out` steps the events of a block where a strut
-    reached its limit again, each alone, and all events after a reset.
+    reached its limit, or which MuJoCo reset (its clock went back), again, each alone.
     """
 
     model: mujoco.MjModel
@@ -495,10 +519,7 @@ class Truck:
             )
         worst = float(np.max(np.abs(residual(sol.x))))
         if worst > 1e-6:
-            raise RuntimeError(
-                f"static equilibrium not found (largest acceleration {worst:.3g} "
-                f"m/s^2): {sol.message}"
-            )
+            raise NoStaticEquilibriumError(worst, str(sol.message))
         data.qacc_warmstart[:] = 0.0
         mujoco.mj_forward(model, data)
 
@@ -632,7 +653,7 @@ class Truck:
                 f"initial_state is {batch.initial_state.shape}, not one state per model"
             )
         if batch.blocks is None:
-            return self._response(model, self._step(batch.models, batch.initial_state, nthread)[0])
+            return self._response(model, self._step(batch.models, batch.initial_state, nthread))
         blocks, block = batch.blocks, self._block
         if (
             block is None
@@ -643,36 +664,36 @@ class Truck:
             != (len(blocks.models), mujoco.mj_stateSize(block.model, _ROLLOUT_STATE))
         ):
             raise ValueError("the batch's blocks are not this truck's layout of its events")
-        sensordata, unstable = self._step(blocks.models, blocks.initial_state, nthread)
-        response = self._response(model, sensordata, block.n_trucks, blocks.n_events)
-        if unstable:
-            # MuJoCo resets a whole MjData when a state goes bad, so one diverging truck would
-            # have reset its block's others too: every event steps again alone.
-            again = np.arange(blocks.n_events)
-        else:
-            # A strut at its limit makes a constraint, whose solve is not each copy's own (at 8
-            # copies the bottoming truck's result differs): such a block steps again alone.
-            first = np.flatnonzero(self._at_limit(batch.models, response.stroke))
-            first = first // block.n_trucks * block.n_trucks
-            again = np.unique((first[:, None] + np.arange(block.n_trucks)).ravel())
-            again = again[again < blocks.n_events]
+        response = self._response(
+            model,
+            self._step(blocks.models, blocks.initial_state, nthread),
+            block.n_trucks,
+            blocks.n_events,
+        )
+        # Two things make a block's events other than each alone, and such a block steps again,
+        # each event alone: MuJoCo resets a whole MjData when one state goes bad (a diverging
+        # truck resets its neighbours: all of the block are marked diverged), and a strut at its
+        # limit makes a constraint, whose solve is not each copy's own (at 8 copies the
+        # bottoming truck's result differs).
+        redo = response.diverged | self._at_limit(batch.models, response.stroke)
+        first = np.flatnonzero(redo) // block.n_trucks * block.n_trucks
+        again = np.unique((first[:, None] + np.arange(block.n_trucks)).ravel())
+        again = again[again < blocks.n_events]
         if len(again):
             alone = self._response(
                 model,
-                self._step([batch.models[i] for i in again], batch.initial_state[again], nthread)[
-                    0
-                ],
+                self._step([batch.models[i] for i in again], batch.initial_state[again], nthread),
             )
             response.accel[again] = alone.accel
             response.stroke[again] = alone.stroke
+            response.diverged[again] = alone.diverged
         return response
 
     def _step(
         self, models: list[mujoco.MjModel], initial_state: np.ndarray, nthread: int | None
-    ) -> tuple[np.ndarray, bool]:
+    ) -> np.ndarray:
         """``mujoco.rollout`` of models of one structure from their states, recording the
-        sensors alone: ``(len(models), n_steps, nsensordata)``, a view of a kept buffer, and
-        whether MuJoCo found a bad position, velocity or acceleration (and reset a run)."""
+        sensors alone: ``(len(models), n_steps, nsensordata)``, a view of a kept buffer."""
         from mujoco import rollout
 
         n, model = len(models), models[0]
@@ -698,9 +719,7 @@ class Truck:
             sensordata=sensordata,
             chunk_size=max(1, n // (threads * 10)),
         )
-        warning = mujoco.mjtWarning
-        bad = (warning.mjWARN_BADQPOS, warning.mjWARN_BADQVEL, warning.mjWARN_BADQACC)
-        return sensordata, any(d.warning[w].number for d in datas for w in bad)
+        return sensordata
 
     @staticmethod
     def _at_limit(models: list[mujoco.MjModel], stroke: np.ndarray) -> np.ndarray:
@@ -736,9 +755,15 @@ class Truck:
         self, model: mujoco.MjModel, sensordata: np.ndarray, trucks: int = 1, n_events: int = 0
     ) -> SeatResponse:
         """The seat acceleration and strokes in rollout's sensor data of one-truck ``model``s,
-        or (``trucks`` > 1) of blocks of that many copies, the first ``n_events`` runs."""
+        or (``trucks`` > 1) of blocks of that many copies, the first ``n_events`` runs; a run
+        whose clock went back was reset by MuJoCo (a bad state: ``diverged``, all of a block).
+
+        The clock and not MuJoCo's warnings: rollout clears an ``MjData``'s warnings at the
+        start of each run it steps on it, so they tell of the last run of each thread alone."""
         n_models, n_steps, _ = sensordata.shape
         per_truck = sensordata.reshape(n_models, n_steps, trucks, model.nsensordata)
+        clock = per_truck[:, :, 0, int(model.sensor("clock").adr[0])]
+        reset = (np.diff(clock, axis=1) <= 0).any(axis=1)
         adr = int(model.sensor("seat_accel").adr[0])
         strokes = [int(model.sensor(f"stroke_{c}").adr[0]) for c in STRUT_NAMES]
         accel = np.empty((n_models, trucks, n_steps, 3))
@@ -754,6 +779,7 @@ class Truck:
             accel=accel.reshape(-1, n_steps, 3)[:n],
             stroke=stroke.reshape(-1, len(strokes), n_steps)[:n].transpose(0, 2, 1),
             fs_hz=1.0 / self.dt_s,
+            diverged=np.repeat(reset, trucks)[:n],
         )
 
     def simulate_stepwise(self, variant: StrutVariant) -> SeatResponse:

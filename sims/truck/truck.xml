@@ -114,5 +114,8 @@
     <jointpos name="stroke_front_right" joint="strut_front_right"/>
     <jointpos name="stroke_rear_left" joint="strut_rear_left"/>
     <jointpos name="stroke_rear_right" joint="strut_rear_right"/>
+    <!-- The simulation time at each step's start: a run MuJoCo resets after a bad state (it
+         restarts at time 0) shows as its clock going back. -->
+    <clock name="clock"/>
   </sensor>
 </mujoco>
