@@ -137,7 +137,7 @@ def check_env_kwargs(cfg: PPOConfig) -> None:
     :raises HisloInputError: naming the key or the id.
     """
     from hislo.envs.core import StrutMaintenanceCore, check_kwargs
-    from hislo.envs.vector import framing_of
+    from hislo.envs.ids import framing_of
     from hislo.sims.errors import HisloInputError
 
     try:

@@ -199,7 +199,7 @@ def run_policies(
     from tqdm import tqdm
 
     from hislo.envs.core import StrutMaintenanceCore
-    from hislo.envs.vector import framing_of
+    from hislo.envs.ids import framing_of
 
     out: dict[str, list[Episode]] = {}
     for name, policy in policies.items():

@@ -107,7 +107,7 @@ def collect_demonstrations(
     from hislo.agents.evaluate import load_policy, make_env
     from hislo.agents.sb3_policy import SB3Policy
     from hislo.envs.core import StrutMaintenanceCore
-    from hislo.envs.vector import framing_of
+    from hislo.envs.ids import framing_of
 
     policy = load_policy(teacher, env_kwargs, env_id)[1] if isinstance(teacher, str) else teacher
     actor = None if student is None else SB3Policy(student, None)

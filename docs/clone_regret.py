@@ -27,7 +27,7 @@ from hislo.agents.evaluate import make_env
 from hislo.agents.ppo_config import load_ppo_config
 from hislo.agents.sb3_policy import load_sb3_policy
 from hislo.envs.core import StrutMaintenanceCore
-from hislo.envs.vector import framing_of
+from hislo.envs.ids import framing_of
 from hislo.sims.errors import HisloInputError
 
 

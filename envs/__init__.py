@@ -8,6 +8,8 @@ From other code (Gymnasium 1.x has no plugin auto-loading)::
 
 from gymnasium.envs.registration import register
 
+from hislo.envs.ids import ENV_IDS, framing_of
+
 # String entry points keep the import lazy; truncation is the env's own (`horizon_h` working
 # hours, whatever `decision_hours` is), so no TimeLimit step count is set here.
 # The vector entry points step many trucks in one numpy core:
@@ -23,15 +25,14 @@ register(
     vector_entry_point="hislo.envs.vector:IntervalVectorEnv",
 )
 
-ENV_IDS: tuple[str, ...] = ("hislo/StrutMaintenance-v0", "hislo/StrutMaintenanceInterval-v0")
-
 
 def make_sb3_vec_env(env_id: str, n_envs: int, seed: int | None = None, **kwargs: object) -> object:
     """A stable-baselines3 ``VecEnv`` of ``n_envs`` trucks stepped together in numpy (see
-    :func:`hislo.envs.vector.make_sb3_vec_env`; imported on use, so SB3 stays optional)."""
-    from hislo.envs.vector import make_sb3_vec_env as make
+    :func:`hislo.envs.sb3_vec_env.make_sb3_vec_env`; imported on use, so that Gymnasium's
+    own API loads neither stable-baselines3 nor torch)."""
+    from hislo.envs.sb3_vec_env import make_sb3_vec_env as make
 
     return make(env_id, n_envs, seed, **kwargs)
 
 
-__all__ = ["ENV_IDS", "make_sb3_vec_env"]
+__all__ = ["ENV_IDS", "framing_of", "make_sb3_vec_env"]

@@ -18,10 +18,11 @@ from __future__ import annotations
 
 import inspect
 from collections.abc import Sequence
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 
+from hislo.envs.ids import Framing
 from hislo.envs.observation import ObservedTrend, encode, observation_size
 from hislo.sims.ageing.config import AgeingConfig
 from hislo.sims.ageing.process import STRUT_LIFE_H, Maintenance
@@ -40,7 +41,6 @@ from hislo.sims.maintenance import (
 from hislo.sims.struts import get_strut_model
 from hislo.sims.truck.config import TruckConfig
 
-Framing = Literal["shift", "interval"]
 NOISE_BLOCK = 256
 """Observation-noise draws taken from a truck's generator at a time (one call, not 256)."""
 

@@ -4,8 +4,10 @@
   vectorization_mode="vector_entry_point")`` gives a :class:`StrutMaintenanceVectorEnv`
   (``AutoresetMode.SAME_STEP``: an ended truck is reset in the step that ends it; its last
   observation and info are in ``info["final_obs"]`` and ``info["final_info"]``).
-- stable-baselines3: :func:`make_sb3_vec_env` gives a :class:`StrutMaintenanceSB3VecEnv`
-  (SB3's conventions: ``info["terminal_observation"]``, ``info["TimeLimit.truncated"]``).
+- stable-baselines3: :func:`hislo.envs.make_sb3_vec_env` gives a
+  :class:`~hislo.envs.sb3_vec_env.StrutMaintenanceSB3VecEnv` (SB3's conventions:
+  ``info["terminal_observation"]``, ``info["TimeLimit.truncated"]``), in its own module so that
+  this one loads neither stable-baselines3 nor torch.
 
 Both run one :class:`~hislo.envs.core.StrutMaintenanceCore` of ``n`` trucks. Truck ``i`` of a
 vector env reset with seed ``s`` is the single environment reset with seed ``s + i``: same
@@ -23,20 +25,8 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from hislo.envs.core import Framing, StrutMaintenanceCore, check_kwargs, info_row
-
-ENV_FRAMINGS: dict[str, Framing] = {
-    "hislo/StrutMaintenance-v0": "shift",
-    "hislo/StrutMaintenanceInterval-v0": "interval",
-}
-
-
-def framing_of(env_id: str) -> Framing:
-    """The framing of an environment id (with or without the ``hislo.envs:`` prefix)."""
-    short = env_id.split(":", 1)[1] if env_id.startswith("hislo.envs:") else env_id
-    if short not in ENV_FRAMINGS:
-        raise ValueError(f"unknown environment id {env_id!r}; known: {', '.join(ENV_FRAMINGS)}")
-    return ENV_FRAMINGS[short]
+from hislo.envs.core import StrutMaintenanceCore, check_kwargs
+from hislo.envs.ids import Framing
 
 
 class _Trucks:
@@ -168,103 +158,3 @@ def _masked(info: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, Any]:
         out[key] = values if every else np.where(mask, values, 0)
         out[f"_{key}"] = mask.copy()
     return out
-
-
-def make_sb3_vec_env(env_id: str, n_envs: int, seed: int | None = None, **kwargs: Any) -> Any:
-    """A stable-baselines3 ``VecEnv`` of ``n_envs`` trucks stepped together.
-
-    :param env_id: ``hislo/StrutMaintenance-v0`` or ``hislo/StrutMaintenanceInterval-v0``
-        (``hislo.envs:`` prefix allowed).
-    :param n_envs: number of trucks.
-    :param seed: truck ``i`` is seeded ``seed + i`` at the first reset (None: random).
-    :param kwargs: the environment's keyword arguments.
-    """
-    env = StrutMaintenanceSB3VecEnv(n_envs, framing=framing_of(env_id), **kwargs)
-    if seed is not None:
-        env.seed(seed)
-    return env
-
-
-def _sb3_vec_env_base() -> type:
-    from stable_baselines3.common.vec_env import VecEnv
-
-    return VecEnv
-
-
-class StrutMaintenanceSB3VecEnv(_sb3_vec_env_base()):  # type: ignore[misc]
-    """``n_envs`` trucks as one stable-baselines3 ``VecEnv`` (see :func:`make_sb3_vec_env`).
-
-    The same trucks as :class:`StrutMaintenanceVectorEnv`, with SB3's conventions: ``step_wait``
-    returns ``dones`` and a list of info dicts; an ended truck is reset at once, its last
-    observation in ``info["terminal_observation"]``, ``info["TimeLimit.truncated"]`` set when
-    the horizon (not a failure) ended it.
-    """
-
-    def __init__(self, n_envs: int = 1, *, framing: Framing = "shift", **kwargs: Any) -> None:
-        check_kwargs(type(self).__name__, framing, kwargs, set())
-        self.core = StrutMaintenanceCore(int(n_envs), framing=framing, **kwargs)
-        self._trucks = _Trucks(self.core)
-        self.render_mode = None
-        super().__init__(
-            int(n_envs),
-            spaces.Box(0.0, 1.0, (self.core.n_obs,), np.float32),
-            spaces.Discrete(self.core.n_actions),
-        )
-        self._actions: np.ndarray | None = None
-
-    def reset(self) -> np.ndarray:
-        seeds = self._seeds if any(s is not None for s in self._seeds) else None
-        options = self._options[0] if self._options and self._options[0] else None
-        obs, info = self._trucks.reset_all(seeds, options)
-        self.reset_infos = [
-            {"pi": float(info["pi"][i]), "age_h": int(info["age_h"][i])}
-            for i in range(self.num_envs)
-        ]
-        self._reset_seeds()
-        self._reset_options()
-        return obs
-
-    def step_async(self, actions: np.ndarray) -> None:
-        self._actions = np.asarray(actions).reshape(self.num_envs)
-
-    def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
-        assert self._actions is not None, "step_async first"
-        obs, reward, terminated, truncated, info = self.core.step(self._actions)
-        done = terminated | truncated
-        infos = [info_row(info, i) for i in range(self.num_envs)]
-        for i in range(self.num_envs):  # as DummyVecEnv: the flag on every step
-            infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
-        for j in np.flatnonzero(done):
-            infos[j]["terminal_observation"] = obs[j].copy()
-        if done.any():
-            reset_obs, _ = self._trucks.reset_done(done)
-            obs[done] = reset_obs
-        return obs, reward.astype(np.float32), done, infos
-
-    def close(self) -> None:
-        return None
-
-    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
-        # The trucks share one core: an attribute is the vec env's own, else the core's.
-        owner = self if attr_name in self.__dict__ else self.core
-        return [getattr(owner, attr_name) for _ in self._get_indices(indices)]
-
-    def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
-        setattr(self.core, attr_name, value)
-
-    def env_method(
-        self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any
-    ) -> list[Any]:
-        if method_name == "action_masks":  # sb3-contrib's MaskablePPO asks every env
-            masks = self.core.action_masks()
-            return [masks[i] for i in self._get_indices(indices)]
-        raise AttributeError(
-            f"{type(self).__name__} has no sub-environments to call {method_name!r} on; "
-            "its trucks live in one core (`.core`)"
-        )
-
-    def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
-        return [False for _ in self._get_indices(indices)]
-
-    def get_images(self) -> Sequence[np.ndarray | None]:
-        return [None for _ in range(self.num_envs)]

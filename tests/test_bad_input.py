@@ -32,7 +32,8 @@ def cases(tmp: Path) -> list[tuple[str, list[str], str]]:
     (tmp / "a_file").write_text("x\n")
     (tmp / "struts.yaml").write_text(STRUT_TYPO)
     # Valid fields, yet far more oil lost than the model can step: MuJoCo diverges.
-    (tmp / "diverging.yaml").write_text(
+    diverging = str(tmp / "diverging.yaml")
+    Path(diverging).write_text(
         "".join(
             f"{c}: {{gas_mass_fraction: 0.5, oil_loss_m3: 0.05, orifice_wear: 0.0}}\n"
             for c in ("front_left", "front_right", "rear_left", "rear_right")
@@ -66,8 +67,7 @@ def cases(tmp: Path) -> list[tuple[str, list[str], str]]:
         ),
         (
             "simulate struts where MuJoCo diverges",
-            [*HISLO, "simulate", "--strut-model", "hydropneumatic", "--struts"]
-            + [str(tmp / "diverging.yaml"), "--out", out],
+            [*HISLO, "simulate", "--strut-model", "hydropneumatic", "--struts", diverging],
             "diverging.yaml (hydropneumatic strut model): the MuJoCo simulation of run 0 diverged",
         ),
         (

@@ -187,7 +187,7 @@ def test_every_shipped_ppo_config_loads_and_builds_its_env(path: Path) -> None:
     found by name), and its training env builds (the scenarios: test_scenarios_warm_start)."""
     from hislo.agents.ppo_config import load_ppo_config
     from hislo.envs.core import StrutMaintenanceCore
-    from hislo.envs.vector import framing_of
+    from hislo.envs.ids import framing_of
 
     cfg = load_ppo_config(path)
     assert cfg.name == path.stem

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from hislo.envs import ENV_IDS, make_sb3_vec_env
-from hislo.envs.vector import StrutMaintenanceSB3VecEnv, StrutMaintenanceVectorEnv
+from hislo.envs.sb3_vec_env import StrutMaintenanceSB3VecEnv
+from hislo.envs.vector import StrutMaintenanceVectorEnv
 
 SHORT = {"horizon_h": 600}  # several episodes per truck in a few hundred steps: resets are tested
 
@@ -211,3 +212,20 @@ def test_maskable_ppo_trains_on_the_batched_sb3_env() -> None:
     model = MaskablePPO("MlpPolicy", env, n_steps=16, batch_size=64, n_epochs=1, seed=0)
     model.learn(256)
     assert model.num_timesteps >= 256
+
+
+def test_gymnasiums_vector_api_loads_neither_sb3_nor_torch() -> None:
+    """A Gymnasium user's vector env pays for Gymnasium alone (torch takes seconds to import)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, gymnasium as gym\n"
+        "env = gym.make_vec('hislo.envs:hislo/StrutMaintenance-v0', num_envs=2,"
+        " vectorization_mode='vector_entry_point')\n"
+        "env.reset(seed=0); env.step(env.action_space.sample())\n"
+        "print(sorted(m for m in ('torch', 'stable_baselines3') if m in sys.modules))\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr[-800:]
+    assert res.stdout.strip().splitlines()[-1] == "[]"

@@ -9,10 +9,9 @@ from pathlib import Path
 from typing import Any
 
 from hislo.agents.cli.common import positive_int, print_json, shown_out
+from hislo.envs.ids import ENV_IDS
 from hislo.sims.errors import HisloInputError
 from hislo.sims.io import merged_mapping, read_yaml_mapping
-
-ENV_IDS = ("hislo/StrutMaintenance-v0", "hislo/StrutMaintenanceInterval-v0")
 
 
 def _policy_figure(solution: Any, ages_h: list[int]) -> Any:

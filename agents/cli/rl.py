@@ -81,7 +81,7 @@ def _evaluate_policies(
 
 def _full_env_id(env_id: str) -> str:
     """``hislo.envs:hislo/...`` from a short or full id; an unknown id is an input error."""
-    from hislo.envs.vector import framing_of
+    from hislo.envs.ids import framing_of
 
     try:
         framing_of(env_id)

@@ -84,16 +84,11 @@ class SeatResponse:
     accel: np.ndarray
     stroke: np.ndarray
     fs_hz: float
-    diverged: np.ndarray | None = None
+    diverged: np.ndarray
     """(n_runs,) bool: runs MuJoCo reset after a bad state (their data is not the truck's
-    response, and scoring them raises); None: none."""
-
-    def __post_init__(self) -> None:
-        if self.diverged is None:
-            self.diverged = np.zeros(len(self.accel), dtype=bool)
+    response, and scoring them raises)."""
 
     def _check_scored(self, runs: np.ndarray) -> None:
-        assert self.diverged is not None
         bad = np.flatnonzero(self.diverged[runs])
         if len(bad):
             raise SimulationDivergedError(
@@ -793,7 +788,10 @@ class Truck:
             physics.step()
             accel[k] = physics.seat_accel()
             stroke[k] = [physics.strut_stroke(c) for c in STRUT_NAMES]
-        return SeatResponse(self.t_s.copy(), accel[None], stroke[None], 1.0 / self.dt_s)
+        # dm_control's Physics raises on a bad state itself, so nothing here diverged.
+        return SeatResponse(
+            self.t_s.copy(), accel[None], stroke[None], 1.0 / self.dt_s, np.zeros(1, dtype=bool)
+        )
 
     def render(
         self,

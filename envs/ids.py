@@ -1,0 +1,23 @@
+"""The environment ids and their framings, importable without Gymnasium, torch or MuJoCo (the
+CLI checks an id with these before it loads anything heavy)."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+Framing = Literal["shift", "interval"]
+"""How a decision step is framed: one per shift (``shift``) or one per service interval."""
+
+ENV_FRAMINGS: dict[str, Framing] = {
+    "hislo/StrutMaintenance-v0": "shift",
+    "hislo/StrutMaintenanceInterval-v0": "interval",
+}
+ENV_IDS: tuple[str, ...] = tuple(ENV_FRAMINGS)
+
+
+def framing_of(env_id: str) -> Framing:
+    """The framing of an environment id (with or without the ``hislo.envs:`` prefix)."""
+    short = env_id.split(":", 1)[1] if env_id.startswith("hislo.envs:") else env_id
+    if short not in ENV_FRAMINGS:
+        raise ValueError(f"unknown environment id {env_id!r}; known: {', '.join(ENV_FRAMINGS)}")
+    return ENV_FRAMINGS[short]
