@@ -158,3 +158,13 @@ def _masked(info: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, Any]:
         out[key] = values if every else np.where(mask, values, 0)
         out[f"_{key}"] = mask.copy()
     return out
+
+
+def __getattr__(name: str) -> Any:
+    # The SB3 VecEnv lived here before it moved to its own module: still importable from here,
+    # loaded (with SB3 and torch) only when asked for.
+    if name in ("make_sb3_vec_env", "StrutMaintenanceSB3VecEnv"):
+        from hislo.envs import sb3_vec_env
+
+        return getattr(sb3_vec_env, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
