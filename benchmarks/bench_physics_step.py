@@ -19,7 +19,7 @@ from mujoco import rollout
 
 from hislo.sims.truck.config import TruckConfig
 from hislo.sims.truck.hislo_load import G_M_S2, bed_force_n
-from hislo.sims.truck.model import Truck, batch_seat_metrics
+from hislo.sims.truck.model import Truck, batch_seat_metrics, diverged_runs
 from hislo.sims.truck.surrogate import METRICS
 
 
@@ -40,6 +40,8 @@ def run(
     t0 = time.perf_counter()
     _, sensordata = rollout.rollout(models, datas, states, control, nstep=n_steps)
     ms = (time.perf_counter() - t0) / len(models) * 1e3
+    if diverged_runs(sensordata[:, :, int(models[0].sensor("clock").adr[0])]).any():
+        raise SystemExit("a run diverged under this setting: its seat metrics would mean nothing")
     adr = int(models[0].sensor("seat_accel").adr[0])
     accel = sensordata[:, :, adr : adr + 3] - np.array([0.0, 0.0, G_M_S2])
     return ms, batch_seat_metrics(accel, 1.0 / dt, truck.config.load.window_s)

@@ -1,5 +1,6 @@
-"""The environment ids and their framings, importable without Gymnasium, torch or MuJoCo (the
-CLI checks an id with these before it loads anything heavy)."""
+"""The environment ids and their framings, importable without torch or MuJoCo (the CLI checks
+an id with these before it loads anything heavy; ``hislo.envs`` itself loads gymnasium's
+registry)."""
 
 from __future__ import annotations
 

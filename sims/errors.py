@@ -13,22 +13,29 @@ class HisloInputError(ValueError):
 
 
 class SimulationDivergedError(HisloInputError):
-    """MuJoCo met a bad position, velocity or acceleration in a run and reset it, so the
-    run's response is not the truck's: its struts (or truck) lie where the model cannot step.
+    """MuJoCo warned of a bad state in a run (a position, velocity or acceleration it cannot
+    step: ``mujoco.rollout`` then stops the run and repeats its last sample), so the run's
+    record is not the truck's response: its struts (or truck) lie where the model cannot step.
 
-    :param runs: the runs of the batch that diverged.
+    :param runs: the runs that diverged, numbered in the caller's order.
+    :param dt_s: the physics step.
     """
 
     def __init__(self, runs: list[int], dt_s: float) -> None:
         self.runs = runs
-        which = f"run {runs[0]}" if len(runs) == 1 else f"runs {', '.join(map(str, runs))}"
-        super().__init__(
-            f"the MuJoCo simulation of {which} diverged (a bad position, velocity or "
-            f"acceleration, after which MuJoCo resets the run), so there are no seat metrics "
-            f"to give: the struts or the truck lie outside where the model is stable at its "
-            f"{dt_s * 1e3:g} ms step (hydro-pneumatic struts, say, with far more oil lost than "
-            "the response table's range)"
+        self.dt_s = dt_s
+        self.why = (
+            "the MuJoCo simulation diverged (a position, velocity or acceleration it cannot "
+            "step), so there are no seat metrics to give: the struts or the truck lie outside "
+            f"where the model is stable at its {dt_s * 1e3:g} ms step (hydro-pneumatic struts, "
+            "say, with far more oil lost than the response table's range)"
         )
+        which = f"run {runs[0]}" if len(runs) == 1 else f"runs {', '.join(map(str, runs))}"
+        super().__init__(f"{which}: {self.why}")
+
+    def __reduce__(self) -> tuple[type, tuple[list[int], float]]:
+        # Rebuilt from its arguments, so it crosses processes (Ray tasks) as itself.
+        return type(self), (self.runs, self.dt_s)
 
 
 class NoStaticEquilibriumError(HisloInputError):
@@ -36,9 +43,14 @@ class NoStaticEquilibriumError(HisloInputError):
     config) cannot carry its static load, so there is no start for a HISLO event."""
 
     def __init__(self, worst_m_s2: float, solver: str) -> None:
+        self.worst_m_s2 = worst_m_s2
+        self.solver = solver
         super().__init__(
             f"no static equilibrium within the struts' travel (the best found leaves "
             f"{worst_m_s2:.3g} m/s^2 of acceleration; the solver: {solver}): the struts cannot "
             "carry the truck's static load (hydro-pneumatic struts with too little nitrogen "
             "left, say, or a truck config whose loads the struts were not sized for)"
         )
+
+    def __reduce__(self) -> tuple[type, tuple[float, str]]:
+        return type(self), (self.worst_m_s2, self.solver)

@@ -67,8 +67,17 @@ def cases(tmp: Path) -> list[tuple[str, list[str], str]]:
         ),
         (
             "simulate struts where MuJoCo diverges",
-            [*HISLO, "simulate", "--strut-model", "hydropneumatic", "--struts", diverging],
-            "diverging.yaml (hydropneumatic strut model): the MuJoCo simulation of run 0 diverged",
+            [
+                *HISLO,
+                "simulate",
+                "--strut-model",
+                "hydropneumatic",
+                "--out",
+                out,
+                "--struts",
+                diverging,
+            ],
+            "diverging.yaml (hydropneumatic strut model): the MuJoCo simulation diverged",
         ),
         (
             "simulate struts with no static equilibrium",

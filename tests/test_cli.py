@@ -79,3 +79,20 @@ def test_fleet_json_and_bad_config(tmp_path) -> None:
     bad.write_text("shock_rat: 1\n")
     res = run("fleet", "--config", str(bad), "--years", "1", check=False)
     assert res.returncode == 2 and "`shock_rat`" in res.stderr
+
+
+def test_ageing_commands_run_without_gymnasium_torch_or_mujoco(tmp_path) -> None:
+    """The extras stay optional: with gymnasium, torch and MuJoCo made unimportable, the whole
+    parser builds and ``fit-ageing`` runs end to end."""
+    code = (
+        "import sys\n"
+        "for name in ('gymnasium', 'torch', 'stable_baselines3', 'mujoco', 'dm_control'):\n"
+        "    sys.modules[name] = None  # import fails\n"
+        "from hislo.agents.cli import build_parser, main\n"
+        "build_parser()\n"
+        f"sys.exit(main(['fit-ageing', {str(TABLE_5_1)!r}, '--method', 'least-squares',"
+        f" '--out', {str(tmp_path / 'fit')!r}]))\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr[-800:]
+    assert (tmp_path / "fit").is_dir()

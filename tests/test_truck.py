@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from tqdm import tqdm
 
 from hislo.sims.struts.hydropneumatic import StrutCondition, gas_force_n, hydropneumatic_joints
 from hislo.sims.struts.linear import (
@@ -170,12 +171,25 @@ def test_a_diverged_run_is_marked_and_not_scored(hydro) -> None:
     # One thread, so the diverged run is not the last its MjData steps.
     response = Truck(hydro.config, trucks_per_model=1).simulate([fine, diverging, fine], 1)
     np.testing.assert_array_equal(response.diverged, [False, True, False])
-    with pytest.raises(SimulationDivergedError, match="run 1 diverged") as err:
+    with pytest.raises(
+        SimulationDivergedError, match="run 1: the MuJoCo simulation diverged"
+    ) as err:
         response.all_metrics()
     assert err.value.runs == [1]
-    with pytest.raises(SimulationDivergedError, match="run 1 diverged"):
+    # It crosses processes as itself (Ray's engine re-raises a task's error in the driver).
+    import pickle
+
+    again = pickle.loads(pickle.dumps(err.value))
+    assert type(again) is SimulationDivergedError and str(again) == str(err.value)
+    with pytest.raises(SimulationDivergedError, match="run 1: the MuJoCo simulation diverged"):
         response.metrics(1)
     assert response.metrics(0) == hydro.simulate([fine]).metrics(0)
+    # Chunked by the engine, a diverged event is named by its place among all the events.
+    from hislo.sims.truck.engine import SerialEngine
+
+    with pytest.raises(SimulationDivergedError, match="run 4: ") as err:
+        SerialEngine().run(hydro, [fine] * 4 + [diverging], 2, ["aw_z"], tqdm(disable=True))
+    assert err.value.runs == [4]
 
 
 def test_a_truck_block_is_refused_where_its_copies_could_interact(truck) -> None:
@@ -313,3 +327,15 @@ def test_render_a_frame(truck) -> None:
         )
     frame = truck.render(at_s=0.5, height=96, width=128)
     assert frame.shape == (96, 128, 3) and frame.std() > 0
+
+
+def test_diverged_runs_reads_a_stopped_clock() -> None:
+    from hislo.sims.truck.model import diverged_runs
+
+    dt = 0.002
+    healthy = np.arange(6) * dt
+    reset_mid = np.array([0, 1, 2, 0, 0, 0]) * dt  # reset at step 3, then the last sample held
+    reset_first = np.zeros(6)  # a bad state in the first step: the clock never moves
+    reset_last = np.array([0, 1, 2, 3, 4, 0]) * dt
+    clock = np.stack([healthy, reset_mid, reset_first, reset_last, healthy + 5.0])
+    np.testing.assert_array_equal(diverged_runs(clock), [False, True, True, True, False])

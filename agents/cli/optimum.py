@@ -9,7 +9,6 @@ from pathlib import Path
 from typing import Any
 
 from hislo.agents.cli.common import positive_int, print_json, shown_out
-from hislo.envs.ids import ENV_IDS
 from hislo.sims.errors import HisloInputError
 from hislo.sims.io import merged_mapping, read_yaml_mapping
 
@@ -58,8 +57,14 @@ def _cmd_optimum(args: argparse.Namespace) -> int:
 
     from hislo.agents.evaluate import baselines_for, make_env, paired, run_episode, summarise
     from hislo.agents.optimum import OptimalPolicy, OptimumGrid, solve
+    from hislo.envs.ids import framing_of
     from hislo.sims.io import save_figure, write_json, write_text
 
+    try:
+        framing_of(args.env_id)
+    except ValueError as e:
+        raise HisloInputError(f"--env-id: {e}") from e
+    args.env_id = args.env_id.removeprefix("hislo.envs:")
     env_id = f"hislo.envs:{args.env_id}"
     env_kwargs: dict[str, Any] = {}
     if args.env_config is not None:
@@ -174,7 +179,13 @@ def add_optimum(sub: argparse._SubParsersAction) -> None:
         "approximations), then the optimal policy, reading the true state, against "
         "fixed-sm-40 on the same paired episodes (seeds from --seed).",
     )
-    p.add_argument("--env-id", choices=ENV_IDS, default=ENV_IDS[0], help="environment")
+    # Checked when the command runs: the ids live in hislo.envs, which loads gymnasium.
+    p.add_argument(
+        "--env-id",
+        default="hislo/StrutMaintenance-v0",
+        metavar="ID",
+        help="environment: hislo/StrutMaintenance-v0 or hislo/StrutMaintenanceInterval-v0",
+    )
     p.add_argument("--episodes", type=positive_int, default=30, help="paired episodes")
     p.add_argument("--seed", type=int, default=1000, help="seed of the first episode")
     p.add_argument(

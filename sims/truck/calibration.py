@@ -17,7 +17,7 @@ from scipy import optimize
 
 from hislo.sims.struts.linear import NOMINAL_STRUTS
 from hislo.sims.truck.config import TruckConfig
-from hislo.sims.truck.model import Truck, seat_metrics
+from hislo.sims.truck.model import Truck
 
 TARGETS: dict[str, float] = {
     "rms_vertical_10s": 3.29,
@@ -57,8 +57,8 @@ def new_truck_scores(config: TruckConfig) -> dict[str, float]:
     """The three target quantities for a new truck under ``config``."""
     truck = Truck(config)
     response = truck.simulate([NOMINAL_STRUTS])
-    m10 = seat_metrics(response.accel[0], response.fs_hz, 10.0)
-    m7 = seat_metrics(response.accel[0], response.fs_hz, 7.0)
+    m10 = response.metrics(0, 10.0)  # raises for a config the model cannot step
+    m7 = response.metrics(0, 7.0)
     return {
         "rms_vertical_10s": m10["rms_vertical"],
         "rms_vertical_7s": m7["rms_vertical"],

@@ -85,7 +85,7 @@ class SeatResponse:
     stroke: np.ndarray
     fs_hz: float
     diverged: np.ndarray
-    """(n_runs,) bool: runs MuJoCo reset after a bad state (their data is not the truck's
+    """(n_runs,) bool: runs where MuJoCo met a bad state (their record is not the truck's
     response, and scoring them raises)."""
 
     def _check_scored(self, runs: np.ndarray) -> None:
@@ -110,6 +110,14 @@ class SeatResponse:
         """
         self._check_scored(np.arange(len(self.accel)))
         return batch_seat_metrics(self.accel, self.fs_hz, window_s)
+
+
+def diverged_runs(clock_s: np.ndarray) -> np.ndarray:
+    """Per run of a rollout's ``clock`` sensor record (runs, steps): did MuJoCo meet a bad
+    state? It resets the run to time 0, and ``mujoco.rollout`` stops the run at that warning
+    and repeats its last sample to the end, so the clock stops advancing (a reset at the first
+    step leaves it at 0 throughout: the test is ``<= 0``, not ``< 0``)."""
+    return np.asarray((np.diff(clock_s, axis=1) <= 0).any(axis=1))
 
 
 def batch_seat_metrics(
@@ -224,7 +232,7 @@ class _TruckBlock:
     A constraint's solve is not guaranteed to be each copy's own (at 8 copies, with MuJoCo's
     sparse Jacobian, the bottoming truck's result differs), and MuJoCo resets a whole ``MjData``
     when one state goes bad, so :meth:`Truck.roll_out` steps the events of a block where a strut
-    reached its limit, or which MuJoCo reset (its clock went back), again, each alone.
+    reached its limit, or where MuJoCo met a bad state (its clock stopped), again, each alone.
     """
 
     model: mujoco.MjModel
@@ -513,7 +521,7 @@ class Truck:
                 max_nfev=2000,
             )
         worst = float(np.max(np.abs(residual(sol.x))))
-        if worst > 1e-6:
+        if not worst <= 1e-6:  # a NaN residual fails too
             raise NoStaticEquilibriumError(worst, str(sol.message))
         data.qacc_warmstart[:] = 0.0
         mujoco.mj_forward(model, data)
@@ -631,7 +639,8 @@ class Truck:
         full state at every step, which the seat metrics do not need, would cost about 15 % of
         the stepping (``benchmarks/bench_truck.py``). A batch laid out side by side
         (:class:`EventBlocks`) steps its blocks; the events of a block where a strut reached its
-        limit step again alone, so every event's response is the one it has alone.
+        limit, or where MuJoCo met a bad state, step again alone, so every event's response is
+        the one it has alone (and a diverged event is marked in ``diverged``).
 
         :param nthread: rollout threads (default: the CPUs available, at most one per run).
         """
@@ -667,7 +676,7 @@ class Truck:
         )
         # Two things make a block's events other than each alone, and such a block steps again,
         # each event alone: MuJoCo resets a whole MjData when one state goes bad (a diverging
-        # truck resets its neighbours: all of the block are marked diverged), and a strut at its
+        # truck stops its neighbours: all of the block are marked diverged), and a strut at its
         # limit makes a constraint, whose solve is not each copy's own (at 8 copies the
         # bottoming truck's result differs).
         redo = response.diverged | self._at_limit(batch.models, response.stroke)
@@ -751,14 +760,13 @@ class Truck:
     ) -> SeatResponse:
         """The seat acceleration and strokes in rollout's sensor data of one-truck ``model``s,
         or (``trucks`` > 1) of blocks of that many copies, the first ``n_events`` runs; a run
-        whose clock went back was reset by MuJoCo (a bad state: ``diverged``, all of a block).
+        whose clock stopped met a bad state (``diverged``, all of a block; :func:`diverged_runs`).
 
         The clock and not MuJoCo's warnings: rollout clears an ``MjData``'s warnings at the
         start of each run it steps on it, so they tell of the last run of each thread alone."""
         n_models, n_steps, _ = sensordata.shape
         per_truck = sensordata.reshape(n_models, n_steps, trucks, model.nsensordata)
-        clock = per_truck[:, :, 0, int(model.sensor("clock").adr[0])]
-        reset = (np.diff(clock, axis=1) <= 0).any(axis=1)
+        reset = diverged_runs(per_truck[:, :, 0, int(model.sensor("clock").adr[0])])
         adr = int(model.sensor("seat_accel").adr[0])
         strokes = [int(model.sensor(f"stroke_{c}").adr[0]) for c in STRUT_NAMES]
         accel = np.empty((n_models, trucks, n_steps, 3))

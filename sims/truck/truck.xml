@@ -114,8 +114,9 @@
     <jointpos name="stroke_front_right" joint="strut_front_right"/>
     <jointpos name="stroke_rear_left" joint="strut_rear_left"/>
     <jointpos name="stroke_rear_right" joint="strut_rear_right"/>
-    <!-- The simulation time at each step's start: a run MuJoCo resets after a bad state (it
-         restarts at time 0) shows as its clock going back. -->
+    <!-- The simulation time at each step's start: a run where MuJoCo met a bad state shows as
+         its clock not advancing (MuJoCo resets it to time 0, and rollout stops the run at
+         that warning and repeats its last sample to the end). -->
     <clock name="clock"/>
   </sensor>
 </mujoco>
