@@ -16,9 +16,17 @@ ENV_FRAMINGS: dict[str, Framing] = {
 ENV_IDS: tuple[str, ...] = tuple(ENV_FRAMINGS)
 
 
-def framing_of(env_id: str) -> Framing:
-    """The framing of an environment id (with or without the ``hislo.envs:`` prefix)."""
-    short = env_id.split(":", 1)[1] if env_id.startswith("hislo.envs:") else env_id
+def short_env_id(env_id: str) -> str:
+    """A known environment id without the ``hislo.envs:`` prefix (given with it or not).
+
+    :raises ValueError: for an unknown id, listing the known ones.
+    """
+    short = env_id.removeprefix("hislo.envs:")
     if short not in ENV_FRAMINGS:
         raise ValueError(f"unknown environment id {env_id!r}; known: {', '.join(ENV_FRAMINGS)}")
-    return ENV_FRAMINGS[short]
+    return short
+
+
+def framing_of(env_id: str) -> Framing:
+    """The framing of an environment id (with or without the ``hislo.envs:`` prefix)."""
+    return ENV_FRAMINGS[short_env_id(env_id)]

@@ -19,6 +19,8 @@ class SimulationDivergedError(HisloInputError):
 
     :param runs: the runs that diverged, numbered in the caller's order.
     :param dt_s: the physics step.
+
+    ``why`` is the message without the run numbers (for a caller that ran one event).
     """
 
     def __init__(self, runs: list[int], dt_s: float) -> None:
@@ -45,12 +47,13 @@ class NoStaticEquilibriumError(HisloInputError):
     def __init__(self, worst_m_s2: float, solver: str) -> None:
         self.worst_m_s2 = worst_m_s2
         self.solver = solver
-        super().__init__(
+        self.why = (
             f"no static equilibrium within the struts' travel (the best found leaves "
             f"{worst_m_s2:.3g} m/s^2 of acceleration; the solver: {solver}): the struts cannot "
             "carry the truck's static load (hydro-pneumatic struts with too little nitrogen "
             "left, say, or a truck config whose loads the struts were not sized for)"
         )
+        super().__init__(self.why)
 
     def __reduce__(self) -> tuple[type, tuple[float, str]]:
         return type(self), (self.worst_m_s2, self.solver)

@@ -105,3 +105,16 @@ def engine_from_args(args: argparse.Namespace) -> Any:
         return make_engine(args.engine, args.address, args.num_cpus)
     except ValueError as e:
         raise HisloInputError(str(e)) from e
+
+
+def checked_env_id(env_id: str) -> str:
+    """``--env-id``'s environment, short (``hislo/...``), checked when the command runs: the ids
+    live in ``hislo.envs``, which loads gymnasium, so argparse ``choices`` would load it for
+    every ``hislo`` command."""
+    from hislo.envs.ids import short_env_id
+    from hislo.sims.errors import HisloInputError
+
+    try:
+        return short_env_id(env_id)
+    except ValueError as e:
+        raise HisloInputError(f"--env-id: {e}") from e

@@ -8,7 +8,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from hislo.agents.cli.common import positive_int, print_json, shown_out
+from hislo.agents.cli.common import checked_env_id, positive_int, print_json, shown_out
 from hislo.sims.errors import HisloInputError
 from hislo.sims.io import merged_mapping, read_yaml_mapping
 
@@ -57,14 +57,9 @@ def _cmd_optimum(args: argparse.Namespace) -> int:
 
     from hislo.agents.evaluate import baselines_for, make_env, paired, run_episode, summarise
     from hislo.agents.optimum import OptimalPolicy, OptimumGrid, solve
-    from hislo.envs.ids import framing_of
     from hislo.sims.io import save_figure, write_json, write_text
 
-    try:
-        framing_of(args.env_id)
-    except ValueError as e:
-        raise HisloInputError(f"--env-id: {e}") from e
-    args.env_id = args.env_id.removeprefix("hislo.envs:")
+    args.env_id = checked_env_id(args.env_id)
     env_id = f"hislo.envs:{args.env_id}"
     env_kwargs: dict[str, Any] = {}
     if args.env_config is not None:
@@ -179,8 +174,7 @@ def add_optimum(sub: argparse._SubParsersAction) -> None:
         "approximations), then the optimal policy, reading the true state, against "
         "fixed-sm-40 on the same paired episodes (seeds from --seed).",
     )
-    # Checked when the command runs: the ids live in hislo.envs, which loads gymnasium.
-    p.add_argument(
+    p.add_argument(  # checked when the command runs (checked_env_id)
         "--env-id",
         default="hislo/StrutMaintenance-v0",
         metavar="ID",

@@ -8,6 +8,7 @@ from typing import Any
 
 from hislo.agents.cli.common import (
     add_engine_options,
+    checked_env_id,
     engine_from_args,
     int_at_least,
     print_json,
@@ -81,13 +82,7 @@ def _evaluate_policies(
 
 def _full_env_id(env_id: str) -> str:
     """``hislo.envs:hislo/...`` from a short or full id; an unknown id is an input error."""
-    from hislo.envs.ids import framing_of
-
-    try:
-        framing_of(env_id)
-    except ValueError as e:
-        raise HisloInputError(f"--env-id: {e}") from e
-    return f"hislo.envs:{env_id.split(':', 1)[1] if env_id.startswith('hislo.envs:') else env_id}"
+    return f"hislo.envs:{checked_env_id(env_id)}"
 
 
 def _env_of_runs(

@@ -302,8 +302,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         metrics = response.metrics(0, config.load.window_s)
     except (NoStaticEquilibriumError, SimulationDivergedError) as e:
         given = f"--struts {args.struts}" if args.struts is not None else f"the struts at PI {pi:g}"
-        why = e.why if isinstance(e, SimulationDivergedError) else str(e)  # one run: no number
-        raise HisloInputError(f"{given} ({config.strut_model} strut model): {why}") from e
+        raise HisloInputError(f"{given} ({config.strut_model} strut model): {e.why}") from e
     report = {
         **metrics,
         "strut_model": config.strut_model,

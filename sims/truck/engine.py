@@ -22,9 +22,9 @@ physics in ``hislo evaluate``) runs on it unchanged. ``ray`` is imported only by
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
-from typing import TYPE_CHECKING, Any, Protocol, TypeVar
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -33,7 +33,6 @@ if TYPE_CHECKING:
     from hislo.sims.truck.model import Truck
 
 ENGINES: tuple[str, ...] = ("serial", "ray")
-T = TypeVar("T")
 _RAY_CHUNKS_PER_CPU = 4  # chunks per CPU when the caller's chunk would leave CPUs idle
 _RAY_MIN_CHUNK = 8  # events: a task costs about a millisecond, an event about 15-20 ms
 
@@ -50,13 +49,14 @@ def chunk_metrics(truck: Truck, variants: Sequence[Any], nthread: int | None = N
     return response.all_metrics(truck.config.load.window_s)
 
 
-def _numbered(score: Callable[[], T], start: int) -> T:
-    """``score()`` of the chunk that starts at event ``start``; a diverged run is named by its
-    place among all the events, not in its chunk."""
+@contextmanager
+def _numbered_from(start: int) -> Iterator[None]:
+    """Scoring the chunk that starts at event ``start``: a diverged run is named by its place
+    among all the events, not in its chunk."""
     from hislo.sims.errors import SimulationDivergedError
 
     try:
-        return score()
+        yield
     except SimulationDivergedError as e:
         cause = getattr(e, "cause", e)  # Ray's task error wraps the worker's own
         raise SimulationDivergedError([start + r for r in cause.runs], cause.dt_s) from e
@@ -112,7 +112,8 @@ class SerialEngine:
         parts: list[dict[str, np.ndarray]] = []
 
         def score(response: SeatResponse) -> None:
-            part = _numbered(lambda: response.all_metrics(window_s), len(parts) * chunk)
+            with _numbered_from(len(parts) * chunk):
+                part = response.all_metrics(window_s)
             parts.append({m: part[m] for m in metrics})
             bar.update(len(response.accel))
 
@@ -257,7 +258,8 @@ class RayEngine:
             done, _ = ray.wait(list(pending), num_returns=1)
             for ref in done:
                 i = pending.pop(ref)
-                parts[i] = _numbered(lambda: ray.get(ref), starts[i])  # noqa: B023 (called now)
+                with _numbered_from(starts[i]):
+                    parts[i] = ray.get(ref)
                 bar.update(min(size, len(variants) - starts[i]))
             for i, start in queue:
                 pending[self._task.remote(config, variants[start : start + size], metrics)] = i

@@ -88,19 +88,18 @@ class SeatResponse:
     """(n_runs,) bool: runs where MuJoCo met a bad state (their record is not the truck's
     response, and scoring them raises)."""
 
-    def _check_scored(self, runs: np.ndarray) -> None:
-        bad = np.flatnonzero(self.diverged[runs])
+    def _refuse_diverged(self, runs: np.ndarray) -> None:
+        """Raise for the runs among ``runs`` (indices) that diverged."""
+        bad = runs[self.diverged[runs]]
         if len(bad):
-            raise SimulationDivergedError(
-                [int(r) for r in np.arange(len(self.accel))[runs][bad]], 1.0 / self.fs_hz
-            )
+            raise SimulationDivergedError(bad.tolist(), 1.0 / self.fs_hz)
 
     def metrics(self, run: int = 0, window_s: float | None = None) -> dict[str, float]:
         """The source's and ISO 2631-1's seat metrics of one run (see :func:`seat_metrics`).
 
         :raises SimulationDivergedError: if the run diverged.
         """
-        self._check_scored(np.array([run]))
+        self._refuse_diverged(np.array([run]))
         return seat_metrics(self.accel[run], self.fs_hz, window_s)
 
     def all_metrics(self, window_s: float | None = None) -> dict[str, np.ndarray]:
@@ -108,7 +107,7 @@ class SeatResponse:
 
         :raises SimulationDivergedError: if a run diverged, naming every one that did.
         """
-        self._check_scored(np.arange(len(self.accel)))
+        self._refuse_diverged(np.arange(len(self.accel)))
         return batch_seat_metrics(self.accel, self.fs_hz, window_s)
 
 
