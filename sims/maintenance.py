@@ -23,8 +23,7 @@ from hislo.sims.struts import StrutModel, get_strut_model
 from hislo.sims.truck.config import TruckConfig
 from hislo.sims.truck.model import Truck
 from hislo.sims.truck.surrogate import SeatSurrogate, cached_surrogate, exact_at_states
-from hislo.sims.wbv.daily import DailyExposure
-from hislo.sims.wbv.iso2631 import A8_ACTION_M_S2, VDV_ACTION_M_S175
+from hislo.sims.wbv.daily import DailyExposure, OpenDays, tally_days
 
 ExposureMetric = Literal["rms", "aw", "a8_excess", "vdv_excess"]
 EXPOSURE_METRICS: tuple[str, ...] = ("rms", "aw", "a8_excess", "vdv_excess")
@@ -277,10 +276,7 @@ class MaintenanceSim:
         self.daily = DailyExposure(
             event_s=truck_config.load.window_s, background_aw_m_s2=background_aw_m_s2
         )
-        # The operator day so far of each truck: hours worked, sum aw^2 T and sum VDV^4.
-        self._day_hours = np.zeros(self.n_trucks, dtype=np.int64)
-        self._day_energy = np.zeros(self.n_trucks)
-        self._day_vdv4 = np.zeros(self.n_trucks)
+        self._open_days = OpenDays(self.n_trucks)  # each truck's operator day so far
         self.process: AgeingProcess | None = None
         self.state: AgeingState | None = None
         # Per-action price tables, indexed by the action value.
@@ -330,10 +326,7 @@ class MaintenanceSim:
             self.state.set_truck(int(i), fresh_state, j)
         if self._line_key is not None:
             self._line_key[index] = np.nan  # recompute these trucks' lines
-        # An episode's first operator day starts with it.
-        self._day_hours[index] = 0
-        self._day_energy[index] = 0.0
-        self._day_vdv4[index] = 0.0
+        self._open_days.restart(index)  # an episode's first operator day starts with it
 
     def maintain(
         self, actions: np.ndarray, out: StepTotals, where: np.ndarray | None = None
@@ -383,7 +376,7 @@ class MaintenanceSim:
         out.hours[rows] += per_truck[rows]
         out.rms_sum[rows] += rms_sum
         out.aw_sum[rows] += aw_sum
-        self._operator_days(rows, valid, aw, metrics["vdv_z"], out)
+        self._operator_days(rows, per_truck[rows], aw, metrics["vdv_z"], out)
         exposure = {
             "rms": rms_sum,
             "aw": aw_sum,
@@ -401,46 +394,26 @@ class MaintenanceSim:
     def _operator_days(
         self,
         rows: np.ndarray,
-        valid: np.ndarray,
+        n_hours: np.ndarray,
         aw: np.ndarray,
         vdv: np.ndarray,
         out: StepTotals,
     ) -> None:
         """Close the operator days that end within these hours (every ``shift_h`` working
-        hours of a truck) and score each as ISO 2631-1 does; carry the open day's sums."""
-        energy = np.where(valid, self.daily.hour_energy(aw), 0.0)
-        vdv4 = np.where(valid, self.daily.hour_vdv4(vdv), 0.0)
-        cum_e = np.cumsum(energy, axis=1) + self._day_energy[rows, None]
-        cum_v = np.cumsum(vdv4, axis=1) + self._day_vdv4[rows, None]
-        hour_of_day = self._day_hours[rows, None] + np.arange(valid.shape[1])[None, :]
-        closes = valid & ((hour_of_day + 1) % self.daily.shift_h == 0)
-        r, k = np.nonzero(closes)  # row-major: each row's days in order
-        first = np.concatenate(([True], r[1:] != r[:-1])) if len(r) else np.zeros(0, dtype=bool)
-        e_at, v_at = cum_e[r, k], cum_v[r, k]
-        day_e = e_at - np.where(first, 0.0, np.concatenate(([0.0], e_at[:-1])))
-        day_v = v_at - np.where(first, 0.0, np.concatenate(([0.0], v_at[:-1])))
-        a8, vdv_day = self.daily.a8(day_e), self.daily.vdv(day_v)
-        truck = rows[r]
-        # Counts by bincount (whole numbers: any order gives them); sums of reals by add.at,
-        # which adds a truck's days in order.
-        n = self.n_trucks
-        out.days += np.bincount(truck, minlength=n)
-        out.days_a8_above_action += np.bincount(truck[a8 > A8_ACTION_M_S2], minlength=n)
-        out.days_vdv_above_action += np.bincount(truck[vdv_day > VDV_ACTION_M_S175], minlength=n)
-        np.add.at(out.a8_sum, truck, a8)
-        np.add.at(out.vdv_sum, truck, vdv_day)
-        np.add.at(out.a8_excess, truck, np.maximum(a8 - A8_ACTION_M_S2, 0.0))
-        np.add.at(out.vdv_excess, truck, np.maximum(vdv_day - VDV_ACTION_M_S175, 0.0))
-        # The open day: everything after each row's last close.
-        n_hours = valid.sum(axis=1)
-        end = (np.arange(len(rows)), n_hours - 1)
-        last_k = np.full(len(rows), -1)
-        np.maximum.at(last_k, r, k)
-        at_last = (np.arange(len(rows)), np.maximum(last_k, 0))
-        closed = last_k >= 0
-        self._day_energy[rows] = cum_e[end] - np.where(closed, cum_e[at_last], 0.0)
-        self._day_vdv4[rows] = cum_v[end] - np.where(closed, cum_v[at_last], 0.0)
-        self._day_hours[rows] = (self._day_hours[rows] + n_hours) % self.daily.shift_h
+        hours of a truck), score each as ISO 2631-1 does, and add them to ``out``."""
+        truck, a8, vdv_day = self.daily.close_days(rows, n_hours, aw, vdv, self._open_days)
+        tally_days(
+            truck,
+            a8,
+            vdv_day,
+            out.days,
+            out.days_a8_above_action,
+            out.days_vdv_above_action,
+            out.a8_sum,
+            out.vdv_sum,
+            out.a8_excess,
+            out.vdv_excess,
+        )
 
     def _states(self, pi: np.ndarray, shock: np.ndarray | float) -> np.ndarray:
         """Strut-model state rows at truck-level PI values and shock losses (broadcast), moved

@@ -1,5 +1,5 @@
 """The tensor-product spline behind the seat-metric tables: scipy's values, batch-independent
-bits, and the several-axes basis equal to each axis alone."""
+bits, and the compiled basis equal to the textbook recursion in Python floats, bit for bit."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.interpolate import NdBSpline
 
-from hislo.sims.truck.tensor_spline import TensorSpline, _basis, padded_knots
+from hislo.sims.truck.tensor_spline import TensorSpline, basis_at, padded_knots
 
 
 @pytest.fixture(scope="module")
@@ -55,16 +55,18 @@ def test_a_point_alone_has_the_bits_it_has_in_a_batch(spline) -> None:
     assert np.array_equal(spline.on_line(lines[7:8], hours[7:8])[0], on[7])
 
 
-def test_basis_of_several_axes_at_once_equals_each_axis_alone(spline) -> None:
+def test_basis_on_a_padded_knot_vector_reads_only_its_own_knots(spline) -> None:
+    """The trailing axes' knots are stacked into one padded array: each row, read up to its
+    length, gives the basis of its own knot vector."""
     trailing = spline.knots[1:]
     padded = padded_knots(trailing)
     x = _points(spline, 40, seed=4)[:, 1:].T  # (axes, points)
-    first, values = _basis(padded, x)
     for a, t in enumerate(trailing):
-        first_a, values_a = _basis(t, x[a])
-        assert np.array_equal(first[a], first_a)
-        for v, v_a in zip(values, values_a, strict=True):
-            assert np.array_equal(v[a], v_a) and np.array_equal(np.signbit(v[a]), np.signbit(v_a))
+        for xi in x[a]:
+            alone = basis_at(t, len(t), xi)
+            stacked = basis_at(padded[a], len(t), xi)
+            assert alone == stacked
+            assert [np.signbit(v) for v in alone[1:]] == [np.signbit(v) for v in stacked[1:]]
 
 
 def _basis_one_point(t: np.ndarray, x: float) -> tuple[int, list[float]]:
@@ -89,12 +91,35 @@ def _basis_one_point(t: np.ndarray, x: float) -> tuple[int, list[float]]:
 def test_basis_is_the_textbook_recursion_bit_for_bit(spline) -> None:
     points = _points(spline, 60, seed=5)
     for axis, t in enumerate(spline.knots):
-        x = points[:, axis]
-        first, values = _basis(t, x)
-        for i, xi in enumerate(x):
-            first_i, values_i = _basis_one_point(t, float(xi))
-            assert first[i] == first_i
-            assert [v[i] for v in values] == values_i, (xi, [v[i] for v in values], values_i)
+        for xi in points[:, axis]:
+            first, *values = basis_at(t, len(t), xi)
+            assert (first, values) == _basis_one_point(t, float(xi)), xi
+
+
+def test_on_line_sums_its_four_terms_in_order(spline) -> None:
+    """A value on a line: the first axis's four basis values times the line's coefficients,
+    added one after another."""
+    lines = spline.line(_points(spline, 3, seed=7)[:, 1:])
+    hours = _points(spline, 12, seed=8)[:, :1].reshape(3, 4)
+    values = spline.on_line(lines, hours)
+    for row in range(3):
+        for j, xi in enumerate(hours[row]):
+            first, basis = _basis_one_point(spline.knots[0], float(xi))
+            for m in range(spline.coef.shape[-1]):
+                total = basis[0] * float(lines[row, first, m])
+                for o in range(1, 4):
+                    total += basis[o] * float(lines[row, first + o, m])
+                assert values[row, j, m] == total
+
+
+def test_a_one_axis_table_evaluates_its_own_spline_whatever_line_is_passed() -> None:
+    """With one axis every line is the spline itself (the environments keep no lines for it)."""
+    axis = np.linspace(0.3, 1.0, 8)
+    one = TensorSpline.interpolate((axis,), np.stack([np.sin(4 * axis), axis**2], -1))
+    x = np.array([[0.3, 0.55, 1.0]])
+    expected = NdBSpline(one.knots, one.coef, 3)(x.reshape(-1, 1)).reshape(1, 3, 2)
+    np.testing.assert_allclose(one.on_line(np.zeros((1, 8, 2)), x), expected, rtol=1e-12)
+    np.testing.assert_allclose(one.on_line(one.line(np.zeros((1, 0))), x), expected, rtol=1e-12)
 
 
 def test_line_sums_its_terms_in_order(spline) -> None:

@@ -178,3 +178,59 @@ def test_operator_days_do_not_depend_on_how_the_hours_are_stepped() -> None:
         np.testing.assert_allclose(getattr(uneven, name), getattr(hourly, name), rtol=1e-12)
     assert uneven.days_vdv_above_action[0] == hourly.days_vdv_above_action[0] > 0
     assert uneven.vdv_excess[0] == pytest.approx(uneven.exposure[0])
+
+
+def test_closed_days_are_differences_of_running_totals_bit_for_bit() -> None:
+    """Each truck's hours are summed from its first hour, the open day's sum added at each
+    close, and a day is the difference of two such totals (a Python-float reference); the
+    hours after the last close stay open."""
+    from hislo.sims.wbv.daily import DailyExposure, OpenDays, tally_days
+
+    rng = np.random.default_rng(11)
+    day = DailyExposure(shift_h=8, background_aw_m_s2=0.3)
+    n, width = 6, 20
+    trucks = np.array([5, 0, 3, 1, 4, 2])
+    n_hours = np.array([20, 0, 7, 8, 1, 17])
+    aw, vdv = rng.uniform(0.5, 2.0, (n, width)), rng.uniform(2.0, 6.0, (n, width))
+    open_days = OpenDays(6)
+    open_days.hours[:] = rng.integers(0, 8, 6)
+    open_days.energy[:] = rng.uniform(0, 50, 6)
+    open_days.vdv4[:] = rng.uniform(0, 900, 6)
+    before = (open_days.hours.copy(), open_days.energy.copy(), open_days.vdv4.copy())
+
+    expected: list[tuple[int, float, float]] = []
+    still_open: dict[int, tuple[int, float, float]] = {}
+    energy, vdv4 = day.hour_energy(aw), day.hour_vdv4(vdv)
+    for row, truck in enumerate(trucks):
+        hours0, e0, v0 = (float(b[truck]) for b in before)
+        run_e = run_v = closed_e = closed_v = 0.0
+        for k in range(n_hours[row]):
+            run_e = float(energy[row, 0]) if k == 0 else run_e + float(energy[row, k])
+            run_v = float(vdv4[row, 0]) if k == 0 else run_v + float(vdv4[row, k])
+            if (int(hours0) + k + 1) % 8 == 0:
+                expected.append((int(truck), (run_e + e0) - closed_e, (run_v + v0) - closed_v))
+                closed_e, closed_v = run_e + e0, run_v + v0
+        if n_hours[row]:
+            hours = (int(hours0) + int(n_hours[row])) % 8
+            still_open[int(truck)] = (hours, (run_e + e0) - closed_e, (run_v + v0) - closed_v)
+        else:
+            still_open[int(truck)] = (int(hours0), e0, v0)
+
+    closed, a8, vdv_day = day.close_days(trucks, n_hours, aw, vdv, open_days)
+    assert closed.tolist() == [t for t, _, _ in expected]
+    assert a8.tolist() == day.a8(np.array([e for _, e, _ in expected])).tolist()
+    assert vdv_day.tolist() == day.vdv(np.array([v for _, _, v in expected])).tolist()
+    for truck, state in still_open.items():
+        assert (open_days.hours[truck], open_days.energy[truck], open_days.vdv4[truck]) == state
+
+    # Tallied per truck, each truck's days added in order, as numpy's bincount and add.at do.
+    totals = [np.zeros(6, dtype=np.int64) for _ in range(3)] + [np.zeros(6) for _ in range(4)]
+    tally_days(closed, a8, vdv_day, *totals)
+    assert totals[0].tolist() == np.bincount(closed, minlength=6).tolist()
+    assert totals[1].tolist() == np.bincount(closed[a8 > 0.5], minlength=6).tolist()
+    assert totals[2].tolist() == np.bincount(closed[vdv_day > 9.1], minlength=6).tolist()
+    sums = (a8, vdv_day, np.maximum(a8 - 0.5, 0.0), np.maximum(vdv_day - 9.1, 0.0))
+    for total, values in zip(totals[3:], sums, strict=True):
+        reference = np.zeros(6)
+        np.add.at(reference, closed, values)
+        assert total.tolist() == reference.tolist()

@@ -20,11 +20,34 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hislo.sims.compiled import jit
 from hislo.sims.wbv.iso2631 import A8_ACTION_M_S2, VDV_ACTION_M_S175
 
 A8_REFERENCE_S = 8 * 3600.0
 EVDV_FACTOR = 1.4
 """ISO 2631-1 estimated VDV of a steady signal: ``eVDV = 1.4 aw T^(1/4)``."""
+
+
+@dataclass
+class OpenDays:
+    """The operator day in progress of each truck: its hours so far, ``sum aw^2 T`` (m²/s³)
+    and ``sum VDV^4`` (m⁴/s⁷).
+
+    :param n: number of trucks.
+    """
+
+    n: int
+
+    def __post_init__(self) -> None:
+        self.hours = np.zeros(self.n, dtype=np.int64)
+        self.energy = np.zeros(self.n)
+        self.vdv4 = np.zeros(self.n)
+
+    def restart(self, trucks: np.ndarray) -> None:
+        """A new first day for ``trucks`` (an episode starts with one)."""
+        self.hours[trucks] = 0
+        self.energy[trucks] = 0.0
+        self.vdv4[trucks] = 0.0
 
 
 @dataclass(frozen=True)
@@ -83,3 +106,109 @@ class DailyExposure:
             "a8_excess": np.maximum(a8 - A8_ACTION_M_S2, 0.0) / n,
             "vdv_excess": np.maximum(vdv - VDV_ACTION_M_S175, 0.0) / n,
         }
+
+    def close_days(
+        self,
+        trucks: np.ndarray,
+        n_hours: np.ndarray,
+        aw_m_s2: np.ndarray,
+        vdv_m_s175: np.ndarray,
+        open_days: OpenDays,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Add working hours to the trucks' open days; score each day they close.
+
+        A truck's day closes at every ``shift_h``-th hour it has worked since its episode
+        began; the hours after its last close stay open in ``open_days`` (updated in place).
+
+        :param trucks: the trucks that worked, ``(n,)`` indices.
+        :param n_hours: hours each worked, ``(n,)``: the first ``n_hours[i]`` of row ``i`` below.
+        :param aw_m_s2: each hour's HISLO event aw, ``(n, H)``.
+        :param vdv_m_s175: each hour's HISLO event VDV, ``(n, H)``.
+        :return: ``(truck, a8_m_s2, vdv_m_s175)`` of each day closed, the trucks in the order
+            given and each truck's days in order.
+        """
+        truck, energy, vdv4 = _close_days(
+            trucks,
+            n_hours,
+            self.hour_energy(aw_m_s2),
+            self.hour_vdv4(vdv_m_s175),
+            open_days.hours,
+            open_days.energy,
+            open_days.vdv4,
+            self.shift_h,
+        )
+        return truck, self.a8(energy), self.vdv(vdv4)
+
+
+@jit
+def _close_days(
+    trucks: np.ndarray,
+    n_hours: np.ndarray,
+    energy: np.ndarray,
+    vdv4: np.ndarray,
+    open_hours: np.ndarray,
+    open_energy: np.ndarray,
+    open_vdv4: np.ndarray,
+    shift_h: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The day sums of :meth:`DailyExposure.close_days` (before the roots), updating the open
+    days (indexed by truck) in place.
+
+    Each running sum starts at the row's first hour and adds the open day's sum at each close,
+    and a closed day is the difference of two such totals: the order of operations of the
+    numpy version this replaced (a cumulative sum, then the open day added), so the same bits.
+    """
+    n, width = energy.shape
+    most = n * (width // shift_h + 1)
+    day_truck = np.empty(most, dtype=np.int64)
+    day_energy = np.empty(most)
+    day_vdv4 = np.empty(most)
+    days = 0
+    for row in range(n):
+        truck = trucks[row]
+        if n_hours[row] == 0:
+            continue
+        run_e, run_v = energy[row, 0], vdv4[row, 0]
+        closed_e, closed_v = 0.0, 0.0  # the totals at the row's last close (0.0: none yet)
+        for k in range(n_hours[row]):
+            if k > 0:
+                run_e += energy[row, k]
+                run_v += vdv4[row, k]
+            if (open_hours[truck] + k + 1) % shift_h == 0:
+                total_e, total_v = run_e + open_energy[truck], run_v + open_vdv4[truck]
+                day_truck[days] = truck
+                day_energy[days] = total_e - closed_e
+                day_vdv4[days] = total_v - closed_v
+                closed_e, closed_v = total_e, total_v
+                days += 1
+        open_energy[truck] = (run_e + open_energy[truck]) - closed_e
+        open_vdv4[truck] = (run_v + open_vdv4[truck]) - closed_v
+        open_hours[truck] = (open_hours[truck] + n_hours[row]) % shift_h
+    return day_truck[:days], day_energy[:days], day_vdv4[:days]
+
+
+@jit
+def tally_days(
+    truck: np.ndarray,
+    a8_m_s2: np.ndarray,
+    vdv_m_s175: np.ndarray,
+    days: np.ndarray,
+    days_a8_above_action: np.ndarray,
+    days_vdv_above_action: np.ndarray,
+    a8_sum: np.ndarray,
+    vdv_sum: np.ndarray,
+    a8_excess: np.ndarray,
+    vdv_excess: np.ndarray,
+) -> None:
+    """Add closed days (from :meth:`DailyExposure.close_days`) to per-truck totals, in place:
+    the days, those above each EU action value, the sums of A(8) and VDV, and the sums of
+    ``max(A(8) - 0.5, 0)`` and ``max(VDV - 9.1, 0)`` (each truck's days added in order)."""
+    for i in range(truck.shape[0]):
+        t = truck[i]
+        days[t] += 1
+        days_a8_above_action[t] += a8_m_s2[i] > A8_ACTION_M_S2
+        days_vdv_above_action[t] += vdv_m_s175[i] > VDV_ACTION_M_S175
+        a8_sum[t] += a8_m_s2[i]
+        vdv_sum[t] += vdv_m_s175[i]
+        a8_excess[t] += np.maximum(a8_m_s2[i] - A8_ACTION_M_S2, 0.0)
+        vdv_excess[t] += np.maximum(vdv_m_s175[i] - VDV_ACTION_M_S175, 0.0)
