@@ -300,10 +300,14 @@ class StrutProblem:
             self.pi_floor,
             self.horizon_h,
             self.exposure_cost_per_unit,
-            self.table_loss,
-            self.table_shock,
-            self.table_exposure,
-            self.table_rms,
+            *(
+                # Fresh copies with numpy's own dtype object: pickle writes a dtype once and
+                # then refers back to it only when it is the same object, so arrays made by a
+                # compiled loop loaded from numba's cache (an equal dtype, another object)
+                # would pickle to other bytes. The digest stays what it was with plain numpy.
+                np.asarray(a).astype(np.dtype(np.asarray(a).dtype.str), copy=True)
+                for a in (self.table_loss, self.table_shock, self.table_exposure, self.table_rms)
+            ),
         )
         return hashlib.sha256(pickle.dumps(content, protocol=4)).hexdigest()
 

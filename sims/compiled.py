@@ -4,15 +4,84 @@ Some per-step work of the environments is a few dozen numpy calls on a few thous
 where numpy's cost per call, not the arithmetic, is the time. Such work is written as plain
 loops and compiled. ``fastmath`` stays off, so every sum and product is the IEEE operation in
 the order written: a compiled loop gives the same bits as the numpy code it replaced, which the
-tests check against Python-float references.
+tests check against references in Python floats or numpy.
+
+:func:`jit` compiles a loop that other loops call; :func:`entry_point` one that Python calls.
 """
 
 from __future__ import annotations
 
-import functools
+import signal
+import threading
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import Any
 
 import numba
 
-jit = functools.partial(numba.njit, cache=True, nogil=True)
-"""Compiled on first call and cached beside the module (``__pycache__``), so later processes
-load it; no GIL, for the engines' and Ray's threads."""
+_OPTIONS: dict[str, Any] = {"error_model": "numpy"}
+"""``error_model="numpy"``: a division by zero gives inf or NaN, as numpy's does, instead of
+raising (and costs no check per division)."""
+
+
+def jit(function: Callable[..., Any]) -> Any:
+    """``function`` compiled by numba on its first call (a numba dispatcher).
+
+    The machine code is cached (beside the module in ``__pycache__``, or where numba finds a
+    writable place: ``NUMBA_CACHE_DIR``, else the user's cache), so later processes load it
+    instead of compiling again (about 3 s for all the loops). Where no place is writable (a
+    read-only install and home) it is compiled in every process instead.
+
+    Arguments numba bakes in, such as module constants, are passed in, not read as globals:
+    the cache is keyed on the loop's own source file.
+    """
+    try:
+        return numba.njit(cache=True, **_OPTIONS)(function)
+    except RuntimeError:  # "cannot cache function ...: no locator available"
+        return numba.njit(**_OPTIONS)(function)
+
+
+@contextmanager
+def _ctrl_c_held() -> Iterator[None]:
+    """Hold Ctrl-C (SIGINT) until the block ends, then deliver it as it would have been.
+
+    A KeyboardInterrupt inside numba's compiler does not come out as itself (it surfaced as
+    ``RuntimeError: no compiled object yet``), so a command stopped while compiling would
+    print a traceback instead of its one-line "interrupted".
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield  # signals reach the main thread only
+        return
+    received: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: received.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        if received:
+            signal.raise_signal(signal.SIGINT)  # to the handler in force: usually KeyboardInterrupt
+
+
+class _EntryPoint:
+    """A compiled loop that Python calls: its first call (the compile, or the load from the
+    cache) holds Ctrl-C until it ends."""
+
+    def __init__(self, function: Callable[..., Any]) -> None:
+        self.dispatcher = jit(function)
+        self._ready = False
+        self.__doc__ = function.__doc__
+        self.__name__ = function.__name__
+
+    def __call__(self, *args: Any) -> Any:
+        if self._ready:
+            return self.dispatcher(*args)
+        with _ctrl_c_held():
+            result = self.dispatcher(*args)
+        self._ready = True
+        return result
+
+
+def entry_point(function: Callable[..., Any]) -> Any:
+    """``function`` compiled as :func:`jit` does, for calls from Python (not from other
+    compiled loops): Ctrl-C during its first call, which compiles it, waits for the compile."""
+    return _EntryPoint(function)

@@ -3,6 +3,7 @@ and leaves nothing in the output folder."""
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -246,6 +247,39 @@ def test_sigint_ends_a_running_command_with_130(tmp_path) -> None:
     _, stderr = proc.communicate(timeout=300)
     assert proc.returncode in (130, -signal.SIGINT), stderr[-500:]  # the shell shows 130 for both
     assert "Traceback" not in stderr and not out.exists()
+
+
+COMPILE_THEN_CTRL_C = """
+import os, signal, threading
+import numpy as np
+from hislo.sims.truck.tensor_spline import TensorSpline
+spline = TensorSpline.interpolate(
+    (np.linspace(0, 1, 6), np.linspace(0, 1, 5)), np.ones((6, 5, 1))
+)
+threading.Timer(0.4, os.kill, (os.getpid(), signal.SIGINT)).start()
+try:
+    spline(np.full((1, 2), 0.5))  # compiles its loops: a few seconds
+except KeyboardInterrupt:
+    print("interrupted after the compile")
+"""
+
+
+def test_ctrl_c_while_a_loop_compiles_arrives_after_the_compile(tmp_path) -> None:
+    # Unheld, a SIGINT inside numba's compiler lands in an llvmlite callback that ignores it
+    # ("Exception ignored ... KeyboardInterrupt"): the interrupt was lost, or the compile
+    # failed later with "RuntimeError: no compiled object yet" and a traceback (seen in CI,
+    # where `hislo evaluate` was stopped while compiling). An empty cache forces a compile.
+    res = subprocess.run(
+        [sys.executable, "-c", COMPILE_THEN_CTRL_C],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=REPO,
+        env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")},
+    )
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert res.stdout.strip() == "interrupted after the compile", res.stderr[-2000:]
+    assert "Traceback" not in res.stderr and "Exception ignored" not in res.stderr
 
 
 def test_written_files_get_the_users_normal_permissions(tmp_path) -> None:

@@ -230,6 +230,32 @@ def test_solve_gives_an_equal_model_its_earlier_solution(env_id) -> None:
     assert solve(make_env(kwargs, env_id), OptimumGrid(n_loss=4)) is not first
 
 
+def test_a_problems_digest_is_its_numbers_not_its_arrays_dtype_objects() -> None:
+    # Arrays made by a compiled loop loaded from numba's cache carry an equal dtype that is
+    # another object (an unpickled one); pickle refers back to a dtype only when it is the
+    # same object, so a digest of pickled arrays differed between a process that compiled the
+    # loops and one that loaded them, and a trained model's belief entries were refused.
+    import dataclasses
+    import pickle
+
+    from hislo.agents.optimum import StrutProblem
+
+    problem = StrutProblem.from_env(make_env({"horizon_h": 400, "strut_model": "linear"}))
+    float64 = np.dtype(np.float64)
+    other_float64 = pickle.loads(pickle.dumps(float64))
+    assert other_float64 is not float64 and other_float64 == float64
+
+    def with_tables_of(dtype: np.dtype) -> StrutProblem:
+        tables = ("table_exposure", "table_rms")  # the seat table's, as a loop made them
+        return dataclasses.replace(
+            problem, **{name: getattr(problem, name).copy().view(dtype) for name in tables}
+        )
+
+    plain, loaded = with_tables_of(float64), with_tables_of(other_float64)
+    assert plain.table_rms.dtype is float64 and loaded.table_rms.dtype is other_float64
+    assert loaded.fingerprint() == plain.fingerprint()
+
+
 def test_shift_action_costs_rebuild_the_policy_and_the_value() -> None:
     # The post-decision values kept by the solve give every action's expected cost: their
     # argmin is the policy table at every node, and at the start state their minimum is

@@ -3,6 +3,8 @@ bits, and the compiled basis equal to the textbook recursion in Python floats, b
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from scipy.interpolate import NdBSpline
@@ -122,18 +124,38 @@ def test_a_one_axis_table_evaluates_its_own_spline_whatever_line_is_passed() -> 
     np.testing.assert_allclose(one.on_line(one.line(np.zeros((1, 0))), x), expected, rtol=1e-12)
 
 
-def test_line_sums_its_terms_in_order(spline) -> None:
+def _four_axis_spline() -> TensorSpline:
+    rng = np.random.default_rng(12)
+    axes = tuple(np.sort(rng.uniform(0, 1, k)) for k in (6, 5, 7, 4))
+    return TensorSpline.interpolate(axes, rng.normal(size=(6, 5, 7, 4, 2)))
+
+
+@pytest.mark.parametrize("table", ["three axes", "four axes"])
+def test_line_sums_its_terms_in_order(spline, table: str) -> None:
     """A line's coefficients: the trailing axes' basis products times the table's columns,
     summed from 0.0 combination after combination (axis 2's basis slowest)."""
-    fixed = _points(spline, 5, seed=6)[:, 1:]
-    lines = spline.line(fixed)
-    for row, (x2, x3) in enumerate(fixed):
-        f2, v2 = _basis_one_point(spline.knots[1], float(x2))
-        f3, v3 = _basis_one_point(spline.knots[2], float(x3))
-        for i in range(spline.coef.shape[0]):
-            for m in range(spline.coef.shape[-1]):
+    s = spline if table == "three axes" else _four_axis_spline()
+    fixed = _points(s, 5, seed=6)[:, 1:]
+    lines = s.line(fixed)
+    for row, point in enumerate(fixed):
+        bases = [_basis_one_point(t, float(x)) for t, x in zip(s.knots[1:], point, strict=True)]
+        for i in range(s.coef.shape[0]):
+            for m in range(s.coef.shape[-1]):
                 total = 0.0
-                for a in range(4):
-                    for b in range(4):
-                        total += v2[a] * v3[b] * float(spline.coef[i, f2 + a, f3 + b, m])
+                for combination in itertools.product(range(4), repeat=len(bases)):
+                    weight = 1.0
+                    for (_, values), j in zip(bases, combination, strict=True):
+                        weight *= values[j]
+                    at = tuple(first + j for (first, _), j in zip(bases, combination, strict=True))
+                    total += weight * float(s.coef[(i, *at, m)])
                 assert lines[row, i, m] == total
+
+
+def test_on_line_takes_points_of_any_shape_one_line_per_row(spline) -> None:
+    lines = spline.line(_points(spline, 3, seed=9)[:, 1:])
+    hours = _points(spline, 24, seed=10)[:, 0].reshape(3, 2, 4)
+    values = spline.on_line(lines, hours)
+    assert values.shape == (3, 2, 4, spline.coef.shape[-1])
+    assert np.array_equal(values.reshape(3, 8, -1), spline.on_line(lines, hours.reshape(3, 8)))
+    with pytest.raises(ValueError, match="one per row"):
+        spline.on_line(lines[:2], hours)

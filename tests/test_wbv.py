@@ -180,20 +180,22 @@ def test_operator_days_do_not_depend_on_how_the_hours_are_stepped() -> None:
     assert uneven.vdv_excess[0] == pytest.approx(uneven.exposure[0])
 
 
-def test_closed_days_are_differences_of_running_totals_bit_for_bit() -> None:
+@pytest.mark.parametrize("shift_h", [8, 3])
+def test_closed_days_are_differences_of_running_totals_bit_for_bit(shift_h: int) -> None:
     """Each truck's hours are summed from its first hour, the open day's sum added at each
     close, and a day is the difference of two such totals (a Python-float reference); the
     hours after the last close stay open."""
     from hislo.sims.wbv.daily import DailyExposure, OpenDays, tally_days
 
     rng = np.random.default_rng(11)
-    day = DailyExposure(shift_h=8, background_aw_m_s2=0.3)
+    day = DailyExposure(shift_h=shift_h, background_aw_m_s2=0.3)
     n, width = 6, 20
     trucks = np.array([5, 0, 3, 1, 4, 2])
     n_hours = np.array([20, 0, 7, 8, 1, 17])
-    aw, vdv = rng.uniform(0.5, 2.0, (n, width)), rng.uniform(2.0, 6.0, (n, width))
+    # Hours loud enough that some days exceed each action value and some do not.
+    aw, vdv = rng.uniform(1.0, 25.0, (n, width)), rng.uniform(2.0, 9.0, (n, width))
     open_days = OpenDays(6)
-    open_days.hours[:] = rng.integers(0, 8, 6)
+    open_days.hours[:] = rng.integers(0, shift_h, 6)
     open_days.energy[:] = rng.uniform(0, 50, 6)
     open_days.vdv4[:] = rng.uniform(0, 900, 6)
     before = (open_days.hours.copy(), open_days.energy.copy(), open_days.vdv4.copy())
@@ -207,16 +209,17 @@ def test_closed_days_are_differences_of_running_totals_bit_for_bit() -> None:
         for k in range(n_hours[row]):
             run_e = float(energy[row, 0]) if k == 0 else run_e + float(energy[row, k])
             run_v = float(vdv4[row, 0]) if k == 0 else run_v + float(vdv4[row, k])
-            if (int(hours0) + k + 1) % 8 == 0:
+            if (int(hours0) + k + 1) % shift_h == 0:
                 expected.append((int(truck), (run_e + e0) - closed_e, (run_v + v0) - closed_v))
                 closed_e, closed_v = run_e + e0, run_v + v0
         if n_hours[row]:
-            hours = (int(hours0) + int(n_hours[row])) % 8
+            hours = (int(hours0) + int(n_hours[row])) % shift_h
             still_open[int(truck)] = (hours, (run_e + e0) - closed_e, (run_v + v0) - closed_v)
         else:
             still_open[int(truck)] = (int(hours0), e0, v0)
 
     closed, a8, vdv_day = day.close_days(trucks, n_hours, aw, vdv, open_days)
+    assert 0 < (a8 > 0.5).sum() < len(a8) and 0 < (vdv_day > 9.1).sum() < len(vdv_day)
     assert closed.tolist() == [t for t, _, _ in expected]
     assert a8.tolist() == day.a8(np.array([e for _, e, _ in expected])).tolist()
     assert vdv_day.tolist() == day.vdv(np.array([v for _, _, v in expected])).tolist()
@@ -234,3 +237,9 @@ def test_closed_days_are_differences_of_running_totals_bit_for_bit() -> None:
         reference = np.zeros(6)
         np.add.at(reference, closed, values)
         assert total.tolist() == reference.tolist()
+
+    # The loop trusts its indices; the wrapper refuses what would read past the arrays.
+    with pytest.raises(ValueError, match="hours worked"):
+        day.close_days(trucks, n_hours + width, aw, vdv, OpenDays(6))
+    with pytest.raises(ValueError, match="trucks must lie"):
+        day.close_days(trucks + 1, n_hours, aw, vdv, OpenDays(6))

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import make_interp_spline
 
-from hislo.sims.compiled import jit
+from hislo.sims.compiled import entry_point, jit
 
 DEGREE = 3
 
@@ -41,6 +41,8 @@ def basis_at(knots: np.ndarray, n_knots: int, x: float) -> tuple[int, float, flo
     :param knots: a knot vector; only its first ``n_knots`` entries are read (the rest may pad
         it, as in a stacked ``(axes, K)`` array).
     :param x: a point within the spline's base interval.
+    :return: ``(first, b0, b1, b2, b3)``: basis value ``b_j`` multiplies coefficient
+        ``first + j``.
     """
     n_coef = n_knots - DEGREE - 1
     lo, hi = 0, n_knots  # searchsorted(knots, x, side="right"): the knots <= x counted
@@ -72,7 +74,7 @@ def basis_at(knots: np.ndarray, n_knots: int, x: float) -> tuple[int, float, flo
     return span - DEGREE, v0, v1, v2, v3
 
 
-@jit
+@entry_point
 def _line_loop(
     knots: np.ndarray,
     n_knots: np.ndarray,
@@ -121,7 +123,7 @@ def _line_loop(
     return out
 
 
-@jit
+@entry_point
 def _on_line_loop(knots: np.ndarray, lines: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Values ``(N, H, n_values)`` on lines ``(N, n_1, n_values)`` at first-axis points
     ``x`` ``(N, H)``: the four basis values times their coefficients, summed in order."""
@@ -225,14 +227,19 @@ class TensorSpline:
         return np.ascontiguousarray(flat.transpose(1, 0, 2))
 
     def on_line(self, line: np.ndarray, x: np.ndarray) -> np.ndarray:
-        """Values on lines from :meth:`line` at first-axis points ``x`` (``(N, H)``).
+        """Values on lines from :meth:`line` at first-axis points ``x`` (``(N, ...)``: row ``i``
+        on line ``i``).
 
-        :return: ``(N, H, n_values)``.
+        :return: ``(*x.shape, n_values)``.
         """
-        x = np.ascontiguousarray(x, dtype=np.float64)
+        x = np.asarray(x, dtype=np.float64)
+        n = x.shape[0]
         if self.n_axes == 1:  # every line is the spline itself, whatever was passed
-            line = np.broadcast_to(self.coef, (x.shape[0], *self.coef.shape))
-        return _on_line_loop(self.knots[0], line, x)
+            line = np.broadcast_to(self.coef, (n, *self.coef.shape))
+        elif line.shape[0] != n:
+            raise ValueError(f"{line.shape[0]} lines for {n} rows of points; give one per row")
+        flat = np.ascontiguousarray(x.reshape(n, -1))
+        return _on_line_loop(self.knots[0], line, flat).reshape(*x.shape, line.shape[2])
 
     def __call__(self, points: np.ndarray) -> np.ndarray:
         """Values at points ``(P, D)``: ``(P, n_values)``."""

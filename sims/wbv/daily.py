@@ -16,11 +16,11 @@ old ``hours_above_action`` did, compares a peak with a daily average.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from hislo.sims.compiled import jit
+from hislo.sims.compiled import entry_point
 from hislo.sims.wbv.iso2631 import A8_ACTION_M_S2, VDV_ACTION_M_S175
 
 A8_REFERENCE_S = 8 * 3600.0
@@ -37,6 +37,9 @@ class OpenDays:
     """
 
     n: int
+    hours: np.ndarray = field(init=False)
+    energy: np.ndarray = field(init=False)
+    vdv4: np.ndarray = field(init=False)
 
     def __post_init__(self) -> None:
         self.hours = np.zeros(self.n, dtype=np.int64)
@@ -120,27 +123,43 @@ class DailyExposure:
         A truck's day closes at every ``shift_h``-th hour it has worked since its episode
         began; the hours after its last close stay open in ``open_days`` (updated in place).
 
-        :param trucks: the trucks that worked, ``(n,)`` indices.
+        :param trucks: the trucks that worked, ``(n,)`` distinct indices into ``open_days``.
         :param n_hours: hours each worked, ``(n,)``: the first ``n_hours[i]`` of row ``i`` below.
-        :param aw_m_s2: each hour's HISLO event aw, ``(n, H)``.
-        :param vdv_m_s175: each hour's HISLO event VDV, ``(n, H)``.
+        :param aw_m_s2: each hour's HISLO event aw (m/s²), ``(n, H)``.
+        :param vdv_m_s175: each hour's HISLO event VDV (m/s^1.75), ``(n, H)``.
         :return: ``(truck, a8_m_s2, vdv_m_s175)`` of each day closed, the trucks in the order
             given and each truck's days in order.
         """
+        aw = np.asarray(aw_m_s2, dtype=np.float64)
+        hours = np.asarray(n_hours, dtype=np.int64)
+        index = np.asarray(trucks, dtype=np.int64)
+        # The loop trusts its indices: check them here, once per call.
+        rows = (aw.shape[0],) if aw.ndim == 2 else None
+        shapes = (hours.shape, index.shape, np.shape(vdv_m_s175))
+        if rows is None or shapes != (rows, rows, aw.shape):
+            raise ValueError(
+                f"close_days: {len(index)} trucks, {len(hours)} hour counts, aw of shape "
+                f"{aw.shape} and VDV of shape {np.shape(vdv_m_s175)}; give one truck and one "
+                "count per row of aw and VDV of aw's shape"
+            )
+        if len(hours) and (hours.min() < 0 or hours.max() > aw.shape[1]):
+            raise ValueError(f"close_days: hours worked must lie in 0..{aw.shape[1]}")
+        if len(index) and (index.min() < 0 or index.max() >= open_days.n):
+            raise ValueError(f"close_days: trucks must lie in 0..{open_days.n - 1}")
         truck, energy, vdv4 = _close_days(
-            trucks,
-            n_hours,
-            self.hour_energy(aw_m_s2),
+            index,
+            hours,
+            self.hour_energy(aw),
             self.hour_vdv4(vdv_m_s175),
             open_days.hours,
             open_days.energy,
             open_days.vdv4,
-            self.shift_h,
+            int(self.shift_h),
         )
         return truck, self.a8(energy), self.vdv(vdv4)
 
 
-@jit
+@entry_point
 def _close_days(
     trucks: np.ndarray,
     n_hours: np.ndarray,
@@ -187,7 +206,6 @@ def _close_days(
     return day_truck[:days], day_energy[:days], day_vdv4[:days]
 
 
-@jit
 def tally_days(
     truck: np.ndarray,
     a8_m_s2: np.ndarray,
@@ -201,14 +219,52 @@ def tally_days(
     vdv_excess: np.ndarray,
 ) -> None:
     """Add closed days (from :meth:`DailyExposure.close_days`) to per-truck totals, in place:
-    the days, those above each EU action value, the sums of A(8) and VDV, and the sums of
-    ``max(A(8) - 0.5, 0)`` and ``max(VDV - 9.1, 0)`` (each truck's days added in order)."""
+    the days, those above each EU action value, the sums of A(8) (m/s²) and VDV (m/s^1.75),
+    and the sums of each above its action value (each truck's days added in order).
+
+    :param truck: the truck of each day, indices into the totals.
+    """
+    if len(truck) and (truck.min() < 0 or truck.max() >= len(days)):
+        raise ValueError(f"tally_days: trucks must lie in 0..{len(days) - 1}")
+    _tally_days(
+        truck,
+        a8_m_s2,
+        vdv_m_s175,
+        A8_ACTION_M_S2,
+        VDV_ACTION_M_S175,
+        days,
+        days_a8_above_action,
+        days_vdv_above_action,
+        a8_sum,
+        vdv_sum,
+        a8_excess,
+        vdv_excess,
+    )
+
+
+@entry_point
+def _tally_days(
+    truck: np.ndarray,
+    a8_m_s2: np.ndarray,
+    vdv_m_s175: np.ndarray,
+    a8_action_m_s2: float,
+    vdv_action_m_s175: float,
+    days: np.ndarray,
+    days_a8_above_action: np.ndarray,
+    days_vdv_above_action: np.ndarray,
+    a8_sum: np.ndarray,
+    vdv_sum: np.ndarray,
+    a8_excess: np.ndarray,
+    vdv_excess: np.ndarray,
+) -> None:
+    """The loop of :func:`tally_days` (the action values passed in: a cached loop would keep
+    constants read as globals even after they changed)."""
     for i in range(truck.shape[0]):
         t = truck[i]
         days[t] += 1
-        days_a8_above_action[t] += a8_m_s2[i] > A8_ACTION_M_S2
-        days_vdv_above_action[t] += vdv_m_s175[i] > VDV_ACTION_M_S175
+        days_a8_above_action[t] += a8_m_s2[i] > a8_action_m_s2
+        days_vdv_above_action[t] += vdv_m_s175[i] > vdv_action_m_s175
         a8_sum[t] += a8_m_s2[i]
         vdv_sum[t] += vdv_m_s175[i]
-        a8_excess[t] += np.maximum(a8_m_s2[i] - A8_ACTION_M_S2, 0.0)
-        vdv_excess[t] += np.maximum(vdv_m_s175[i] - VDV_ACTION_M_S175, 0.0)
+        a8_excess[t] += np.maximum(a8_m_s2[i] - a8_action_m_s2, 0.0)
+        vdv_excess[t] += np.maximum(vdv_m_s175[i] - vdv_action_m_s175, 0.0)
