@@ -1,0 +1,34 @@
+"""The package's compiled-loop settings (sims/compiled.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+
+def test_without_a_writable_cache_a_loop_compiles_in_the_process(monkeypatch) -> None:
+    # A read-only install with a read-only home: numba finds no place for its cache and
+    # refuses `cache=True` at decoration ("no locator available"); the loop must still work.
+    caching = pytest.importorskip("numba.core.caching")
+    if not hasattr(caching.CacheImpl, "_locator_classes"):
+        pytest.skip("numba's cache locators moved; the fallback is untested on this numba")
+    monkeypatch.setattr(caching.CacheImpl, "_locator_classes", [])
+    from hislo.sims.compiled import entry_point, jit
+
+    def add_one(x: float) -> float:
+        return x + 1.0
+
+    assert jit(add_one)(1.0) == 2.0
+    assert entry_point(add_one)(2.0) == 3.0
+
+
+def test_a_division_by_zero_gives_what_numpy_gives() -> None:
+    from hislo.sims.compiled import jit
+
+    def ratio(a: float, b: float) -> float:
+        return a / b
+
+    compiled = jit(ratio)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        assert compiled(1.0, 0.0) == np.float64(1.0) / np.float64(0.0) == np.inf
+        assert np.isnan(compiled(0.0, 0.0))
