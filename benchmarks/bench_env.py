@@ -4,8 +4,10 @@ at several sizes, and the bare ageing process those trucks run on.
 Every run steps ``hislo/StrutMaintenance-v0`` trucks with the same rule (SM every fifth 8-hour
 step, CM when a shock is pending), surrogate physics. The bare process advances the same number
 of trucks the same hours with per-truck random streams and the same SMs (no seat metrics,
-costs, rewards or observations). Prints truck-steps per second and the ratios: medians of
-``--rounds`` rounds, the env and the bare process in turn within each (the machine is noisy).
+costs, rewards or observations), once with those SMs only and once with the rule's CMs too,
+the ageing the env's trucks actually run. Prints truck-steps per second and the ratios: medians
+of ``--rounds`` rounds, the env and the bare process in turn within each (the machine is
+noisy).
 
     python benchmarks/bench_env.py [--truck-steps 40000] [--sizes 1 16 64 256 1024] [--rounds 3]
 """
@@ -55,15 +57,21 @@ def batched_env_rate(n: int, truck_steps: int, strut_model: str) -> float:
     return steps * n / (time.perf_counter() - t0)
 
 
-def bare_process_rate(n: int, truck_steps: int) -> float:
+def bare_process_rate(n: int, truck_steps: int, with_cm: bool = False) -> float:
+    """The ageing process alone: SM every fifth step (and, ``with_cm``, the rule's CMs where
+    a shock is pending, as the env's trucks get them), 8 hours a step."""
     rngs = [np.random.default_rng(i) for i in range(n)]
     process = AgeingProcess(AgeingConfig(), rngs)
     state = process.new_state(n)
     steps = max(10, truck_steps // n)
     sm = np.full(n, int(Maintenance.SM))
+    operate = np.zeros(n, dtype=np.int64)
     t0 = time.perf_counter()
     for i in range(steps):
-        if i % 5 == 0:
+        if with_cm:
+            scheduled = sm if i % 5 == 0 else operate
+            process.apply(state, np.where(state.pending_shocks.max(axis=1) > 0, 2, scheduled))
+        elif i % 5 == 0:
             process.apply(state, sm)
         process.advance(state, 8, path=True)
     return steps * n / (time.perf_counter() - t0)
@@ -84,17 +92,22 @@ def main() -> None:
 
     single = median(lambda: single_env_rate(min(args.truck_steps, 5_000), args.strut_model))
     print(f"single env ({args.strut_model}): {single:,.0f} steps/s")
-    print("| N | batched env steps/s | bare process steps/s | env / bare cost | vs single env |")
-    print("|---|---|---|---|---|")
+    print(
+        "| N | batched env steps/s | bare process steps/s | env / bare cost | "
+        "bare with the CMs too | env / that | vs single env |"
+    )
+    print("|---|---|---|---|---|---|---|")
     for n in args.sizes:
-        env_rates, bare_rates = [], []
+        env_rates, bare_rates, cm_rates = [], [], []
         for _ in range(args.rounds):
             env_rates.append(batched_env_rate(n, args.truck_steps, args.strut_model))
             bare_rates.append(bare_process_rate(n, args.truck_steps))
+            cm_rates.append(bare_process_rate(n, args.truck_steps, with_cm=True))
         env_rate, bare = float(np.median(env_rates)), float(np.median(bare_rates))
+        bare_cm = float(np.median(cm_rates))
         print(
             f"| {n} | {env_rate:,.0f} | {bare:,.0f} | {bare / env_rate:.2f}x | "
-            f"{env_rate / single:.1f}x |"
+            f"{bare_cm:,.0f} | {bare_cm / env_rate:.2f}x | {env_rate / single:.1f}x |"
         )
 
 
