@@ -23,7 +23,7 @@ from hislo.sims.struts import StrutModel, get_strut_model
 from hislo.sims.truck.config import TruckConfig
 from hislo.sims.truck.model import Truck
 from hislo.sims.truck.surrogate import SeatSurrogate, cached_surrogate, exact_at_states
-from hislo.sims.wbv.daily import DailyExposure, OpenDays, tally_days
+from hislo.sims.wbv.daily import TALLIES, DailyExposure, OpenDays, tally_days
 
 ExposureMetric = Literal["rms", "aw", "a8_excess", "vdv_excess"]
 EXPOSURE_METRICS: tuple[str, ...] = ("rms", "aw", "a8_excess", "vdv_excess")
@@ -402,18 +402,7 @@ class MaintenanceSim:
         """Close the operator days that end within these hours (every ``shift_h`` working
         hours of a truck), score each as ISO 2631-1 does, and add them to ``out``."""
         truck, a8, vdv_day = self.daily.close_days(rows, n_hours, aw, vdv, self._open_days)
-        tally_days(
-            truck,
-            a8,
-            vdv_day,
-            out.days,
-            out.days_a8_above_action,
-            out.days_vdv_above_action,
-            out.a8_sum,
-            out.vdv_sum,
-            out.a8_excess,
-            out.vdv_excess,
-        )
+        tally_days(truck, a8, vdv_day, *(getattr(out, name) for name in TALLIES))
 
     def _states(self, pi: np.ndarray, shock: np.ndarray | float) -> np.ndarray:
         """Strut-model state rows at truck-level PI values and shock losses (broadcast), moved

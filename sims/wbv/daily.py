@@ -206,40 +206,34 @@ def _close_days(
     return day_truck[:days], day_energy[:days], day_vdv4[:days]
 
 
+TALLIES: tuple[str, ...] = (
+    "days",
+    "days_a8_above_action",
+    "days_vdv_above_action",
+    "a8_sum",
+    "vdv_sum",
+    "a8_excess",
+    "vdv_excess",
+)
+"""The per-truck totals :func:`tally_days` adds to, in its argument order."""
+
+
 def tally_days(
-    truck: np.ndarray,
-    a8_m_s2: np.ndarray,
-    vdv_m_s175: np.ndarray,
-    days: np.ndarray,
-    days_a8_above_action: np.ndarray,
-    days_vdv_above_action: np.ndarray,
-    a8_sum: np.ndarray,
-    vdv_sum: np.ndarray,
-    a8_excess: np.ndarray,
-    vdv_excess: np.ndarray,
+    truck: np.ndarray, a8_m_s2: np.ndarray, vdv_m_s175: np.ndarray, *totals: np.ndarray
 ) -> None:
     """Add closed days (from :meth:`DailyExposure.close_days`) to per-truck totals, in place:
     the days, those above each EU action value, the sums of A(8) (m/s²) and VDV (m/s^1.75),
     and the sums of each above its action value (each truck's days added in order).
 
     :param truck: the truck of each day, indices into the totals.
+    :param totals: one array per truck for each of :data:`TALLIES`, in that order (the
+        counts int64).
     """
-    if len(truck) and (truck.min() < 0 or truck.max() >= len(days)):
-        raise ValueError(f"tally_days: trucks must lie in 0..{len(days) - 1}")
-    _tally_days(
-        truck,
-        a8_m_s2,
-        vdv_m_s175,
-        A8_ACTION_M_S2,
-        VDV_ACTION_M_S175,
-        days,
-        days_a8_above_action,
-        days_vdv_above_action,
-        a8_sum,
-        vdv_sum,
-        a8_excess,
-        vdv_excess,
-    )
+    if len(totals) != len(TALLIES):
+        raise ValueError(f"tally_days: give the {len(TALLIES)} totals {', '.join(TALLIES)}")
+    if len(truck) and (truck.min() < 0 or truck.max() >= len(totals[0])):
+        raise ValueError(f"tally_days: trucks must lie in 0..{len(totals[0]) - 1}")
+    _tally_days(truck, a8_m_s2, vdv_m_s175, A8_ACTION_M_S2, VDV_ACTION_M_S175, *totals)
 
 
 @entry_point
