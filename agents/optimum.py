@@ -305,7 +305,7 @@ class StrutProblem:
                 # then refers back to it only when it is the same object, so arrays made by a
                 # compiled loop loaded from numba's cache (an equal dtype, another object)
                 # would pickle to other bytes. The digest stays what it was with plain numpy.
-                np.asarray(a).astype(np.dtype(np.asarray(a).dtype.str), copy=True)
+                a.astype(a.dtype.str)  # a dtype made from its name is numpy's own object
                 for a in (self.table_loss, self.table_shock, self.table_exposure, self.table_rms)
             ),
         )
