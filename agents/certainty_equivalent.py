@@ -236,10 +236,11 @@ class CertaintyEquivalentPolicy(_ObservationReader):
         serviced = belief.trend.update(np.arange(n), since_sm_h, pending, rms, sol.decision_hours)
         # The pending shocks' expected damage, as the DP prices it.
         k_max = sol.grid.max_pending_shifts
-        shock = sum(
+        oldest, second = (
             sol.problem.shock_damage_after(np.minimum(ages, k_max), sol.decision_hours)
             for ages in (belief.trend.oldest, belief.trend.second)
         )
+        shock = oldest + second
         # A maintenance action restarted the ageing cycle: its readings start afresh.
         fresh = serviced | (belief.readings == 0)
         if self.carry_over:
