@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import fields
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -15,6 +17,7 @@ from hislo.sims.ageing.process import (
     HOURS_PER_YEAR,
     STRUT_LIFE_H,
     AgeingProcess,
+    AgeingState,
     FixedSchedule,
     Maintenance,
     simulate_fleet,
@@ -319,3 +322,96 @@ def test_read_ahead_draws_give_the_direct_draws_bit_for_bit() -> None:
     assert states[0].n_shocks.sum() > 20 and states[0].n_cm.sum() > 20
     with pytest.raises(ValueError, match="draw alike"):
         ahead.adopt_truck(0, direct, 0)
+
+
+def _numpy_pow_is_the_c_librarys() -> bool:
+    """Whether numpy's float64 ``**`` gives the C library's ``pow`` here (no SIMD version on
+    this machine): then the compiled per-truck loops must give numpy's numbers bit for bit."""
+    import math
+
+    rng = np.random.default_rng(0)
+    t, b = rng.uniform(0.0, 40_000.0, 20_000), rng.uniform(1.0, 3.0, 20_000)
+    return bool(np.array_equal(t**b, [math.pow(x, y) for x, y in zip(t, b, strict=True)]))
+
+
+LOOP_CONFIGS = {
+    "default": {},
+    "four struts, many shocks, few slots": {
+        "independent_struts": True,
+        "shock_rate_per_h": 0.05,
+        "max_pending_shocks": 2,
+    },
+    "relative SM, renewing CM, better than new": {
+        "sm": {"mode": "relative", "amount": {"value": 0.9, "dist": "lognormal", "spread": 0.1}},
+        "cm": {"mode": "renew"},
+        "pi_max": 1.05,
+        "shock_rate_per_h": 0.02,
+    },
+    "renewing SM, relative CM, fixed a and d": {
+        "sm": {"mode": "renew"},
+        "cm": {"mode": "relative", "amount": {"value": 0.8}},
+        "a": {"value": A},
+        "d": {"value": D},
+        "shock_rate_per_h": 0.02,
+    },
+    "no shocks": {"shock_rate_per_h": 0.0},
+}
+
+
+@pytest.mark.parametrize("name", list(LOOP_CONFIGS))
+@pytest.mark.parametrize("block", [64, 2])
+def test_compiled_per_truck_loops_follow_the_numpy_process(
+    name: str, block: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A per-truck process stepped in the compiled loops follows the numpy one: the same
+    shocks, slots, counters and draws, and the same losses, PI paths and parameters, bit for
+    bit where numpy's ``**`` is the C library's (else to 1e-12). Blocks of 2 draws with no
+    reserve make the loops stop for refills and wider blocks again and again; the numpy
+    process keeps blocks of 64, so the stops leave no trace."""
+    cfg = AgeingConfig.model_validate(LOOP_CONFIGS[name])
+    n = 12
+    rngs = [np.random.default_rng(s) for s in range(n)]
+    reference = AgeingProcess(cfg, rngs, loops="numpy")
+    monkeypatch.setattr("hislo.sims.ageing.streams.BLOCK", block)
+    monkeypatch.setattr("hislo.sims.ageing.process._RESERVE", 8 if block == 64 else 0)
+    compiled = AgeingProcess(cfg, [np.random.default_rng(s) for s in range(n)])
+    assert compiled.compiled and not reference.compiled
+    states = (reference.new_state(n), compiled.new_state(n))
+    exact = _numpy_pow_is_the_c_librarys()
+    rng = np.random.default_rng(1)
+
+    def same(x: np.ndarray, y: np.ndarray, what: str) -> None:
+        if exact or not np.issubdtype(x.dtype, np.floating):
+            np.testing.assert_array_equal(x, y, err_msg=what)
+        else:
+            np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-15, err_msg=what)
+
+    processes = (reference, compiled)
+    for step in range(150):
+        hours = rng.integers(0, 30, size=n)
+        actions = rng.choice(4, size=n, p=[0.55, 0.25, 0.15, 0.05])
+        path = step % 2 == 0
+        pis = [p.advance(s, hours, path=path) for p, s in zip(processes, states, strict=True)]
+        for p, s in zip(processes, states, strict=True):
+            p.apply(s, actions)
+        for f in fields(AgeingState):
+            same(getattr(states[0], f.name), getattr(states[1], f.name), f"{f.name}, {step}")
+        if path:
+            assert pis[0] is not None and pis[1] is not None
+            for i in range(n):
+                same(pis[0][: hours[i], i], pis[1][: hours[i], i], f"PI path, {step}, {i}")
+    assert states[1].n_sm.sum() > 100 and states[1].n_rebuild.sum() > 10
+    if cfg.shock_rate_per_h > 0.0:
+        assert states[1].n_shocks.sum() > 20 and states[1].n_cm.sum() > 50
+    if name.startswith("four"):  # every slot of some strut taken, more shocks arriving
+        assert (states[1].n_shocks > cfg.max_pending_shocks).any()
+    if block == 2:
+        assert compiled._draws is not None and compiled._draws.block.shape[1] > 2
+
+
+def test_loops_keyword_is_checked_and_uniform_draws_stay_in_numpy() -> None:
+    with pytest.raises(ValueError, match="`loops`"):
+        AgeingProcess(AgeingConfig(), [np.random.default_rng(0)], loops="fast")  # type: ignore[arg-type]
+    uniform = AgeingConfig.model_validate({"b": {"value": 1.6, "dist": "uniform", "spread": 0.05}})
+    assert not AgeingProcess(uniform, [np.random.default_rng(0)]).compiled
+    assert not AgeingProcess(AgeingConfig(), np.random.default_rng(0)).compiled  # shared

@@ -25,7 +25,9 @@ per-cycle parameter draws use two streams spawned from it, so the shock sequence
 every policy given the same seed (common random numbers). Given one generator *per truck*, each
 truck draws from its own two streams and its hours are split only at its own shock arrivals, so
 a truck's path does not depend on which other trucks are simulated with it: a batch of
-environments and one environment per truck give the same numbers, bit for bit.
+environments and one environment per truck give the same numbers, bit for bit. In that mode
+:meth:`AgeingProcess.advance` and :meth:`AgeingProcess.apply` run truck by truck in compiled
+loops (:mod:`.truck_loops`), which follow this module's numpy code operation for operation.
 """
 
 from __future__ import annotations
@@ -34,9 +36,11 @@ import copy
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, fields
 from enum import IntEnum
+from typing import Literal
 
 import numpy as np
 
+from hislo.sims.ageing import truck_loops
 from hislo.sims.ageing.config import AgeingConfig, ParamDist
 from hislo.sims.ageing.streams import TruckStreams, runs
 
@@ -45,7 +49,7 @@ DAYS_PER_YEAR = 330
 HOURS_PER_YEAR = HOURS_PER_DAY * DAYS_PER_YEAR  # 4,950 working hours: one truck year
 STRUT_LIFE_H = 7 * HOURS_PER_YEAR  # 34,650 working hours: the source's 7-year strut life
 
-_EMPTY = -1  # marks an unused shock slot
+_EMPTY = truck_loops.EMPTY  # marks an unused shock slot
 
 
 class Maintenance(IntEnum):
@@ -61,6 +65,12 @@ class Maintenance(IntEnum):
 # EnumType.__getattr__ (about a microsecond in Python 3.11), and these run every truck-hour.
 _OPERATE, _SM, _CM = int(Maintenance.OPERATE), int(Maintenance.SM), int(Maintenance.CM)
 _REBUILD = int(Maintenance.REBUILD)
+assert (_OPERATE, _SM, _CM, _REBUILD) == (
+    truck_loops.OPERATE,
+    truck_loops.SM,
+    truck_loops.CM,
+    truck_loops.REBUILD,
+), "the compiled loops read actions by these values"
 
 
 @dataclass
@@ -177,6 +187,33 @@ BASELINE_POLICY = FixedSchedule(sm_interval_h=40, cm_delay_h=12)
 """The source's regime: SM every 40 h, CM 12 h after each shock, no rebuild."""
 
 
+_STATE_FIELDS = tuple(f.name for f in fields(AgeingState))
+
+
+def _arrays(state: AgeingState) -> tuple[np.ndarray, ...]:
+    """The state's arrays in field order, as :mod:`.truck_loops` takes them."""
+    return tuple(getattr(state, name) for name in _STATE_FIELDS)
+
+
+_NO_PATH = np.empty((0, 1, 1))
+_RESERVE = 8
+"""Unused draws each truck's block holds before a compiled loop runs (so that a loop rarely
+stops for a refill)."""
+_LOOP_MODES = {
+    "absolute": truck_loops.ABSOLUTE,
+    "relative": truck_loops.RELATIVE,
+    "renew": truck_loops.RENEW,
+}
+
+
+def _loop_dist(dist: ParamDist) -> tuple[float, float, float]:
+    """A parameter draw as a row of :mod:`.truck_loops`' ``dists``: kind, value, spread."""
+    if not dist.random:
+        return (truck_loops.FIXED, dist.value, 0.0)
+    kinds = {"normal": truck_loops.NORMAL, "lognormal": truck_loops.LOGNORMAL}
+    return (kinds[dist.dist], dist.value, dist.spread)
+
+
 class AgeingProcess:
     """Steps an :class:`AgeingState` hour by hour for many trucks at once.
 
@@ -184,11 +221,20 @@ class AgeingProcess:
     :param rng: the only source of randomness; two streams are spawned from it (shocks, draws).
         A sequence of generators, one per truck, gives every truck its own two streams (the
         state must then have that many trucks) and keeps trucks independent of each other.
+    :param loops: ``"compiled"`` steps per-truck processes one truck at a time in compiled
+        loops (:mod:`.truck_loops`), ``"numpy"`` all trucks at once in numpy (the reference,
+        and the only way for a shared generator or a uniform parameter draw, which use it
+        whatever this says).
     """
 
     def __init__(
-        self, config: AgeingConfig, rng: np.random.Generator | Sequence[np.random.Generator]
+        self,
+        config: AgeingConfig,
+        rng: np.random.Generator | Sequence[np.random.Generator],
+        loops: Literal["compiled", "numpy"] = "compiled",
     ) -> None:
+        if loops not in ("compiled", "numpy"):
+            raise ValueError(f"`loops` must be 'compiled' or 'numpy', got {loops!r}")
         self.config = config
         self.truckwise = not isinstance(rng, np.random.Generator)
         if isinstance(rng, np.random.Generator):
@@ -205,6 +251,19 @@ class AgeingProcess:
             self._draws = None if uniform else TruckStreams(self._draw_rngs, "normal")
         # Floor of the type I loss: 0 keeps PI <= 1; negative only for better-than-new.
         self._floor = 1.0 - config.pi_max
+        self._loops = loops
+        if self.compiled:
+            self._dists = np.array([_loop_dist(d) for d in config.draws()])
+            self._modes = np.array([_LOOP_MODES[config.sm.mode], _LOOP_MODES[config.cm.mode]])
+            rate = config.shock_rate_per_h
+            self._interarrival_h = 1.0 / rate if rate > 0.0 else np.inf
+            self._scratch = truck_loops.scratch(config.n_struts, config.max_pending_shocks)
+
+    @property
+    def compiled(self) -> bool:
+        """Whether :meth:`advance` and :meth:`apply` run in :mod:`.truck_loops` (per-truck
+        mode with the parameter draws read ahead, unless built with ``loops="numpy"``)."""
+        return self._loops == "compiled" and self.truckwise and self._draws is not None
 
     @classmethod
     def per_truck(cls, config: AgeingConfig, n_trucks: int) -> AgeingProcess:
@@ -344,6 +403,9 @@ class AgeingProcess:
             )
         total = int(per_truck.max())
         pis = np.full((total, *state.loss_ageing.shape), np.nan) if path else None
+        if self.compiled:
+            self._advance_compiled(state, np.ascontiguousarray(per_truck), pis)
+            return pis
         done = np.zeros(n, dtype=np.int64)
         while (done < per_truck).any():
             # The segment runs to the hour of the next shock arrival (or the end).
@@ -361,6 +423,61 @@ class AgeingProcess:
                 state.next_shock_h[due] += self._draw_interarrival(np.nonzero(due)[0])
                 due = state.next_shock_h <= state.age_h[:, None]
         return pis
+
+    def _advance_compiled(
+        self, state: AgeingState, hours: np.ndarray, pis: np.ndarray | None
+    ) -> None:
+        """:meth:`advance` in :mod:`.truck_loops` (per-truck mode, draws read ahead)."""
+        st = _arrays(state)
+        path = _NO_PATH if pis is None else pis
+        shocks, draws = self._shocks, self._draws
+        assert draws is not None  # compiled only where the draws are read ahead
+        shocks.reserve(_RESERVE)
+        draws.reserve(_RESERVE)
+        start = 0
+        while True:
+            status = truck_loops.advance(
+                hours,
+                st,
+                path,
+                pis is not None,
+                shocks.block,
+                shocks.used,
+                draws.block,
+                draws.used,
+                self._dists,
+                self._interarrival_h,
+                *self._scratch,
+                start,
+            )
+            if status == truck_loops.DONE:
+                return
+            start, short = divmod(status, 2)
+            (shocks if short == truck_loops.SHORT_SHOCKS else draws).make_room(start)
+
+    def _apply_compiled(self, state: AgeingState, actions: np.ndarray) -> None:
+        """:meth:`apply` in :mod:`.truck_loops` (per-truck mode, draws read ahead)."""
+        st = _arrays(state)
+        draws = self._draws
+        assert draws is not None
+        draws.reserve(_RESERVE)
+        start = 0
+        while True:
+            status = truck_loops.apply(
+                actions,
+                st,
+                draws.block,
+                draws.used,
+                self._dists,
+                self._modes,
+                self.config.virtual_age_factor,
+                self._floor,
+                start,
+            )
+            if status == truck_loops.DONE:
+                return
+            start = status // 2
+            draws.make_room(start)
 
     def _age_segment(
         self, state: AgeingState, m: np.ndarray, offset: np.ndarray, pis: np.ndarray | None
@@ -428,6 +545,10 @@ class AgeingProcess:
             )
         if ((actions < _OPERATE) | (actions > _REBUILD)).any():
             raise ValueError(f"actions must be 0..3 (operate, SM, CM, rebuild), got {actions}")
+        if self.compiled:
+            if actions.any():
+                self._apply_compiled(state, np.ascontiguousarray(actions, dtype=np.int64))
+            return
         if (sm := actions == _SM).any():
             self._scheduled_maintenance(state, sm)
         if (cm := actions == _CM).any():

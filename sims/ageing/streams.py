@@ -83,6 +83,19 @@ class TruckStreams:
         self.used[ids] += counts
         return values
 
+    def reserve(self, k: int) -> None:
+        """Refill every truck's block that holds fewer than ``k`` unused draws."""
+        for i in np.flatnonzero(self.used > self.block.shape[1] - k):
+            self._refill(int(i))
+
+    def make_room(self, i: int) -> None:
+        """More unused draws for truck ``i``: its block refilled, or every block made twice as
+        wide where its block is all unused already."""
+        if self.used[i] == 0:
+            self._widen(2 * self.block.shape[1])
+        else:
+            self._refill(i)
+
     def _refill(self, i: int) -> None:
         """Row ``i``: truck ``i``'s unused draws, then its generator's next ones."""
         self._fill(i, self.block[i, self.used[i] :].copy())

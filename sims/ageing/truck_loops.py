@@ -1,0 +1,466 @@
+"""The per-truck ageing process as compiled loops, one truck after another.
+
+In per-truck mode every truck of an :class:`~hislo.sims.ageing.process.AgeingProcess` follows
+its own streams and its hours split only at its own shock arrivals, so the trucks can be
+stepped one at a time. These loops do that for :meth:`~AgeingProcess.advance` and
+:meth:`~AgeingProcess.apply`, operation for operation in the order of the numpy code
+(``process.py``), which stays the reference and the code of the shared-generator mode: the
+same closed forms, segments, slot order and draw layout, so the same numbers. One caveat:
+these loops' ``**`` is the C library's ``pow``, and so is numpy's on float64 where numpy has
+no SIMD version for the machine (an AVX2 machine, measured); with AVX-512 numpy uses its own,
+which differed in the last bit for one value in twenty (measured on such a machine), so
+there the numpy process's numbers depend on the CPU and these loops' do not
+(``tests/test_ageing.py`` compares bit for bit where the two agree, to 1e-12 elsewhere).
+
+Random draws come from the read-ahead blocks of :class:`~hislo.sims.ageing.streams.TruckStreams`
+(standard exponentials for shock arrivals, standard normals for parameter draws). A loop that
+finds a truck's block short puts the truck back as it found it and returns it; the caller
+refills that block from the truck's generator and goes on from that truck.
+
+State arrays are passed in :class:`~hislo.sims.ageing.process.AgeingState`'s field order.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hislo.sims.compiled import entry_point, jit
+
+EMPTY = -1
+"""An unused shock slot (``process._EMPTY``)."""
+OPERATE, SM, CM, REBUILD = 0, 1, 2, 3
+""":class:`~hislo.sims.ageing.process.Maintenance` values."""
+FIXED, NORMAL, LOGNORMAL = 0, 1, 2
+"""How a :class:`~hislo.sims.ageing.config.ParamDist` draw is made (column 0 of ``dists``);
+FIXED also stands for any distribution with zero spread."""
+A, B, C, D, SM_AMOUNT, CM_AMOUNT = range(6)
+"""Rows of ``dists``: :meth:`~hislo.sims.ageing.config.AgeingConfig.draws` order."""
+ABSOLUTE, RELATIVE, RENEW = 0, 1, 2
+"""Restoration modes (``modes[0]`` for SM, ``modes[1]`` for CM)."""
+SHORT_SHOCKS, SHORT_DRAWS = 0, 1
+"""Which block a stopped loop found short: its return value is ``2 * truck + which``."""
+DONE = -1
+State = tuple[np.ndarray, ...]
+"""The state's arrays in :class:`~hislo.sims.ageing.process.AgeingState`'s field order."""
+_OPENED, _NONE_DUE = 2, 3
+"""What :func:`_open_due_shocks` found, beside a short block."""
+
+
+@jit
+def _maximum(x: float, y: float) -> float:
+    """numpy's ``maximum`` of two floats (a NaN in ``x`` comes through)."""
+    return x if (x >= y or x != x) else y
+
+
+@jit
+def _minimum(x: float, y: float) -> float:
+    """numpy's ``minimum`` of two floats."""
+    return x if (x <= y or x != x) else y
+
+
+@jit
+def _value(dists: np.ndarray, which: int, block: np.ndarray, i: int, at: int) -> float:
+    """``ParamDist.from_standard_normal`` of truck ``i``'s standard normal draw ``at`` in its
+    block (not read for a fixed value)."""
+    kind = int(dists[which, 0])
+    if kind == FIXED:
+        return dists[which, 1]
+    z = block[i, at]
+    if kind == NORMAL:
+        return dists[which, 1] + dists[which, 2] * z
+    return dists[which, 1] * np.exp(0.0 + dists[which, 2] * z)
+
+
+@jit
+def _random(dists: np.ndarray, which: int) -> int:
+    """1 if ``dists[which]`` draws, else 0."""
+    return 0 if int(dists[which, 0]) == FIXED else 1
+
+
+@jit
+def _save(
+    i: int,
+    st: State,
+    snap_f: np.ndarray,
+    snap_i: np.ndarray,
+    shock_used: np.ndarray,
+    draw_used: np.ndarray,
+) -> None:
+    """Truck ``i``'s state and stream positions into the scratch arrays."""
+    S = st[0].shape[1]
+    K = st[9].shape[2]
+    f = 0
+    for arr in (st[0], st[1], st[2], st[3], st[4], st[5], st[6], st[8]):
+        for s in range(S):
+            snap_f[f] = arr[i, s]
+            f += 1
+    for arr3 in (st[10], st[11]):
+        for s in range(S):
+            for k in range(K):
+                snap_f[f] = arr3[i, s, k]
+                f += 1
+    j = 0
+    for s in range(S):
+        snap_i[j] = st[7][i, s]
+        j += 1
+        for k in range(K):
+            snap_i[j] = st[9][i, s, k]
+            j += 1
+    for arr1 in (st[12], st[13], st[14], st[15], st[16], st[17], st[18], shock_used, draw_used):
+        snap_i[j] = arr1[i]
+        j += 1
+
+
+@jit
+def _restore(
+    i: int,
+    st: State,
+    snap_f: np.ndarray,
+    snap_i: np.ndarray,
+    shock_used: np.ndarray,
+    draw_used: np.ndarray,
+) -> None:
+    """Truck ``i`` back as :func:`_save` found it."""
+    S = st[0].shape[1]
+    K = st[9].shape[2]
+    f = 0
+    for arr in (st[0], st[1], st[2], st[3], st[4], st[5], st[6], st[8]):
+        for s in range(S):
+            arr[i, s] = snap_f[f]
+            f += 1
+    for arr3 in (st[10], st[11]):
+        for s in range(S):
+            for k in range(K):
+                arr3[i, s, k] = snap_f[f]
+                f += 1
+    j = 0
+    for s in range(S):
+        st[7][i, s] = snap_i[j]
+        j += 1
+        for k in range(K):
+            st[9][i, s, k] = snap_i[j]
+            j += 1
+    for arr1 in (st[12], st[13], st[14], st[15], st[16], st[17], st[18], shock_used, draw_used):
+        arr1[i] = snap_i[j]
+        j += 1
+
+
+def scratch(n_struts: int, max_pending_shocks: int) -> tuple[np.ndarray, np.ndarray]:
+    """The float and int scratch arrays that :func:`_save` fills for one truck."""
+    return (
+        np.empty(n_struts * (8 + 2 * max_pending_shocks)),
+        np.empty(n_struts * (1 + max_pending_shocks) + 9, dtype=np.int64),
+    )
+
+
+@jit
+def _age_segment(i: int, m: int, offset: int, st: State, pis: np.ndarray, write_path: bool) -> None:
+    """``process._age_segment`` for truck ``i``: ``m`` hours, its path rows from ``offset``."""
+    (la, cla, ls, cls, va, a, b) = (st[0], st[1], st[2], st[3], st[4], st[5], st[6])
+    shock_age, shock_c, shock_d = st[9], st[10], st[11]
+    S = la.shape[1]
+    K = shock_age.shape[2]
+    hours_since_sm = float(st[13][i])
+    last = float(m)
+    for s in range(S):
+        t0 = va[i, s] + hours_since_sm
+        bb = b[i, s]
+        start = t0**bb
+        if write_path:
+            for j in range(m):
+                k = j + 1.0
+                ageing = a[i, s] * ((t0 + k) ** bb - start)
+                shock = 0.0
+                for slot in range(K):
+                    if shock_age[i, s, slot] != EMPTY:
+                        s0 = float(shock_age[i, s, slot])
+                        d = shock_d[i, s, slot]
+                        shock += shock_c[i, s, slot] * ((s0 + k) ** d - s0**d)
+                pis[offset + j, i, s] = _maximum(
+                    1.0 - (la[i, s] + ageing) - (ls[i, s] + shock), 0.0
+                )
+        step = a[i, s] * ((t0 + last) ** bb - start)
+        d_end = 0.0
+        for slot in range(K):
+            if shock_age[i, s, slot] != EMPTY:
+                s0 = float(shock_age[i, s, slot])
+                d = shock_d[i, s, slot]
+                d_end += shock_c[i, s, slot] * ((s0 + last) ** d - s0**d)
+                shock_age[i, s, slot] += m
+        la[i, s] += step
+        cla[i, s] += step
+        ls[i, s] += d_end
+        cls[i, s] += d_end
+    for counter in (st[12], st[13], st[14], st[15]):
+        counter[i] += m
+
+
+@jit
+def _open_due_shocks(
+    i: int,
+    st: State,
+    shock_block: np.ndarray,
+    shock_used: np.ndarray,
+    draw_block: np.ndarray,
+    draw_used: np.ndarray,
+    dists: np.ndarray,
+    interarrival_h: float,
+    due_slot: np.ndarray,
+) -> int:
+    """Open a shock cycle on each strut of truck ``i`` whose next shock is due (as
+    ``process._open_shocks``, then the next arrivals): ``_OPENED``, ``_NONE_DUE``, or the block
+    found short (``SHORT_*``, nothing changed)."""
+    n_shocks, next_shock_h, shock_age, shock_c, shock_d = st[7], st[8], st[9], st[10], st[11]
+    S = next_shock_h.shape[1]
+    K = shock_age.shape[2]
+    age = float(st[12][i])
+    n_due = 0
+    n_free = 0
+    for s in range(S):
+        due_slot[s] = -2  # not due
+        if next_shock_h[i, s] <= age:
+            n_due += 1
+            due_slot[s] = -1  # due, no free slot
+            for slot in range(K):
+                if shock_age[i, s, slot] == EMPTY:
+                    due_slot[s] = slot
+                    n_free += 1
+                    break
+    if n_due == 0:
+        return _NONE_DUE
+    n_random = _random(dists, C) + _random(dists, D)
+    if draw_used[i] + n_random * n_free > draw_block.shape[1]:
+        return SHORT_DRAWS
+    if interarrival_h != np.inf and shock_used[i] + n_due > shock_block.shape[1]:
+        return SHORT_SHOCKS
+    base = draw_used[i]
+    rank = 0
+    for s in range(S):
+        if due_slot[s] == -2:
+            continue
+        n_shocks[i, s] += 1
+        slot = due_slot[s]
+        if slot < 0:
+            continue
+        shock_age[i, s, slot] = 0
+        j = 0
+        c = _value(dists, C, draw_block, i, base + rank + j * n_free)
+        j += _random(dists, C)
+        shock_d[i, s, slot] = _value(dists, D, draw_block, i, base + rank + j * n_free)
+        shock_c[i, s, slot] = c
+        rank += 1
+    draw_used[i] += n_random * n_free
+    for s in range(S):
+        if due_slot[s] == -2:
+            continue
+        if interarrival_h == np.inf:  # no shocks at all: none drawn
+            next_shock_h[i, s] += np.inf
+        else:
+            next_shock_h[i, s] += interarrival_h * shock_block[i, shock_used[i]]
+            shock_used[i] += 1
+    return _OPENED
+
+
+@jit
+def _advance_truck(
+    i: int,
+    hours: int,
+    st: State,
+    pis: np.ndarray,
+    write_path: bool,
+    shock_block: np.ndarray,
+    shock_used: np.ndarray,
+    draw_block: np.ndarray,
+    draw_used: np.ndarray,
+    dists: np.ndarray,
+    interarrival_h: float,
+    due_slot: np.ndarray,
+) -> int:
+    """``AgeingProcess.advance`` for truck ``i``: ``DONE`` or the block found short."""
+    next_shock_h, age_h = st[8], st[12]
+    S = next_shock_h.shape[1]
+    done = 0
+    while done < hours:
+        soonest = next_shock_h[i, 0]
+        for s in range(1, S):
+            soonest = _minimum(soonest, next_shock_h[i, s])
+        next_arrival = np.ceil(soonest) - age_h[i]
+        seg = int(_minimum(float(hours - done), _maximum(1.0, next_arrival)))
+        _age_segment(i, seg, done, st, pis, write_path)
+        done += seg
+        while True:
+            status = _open_due_shocks(
+                i,
+                st,
+                shock_block,
+                shock_used,
+                draw_block,
+                draw_used,
+                dists,
+                interarrival_h,
+                due_slot,
+            )
+            if status == _NONE_DUE:
+                break
+            if status != _OPENED:
+                return status
+    return DONE
+
+
+@entry_point
+def advance(
+    hours: np.ndarray,
+    st: State,
+    pis: np.ndarray,
+    write_path: bool,
+    shock_block: np.ndarray,
+    shock_used: np.ndarray,
+    draw_block: np.ndarray,
+    draw_used: np.ndarray,
+    dists: np.ndarray,
+    interarrival_h: float,
+    snap_f: np.ndarray,
+    snap_i: np.ndarray,
+    start: int,
+) -> int:
+    """Advance truck ``i`` by ``hours[i]`` hours, for ``i`` from ``start``; ``pis`` gets each
+    hour's PI (with ``write_path``). Returns ``DONE``, or ``2 * truck + SHORT_*`` for the
+    first truck whose block ran short (that truck untouched, the ones before it done)."""
+    n = hours.shape[0]
+    due_slot = np.empty(st[0].shape[1], dtype=np.int64)
+    for i in range(start, n):
+        if hours[i] == 0:
+            continue
+        _save(i, st, snap_f, snap_i, shock_used, draw_used)
+        status = _advance_truck(
+            i,
+            hours[i],
+            st,
+            pis,
+            write_path,
+            shock_block,
+            shock_used,
+            draw_block,
+            draw_used,
+            dists,
+            interarrival_h,
+            due_slot,
+        )
+        if status != DONE:
+            _restore(i, st, snap_f, snap_i, shock_used, draw_used)
+            return 2 * i + status
+    return DONE
+
+
+@jit
+def _new_ageing_cycle(
+    i: int,
+    keep_virtual_age: bool,
+    st: State,
+    draw_block: np.ndarray,
+    draw_used: np.ndarray,
+    dists: np.ndarray,
+    factor: float,
+) -> None:
+    """``process._new_ageing_cycle`` for truck ``i`` (its draws already checked available)."""
+    cla, va, a, b = st[1], st[4], st[5], st[6]
+    S = cla.shape[1]
+    if keep_virtual_age:
+        hours = st[13][i]
+        for s in range(S):
+            va[i, s] += factor * hours
+    base = draw_used[i]
+    j_b = _random(dists, A)
+    for s in range(S):
+        cla[i, s] = 0.0
+        a[i, s] = _value(dists, A, draw_block, i, base + s)
+        b[i, s] = _value(dists, B, draw_block, i, base + s + j_b * S)
+    draw_used[i] += (_random(dists, A) + _random(dists, B)) * S
+
+
+@entry_point
+def apply(
+    actions: np.ndarray,
+    st: State,
+    draw_block: np.ndarray,
+    draw_used: np.ndarray,
+    dists: np.ndarray,
+    modes: np.ndarray,
+    factor: float,
+    floor: float,
+    start: int,
+) -> int:
+    """Carry out ``actions[i]`` on truck ``i`` for ``i`` from ``start`` (as
+    ``AgeingProcess.apply``). Returns ``DONE``, or ``2 * truck + SHORT_DRAWS`` for the first
+    truck whose block of draws is short (that truck untouched, the ones before it done)."""
+    la, cla, ls, cls, va = st[0], st[1], st[2], st[3], st[4]
+    shock_age = st[9]
+    n, S = la.shape
+    K = shock_age.shape[2]
+    cycle_draws = (_random(dists, A) + _random(dists, B)) * S
+    for i in range(start, n):
+        act = actions[i]
+        if act == OPERATE:
+            continue
+        if act in (SM, CM):
+            amount = SM_AMOUNT if act == SM else CM_AMOUNT
+            mode = modes[0] if act == SM else modes[1]
+            need = cycle_draws + (0 if mode == RENEW else _random(dists, amount) * S)
+        else:
+            mode = RENEW
+            amount = SM_AMOUNT
+            need = cycle_draws
+        if draw_used[i] + need > draw_block.shape[1]:
+            return 2 * i + SHORT_DRAWS
+        if act == SM:
+            if mode == RENEW:
+                for s in range(S):
+                    la[i, s] = 0.0
+                    va[i, s] = 0.0
+            else:
+                base = draw_used[i]
+                for s in range(S):
+                    give = _value(dists, amount, draw_block, i, base + s)
+                    if mode == RELATIVE:
+                        give = give * cla[i, s]
+                    la[i, s] = _maximum(la[i, s] - give, floor)
+                draw_used[i] += _random(dists, amount) * S
+            st[16][i] += 1
+            _new_ageing_cycle(i, mode != RENEW, st, draw_block, draw_used, dists, factor)
+            st[13][i] = 0
+        elif act == CM:
+            if mode == RENEW:
+                for s in range(S):
+                    ls[i, s] = 0.0
+            else:
+                base = draw_used[i]
+                for s in range(S):
+                    give = _value(dists, amount, draw_block, i, base + s)
+                    if mode == RELATIVE:
+                        give = give * cls[i, s]
+                    from_shock = _minimum(give, ls[i, s])
+                    ls[i, s] -= from_shock
+                    la[i, s] = _maximum(la[i, s] - (give - from_shock), floor)
+                draw_used[i] += _random(dists, amount) * S
+            for s in range(S):
+                cls[i, s] = 0.0
+                for k in range(K):
+                    shock_age[i, s, k] = EMPTY
+            st[17][i] += 1
+            _new_ageing_cycle(i, True, st, draw_block, draw_used, dists, factor)
+            st[13][i] = 0
+            st[14][i] = 0
+        else:  # rebuild
+            for s in range(S):
+                la[i, s] = 0.0
+                ls[i, s] = 0.0
+                cls[i, s] = 0.0
+                va[i, s] = 0.0
+                for k in range(K):
+                    shock_age[i, s, k] = EMPTY
+            st[18][i] += 1
+            _new_ageing_cycle(i, False, st, draw_block, draw_used, dists, factor)
+            st[13][i] = 0
+            st[14][i] = 0
+            st[15][i] = 0
+    return DONE
