@@ -324,27 +324,38 @@ def test_read_ahead_draws_give_the_direct_draws_bit_for_bit() -> None:
         ahead.adopt_truck(0, direct, 0)
 
 
-def _numpy_pow_is_the_c_librarys() -> bool:
-    """Whether numpy's float64 ``**`` gives the C library's ``pow`` here (no SIMD version on
-    this machine): then the compiled per-truck loops must give numpy's numbers bit for bit."""
+def _numpy_is_the_c_librarys() -> bool:
+    """Whether numpy's float64 ``**`` and ``exp`` give the C library's ``pow`` and ``exp`` here
+    (no SIMD versions on this machine): then the compiled per-truck loops must give numpy's
+    numbers bit for bit."""
     import math
 
     rng = np.random.default_rng(0)
     t, b = rng.uniform(0.0, 40_000.0, 20_000), rng.uniform(1.0, 3.0, 20_000)
-    return bool(np.array_equal(t**b, [math.pow(x, y) for x, y in zip(t, b, strict=True)]))
+    z = rng.normal(0.0, 0.5, 20_000)
+    return bool(
+        np.array_equal(t**b, [math.pow(x, y) for x, y in zip(t, b, strict=True)])
+        and np.array_equal(np.exp(z), [math.exp(x) for x in z])
+    )
 
 
 LOOP_CONFIGS = {
     "default": {},
-    "four struts, many shocks, few slots": {
+    "four struts, many shocks, few slots, fixed b and c": {
         "independent_struts": True,
         "shock_rate_per_h": 0.05,
         "max_pending_shocks": 2,
+        "b": {"value": B},
+        "c": {"value": C},
     },
-    "relative SM, renewing CM, better than new": {
+    "relative SM, renewing CM": {
         "sm": {"mode": "relative", "amount": {"value": 0.9, "dist": "lognormal", "spread": 0.1}},
         "cm": {"mode": "renew"},
-        "pi_max": 1.05,
+        "shock_rate_per_h": 0.02,
+    },
+    "large SM, better than new (the floor)": {
+        "sm": {"amount": {"value": 0.05, "dist": "lognormal", "spread": 0.2}},
+        "pi_max": 1.3,
         "shock_rate_per_h": 0.02,
     },
     "renewing SM, relative CM, fixed a and d": {
@@ -365,9 +376,10 @@ def test_compiled_per_truck_loops_follow_the_numpy_process(
 ) -> None:
     """A per-truck process stepped in the compiled loops follows the numpy one: the same
     shocks, slots, counters and draws, and the same losses, PI paths and parameters, bit for
-    bit where numpy's ``**`` is the C library's (else to 1e-12). Blocks of 2 draws with no
-    reserve make the loops stop for refills and wider blocks again and again; the numpy
-    process keeps blocks of 64, so the stops leave no trace."""
+    bit where numpy's ``**`` and ``exp`` are the C library's (else to 1e-12), under random
+    actions, hours per truck or one number for all, and injected shocks. Blocks of 2 draws
+    with no reserve make the loops stop for refills and wider blocks again and again; the
+    numpy process keeps blocks of 64, so the stops leave no trace."""
     cfg = AgeingConfig.model_validate(LOOP_CONFIGS[name])
     n = 12
     rngs = [np.random.default_rng(s) for s in range(n)]
@@ -377,7 +389,7 @@ def test_compiled_per_truck_loops_follow_the_numpy_process(
     compiled = AgeingProcess(cfg, [np.random.default_rng(s) for s in range(n)])
     assert compiled.compiled and not reference.compiled
     states = (reference.new_state(n), compiled.new_state(n))
-    exact = _numpy_pow_is_the_c_librarys()
+    exact = _numpy_is_the_c_librarys()
     rng = np.random.default_rng(1)
 
     def same(x: np.ndarray, y: np.ndarray, what: str) -> None:
@@ -387,26 +399,52 @@ def test_compiled_per_truck_loops_follow_the_numpy_process(
             np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-15, err_msg=what)
 
     processes = (reference, compiled)
+    slots_full = floor_reached = False
     for step in range(150):
-        hours = rng.integers(0, 30, size=n)
+        hours: np.ndarray | int = 8 if step % 5 == 4 else rng.integers(0, 30, size=n)
         actions = rng.choice(4, size=n, p=[0.55, 0.25, 0.15, 0.05])
         path = step % 2 == 0
         pis = [p.advance(s, hours, path=path) for p, s in zip(processes, states, strict=True)]
         for p, s in zip(processes, states, strict=True):
             p.apply(s, actions)
+            if step % 7 == 3:
+                p.inject_shock(s, np.array([0, 5]))
         for f in fields(AgeingState):
             same(getattr(states[0], f.name), getattr(states[1], f.name), f"{f.name}, {step}")
         if path:
             assert pis[0] is not None and pis[1] is not None
             for i in range(n):
-                same(pis[0][: hours[i], i], pis[1][: hours[i], i], f"PI path, {step}, {i}")
+                h = int(np.broadcast_to(hours, (n,))[i])
+                same(pis[0][:h, i], pis[1][:h, i], f"PI path, {step}, {i}")
+        slots_full |= bool((states[1].shock_age_h != -1).all(axis=-1).any())
+        floor_reached |= bool((states[1].loss_ageing == 1.0 - cfg.pi_max).any())
     assert states[1].n_sm.sum() > 100 and states[1].n_rebuild.sum() > 10
     if cfg.shock_rate_per_h > 0.0:
         assert states[1].n_shocks.sum() > 20 and states[1].n_cm.sum() > 50
-    if name.startswith("four"):  # every slot of some strut taken, more shocks arriving
-        assert (states[1].n_shocks > cfg.max_pending_shocks).any()
+    if name.startswith("four"):
+        assert slots_full  # every slot of a strut taken, and more shocks arriving
+    if cfg.pi_max > 1.0:
+        assert floor_reached  # an SM's restoration cut off at better than new
     if block == 2:
         assert compiled._draws is not None and compiled._draws.block.shape[1] > 2
+
+
+def test_compiled_loops_refuse_a_state_of_another_shape_and_fractional_actions() -> None:
+    """numba checks no bounds: a state with more trucks, struts or slots than the process
+    would read and write past its streams and scratch, so it is refused first."""
+    process = AgeingProcess(AgeingConfig(), [np.random.default_rng(s) for s in range(2)])
+    assert process.compiled
+    six = AgeingProcess(AgeingConfig(), [np.random.default_rng(s) for s in range(6)])
+    for other in (six.new_state(6), process.new_state(2).select(np.array([0, 1, 1]))):
+        with pytest.raises(ValueError, match=r"the state has \(trucks, struts, slots\)"):
+            process.advance(other, 8)
+        with pytest.raises(ValueError, match=r"the state has \(trucks, struts, slots\)"):
+            process.apply(other, np.ones(len(other.age_h), dtype=int))
+    state = process.new_state(2)
+    with pytest.raises(ValueError, match=r"actions must be 0\.\.3"):
+        process.apply(state, np.array([1.5, 0.0]))
+    process.apply(state, np.array([1.0, 2.0]))  # whole numbers as floats are actions
+    assert state.n_sm.tolist() == [1, 0] and state.n_cm.tolist() == [0, 1]
 
 
 def test_loops_keyword_is_checked_and_uniform_draws_stay_in_numpy() -> None:

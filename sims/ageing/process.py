@@ -25,9 +25,10 @@ per-cycle parameter draws use two streams spawned from it, so the shock sequence
 every policy given the same seed (common random numbers). Given one generator *per truck*, each
 truck draws from its own two streams and its hours are split only at its own shock arrivals, so
 a truck's path does not depend on which other trucks are simulated with it: a batch of
-environments and one environment per truck give the same numbers, bit for bit. In that mode
-:meth:`AgeingProcess.advance` and :meth:`AgeingProcess.apply` run truck by truck in compiled
-loops (:mod:`.truck_loops`), which follow this module's numpy code operation for operation.
+environments and one environment per truck give the same numbers, bit for bit. In that mode,
+unless a parameter is drawn uniform, :meth:`AgeingProcess.advance` and
+:meth:`AgeingProcess.apply` run truck by truck in compiled loops (:mod:`.truck_loops`), which
+follow this module's numpy code operation for operation.
 """
 
 from __future__ import annotations
@@ -404,7 +405,8 @@ class AgeingProcess:
         total = int(per_truck.max())
         pis = np.full((total, *state.loss_ageing.shape), np.nan) if path else None
         if self.compiled:
-            self._advance_compiled(state, np.ascontiguousarray(per_truck), pis)
+            # A writable int64 copy: one compiled signature whatever `hours` was.
+            self._advance_compiled(state, np.array(per_truck, dtype=np.int64), pis)
             return pis
         done = np.zeros(n, dtype=np.int64)
         while (done < per_truck).any():
@@ -424,11 +426,23 @@ class AgeingProcess:
                 due = state.next_shock_h <= state.age_h[:, None]
         return pis
 
+    def _loop_arrays(self, state: AgeingState) -> tuple[np.ndarray, ...]:
+        """The state's arrays for :mod:`.truck_loops`, once its shape is checked: the loops
+        index the streams and their scratch by it, and numba checks no bounds."""
+        shape = (len(self._draw_rngs), self.config.n_struts, self.config.max_pending_shocks)
+        if state.shock_age_h.shape != shape:
+            raise ValueError(
+                f"this process steps {shape[0]} trucks of {shape[1]} strut(s) with "
+                f"{shape[2]} shock slots each; the state has (trucks, struts, slots) "
+                f"{state.shock_age_h.shape}: use a state from this process's new_state"
+            )
+        return _arrays(state)
+
     def _advance_compiled(
         self, state: AgeingState, hours: np.ndarray, pis: np.ndarray | None
     ) -> None:
         """:meth:`advance` in :mod:`.truck_loops` (per-truck mode, draws read ahead)."""
-        st = _arrays(state)
+        st = self._loop_arrays(state)
         path = _NO_PATH if pis is None else pis
         shocks, draws = self._shocks, self._draws
         assert draws is not None  # compiled only where the draws are read ahead
@@ -457,7 +471,7 @@ class AgeingProcess:
 
     def _apply_compiled(self, state: AgeingState, actions: np.ndarray) -> None:
         """:meth:`apply` in :mod:`.truck_loops` (per-truck mode, draws read ahead)."""
-        st = _arrays(state)
+        st = self._loop_arrays(state)
         draws = self._draws
         assert draws is not None
         draws.reserve(_RESERVE)
@@ -543,7 +557,9 @@ class AgeingProcess:
             raise ValueError(
                 f"expected one action per truck, shape {state.age_h.shape}, got {actions.shape}"
             )
-        if ((actions < _OPERATE) | (actions > _REBUILD)).any():
+        if ((actions < _OPERATE) | (actions > _REBUILD)).any() or (
+            not np.issubdtype(actions.dtype, np.integer) and (actions % 1 != 0).any()
+        ):
             raise ValueError(f"actions must be 0..3 (operate, SM, CM, rebuild), got {actions}")
         if self.compiled:
             if actions.any():

@@ -6,16 +6,18 @@ stepped one at a time. These loops do that for :meth:`~AgeingProcess.advance` an
 :meth:`~AgeingProcess.apply`, operation for operation in the order of the numpy code
 (``process.py``), which stays the reference and the code of the shared-generator mode: the
 same closed forms, segments, slot order and draw layout, so the same numbers. One caveat:
-these loops' ``**`` is the C library's ``pow``, and so is numpy's on float64 where numpy has
-no SIMD version for the machine (an AVX2 machine, measured); with AVX-512 numpy uses its own,
-which differed in the last bit for one value in twenty (measured on such a machine), so
-there the numpy process's numbers depend on the CPU and these loops' do not
-(``tests/test_ageing.py`` compares bit for bit where the two agree, to 1e-12 elsewhere).
+these loops' ``**`` and ``exp`` are the C library's ``pow`` and ``exp``, and so are numpy's on
+float64 where numpy has no SIMD version for the machine (an AVX2 machine, measured); on an
+AVX-512 machine numpy has its own (its ``pow`` differed in the last bit for one value in twenty
+there), so the loops' numbers differ from the numpy process's in the last bits
+(``tests/test_ageing.py`` compares bit for bit where numpy's ``pow`` and ``exp`` are the C
+library's, to 1e-12 elsewhere).
 
 Random draws come from the read-ahead blocks of :class:`~hislo.sims.ageing.streams.TruckStreams`
 (standard exponentials for shock arrivals, standard normals for parameter draws). A loop that
-finds a truck's block short puts the truck back as it found it and returns it; the caller
-refills that block from the truck's generator and goes on from that truck.
+finds a truck's block short puts the truck's state and stream positions back as it found them
+(PI path rows already written are written again) and returns it; the caller refills that
+block from the truck's generator and goes on from that truck.
 
 State arrays are passed in :class:`~hislo.sims.ageing.process.AgeingState`'s field order.
 """
@@ -48,7 +50,7 @@ _OPENED, _NONE_DUE = 2, 3
 
 @jit
 def _maximum(x: float, y: float) -> float:
-    """numpy's ``maximum`` of two floats (a NaN in ``x`` comes through)."""
+    """numpy's ``maximum`` of two floats (a NaN in either comes through)."""
     return x if (x >= y or x != x) else y
 
 
@@ -325,7 +327,9 @@ def advance(
 ) -> int:
     """Advance truck ``i`` by ``hours[i]`` hours, for ``i`` from ``start``; ``pis`` gets each
     hour's PI (with ``write_path``). Returns ``DONE``, or ``2 * truck + SHORT_*`` for the
-    first truck whose block ran short (that truck untouched, the ones before it done)."""
+    first truck whose block ran short (that truck's state as it was, the ones before it done).
+    A truck with no hours is skipped: a shock already due on it, which only a state edited by
+    hand can hold, stays unopened (the numpy code opens it while other trucks move)."""
     n = hours.shape[0]
     due_slot = np.empty(st[0].shape[1], dtype=np.int64)
     for i in range(start, n):
@@ -392,7 +396,7 @@ def apply(
 ) -> int:
     """Carry out ``actions[i]`` on truck ``i`` for ``i`` from ``start`` (as
     ``AgeingProcess.apply``). Returns ``DONE``, or ``2 * truck + SHORT_DRAWS`` for the first
-    truck whose block of draws is short (that truck untouched, the ones before it done)."""
+    truck whose block of draws is short (that truck not yet changed, the ones before it done)."""
     la, cla, ls, cls, va = st[0], st[1], st[2], st[3], st[4]
     shock_age = st[9]
     n, S = la.shape
