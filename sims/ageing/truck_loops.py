@@ -44,6 +44,8 @@ SHORT_SHOCKS, SHORT_DRAWS = 0, 1
 DONE = -1
 State = tuple[np.ndarray, ...]
 """The state's arrays in :class:`~hislo.sims.ageing.process.AgeingState`'s field order."""
+Streams = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+"""The read-ahead blocks and positions: shock block, shock used, draw block, draw used."""
 _OPENED, _NONE_DUE = 2, 3
 """What :func:`_open_due_shocks` found, beside a short block."""
 
@@ -80,79 +82,72 @@ def _random(dists: np.ndarray, which: int) -> int:
 
 
 @jit
-def _save(
+def _snapshot(
     i: int,
     st: State,
     snap_f: np.ndarray,
     snap_i: np.ndarray,
-    shock_used: np.ndarray,
-    draw_used: np.ndarray,
+    streams: Streams,
+    restore: bool,
 ) -> None:
-    """Truck ``i``'s state and stream positions into the scratch arrays."""
+    """Truck ``i``'s state and stream positions into the scratch arrays, or (``restore``)
+    back as they were kept."""
+    shock_used, draw_used = streams[1], streams[3]
     S = st[0].shape[1]
     K = st[9].shape[2]
     f = 0
     for arr in (st[0], st[1], st[2], st[3], st[4], st[5], st[6], st[8]):
         for s in range(S):
-            snap_f[f] = arr[i, s]
+            if restore:
+                arr[i, s] = snap_f[f]
+            else:
+                snap_f[f] = arr[i, s]
             f += 1
     for arr3 in (st[10], st[11]):
         for s in range(S):
             for k in range(K):
-                snap_f[f] = arr3[i, s, k]
+                if restore:
+                    arr3[i, s, k] = snap_f[f]
+                else:
+                    snap_f[f] = arr3[i, s, k]
                 f += 1
     j = 0
-    for s in range(S):
-        snap_i[j] = st[7][i, s]
-        j += 1
-        for k in range(K):
-            snap_i[j] = st[9][i, s, k]
+    for arr2 in (st[7], st[9].reshape(st[9].shape[0], S * K)):
+        for s in range(arr2.shape[1]):
+            if restore:
+                arr2[i, s] = snap_i[j]
+            else:
+                snap_i[j] = arr2[i, s]
             j += 1
     for arr1 in (st[12], st[13], st[14], st[15], st[16], st[17], st[18], shock_used, draw_used):
-        snap_i[j] = arr1[i]
-        j += 1
-
-
-@jit
-def _restore(
-    i: int,
-    st: State,
-    snap_f: np.ndarray,
-    snap_i: np.ndarray,
-    shock_used: np.ndarray,
-    draw_used: np.ndarray,
-) -> None:
-    """Truck ``i`` back as :func:`_save` found it."""
-    S = st[0].shape[1]
-    K = st[9].shape[2]
-    f = 0
-    for arr in (st[0], st[1], st[2], st[3], st[4], st[5], st[6], st[8]):
-        for s in range(S):
-            arr[i, s] = snap_f[f]
-            f += 1
-    for arr3 in (st[10], st[11]):
-        for s in range(S):
-            for k in range(K):
-                arr3[i, s, k] = snap_f[f]
-                f += 1
-    j = 0
-    for s in range(S):
-        st[7][i, s] = snap_i[j]
-        j += 1
-        for k in range(K):
-            st[9][i, s, k] = snap_i[j]
-            j += 1
-    for arr1 in (st[12], st[13], st[14], st[15], st[16], st[17], st[18], shock_used, draw_used):
-        arr1[i] = snap_i[j]
+        if restore:
+            arr1[i] = snap_i[j]
+        else:
+            snap_i[j] = arr1[i]
         j += 1
 
 
 def scratch(n_struts: int, max_pending_shocks: int) -> tuple[np.ndarray, np.ndarray]:
-    """The float and int scratch arrays that :func:`_save` fills for one truck."""
+    """The float and int scratch arrays that :func:`_snapshot` fills for one truck."""
     return (
         np.empty(n_struts * (8 + 2 * max_pending_shocks)),
         np.empty(n_struts * (1 + max_pending_shocks) + 9, dtype=np.int64),
     )
+
+
+@jit
+def _shock_growth(
+    i: int, s: int, k: float, shock_age: np.ndarray, shock_c: np.ndarray, shock_d: np.ndarray
+) -> float:
+    """Damage of strut ``s``'s pending shock cycles ``k`` hours into a segment, summed over its
+    slots in order from 0.0 (as ``np.add.at`` adds them)."""
+    growth = 0.0
+    for slot in range(shock_age.shape[2]):
+        if shock_age[i, s, slot] != EMPTY:
+            s0 = float(shock_age[i, s, slot])
+            d = shock_d[i, s, slot]
+            growth += shock_c[i, s, slot] * ((s0 + k) ** d - s0**d)
+    return growth
 
 
 @jit
@@ -172,22 +167,14 @@ def _age_segment(i: int, m: int, offset: int, st: State, pis: np.ndarray, write_
             for j in range(m):
                 k = j + 1.0
                 ageing = a[i, s] * ((t0 + k) ** bb - start)
-                shock = 0.0
-                for slot in range(K):
-                    if shock_age[i, s, slot] != EMPTY:
-                        s0 = float(shock_age[i, s, slot])
-                        d = shock_d[i, s, slot]
-                        shock += shock_c[i, s, slot] * ((s0 + k) ** d - s0**d)
+                shock = _shock_growth(i, s, k, shock_age, shock_c, shock_d)
                 pis[offset + j, i, s] = _maximum(
                     1.0 - (la[i, s] + ageing) - (ls[i, s] + shock), 0.0
                 )
         step = a[i, s] * ((t0 + last) ** bb - start)
-        d_end = 0.0
+        d_end = _shock_growth(i, s, last, shock_age, shock_c, shock_d)
         for slot in range(K):
             if shock_age[i, s, slot] != EMPTY:
-                s0 = float(shock_age[i, s, slot])
-                d = shock_d[i, s, slot]
-                d_end += shock_c[i, s, slot] * ((s0 + last) ** d - s0**d)
                 shock_age[i, s, slot] += m
         la[i, s] += step
         cla[i, s] += step
@@ -201,10 +188,7 @@ def _age_segment(i: int, m: int, offset: int, st: State, pis: np.ndarray, write_
 def _open_due_shocks(
     i: int,
     st: State,
-    shock_block: np.ndarray,
-    shock_used: np.ndarray,
-    draw_block: np.ndarray,
-    draw_used: np.ndarray,
+    streams: Streams,
     dists: np.ndarray,
     interarrival_h: float,
     due_slot: np.ndarray,
@@ -213,6 +197,7 @@ def _open_due_shocks(
     ``process._open_shocks``, then the next arrivals): ``_OPENED``, ``_NONE_DUE``, or the block
     found short (``SHORT_*``, nothing changed)."""
     n_shocks, next_shock_h, shock_age, shock_c, shock_d = st[7], st[8], st[9], st[10], st[11]
+    shock_block, shock_used, draw_block, draw_used = streams
     S = next_shock_h.shape[1]
     K = shock_age.shape[2]
     age = float(st[12][i])
@@ -270,10 +255,7 @@ def _advance_truck(
     st: State,
     pis: np.ndarray,
     write_path: bool,
-    shock_block: np.ndarray,
-    shock_used: np.ndarray,
-    draw_block: np.ndarray,
-    draw_used: np.ndarray,
+    streams: Streams,
     dists: np.ndarray,
     interarrival_h: float,
     due_slot: np.ndarray,
@@ -291,17 +273,7 @@ def _advance_truck(
         _age_segment(i, seg, done, st, pis, write_path)
         done += seg
         while True:
-            status = _open_due_shocks(
-                i,
-                st,
-                shock_block,
-                shock_used,
-                draw_block,
-                draw_used,
-                dists,
-                interarrival_h,
-                due_slot,
-            )
+            status = _open_due_shocks(i, st, streams, dists, interarrival_h, due_slot)
             if status == _NONE_DUE:
                 break
             if status != _OPENED:
@@ -315,10 +287,7 @@ def advance(
     st: State,
     pis: np.ndarray,
     write_path: bool,
-    shock_block: np.ndarray,
-    shock_used: np.ndarray,
-    draw_block: np.ndarray,
-    draw_used: np.ndarray,
+    streams: Streams,
     dists: np.ndarray,
     interarrival_h: float,
     snap_f: np.ndarray,
@@ -335,23 +304,12 @@ def advance(
     for i in range(start, n):
         if hours[i] == 0:
             continue
-        _save(i, st, snap_f, snap_i, shock_used, draw_used)
+        _snapshot(i, st, snap_f, snap_i, streams, False)
         status = _advance_truck(
-            i,
-            hours[i],
-            st,
-            pis,
-            write_path,
-            shock_block,
-            shock_used,
-            draw_block,
-            draw_used,
-            dists,
-            interarrival_h,
-            due_slot,
+            i, hours[i], st, pis, write_path, streams, dists, interarrival_h, due_slot
         )
         if status != DONE:
-            _restore(i, st, snap_f, snap_i, shock_used, draw_used)
+            _snapshot(i, st, snap_f, snap_i, streams, True)
             return 2 * i + status
     return DONE
 
@@ -382,6 +340,35 @@ def _new_ageing_cycle(
     draw_used[i] += (_random(dists, A) + _random(dists, B)) * S
 
 
+@jit
+def _clear_shocks(i: int, st: State) -> None:
+    """Truck ``i``'s shock cycles repaired: their slots emptied, the cycles' loss reset."""
+    cycle_loss_shock, shock_age = st[3], st[9]
+    for s in range(shock_age.shape[1]):
+        cycle_loss_shock[i, s] = 0.0
+        for k in range(shock_age.shape[2]):
+            shock_age[i, s, k] = EMPTY
+
+
+@jit
+def _restoration(
+    i: int,
+    s: int,
+    amount: int,
+    mode: int,
+    cycle_loss: np.ndarray,
+    dists: np.ndarray,
+    draw_block: np.ndarray,
+    base: int,
+) -> float:
+    """``process._restoration_amount`` for strut ``s``: its draw of ``amount`` (the truck's
+    draws from ``base``), times the loss of the cycle it ends where ``mode`` is relative."""
+    give = _value(dists, amount, draw_block, i, base + s)
+    if mode == RELATIVE:
+        give = give * cycle_loss[i, s]
+    return give
+
+
 @entry_point
 def apply(
     actions: np.ndarray,
@@ -398,9 +385,7 @@ def apply(
     ``AgeingProcess.apply``). Returns ``DONE``, or ``2 * truck + SHORT_DRAWS`` for the first
     truck whose block of draws is short (that truck not yet changed, the ones before it done)."""
     la, cla, ls, cls, va = st[0], st[1], st[2], st[3], st[4]
-    shock_age = st[9]
     n, S = la.shape
-    K = shock_age.shape[2]
     cycle_draws = (_random(dists, A) + _random(dists, B)) * S
     for i in range(start, n):
         act = actions[i]
@@ -424,9 +409,7 @@ def apply(
             else:
                 base = draw_used[i]
                 for s in range(S):
-                    give = _value(dists, amount, draw_block, i, base + s)
-                    if mode == RELATIVE:
-                        give = give * cla[i, s]
+                    give = _restoration(i, s, amount, mode, cla, dists, draw_block, base)
                     la[i, s] = _maximum(la[i, s] - give, floor)
                 draw_used[i] += _random(dists, amount) * S
             st[16][i] += 1
@@ -439,17 +422,12 @@ def apply(
             else:
                 base = draw_used[i]
                 for s in range(S):
-                    give = _value(dists, amount, draw_block, i, base + s)
-                    if mode == RELATIVE:
-                        give = give * cls[i, s]
+                    give = _restoration(i, s, amount, mode, cls, dists, draw_block, base)
                     from_shock = _minimum(give, ls[i, s])
                     ls[i, s] -= from_shock
                     la[i, s] = _maximum(la[i, s] - (give - from_shock), floor)
                 draw_used[i] += _random(dists, amount) * S
-            for s in range(S):
-                cls[i, s] = 0.0
-                for k in range(K):
-                    shock_age[i, s, k] = EMPTY
+            _clear_shocks(i, st)
             st[17][i] += 1
             _new_ageing_cycle(i, True, st, draw_block, draw_used, dists, factor)
             st[13][i] = 0
@@ -458,10 +436,8 @@ def apply(
             for s in range(S):
                 la[i, s] = 0.0
                 ls[i, s] = 0.0
-                cls[i, s] = 0.0
                 va[i, s] = 0.0
-                for k in range(K):
-                    shock_age[i, s, k] = EMPTY
+            _clear_shocks(i, st)
             st[18][i] += 1
             _new_ageing_cycle(i, False, st, draw_block, draw_used, dists, factor)
             st[13][i] = 0
