@@ -24,21 +24,28 @@ _OPTIONS: dict[str, Any] = {"error_model": "numpy"}
 raising (and costs no check per division)."""
 
 
-def jit(function: Callable[..., Any]) -> Any:
+def jit(function: Callable[..., Any] | None = None, *, inline: bool = False) -> Any:
     """``function`` compiled by numba on its first call (a numba dispatcher).
 
-    The machine code is cached (beside the module in ``__pycache__``, or where numba finds a
-    writable place: ``NUMBA_CACHE_DIR``, else the user's cache), so later processes load it
-    instead of compiling again (about 3 s for all the loops). Where no place is writable (a
-    read-only install and home) it is compiled in every process instead.
+        The machine code is cached (beside the module in ``__pycache__``, or where numba finds a
+        writable place: ``NUMBA_CACHE_DIR``, else the user's cache), so later processes load it
+        instead of compiling again (about 13 s for all the loops, 10 s of it the ageing process's).
+    Where no place is writable (a
+        read-only install and home) it is compiled in every process instead.
 
-    Arguments numba bakes in, such as module constants, are passed in, not read as globals:
-    the cache is keyed on the loop's own source file.
+        Arguments numba bakes in, such as module constants, are passed in, not read as globals:
+        the cache is keyed on the loop's own source file.
+
+        ``@jit(inline=True)`` has numba inline a helper into the loops that call it: the per-truck
+        ageing loops ran 20-25 % slower with their snapshot and shock-growth helpers called.
     """
+    if function is None:
+        return lambda f: jit(f, inline=inline)
+    options: dict[str, Any] = _OPTIONS | ({"inline": "always"} if inline else {})
     try:
-        return numba.njit(cache=True, **_OPTIONS)(function)
+        return numba.njit(cache=True, **options)(function)
     except RuntimeError:  # "cannot cache function ...: no locator available"
-        return numba.njit(**_OPTIONS)(function)
+        return numba.njit(**options)(function)
 
 
 @contextmanager

@@ -32,3 +32,24 @@ def test_a_division_by_zero_gives_what_numpy_gives() -> None:
     with np.errstate(divide="ignore", invalid="ignore"):
         assert compiled(1.0, 0.0) == np.float64(1.0) / np.float64(0.0) == np.inf
         assert np.isnan(compiled(0.0, 0.0))
+
+
+def test_an_inlined_helper_gives_what_it_gives_when_called() -> None:
+    from hislo.sims.compiled import jit
+
+    def square(x: float) -> float:
+        return x * x
+
+    inlined, called = jit(inline=True)(square), jit(square)
+
+    def total_with(helper):  # type: ignore[no-untyped-def]
+        def total(xs: np.ndarray) -> float:
+            acc = 0.0
+            for x in xs:
+                acc += helper(x)
+            return acc
+
+        return jit(total)
+
+    xs = np.linspace(-1.0, 2.0, 101)
+    assert total_with(inlined)(xs) == total_with(called)(xs) == sum(float(x) * float(x) for x in xs)

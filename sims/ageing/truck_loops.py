@@ -81,7 +81,7 @@ def _random(dists: np.ndarray, which: int) -> int:
     return 0 if int(dists[which, 0]) == FIXED else 1
 
 
-@jit
+@jit(inline=True)
 def _snapshot(
     i: int,
     st: State,
@@ -135,7 +135,7 @@ def scratch(n_struts: int, max_pending_shocks: int) -> tuple[np.ndarray, np.ndar
     )
 
 
-@jit
+@jit(inline=True)
 def _shock_growth(
     i: int, s: int, k: float, shock_age: np.ndarray, shock_c: np.ndarray, shock_d: np.ndarray
 ) -> float:
