@@ -222,9 +222,21 @@ def test_ctrl_c_mid_report_exits_130_with_one_line_and_no_partial_report(
 
 def test_sigint_ends_a_running_command_with_130(tmp_path) -> None:
     # A real signal, sent while the tuned-fixed grid runs its Python-level episode loop. The
-    # child gets SIGINT's default disposition first: a job started in the background by a
-    # non-interactive shell (as CI may be) inherits SIGINT ignored, and Python then installs
-    # no Ctrl-C handler at all.
+    # child gets SIGINT's default disposition and an unblocked SIGINT first: a job started in
+    # the background by a non-interactive shell (as CI may be) inherits SIGINT ignored, and
+    # Python then installs no Ctrl-C handler at all; a blocked SIGINT would stay pending.
+    def ctrl_c_as_at_a_terminal() -> None:
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+    def signal_state(pid: int) -> str:
+        """The child's signal masks (for a failure's message; Linux only)."""
+        try:
+            status = Path(f"/proc/{pid}/status").read_text().splitlines()
+        except OSError:
+            return "no /proc status"
+        return "; ".join(line for line in status if line.startswith(("Sig", "Shd", "Threads")))
+
     out = tmp_path / "eval"
     proc = subprocess.Popen(
         [*HISLO, "evaluate", "--baseline", "tuned-fixed", "--episodes", "30", "--out", str(out)],
@@ -232,20 +244,30 @@ def test_sigint_ends_a_running_command_with_130(tmp_path) -> None:
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+        preexec_fn=ctrl_c_as_at_a_terminal,
     )
-    deadline = time.monotonic() + 240
+    started = time.monotonic()
+    deadline = started + 240
     while not list(tmp_path.glob(".eval.partial-*")) and time.monotonic() < deadline:
         time.sleep(0.2)
-    # The staging directory appears about 0.4 s in, before the command's imports (torch's C++
-    # start-up among them, where a SIGINT can abort the interpreter inside pybind11 instead of
-    # raising KeyboardInterrupt: seen once in CI with a 2 s wait). The grid runs from about 4 s
-    # to 30 s on this machine: 8 s lands in it.
+    # The staging directory appears about 0.4 s in, before the command's imports (a SIGINT in
+    # a C++ library's start-up can abort the interpreter instead of raising KeyboardInterrupt:
+    # seen once in CI with a 2 s wait, when this command imported torch). The grid runs from
+    # about 4 s to 20 s on this machine: 8 s lands in it.
     time.sleep(8)
     assert proc.poll() is None, "the command ended before the signal: lengthen its work"
+    before = signal_state(proc.pid)
     proc.send_signal(signal.SIGINT)
-    _, stderr = proc.communicate(timeout=300)
-    assert proc.returncode in (130, -signal.SIGINT), stderr[-500:]  # the shell shows 130 for both
+    sent_s = time.monotonic() - started
+    time.sleep(0.5)
+    after = signal_state(proc.pid)
+    stdout, stderr = proc.communicate(timeout=300)
+    # The shell shows 130 for both. The message tells a lost signal (a SIGINT pending after
+    # half a second was blocked; one not pending was taken and not acted on) from a crash.
+    assert proc.returncode in (130, -signal.SIGINT), (
+        f"sent {sent_s:.1f} s in; before: {before}; 0.5 s after: {after}; "
+        f"stdout: {stdout[-300:]!r}; stderr: {stderr[-500:]!r}"
+    )
     assert "Traceback" not in stderr and not out.exists()
 
 

@@ -159,3 +159,34 @@ def test_on_line_takes_points_of_any_shape_one_line_per_row(spline) -> None:
     assert np.array_equal(values.reshape(3, 8, -1), spline.on_line(lines, hours.reshape(3, 8)))
     with pytest.raises(ValueError, match="one per row"):
         spline.on_line(lines[:2], hours)
+
+
+SIGNATURES = """
+import numpy as np
+from hislo.sims.truck import tensor_spline as ts
+axes = (np.linspace(0.0, 1.0, 6),)
+one = ts.TensorSpline.interpolate(axes, np.linspace(0.0, 1.0, 6)[:, None] ** 2)
+three = ts.TensorSpline.interpolate(
+    (axes[0], np.linspace(0, 1, 5), np.linspace(0, 1, 4)), np.ones((6, 5, 4, 2))
+)
+x = np.linspace(0.1, 0.9, 8).reshape(4, 2)
+frozen = x.copy()
+frozen.flags.writeable = False
+for spline in (one, three):
+    for n, points in ((4, x), (1, x[:1]), (4, frozen), (4, np.asfortranarray(x))):
+        line = spline.line(np.full((n, spline.n_axes - 1), 0.5))
+        spline.on_line(line, points)
+print(len(ts._on_line_loop.dispatcher.signatures), len(ts._line_loop.dispatcher.signatures))
+"""
+
+
+def test_the_spline_loops_compile_one_signature_whatever_the_arrays() -> None:
+    # Only the first call of a compiled loop holds Ctrl-C (sims/compiled.py): a second
+    # signature, from a read-only, broadcast or Fortran-ordered array, would compile unheld.
+    import subprocess
+    import sys
+
+    out = subprocess.run(
+        [sys.executable, "-c", SIGNATURES], capture_output=True, text=True, check=True
+    ).stdout.split()
+    assert out == ["1", "1"]

@@ -560,7 +560,8 @@ class AgeingProcess:
             raise ValueError(f"actions must be 0..3 (operate, SM, CM, rebuild), got {actions}")
         if self.compiled:
             if actions.any():
-                self._apply_compiled(state, np.ascontiguousarray(actions, dtype=np.int64))
+                # A writable int64 copy where needed: one compiled signature.
+                self._apply_compiled(state, np.require(actions, np.int64, ["C", "W"]))
             return
         if (sm := actions == _SM).any():
             self._scheduled_maintenance(state, sm)

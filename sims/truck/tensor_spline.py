@@ -197,7 +197,7 @@ class TensorSpline:
         n = fixed.shape[0]
         if self.n_axes == 1:
             return np.broadcast_to(self.coef, (n, *self.coef.shape))
-        fixed = np.ascontiguousarray(fixed.reshape(n, self.n_axes - 1))
+        fixed = np.require(fixed.reshape(n, self.n_axes - 1), np.float64, ["C", "W"])
         return _line_loop(
             self._trailing_knots, self._trailing_n_knots, self._strides, self._trailing_first, fixed
         )
@@ -235,10 +235,14 @@ class TensorSpline:
         x = np.asarray(x, dtype=np.float64)
         n = x.shape[0]
         if self.n_axes == 1:  # every line is the spline itself, whatever was passed
-            line = np.broadcast_to(self.coef, (n, *self.coef.shape))
+            line = np.repeat(self.coef[None], n, axis=0)
         elif line.shape[0] != n:
             raise ValueError(f"{line.shape[0]} lines for {n} rows of points; give one per row")
-        flat = np.ascontiguousarray(x.reshape(n, -1))
+        # C-ordered, writable float64 arrays only: one compiled signature, whose first call
+        # holds Ctrl-C (sims/compiled.py); a later one with a read-only or strided array would
+        # compile unheld.
+        line = np.require(line, np.float64, ["C", "W"])
+        flat = np.require(x.reshape(n, -1), np.float64, ["C", "W"])
         return _on_line_loop(self.knots[0], line, flat).reshape(*x.shape, line.shape[2])
 
     def __call__(self, points: np.ndarray) -> np.ndarray:
