@@ -27,17 +27,17 @@ raising (and costs no check per division)."""
 def jit(function: Callable[..., Any] | None = None, *, inline: bool = False) -> Any:
     """``function`` compiled by numba on its first call (a numba dispatcher).
 
-        The machine code is cached (beside the module in ``__pycache__``, or where numba finds a
-        writable place: ``NUMBA_CACHE_DIR``, else the user's cache), so later processes load it
-        instead of compiling again (about 13 s for all the loops, 10 s of it the ageing process's).
-    Where no place is writable (a
-        read-only install and home) it is compiled in every process instead.
+    The machine code is cached (beside the module in ``__pycache__``, or where numba finds a
+    writable place: ``NUMBA_CACHE_DIR``, else the user's cache), so later processes load it
+    instead of compiling again (about 13 s for all the loops, 10 s of it the ageing process's).
+    Where no place is writable (a read-only install and home) it is compiled in every process
+    instead.
 
-        Arguments numba bakes in, such as module constants, are passed in, not read as globals:
-        the cache is keyed on the loop's own source file.
+    Arguments numba bakes in, such as module constants, are passed in, not read as globals:
+    the cache is keyed on the loop's own source file.
 
-        ``@jit(inline=True)`` has numba inline a helper into the loops that call it: the per-truck
-        ageing loops ran 20-25 % slower with their snapshot and shock-growth helpers called.
+    ``@jit(inline=True)`` has numba inline a helper into the loops that call it: the per-truck
+    ageing loops ran 20-25 % slower with their snapshot and shock-growth helpers called.
     """
     if function is None:
         return lambda f: jit(f, inline=inline)
@@ -70,25 +70,30 @@ def _ctrl_c_held() -> Iterator[None]:
 
 
 class _EntryPoint:
-    """A compiled loop that Python calls: its first call (the compile, or the load from the
-    cache) holds Ctrl-C until it ends."""
+    """A compiled loop that Python calls: every compile of it (a call with argument types it
+    has no machine code for: the first call, or later ones with other types; the load from
+    the cache included) holds Ctrl-C until it ends.
+
+    numba's dispatcher calls its ``_compile_for_args`` on every such miss, so that is where
+    the hold goes; calls with known types go straight to the machine code."""
 
     def __init__(self, function: Callable[..., Any]) -> None:
         self.dispatcher = jit(function)
-        self._ready = False
+        compile_for_args = self.dispatcher._compile_for_args
+
+        def held_compile(*args: Any, **kwargs: Any) -> Any:
+            with _ctrl_c_held():
+                return compile_for_args(*args, **kwargs)
+
+        self.dispatcher._compile_for_args = held_compile
         self.__doc__ = function.__doc__
         self.__name__ = function.__name__
 
     def __call__(self, *args: Any) -> Any:
-        if self._ready:
-            return self.dispatcher(*args)
-        with _ctrl_c_held():
-            result = self.dispatcher(*args)
-        self._ready = True
-        return result
+        return self.dispatcher(*args)
 
 
 def entry_point(function: Callable[..., Any]) -> Any:
     """``function`` compiled as :func:`jit` does, for calls from Python (not from other
-    compiled loops): Ctrl-C during its first call, which compiles it, waits for the compile."""
+    compiled loops): Ctrl-C during a compile of it waits for the compile to end."""
     return _EntryPoint(function)

@@ -53,3 +53,26 @@ def test_an_inlined_helper_gives_what_it_gives_when_called() -> None:
 
     xs = np.linspace(-1.0, 2.0, 101)
     assert total_with(inlined)(xs) == total_with(called)(xs) == sum(float(x) * float(x) for x in xs)
+
+
+def test_every_compile_of_an_entry_point_holds_ctrl_c(monkeypatch) -> None:
+    # Not only the first call: a call with new argument types compiles again, and a SIGINT
+    # inside numba's compiler would be lost there just the same.
+    import hislo.sims.compiled as compiled
+
+    held: list[str] = []
+    real_hold = compiled._ctrl_c_held
+
+    def counting_hold():  # type: ignore[no-untyped-def]
+        held.append("held")
+        return real_hold()
+
+    monkeypatch.setattr(compiled, "_ctrl_c_held", counting_hold)
+
+    def twice(x: float) -> float:
+        return 2 * x
+
+    loop = compiled.entry_point(twice)
+    assert loop(1) == 2 and len(held) == 1  # compiled (or loaded) for an int
+    assert loop(3) == 6 and len(held) == 1  # known types: straight to the machine code
+    assert loop(1.5) == 3.0 and len(held) == 2  # a float: compiled again, held again

@@ -181,8 +181,8 @@ print(len(ts._on_line_loop.dispatcher.signatures), len(ts._line_loop.dispatcher.
 
 
 def test_the_spline_loops_compile_one_signature_whatever_the_arrays() -> None:
-    # Only the first call of a compiled loop holds Ctrl-C (sims/compiled.py): a second
-    # signature, from a read-only, broadcast or Fortran-ordered array, would compile unheld.
+    # A second signature, from a read-only, broadcast or Fortran-ordered array, would cost
+    # another compile (a few seconds on a machine's first run).
     import subprocess
     import sys
 

@@ -238,9 +238,8 @@ class TensorSpline:
             line = np.repeat(self.coef[None], n, axis=0)
         elif line.shape[0] != n:
             raise ValueError(f"{line.shape[0]} lines for {n} rows of points; give one per row")
-        # C-ordered, writable float64 arrays only: one compiled signature, whose first call
-        # holds Ctrl-C (sims/compiled.py); a later one with a read-only or strided array would
-        # compile unheld.
+        # C-ordered, writable float64 arrays only: one compiled signature (a read-only or
+        # strided array would cost another compile, a few seconds on a machine's first run).
         line = np.require(line, np.float64, ["C", "W"])
         flat = np.require(x.reshape(n, -1), np.float64, ["C", "W"])
         return _on_line_loop(self.knots[0], line, flat).reshape(*x.shape, line.shape[2])
