@@ -17,13 +17,14 @@ from typing import Literal
 
 import numpy as np
 
+from hislo.sims import maintenance_loops
 from hislo.sims.ageing.config import AgeingConfig
 from hislo.sims.ageing.process import AgeingProcess, AgeingState, FixedSchedule, Maintenance
 from hislo.sims.struts import StrutModel, get_strut_model
 from hislo.sims.truck.config import TruckConfig
 from hislo.sims.truck.model import Truck
 from hislo.sims.truck.surrogate import SeatSurrogate, cached_surrogate, exact_at_states
-from hislo.sims.wbv.daily import TALLIES, DailyExposure, OpenDays, tally_days
+from hislo.sims.wbv.daily import TALLIES, DailyExposure, OpenDays
 
 ExposureMetric = Literal["rms", "aw", "a8_excess", "vdv_excess"]
 EXPOSURE_METRICS: tuple[str, ...] = ("rms", "aw", "a8_excess", "vdv_excess")
@@ -43,11 +44,13 @@ Operating costs nothing and is not listed."""
 
 HOURLY_METRICS: tuple[str, ...] = ("rms_vertical", "aw_z", "vdv_z")
 """The seat metrics every working hour needs: the exposure terms and the operator's day."""
+_HOURLY_RMS = HOURLY_METRICS.index("rms_vertical")
+_HOURLY_AW_VDV = (HOURLY_METRICS.index("aw_z"), HOURLY_METRICS.index("vdv_z"))
 
 _OPERATE = int(Maintenance.OPERATE)
 assert _OPERATE == 0, "`acts.any()` in MaintenanceSim.maintain reads 0 as operating"
-_LABELLED = tuple((int(act), label) for act, label in MAINTENANCE_LABELS.items())
-"""The table above with plain ints (an Enum member costs a lookup on every comparison)."""
+_LABELLED_ACTIONS = np.array([int(act) for act in MAINTENANCE_LABELS], dtype=np.int64)
+"""The action of each label, in :data:`MAINTENANCE_LABELS` order (for the compiled loops)."""
 
 PI_SCORED_RANGE = (0.3, 1.0)
 """PI values scored by the seat model: below 0.3 a strut is far past any failure floor and is
@@ -83,8 +86,17 @@ class Costs:
         return getattr(self, f"cost_{label}"), getattr(self, f"downtime_h_{label}")
 
 
-def _label_arrays(n: int, dtype: type) -> dict[str, np.ndarray]:
-    return {label: np.zeros(n, dtype=dtype) for label in MAINTENANCE_LABELS.values()}
+_FLOAT_TOTALS = (
+    "exposure",
+    "rms_sum",
+    "aw_sum",
+    "a8_sum",
+    "vdv_sum",
+    "a8_excess",
+    "vdv_excess",
+    "downtime_h",
+)
+_INT_TOTALS = ("hours", "days", "days_a8_above_action", "days_vdv_above_action", "shocks")
 
 
 @dataclass
@@ -110,9 +122,13 @@ class StepTotals:
     vdv_excess: np.ndarray = field(init=False)
     """Sum over the days of ``max(VDV - 9.1, 0)`` m/s^1.75."""
     cost: dict[str, np.ndarray] = field(init=False)
-    """Maintenance money per action label (:data:`MAINTENANCE_LABELS`)."""
+    """Maintenance money per action label (:data:`MAINTENANCE_LABELS`): rows of
+    :attr:`cost_by_label`."""
     count: dict[str, np.ndarray] = field(init=False)
-    """Number of actions carried out, per label."""
+    """Number of actions carried out, per label: rows of :attr:`count_by_label`."""
+    cost_by_label: np.ndarray = field(init=False)
+    """``(labels, n)``, in :data:`MAINTENANCE_LABELS` order."""
+    count_by_label: np.ndarray = field(init=False)
     downtime_h: np.ndarray = field(init=False)
     shocks: np.ndarray = field(init=False)
     failed: np.ndarray = field(init=False)
@@ -120,24 +136,19 @@ class StepTotals:
     """Seat RMS of the last working hour (NaN where the truck did not work)."""
 
     def __post_init__(self) -> None:
-        n = self.n
-        self.hours = np.zeros(n, dtype=np.int64)
-        self.exposure = np.zeros(n)
-        self.rms_sum = np.zeros(n)
-        self.aw_sum = np.zeros(n)
-        self.days = np.zeros(n, dtype=np.int64)
-        self.a8_sum = np.zeros(n)
-        self.vdv_sum = np.zeros(n)
-        self.days_a8_above_action = np.zeros(n, dtype=np.int64)
-        self.days_vdv_above_action = np.zeros(n, dtype=np.int64)
-        self.a8_excess = np.zeros(n)
-        self.vdv_excess = np.zeros(n)
-        self.cost = _label_arrays(n, float)
-        self.count = _label_arrays(n, int)
-        self.downtime_h = np.zeros(n)
-        self.shocks = np.zeros(n, dtype=np.int64)
-        self.failed = np.zeros(n, dtype=bool)
-        self.last_rms_m_s2 = np.full(n, np.nan)
+        # Two blocks, each total a row of one: a step allocates three arrays, not seventeen.
+        labels = tuple(MAINTENANCE_LABELS.values())
+        floats = np.zeros((len(_FLOAT_TOTALS) + len(labels), self.n))
+        ints = np.zeros((len(_INT_TOTALS) + len(labels), self.n), dtype=np.int64)
+        for names, block in ((_FLOAT_TOTALS, floats), (_INT_TOTALS, ints)):
+            for name, row in zip(names, block, strict=False):
+                setattr(self, name, row)
+        self.cost_by_label = floats[len(_FLOAT_TOTALS) :]
+        self.count_by_label = ints[len(_INT_TOTALS) :]
+        self.cost = dict(zip(labels, self.cost_by_label, strict=True))
+        self.count = dict(zip(labels, self.count_by_label, strict=True))
+        self.failed = np.zeros(self.n, dtype=bool)
+        self.last_rms_m_s2 = np.full(self.n, np.nan)
 
     @property
     def maintenance_cost(self) -> np.ndarray:
@@ -148,13 +159,16 @@ class StepTotals:
         return total
 
 
-_ACTION_MIN, _ACTION_MAX = min(Maintenance), max(Maintenance)
+# Plain ints: an Enum member in an array comparison costs numpy a dozen attribute lookups.
+_ACTION_MIN, _ACTION_MAX = int(min(Maintenance)), int(max(Maintenance))
 assert len(Maintenance) == _ACTION_MAX - _ACTION_MIN + 1, "Maintenance values are contiguous"
 
 
 def whole_numbers(actions: np.ndarray | int, n: int, scalar: bool = True) -> np.ndarray:
     """Actions as ``int64``, shape ``(n,)`` (or ``()`` with ``scalar``), or a ``ValueError``
     unless every one is a whole number; an ``int64`` array comes back as itself, not a copy."""
+    if isinstance(actions, np.ndarray) and actions.dtype == np.int64 and actions.shape == (n,):
+        return actions  # the environments' own case, at no cost
     a = np.asarray(actions)
     if a.shape not in (((), (n,)) if scalar else ((n,),)) or not (
         np.issubdtype(a.dtype, np.integer) or np.all(np.asarray(a, dtype=np.float64) % 1 == 0)
@@ -169,7 +183,7 @@ def as_actions(actions: np.ndarray | int, n: int) -> np.ndarray:
     a = whole_numbers(actions, n)
     if a.ndim == 0:
         a = np.broadcast_to(a, (n,))
-    if not ((a >= _ACTION_MIN) & (a <= _ACTION_MAX)).all():
+    if a.min() < _ACTION_MIN or a.max() > _ACTION_MAX:
         names = ", ".join(f"{int(m)} ({m.name.lower()})" for m in Maintenance)
         raise ValueError(f"unknown maintenance action in {actions!r}; valid: {names}")
     return a
@@ -288,6 +302,21 @@ class MaintenanceSim:
         # truck works; they change only when its shock damage does): recomputed on change.
         self._line_key: np.ndarray | None = None
         self._line: np.ndarray | None = None
+        # With a strut model that declares its first axis, the surrogate is read along lines
+        # in compiled loops: each truck's line is keyed by its shock loss alone.
+        first_axis = getattr(self.strut_model, "first_axis", None)
+        self._on_lines = physics == "surrogate" and first_axis is not None
+        if first_axis is not None:
+            self._shock_gain = float(first_axis.shock_gain)
+            self._line_bounds = np.array(
+                [
+                    PI_SCORED_RANGE,
+                    (first_axis.low, first_axis.high),
+                    (self.surrogate.lower[0], self.surrogate.upper[0]),
+                ],
+                dtype=np.float64,
+            )
+        self._line_shock = np.full(self.n_trucks, np.nan)
 
     @functools.cached_property
     def truck(self) -> Truck:
@@ -326,6 +355,7 @@ class MaintenanceSim:
             self.state.set_truck(int(i), fresh_state, j)
         if self._line_key is not None:
             self._line_key[index] = np.nan  # recompute these trucks' lines
+        self._line_shock[index] = np.nan
         self._open_days.restart(index)  # an episode's first operator day starts with it
 
     def maintain(
@@ -338,71 +368,65 @@ class MaintenanceSim:
         :raises ValueError: for an action that is not a :class:`Maintenance` member.
         """
         assert self.process is not None and self.state is not None
-        acts = as_actions(actions, self.n_trucks).copy()
+        acts = as_actions(actions, self.n_trucks)
         if where is not None:
-            acts[~where] = _OPERATE
+            acts = np.where(where, acts, _OPERATE)
         if not acts.any():  # every truck operates
             return
         self.process.apply(self.state, acts)
-        out.downtime_h = out.downtime_h + self._downtime_h[acts]  # operating: 0 h
-        for act, label in _LABELLED:
-            did = acts == act
-            if did.any():
-                out.cost[label] = out.cost[label] + np.where(did, self._money[act], 0.0)
-                out.count[label] = out.count[label] + did
+        maintenance_loops.price_actions(
+            acts,
+            self._money,
+            self._downtime_h,
+            _LABELLED_ACTIONS,
+            out.downtime_h,
+            out.cost_by_label,
+            out.count_by_label,
+        )
 
     def work(self, hours: np.ndarray | int, out: StepTotals, metric: ExposureMetric) -> None:
         """Run each truck ``hours[i]`` working hours (0: idle), one HISLO evaluation an hour."""
         assert self.process is not None and self.state is not None
-        per_truck = np.broadcast_to(np.asarray(hours, dtype=np.int64), (self.n_trucks,))
+        # A writable int64 copy: the compiled loops below take one signature.
+        per_truck = np.array(np.broadcast_to(np.asarray(hours, dtype=np.int64), (self.n_trucks,)))
         if not (per_truck > 0).any():
             return
         shocks_before = self.state.n_shocks.sum(axis=1)
         pi = self.process.advance(self.state, per_truck, path=True)
         assert pi is not None
-        worked = per_truck > 0
-        rows = np.flatnonzero(worked)
-        h_max = pi.shape[0]
-        valid = np.arange(h_max)[None, :] < per_truck[rows, None]  # (worked, H)
-        pi_rows = np.moveaxis(pi[:, rows], 0, 1)  # (worked, H, S)
-        pi_truck = pi_rows.min(axis=2)
-        metrics = self._metrics_on_hours(rows, np.where(valid, pi_rows.mean(axis=2), 1.0))
-        last = per_truck[rows] - 1
-        rms, aw = metrics["rms_vertical"], metrics["aw_z"]
-        # Sequential sums over hours (cumsum), the same whatever the other trucks' hours.
-        at = (np.arange(len(rows)), last)
-        rms_sum = np.cumsum(rms, axis=1)[at]
-        aw_sum = np.cumsum(aw, axis=1)[at]
-        out.hours[rows] += per_truck[rows]
-        out.rms_sum[rows] += rms_sum
-        out.aw_sum[rows] += aw_sum
-        self._operator_days(rows, per_truck[rows], aw, metrics["vdv_z"], out)
-        exposure = {
-            "rms": rms_sum,
-            "aw": aw_sum,
-            "a8_excess": out.a8_excess[rows],
-            "vdv_excess": out.vdv_excess[rows],
-        }
-        if metric in ("a8_excess", "vdv_excess"):
-            out.exposure[rows] = exposure[metric]  # epoch totals already
+        rows = np.flatnonzero(per_truck > 0)
+        if self._on_lines:
+            hourly = self._metrics_on_lines(pi, per_truck, rows, out.failed)
         else:
-            out.exposure[rows] += exposure[metric]
-        out.shocks[rows] += self.state.n_shocks.sum(axis=1)[rows] - shocks_before[rows]
-        out.failed[rows] |= (np.where(valid, pi_truck, np.inf) < self.pi_floor).any(axis=1)
-        out.last_rms_m_s2[rows] = rms[at]
-
-    def _operator_days(
-        self,
-        rows: np.ndarray,
-        n_hours: np.ndarray,
-        aw: np.ndarray,
-        vdv: np.ndarray,
-        out: StepTotals,
-    ) -> None:
-        """Close the operator days that end within these hours (every ``shift_h`` working
-        hours of a truck), score each as ISO 2631-1 does, and add them to ``out``."""
-        truck, a8, vdv_day = self.daily.close_days(rows, n_hours, aw, vdv, self._open_days)
-        tally_days(truck, a8, vdv_day, *(getattr(out, name) for name in TALLIES))
+            pi_hours = maintenance_loops.hour_pi(pi, per_truck, rows, self.pi_floor, out.failed)
+            hourly = self._metrics_on_hours(rows, pi_hours)
+        # The operator days first: an exposure of daily excesses is their epoch total.
+        self.daily.score_days(
+            rows,
+            per_truck[rows],
+            hourly,
+            _HOURLY_AW_VDV,
+            self._open_days,
+            *(getattr(out, name) for name in TALLIES),
+        )
+        maintenance_loops.add_hours(
+            rows,
+            per_truck,
+            hourly,
+            _HOURLY_RMS,
+            _HOURLY_AW_VDV[0],
+            EXPOSURE_METRICS.index(metric),
+            self.state.n_shocks,
+            shocks_before,
+            out.hours,
+            out.rms_sum,
+            out.aw_sum,
+            out.exposure,
+            out.a8_excess,
+            out.vdv_excess,
+            out.shocks,
+            out.last_rms_m_s2,
+        )
 
     def _states(self, pi: np.ndarray, shock: np.ndarray | float) -> np.ndarray:
         """Strut-model state rows at truck-level PI values and shock losses (broadcast), moved
@@ -416,9 +440,9 @@ class MaintenanceSim:
             return exact_at_states(self.truck, states)
         return self.surrogate(states)
 
-    def _metrics_on_hours(self, rows: np.ndarray, pi: np.ndarray) -> dict[str, np.ndarray]:
-        """Seat metrics ``(len(rows), H)`` of trucks ``rows`` at truck-level PI ``(.., H)``
-        (at least :data:`HOURLY_METRICS`)."""
+    def _metrics_on_hours(self, rows: np.ndarray, pi: np.ndarray) -> np.ndarray:
+        """Seat metrics ``(len(rows), H, len(HOURLY_METRICS))`` (C-ordered) of trucks ``rows``
+        at truck-level PI ``(.., H)``."""
         assert self.state is not None
         shock = self.state.loss_shock[rows].mean(axis=1)
         n, h = pi.shape
@@ -427,9 +451,41 @@ class MaintenanceSim:
         if self.physics == "exact" or not (states[:, :, 1:] == fixed[:, None]).all():
             # Exact runs, or trailing axes that move within a step: point by point.
             flat = self._metrics_at(states.reshape(n * h, -1))
-            return {m: v.reshape(n, h) for m, v in flat.items()}
-        values = self.surrogate.on_line(self._lines(rows, fixed), states[:, :, 0], HOURLY_METRICS)
-        return {m: values[:, :, i] for i, m in enumerate(HOURLY_METRICS)}
+            return np.stack([flat[m].reshape(n, h) for m in HOURLY_METRICS], axis=-1)
+        return self.surrogate.on_line(self._lines(rows, fixed), states[:, :, 0], HOURLY_METRICS)
+
+    def _metrics_on_lines(
+        self, pi_path: np.ndarray, hours: np.ndarray, rows: np.ndarray, failed: np.ndarray
+    ) -> np.ndarray:
+        """:meth:`_metrics_on_hours` of the PI path for a strut model with a first axis (the
+        same numbers): the table's line of each truck, kept while its shock loss stays, read
+        at each hour's first-axis value (``failed`` set as :func:`hour_pi` sets it)."""
+        assert self.state is not None
+        first, shock, stale = maintenance_loops.line_points(
+            pi_path,
+            hours,
+            rows,
+            self.pi_floor,
+            failed,
+            self.state.loss_shock,
+            self._line_bounds,
+            self._shock_gain,
+            self._line_shock,
+        )
+        lines = self._hourly_lines
+        if stale.any():
+            update = rows[stale]
+            # The trailing axes depend on the shock loss alone: any PI gives them.
+            fixed = self._states(np.ones(len(update)), shock[stale])[:, 1:]
+            lines[update] = self.surrogate.line(fixed, HOURLY_METRICS)
+            self._line_shock[update] = shock[stale]
+        return self.surrogate.spline_of(HOURLY_METRICS).on_line(lines[rows], first)
+
+    @functools.cached_property
+    def _hourly_lines(self) -> np.ndarray:
+        """Each truck's line of the :data:`HOURLY_METRICS` (see :meth:`_metrics_on_lines`)."""
+        n_coef = self.surrogate.spline.coef.shape[0]
+        return np.zeros((self.n_trucks, n_coef, len(HOURLY_METRICS)))
 
     def _lines(self, rows: np.ndarray, fixed: np.ndarray) -> np.ndarray:
         """Response-table lines of trucks ``rows`` at trailing state axes ``fixed``."""

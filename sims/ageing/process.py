@@ -395,18 +395,19 @@ class AgeingProcess:
             are not its PI: mask them by its hours, not by ``isnan``).
         """
         n = state.age_h.shape[0]
-        per_truck = np.broadcast_to(np.asarray(hours, dtype=np.int64), (n,))
-        if np.ndim(hours) == 0 and int(hours) < 1:
+        scalar = np.ndim(hours) == 0
+        # A writable int64 copy: the compiled loops take one signature whatever `hours` was.
+        per_truck = np.array(np.broadcast_to(np.asarray(hours, dtype=np.int64), (n,)))
+        if scalar and int(hours) < 1:
             raise ValueError(f"`hours` must be at least 1, got {hours}")
-        if np.ndim(hours) > 0 and (not self.truckwise or np.any(per_truck < 0)):
+        lowest, total = int(per_truck.min()), int(per_truck.max())
+        if not scalar and (not self.truckwise or lowest < 0):
             raise ValueError(
                 f"`hours` per truck needs a per-truck process and whole numbers >= 0, got {hours}"
             )
-        total = int(per_truck.max())
         pis = np.full((total, *state.loss_ageing.shape), np.nan) if path else None
         if self.compiled:
-            # A writable int64 copy: one compiled signature whatever `hours` was.
-            self._advance_compiled(state, np.array(per_truck, dtype=np.int64), pis)
+            self._advance_compiled(state, per_truck, pis)
             return pis
         done = np.zeros(n, dtype=np.int64)
         while (done < per_truck).any():
@@ -554,9 +555,9 @@ class AgeingProcess:
             raise ValueError(
                 f"expected one action per truck, shape {state.age_h.shape}, got {actions.shape}"
             )
-        if ((actions < _OPERATE) | (actions > _REBUILD)).any() or (
-            not np.issubdtype(actions.dtype, np.integer) and (actions % 1 != 0).any()
-        ):
+        outside = actions.size > 0 and (actions.min() < _OPERATE or actions.max() > _REBUILD)
+        fractional = not np.issubdtype(actions.dtype, np.integer) and (actions % 1 != 0).any()
+        if outside or fractional:
             raise ValueError(f"actions must be 0..3 (operate, SM, CM, rebuild), got {actions}")
         if self.compiled:
             if actions.any():

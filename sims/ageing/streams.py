@@ -85,8 +85,10 @@ class TruckStreams:
 
     def reserve(self, k: int) -> None:
         """Refill every truck's block that holds fewer than ``k`` unused draws."""
-        for i in np.flatnonzero(self.used > self.block.shape[1] - k):
-            self._refill(int(i))
+        limit = self.block.shape[1] - k
+        if self.used.max() > limit:  # rarely: one reduction, not a search, on most calls
+            for i in np.flatnonzero(self.used > limit):
+                self._refill(int(i))
 
     def make_room(self, i: int) -> None:
         """More unused draws for truck ``i``: its block refilled, or every block made twice as

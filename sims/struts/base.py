@@ -71,6 +71,24 @@ class StrutLoads:
     expansion_load_n: np.ndarray
 
 
+@dataclass(frozen=True)
+class FirstAxis:
+    """What a strut model may declare of its :meth:`StrutModel.state`, so that the seat table
+    is read along lines (a compiled loop per step instead of the model's numpy calls): the
+    first state axis is ``clip(pi + shock_gain * loss_shock, low, high)``, and the other axes
+    depend on the shock loss alone. ``tests/test_struts.py`` holds every registered model that
+    declares one to its :meth:`~StrutModel.state`, bit for bit.
+
+    :param shock_gain: weight of the shock loss in the first axis (0: PI alone).
+    :param low: lowest first-axis value (-inf: none).
+    :param high: highest first-axis value (inf: none).
+    """
+
+    shock_gain: float
+    low: float = -np.inf
+    high: float = np.inf
+
+
 class StrutModel(Protocol):
     """One way of turning strut condition into MuJoCo joints, and PI into strut condition.
 
@@ -87,6 +105,9 @@ class StrutModel(Protocol):
     """Per-strut fields of a variant, as in a struts YAML file."""
     seat_trend: str
     """One sentence: how the seat vibration moves as these struts age, and why (for reports)."""
+    first_axis: FirstAxis | None
+    """How :meth:`state` depends on PI, where it has that form (None: the seat metrics are
+    read state by state)."""
 
     def state(self, pi: np.ndarray, loss_shock: np.ndarray | float) -> np.ndarray:
         """The one link from ageing to struts: truck-level PI (and shock loss) -> state rows

@@ -15,10 +15,20 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from hislo.sims.struts.base import NOMINAL_C_N_S_PER_M, STRUT_NAMES, StrutJoint, StrutLoads
+from hislo.sims.struts.base import (
+    NOMINAL_C_N_S_PER_M,
+    STRUT_NAMES,
+    FirstAxis,
+    StrutJoint,
+    StrutLoads,
+)
 
 if TYPE_CHECKING:
     from hislo.sims.truck.config import HydropneumaticStrut, TruckConfig
+
+
+GAS_FRACTION_RANGE = (0.2, 1.2)
+"""Nitrogen fractions :class:`StrutCondition` accepts."""
 
 
 @dataclass(frozen=True)
@@ -36,7 +46,7 @@ class StrutCondition:
 
     def __post_init__(self) -> None:
         for name, low, high in (
-            ("gas_mass_fraction", 0.2, 1.2),
+            ("gas_mass_fraction", *GAS_FRACTION_RANGE),
             ("oil_loss_m3", 0.0, 0.05),
             ("orifice_wear", 0.0, 1.0),
         ):
@@ -71,7 +81,7 @@ def condition_state(pi: np.ndarray, loss_shock: np.ndarray | float = 0.0) -> np.
     p = np.asarray(pi, dtype=np.float64).reshape(-1)
     shock = np.broadcast_to(np.asarray(loss_shock, dtype=np.float64).reshape(-1), p.shape)
     return np.column_stack(
-        [np.clip(p + shock, 0.2, 1.2), np.zeros_like(p), np.clip(2.0 * shock, 0.0, 1.0)]
+        [np.clip(p + shock, *GAS_FRACTION_RANGE), np.zeros_like(p), np.clip(2.0 * shock, 0.0, 1.0)]
     )
 
 
@@ -239,6 +249,8 @@ class HydropneumaticStrutModel:
     name = "hydropneumatic"
     state_axes: tuple[str, ...] = ("gas_mass_fraction", "oil_loss_m3", "orifice_wear")
     variant_fields: tuple[str, ...] = ("gas_mass_fraction", "oil_loss_m3", "orifice_wear")
+    first_axis = FirstAxis(shock_gain=1.0, low=GAS_FRACTION_RANGE[0], high=GAS_FRACTION_RANGE[1])
+    """:func:`condition_state`'s nitrogen fraction."""
     seat_trend = (
         "nitrogen lost with age stiffens the gas spring (the strut sags into a shorter gas "
         "column) and shock damage wears the orifice, so the seat RMS rises with age "

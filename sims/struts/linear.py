@@ -17,6 +17,7 @@ from hislo.sims.struts.base import (
     NOMINAL_C_N_S_PER_M,
     NOMINAL_K_N_PER_M,
     STRUT_NAMES,
+    FirstAxis,
     StrutJoint,
     StrutLoads,
 )
@@ -121,6 +122,7 @@ class LinearStrutModel:
     name = "linear"
     state_axes: tuple[str, ...] = ("pi",)
     variant_fields: tuple[str, ...] = ("k_n_per_m", "c_n_s_per_m")
+    first_axis = FirstAxis(shock_gain=0.0)
     seat_trend = (
         "with the source's one-to-one mapping ageing softens the springs and stiffens the "
         "dampers; softer struts in series with the stiff tyres stroke more and their dampers "

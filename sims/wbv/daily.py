@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hislo.sims.compiled import entry_point
+from hislo.sims.compiled import entry_point, jit
 from hislo.sims.wbv.iso2631 import A8_ACTION_M_S2, VDV_ACTION_M_S175
 
 A8_REFERENCE_S = 8 * 3600.0
@@ -78,15 +78,23 @@ class DailyExposure:
                 f"`background_aw_m_s2` must be a finite number >= 0, got {self.background_aw_m_s2}"
             )
 
+    @property
+    def background_energy(self) -> float:
+        """The background's ``aw^2 T`` over the rest of a working hour (m²/s³)."""
+        return self.background_aw_m_s2**2 * (3600.0 - self.event_s)
+
+    @property
+    def background_vdv4(self) -> float:
+        """The background's eVDV^4 over the rest of a working hour (m⁴/s⁷)."""
+        return (EVDV_FACTOR * self.background_aw_m_s2) ** 4 * (3600.0 - self.event_s)
+
     def hour_energy(self, aw_m_s2: np.ndarray) -> np.ndarray:
         """``sum aw^2 T`` of one working hour (m²/s³): the event and the background."""
-        rest_s = 3600.0 - self.event_s
-        return np.asarray(aw_m_s2) ** 2 * self.event_s + self.background_aw_m_s2**2 * rest_s
+        return np.asarray(aw_m_s2) ** 2 * self.event_s + self.background_energy
 
     def hour_vdv4(self, vdv_m_s175: np.ndarray) -> np.ndarray:
         """``sum VDV^4`` of one working hour (m⁴/s⁷): the event and the background's eVDV."""
-        rest_s = 3600.0 - self.event_s
-        return np.asarray(vdv_m_s175) ** 4 + (EVDV_FACTOR * self.background_aw_m_s2) ** 4 * rest_s
+        return np.asarray(vdv_m_s175) ** 4 + self.background_vdv4
 
     @staticmethod
     def a8(energy: np.ndarray) -> np.ndarray:
@@ -158,9 +166,62 @@ class DailyExposure:
         )
         return truck, self.a8(energy), self.vdv(vdv4)
 
+    def score_days(
+        self,
+        trucks: np.ndarray,
+        n_hours: np.ndarray,
+        hourly: np.ndarray,
+        columns: tuple[int, int],
+        open_days: OpenDays,
+        *totals: np.ndarray,
+    ) -> None:
+        """:meth:`close_days` and :func:`tally_days` in one compiled call, the same numbers,
+        for a caller whose arguments are right by construction (the maintenance simulation):
+        nothing is checked, and the loop reads and writes where the indices say.
+
+        :param hourly: each hour's HISLO event metrics, ``(n, H, M)``, C-ordered float64.
+        :param columns: the columns of ``hourly`` that hold aw (m/s²) and VDV (m/s^1.75).
+        :param totals: as :func:`tally_days`'s.
+        """
+        _score_days(
+            trucks,
+            n_hours,
+            hourly,
+            columns[0],
+            columns[1],
+            self.event_s,
+            self.background_energy,
+            self.background_vdv4,
+            open_days.hours,
+            open_days.energy,
+            open_days.vdv4,
+            int(self.shift_h),
+            A8_REFERENCE_S,
+            A8_ACTION_M_S2,
+            VDV_ACTION_M_S175,
+            *totals,
+        )
+
 
 @entry_point
 def _close_days(
+    trucks: np.ndarray,
+    n_hours: np.ndarray,
+    energy: np.ndarray,
+    vdv4: np.ndarray,
+    open_hours: np.ndarray,
+    open_energy: np.ndarray,
+    open_vdv4: np.ndarray,
+    shift_h: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_closed_day_sums` for :meth:`DailyExposure.close_days`."""
+    return _closed_day_sums(
+        trucks, n_hours, energy, vdv4, open_hours, open_energy, open_vdv4, shift_h
+    )
+
+
+@jit
+def _closed_day_sums(
     trucks: np.ndarray,
     n_hours: np.ndarray,
     energy: np.ndarray,
@@ -243,6 +304,19 @@ def _tally_days(
     vdv_m_s175: np.ndarray,
     a8_action_m_s2: float,
     vdv_action_m_s175: float,
+    *totals: np.ndarray,
+) -> None:
+    """:func:`_add_days` for :func:`tally_days`."""
+    _add_days(truck, a8_m_s2, vdv_m_s175, a8_action_m_s2, vdv_action_m_s175, *totals)
+
+
+@jit
+def _add_days(
+    truck: np.ndarray,
+    a8_m_s2: np.ndarray,
+    vdv_m_s175: np.ndarray,
+    a8_action_m_s2: float,
+    vdv_action_m_s175: float,
     days: np.ndarray,
     days_a8_above_action: np.ndarray,
     days_vdv_above_action: np.ndarray,
@@ -262,3 +336,42 @@ def _tally_days(
         vdv_sum[t] += vdv_m_s175[i]
         a8_excess[t] += np.maximum(a8_m_s2[i] - a8_action_m_s2, 0.0)
         vdv_excess[t] += np.maximum(vdv_m_s175[i] - vdv_action_m_s175, 0.0)
+
+
+@entry_point
+def _score_days(
+    trucks: np.ndarray,
+    n_hours: np.ndarray,
+    hourly: np.ndarray,
+    aw_column: int,
+    vdv_column: int,
+    event_s: float,
+    background_energy: float,
+    background_vdv4: float,
+    open_hours: np.ndarray,
+    open_energy: np.ndarray,
+    open_vdv4: np.ndarray,
+    shift_h: int,
+    a8_reference_s: float,
+    a8_action_m_s2: float,
+    vdv_action_m_s175: float,
+    *totals: np.ndarray,
+) -> None:
+    """:meth:`DailyExposure.score_days`: each hour's sums as :meth:`~DailyExposure.hour_energy`
+    and :meth:`~DailyExposure.hour_vdv4` make them, the days closed, their roots as
+    :meth:`~DailyExposure.a8` and :meth:`~DailyExposure.vdv` take them, and the tallies: the
+    operations of the three calls it stands for, in their order."""
+    n, width = hourly.shape[0], hourly.shape[1]
+    energy = np.empty((n, width))
+    vdv4 = np.empty((n, width))
+    for row in range(n):
+        for k in range(n_hours[row]):
+            aw = hourly[row, k, aw_column]
+            energy[row, k] = aw * aw * event_s + background_energy  # numpy's x**2 is x * x
+            vdv4[row, k] = hourly[row, k, vdv_column] ** 4.0 + background_vdv4
+    truck, day_energy, day_vdv4 = _closed_day_sums(
+        trucks, n_hours, energy, vdv4, open_hours, open_energy, open_vdv4, shift_h
+    )
+    a8 = np.sqrt(day_energy / a8_reference_s)
+    vdv = day_vdv4**0.25
+    _add_days(truck, a8, vdv, a8_action_m_s2, vdv_action_m_s175, *totals)
