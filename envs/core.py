@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from hislo.envs import step_loops
 from hislo.envs.ids import Framing
 from hislo.envs.observation import ObservedTrend, encode, observation_size
 from hislo.sims.ageing.config import AgeingConfig
@@ -232,6 +233,11 @@ class StrutMaintenanceCore:
         self._rngs: list[np.random.Generator] = []
         self._noise = np.zeros((self.n, NOISE_BLOCK))
         self._noise_at = np.full(self.n, NOISE_BLOCK)
+        self._all_trucks = np.arange(self.n)
+        c = self.sim.costs
+        self._prices = np.array(
+            [c.downtime_cost_per_h, c.failure_cost, c.failure_cost_per_remaining_h]
+        )
 
     # -- trucks -----------------------------------------------------------------------------------
     def reset(
@@ -352,32 +358,39 @@ class StrutMaintenanceCore:
     def _finish(
         self, out: StepTotals
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
-        c = self.sim.costs
-        downtime_cost = out.downtime_h * c.downtime_cost_per_h
-        money = out.maintenance_cost + downtime_cost
-        remaining_h = np.maximum(self.horizon_h - self.age_h, 0)
-        failure = np.where(
-            out.failed, c.failure_cost + c.failure_cost_per_remaining_h * remaining_h, 0.0
+        # The reward and its terms, as the env docstrings state them (envs/step_loops.py).
+        state = self.sim.state
+        assert state is not None
+        values, terminated, truncated = step_loops.finish(
+            out.cost_by_label,
+            out.downtime_h,
+            out.failed,
+            out.exposure,
+            out.rms_sum,
+            out.aw_sum,
+            out.hours,
+            out.last_rms_m_s2,
+            state.age_h,
+            state.loss_ageing,
+            state.loss_shock,
+            self._prices,
+            self.horizon_h,
+            self.w_wbv,
+            self.cost_scale,
+            self.last_rms_m_s2,
         )
-        exposure_term = self.w_wbv * out.exposure
-        reward_cost = -(money + failure) / self.cost_scale
-        reward = -exposure_term - (money + failure) / self.cost_scale
-        worked = ~np.isnan(out.last_rms_m_s2)
-        self.last_rms_m_s2[worked] = out.last_rms_m_s2[worked]
-        terminated = out.failed.copy()
-        truncated = ~terminated & (self.age_h >= self.horizon_h)
-        hours = np.maximum(out.hours, 1)
+        rms, aw, reward_exposure, reward_cost, cost_downtime, cost_failure, reward, pi = values
         info: dict[str, np.ndarray] = {
-            "rms": out.rms_sum / hours,
-            "aw": out.aw_sum / hours,
+            "rms": rms,
+            "aw": aw,
             "exposure": out.exposure,
-            "reward_exposure": -exposure_term,
+            "reward_exposure": reward_exposure,
             "reward_cost": reward_cost,
         }
         info |= {f"cost_{label}": out.cost[label] for label in MAINTENANCE_LABELS.values()}
         info |= {
-            "cost_downtime": downtime_cost,
-            "cost_failure": failure,
+            "cost_downtime": cost_downtime,
+            "cost_failure": cost_failure,
             "downtime_h": out.downtime_h,
             "hours": out.hours,
             "days": out.days,
@@ -389,43 +402,49 @@ class StrutMaintenanceCore:
             "vdv_excess": out.vdv_excess,
         }
         info |= {f"n_{label}": out.count[label] for label in MAINTENANCE_LABELS.values()}
-        info |= {"pi": self.pi, "shocks": out.shocks, "age_h": self.age_h.copy()}
-        obs = self._observation(np.arange(self.n))
+        info |= {"pi": pi, "shocks": out.shocks, "age_h": state.age_h.copy()}
+        obs = self._observation(self._all_trucks, pi)
         return obs, reward, terminated, truncated, info
 
     # -- observation ------------------------------------------------------------------------------
-    def _standard_normal(self, trucks: np.ndarray) -> np.ndarray:
-        """One noise draw per truck from its own generator (blocks of :data:`NOISE_BLOCK`)."""
-        empty = trucks[self._noise_at[trucks] >= NOISE_BLOCK]
-        for i in empty:
+    def _refill_noise(self, trucks: np.ndarray) -> None:
+        """A new block of noise draws from each truck's own generator where its block is used
+        up (:data:`NOISE_BLOCK` draws in one call, not one call a step)."""
+        for i in trucks[self._noise_at[trucks] >= NOISE_BLOCK]:
             self._noise[i] = self._rngs[i].standard_normal(NOISE_BLOCK)
             self._noise_at[i] = 0
-        z = self._noise[trucks, self._noise_at[trucks]]
-        self._noise_at[trucks] += 1
-        return z
 
-    def _observation(self, trucks: np.ndarray) -> np.ndarray:
+    def _observation(self, trucks: np.ndarray, pi: np.ndarray | None = None) -> np.ndarray:
+        """Observations of ``trucks`` (``pi``: their worst strut's PI, if known already)."""
         s = self.sim.state
         assert s is not None
-        measured = np.maximum(
-            0.0, self.last_rms_m_s2[trucks] + self.rms_noise_m_s2 * self._standard_normal(trucks)
+        self._refill_noise(trucks)
+        measured, pending = step_loops.measure(
+            trucks,
+            s.shock_age_h,
+            self.last_rms_m_s2,
+            self._noise,
+            self._noise_at,
+            self.rms_noise_m_s2,
         )
         since_sm = self.last_interval_h if self.framing == "interval" else s.hours_since_sm
-        pending = s.pending_shocks[trucks].max(axis=1)
+        rows = slice(None) if trucks is self._all_trucks else trucks  # a view, not a copy
         trend = None
         if self.observe_trend:
-            self.trend.update(trucks, since_sm[trucks], pending, measured, self.decision_hours)
+            self.trend.update(trucks, since_sm[rows], pending, measured, self.decision_hours)
             trend = self.trend.columns(trucks, self.decision_hours)
+        if self.observe_pi and pi is None:
+            pi = self.pi[trucks]
         return encode(
-            since_sm[trucks],
-            s.hours_since_cm[trucks],
-            s.hours_since_rebuild[trucks],
+            since_sm[rows],
+            s.hours_since_cm[rows],
+            s.hours_since_rebuild[rows],
             pending,
             measured,
-            s.age_h[trucks],
+            s.age_h[rows],
             horizon_h=self.horizon_h,
             max_pending_shocks=self.sim.ageing.max_pending_shocks,
-            pi=self.pi[trucks] if self.observe_pi else None,
+            pi=pi if self.observe_pi else None,
             trend=trend,
         )
 
@@ -449,5 +468,6 @@ def check_kwargs(env: str, framing: Framing, kwargs: dict[str, Any], extra: set[
 
 
 def info_row(info: dict[str, np.ndarray], i: int) -> dict[str, Any]:
-    """Truck ``i``'s info as plain Python numbers."""
-    return {k: (int(v[i]) if k in INT_INFO_KEYS else float(v[i])) for k, v in info.items()}
+    """Truck ``i``'s info as plain Python numbers (``int`` for :data:`INT_INFO_KEYS`, ``float``
+    for the others: the arrays' own types, int64 and float64)."""
+    return {k: v.item(i) for k, v in info.items()}

@@ -12,6 +12,8 @@ from enum import IntEnum
 
 import numpy as np
 
+from hislo.envs.step_loops import encode_columns
+
 SM_SCALE_H = 200.0
 """Hours since SM are seen up to 200 h (five 40-hour intervals)."""
 CM_SCALE_H = 5_000.0
@@ -183,19 +185,23 @@ def encode(
     :param trend: :meth:`ObservedTrend.columns`; given only when the observation includes it.
     """
     columns = [
-        np.asarray(hours_since_sm) / SM_SCALE_H,
-        np.asarray(hours_since_cm) / CM_SCALE_H,
-        np.asarray(hours_since_rebuild) / horizon_h,
-        np.asarray(pending_shocks) / max_pending_shocks,
-        np.asarray(measured_rms_m_s2) / RMS_SCALE_M_S2,
-        np.asarray(age_h) / horizon_h,
+        hours_since_sm,
+        hours_since_cm,
+        hours_since_rebuild,
+        pending_shocks,
+        measured_rms_m_s2,
+        age_h,
     ]
+    scales = [SM_SCALE_H, CM_SCALE_H, horizon_h, max_pending_shocks, RMS_SCALE_M_S2, horizon_h]
     if pi is not None:
-        columns.append(np.asarray(pi))
+        columns.append(pi)
+        scales.append(1.0)
     if trend is not None:
-        oldest_shock_h, mean_rms_m_s2 = trend
-        columns += [np.asarray(oldest_shock_h) / SHOCK_SCALE_H, mean_rms_m_s2 / RMS_SCALE_M_S2]
-    return np.clip(np.column_stack(columns).astype(np.float32), 0.0, 1.0)
+        columns += trend
+        scales += [SHOCK_SCALE_H, RMS_SCALE_M_S2]
+    # float64 holds every whole number of hours exactly: x / scale as numpy divides an int.
+    values = np.stack(columns, dtype=np.float64)
+    return encode_columns(values, np.array(scales, dtype=np.float64))
 
 
 def markdown_table() -> str:

@@ -71,10 +71,11 @@ class _StrutEnvBase(gym.Env[np.ndarray, np.int64]):
 
     def step(self, action: np.int64 | int) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.core.step(np.array([action]))
+        row = info_row(info, 0)
         self._history.append(
-            (self._age(), self._pi(), float(self.core.last_rms_m_s2[0]), int(action))
+            (row["age_h"], row["pi"], float(self.core.last_rms_m_s2[0]), int(action))
         )
-        return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), info_row(info, 0)
+        return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), row
 
     def action_masks(self) -> np.ndarray:
         """Which actions do something now (sb3-contrib's MaskablePPO asks for this): CM only
