@@ -471,3 +471,11 @@ def info_row(info: dict[str, np.ndarray], i: int) -> dict[str, Any]:
     """Truck ``i``'s info as plain Python numbers (``int`` for :data:`INT_INFO_KEYS`, ``float``
     for the others: the arrays' own types, int64 and float64)."""
     return {k: v.item(i) for k, v in info.items()}
+
+
+def info_rows(info: dict[str, np.ndarray]) -> list[dict[str, Any]]:
+    """Every truck's :func:`info_row`, in truck order (one ``tolist`` per key, not one
+    conversion per number)."""
+    keys = list(info)
+    columns = [v.tolist() for v in info.values()]
+    return [dict(zip(keys, row, strict=True)) for row in zip(*columns, strict=True)]

@@ -17,7 +17,7 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv
 
-from hislo.envs.core import StrutMaintenanceCore, check_kwargs, info_row
+from hislo.envs.core import StrutMaintenanceCore, check_kwargs, info_rows
 from hislo.envs.ids import Framing, framing_of
 from hislo.envs.vector import _Trucks
 
@@ -77,7 +77,7 @@ class StrutMaintenanceSB3VecEnv(VecEnv):
         assert self._actions is not None, "step_async first"
         obs, reward, terminated, truncated, info = self.core.step(self._actions)
         done = terminated | truncated
-        infos = [info_row(info, i) for i in range(self.num_envs)]
+        infos = info_rows(info)
         for i in range(self.num_envs):  # as DummyVecEnv: the flag on every step
             infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
         for j in np.flatnonzero(done):

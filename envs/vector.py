@@ -25,7 +25,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from hislo.envs.core import StrutMaintenanceCore, check_kwargs
+from hislo.envs.core import INFO_KEYS, StrutMaintenanceCore, check_kwargs
 from hislo.envs.ids import Framing
 
 
@@ -154,10 +154,16 @@ def _masked(info: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, Any]:
     """Gymnasium's vector info layout: every key with its ``_key`` mask."""
     out: dict[str, Any] = {}
     every = bool(mask.all())  # the usual step: no truck ended, nothing to blank
-    for key, values in info.items():
+    # One mask per key, each its own row of one block (one allocation, not one per key).
+    masks = np.repeat(mask[None], len(info), axis=0)
+    for (key, values), key_mask in zip(info.items(), masks, strict=True):
         out[key] = values if every else np.where(mask, values, 0)
-        out[f"_{key}"] = mask.copy()
+        out[_MASK_KEYS.get(key) or f"_{key}"] = key_mask
     return out
+
+
+_MASK_KEYS = {key: f"_{key}" for key in (*INFO_KEYS, "pi", "age_h")}
+"""Gymnasium's mask key of each info key (built once)."""
 
 
 def __getattr__(name: str) -> Any:

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from hislo.envs import step_loops
-from hislo.envs.core import INT_INFO_KEYS, StrutMaintenanceCore, info_row
+from hislo.envs.core import INT_INFO_KEYS, StrutMaintenanceCore, info_row, info_rows
 from hislo.envs.observation import encode
 from hislo.sims import maintenance_loops
 from hislo.sims.ageing.config import AgeingConfig
@@ -233,3 +233,5 @@ def test_info_rows_hold_ints_and_floats_as_documented() -> None:
         assert type(value) is (int if key in INT_INFO_KEYS else float), key
     assert {f"cost_{label}" for label in MAINTENANCE_LABELS.values()} <= set(row)
     assert row["hours"] == 8 and row["n_sm"] == 0
+    assert info_rows(info) == [info_row(info, 0), row]
+    assert [type(v) for v in info_rows(info)[1].values()] == [type(v) for v in row.values()]
