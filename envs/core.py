@@ -213,10 +213,11 @@ class StrutMaintenanceCore:
                 "every interval-env decision follows an SM"
             )
         self.observe_trend = bool(observe_trend)
-        self.rms_noise_m_s2 = rms_noise_m_s2
-        self.w_wbv = w_wbv
+        # Floats whatever was passed: the compiled end of a step takes one signature.
+        self.rms_noise_m_s2 = float(rms_noise_m_s2)
+        self.w_wbv = float(w_wbv)
         self.exposure_metric: ExposureMetric = exposure_metric
-        self.cost_scale = cost_scale
+        self.cost_scale = float(cost_scale)
         self.start_age_max_h = int(start_age_max_h)
         self.background_aw_m_s2 = float(background_aw_m_s2)
         self.sim = MaintenanceSim(
@@ -236,7 +237,8 @@ class StrutMaintenanceCore:
         self._all_trucks = np.arange(self.n)
         c = self.sim.costs
         self._prices = np.array(
-            [c.downtime_cost_per_h, c.failure_cost, c.failure_cost_per_remaining_h]
+            [c.downtime_cost_per_h, c.failure_cost, c.failure_cost_per_remaining_h],
+            dtype=np.float64,
         )
 
     # -- trucks -----------------------------------------------------------------------------------

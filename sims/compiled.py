@@ -29,12 +29,14 @@ def jit(function: Callable[..., Any] | None = None, *, inline: bool = False) -> 
 
     The machine code is cached (beside the module in ``__pycache__``, or where numba finds a
     writable place: ``NUMBA_CACHE_DIR``, else the user's cache), so later processes load it
-    instead of compiling again (about 13 s for all the loops, 10 s of it the ageing process's).
-    Where no place is writable (a read-only install and home) it is compiled in every process
-    instead.
+    instead of compiling again (15-20 s for all the loops on a first run, about 10 s of it the
+    ageing process's). Where no place is writable (a read-only install and home) it is compiled
+    in every process instead.
 
-    Arguments numba bakes in, such as module constants, are passed in, not read as globals:
-    the cache is keyed on the loop's own source file.
+    Arguments numba bakes in, such as another module's constants, are passed in, not read as
+    globals: the cache is keyed on the loop's own source file (a constant of that file may be
+    read; editing it edits the file). For the same reason a loop calls only compiled helpers
+    of its own file.
 
     ``@jit(inline=True)`` has numba inline a helper into the loops that call it: the per-truck
     ageing loops ran 20-25 % slower with their snapshot and shock-growth helpers called.

@@ -24,6 +24,7 @@ from hislo.sims.struts import StrutModel, get_strut_model
 from hislo.sims.truck.config import TruckConfig
 from hislo.sims.truck.model import Truck
 from hislo.sims.truck.surrogate import SeatSurrogate, cached_surrogate, exact_at_states
+from hislo.sims.truck.tensor_spline import TensorSpline
 from hislo.sims.wbv.daily import TALLIES, DailyExposure, OpenDays
 
 ExposureMetric = Literal["rms", "aw", "a8_excess", "vdv_excess"]
@@ -371,6 +372,8 @@ class MaintenanceSim:
         acts = as_actions(actions, self.n_trucks)
         if where is not None:
             acts = np.where(where, acts, _OPERATE)
+        # C-ordered and writable (copied only where it is not): the loops take one signature.
+        acts = np.require(acts, np.int64, ["C", "W"])
         if not acts.any():  # every truck operates
             return
         self.process.apply(self.state, acts)
@@ -475,11 +478,17 @@ class MaintenanceSim:
         lines = self._hourly_lines
         if stale.any():
             update = rows[stale]
-            # The trailing axes depend on the shock loss alone: any PI gives them.
+            # The trailing axes depend on the shock loss alone: any PI gives them. `_states`
+            # moved them onto the table, so the spline is read without the table's check.
             fixed = self._states(np.ones(len(update)), shock[stale])[:, 1:]
-            lines[update] = self.surrogate.line(fixed, HOURLY_METRICS)
+            lines[update] = self._hourly_spline.line(fixed)
             self._line_shock[update] = shock[stale]
-        return self.surrogate.spline_of(HOURLY_METRICS).on_line(lines[rows], first)
+        return self._hourly_spline.on_line(lines[rows], first)
+
+    @functools.cached_property
+    def _hourly_spline(self) -> TensorSpline:
+        """The surrogate's spline of the :data:`HOURLY_METRICS`."""
+        return self.surrogate.spline_of(HOURLY_METRICS)
 
     @functools.cached_property
     def _hourly_lines(self) -> np.ndarray:

@@ -24,6 +24,7 @@ from hislo.sims.ageing.process import (
 )
 from hislo.sims.ageing.streams import TruckStreams
 from hislo.sims.ageing.strut_log import read_strut_log
+from tests.conftest import numpy_is_the_c_librarys
 
 A, B, C, D, CSM, CCM = (SOLUTION_36[k] for k in ("a", "b", "c", "d", "csm", "ccm"))
 
@@ -324,21 +325,6 @@ def test_read_ahead_draws_give_the_direct_draws_bit_for_bit() -> None:
         ahead.adopt_truck(0, direct, 0)
 
 
-def _numpy_is_the_c_librarys() -> bool:
-    """Whether numpy's float64 ``**`` and ``exp`` give the C library's ``pow`` and ``exp`` here
-    (no SIMD versions on this machine): then the compiled per-truck loops must give numpy's
-    numbers bit for bit."""
-    import math
-
-    rng = np.random.default_rng(0)
-    t, b = rng.uniform(0.0, 40_000.0, 20_000), rng.uniform(1.0, 3.0, 20_000)
-    z = rng.normal(0.0, 0.5, 20_000)
-    return bool(
-        np.array_equal(t**b, [math.pow(x, y) for x, y in zip(t, b, strict=True)])
-        and np.array_equal(np.exp(z), [math.exp(x) for x in z])
-    )
-
-
 LOOP_CONFIGS = {
     "default": {},
     "four struts, many shocks, few slots, fixed b and c": {
@@ -389,7 +375,7 @@ def test_compiled_per_truck_loops_follow_the_numpy_process(
     compiled = AgeingProcess(cfg, [np.random.default_rng(s) for s in range(n)])
     assert compiled.compiled and not reference.compiled
     states = (reference.new_state(n), compiled.new_state(n))
-    exact = _numpy_is_the_c_librarys()
+    exact = numpy_is_the_c_librarys()
     rng = np.random.default_rng(1)
 
     def same(x: np.ndarray, y: np.ndarray, what: str) -> None:

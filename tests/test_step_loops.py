@@ -21,6 +21,7 @@ from hislo.sims.maintenance import (
 from hislo.sims.struts import STRUT_MODELS
 from hislo.sims.truck.config import TruckConfig
 from hislo.sims.wbv.daily import TALLIES, DailyExposure, OpenDays, tally_days
+from tests.conftest import numpy_is_the_c_librarys
 
 
 @pytest.mark.parametrize("name", sorted(STRUT_MODELS))
@@ -42,7 +43,7 @@ def test_a_declared_first_axis_is_the_models_state(name: str) -> None:
         assert (first == axis.high).any() and (first < axis.high).any()
 
 
-def _sims(strut_model: str, n: int) -> tuple[MaintenanceSim, MaintenanceSim]:
+def _sims(strut_model: str, n: int, background: float) -> tuple[MaintenanceSim, MaintenanceSim]:
     """Two simulations of the same trucks: the line look-up, and point by point."""
     sims = []
     for _ in range(2):
@@ -53,7 +54,7 @@ def _sims(strut_model: str, n: int) -> tuple[MaintenanceSim, MaintenanceSim]:
             Costs(),
             0.5,
             n,
-            background_aw_m_s2=0.2,
+            background_aw_m_s2=background,
         )
         sim.reset([np.random.default_rng(100 + i) for i in range(n)], age_h=np.arange(n) * 900)
         sims.append(sim)
@@ -62,11 +63,18 @@ def _sims(strut_model: str, n: int) -> tuple[MaintenanceSim, MaintenanceSim]:
 
 
 @pytest.mark.parametrize(
-    ("strut_model", "metric"), [("hydropneumatic", "rms"), ("linear", "a8_excess")]
+    ("strut_model", "metric", "background"),
+    [
+        ("hydropneumatic", "rms", 0.2),
+        ("linear", "a8_excess", 0.5),
+        ("hydropneumatic", "vdv_excess", 2.0),
+    ],
 )
-def test_the_line_look_up_gives_the_point_by_point_numbers(strut_model: str, metric: str) -> None:
+def test_the_line_look_up_gives_the_point_by_point_numbers(
+    strut_model: str, metric: str, background: float
+) -> None:
     n = 12
-    on_lines, by_points = _sims(strut_model, n)
+    on_lines, by_points = _sims(strut_model, n, background)
     assert on_lines._on_lines and not by_points._on_lines
     rng = np.random.default_rng(5)
     fields = [*TALLIES, "hours", "exposure", "rms_sum", "aw_sum", "shocks", "failed"]
@@ -85,6 +93,7 @@ def test_the_line_look_up_gives_the_point_by_point_numbers(strut_model: str, met
         assert totals[0].cost_by_label.tobytes() == totals[1].cost_by_label.tobytes()
     assert on_lines.state is not None
     assert on_lines.state.n_shocks.sum() > 0  # shocks changed lines on the way
+    assert (totals[0].exposure > 0).any(), "an exposure to compare"
 
 
 def test_score_days_is_close_days_then_tally_days() -> None:
@@ -110,8 +119,13 @@ def test_score_days_is_close_days_then_tally_days() -> None:
             tally_days(*closed, *totals)
         results.append([*totals, open_days.hours, open_days.energy, open_days.vdv4])
     assert results[0][0].sum() > 5  # days closed
+    # The loop's powers of the VDV are the C library's; numpy's are its own on AVX-512.
+    exact = numpy_is_the_c_librarys()
     for a, b in zip(*results, strict=True):
-        assert a.tobytes() == b.tobytes()
+        if exact or not np.issubdtype(a.dtype, np.floating):
+            assert a.tobytes() == b.tobytes()
+        else:
+            np.testing.assert_allclose(a, b, rtol=1e-12)
 
 
 def test_hour_sums_and_prices_are_numpys() -> None:
@@ -132,8 +146,9 @@ def test_hour_sums_and_prices_are_numpys() -> None:
     n_shocks = rng.integers(0, 5, (n, s))
     before = n_shocks.sum(axis=1) - rng.integers(0, 2, n)
     for code, metric in enumerate(EXPOSURE_METRICS):
-        out = [np.zeros(n, dtype=np.int64), *(np.full(n, 0.5) for _ in range(5))]
-        out += [np.zeros(n, dtype=np.int64), np.full(n, np.nan)]
+        # hours, rms, aw, exposure, A(8) and VDV excesses (each its own start), shocks, last
+        out = [np.zeros(n, dtype=np.int64), *(np.full(n, 0.5) for _ in range(3))]
+        out += [np.full(n, 0.25), np.full(n, 0.75), np.zeros(n, dtype=np.int64), np.full(n, np.nan)]
         maintenance_loops.add_hours(rows, hours, hourly, 0, 1, code, n_shocks, before, *out)
         last = hours[rows] - 1
         at = (np.arange(len(rows)), last)
@@ -142,8 +157,14 @@ def test_hour_sums_and_prices_are_numpys() -> None:
         assert out[0][rows].tolist() == hours[rows].tolist()
         assert out[1][rows].tobytes() == (0.5 + rms_sum).tobytes()
         assert out[2][rows].tobytes() == (0.5 + aw_sum).tobytes()
-        exposure = {"rms": 0.5 + rms_sum, "aw": 0.5 + aw_sum}.get(metric, np.full(len(rows), 0.5))
+        exposure = {
+            "rms": 0.5 + rms_sum,
+            "aw": 0.5 + aw_sum,
+            "a8_excess": np.full(len(rows), 0.25),
+            "vdv_excess": np.full(len(rows), 0.75),
+        }[metric]
         assert out[3][rows].tobytes() == exposure.tobytes(), metric
+        assert (out[3][np.setdiff1d(np.arange(n), rows)] == 0.5).all()
         assert out[6][rows].tolist() == (n_shocks.sum(axis=1) - before)[rows].tolist()
         assert out[7][rows].tobytes() == hourly[:, :, 0][at].tobytes()
         assert np.isnan(np.delete(out[7], rows)).all()
@@ -235,3 +256,47 @@ def test_info_rows_hold_ints_and_floats_as_documented() -> None:
     assert row["hours"] == 8 and row["n_sm"] == 0
     assert info_rows(info) == [info_row(info, 0), row]
     assert [type(v) for v in info_rows(info)[1].values()] == [type(v) for v in row.values()]
+
+
+SIGNATURES = """
+import numpy as np
+from hislo.envs import step_loops
+from hislo.envs.core import StrutMaintenanceCore
+from hislo.sims import maintenance_loops
+from hislo.sims.maintenance import StepTotals
+from hislo.sims.wbv import daily
+cores = [
+    StrutMaintenanceCore(3, horizon_h=300, w_wbv=1, rms_noise_m_s2=0, cost_scale=1000,
+                         costs={"downtime_cost_per_h": 600, "failure_cost": 1}),
+    StrutMaintenanceCore(2, framing="interval", strut_model="linear", observe_pi=True,
+                         horizon_h=300),
+    StrutMaintenanceCore(2, strut_model="linear", observe_trend=True, horizon_h=300,
+                         exposure_metric="vdv_excess", background_aw_m_s2=1),
+]
+for core in cores:
+    core.reset(np.arange(core.n), [np.random.default_rng(i) for i in range(core.n)])
+    for step in range(4):
+        core.step(np.arange(core.n) % core.n_actions)
+    frozen = np.zeros(core.n, dtype=np.int64)
+    frozen.flags.writeable = False
+    core.sim.maintain(frozen + 1, StepTotals(core.n))
+    core.sim.maintain(np.broadcast_to(np.int64(1), (core.n,)), StepTotals(core.n))
+    core.sim.maintain(1, StepTotals(core.n))
+loops = [maintenance_loops.line_points, maintenance_loops.add_hours,
+         maintenance_loops.price_actions, step_loops.finish, step_loops.measure,
+         step_loops.encode_columns, daily._score_days]
+print(*(len(loop.dispatcher.signatures) for loop in loops))
+"""
+
+
+def test_the_step_loops_compile_one_signature_whatever_the_arguments() -> None:
+    """Ints for float settings, read-only or broadcast actions, both framings, the trend and
+    the PI observed: a second signature would cost another compile (seconds on a first run).
+    (``hour_pi`` runs only for exact physics or a model without a first axis.)"""
+    import subprocess
+    import sys
+
+    out = subprocess.run(
+        [sys.executable, "-c", SIGNATURES], capture_output=True, text=True, check=True
+    ).stdout.split()
+    assert out == ["1"] * 7

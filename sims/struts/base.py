@@ -76,8 +76,8 @@ class FirstAxis:
     """What a strut model may declare of its :meth:`StrutModel.state`, so that the seat table
     is read along lines (a compiled loop per step instead of the model's numpy calls): the
     first state axis is ``clip(pi + shock_gain * loss_shock, low, high)``, and the other axes
-    depend on the shock loss alone. ``tests/test_struts.py`` holds every registered model that
-    declares one to its :meth:`~StrutModel.state`, bit for bit.
+    depend on the shock loss alone. ``tests/test_step_loops.py`` holds every registered model
+    that declares one to its :meth:`~StrutModel.state`, bit for bit.
 
     :param shock_gain: weight of the shock loss in the first axis (0: PI alone).
     :param low: lowest first-axis value (-inf: none).

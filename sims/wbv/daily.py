@@ -360,7 +360,9 @@ def _score_days(
     """:meth:`DailyExposure.score_days`: each hour's sums as :meth:`~DailyExposure.hour_energy`
     and :meth:`~DailyExposure.hour_vdv4` make them, the days closed, their roots as
     :meth:`~DailyExposure.a8` and :meth:`~DailyExposure.vdv` take them, and the tallies: the
-    operations of the three calls it stands for, in their order."""
+    operations of the three calls it stands for, in their order. Its ``**`` is the C library's
+    ``pow``, as numpy's is where numpy has no SIMD version (an AVX2 machine); on AVX-512 numpy
+    has its own, and the VDV sums may differ from those calls' in the last bits there."""
     n, width = hourly.shape[0], hourly.shape[1]
     energy = np.empty((n, width))
     vdv4 = np.empty((n, width))
