@@ -18,6 +18,7 @@ from contextlib import contextmanager
 from typing import Any
 
 import numba
+from numba.core.dispatcher import Dispatcher
 
 _OPTIONS: dict[str, Any] = {"error_model": "numpy"}
 """``error_model="numpy"``: a division by zero gives inf or NaN, as numpy's does, instead of
@@ -80,7 +81,8 @@ class _EntryPoint:
     the hold goes; calls with known types go straight to the machine code."""
 
     def __init__(self, function: Callable[..., Any]) -> None:
-        self.dispatcher = jit(function)
+        # A loop already compiled with `jit` (one that other loops call too) is wrapped as it is.
+        self.dispatcher: Any = function if isinstance(function, Dispatcher) else jit(function)
         compile_for_args = self.dispatcher._compile_for_args
 
         def held_compile(*args: Any, **kwargs: Any) -> Any:
@@ -97,5 +99,6 @@ class _EntryPoint:
 
 def entry_point(function: Callable[..., Any]) -> Any:
     """``function`` compiled as :func:`jit` does, for calls from Python (not from other
-    compiled loops): Ctrl-C during a compile of it waits for the compile to end."""
+    compiled loops): Ctrl-C during a compile of it waits for the compile to end. Given a
+    :func:`jit` loop, the Python way into that same loop (other loops keep calling it)."""
     return _EntryPoint(function)

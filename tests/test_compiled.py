@@ -76,3 +76,9 @@ def test_every_compile_of_an_entry_point_holds_ctrl_c(monkeypatch) -> None:
     assert loop(1) == 2 and len(held) == 1  # compiled (or loaded) for an int
     assert loop(3) == 6 and len(held) == 1  # known types: straight to the machine code
     assert loop(1.5) == 3.0 and len(held) == 2  # a float: compiled again, held again
+
+    # A `jit` loop that other loops call keeps its dispatcher; Python's way in holds Ctrl-C.
+    inner = compiled.jit(twice)
+    outer = compiled.entry_point(inner)
+    assert outer.dispatcher is inner
+    assert outer(2) == 4 and len(held) == 3

@@ -203,23 +203,6 @@ class DailyExposure:
         )
 
 
-@entry_point
-def _close_days(
-    trucks: np.ndarray,
-    n_hours: np.ndarray,
-    energy: np.ndarray,
-    vdv4: np.ndarray,
-    open_hours: np.ndarray,
-    open_energy: np.ndarray,
-    open_vdv4: np.ndarray,
-    shift_h: int,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`_closed_day_sums` for :meth:`DailyExposure.close_days`."""
-    return _closed_day_sums(
-        trucks, n_hours, energy, vdv4, open_hours, open_energy, open_vdv4, shift_h
-    )
-
-
 @jit
 def _closed_day_sums(
     trucks: np.ndarray,
@@ -267,6 +250,10 @@ def _closed_day_sums(
     return day_truck[:days], day_energy[:days], day_vdv4[:days]
 
 
+_close_days = entry_point(_closed_day_sums)
+"""Python's way into :func:`_closed_day_sums` (:meth:`DailyExposure.close_days`)."""
+
+
 TALLIES: tuple[str, ...] = (
     "days",
     "days_a8_above_action",
@@ -297,19 +284,6 @@ def tally_days(
     _tally_days(truck, a8_m_s2, vdv_m_s175, A8_ACTION_M_S2, VDV_ACTION_M_S175, *totals)
 
 
-@entry_point
-def _tally_days(
-    truck: np.ndarray,
-    a8_m_s2: np.ndarray,
-    vdv_m_s175: np.ndarray,
-    a8_action_m_s2: float,
-    vdv_action_m_s175: float,
-    *totals: np.ndarray,
-) -> None:
-    """:func:`_add_days` for :func:`tally_days`."""
-    _add_days(truck, a8_m_s2, vdv_m_s175, a8_action_m_s2, vdv_action_m_s175, *totals)
-
-
 @jit
 def _add_days(
     truck: np.ndarray,
@@ -336,6 +310,10 @@ def _add_days(
         vdv_sum[t] += vdv_m_s175[i]
         a8_excess[t] += np.maximum(a8_m_s2[i] - a8_action_m_s2, 0.0)
         vdv_excess[t] += np.maximum(vdv_m_s175[i] - vdv_action_m_s175, 0.0)
+
+
+_tally_days = entry_point(_add_days)
+"""Python's way into :func:`_add_days` (:func:`tally_days`)."""
 
 
 @entry_point
