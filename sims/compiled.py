@@ -15,7 +15,7 @@ import signal
 import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from typing import Any
+from typing import Any, cast
 
 import numba
 from numba.core.dispatcher import Dispatcher
@@ -82,7 +82,8 @@ class _EntryPoint:
 
     def __init__(self, function: Callable[..., Any]) -> None:
         # A loop already compiled with `jit` (one that other loops call too) is wrapped as it is.
-        self.dispatcher: Any = function if isinstance(function, Dispatcher) else jit(function)
+        given_jit = isinstance(function, Dispatcher)
+        self.dispatcher: Any = cast(Any, function) if given_jit else jit(function)
         compile_for_args = self.dispatcher._compile_for_args
 
         def held_compile(*args: Any, **kwargs: Any) -> Any:
