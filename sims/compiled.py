@@ -18,6 +18,7 @@ from contextlib import contextmanager
 from typing import Any, cast
 
 import numba
+import numpy as np
 from numba.core.dispatcher import Dispatcher
 
 _OPTIONS: dict[str, Any] = {"error_model": "numpy"}
@@ -70,6 +71,20 @@ def _ctrl_c_held() -> Iterator[None]:
         signal.signal(signal.SIGINT, previous)
         if received:
             signal.raise_signal(signal.SIGINT)  # to the handler in force: usually KeyboardInterrupt
+
+
+def c_writable(array: Any, dtype: type) -> Any:
+    """``array`` as a C-ordered, writable array of ``dtype``: itself when it is one already,
+    else a copy. What ``np.require(array, dtype, ["C", "W"])`` gives, at a fraction of its
+    cost per call, for the arguments of compiled loops (one signature each)."""
+    if (
+        isinstance(array, np.ndarray)
+        and array.dtype == dtype
+        and array.flags.c_contiguous
+        and array.flags.writeable
+    ):
+        return array
+    return np.array(array, dtype=dtype, order="C")
 
 
 class _EntryPoint:

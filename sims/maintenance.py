@@ -11,6 +11,7 @@ exposure and cost here.
 from __future__ import annotations
 
 import functools
+import operator
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal
@@ -19,7 +20,14 @@ import numpy as np
 
 from hislo.sims import maintenance_loops
 from hislo.sims.ageing.config import AgeingConfig
-from hislo.sims.ageing.process import AgeingProcess, AgeingState, FixedSchedule, Maintenance
+from hislo.sims.ageing.process import (
+    AgeingProcess,
+    AgeingState,
+    FixedSchedule,
+    Maintenance,
+    hours_per_truck,
+)
+from hislo.sims.compiled import c_writable
 from hislo.sims.struts import StrutModel, get_strut_model
 from hislo.sims.truck.config import TruckConfig
 from hislo.sims.truck.model import Truck
@@ -87,6 +95,8 @@ class Costs:
         return getattr(self, f"cost_{label}"), getattr(self, f"downtime_h_{label}")
 
 
+_tallies = operator.attrgetter(*TALLIES)
+"""A step's totals of the operator days, in :data:`TALLIES` order (one C call)."""
 _FLOAT_TOTALS = (
     "exposure",
     "rms_sum",
@@ -98,6 +108,8 @@ _FLOAT_TOTALS = (
     "downtime_h",
 )
 _INT_TOTALS = ("hours", "days", "days_a8_above_action", "days_vdv_above_action", "shocks")
+"""The rows of :class:`StepTotals`' two blocks before the labels' (its field order there)."""
+_LABELS = tuple(MAINTENANCE_LABELS.values())
 
 
 @dataclass
@@ -137,17 +149,25 @@ class StepTotals:
     """Seat RMS of the last working hour (NaN where the truck did not work)."""
 
     def __post_init__(self) -> None:
-        # Two blocks, each total a row of one: a step allocates three arrays, not seventeen.
-        labels = tuple(MAINTENANCE_LABELS.values())
-        floats = np.zeros((len(_FLOAT_TOTALS) + len(labels), self.n))
-        ints = np.zeros((len(_INT_TOTALS) + len(labels), self.n), dtype=np.int64)
-        for names, block in ((_FLOAT_TOTALS, floats), (_INT_TOTALS, ints)):
-            for name, row in zip(names, block, strict=False):
-                setattr(self, name, row)
+        # Two blocks, each total a row of one: a step allocates four arrays, not seventeen.
+        floats = np.zeros((len(_FLOAT_TOTALS) + len(_LABELS), self.n))
+        ints = np.zeros((len(_INT_TOTALS) + len(_LABELS), self.n), dtype=np.int64)
+        (
+            self.exposure,
+            self.rms_sum,
+            self.aw_sum,
+            self.a8_sum,
+            self.vdv_sum,
+            self.a8_excess,
+            self.vdv_excess,
+            self.downtime_h,
+        ) = floats[: len(_FLOAT_TOTALS)]
+        self.hours, self.days, self.days_a8_above_action, self.days_vdv_above_action = ints[:4]
+        self.shocks = ints[4]
         self.cost_by_label = floats[len(_FLOAT_TOTALS) :]
         self.count_by_label = ints[len(_INT_TOTALS) :]
-        self.cost = dict(zip(labels, self.cost_by_label, strict=True))
-        self.count = dict(zip(labels, self.count_by_label, strict=True))
+        self.cost = dict(zip(_LABELS, self.cost_by_label, strict=True))
+        self.count = dict(zip(_LABELS, self.count_by_label, strict=True))
         self.failed = np.zeros(self.n, dtype=bool)
         self.last_rms_m_s2 = np.full(self.n, np.nan)
 
@@ -373,7 +393,7 @@ class MaintenanceSim:
         if where is not None:
             acts = np.where(where, acts, _OPERATE)
         # C-ordered and writable (copied only where it is not): the loops take one signature.
-        acts = np.require(acts, np.int64, ["C", "W"])
+        acts = c_writable(acts, np.int64)
         if not acts.any():  # every truck operates
             return
         self.process.apply(self.state, acts)
@@ -390,8 +410,7 @@ class MaintenanceSim:
     def work(self, hours: np.ndarray | int, out: StepTotals, metric: ExposureMetric) -> None:
         """Run each truck ``hours[i]`` working hours (0: idle), one HISLO evaluation an hour."""
         assert self.process is not None and self.state is not None
-        # A writable int64 copy: the compiled loops below take one signature.
-        per_truck = np.array(np.broadcast_to(np.asarray(hours, dtype=np.int64), (self.n_trucks,)))
+        per_truck = hours_per_truck(hours, self.n_trucks)
         if not (per_truck > 0).any():
             return
         shocks_before = self.state.n_shocks.sum(axis=1)
@@ -410,7 +429,7 @@ class MaintenanceSim:
             hourly,
             _HOURLY_AW_VDV,
             self._open_days,
-            *(getattr(out, name) for name in TALLIES),
+            *_tallies(out),
         )
         maintenance_loops.add_hours(
             rows,

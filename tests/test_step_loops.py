@@ -300,3 +300,20 @@ def test_the_step_loops_compile_one_signature_whatever_the_arguments() -> None:
         [sys.executable, "-c", SIGNATURES], capture_output=True, text=True, check=True
     ).stdout.split()
     assert out == ["1"] * 7
+
+
+def test_step_totals_are_distinct_rows_of_their_blocks() -> None:
+    out = StepTotals(3)
+    names = [*TALLIES, "hours", "exposure", "rms_sum", "aw_sum", "downtime_h", "shocks"]
+    for value, name in enumerate(names, start=1):
+        getattr(out, name)[:] = value
+    for value, name in enumerate(names, start=1):
+        assert (getattr(out, name) == value).all(), name
+        assert getattr(out, name).flags.c_contiguous and getattr(out, name).flags.writeable
+    assert (out.cost_by_label == 0).all() and (out.count_by_label == 0).all()
+    assert np.isnan(out.last_rms_m_s2).all() and not out.failed.any()
+    for row, label in enumerate(MAINTENANCE_LABELS.values()):
+        out.cost_by_label[row] = row + 10.0
+        out.count_by_label[row] = row + 20
+        assert (out.cost[label] == row + 10.0).all() and (out.count[label] == row + 20).all()
+    assert (out.downtime_h == names.index("downtime_h") + 1).all()  # the labels' rows apart

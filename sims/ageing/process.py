@@ -34,6 +34,7 @@ follow this module's numpy code operation for operation.
 from __future__ import annotations
 
 import copy
+import operator
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, fields
 from enum import IntEnum
@@ -44,6 +45,7 @@ import numpy as np
 from hislo.sims.ageing import truck_loops
 from hislo.sims.ageing.config import AgeingConfig, ParamDist
 from hislo.sims.ageing.streams import TruckStreams, runs
+from hislo.sims.compiled import c_writable
 
 HOURS_PER_DAY = 15
 DAYS_PER_YEAR = 330
@@ -188,12 +190,17 @@ BASELINE_POLICY = FixedSchedule(sm_interval_h=40, cm_delay_h=12)
 """The source's regime: SM every 40 h, CM 12 h after each shock, no rebuild."""
 
 
+def hours_per_truck(hours: int | np.ndarray, n: int) -> np.ndarray:
+    """``hours`` (one number, or one per truck) as a new C-ordered int64 array of ``n``: the
+    compiled loops take one signature whatever was passed."""
+    if isinstance(hours, np.ndarray) and hours.shape == (n,):
+        return hours.astype(np.int64)  # a copy, C-ordered
+    return np.array(np.broadcast_to(np.asarray(hours, dtype=np.int64), (n,)))
+
+
 _STATE_FIELDS = tuple(f.name for f in fields(AgeingState))
-
-
-def _arrays(state: AgeingState) -> tuple[np.ndarray, ...]:
-    """The state's arrays in field order, as :mod:`.truck_loops` takes them."""
-    return tuple(getattr(state, name) for name in _STATE_FIELDS)
+_arrays: Callable[[AgeingState], tuple[np.ndarray, ...]] = operator.attrgetter(*_STATE_FIELDS)
+"""The state's arrays in field order, as :mod:`.truck_loops` takes them (one C call)."""
 
 
 _NO_PATH = np.empty((0, 1, 1))
@@ -396,8 +403,7 @@ class AgeingProcess:
         """
         n = state.age_h.shape[0]
         scalar = np.ndim(hours) == 0
-        # A writable int64 copy: the compiled loops take one signature whatever `hours` was.
-        per_truck = np.array(np.broadcast_to(np.asarray(hours, dtype=np.int64), (n,)))
+        per_truck = hours_per_truck(hours, n)
         if scalar and int(hours) < 1:
             raise ValueError(f"`hours` must be at least 1, got {hours}")
         lowest, total = int(per_truck.min()), int(per_truck.max())
@@ -562,7 +568,7 @@ class AgeingProcess:
         if self.compiled:
             if actions.any():
                 # A writable int64 copy where needed: one compiled signature.
-                self._apply_compiled(state, np.require(actions, np.int64, ["C", "W"]))
+                self._apply_compiled(state, c_writable(actions, np.int64))
             return
         if (sm := actions == _SM).any():
             self._scheduled_maintenance(state, sm)

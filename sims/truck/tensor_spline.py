@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import make_interp_spline
 
-from hislo.sims.compiled import entry_point, jit
+from hislo.sims.compiled import c_writable, entry_point, jit
 
 DEGREE = 3
 
@@ -197,7 +197,7 @@ class TensorSpline:
         n = fixed.shape[0]
         if self.n_axes == 1:
             return np.broadcast_to(self.coef, (n, *self.coef.shape))
-        fixed = np.require(fixed.reshape(n, self.n_axes - 1), np.float64, ["C", "W"])
+        fixed = c_writable(fixed.reshape(n, self.n_axes - 1), np.float64)
         return _line_loop(
             self._trailing_knots, self._trailing_n_knots, self._strides, self._trailing_first, fixed
         )
@@ -240,8 +240,8 @@ class TensorSpline:
             raise ValueError(f"{line.shape[0]} lines for {n} rows of points; give one per row")
         # C-ordered, writable float64 arrays only: one compiled signature (a read-only or
         # strided array would cost another compile, a few seconds on a machine's first run).
-        line = np.require(line, np.float64, ["C", "W"])
-        flat = np.require(x.reshape(n, -1), np.float64, ["C", "W"])
+        line = c_writable(line, np.float64)
+        flat = c_writable(x.reshape(n, -1), np.float64)
         return _on_line_loop(self.knots[0], line, flat).reshape(*x.shape, line.shape[2])
 
     def __call__(self, points: np.ndarray) -> np.ndarray:
