@@ -44,16 +44,18 @@ class NoStaticEquilibriumError(HisloInputError):
     """The truck has no static equilibrium within its struts' travel: its struts (or its
     config) cannot carry its static load, so there is no start for a HISLO event."""
 
-    def __init__(self, worst_m_s2: float, solver: str) -> None:
+    def __init__(self, worst_m_s2: float, solver: str, run: int | None = None) -> None:
         self.worst_m_s2 = worst_m_s2
         self.solver = solver
+        self.run = run
+        """The event's place among those asked for (None: not known)."""
         self.why = (
             f"no static equilibrium within the struts' travel (the best found leaves "
             f"{worst_m_s2:.3g} m/s^2 of acceleration; the solver: {solver}): the struts cannot "
             "carry the truck's static load (hydro-pneumatic struts with too little nitrogen "
             "left, say, or a truck config whose loads the struts were not sized for)"
         )
-        super().__init__(self.why)
+        super().__init__(self.why if run is None else f"run {run}: {self.why}")
 
-    def __reduce__(self) -> tuple[type, tuple[float, str]]:
-        return type(self), (self.worst_m_s2, self.solver)
+    def __reduce__(self) -> tuple[type, tuple[float, str, int | None]]:
+        return type(self), (self.worst_m_s2, self.solver, self.run)

@@ -14,6 +14,7 @@ import pandas as pd
 
 from hislo.sims.ageing.config import AgeingConfig
 from hislo.sims.ageing.process import AgeingProcess, FixedSchedule, Maintenance, Policy
+from hislo.sims.errors import HisloInputError, NoStaticEquilibriumError, SimulationDivergedError
 from hislo.sims.truck.model import Truck
 from hislo.sims.truck.surrogate import METRICS, SeatSurrogate, exact_metrics, state_variants
 
@@ -129,6 +130,24 @@ def fleet_life(
     return _score(frames, truck, exact, surrogate, progress)
 
 
+def _event_hours(
+    frames: list[pd.DataFrame], error: NoStaticEquilibriumError | SimulationDivergedError
+) -> str:
+    """The truck hours of a life's exact events that failed (numbered in ``frames``' order)."""
+    runs = error.runs if isinstance(error, SimulationDivergedError) else [error.run]
+    if None in runs:
+        return "an exact HISLO event of the life"
+    starts = np.cumsum([0, *(len(f) for f in frames)])
+    places = []
+    for run in runs[:3]:
+        k = int(np.searchsorted(starts, run, side="right")) - 1
+        row = frames[k].iloc[int(run) - int(starts[k])]
+        truck = f"truck {k}, " if len(frames) > 1 else ""
+        places.append(f"{truck}hour {int(row['t_h'])} (PI {float(row['pi']):.3f})")
+    more = f" and {len(runs) - 3} more" if len(runs) > 3 else ""
+    return f"the exact HISLO event at {', '.join(places)}{more}"
+
+
 def _score(
     frames: list[pd.DataFrame],
     truck: Truck,
@@ -142,7 +161,10 @@ def _score(
     ]
     every = np.concatenate(states)
     if exact:
-        metrics = exact_metrics(truck, state_variants(truck, every), EXACT_CHUNK, progress)
+        try:
+            metrics = exact_metrics(truck, state_variants(truck, every), EXACT_CHUNK, progress)
+        except (NoStaticEquilibriumError, SimulationDivergedError) as e:
+            raise HisloInputError(f"{_event_hours(frames, e)}: {e.why}") from e
     else:
         metrics = (surrogate or SeatSurrogate.build(truck))(every)
     lives, start = [], 0

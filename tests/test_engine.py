@@ -107,18 +107,27 @@ def test_ray_engine_identical_to_serial(ray_local, events, serial_metrics) -> No
     assert ray_local.is_initialized()  # an engine leaves a Ray it did not start running
 
 
-def test_ray_engine_names_a_diverged_event_among_all_events(ray_local, events) -> None:
+def test_ray_engine_names_a_failed_event_among_all_events(ray_local, events) -> None:
     """A worker's error reaches the driver as itself (it pickles), the event numbered as in
-    the caller's list, as on the serial engine."""
-    from hislo.sims.errors import HisloInputError, SimulationDivergedError
+    the caller's list, as on the serial engine: a run that diverged, and one whose struts
+    cannot carry the truck (no static equilibrium, found while a chunk is prepared)."""
+    from hislo.sims.errors import (
+        HisloInputError,
+        NoStaticEquilibriumError,
+        SimulationDivergedError,
+    )
     from hislo.sims.struts.hydropneumatic import StrutCondition
 
     truck, variants = events
     diverging = StrutCondition(np.full(4, 0.5), np.full(4, 0.05), np.zeros(4))
+    sagged = StrutCondition(np.full(4, 0.2), np.zeros(4), np.zeros(4))
     for engine in (RayEngine(chunk=2), SerialEngine()):
         with pytest.raises(SimulationDivergedError, match="run 3: ") as err:
             engine.run(truck, [*variants[:3], diverging], 2, METRICS, _Bar())
         assert err.value.runs == [3] and isinstance(err.value, HisloInputError)
+        with pytest.raises(NoStaticEquilibriumError, match="run 2: no static") as no_rest:
+            engine.run(truck, [*variants[:2], sagged, variants[0]], 2, METRICS, _Bar())
+        assert no_rest.value.run == 2 and isinstance(no_rest.value, HisloInputError)
 
 
 def _chunk_workers() -> list[int]:

@@ -66,3 +66,23 @@ def test_a_stale_cached_table_is_checked_and_rebuilt(tmp_path, monkeypatch) -> N
     rebuilt = cached_surrogate(truck).values["rms_vertical"]
     np.testing.assert_array_equal(rebuilt, good)
     forget_cached_tables()
+
+
+def test_an_exact_life_names_the_hour_without_a_static_equilibrium(monkeypatch) -> None:
+    """Hydro-pneumatic struts at PI 0.2 cannot carry the truck: the error names the truck and
+    hour of that event among all of the life's, across chunks (two events a chunk here)."""
+    import pandas as pd
+
+    from hislo.sims import life
+    from hislo.sims.errors import HisloInputError
+
+    monkeypatch.setattr(life, "EXACT_CHUNK", 2)
+    hydro = Truck(TruckConfig(strut_model="hydropneumatic"))
+
+    def frame(pi: list[float]) -> pd.DataFrame:
+        return pd.DataFrame({"t_h": np.arange(len(pi)), "pi": pi, "loss_shock": 0.0})
+
+    with pytest.raises(HisloInputError, match=r"at hour 3 \(PI 0\.200\): no static equilibrium"):
+        life._score([frame([1.0, 0.95, 0.9, 0.2])], hydro, True, None, False)
+    with pytest.raises(HisloInputError, match=r"at truck 1, hour 0 \(PI 0\.200\)"):
+        life._score([frame([1.0, 0.9]), frame([0.2])], hydro, True, None, False)

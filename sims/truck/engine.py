@@ -51,15 +51,20 @@ def chunk_metrics(truck: Truck, variants: Sequence[Any], nthread: int | None = N
 
 @contextmanager
 def _numbered_from(start: int) -> Iterator[None]:
-    """Scoring the chunk that starts at event ``start``: a diverged run is named by its place
-    among all the events, not in its chunk."""
-    from hislo.sims.errors import SimulationDivergedError
+    """Preparing or scoring the chunk that starts at event ``start``: a run that diverged, or
+    that has no static equilibrium, is named by its place among all the events, not in its
+    chunk."""
+    from hislo.sims.errors import NoStaticEquilibriumError, SimulationDivergedError
 
     try:
         yield
     except SimulationDivergedError as e:
         cause = getattr(e, "cause", e)  # Ray's task error wraps the worker's own
         raise SimulationDivergedError([start + r for r in cause.runs], cause.dt_s) from e
+    except NoStaticEquilibriumError as e:
+        cause = getattr(e, "cause", e)
+        run = None if cause.run is None else start + cause.run
+        raise NoStaticEquilibriumError(cause.worst_m_s2, cause.solver, run) from e
 
 
 class ExactEngine(Protocol):
@@ -122,7 +127,8 @@ class SerialEngine:
             for i, part in enumerate(chunks):
                 # The truck's two sets of model copies: one chunk steps on one while the next
                 # is prepared on the other.
-                batch = truck.prepare(part, pool=i % 2)
+                with _numbered_from(i * chunk):
+                    batch = truck.prepare(part, pool=i % 2)
                 stepped = stepping.result() if stepping is not None else None
                 stepping = stepper.submit(truck.roll_out, batch, self.nthread)
                 if stepped is not None:

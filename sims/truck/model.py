@@ -602,7 +602,13 @@ class Truck:
             for i, m in enumerate(models):
                 if edit is not None:
                     edit(i, m)
-        states = np.stack([self.initial_state(m, j) for m, j in zip(models, joints, strict=True)])
+        initial = []
+        for run, (m, j) in enumerate(zip(models, joints, strict=True)):
+            try:
+                initial.append(self.initial_state(m, j))
+            except NoStaticEquilibriumError as e:  # named by its place in the batch
+                raise NoStaticEquilibriumError(e.worst_m_s2, e.solver, run) from e
+        states = np.stack(initial)
         # Kept copies of unedited trucks step side by side, several to a model.
         block = self._block if edit is None and len(variants) > 1 else None
         if block is None or pool is None:
