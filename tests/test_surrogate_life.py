@@ -86,3 +86,26 @@ def test_an_exact_life_names_the_hour_without_a_static_equilibrium(monkeypatch) 
         life._score([frame([1.0, 0.95, 0.9, 0.2])], hydro, True, None, False)
     with pytest.raises(HisloInputError, match=r"at truck 1, hour 0 \(PI 0\.200\)"):
         life._score([frame([1.0, 0.9]), frame([0.2])], hydro, True, None, False)
+
+
+def test_one_truck_ages_in_the_compiled_loops_as_in_numpy(monkeypatch) -> None:
+    """``age_one_truck`` runs a per-truck process (compiled): the frame of a shared-generator
+    numpy process from the same seed, bit for bit where numpy's ``pow`` and ``exp`` are the C
+    library's."""
+    from hislo.sims import life
+    from hislo.sims.ageing.config import AgeingConfig
+    from hislo.sims.ageing.process import BASELINE_POLICY, AgeingProcess
+    from tests.conftest import numpy_is_the_c_librarys
+
+    config = AgeingConfig(independent_struts=True, shock_rate_per_h=0.01)
+    compiled = life.age_one_truck(3000, BASELINE_POLICY, np.random.default_rng(3), config)
+    monkeypatch.setattr(
+        life, "AgeingProcess", lambda c, rngs: AgeingProcess(c, rngs[0], loops="numpy")
+    )
+    reference = life.age_one_truck(3000, BASELINE_POLICY, np.random.default_rng(3), config)
+    assert compiled["cm"].sum() > 0 and compiled["sm"].sum() > 0
+    assert compiled[["sm", "cm", "rebuild"]].equals(reference[["sm", "cm", "rebuild"]])
+    if numpy_is_the_c_librarys():
+        assert compiled.equals(reference)
+    else:
+        np.testing.assert_allclose(compiled["pi"], reference["pi"], rtol=1e-12)
