@@ -162,7 +162,7 @@ def _masked(info: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, Any]:
     return out
 
 
-_MASK_KEYS = {key: f"_{key}" for key in (*INFO_KEYS, "pi", "age_h")}
+_MASK_KEYS = {key: f"_{key}" for key in INFO_KEYS}
 """Gymnasium's mask key of each info key (built once)."""
 
 

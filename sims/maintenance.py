@@ -162,8 +162,13 @@ class StepTotals:
             self.vdv_excess,
             self.downtime_h,
         ) = floats[: len(_FLOAT_TOTALS)]
-        self.hours, self.days, self.days_a8_above_action, self.days_vdv_above_action = ints[:4]
-        self.shocks = ints[4]
+        (
+            self.hours,
+            self.days,
+            self.days_a8_above_action,
+            self.days_vdv_above_action,
+            self.shocks,
+        ) = ints[: len(_INT_TOTALS)]
         self.cost_by_label = floats[len(_FLOAT_TOTALS) :]
         self.count_by_label = ints[len(_INT_TOTALS) :]
         self.cost = dict(zip(_LABELS, self.cost_by_label, strict=True))
@@ -319,12 +324,12 @@ class MaintenanceSim:
         self._downtime_h = np.zeros(len(Maintenance))
         for act in Maintenance:
             self._money[act], self._downtime_h[act] = costs.price(act)
-        # Response-table lines per truck (the strut state's trailing axes are fixed while a
-        # truck works; they change only when its shock damage does): recomputed on change.
+        # Response-table lines per truck (`_hourly_lines`: the strut state's trailing axes are
+        # fixed while a truck works; they change only when its shock damage does), recomputed
+        # on change. With a strut model that declares its first axis the surrogate is read
+        # along them in compiled loops, each truck's line keyed by its shock loss alone
+        # (`_line_shock`); otherwise by the trailing axes themselves (`_line_key`).
         self._line_key: np.ndarray | None = None
-        self._line: np.ndarray | None = None
-        # With a strut model that declares its first axis, the surrogate is read along lines
-        # in compiled loops: each truck's line is keyed by its shock loss alone.
         first_axis = getattr(self.strut_model, "first_axis", None)
         self._on_lines = physics == "surrogate" and first_axis is not None
         if first_axis is not None:
@@ -511,22 +516,21 @@ class MaintenanceSim:
 
     @functools.cached_property
     def _hourly_lines(self) -> np.ndarray:
-        """Each truck's line of the :data:`HOURLY_METRICS` (see :meth:`_metrics_on_lines`)."""
+        """Each truck's line of the :data:`HOURLY_METRICS` (:meth:`_metrics_on_lines`,
+        :meth:`_lines`)."""
         n_coef = self.surrogate.spline.coef.shape[0]
         return np.zeros((self.n_trucks, n_coef, len(HOURLY_METRICS)))
 
     def _lines(self, rows: np.ndarray, fixed: np.ndarray) -> np.ndarray:
         """Response-table lines of trucks ``rows`` at trailing state axes ``fixed``."""
-        if self._line is None or self._line_key is None:
+        if self._line_key is None:
             self._line_key = np.full((self.n_trucks, fixed.shape[1]), np.nan)
-            n_coef = self.surrogate.spline.coef.shape[0]
-            self._line = np.zeros((self.n_trucks, n_coef, len(HOURLY_METRICS)))
         stale = ~(self._line_key[rows] == fixed).all(axis=1)
         if stale.any():
             update = rows[stale]
-            self._line[update] = self.surrogate.line(fixed[stale], HOURLY_METRICS)
+            self._hourly_lines[update] = self.surrogate.line(fixed[stale], HOURLY_METRICS)
             self._line_key[update] = fixed[stale]
-        return self._line[rows]
+        return self._hourly_lines[rows]
 
     def seat_metrics_now(self, trucks: np.ndarray) -> dict[str, np.ndarray]:
         """Seat metrics of trucks as they stand: their worst strut's PI and their shock damage."""
