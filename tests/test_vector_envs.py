@@ -11,10 +11,11 @@ from hislo.envs.sb3_vec_env import StrutMaintenanceSB3VecEnv
 from hislo.envs.vector import StrutMaintenanceVectorEnv
 
 SHORT = {"horizon_h": 600}  # several episodes per truck in a few hundred steps: resets are tested
-
-
-def _singles(env_id: str, n: int, **kwargs):  # type: ignore[no-untyped-def]
-    return [gym.make(f"hislo.envs:{env_id}", **(SHORT | kwargs)) for _ in range(n)]
+# Trucks that fail within an episode and start at different ages, so that episodes end by
+# failure as well as by the horizon, and on different steps for different trucks (partial
+# resets). The interval framing's rule rebuilds a little above its floor, so both happen.
+FAILING = SHORT | {"start_age_max_h": 400, "pi_floor": 0.95}
+REBUILDING = {"pi_floor": 0.97, "rebuild_pi": 0.975}
 
 
 # The observed trend (per-shift env only) is memory per truck: it must survive batching and
@@ -26,43 +27,55 @@ VARIANTS.append(("hislo/StrutMaintenance-v0", "hydropneumatic+trend"))
 @pytest.mark.parametrize(("env_id", "variant"), VARIANTS)
 def test_gymnasium_vector_env_equals_single_envs_bit_for_bit(env_id, variant) -> None:
     strut_model, _, trend = variant.partition("+")
-    kwargs: dict[str, object] = {"strut_model": strut_model}
+    kwargs: dict[str, object] = {"strut_model": strut_model} | FAILING
     if trend:
         kwargs["observe_trend"] = True
+    interval = "Interval" in env_id
+    if interval:
+        kwargs |= REBUILDING
     n, seed, steps = 4, 21, 750  # 3,000 truck-steps with random actions
     venv = gym.make_vec(
-        f"hislo.envs:{env_id}",
-        num_envs=n,
-        vectorization_mode="vector_entry_point",
-        **kwargs,
-        **SHORT,
+        f"hislo.envs:{env_id}", num_envs=n, vectorization_mode="vector_entry_point", **kwargs
     )
     assert isinstance(venv.unwrapped, StrutMaintenanceVectorEnv)
     assert venv.metadata["autoreset_mode"] == gym.vector.AutoresetMode.SAME_STEP
-    singles = _singles(env_id, n, **kwargs)
+    singles = [gym.make(f"hislo.envs:{env_id}", **kwargs) for _ in range(n)]
     obs, info = venv.reset(seed=seed)
     single_obs = [e.reset(seed=seed + i) for i, e in enumerate(singles)]
     np.testing.assert_array_equal(obs, np.stack([o for o, _ in single_obs]))
     assert np.array_equal(info["pi"], [i["pi"] for _, i in single_obs])
     rng = np.random.default_rng(0)
-    episodes_ended = 0
-    for _ in range(steps):
-        actions = rng.integers(0, venv.single_action_space.n, n)
+    n_actions = venv.single_action_space.n
+    # Per shift mostly operate (uniform actions rebuild so often that no truck fails).
+    p = None if interval else [0.85, *([0.15 / (n_actions - 1)] * (n_actions - 1))]
+    failures = horizons = rebuilds = 0
+    end_steps = set()
+    for step in range(steps):
+        actions = rng.choice(n_actions, n, p=p)
         obs, reward, term, trunc, info = venv.step(actions)
+        failures += int(term.sum())
+        horizons += int(trunc.sum())
+        rebuilds += int(info["n_rebuild"].sum())
+        if (term | trunc).any():
+            end_steps.add(step)
         for i, env in enumerate(singles):
             o, r, te, tr, inf = env.step(int(actions[i]))
             assert (reward[i], term[i], trunc[i]) == (r, te, tr)
             if te or tr:
-                episodes_ended += 1
                 np.testing.assert_array_equal(info["final_obs"][i], o)
                 assert {k: info["final_info"][k][i] for k in inf} == inf
+                assert {k for k in info["final_info"] if not k.startswith("_")} == set(inf)
                 assert not info["_rms"][i]  # the step's info belongs to the ended episode
                 o, reset_info = env.reset()
                 assert info["pi"][i] == reset_info["pi"]
             else:
                 assert {k: info[k][i] for k in inf} == inf
             np.testing.assert_array_equal(obs[i], o)
-    assert episodes_ended >= n  # every truck was reset at least once on average
+    assert {k for k in info if not k.startswith(("_", "final_"))} == set(inf)
+    # Both ends were compared, and trucks ended on different steps (not all at once).
+    assert failures >= n and horizons >= n
+    assert len(end_steps) > (failures + horizons) / 2
+    assert rebuilds > 0
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
@@ -92,7 +105,7 @@ def test_sb3_vec_env_equals_dummy_vec_env_bit_for_bit(env_id) -> None:
                     x.pop("terminal_observation"), y.pop("terminal_observation")
                 )
             y.pop("episode", None)
-            assert x == {k: v for k, v in y.items() if k in x}
+            assert x == y
             assert x.get("TimeLimit.truncated") == y.get("TimeLimit.truncated")
     assert ended >= n
 
