@@ -360,3 +360,40 @@ def test_critic_warmup_moves_the_critic_and_not_the_actor() -> None:
     model.learn(total_timesteps=256, callback=warmup, reset_num_timesteps=False)
     actor2, _ = snapshot()
     assert moved(actor1, actor2) and not warmup.frozen
+
+
+def test_vec_env_switch_picks_the_batched_core_with_the_same_numbers(monkeypatch) -> None:
+    import importlib.util
+
+    import numpy as np
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from hislo.agents.ppo_config import PPOConfig
+    from hislo.envs.sb3_vec_env import StrutMaintenanceSB3VecEnv
+
+    spec = importlib.util.spec_from_file_location("train_script", REPO / "train.py")
+    assert spec is not None and spec.loader is not None
+    script = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, spec.name, script)  # its dataclasses look themselves up
+    spec.loader.exec_module(script)
+    made = {}
+    for vec_env in ("batched", "dummy"):
+        cfg = PPOConfig(
+            vec_env=vec_env,
+            n_envs=3,
+            eval_episodes=2,
+            normalize=False,
+            env_kwargs={"horizon_h": 400},
+            train_env_kwargs={"start_age_max_h": 200},
+        )
+        env, eval_env = script.make_envs(cfg, None)
+        made[vec_env] = (env, eval_env)
+    batched, dummy = made["batched"][0], made["dummy"][0]
+    assert isinstance(batched.unwrapped, StrutMaintenanceSB3VecEnv)
+    assert isinstance(dummy.unwrapped, DummyVecEnv)
+    assert isinstance(made["batched"][1].unwrapped, StrutMaintenanceSB3VecEnv)
+    # The same trucks either way: training (random start ages) and evaluation envs.
+    for i in (0, 1):
+        np.testing.assert_array_equal(made["batched"][i].reset(), made["dummy"][i].reset())
+    actions = np.array([1, 0, 2])
+    np.testing.assert_array_equal(batched.step(actions)[1], dummy.step(actions)[1])
