@@ -85,6 +85,26 @@ def serial_metrics(events) -> dict[str, np.ndarray]:
     return exact_metrics(truck, variants, 512)
 
 
+def test_exact_runs_show_a_bar_with_an_eta_on_a_terminal(events, monkeypatch) -> None:
+    import io
+    import re
+
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    truck, variants = events
+    for stream, shown in ((Terminal(), True), (io.StringIO(), False)):  # a log file: no bar
+        monkeypatch.setattr(sys, "stderr", stream)
+        exact_metrics(truck, variants[:4], 2, progress=True)
+        bar = stream.getvalue()
+        if shown:
+            assert "exact HISLO runs (serial)" in bar and "4/4" in bar
+            assert re.search(r"<\d\d:\d\d", bar), bar  # elapsed<remaining: the ETA
+        else:
+            assert bar == ""
+
+
 def test_pipelined_chunks_identical_to_one_batch(events, serial_metrics) -> None:
     """The serial engine steps a chunk while it prepares the next on the other set of model
     copies and scores the last: five uneven chunks give the one batch's metrics bit for bit."""
@@ -107,10 +127,10 @@ def test_ray_engine_identical_to_serial(ray_local, events, serial_metrics) -> No
     assert ray_local.is_initialized()  # an engine leaves a Ray it did not start running
 
 
-def test_ray_engine_names_a_failed_event_among_all_events(ray_local, events) -> None:
-    """A worker's error reaches the driver as itself (it pickles), the event numbered as in
-    the caller's list, as on the serial engine: a run that diverged, and one whose struts
-    cannot carry the truck (no static equilibrium, found while a chunk is prepared)."""
+def _names_failed_events(engine, truck, variants) -> None:  # type: ignore[no-untyped-def]
+    """The engine's errors number the event as in the caller's list: a run that diverged, and
+    one whose struts cannot carry the truck (no static equilibrium, found while a chunk is
+    prepared)."""
     from hislo.sims.errors import (
         HisloInputError,
         NoStaticEquilibriumError,
@@ -118,16 +138,24 @@ def test_ray_engine_names_a_failed_event_among_all_events(ray_local, events) -> 
     )
     from hislo.sims.struts.hydropneumatic import StrutCondition
 
-    truck, variants = events
     diverging = StrutCondition(np.full(4, 0.5), np.full(4, 0.05), np.zeros(4))
     sagged = StrutCondition(np.full(4, 0.2), np.zeros(4), np.zeros(4))
-    for engine in (RayEngine(chunk=2), SerialEngine()):
-        with pytest.raises(SimulationDivergedError, match="run 3: ") as err:
-            engine.run(truck, [*variants[:3], diverging], 2, METRICS, _Bar())
-        assert err.value.runs == [3] and isinstance(err.value, HisloInputError)
-        with pytest.raises(NoStaticEquilibriumError, match="run 2: no static") as no_rest:
-            engine.run(truck, [*variants[:2], sagged, variants[0]], 2, METRICS, _Bar())
-        assert no_rest.value.run == 2 and isinstance(no_rest.value, HisloInputError)
+    with pytest.raises(SimulationDivergedError, match="run 3: ") as err:
+        engine.run(truck, [*variants[:3], diverging], 2, METRICS, _Bar())
+    assert err.value.runs == [3] and isinstance(err.value, HisloInputError)
+    with pytest.raises(NoStaticEquilibriumError, match="run 2: no static") as no_rest:
+        engine.run(truck, [*variants[:2], sagged, variants[0]], 2, METRICS, _Bar())
+    assert no_rest.value.run == 2 and isinstance(no_rest.value, HisloInputError)
+
+
+def test_serial_engine_names_a_failed_event_among_all_events(events) -> None:
+    _names_failed_events(SerialEngine(), *events)
+
+
+def test_ray_engine_names_a_failed_event_among_all_events(ray_local, events) -> None:
+    """A worker's error reaches the driver as itself (it pickles), numbered as on the serial
+    engine."""
+    _names_failed_events(RayEngine(chunk=2), *events)
 
 
 def _chunk_workers() -> list[int]:
