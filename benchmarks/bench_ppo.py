@@ -1,9 +1,11 @@
 """PPO training throughput (env + learner), side by side in one process: SB3's DummyVecEnv of
 4 single envs (the old default) against the batched env, and where the time goes.
 
-Each run trains PPO (MlpPolicy 64x64, the configs/ppo.yaml hyperparameters) for the same
-number of steps on ``hislo/StrutMaintenance-v0``; a wrapper times ``step`` calls, so the
-rest is the policy's forward passes in the rollout plus the gradient updates.
+Each run trains PPO (MlpPolicy 64x64; fixed hyperparameters: a 2,048-step rollout, batch 256,
+5 epochs, gamma 0.999) for the same number of steps on ``hislo/StrutMaintenance-v0``. Where
+the time goes: a wrapper times the env's ``step`` calls, PPO's ``train`` (the gradient
+updates) is timed, and the rest is the rollout's own work (the policy's forward passes and
+the rollout buffer).
 
     python benchmarks/bench_ppo.py [--timesteps 60000] [--batched-envs 64]
 """
@@ -42,10 +44,22 @@ class StepTimer(VecEnvWrapper):
         return out
 
 
-def train(env: Any, n_envs: int, timesteps: int) -> tuple[float, float]:
+class TimedPPO(PPO):
+    """PPO that adds up the wall time of its updates (``train``: the epochs of minibatches)."""
+
+    update_seconds = 0.0
+
+    def train(self) -> None:
+        t0 = time.perf_counter()
+        super().train()
+        self.update_seconds += time.perf_counter() - t0
+
+
+def train(env: Any, n_envs: int, timesteps: int) -> tuple[float, float, float]:
+    """Wall seconds of ``learn``: in all, inside the env's steps, inside the updates."""
     timer = StepTimer(env)
     n_steps = max(8, 2048 // n_envs)
-    model = PPO(
+    model = TimedPPO(
         "MlpPolicy",
         timer,
         n_steps=n_steps,
@@ -59,7 +73,7 @@ def train(env: Any, n_envs: int, timesteps: int) -> tuple[float, float]:
     )
     t0 = time.perf_counter()
     model.learn(timesteps)
-    return time.perf_counter() - t0, timer.seconds
+    return time.perf_counter() - t0, timer.seconds, model.update_seconds
 
 
 def main() -> None:
@@ -69,18 +83,19 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(2)
     dummy = make_vec_env(ENV_ID, n_envs=4, seed=0)
-    d_total, d_env = train(dummy, 4, args.timesteps)
+    d_total, d_env, d_update = train(dummy, 4, args.timesteps)
     batched = VecMonitor(make_sb3_vec_env(ENV_ID, args.batched_envs, seed=0))
-    b_total, b_env = train(batched, args.batched_envs, args.timesteps)
-    print("| setup | steps/s | env share | learner (forward + update) share |")
-    print("|---|---|---|---|")
-    for name, total, env_s in (
-        ("DummyVecEnv x 4", d_total, d_env),
-        (f"batched x {args.batched_envs}", b_total, b_env),
+    b_total, b_env, b_update = train(batched, args.batched_envs, args.timesteps)
+    print("| setup | steps/s | env | policy forward + rollout buffer | update |")
+    print("|---|---|---|---|---|")
+    for name, total, env_s, update_s in (
+        ("DummyVecEnv x 4", d_total, d_env, d_update),
+        (f"batched x {args.batched_envs}", b_total, b_env, b_update),
     ):
+        forward_s = total - env_s - update_s
         print(
             f"| {name} | {args.timesteps / total:,.0f} | {env_s / total:.0%} | "
-            f"{1 - env_s / total:.0%} |"
+            f"{forward_s / total:.0%} | {update_s / total:.0%} |"
         )
     print(f"speed-up: {d_total / b_total:.2f}x")
 

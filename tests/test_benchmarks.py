@@ -1,0 +1,50 @@
+"""The issue benchmarks still run (on tiny inputs) and print their side-by-side tables; what
+they measure is recorded in docs/benchmarks.md, not asserted here (the machine is noisy)."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+
+import pytest
+
+from tests.conftest import REPO
+
+
+def bench(name: str, *args: str) -> str:
+    res = subprocess.run(
+        [sys.executable, str(REPO / "benchmarks" / name), *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=REPO,
+    )
+    assert res.returncode == 0, res.stderr[-2000:]
+    return res.stdout
+
+
+def test_bench_env_prints_every_size_against_the_bare_process() -> None:
+    out = bench("bench_env.py", "--truck-steps", "200", "--sizes", "1", "16", "--rounds", "1")
+    assert re.search(r"single env \(hydropneumatic\): [\d,]+ steps/s", out)
+    for n in (1, 16):
+        assert re.search(rf"^\| {n} \| [\d,]+ \| [\d,]+ \| [\d.]+x \|", out, re.M), out
+
+
+@pytest.mark.slow
+def test_bench_ppo_splits_the_time_into_env_forward_and_update() -> None:
+    out = bench("bench_ppo.py", "--timesteps", "512", "--batched-envs", "8")
+    rows = re.findall(
+        r"^\| (DummyVecEnv x 4|batched x 8) \| [\d,]+ \| (\d+)% \| (\d+)% \| (\d+)% \|", out, re.M
+    )
+    assert [r[0] for r in rows] == ["DummyVecEnv x 4", "batched x 8"], out
+    for _, *shares in rows:
+        assert abs(sum(map(int, shares)) - 100) <= 2  # rounded shares of one total
+    assert re.search(r"speed-up: [\d.]+x", out)
+
+
+@pytest.mark.slow
+def test_bench_truck_compares_the_engine_with_raw_stepping() -> None:
+    out = bench("bench_truck.py", "--events", "8")
+    assert re.search(r"engine [\d.]+ ms/event, raw rollout stepping [\d.]+", out), out
+    assert re.search(r"4 to a MuJoCo model .* the engine is [\d.]+x that", out), out
