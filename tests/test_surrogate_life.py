@@ -88,6 +88,26 @@ def test_an_exact_life_names_the_hour_without_a_static_equilibrium(monkeypatch) 
         life._score([frame([1.0, 0.9]), frame([0.2])], hydro, True, None, False)
 
 
+def test_a_diverged_life_names_its_first_three_events_and_counts_the_rest() -> None:
+    """Runs numbered over all trucks' events map back to truck and hour; after three, a count."""
+    import pandas as pd
+
+    from hislo.sims import life
+    from hislo.sims.errors import SimulationDivergedError
+
+    frames = [
+        pd.DataFrame({"t_h": np.arange(3), "pi": [1.0, 0.9, 0.8], "loss_shock": 0.0}),
+        pd.DataFrame({"t_h": np.arange(10, 14), "pi": [0.7, 0.6, 0.5, 0.4], "loss_shock": 0.0}),
+    ]
+    where = life._event_hours(frames, SimulationDivergedError([2, 3, 5, 6], 0.002))
+    assert where == (
+        "the exact HISLO event at truck 0, hour 2 (PI 0.800), truck 1, hour 10 (PI 0.700), "
+        "truck 1, hour 12 (PI 0.500) and 1 more"
+    )
+    one = life._event_hours(frames[1:], SimulationDivergedError([1], 0.002))
+    assert one == "the exact HISLO event at hour 11 (PI 0.600)"
+
+
 def test_one_truck_ages_in_the_compiled_loops_as_in_numpy(monkeypatch) -> None:
     """``age_one_truck`` runs a per-truck process (compiled): the frame of a shared-generator
     numpy process from the same seed, bit for bit where numpy's ``pow`` and ``exp`` are the C
