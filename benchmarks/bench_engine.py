@@ -3,10 +3,11 @@
     python benchmarks/bench_engine.py [--events 512] [--chunk 32] [--json]
 
 Measures, side by side in one run, wall time and CPU time (this process and every process
-below it), hydro-pneumatic struts at random states of a strut life:
+below it), hydro-pneumatic struts at random states (PI 0.4-1.0, shock loss 0-0.1):
 
 - serial, one rollout thread (the per-event cost of one core);
-- serial, default threads (what ``hislo life --exact`` does without Ray);
+- serial, default threads, in chunks of 512 events (``hislo life --exact`` without Ray runs
+  the same engine in chunks of ``hislo.sims.life.EXACT_CHUNK``, 128);
 - Ray with 1 and with 2 worker CPUs, warm (each worker has built its truck once before the
   clock starts; the warm-up, Ray's start and the workers' first truck, is reported apart).
 

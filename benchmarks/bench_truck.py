@@ -11,7 +11,7 @@
 (c) the surrogate life wall time, and the surrogate's largest relative error against exact runs
     at 200 random strut states.
 
-    python benchmarks/bench_truck.py [--events 1024] [--tune] [--life] [--strut-model linear]
+    python benchmarks/bench_truck.py [--events 768] [--tune] [--life] [--strut-model linear]
 """
 
 from __future__ import annotations
@@ -159,7 +159,7 @@ def main() -> None:
             f"{ms['engine'] / ms['raw_side_by_side']:.3f}x that"
         )
     if args.tune:
-        grid = [(c, threads) for c in (128, 256, 1024)] + [(EXACT_CHUNK, t) for t in (1, 3)]
+        grid = [(c, threads) for c in (256, 512, 1024)] + [(EXACT_CHUNK, t) for t in (1, 3)]
         for chunk, nthread in grid:
             ms = per_event_ms(truck, variants, chunk, nthread, unpipelined=False)
             print(

@@ -5,7 +5,8 @@ background, the true PI) as native vector envs of 16 trucks under random actions
 ``VecEnv`` of 8, and hashes everything they return: observations, rewards, terminations,
 truncations, action masks, every info array and the final infos of finished trucks. A change
 that gives the same numbers bit for bit prints the same hash; docs/benchmarks.md records it
-(``e12b26bea23fa2be`` on the development machine since session 11).
+(``4701b5d1d907de5f`` on the AVX2 machine of sessions 15-17). The hash depends on the CPU
+(numpy's SIMD ``pow`` and ``exp`` differ in the last bits): compare hashes from one machine.
 
     python benchmarks/env_fingerprint.py
 """
