@@ -68,7 +68,9 @@ def _ctrl_c_held() -> Iterator[None]:
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, previous)
+        # None: the handler was not installed from Python (a host embedding it), and cannot be
+        # put back; the default action is the nearest Python can restore.
+        signal.signal(signal.SIGINT, signal.SIG_DFL if previous is None else previous)
         if received:
             signal.raise_signal(signal.SIGINT)  # to the handler in force: usually KeyboardInterrupt
 

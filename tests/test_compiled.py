@@ -82,3 +82,34 @@ def test_every_compile_of_an_entry_point_holds_ctrl_c(monkeypatch) -> None:
     outer = compiled.entry_point(inner)
     assert outer.dispatcher is inner
     assert outer(2) == 4 and len(held) == 3
+
+
+def test_ctrl_c_held_is_delivered_after_the_block_and_the_handler_put_back(monkeypatch) -> None:
+    import signal
+
+    import hislo.sims.compiled as compiled
+
+    before = signal.getsignal(signal.SIGINT)
+    with pytest.raises(KeyboardInterrupt), compiled._ctrl_c_held():
+        signal.raise_signal(signal.SIGINT)  # held: the block goes on to its end
+        reached_the_end = True
+    assert reached_the_end
+    assert signal.getsignal(signal.SIGINT) is before
+
+    # A handler that was not installed from Python (signal.signal returns None for it).
+    real_signal = signal.signal
+    calls: list[object] = []
+
+    def host_installed(signum, handler):  # type: ignore[no-untyped-def]
+        calls.append(handler)
+        previous = real_signal(signum, handler)
+        return None if len(calls) == 1 else previous
+
+    monkeypatch.setattr(signal, "signal", host_installed)
+    try:
+        with compiled._ctrl_c_held():
+            pass
+    finally:
+        monkeypatch.setattr(signal, "signal", real_signal)
+        signal.signal(signal.SIGINT, before)
+    assert calls[-1] == signal.SIG_DFL
