@@ -89,12 +89,16 @@ def test_ctrl_c_held_is_delivered_after_the_block_and_the_handler_put_back(monke
 
     import hislo.sims.compiled as compiled
 
-    before = signal.getsignal(signal.SIGINT)
-    with pytest.raises(KeyboardInterrupt), compiled._ctrl_c_held():
-        signal.raise_signal(signal.SIGINT)  # held: the block goes on to its end
-        reached_the_end = True
-    assert reached_the_end
-    assert signal.getsignal(signal.SIGINT) is before
+    # Python's own Ctrl-C handler for the test (another test's library may have left its own).
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt), compiled._ctrl_c_held():
+            signal.raise_signal(signal.SIGINT)  # held: the block goes on to its end
+            reached_the_end = True
+        assert reached_the_end
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGINT, before)
 
     # A handler that was not installed from Python (signal.signal returns None for it).
     real_signal = signal.signal
