@@ -33,6 +33,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from hislo.agents.cli.common import seed_arg
+
 if TYPE_CHECKING:
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import CallbackList
@@ -77,7 +79,7 @@ def parse_args(argv: list[str] | None = None) -> Args:
     )
     p.add_argument(
         "--seed",
-        type=int,
+        type=seed_arg,
         metavar="S",
         help="overrides the config's seed (default: the config's `seed`)",
     )

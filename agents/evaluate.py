@@ -198,9 +198,12 @@ def run_policies(
     from gymnasium.utils import seeding
     from tqdm import tqdm
 
-    from hislo.envs.core import StrutMaintenanceCore
+    from hislo.envs.core import StrutMaintenanceCore, check_kwargs
     from hislo.envs.ids import framing_of
 
+    # The env's own check (a ValueError naming the unknown keys): the core below takes the
+    # kwargs directly, and would raise a TypeError instead.
+    check_kwargs(env_id, framing_of(env_id), env_kwargs or {}, set())
     out: dict[str, list[Episode]] = {}
     for name, policy in policies.items():
         if getattr(policy, "needs_env", False):
@@ -298,6 +301,11 @@ def make_env(env_kwargs: dict[str, Any] | None = None, env_id: str = ENV_ID) -> 
 def is_interval_env(env_id: str) -> bool:
     """Whether ``env_id`` is the SM-interval framing."""
     return env_id.endswith("StrutMaintenanceInterval-v0")
+
+
+_OTHER_FRAMING = {True: "hislo/StrutMaintenance-v0", False: "hislo/StrutMaintenanceInterval-v0"}
+"""The env id of the other framing, by whether ``env_id`` is the interval one: a baseline of
+that framing does not apply to this one."""
 
 
 def baselines_for(
@@ -485,7 +493,7 @@ def load_policy(
     if spec in NAMES:
         env = make_env(env_kwargs, env_id)
         return spec, certainty_equivalent_policy(env, name=spec, carry_over=spec == CARRIED)
-    if spec in BASELINES:
+    if spec in BASELINES or spec in baselines_for(_OTHER_FRAMING[is_interval_env(env_id)]):
         raise ValueError(
             f"baseline {spec!r} does not apply to {env_id}; use one of "
             f"{', '.join([*simple, 'tuned-fixed'])}"

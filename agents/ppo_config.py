@@ -12,10 +12,12 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from hislo.sims.errors import HisloInputError
 from hislo.sims.io import (
+    SEED_LIMIT,
+    ConfigModel,
     format_validation_error,
     load_yaml_model,
     merged_mapping,
@@ -57,7 +59,7 @@ def schedule(value: Schedule) -> float | Callable[[float], float]:
     return value
 
 
-class NormalizeConfig(BaseModel):
+class NormalizeConfig(ConfigModel):
     """VecNormalize options."""
 
     model_config = ConfigDict(extra="forbid")
@@ -66,7 +68,7 @@ class NormalizeConfig(BaseModel):
     gamma: float | None = None
 
 
-class WarmStartConfig(BaseModel):
+class WarmStartConfig(ConfigModel):
     """Behaviour cloning before PPO (:mod:`hislo.agents.warm_start`)."""
 
     model_config = ConfigDict(extra="forbid")
@@ -98,12 +100,12 @@ class WarmStartConfig(BaseModel):
     """Environment steps (over all envs) at the start of PPO in which only the critic learns,
     the cloned actor frozen: the critic was fitted to the teacher's returns, and until it
     knows the clone's own, its advantages are noise that moves the actor."""
-    seed: int = 50_000
+    seed: int = Field(default=50_000, ge=0, lt=SEED_LIMIT)
     """First seed of the teacher's episodes (away from training, evaluation and comparison);
     DAgger round ``r`` uses ``seed + r * episodes``."""
 
 
-class PPOConfig(BaseModel):
+class PPOConfig(ConfigModel):
     """Everything ``train.py`` needs, with PPO hyperparameters flat as in the zoo."""
 
     model_config = ConfigDict(extra="forbid")
@@ -144,7 +146,7 @@ class PPOConfig(BaseModel):
     """Multiply rewards by this before PPO (and VecNormalize) see them: a fixed scale, to use
     with ``normalize: {norm_reward: false}`` (:mod:`hislo.agents.reward_scale` says why).
     None: rewards as the env gives them."""
-    seed: int = 0
+    seed: int = Field(default=0, ge=0, lt=SEED_LIMIT)
     # PPO hyperparameters (stable-baselines3 names).
     learning_rate: Schedule = 3e-4
     n_steps: int = Field(default=512, ge=8)
@@ -169,7 +171,28 @@ class PPOConfig(BaseModel):
     """Environment steps between checkpoints (over all envs)."""
     compare_episodes: int = Field(default=30, ge=2)
     """Paired episodes of the final comparison with the baselines."""
-    compare_seed: int = 1_000
+    compare_seed: int = Field(default=1_000, ge=0, lt=SEED_LIMIT)
+
+    @field_validator("policy_kwargs")
+    @classmethod
+    def _net_arch(cls, v: dict[str, Any]) -> dict[str, Any]:
+        # Checked here, before a run folder is made: torch would fail on a bad layer only when
+        # the model is built.
+        arch = v.get("net_arch")
+        if arch is None:
+            return v
+        lists = arch.values() if isinstance(arch, dict) else [arch]
+        if isinstance(arch, dict) and not set(arch) <= {"pi", "vf"}:
+            raise ValueError(f"`net_arch` takes the keys pi and vf, got {sorted(arch)}")
+        for layers in lists:
+            if not isinstance(layers, list) or not all(
+                isinstance(w, int) and not isinstance(w, bool) and w >= 1 for w in layers
+            ):
+                raise ValueError(
+                    "`net_arch` must be a list of layer widths (whole numbers >= 1), or "
+                    f"{{pi: [...], vf: [...]}}; got {arch!r}"
+                )
+        return v
 
     @field_validator("learning_rate")
     @classmethod

@@ -28,11 +28,17 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import ConfigDict, Field, ValidationError, model_validator
 
 from hislo.agents.ppo_config import PPOConfig, load_ppo_config
 from hislo.sims.errors import HisloInputError
-from hislo.sims.io import format_validation_error, load_yaml_model, merged_mapping, write_text
+from hislo.sims.io import (
+    ConfigModel,
+    format_validation_error,
+    load_yaml_model,
+    merged_mapping,
+    write_text,
+)
 
 METRIC = "cost_ratio"
 """Paired ratio of mean total costs, the trial's PPO over fixed-sm-40 (lower is better)."""
@@ -41,7 +47,7 @@ TRIAL_RETRIES = 2
 _NOT_SWEPT = ("env_kwargs", "name")  # env_kwargs vary through `scenarios`; name is the trial's
 
 
-class Distribution(BaseModel):
+class Distribution(ConfigModel):
     """One of ``uniform: [low, high]``, ``loguniform: [low, high]``, ``randint: [low, high)``,
     ``choice: [values]``."""
 
@@ -92,7 +98,7 @@ class Distribution(BaseModel):
         ](low, high)
 
 
-class SweepConfig(BaseModel):
+class SweepConfig(ConfigModel):
     """A sweep: the base PPO config and what varies; unknown keys fail by name."""
 
     model_config = ConfigDict(extra="forbid")

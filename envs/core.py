@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import inspect
 from collections.abc import Sequence
+from numbers import Real
 from typing import Any
 
 import numpy as np
@@ -135,6 +136,23 @@ class StrutMaintenanceCore:
     ) -> None:
         if framing not in ("shift", "interval"):
             raise ValueError(f"`framing` must be 'shift' or 'interval', got {framing!r}")
+        _check_types(
+            whole={
+                "decision_hours": decision_hours,
+                "cm_delay_h": cm_delay_h,
+                "horizon_h": horizon_h,
+                "start_age_max_h": start_age_max_h,
+            },
+            real={
+                "rebuild_pi": rebuild_pi,
+                "rms_noise_m_s2": rms_noise_m_s2,
+                "w_wbv": w_wbv,
+                "background_aw_m_s2": background_aw_m_s2,
+                "cost_scale": cost_scale,
+                "pi_floor": pi_floor,
+            },
+            flags={"observe_pi": observe_pi, "observe_trend": observe_trend},
+        )
         if int(decision_hours) != decision_hours or decision_hours < 1:
             raise ValueError(
                 f"`decision_hours` must be a positive integer, got "
@@ -143,7 +161,10 @@ class StrutMaintenanceCore:
         intervals = tuple(sm_intervals_h)
         if not intervals:
             raise ValueError("`sm_intervals_h` is empty; give at least one interval, e.g. (40,)")
-        if any(int(i) != i or i < 1 for i in intervals):
+        if any(
+            isinstance(i, bool) or not isinstance(i, Real) or int(i) != i or i < 1
+            for i in intervals
+        ):
             raise ValueError(f"`sm_intervals_h` must be positive whole hours, got {intervals}")
         if int(cm_delay_h) != cm_delay_h or cm_delay_h < 0:
             raise ValueError(f"`cm_delay_h` must be a whole number >= 0, got {cm_delay_h}")
@@ -170,8 +191,8 @@ class StrutMaintenanceCore:
         ):
             if not np.isfinite(value) or value < 0:
                 raise ValueError(f"`{name}` must be a finite number >= 0, got {value}")
-        if not cost_scale > 0:
-            raise ValueError(f"`cost_scale` must be positive, got {cost_scale}")
+        if not (np.isfinite(cost_scale) and cost_scale > 0):
+            raise ValueError(f"`cost_scale` must be a finite number > 0, got {cost_scale}")
         if int(start_age_max_h) != start_age_max_h or not 0 <= start_age_max_h < horizon_h:
             raise ValueError(
                 f"`start_age_max_h` must be a whole number of hours in [0, horizon_h), got "
@@ -319,6 +340,8 @@ class StrutMaintenanceCore:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
         """One decision epoch for every truck: observations, rewards, terminated, truncated,
         info (one array per :data:`INFO_KEYS` entry)."""
+        if self.sim.state is None:
+            raise RuntimeError("step() before reset(): call reset() first")
         a = self.check_actions(actions)
         out = StepTotals(self.n)
         if self.framing == "shift":
@@ -449,6 +472,20 @@ class StrutMaintenanceCore:
             pi=pi if self.observe_pi else None,
             trend=trend,
         )
+
+
+def _check_types(whole: dict[str, Any], real: dict[str, Any], flags: dict[str, Any]) -> None:
+    """Refuse an argument of the wrong kind, naming it: a YAML ``true`` is not a number of hours,
+    nor ``"yes"`` a flag (Python would read the one as 1 and the other as true)."""
+    for name, value in {**whole, **real}.items():
+        if isinstance(value, bool | np.bool_) or not isinstance(value, Real):
+            kind = "a whole number" if name in whole else "a number"
+            raise ValueError(f"`{name}` must be {kind}, got {value!r}")
+        if name in whole and not float(value).is_integer():  # NaN and inf are not
+            raise ValueError(f"`{name}` must be a whole number, got {value!r}")
+    for name, value in flags.items():
+        if not isinstance(value, bool | np.bool_):
+            raise ValueError(f"`{name}` must be true or false, got {value!r}")
 
 
 CORE_ARGUMENTS: frozenset[str] = frozenset(

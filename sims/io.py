@@ -9,14 +9,42 @@ import shutil
 import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Any, TypeVar
+from types import UnionType
+from typing import Any, TypeVar, Union, get_args, get_origin
 
 import yaml
-from pydantic import BaseModel, ValidationError
+from pydantic import BaseModel, ValidationError, ValidationInfo, field_validator
 
 from hislo.sims.errors import HisloInputError
 
 ModelT = TypeVar("ModelT", bound=BaseModel)
+
+SEED_LIMIT = 2**32
+"""Random seeds run from 0 to ``SEED_LIMIT - 1``: Gymnasium takes no negative seed, and
+numpy's legacy seeding (which stable-baselines3 seeds) none from 2**32 on."""
+
+
+def _numbers_only(annotation: Any) -> bool:
+    """Whether a field of this type takes numbers and nothing else (``None`` aside)."""
+    if annotation in (int, float):
+        return True
+    if get_origin(annotation) in (Union, UnionType):
+        kinds = [a for a in get_args(annotation) if a is not type(None)]
+        return bool(kinds) and all(a in (int, float) for a in kinds)
+    return False
+
+
+class ConfigModel(BaseModel):
+    """A validated config: pydantic's checks, and a ``true`` or ``false`` refused where a number
+    goes (pydantic would read it as 1 or 0: a 1 kg truck from ``sprung_mass_kg: true``)."""
+
+    @field_validator("*", mode="before")
+    @classmethod
+    def _no_flags_for_numbers(cls, value: Any, info: ValidationInfo) -> Any:
+        field = cls.model_fields.get(info.field_name or "")
+        if isinstance(value, bool) and field is not None and _numbers_only(field.annotation):
+            raise ValueError("expected a number, not true or false")
+        return value
 
 
 def _umask() -> int:
@@ -52,28 +80,65 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[str], None]) -> 
     return final
 
 
+REPORT_MARKER = ".hislo-report"
+"""The file that marks a folder as a report of :func:`staged_folder`: only such a folder (or an
+empty one) is ever replaced."""
+
+
+def check_replaceable(folder: str | os.PathLike[str]) -> None:
+    """Refuse, before any work, a ``folder`` that :func:`staged_folder` must not replace: an
+    existing file, or a folder that holds anything and is not an earlier report (no
+    :data:`REPORT_MARKER`), whose files would be lost with it."""
+    path = Path(folder)
+    if path.exists() and not path.is_dir():
+        raise HisloInputError(f"{folder}: is an existing file; give a folder for the report")
+    if not path.is_dir() or (path / REPORT_MARKER).exists():
+        return
+    held = sorted(p.name for p in path.iterdir())
+    if held:
+        shown = ", ".join(held[:3]) + (f" and {len(held) - 3} more" if len(held) > 3 else "")
+        raise HisloInputError(
+            f"{folder}: is a folder that holds other files ({shown}), which the report would "
+            "replace; give a new or empty folder (an earlier report there is replaced whole)"
+        )
+
+
 @contextlib.contextmanager
 def staged_folder(final: str | os.PathLike[str]) -> Iterator[Path]:
     """A temporary folder beside ``final`` that becomes ``final`` only when the block ends
-    without an error: a crash, Ctrl-C or a full disk leaves the old folder (or none).
+    without an error: a crash, Ctrl-C or a full disk leaves the old folder (or none), and no
+    parent folder made for it.
 
-    An existing ``final`` is replaced whole (moved aside, then removed once the new one is in).
+    An existing ``final`` is replaced whole (moved aside, then removed once the new one is in):
+    callers check it first with :func:`check_replaceable`. The new folder holds
+    :data:`REPORT_MARKER`.
     """
-    target = Path(final)
+    target = Path(final).absolute()
+    made = [p for p in (target.parent, *target.parent.parents) if not p.exists()]
     target.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.partial-", dir=target.parent))
     os.chmod(staging, 0o777 & ~_umask())
+    done = False
     try:
         yield staging
+        (staging / REPORT_MARKER).write_text(
+            "a report of the hislo command: the command replaces this folder whole\n",
+            encoding="utf-8",
+        )
         old = None
         if target.exists():
             old = target.parent / f".{target.name}.old-{os.getpid()}"
             os.replace(target, old)
         os.replace(staging, target)
+        done = True
         if old is not None:
             shutil.rmtree(old, ignore_errors=True)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
+        if not done:
+            for parent in made:  # innermost first; one that holds something now stays
+                with contextlib.suppress(OSError):
+                    parent.rmdir()
 
 
 def write_json(path: str | os.PathLike[str], obj: Any) -> Path:

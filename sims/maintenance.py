@@ -196,8 +196,10 @@ def whole_numbers(actions: np.ndarray | int, n: int, scalar: bool = True) -> np.
     if isinstance(actions, np.ndarray) and actions.dtype == np.int64 and actions.shape == (n,):
         return actions  # the environments' own case, at no cost
     a = np.asarray(actions)
+    # Numbers only: "1" or True is not an action (numpy would read them as 1).
     if a.shape not in (((), (n,)) if scalar else ((n,),)) or not (
-        np.issubdtype(a.dtype, np.integer) or np.all(np.asarray(a, dtype=np.float64) % 1 == 0)
+        np.issubdtype(a.dtype, np.integer)
+        or (np.issubdtype(a.dtype, np.floating) and np.all(a % 1 == 0))
     ):
         raise ValueError(f"expected {n} whole-number action(s), got {actions!r}")
     return a.astype(np.int64, copy=False)

@@ -4,6 +4,7 @@ and leaves nothing in the output folder."""
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -25,7 +26,10 @@ BAD_TRAIN = {
     "unknown nested kwarg": "env_kwargs: {costs: {cost_smm: 1}}\n",
     "unknown env id": "env_id: hislo.envs:hislo/Nothing-v0\n",
     "empty": "",
+    "a layer of no width": "policy_kwargs: {net_arch: [64, -1]}\n",
+    "a flag for a number": "n_envs: true\n",
 }
+BAD_TRAIN_NEEDLES = ("foo", "cost_smm", "Nothing-v0", "empty", "net_arch", "n_envs")
 
 
 def cases(tmp: Path) -> list[tuple[str, list[str], str]]:
@@ -39,6 +43,13 @@ def cases(tmp: Path) -> list[tuple[str, list[str], str]]:
             f"{c}: {{gas_mass_fraction: 0.5, oil_loss_m3: 0.05, orifice_wear: 0.0}}\n"
             for c in ("front_left", "front_right", "rear_left", "rear_right")
         )
+    )
+    (tmp / "env_typo.yaml").write_text("horizon_hh: 100\n")
+    (tmp / "env_type.yaml").write_text("horizon_h: abc\n")
+    (tmp / "truck_flag.yaml").write_text("geometry: {sprung_mass_kg: true}\n")
+    # A record in the wrong units (or corrupt): a value beyond 1,000 g on line 7.
+    (tmp / "huge.csv").write_text(
+        "t_s,az\n" + "".join(f"{i / 1000:.3f},{1e160 if i == 5 else 0.1}\n" for i in range(3000))
     )
     configs = {}
     for name, text in BAD_TRAIN.items():
@@ -147,10 +158,41 @@ def cases(tmp: Path) -> list[tuple[str, list[str], str]]:
         ("train.py unknown option", [*TRAIN, "--confg", "x"], "--confg"),
         *(
             (f"train.py config: {name}", [*TRAIN, "--config", str(path), "--run-dir", out], key)
-            for (name, path), key in zip(
-                configs.items(), ("foo", "cost_smm", "Nothing-v0", "empty"), strict=True
+            for (name, path), key in zip(configs.items(), BAD_TRAIN_NEEDLES, strict=True)
+        ),
+        ("train.py negative seed", [*TRAIN, "--seed", "-1", "--run-dir", out], "--seed"),
+        *(
+            (f"{command} negative seed", [*HISLO, command, "--seed", "-1", *more], "--seed")
+            for command, more in (
+                ("fleet", ()),
+                ("life", ("--out", out)),
+                ("evaluate", ("--out", out)),
+                ("optimum", ("--out", out)),
+                ("fit-ageing", (str(REPO / "data" / "source" / "table-5-1.csv"),)),
             )
         ),
+        ("fleet beyond the strut life", [*HISLO, "fleet", "--years", "1e300"], "--years"),
+        (
+            "evaluate env config with a typo",
+            [*HISLO, "evaluate", "--env-config", str(tmp / "env_typo.yaml"), "--out", out],
+            "horizon_hh",
+        ),
+        (
+            "evaluate env config with text for hours",
+            [*HISLO, "evaluate", "--env-config", str(tmp / "env_type.yaml"), "--out", out],
+            "`horizon_h` must be a whole number",
+        ),
+        (
+            "evaluate a baseline of the other framing",
+            [*HISLO, "evaluate", "--baseline", "longest-interval", "--out", out],
+            "does not apply",
+        ),
+        (
+            "simulate a flag for a mass",
+            [*HISLO, "simulate", "--config", str(tmp / "truck_flag.yaml")],
+            "geometry.sprung_mass_kg",
+        ),
+        ("wbv beyond 1,000 g", [*HISLO, "wbv", str(tmp / "huge.csv")], "line 7, column az"),
     ]
 
 
@@ -360,3 +402,72 @@ def test_a_full_disk_mid_report_leaves_no_report(tmp_path, monkeypatch) -> None:
     )
     assert code == 1 and calls["n"] == 2
     assert not out.exists() and not list(tmp_path.iterdir())  # nothing half-written
+
+
+def test_out_keeps_a_folder_of_other_files_and_replaces_an_earlier_report(tmp_path) -> None:
+    from hislo.agents.cli import main
+    from hislo.sims.io import REPORT_MARKER
+
+    fleet = ["fleet", "--trucks", "2", "--years", "0.01", "--out"]
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("keep me\n")
+    assert main([*fleet, str(mine)]) == 2
+    assert (mine / "notes.txt").read_text() == "keep me\n" and len(list(mine.iterdir())) == 1
+
+    report = tmp_path / "report"
+    assert main([*fleet, str(report)]) == 0
+    assert {p.name for p in report.iterdir()} == {"fleet.json", REPORT_MARKER}
+    (report / "fleet.json").write_text("old\n")
+    assert main([*fleet, str(report)]) == 0  # a rerun replaces its own report
+    assert (report / "fleet.json").read_text() != "old\n"
+    assert main([*fleet, str(tmp_path / "empty")]) == 0  # a new folder
+
+
+def test_a_failed_report_leaves_no_folder_it_made(tmp_path) -> None:
+    from hislo.agents.cli import main
+
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t_h,event,pi\n0,start,1.0\nx,SM,0.9\n")
+    out = tmp_path / "new" / "deeper" / "fit"
+    assert main(["fit-ageing", str(bad), "--out", str(out)]) == 2
+    assert list(tmp_path.iterdir()) == [bad]
+
+
+def test_env_arguments_of_the_wrong_kind_name_themselves() -> None:
+    import gymnasium as gym
+
+    env_id = "hislo.envs:hislo/StrutMaintenance-v0"
+    for kwargs, needle in (
+        ({"horizon_h": True}, "`horizon_h` must be a whole number, got True"),
+        ({"horizon_h": "abc"}, "`horizon_h` must be a whole number, got 'abc'"),
+        ({"decision_hours": 7.5}, "`decision_hours` must be a whole number"),
+        ({"w_wbv": "0.1"}, "`w_wbv` must be a number"),
+        ({"observe_pi": "yes"}, "`observe_pi` must be true or false"),
+        ({"cost_scale": float("inf")}, "`cost_scale` must be a finite number"),
+    ):
+        with pytest.raises(ValueError, match=re.escape(needle)):
+            gym.make(env_id, **kwargs)
+    env = gym.make(env_id, horizon_h=400.0).unwrapped  # a whole float is a whole number
+    with pytest.raises(RuntimeError, match=r"call reset\(\) first"):
+        env.step(0)
+    env.reset(seed=0)
+    for action in ("1", True, 1.5):
+        with pytest.raises(ValueError, match="whole-number action"):
+            env.step(action)
+    env.step(1.0)  # a whole float acts as its action
+
+
+def test_configs_refuse_a_flag_for_a_number() -> None:
+    from pydantic import ValidationError
+
+    from hislo.agents.ppo_config import PPOConfig
+    from hislo.sims.ageing.config import AgeingConfig
+
+    with pytest.raises(ValidationError, match="not true or false"):
+        AgeingConfig(shock_rate_per_h=True)
+    with pytest.raises(ValidationError, match="n_envs"):
+        PPOConfig(n_envs=True)
+    with pytest.raises(ValidationError, match="seed"):
+        PPOConfig(seed=-1)
+    assert PPOConfig(normalize=False, n_envs=2).n_envs == 2  # flags stay flags

@@ -14,8 +14,10 @@ a message on stderr naming it and exit code 2; nothing half-written is left behi
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 from hislo.agents.cli import ageing, loop, optimum, rl, sweep, truck
 from hislo.agents.cli.common import DefaultsHelpFormatter, Handler
@@ -59,12 +61,20 @@ class _HandlerFailedError(Exception):
 
 
 def _check_out(args: argparse.Namespace) -> None:
-    """Refuse an ``--out`` that names an existing file before any work is done."""
-    from pathlib import Path
+    """Refuse, before any work is done, an ``--out`` that names an existing file or a folder
+    of other files (a staged report replaces its folder whole)."""
+    from hislo.sims.io import check_replaceable
 
     out = getattr(args, "out", None)
-    if out is not None and Path(out).exists() and not Path(out).is_dir():
-        raise HisloInputError(f"--out {out}: is an existing file; give a folder for the report")
+    if out is None:
+        return
+    try:
+        if getattr(args, "staged_out", True):
+            check_replaceable(out)
+        elif Path(out).exists() and not Path(out).is_dir():
+            raise HisloInputError(f"{out}: is an existing file; give a folder for the report")
+    except HisloInputError as e:
+        raise HisloInputError(f"--out {e}") from None
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -96,6 +106,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         # HisloInputError; this catches the rest) is bad input, not a crash.
         print(f"hislo {args.command}: error: {e.filename}: {e.strerror}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        # The reader of our output went away (`hislo ... | head`): no message, as other
+        # command-line tools; stdout to /dev/null, so the exit's final flush cannot fail again.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
     except OSError as e:
         # Not the user's input but the machine (a full disk, say): one line, a failure code,
         # and the staged report removed.

@@ -7,7 +7,15 @@ from pathlib import Path
 
 import numpy as np
 
-from hislo.agents.cli.common import nonneg_int, positive_float, positive_int, print_json, shown_out
+from hislo.agents.cli.common import (
+    nonneg_int,
+    positive_float,
+    positive_int,
+    print_json,
+    seed_arg,
+    shown_out,
+)
+from hislo.sims.errors import HisloInputError
 
 
 # -- fit-ageing ---------------------------------------------------------------------------------
@@ -88,7 +96,7 @@ def add_fit_ageing(sub: argparse._SubParsersAction) -> None:
         metavar="N",
         help="keep the last N measured points out of the fit (default: 0)",
     )
-    p.add_argument("--seed", type=int, default=0, help="seed of the first NSGA-II run")
+    p.add_argument("--seed", type=seed_arg, default=0, help="seed of the first NSGA-II run")
     p.add_argument(
         "--repeats",
         type=positive_int,
@@ -102,11 +110,19 @@ def add_fit_ageing(sub: argparse._SubParsersAction) -> None:
 
 # -- fleet -------------------------------------------------------------------------------------
 def _cmd_fleet(args: argparse.Namespace) -> int:
-
     from hislo.sims.ageing.config import AgeingConfig, load_ageing_config
-    from hislo.sims.ageing.process import BASELINE_POLICY, HOURS_PER_YEAR, simulate_fleet
+    from hislo.sims.ageing.process import (
+        BASELINE_POLICY,
+        HOURS_PER_YEAR,
+        STRUT_LIFE_H,
+        simulate_fleet,
+    )
     from hislo.sims.struts.linear import one_to_one
 
+    if args.years > STRUT_LIFE_H / HOURS_PER_YEAR:
+        raise HisloInputError(
+            f"--years {args.years:g}: give at most 7, the struts' life (no rebuild is simulated)"
+        )
     config = load_ageing_config(args.config) if args.config is not None else AgeingConfig()
     hours = round(args.years * HOURS_PER_YEAR)
     history = simulate_fleet(
@@ -195,7 +211,7 @@ def add_fleet(sub: argparse._SubParsersAction) -> None:
         default=7.0,
         help="truck years of 4,950 working hours (default: 7)",
     )
-    p.add_argument("--seed", type=int, default=0, help="random seed")
+    p.add_argument("--seed", type=seed_arg, default=0, help="random seed")
     p.add_argument("--out", type=Path, metavar="DIR", help="write fleet.json here")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.set_defaults(handler=_cmd_fleet)

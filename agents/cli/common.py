@@ -34,6 +34,17 @@ positive_int = int_at_least(1)
 nonneg_int = int_at_least(0)
 
 
+def seed_arg(text: str) -> int:
+    """An argparse type: a random seed, a whole number in ``[0, 2**32)``
+    (:data:`~hislo.sims.io.SEED_LIMIT`)."""
+    from hislo.sims.io import SEED_LIMIT
+
+    value = nonneg_int(text)
+    if value >= SEED_LIMIT:
+        raise argparse.ArgumentTypeError(f"expected a seed below 2**32, got {value}")
+    return value
+
+
 def positive_float(text: str) -> float:
     try:
         value = float(text)

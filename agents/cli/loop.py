@@ -8,7 +8,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from hislo.agents.cli.common import positive_float, print_json, shown_out
+from hislo.agents.cli.common import positive_float, print_json, seed_arg, shown_out
 from hislo.sims.errors import HisloInputError
 
 if TYPE_CHECKING:
@@ -156,7 +156,7 @@ def add_loop(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--seed",
-        type=int,
+        type=seed_arg,
         default=0,
         help="seed of the held-out age groups or 25 %% of rows (runs)",
     )

@@ -8,7 +8,13 @@ import json
 from pathlib import Path
 from typing import Any
 
-from hislo.agents.cli.common import checked_env_id, positive_int, print_json, shown_out
+from hislo.agents.cli.common import (
+    checked_env_id,
+    positive_int,
+    print_json,
+    seed_arg,
+    shown_out,
+)
 from hislo.sims.errors import HisloInputError
 from hislo.sims.io import merged_mapping, read_yaml_mapping
 
@@ -181,7 +187,7 @@ def add_optimum(sub: argparse._SubParsersAction) -> None:
         help="environment: hislo/StrutMaintenance-v0 or hislo/StrutMaintenanceInterval-v0",
     )
     p.add_argument("--episodes", type=positive_int, default=30, help="paired episodes")
-    p.add_argument("--seed", type=int, default=1000, help="seed of the first episode")
+    p.add_argument("--seed", type=seed_arg, default=1000, help="seed of the first episode")
     p.add_argument(
         "--grid",
         default=None,

@@ -12,6 +12,7 @@ from hislo.agents.cli.common import (
     engine_from_args,
     int_at_least,
     print_json,
+    seed_arg,
     shown_out,
 )
 from hislo.sims.errors import HisloInputError
@@ -48,9 +49,14 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 def _evaluate_policies(
     args: argparse.Namespace, specs: list[str], env_id: str, env_kwargs: dict[str, Any]
 ) -> int:
-    from hislo.agents.evaluate import evaluate, figures, load_policy, markdown_table
+    from hislo.agents.evaluate import evaluate, figures, load_policy, make_env, markdown_table
     from hislo.sims.io import save_figure, write_json, write_text
 
+    try:  # the env's own checks first, each naming its argument (a baseline reads some too)
+        make_env(env_kwargs, env_id).close()
+    except ValueError as e:
+        where = f"--env-config {args.env_config}" if args.env_config else env_id
+        raise HisloInputError(f"{where}: {e}") from e
     policies = {}
     for spec in specs:
         try:
@@ -169,7 +175,7 @@ def add_evaluate(sub: argparse._SubParsersAction) -> None:
         default=30,
         help="paired episodes",
     )
-    p.add_argument("--seed", type=int, default=1000, help="seed of the first episode")
+    p.add_argument("--seed", type=seed_arg, default=1000, help="seed of the first episode")
     p.add_argument("--env-config", type=Path, help="env kwargs YAML (default: env defaults)")
     p.add_argument(
         "--env-id",

@@ -14,6 +14,7 @@ from hislo.agents.cli.common import (
     positive_float,
     positive_int,
     print_json,
+    seed_arg,
     shown_out,
 )
 from hislo.sims.errors import HisloInputError
@@ -448,7 +449,7 @@ def add_life(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--policy", default="fixed-sm-40", help="maintenance policy (fixed-sm-40)")
     p.add_argument("--years", type=float, default=7.0, help="truck years (default 7)")
     p.add_argument("--exact", action="store_true", help="run MuJoCo at every hour")
-    p.add_argument("--seed", type=int, default=0, help="random seed of the ageing process")
+    p.add_argument("--seed", type=seed_arg, default=0, help="random seed of the ageing process")
     p.add_argument(
         "--trucks",
         type=positive_int,

@@ -14,9 +14,9 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import ConfigDict, Field, model_validator
 
-from hislo.sims.io import load_yaml_model
+from hislo.sims.io import ConfigModel, load_yaml_model
 
 DistKind = Literal["fixed", "normal", "lognormal", "uniform"]
 QualityPreset = Literal[
@@ -49,7 +49,7 @@ CALIBRATED_CSM = 0.00144
 CALIBRATED_VIRTUAL_AGE_FACTOR = 1.3e-4
 
 
-class ParamDist(BaseModel):
+class ParamDist(ConfigModel):
     """One ageing parameter: a centre value and how each cycle's draw spreads around it.
 
     ``value`` is the fixed value, the normal mean, the lognormal median, or the uniform midpoint.
@@ -120,7 +120,7 @@ class ParamDist(BaseModel):
         return cls(value=value)
 
 
-class Restoration(BaseModel):
+class Restoration(ConfigModel):
     """What one maintenance action gives back.
 
     - ``absolute``: ``amount`` PI points (the source's CSM or CCM), drawn per cycle.
@@ -183,7 +183,7 @@ def quality_preset(name: str, ratio: float = 1.5) -> dict[str, Any]:
     return {"sm": r, "cm": r, "pi_max": 1.05 if name == "better_than_new" else 1.0}
 
 
-class AgeingConfig(BaseModel):
+class AgeingConfig(ConfigModel):
     """The whole stochastic ageing process of one strut (or of a truck's four struts together).
 
     Defaults are the calibration in ``configs/ageing.yaml`` (see the note there and

@@ -31,6 +31,9 @@ HEADERLESS_COLUMNS: dict[int, tuple[str, ...]] = {
     4: ("t_s", "ax", "ay", "az"),
 }
 _TIME_TOLERANCE = 0.01
+MAX_ACCEL_M_S2 = 1.0e4
+"""Largest acceleration a record may hold (about 1,000 g): beyond it a file is not a seat
+record in m/s^2 (mm/s^2, say), and its fourth powers (VDV) would leave float range."""
 
 
 @dataclass(frozen=True)
@@ -97,7 +100,7 @@ def read_accel_record(path: str | Path, fs_hz: float | None = None) -> AccelReco
     if len(df) == 0:
         raise HisloInputError(f"{src}: no numeric data rows")
 
-    def numeric(col: str) -> np.ndarray:
+    def numeric(col: str, limit: float = np.inf) -> np.ndarray:
         values = pd.to_numeric(df[col].str.strip(), errors="coerce").to_numpy(dtype=np.float64)
         bad = np.flatnonzero(~np.isfinite(values))
         if len(bad):
@@ -106,9 +109,18 @@ def read_accel_record(path: str | Path, fs_hz: float | None = None) -> AccelReco
                 f"{src}: line {i + line0}, column {col}: {df[col].iloc[i]!r} is not a finite "
                 "number (NaN, blank or text)"
             )
+        big = np.flatnonzero(np.abs(values) > limit)
+        if len(big):
+            i = int(big[0])
+            raise HisloInputError(
+                f"{src}: line {i + line0}, column {col}: {df[col].iloc[i]!r} m/s^2 is beyond "
+                f"{limit:g} m/s^2 (about 1,000 g): not a seat acceleration (units?)"
+            )
         return values
 
-    axes = {axis: numeric(col) for axis, col in AXIS_COLUMNS.items() if col in axis_cols}
+    axes = {
+        axis: numeric(col, MAX_ACCEL_M_S2) for axis, col in AXIS_COLUMNS.items() if col in axis_cols
+    }
     if "t_s" in df.columns:
         t = numeric("t_s")
         fs_from_t = _check_time(t, src, line0)

@@ -21,6 +21,7 @@ window settles the filter.
 from __future__ import annotations
 
 import functools
+import math
 from collections.abc import Iterable
 from dataclasses import asdict, dataclass
 from typing import Literal
@@ -242,10 +243,10 @@ class AxisMetrics:
     reasons: tuple[str, ...]
 
     def to_json(self) -> dict[str, object]:
-        """A JSON-ready dict."""
+        """A JSON-ready dict (an undefined ratio, NaN, as null)."""
         d = asdict(self)
         d["reasons"] = list(self.reasons)
-        return d
+        return {k: None if isinstance(v, float) and math.isnan(v) else v for k, v in d.items()}
 
 
 def axis_metrics(
@@ -279,9 +280,11 @@ def axis_metrics(
     peak = float(np.max(np.abs(seg)))
     k_mtvv = int(np.argmax(run))
     v = vdv(seg, fs_hz)
-    crest = peak / aw if aw > 0 else float("inf")
-    mtvv_ratio = float(run[k_mtvv] / aw) if aw > 0 else float("inf")
-    vdv_ratio = v / (aw * duration**0.25) if aw > 0 else float("inf")
+    # Ratios to aw are undefined for a record without weighted vibration (NaN, null in JSON):
+    # no ratio then says RMS is not enough.
+    crest = peak / aw if aw > 0 else float("nan")
+    mtvv_ratio = float(run[k_mtvv] / aw) if aw > 0 else float("nan")
+    vdv_ratio = v / (aw * duration**0.25) if aw > 0 else float("nan")
     reasons = []
     if crest > CREST_FACTOR_LIMIT:
         reasons.append(f"crest factor {crest:.1f} > {CREST_FACTOR_LIMIT:g}")
