@@ -117,3 +117,15 @@ def test_bad_window_argument_exits_2(tmp_path) -> None:
     path, *_ = _record(tmp_path)
     res = run("wbv", str(path), "--window", "5:2", check=False)
     assert res.returncode == 2 and "START < END" in res.stderr
+
+
+def test_a_flat_record_has_no_ratios_to_aw(tmp_path) -> None:
+    """No weighted vibration: crest factor and the MTVV and VDV ratios are undefined (null in
+    JSON), and nothing says RMS alone is not enough."""
+    t = np.arange(12_000) / 1000.0
+    path = tmp_path / "flat.csv"
+    write_accel_record(path, t, {"z": np.full_like(t, 9.81)})
+    report = json.loads(run("wbv", str(path), "--json").stdout)["z"]
+    assert report["aw"] == 0.0
+    assert report["crest_factor"] is report["mtvv_ratio"] is report["vdv_ratio"] is None
+    assert report["needs_additional_methods"] is False and report["reasons"] == []
