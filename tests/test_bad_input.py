@@ -3,6 +3,7 @@ and leaves nothing in the output folder."""
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import signal
@@ -51,6 +52,15 @@ def cases(tmp: Path) -> list[tuple[str, list[str], str]]:
     (tmp / "huge.csv").write_text(
         "t_s,az\n" + "".join(f"{i / 1000:.3f},{1e160 if i == 5 else 0.1}\n" for i in range(3000))
     )
+    (tmp / "series.csv").write_text(
+        "t_s,u,y\n" + "".join(f"{i / 100:.2f},{math.sin(i)},{math.cos(i)}\n" for i in range(200))
+    )
+    runs = (REPO / "data" / "source" / "hislo-runs.csv").read_text().splitlines()
+    head, *rows = runs
+    age = head.split(",").index("age_y")
+    cells = rows[2].split(",")
+    cells[age] = "-3"
+    (tmp / "young_runs.csv").write_text("\n".join([head, *rows[:2], ",".join(cells), *rows[3:]]))
     configs = {}
     for name, text in BAD_TRAIN.items():
         configs[name] = tmp / f"{name.replace(' ', '_')}.yaml"
@@ -193,6 +203,22 @@ def cases(tmp: Path) -> list[tuple[str, list[str], str]]:
             "geometry.sprung_mass_kg",
         ),
         ("wbv beyond 1,000 g", [*HISLO, "wbv", str(tmp / "huge.csv")], "line 7, column az"),
+        *(
+            (
+                f"loop series {name}",
+                [*HISLO, "loop", str(tmp / "series.csv"), "--kind", "series", *more, "--out", out],
+                needle,
+            )
+            for name, more, needle in (
+                ("input as output", ("--input", "u", "--output", "u"), "both name 'u'"),
+                ("--fs against t_s", ("--input", "u", "--output", "y", "--fs", "50"), "--fs 50"),
+            )
+        ),
+        (
+            "loop runs with a negative age",
+            [*HISLO, "loop", str(tmp / "young_runs.csv"), "--kind", "runs", "--out", out],
+            "line 4, column age_y",
+        ),
     ]
 
 

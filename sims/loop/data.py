@@ -29,6 +29,10 @@ def parse_slice(text: str | None, n: int, what: str) -> slice | None:
     return slice(a, b)
 
 
+FS_TOLERANCE = 0.01
+"""How far ``--fs`` may lie from the rate of a ``t_s`` column (relative), as ``hislo wbv``."""
+
+
 def read_series(
     path: str | Path, input_col: str, output_col: str, fs_hz: float | None
 ) -> tuple[Series, list[str]]:
@@ -54,6 +58,11 @@ def read_series(
         raise HisloInputError(f"{p}: not a readable CSV file: {e}") from e
     df = df.loc[:, ~df.columns.astype(str).str.startswith("Unnamed")]  # trailing commas
     df.columns = [str(c).strip() for c in df.columns]
+    if input_col == output_col:
+        raise HisloInputError(
+            f"--input and --output both name {input_col!r}: give the input and the output "
+            "columns"
+        )
     for col in (input_col, output_col):
         if col not in df.columns:
             raise HisloInputError(f"{p}: no column {col!r} (columns: {', '.join(df.columns)})")
@@ -82,6 +91,11 @@ def read_series(
         if np.any(dt <= 0):
             raise HisloInputError(f"{p}: column t_s does not increase")
         fs = 1.0 / float(np.median(dt))
+        if fs_hz is not None and abs(fs_hz - fs) > FS_TOLERANCE * fs:
+            raise HisloInputError(
+                f"{p}: --fs {fs_hz:g} Hz disagrees with the t_s column ({fs:.6g} Hz); leave "
+                "--fs out (t_s gives the rate) or correct it"
+            )
     elif fs_hz is None:
         raise HisloInputError(f"{p}: no t_s column; give the sampling rate with --fs HZ")
     else:

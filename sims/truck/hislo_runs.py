@@ -69,6 +69,13 @@ def read_hislo_runs(path: str | Path) -> HisloRuns:
                     f"{src}: line {int(nonpos[0]) + 2}, column {col}: must be positive, got "
                     f"{df[col].iloc[nonpos[0]]}"
                 )
+        if col == "age_y":  # a truck's age: 0 when new
+            negative = np.flatnonzero(values.to_numpy() < 0)
+            if len(negative):
+                raise HisloInputError(
+                    f"{src}: line {int(negative[0]) + 2}, column age_y: an age must be >= 0 "
+                    f"years, got {df[col].iloc[negative[0]]}"
+                )
         out[col] = values.to_numpy(dtype=np.float64)
     if out["run_id"].duplicated().any():
         dup = out["run_id"][out["run_id"].duplicated()].iloc[0]
