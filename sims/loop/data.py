@@ -60,8 +60,7 @@ def read_series(
     df.columns = [str(c).strip() for c in df.columns]
     if input_col == output_col:
         raise HisloInputError(
-            f"--input and --output both name {input_col!r}: give the input and the output "
-            "columns"
+            f"--input and --output both name {input_col!r}: give the input and the output columns"
         )
     for col in (input_col, output_col):
         if col not in df.columns:
