@@ -5,7 +5,8 @@ Each run trains PPO (MlpPolicy 64x64; fixed hyperparameters: a 2,048-step rollou
 5 epochs, gamma 0.999) for the same number of steps on ``hislo/StrutMaintenance-v0``. Where
 the time goes: a wrapper times the env's ``step`` calls, PPO's ``train`` (the gradient
 updates) is timed, and the rest is the rollout's own work (the policy's forward passes and
-the rollout buffer).
+the rollout buffer; also the set-up, callbacks and logging). Rates count the steps taken:
+whole rollouts, so at least ``--timesteps``.
 
     python benchmarks/bench_ppo.py [--timesteps 60000] [--batched-envs 64]
 """
@@ -55,8 +56,9 @@ class TimedPPO(PPO):
         self.update_seconds += time.perf_counter() - t0
 
 
-def train(env: Any, n_envs: int, timesteps: int) -> tuple[float, float, float]:
-    """Wall seconds of ``learn``: in all, inside the env's steps, inside the updates."""
+def train(env: Any, n_envs: int, timesteps: int) -> tuple[int, float, float, float]:
+    """Steps taken (whole rollouts: at least ``timesteps``) and the wall seconds of ``learn``:
+    in all, inside the env's steps, inside the updates."""
     timer = StepTimer(env)
     n_steps = max(8, 2048 // n_envs)
     model = TimedPPO(
@@ -73,7 +75,7 @@ def train(env: Any, n_envs: int, timesteps: int) -> tuple[float, float, float]:
     )
     t0 = time.perf_counter()
     model.learn(timesteps)
-    return time.perf_counter() - t0, timer.seconds, model.update_seconds
+    return model.num_timesteps, time.perf_counter() - t0, timer.seconds, model.update_seconds
 
 
 def main() -> None:
@@ -83,21 +85,23 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(2)
     dummy = make_vec_env(ENV_ID, n_envs=4, seed=0)
-    d_total, d_env, d_update = train(dummy, 4, args.timesteps)
+    d_steps, d_total, d_env, d_update = train(dummy, 4, args.timesteps)
     batched = VecMonitor(make_sb3_vec_env(ENV_ID, args.batched_envs, seed=0))
-    b_total, b_env, b_update = train(batched, args.batched_envs, args.timesteps)
-    print("| setup | steps/s | env | policy forward + rollout buffer | update |")
+    b_steps, b_total, b_env, b_update = train(batched, args.batched_envs, args.timesteps)
+    print("| setup | steps/s | env | policy forward, rollout buffer and the rest | update |")
     print("|---|---|---|---|---|")
-    for name, total, env_s, update_s in (
-        ("DummyVecEnv x 4", d_total, d_env, d_update),
-        (f"batched x {args.batched_envs}", b_total, b_env, b_update),
+    rates = []
+    for name, steps, total, env_s, update_s in (
+        ("DummyVecEnv x 4", d_steps, d_total, d_env, d_update),
+        (f"batched x {args.batched_envs}", b_steps, b_total, b_env, b_update),
     ):
-        forward_s = total - env_s - update_s
+        rest_s = total - env_s - update_s
+        rates.append(steps / total)
         print(
-            f"| {name} | {args.timesteps / total:,.0f} | {env_s / total:.0%} | "
-            f"{forward_s / total:.0%} | {update_s / total:.0%} |"
+            f"| {name} | {steps / total:,.0f} | {env_s / total:.0%} | "
+            f"{rest_s / total:.0%} | {update_s / total:.0%} |"
         )
-    print(f"speed-up: {d_total / b_total:.2f}x")
+    print(f"speed-up: {rates[1] / rates[0]:.2f}x")
 
 
 if __name__ == "__main__":

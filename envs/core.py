@@ -478,10 +478,16 @@ def _check_types(whole: dict[str, Any], real: dict[str, Any], flags: dict[str, A
     """Refuse an argument of the wrong kind, naming it: a YAML ``true`` is not a number of hours,
     nor ``"yes"`` a flag (Python would read the one as 1 and the other as true)."""
     for name, value in {**whole, **real}.items():
+        kind = "a whole number" if name in whole else "a number"
         if isinstance(value, bool | np.bool_) or not isinstance(value, Real):
-            kind = "a whole number" if name in whole else "a number"
             raise ValueError(f"`{name}` must be {kind}, got {value!r}")
-        if name in whole and not float(value).is_integer():  # NaN and inf are not
+        try:
+            as_float = float(value)
+        except OverflowError:  # an int of hundreds of digits (YAML reads one as it is)
+            raise ValueError(
+                f"`{name}` must be {kind} in float range, got one of {len(str(value))} digits"
+            ) from None
+        if name in whole and not as_float.is_integer():  # NaN and inf are not
             raise ValueError(f"`{name}` must be a whole number, got {value!r}")
     for name, value in flags.items():
         if not isinstance(value, bool | np.bool_):

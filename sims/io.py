@@ -10,7 +10,7 @@ import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from types import UnionType
-from typing import Any, TypeVar, Union, get_args, get_origin
+from typing import Annotated, Any, Literal, TypeVar, Union, get_args, get_origin
 
 import yaml
 from pydantic import BaseModel, ValidationError, ValidationInfo, field_validator
@@ -24,13 +24,36 @@ SEED_LIMIT = 2**32
 numpy's legacy seeding (which stable-baselines3 seeds) none from 2**32 on."""
 
 
-def _numbers_only(annotation: Any) -> bool:
-    """Whether a field of this type takes numbers and nothing else (``None`` aside)."""
-    if annotation in (int, float):
+def _accepts_flags(annotation: Any) -> bool:
+    """Whether a field of this type takes ``True``/``False`` as themselves (``bool``, ``Any`` or
+    a ``Literal`` of them among its types), not as the numbers pydantic would make of them."""
+    origin = get_origin(annotation)
+    if annotation in (bool, Any, object):
         return True
-    if get_origin(annotation) in (Union, UnionType):
-        kinds = [a for a in get_args(annotation) if a is not type(None)]
-        return bool(kinds) and all(a in (int, float) for a in kinds)
+    if origin is Annotated:
+        return _accepts_flags(get_args(annotation)[0])
+    if origin in (Union, UnionType):
+        return any(_accepts_flags(a) for a in get_args(annotation))
+    if origin is Literal:
+        return any(isinstance(v, bool) for v in get_args(annotation))
+    return False
+
+
+def _flag_in(value: Any, annotation: Any) -> bool:
+    """Whether ``value`` holds a ``True``/``False`` where ``annotation`` takes none: itself, or
+    an item of a list or tuple field (``tuple[float, float]``, ``list[int]``)."""
+    if isinstance(value, bool):
+        return not _accepts_flags(annotation)
+    origin = get_origin(annotation)
+    if origin is Annotated:
+        return _flag_in(value, get_args(annotation)[0])
+    if origin in (Union, UnionType):
+        return all(_flag_in(value, a) for a in get_args(annotation) if a is not type(None))
+    if origin in (list, tuple) and isinstance(value, list | tuple):
+        items = [a for a in get_args(annotation) if a is not Ellipsis]
+        if not items:
+            return False
+        return any(_flag_in(v, items[min(i, len(items) - 1)]) for i, v in enumerate(value))
     return False
 
 
@@ -42,8 +65,8 @@ class ConfigModel(BaseModel):
     @classmethod
     def _no_flags_for_numbers(cls, value: Any, info: ValidationInfo) -> Any:
         field = cls.model_fields.get(info.field_name or "")
-        if isinstance(value, bool) and field is not None and _numbers_only(field.annotation):
-            raise ValueError("expected a number, not true or false")
+        if field is not None and _flag_in(value, field.annotation):
+            raise ValueError("true or false where a number (or a name) goes")
         return value
 
 
@@ -86,10 +109,15 @@ empty one) is ever replaced."""
 
 
 def check_replaceable(folder: str | os.PathLike[str]) -> None:
-    """Refuse, before any work, a ``folder`` that :func:`staged_folder` must not replace: an
-    existing file, or a folder that holds anything and is not an earlier report (no
-    :data:`REPORT_MARKER`), whose files would be lost with it."""
+    """Refuse, before any work, a ``folder`` that :func:`staged_folder` must not replace: a
+    symbolic link (the link, not what it names, would be replaced), an existing file, or a
+    folder that holds anything and is not an earlier report (no :data:`REPORT_MARKER`), whose
+    files would be lost with it."""
     path = Path(folder)
+    if path.is_symlink():
+        raise HisloInputError(
+            f"{folder}: is a symbolic link; give the folder itself ({os.path.realpath(path)})"
+        )
     if path.exists() and not path.is_dir():
         raise HisloInputError(f"{folder}: is an existing file; give a folder for the report")
     if not path.is_dir() or (path / REPORT_MARKER).exists():

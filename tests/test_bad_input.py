@@ -448,6 +448,9 @@ def test_out_keeps_a_folder_of_other_files_and_replaces_an_earlier_report(tmp_pa
     assert main([*fleet, str(report)]) == 0  # a rerun replaces its own report
     assert (report / "fleet.json").read_text() != "old\n"
     assert main([*fleet, str(tmp_path / "empty")]) == 0  # a new folder
+    link = tmp_path / "link"
+    link.symlink_to(report)  # replacing the link would leave the report it names as it was
+    assert main([*fleet, str(link)]) == 2 and link.is_symlink()
 
 
 def test_a_failed_report_leaves_no_folder_it_made(tmp_path) -> None:
@@ -471,6 +474,7 @@ def test_env_arguments_of_the_wrong_kind_name_themselves() -> None:
         ({"w_wbv": "0.1"}, "`w_wbv` must be a number"),
         ({"observe_pi": "yes"}, "`observe_pi` must be true or false"),
         ({"cost_scale": float("inf")}, "`cost_scale` must be a finite number"),
+        ({"horizon_h": 10**400}, "`horizon_h` must be a whole number in float range"),
     ):
         with pytest.raises(ValueError, match=re.escape(needle)):
             gym.make(env_id, **kwargs)
@@ -489,11 +493,17 @@ def test_configs_refuse_a_flag_for_a_number() -> None:
 
     from hislo.agents.ppo_config import PPOConfig
     from hislo.sims.ageing.config import AgeingConfig
+    from hislo.sims.truck.config import TruckConfig
 
-    with pytest.raises(ValidationError, match="not true or false"):
+    with pytest.raises(ValidationError, match="true or false where a number"):
         AgeingConfig(shock_rate_per_h=True)
+    with pytest.raises(ValidationError, match="learning_rate"):  # float | str: a flag is neither
+        PPOConfig(learning_rate=True)
+    with pytest.raises(ValidationError, match=r"geometry\.sprung_inertia_kg_m2"):  # a tuple's item
+        TruckConfig(geometry={"sprung_inertia_kg_m2": [True, 1.0, 1.0]})
     with pytest.raises(ValidationError, match="n_envs"):
         PPOConfig(n_envs=True)
     with pytest.raises(ValidationError, match="seed"):
         PPOConfig(seed=-1)
     assert PPOConfig(normalize=False, n_envs=2).n_envs == 2  # flags stay flags
+    assert AgeingConfig(independent_struts=True).independent_struts is True

@@ -39,7 +39,9 @@ def test_bench_ppo_splits_the_time_into_env_forward_and_update() -> None:
     )
     assert [r[0] for r in rows] == ["DummyVecEnv x 4", "batched x 8"], out
     for _, *shares in rows:
-        assert abs(sum(map(int, shares)) - 100) <= 2  # rounded shares of one total
+        env, forward, update = map(int, shares)
+        assert abs(env + forward + update - 100) <= 2  # rounded shares of one total
+        assert env > 0 and update > 0  # both timers ran (the rest is the forward passes)
     assert re.search(r"speed-up: [\d.]+x", out)
 
 
