@@ -118,9 +118,21 @@ def load_config(args: Args) -> PPOConfig:
     :raises HisloInputError: a missing or unreadable file, or a wrong or unknown key.
     """
     from hislo.agents.ppo_config import load_ppo_config
+    from hislo.sims.errors import HisloInputError
 
     if args.resume:
         cfg = load_ppo_config(args.resume / "config.yaml")
+        # Before the run folder is touched: a run to resume has a checkpoint, and a new total
+        # lies beyond the steps it has taken.
+        try:
+            taken = checkpoint_steps(latest_checkpoint(args.resume)[0])
+        except FileNotFoundError as e:
+            raise HisloInputError(f"--resume {e}") from None
+        if args.total_timesteps is not None and args.total_timesteps <= taken:
+            raise HisloInputError(
+                f"--total-timesteps {args.total_timesteps}: {args.resume} has taken {taken} "
+                "steps already; give a larger total to go on"
+            )
     else:
         scenario = {"env_config": args.env_config} if args.env_config else {}
         cfg = load_ppo_config(args.config, scenario)
@@ -224,6 +236,11 @@ def checkpoint_paths(run_dir: Path, steps: int) -> tuple[Path, Path]:
     return folder / f"ppo_{steps}_steps.zip", folder / f"ppo_vecnormalize_{steps}_steps.pkl"
 
 
+def checkpoint_steps(model: Path) -> int:
+    """The step counter a checkpoint's model file is named by (:func:`checkpoint_paths`)."""
+    return int(model.stem.split("_")[-2])
+
+
 def latest_checkpoint(run_dir: Path) -> tuple[Path, Path | None]:
     """The newest checkpoint in ``run_dir/checkpoints`` and its VecNormalize statistics.
 
@@ -231,8 +248,7 @@ def latest_checkpoint(run_dir: Path) -> tuple[Path, Path | None]:
     :return: ``(model .zip, VecNormalize .pkl or None where the run has none)``.
     :raises FileNotFoundError: the run has no checkpoint.
     """
-    found = (run_dir / "checkpoints").glob("ppo_*_steps.zip")
-    steps = [int(p.stem.split("_")[-2]) for p in found]
+    steps = [checkpoint_steps(p) for p in (run_dir / "checkpoints").glob("ppo_*_steps.zip")]
     if not steps:
         raise FileNotFoundError(f"{run_dir}: no checkpoints to resume from")
     model, stats = checkpoint_paths(run_dir, max(steps))

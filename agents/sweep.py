@@ -26,13 +26,14 @@ import math
 import sys
 from pathlib import Path
 from types import ModuleType
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 from pydantic import ConfigDict, Field, ValidationError, model_validator
 
 from hislo.agents.ppo_config import PPOConfig, load_ppo_config
 from hislo.sims.errors import HisloInputError
 from hislo.sims.io import (
+    SEED_LIMIT,
     ConfigModel,
     format_validation_error,
     load_yaml_model,
@@ -45,6 +46,13 @@ METRIC = "cost_ratio"
 TRIAL_RETRIES = 2
 """Restarts of a trial whose process or node dies (it resumes from its last checkpoint)."""
 _NOT_SWEPT = ("env_kwargs", "name")  # env_kwargs vary through `scenarios`; name is the trial's
+
+
+def _whole_numbers_only(key: str) -> bool:
+    """Whether PPO config ``key`` takes whole numbers only (``int``, or ``int | None``)."""
+    annotation = PPOConfig.model_fields[key].annotation
+    kinds = set(get_args(annotation)) - {type(None)} if get_args(annotation) else {annotation}
+    return kinds == {int}
 
 
 class Distribution(ConfigModel):
@@ -68,6 +76,8 @@ class Distribution(ConfigModel):
         kind = given[0]
         if kind != "choice":
             low, high = getattr(self, kind)
+            if not (math.isfinite(low) and math.isfinite(high)):
+                raise ValueError(f"{kind}: give finite bounds, got [{low}, {high}]")
             if not low < high:
                 raise ValueError(f"{kind}: low must be below high, got [{low}, {high}]")
             if kind == "loguniform" and low <= 0:
@@ -113,7 +123,7 @@ class SweepConfig(ConfigModel):
     num_samples: int = Field(default=1, ge=1)
     """Random draws of ``search`` per grid point (grid), or trials (optuna)."""
     max_concurrent_trials: int | None = Field(default=None, ge=1)
-    seed: int = 0
+    seed: int = Field(default=0, ge=0, lt=SEED_LIMIT)
     """Seed of Optuna's sampler."""
 
     @model_validator(mode="after")
@@ -132,6 +142,13 @@ class SweepConfig(ConfigModel):
         for key, values in self.grid.items():
             if not values:
                 raise ValueError(f"`grid.{key}`: give at least one value")
+        for key, dist in self.search.items():
+            # A draw between whole numbers is a real number: such a key takes randint or choice.
+            if dist.kind in ("uniform", "loguniform") and _whole_numbers_only(key):
+                raise ValueError(
+                    f"`search.{key}`: a whole number; give randint: [low, high) or choice: "
+                    f"[...], not {dist.kind}"
+                )
         both = sorted(set(self.grid) & set(self.search))
         if both:
             raise ValueError(f"{', '.join(both)}: in both `grid` and `search`; keep one")

@@ -5,6 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 _ACTION_STYLE = {1: ("SM", "C2"), 2: ("CM", "C1"), 3: ("rebuild", "C3")}
+_GL_FAILED: list[bool] = []
+"""Set once a truck frame has failed for want of OpenGL: later frames do not try again (with
+``MUJOCO_GL=glfw`` on a machine without a display a second try aborted the process)."""
 
 
 def history_chart(
@@ -47,11 +50,14 @@ def with_truck_frame(chart: np.ndarray, truck: object, pi: float) -> np.ndarray:
     OpenGL is available (``MUJOCO_GL=egl`` or ``osmesa``); the chart alone otherwise."""
     from hislo.sims.maintenance import PI_SCORED_RANGE
 
+    if _GL_FAILED:
+        return chart
     try:
         p = float(np.clip(pi, *PI_SCORED_RANGE))
         model = truck.strut_model  # type: ignore[attr-defined]
         variant = model.variant(model.state(np.array([p]), 0.0)[0])
         frame = truck.render(variant, at_s=1.0, height=240, width=chart.shape[1])  # type: ignore[attr-defined]
     except Exception:  # no GL context on this machine: the chart is the whole frame
+        _GL_FAILED.append(True)
         return chart
     return np.concatenate([chart, frame.astype(np.uint8)], axis=0)

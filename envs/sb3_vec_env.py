@@ -19,7 +19,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from hislo.envs.core import StrutMaintenanceCore, check_kwargs, info_rows
 from hislo.envs.ids import Framing, framing_of
-from hislo.envs.vector import _Trucks
+from hislo.envs.vector import _Trucks, truck_count
 
 
 def make_sb3_vec_env(env_id: str, n_envs: int, seed: int | None = None, **kwargs: Any) -> Any:
@@ -31,9 +31,13 @@ def make_sb3_vec_env(env_id: str, n_envs: int, seed: int | None = None, **kwargs
     :param seed: truck ``i`` is seeded ``seed + i`` at the first reset (None: random).
     :param kwargs: the environment's keyword arguments.
     """
+    if seed is not None and (
+        isinstance(seed, bool | np.bool_) or not isinstance(seed, int | np.integer) or seed < 0
+    ):
+        raise ValueError(f"`seed` must be a whole number >= 0 or None, got {seed!r}")
     env = StrutMaintenanceSB3VecEnv(n_envs, framing=framing_of(env_id), **kwargs)
     if seed is not None:
-        env.seed(seed)
+        env.seed(int(seed))
     return env
 
 
@@ -47,12 +51,13 @@ class StrutMaintenanceSB3VecEnv(VecEnv):
     """
 
     def __init__(self, n_envs: int = 1, *, framing: Framing = "shift", **kwargs: Any) -> None:
+        n_envs = truck_count("n_envs", n_envs)
         check_kwargs(type(self).__name__, framing, kwargs, set())
-        self.core = StrutMaintenanceCore(int(n_envs), framing=framing, **kwargs)
+        self.core = StrutMaintenanceCore(n_envs, framing=framing, **kwargs)
         self._trucks = _Trucks(self.core)
         self.render_mode = None
         super().__init__(
-            int(n_envs),
+            n_envs,
             spaces.Box(0.0, 1.0, (self.core.n_obs,), np.float32),
             spaces.Discrete(self.core.n_actions),
         )
@@ -71,7 +76,12 @@ class StrutMaintenanceSB3VecEnv(VecEnv):
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
-        self._actions = np.asarray(actions).reshape(self.num_envs)
+        a = np.asarray(actions)
+        if a.size != self.num_envs:  # (n,) or SB3's (n, 1)
+            raise ValueError(
+                f"expected {self.num_envs} actions, one per truck; got shape {a.shape}"
+            )
+        self._actions = a.reshape(self.num_envs)
 
     def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
         assert self._actions is not None, "step_async first"

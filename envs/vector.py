@@ -29,6 +29,20 @@ from hislo.envs.core import INFO_KEYS, StrutMaintenanceCore, check_kwargs
 from hislo.envs.ids import Framing
 
 
+def _whole(value: Any) -> bool:
+    """A whole number (an int or numpy integer, not a bool)."""
+    return isinstance(value, int | np.integer) and not isinstance(value, bool | np.bool_)
+
+
+def truck_count(name: str, value: Any) -> int:
+    """``value`` as a number of trucks, or a ``ValueError`` naming ``name``: a whole number
+    >= 1 (an int, or a float such as 4.0; not a bool, a string or 2.5)."""
+    whole = _whole(value) or (isinstance(value, float) and value.is_integer())
+    if not whole or value < 1:
+        raise ValueError(f"`{name}` must be a whole number >= 1, got {value!r}")
+    return int(value)
+
+
 class _Trucks:
     """Seeding and resetting the trucks of a core, shared by the two vector APIs."""
 
@@ -42,6 +56,12 @@ class _Trucks:
         n = self.core.n
         if seed is None and self.rngs:
             return self.rngs
+        if isinstance(seed, bool | np.bool_) or not (
+            seed is None or isinstance(seed, int | np.integer | list | tuple | np.ndarray)
+        ):
+            raise ValueError(
+                f"`seed` must be a whole number, one per truck in a list, or None; got {seed!r}"
+            )
         if seed is None or isinstance(seed, int | np.integer):
             seeds: list[int | None] = (
                 [None] * n if seed is None else [int(seed) + i for i in range(n)]
@@ -50,6 +70,11 @@ class _Trucks:
             seeds = list(seed)
             if len(seeds) != n:
                 raise ValueError(f"one seed per truck: {n}, got {len(seeds)}")
+            bad = [s for s in seeds if s is not None and not _whole(s)]
+            if bad:
+                raise ValueError(
+                    f"`seed`: each truck's seed is a whole number or None; got {bad[0]!r}"
+                )
         fresh = [seeding.np_random(s)[0] for s in seeds]
         if self.rngs:  # a None in a list keeps that truck's generator
             fresh = [
@@ -92,12 +117,11 @@ class StrutMaintenanceVectorEnv(VectorEnv):
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP}  # noqa: RUF012 (gymnasium API)
 
     def __init__(self, num_envs: int = 1, *, framing: Framing = "shift", **kwargs: Any) -> None:
-        if int(num_envs) != num_envs or num_envs < 1:
-            raise ValueError(f"`num_envs` must be a whole number >= 1, got {num_envs}")
+        num_envs = truck_count("num_envs", num_envs)
         check_kwargs(type(self).__name__, framing, kwargs, set())
-        self.core = StrutMaintenanceCore(int(num_envs), framing=framing, **kwargs)
+        self.core = StrutMaintenanceCore(num_envs, framing=framing, **kwargs)
         self._trucks = _Trucks(self.core)
-        self.num_envs = int(num_envs)
+        self.num_envs = num_envs
         self.single_observation_space = spaces.Box(0.0, 1.0, (self.core.n_obs,), np.float32)
         self.single_action_space = spaces.Discrete(self.core.n_actions)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)

@@ -61,6 +61,13 @@ def cases(tmp: Path) -> list[tuple[str, list[str], str]]:
     cells = rows[2].split(",")
     cells[age] = "-3"
     (tmp / "young_runs.csv").write_text("\n".join([head, *rows[:2], ",".join(cells), *rows[3:]]))
+    no_checkpoint = tmp / "run_without_checkpoint"
+    no_checkpoint.mkdir()
+    (no_checkpoint / "config.yaml").write_text((REPO / "configs" / "ppo.yaml").read_text())
+    further = tmp / "run_at_4096_steps"
+    (further / "checkpoints").mkdir(parents=True)
+    (further / "config.yaml").write_text((REPO / "configs" / "ppo.yaml").read_text())
+    (further / "checkpoints" / "ppo_4096_steps.zip").write_bytes(b"")
     configs = {}
     for name, text in BAD_TRAIN.items():
         configs[name] = tmp / f"{name.replace(' ', '_')}.yaml"
@@ -182,6 +189,21 @@ def cases(tmp: Path) -> list[tuple[str, list[str], str]]:
             )
         ),
         ("fleet beyond the strut life", [*HISLO, "fleet", "--years", "1e300"], "--years"),
+        (
+            "train.py --resume a run without a checkpoint",
+            [*TRAIN, "--resume", str(no_checkpoint)],
+            "no checkpoints to resume from",
+        ),
+        (
+            "train.py --resume to fewer steps than taken",
+            [*TRAIN, "--resume", str(further), "--total-timesteps", "1000"],
+            "has taken 4096 steps already",
+        ),
+        (
+            "optimum with a render mode",
+            [*HISLO, "optimum", "--env-kwargs", '{"render_mode": "human"}', "--out", out],
+            "renders nothing",
+        ),
         (
             "evaluate env config with a typo",
             [*HISLO, "evaluate", "--env-config", str(tmp / "env_typo.yaml"), "--out", out],
@@ -507,3 +529,92 @@ def test_configs_refuse_a_flag_for_a_number() -> None:
         PPOConfig(seed=-1)
     assert PPOConfig(normalize=False, n_envs=2).n_envs == 2  # flags stay flags
     assert AgeingConfig(independent_struts=True).independent_struts is True
+
+
+def test_sweep_and_ageing_configs_refuse_what_fails_later() -> None:
+    from pydantic import ValidationError
+
+    from hislo.agents.sweep import SweepConfig
+    from hislo.sims.ageing.config import AgeingConfig
+
+    for search, needle in (
+        ({"learning_rate": {"uniform": [1e-4, float("inf")]}}, "finite bounds"),
+        ({"n_epochs": {"uniform": [2, 10]}}, "search.n_epochs`: a whole number"),
+    ):
+        with pytest.raises(ValidationError, match=re.escape(needle)):
+            SweepConfig(base="ppo.yaml", search=search)
+    SweepConfig(base="ppo.yaml", search={"n_epochs": {"randint": [2, 10]}})
+    with pytest.raises(ValidationError, match="seed"):
+        SweepConfig(base="ppo.yaml", seed=-1)
+    for config, needle in (
+        ({"preset": ["a"]}, "`preset` must be a preset's name"),
+        ({"preset": "better_than_old", "preset_ratio": "abc"}, "`preset_ratio` must be a number"),
+        ({"b": {"value": 2.4, "dist": "uniform", "spread": 2.0}}, "lets draws fall to 1"),
+        ({"a": {"value": 2.2e-7, "dist": "lognormal", "spread": float("inf")}}, "finite"),
+    ):
+        with pytest.raises(ValidationError, match=re.escape(needle)):
+            AgeingConfig.model_validate(config)
+
+
+def test_fleet_aged_beyond_the_one_to_one_struts_reports_none(tmp_path) -> None:
+    import json
+
+    from tests.test_cli import run
+
+    fast = tmp_path / "fast.yaml"
+    fast.write_text("a: {value: 1.0e-3}\n")  # PI reaches 0 within a year
+    report = json.loads(
+        run("fleet", "--config", str(fast), "--years", "1", "--trucks", "3", "--json").stdout
+    )
+    last = report["years"][-1]
+    assert last["pi_mean"] == 0.0 and last["k_rear_n_per_m"] is None
+    assert report["years"][0]["k_rear_n_per_m"] > 0
+
+
+def test_vector_envs_name_a_bad_count_seed_or_action_shape() -> None:
+    import gymnasium as gym
+    import numpy as np
+
+    from hislo.envs import make_sb3_vec_env
+
+    env_id = "hislo/StrutMaintenance-v0"
+    for n in (2.5, True, "3", 0):
+        with pytest.raises(ValueError, match="`n_envs` must be a whole number"):
+            make_sb3_vec_env(env_id, n)  # type: ignore[arg-type]
+        with pytest.raises(ValueError, match="`num_envs` must be a whole number"):
+            gym.make_vec(
+                f"hislo.envs:{env_id}", num_envs=n, vectorization_mode="vector_entry_point"
+            )
+    with pytest.raises(ValueError, match="`seed` must be"):
+        make_sb3_vec_env(env_id, 2, seed="x")  # type: ignore[arg-type]
+    sb3 = make_sb3_vec_env(env_id, 3, seed=0)
+    sb3.reset()
+    with pytest.raises(ValueError, match="expected 3 actions, one per truck"):
+        sb3.step(np.array([0, 1]))
+    venv = gym.make_vec(f"hislo.envs:{env_id}", num_envs=3, vectorization_mode="vector_entry_point")
+    for seed in (2.5, "x", True, [1, 2.5, 3]):
+        with pytest.raises(ValueError, match="seed"):
+            venv.reset(seed=seed)
+
+
+def test_a_truck_frame_is_tried_once_without_opengl(monkeypatch) -> None:
+    import numpy as np
+
+    from hislo.envs import render
+
+    monkeypatch.setattr(render, "_GL_FAILED", [])
+    tries = []
+
+    class NoGL:
+        from hislo.sims.struts import get_strut_model
+
+        strut_model = get_strut_model("linear")
+
+        def render(self, *args, **kwargs):  # type: ignore[no-untyped-def]
+            tries.append(1)
+            raise RuntimeError("no OpenGL context")
+
+    chart = np.zeros((4, 4, 3), dtype=np.uint8)
+    for _ in range(3):
+        assert render.with_truck_frame(chart, NoGL(), 0.9) is chart
+    assert len(tries) == 1  # a second try could abort the process (glfw without a display)

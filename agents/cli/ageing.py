@@ -139,7 +139,9 @@ def _cmd_fleet(args: argparse.Namespace) -> int:
     for r, t in enumerate(history.t_h):
         per_truck = history.pi[r].mean(axis=1, dtype=np.float64)
         year = int(t // HOURS_PER_YEAR)
-        struts = one_to_one(per_truck.mean())
+        # The one-to-one struts exist for PI in (0, 1.5]; a config that ages the fleet to 0
+        # (struts far beyond failure) has none to report.
+        struts = one_to_one(per_truck.mean()) if 0 < per_truck.mean() <= 1.5 else None
         rows.append(
             {
                 "year": year,
@@ -147,8 +149,12 @@ def _cmd_fleet(args: argparse.Namespace) -> int:
                 "pi_mean": float(per_truck.mean()),
                 "pi_p05": float(np.percentile(per_truck, 5)),
                 "pi_p95": float(np.percentile(per_truck, 95)),
-                "k_rear_n_per_m": float(struts.k_n_per_m[..., 2].item()),
-                "c_rear_n_s_per_m": float(struts.c_n_s_per_m[..., 2].item()),
+                "k_rear_n_per_m": None
+                if struts is None
+                else float(struts.k_n_per_m[..., 2].item()),
+                "c_rear_n_s_per_m": (
+                    None if struts is None else float(struts.c_n_s_per_m[..., 2].item())
+                ),
                 "table_6_4_pi": table_6_4.get(year),
             }
         )
@@ -177,12 +183,16 @@ def _cmd_fleet(args: argparse.Namespace) -> int:
         f"{'year':>4} {'t_h':>7} {'PI mean':>8} {'5 %':>7} {'95 %':>7} {'Table 6.4':>9} "
         f"{'k rear N/m':>12} {'c rear Ns/m':>12}"
     )
+
+    def cell(x: float | None) -> str:
+        return f"{'-':>12}" if x is None else f"{x:12.4g}"
+
     for row in rows:
         ref = f"{row['table_6_4_pi']:.4f}" if row["table_6_4_pi"] else ""
         print(
             f"{row['year']:>4} {row['t_h']:>7} {row['pi_mean']:8.4f} {row['pi_p05']:7.4f} "
-            f"{row['pi_p95']:7.4f} {ref:>9} {row['k_rear_n_per_m']:12.4g} "
-            f"{row['c_rear_n_s_per_m']:12.4g}"
+            f"{row['pi_p95']:7.4f} {ref:>9} {cell(row['k_rear_n_per_m'])} "
+            f"{cell(row['c_rear_n_s_per_m'])}"
         )
     counts = report["mean_counts"]
     print(f"per truck: {counts['sm']:.0f} SM, {counts['cm']:.1f} CM, {counts['shocks']:.1f} shocks")

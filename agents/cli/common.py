@@ -55,6 +55,19 @@ def positive_float(text: str) -> float:
     return value
 
 
+def refuse_render_mode(env_kwargs: dict[str, Any], where: str) -> None:
+    """Refuse ``render_mode`` among a command's env arguments: the command renders nothing (and
+    Gymnasium would wrap the env for a human window)."""
+    from hislo.sims.errors import HisloInputError
+
+    if "render_mode" in env_kwargs:
+        raise HisloInputError(
+            f"{where}: render_mode {env_kwargs['render_mode']!r}: this command renders nothing; "
+            "leave render_mode out (render from Python: gymnasium.make(..., "
+            "render_mode='rgb_array'))"
+        )
+
+
 def print_json(obj: Any) -> None:
     json.dump(obj, sys.stdout, indent=2, allow_nan=False)
     sys.stdout.write("\n")

@@ -10,8 +10,9 @@ from typing import Any
 
 from hislo.agents.cli.common import (
     checked_env_id,
-    positive_int,
+    int_at_least,
     print_json,
+    refuse_render_mode,
     seed_arg,
     shown_out,
 )
@@ -82,10 +83,7 @@ def _cmd_optimum(args: argparse.Namespace) -> int:
         grid = OptimumGrid.parse(args.grid or "")
     except (ValueError, TypeError) as e:
         raise HisloInputError(f"--grid: {e}") from e
-    if args.episodes < 2:
-        raise HisloInputError(
-            f"--episodes must be at least 2 (paired intervals), got {args.episodes}"
-        )
+    refuse_render_mode(env_kwargs, "--env-kwargs / --env-config")
     try:
         env = make_env(env_kwargs, env_id)
     except (ValueError, TypeError) as e:
@@ -186,7 +184,12 @@ def add_optimum(sub: argparse._SubParsersAction) -> None:
         metavar="ID",
         help="environment: hislo/StrutMaintenance-v0 or hislo/StrutMaintenanceInterval-v0",
     )
-    p.add_argument("--episodes", type=positive_int, default=30, help="paired episodes")
+    p.add_argument(
+        "--episodes",
+        type=int_at_least(2, "paired intervals need two"),
+        default=30,
+        help="paired episodes",
+    )
     p.add_argument("--seed", type=seed_arg, default=1000, help="seed of the first episode")
     p.add_argument(
         "--grid",

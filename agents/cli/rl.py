@@ -12,6 +12,7 @@ from hislo.agents.cli.common import (
     engine_from_args,
     int_at_least,
     print_json,
+    refuse_render_mode,
     seed_arg,
     shown_out,
 )
@@ -32,6 +33,9 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         specs.insert(0, "fixed-sm-40")  # the reference of the paired differences
     env_id, env_kwargs = _env_of_runs(
         specs, _full_env_id(args.env_id) if args.env_id else None, env_kwargs, args.env_config
+    )
+    refuse_render_mode(
+        env_kwargs, f"--env-config {args.env_config}" if args.env_config else "the run's env"
     )
     if args.physics is not None:
         env_kwargs = {**env_kwargs, "physics": args.physics}

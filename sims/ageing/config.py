@@ -67,6 +67,8 @@ class ParamDist(ConfigModel):
     def _check(self) -> ParamDist:
         if not np.isfinite(self.value):
             raise ValueError(f"`value` must be finite, got {self.value}")
+        if not np.isfinite(self.spread):
+            raise ValueError(f"`spread` must be finite, got {self.spread}")
         if self.dist == "lognormal" and self.value <= 0:
             raise ValueError(f"a lognormal needs a positive median `value`, got {self.value}")
         return self
@@ -224,6 +226,10 @@ class AgeingConfig(ConfigModel):
             data = dict(data)
             preset = data.pop("preset")
             ratio = data.pop("preset_ratio", 1.5)
+            if not isinstance(preset, str):
+                raise ValueError(f"`preset` must be a preset's name, got {preset!r}")
+            if isinstance(ratio, bool) or not isinstance(ratio, int | float):
+                raise ValueError(f"`preset_ratio` must be a number above 1, got {ratio!r}")
             try:
                 expanded = quality_preset(preset, ratio)
             except ValueError as e:
@@ -241,7 +247,10 @@ class AgeingConfig(ConfigModel):
             p: ParamDist = getattr(self, name)
             if p.value <= 1.0:
                 raise ValueError(f"`{name}.value` must exceed 1 (eq 4.2/4.4), got {p.value}")
-            if p.dist == "normal" and p.value - 6 * p.spread <= 1.0:
+            # Draws at 1 or below break eq 4.2/4.4: a normal's six-sigma tail, a uniform's
+            # lower end. (A lognormal's tail is left to the draws: fitted spreads reach it.)
+            floor = p.value - 6 * p.spread if p.dist == "normal" else p.lowest()
+            if p.dist in ("normal", "uniform") and floor <= 1.0:
                 raise ValueError(
                     f"`{name}.spread` {p.spread} lets draws fall to 1 or below; "
                     "use a smaller spread"
