@@ -55,6 +55,17 @@ def positive_float(text: str) -> float:
     return value
 
 
+def add_paired_episode_options(p: argparse.ArgumentParser) -> None:
+    """``--episodes`` and ``--seed`` of a paired comparison (episode ``i`` seeded SEED + i)."""
+    p.add_argument(
+        "--episodes",
+        type=int_at_least(2, "a paired interval needs two"),
+        default=30,
+        help="paired episodes",
+    )
+    p.add_argument("--seed", type=seed_arg, default=1000, help="seed of the first episode")
+
+
 def refuse_render_mode(env_kwargs: dict[str, Any], where: str) -> None:
     """Refuse ``render_mode`` among a command's env arguments: the command renders nothing (and
     Gymnasium would wrap the env for a human window)."""

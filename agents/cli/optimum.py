@@ -9,11 +9,10 @@ from pathlib import Path
 from typing import Any
 
 from hislo.agents.cli.common import (
+    add_paired_episode_options,
     checked_env_id,
-    int_at_least,
     print_json,
     refuse_render_mode,
-    seed_arg,
     shown_out,
 )
 from hislo.sims.errors import HisloInputError
@@ -184,13 +183,7 @@ def add_optimum(sub: argparse._SubParsersAction) -> None:
         metavar="ID",
         help="environment: hislo/StrutMaintenance-v0 or hislo/StrutMaintenanceInterval-v0",
     )
-    p.add_argument(
-        "--episodes",
-        type=int_at_least(2, "paired intervals need two"),
-        default=30,
-        help="paired episodes",
-    )
-    p.add_argument("--seed", type=seed_arg, default=1000, help="seed of the first episode")
+    add_paired_episode_options(p)
     p.add_argument(
         "--grid",
         default=None,

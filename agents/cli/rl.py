@@ -8,12 +8,11 @@ from typing import Any
 
 from hislo.agents.cli.common import (
     add_engine_options,
+    add_paired_episode_options,
     checked_env_id,
     engine_from_args,
-    int_at_least,
     print_json,
     refuse_render_mode,
-    seed_arg,
     shown_out,
 )
 from hislo.sims.errors import HisloInputError
@@ -173,13 +172,7 @@ def add_evaluate(sub: argparse._SubParsersAction) -> None:
         "the observations: so far per shift, the last reading per interval), "
         "certainty-equivalent-carried (per shift, its estimate carried across services)",
     )
-    p.add_argument(
-        "--episodes",
-        type=int_at_least(2, "a confidence interval needs two"),
-        default=30,
-        help="paired episodes",
-    )
-    p.add_argument("--seed", type=seed_arg, default=1000, help="seed of the first episode")
+    add_paired_episode_options(p)
     p.add_argument("--env-config", type=Path, help="env kwargs YAML (default: env defaults)")
     p.add_argument(
         "--env-id",
