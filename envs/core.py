@@ -153,7 +153,8 @@ class StrutMaintenanceCore:
             },
             flags={"observe_pi": observe_pi, "observe_trend": observe_trend},
         )
-        if int(decision_hours) != decision_hours or decision_hours < 1:
+        # Whole numbers from here on (`_check_types`): what is left to check is their range.
+        if decision_hours < 1:
             raise ValueError(
                 f"`decision_hours` must be a positive integer, got "
                 f"{decision_hours}. Use 8 for one shift."
@@ -166,9 +167,9 @@ class StrutMaintenanceCore:
             for i in intervals
         ):
             raise ValueError(f"`sm_intervals_h` must be positive whole hours, got {intervals}")
-        if int(cm_delay_h) != cm_delay_h or cm_delay_h < 0:
+        if cm_delay_h < 0:
             raise ValueError(f"`cm_delay_h` must be a whole number >= 0, got {cm_delay_h}")
-        if int(horizon_h) != horizon_h or horizon_h < 1:
+        if horizon_h < 1:
             raise ValueError(
                 f"`horizon_h` must be a positive whole number of hours, got "
                 f"{horizon_h}. Use 34650 for a 7-year strut life."
@@ -193,7 +194,7 @@ class StrutMaintenanceCore:
                 raise ValueError(f"`{name}` must be a finite number >= 0, got {value}")
         if not (np.isfinite(cost_scale) and cost_scale > 0):
             raise ValueError(f"`cost_scale` must be a finite number > 0, got {cost_scale}")
-        if int(start_age_max_h) != start_age_max_h or not 0 <= start_age_max_h < horizon_h:
+        if not 0 <= start_age_max_h < horizon_h:
             raise ValueError(
                 f"`start_age_max_h` must be a whole number of hours in [0, horizon_h), got "
                 f"{start_age_max_h}"

@@ -19,7 +19,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from hislo.envs.core import StrutMaintenanceCore, check_kwargs, info_rows
 from hislo.envs.ids import Framing, framing_of
-from hislo.envs.vector import _Trucks, truck_count
+from hislo.envs.vector import _Trucks, is_int, truck_count
 
 
 def make_sb3_vec_env(env_id: str, n_envs: int, seed: int | None = None, **kwargs: Any) -> Any:
@@ -31,9 +31,7 @@ def make_sb3_vec_env(env_id: str, n_envs: int, seed: int | None = None, **kwargs
     :param seed: truck ``i`` is seeded ``seed + i`` at the first reset (None: random).
     :param kwargs: the environment's keyword arguments.
     """
-    if seed is not None and (
-        isinstance(seed, bool | np.bool_) or not isinstance(seed, int | np.integer) or seed < 0
-    ):
+    if seed is not None and not (is_int(seed) and seed >= 0):
         raise ValueError(f"`seed` must be a whole number >= 0 or None, got {seed!r}")
     env = StrutMaintenanceSB3VecEnv(n_envs, framing=framing_of(env_id), **kwargs)
     if seed is not None:

@@ -29,15 +29,15 @@ from hislo.envs.core import INFO_KEYS, StrutMaintenanceCore, check_kwargs
 from hislo.envs.ids import Framing
 
 
-def _whole(value: Any) -> bool:
-    """A whole number (an int or numpy integer, not a bool)."""
+def is_int(value: Any) -> bool:
+    """An int or numpy integer, not a bool (what a seed may be)."""
     return isinstance(value, int | np.integer) and not isinstance(value, bool | np.bool_)
 
 
 def truck_count(name: str, value: Any) -> int:
     """``value`` as a number of trucks, or a ``ValueError`` naming ``name``: a whole number
     >= 1 (an int, or a float such as 4.0; not a bool, a string or 2.5)."""
-    whole = _whole(value) or (isinstance(value, float) and value.is_integer())
+    whole = is_int(value) or (isinstance(value, float) and value.is_integer())
     if not whole or value < 1:
         raise ValueError(f"`{name}` must be a whole number >= 1, got {value!r}")
     return int(value)
@@ -70,7 +70,7 @@ class _Trucks:
             seeds = list(seed)
             if len(seeds) != n:
                 raise ValueError(f"one seed per truck: {n}, got {len(seeds)}")
-            bad = [s for s in seeds if s is not None and not _whole(s)]
+            bad = [s for s in seeds if s is not None and not is_int(s)]
             if bad:
                 raise ValueError(
                     f"`seed`: each truck's seed is a whole number or None; got {bad[0]!r}"

@@ -108,6 +108,12 @@ REPORT_MARKER = ".hislo-report"
 empty one) is ever replaced."""
 
 
+def check_not_a_file(folder: str | os.PathLike[str]) -> None:
+    """Refuse an existing file where a report's folder goes."""
+    if Path(folder).exists() and not Path(folder).is_dir():
+        raise HisloInputError(f"{folder}: is an existing file; give a folder for the report")
+
+
 def check_replaceable(folder: str | os.PathLike[str]) -> None:
     """Refuse, before any work, a ``folder`` that :func:`staged_folder` must not replace: a
     symbolic link (the link, not what it names, would be replaced), an existing file, or a
@@ -118,8 +124,7 @@ def check_replaceable(folder: str | os.PathLike[str]) -> None:
         raise HisloInputError(
             f"{folder}: is a symbolic link; give the folder itself ({os.path.realpath(path)})"
         )
-    if path.exists() and not path.is_dir():
-        raise HisloInputError(f"{folder}: is an existing file; give a folder for the report")
+    check_not_a_file(path)
     if not path.is_dir() or (path / REPORT_MARKER).exists():
         return
     held = sorted(p.name for p in path.iterdir())

@@ -17,7 +17,6 @@ import argparse
 import os
 import sys
 from collections.abc import Callable, Sequence
-from pathlib import Path
 
 from hislo.agents.cli import ageing, loop, optimum, rl, sweep, truck
 from hislo.agents.cli.common import DefaultsHelpFormatter, Handler
@@ -63,16 +62,14 @@ class _HandlerFailedError(Exception):
 def _check_out(args: argparse.Namespace) -> None:
     """Refuse, before any work is done, an ``--out`` that names an existing file or a folder
     of other files (a staged report replaces its folder whole)."""
-    from hislo.sims.io import check_replaceable
+    from hislo.sims.io import check_not_a_file, check_replaceable
 
     out = getattr(args, "out", None)
     if out is None:
         return
     try:
-        if getattr(args, "staged_out", True):
-            check_replaceable(out)
-        elif Path(out).exists() and not Path(out).is_dir():
-            raise HisloInputError(f"{out}: is an existing file; give a folder for the report")
+        # A staged report replaces its folder; another command (a sweep) writes into it.
+        (check_replaceable if getattr(args, "staged_out", True) else check_not_a_file)(out)
     except HisloInputError as e:
         raise HisloInputError(f"--out {e}") from None
 
