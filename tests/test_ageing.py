@@ -299,10 +299,12 @@ def test_param_dist_draws_are_numpys_normal_and_lognormal() -> None:
         ParamDist(value=1.0, dist="uniform", spread=0.1).from_standard_normal(np.zeros(2))
 
 
-def test_read_ahead_draws_give_the_direct_draws_bit_for_bit() -> None:
+def test_read_ahead_draws_follow_the_direct_draws() -> None:
     """A per-truck process with its parameter draws read ahead follows the one drawing each
-    value directly (the path a uniform parameter takes), under SM, CM and rebuilds; and two
-    processes that draw differently cannot swap trucks."""
+    value directly (the path a uniform parameter takes), under SM, CM and rebuilds: the same
+    losses, parameters and shock arrivals, bit for bit where numpy's ``**`` and ``exp`` are
+    the C library's (else to 1e-12); and two processes that draw differently cannot swap
+    trucks."""
     cfg = AgeingConfig.model_validate({"shock_rate_per_h": 0.02})
     ahead = AgeingProcess(cfg, [np.random.default_rng(s) for s in range(6)])
     direct = AgeingProcess(cfg, [np.random.default_rng(s) for s in range(6)])
@@ -318,8 +320,21 @@ def test_read_ahead_draws_give_the_direct_draws_bit_for_bit() -> None:
         for process, state in zip((ahead, direct), states, strict=True):
             process.advance(state, hours)
             process.apply(state, actions)
+    # Two code paths: read ahead, the process runs in the compiled loops (truck_loops), whose
+    # `**` and `exp` are the C library's pow and exp; drawing directly, it runs in numpy, whose
+    # float64 `**` and `exp` are its own SIMD kernels on AVX-512 (SVML pow, numpy's exp), a
+    # last-bit difference for some values (loss_shock by 6.9e-18 in one report). Exact where
+    # the conftest helper finds numpy's the C library's (AVX2); else rtol 1e-12: one-ulp
+    # differences in pow/exp carried through these runs stay below 2e-15 relative (measured
+    # with one value in twenty nudged by an ulp), and atol 1e-15 covers losses near 0 after a
+    # CM (the losses here are below 0.05, whose ulp is 7e-18).
+    exact = numpy_is_the_c_librarys()
     for f in ("loss_ageing", "loss_shock", "a", "b", "shock_c", "shock_d", "next_shock_h"):
-        np.testing.assert_array_equal(getattr(states[0], f), getattr(states[1], f), err_msg=f)
+        x, y = getattr(states[0], f), getattr(states[1], f)
+        if exact:
+            np.testing.assert_array_equal(x, y, err_msg=f)
+        else:
+            np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-15, err_msg=f)
     assert states[0].n_shocks.sum() > 20 and states[0].n_cm.sum() > 20
     with pytest.raises(ValueError, match="draw alike"):
         ahead.adopt_truck(0, direct, 0)

@@ -98,6 +98,9 @@ def test_one_call_jacobian_is_scipys_fit_bit_for_bit() -> None:
 
     plain, batched = fit(), fit(workers=one_call_workers(residuals))
     assert plain.nfev == batched.nfev and plain.njev == batched.njev > 1
+    # Exact: one code path (deterministic_pi's elementwise numpy) on the same values, 1 row or
+    # P rows; numpy's float64 pow is one kernel whatever the length (SVML on AVX-512 with a
+    # masked tail, else the C library's), so each element gets the same bits either way.
     np.testing.assert_array_equal(plain.x, batched.x)
     np.testing.assert_array_equal(plain.jac, batched.jac)
 
