@@ -150,15 +150,14 @@ def check_env_kwargs(cfg: PPOConfig) -> None:
 
     :raises HisloInputError: naming the key or the id.
     """
-    from hislo.envs.core import StrutMaintenanceCore, check_kwargs
+    from hislo.envs.config import EnvConfig
     from hislo.envs.ids import framing_of
     from hislo.sims.errors import HisloInputError
 
     try:
         framing = framing_of(cfg.env_id)
-        check_kwargs("env_kwargs", framing, cfg.env_kwargs, set())
-        check_kwargs("train_env_kwargs", framing, cfg.train_env_kwargs, set())
-        StrutMaintenanceCore(1, framing=framing, **cfg.training_env_kwargs())
+        EnvConfig.from_kwargs(cfg.env_kwargs, framing, "env_kwargs")
+        EnvConfig.from_kwargs(cfg.training_env_kwargs(), framing, "train_env_kwargs")
     except (ValueError, TypeError) as e:
         raise HisloInputError(f"config: {e}") from e
     if cfg.warm_start is not None:

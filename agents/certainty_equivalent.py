@@ -488,7 +488,7 @@ def certainty_equivalent_policy(
         return IntervalCertaintyEquivalentPolicy(solution, max_pending, name)
     if not carry_over:
         return CertaintyEquivalentPolicy(solution, max_pending, name)
-    noise = float(env.unwrapped.core.rms_noise_m_s2)
+    noise = float(env.unwrapped.config.rms_noise_m_s2)
     return CertaintyEquivalentPolicy(solution, max_pending, name, True, max(noise, 1e-9))
 
 

@@ -157,7 +157,7 @@ def run_episode(
         obs, reward, term, trunc, info = env.step(a)
         totals.add(live, np.array([a]), np.array([reward]), np.array([term]), info)
         live[0] = not (term or trunc)
-    return totals.episodes(env.unwrapped.cost_scale)[0]  # type: ignore[attr-defined]
+    return totals.episodes(env.unwrapped.config.cost_scale)[0]  # type: ignore[attr-defined]
 
 
 def run_episodes(
@@ -198,12 +198,11 @@ def run_policies(
     from gymnasium.utils import seeding
     from tqdm import tqdm
 
-    from hislo.envs.core import StrutMaintenanceCore, check_kwargs
+    from hislo.envs.config import EnvConfig
+    from hislo.envs.core import StrutMaintenanceCore
     from hislo.envs.ids import framing_of
 
-    # The env's own check (a ValueError naming the unknown keys): the core below takes the
-    # kwargs directly, and would raise a TypeError instead.
-    check_kwargs(env_id, framing_of(env_id), env_kwargs or {}, set())
+    config = EnvConfig.from_kwargs(env_kwargs, framing_of(env_id), env_id)
     out: dict[str, list[Episode]] = {}
     for name, policy in policies.items():
         if getattr(policy, "needs_env", False):
@@ -215,8 +214,7 @@ def run_policies(
     if batched:
         n = len(seeds)
         blocks = [slice(j * n, (j + 1) * n) for j in range(len(batched))]
-        kwargs = env_kwargs or {}
-        core = StrutMaintenanceCore(n * len(batched), framing=framing_of(env_id), **kwargs)
+        core = StrutMaintenanceCore(n * len(batched), config)
         rngs = [seeding.np_random(s)[0] for _ in batched for s in seeds]
         obs, _ = core.reset(np.arange(core.n), rngs)
         totals = [_Totals(n, keep_trace) for _ in batched]
@@ -224,7 +222,10 @@ def run_policies(
         memory: list[Any] = [None] * len(batched)
         start = np.ones(n, dtype=bool)
         bar = tqdm(
-            total=core.horizon_h, unit="h", desc="episodes", disable=None if progress else True
+            total=core.config.horizon_h,
+            unit="h",
+            desc="episodes",
+            disable=None if progress else True,
         )
         while live.any():
             parts = []
@@ -253,7 +254,7 @@ def run_policies(
                 bar.update(int(core.age_h[live].min()) - bar.n)
         bar.close()
         for name, t in zip(batched, totals, strict=True):
-            out[name] = t.episodes(core.cost_scale)
+            out[name] = t.episodes(core.config.cost_scale)
     return {name: out[name] for name in policies}
 
 

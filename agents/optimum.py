@@ -56,7 +56,7 @@ import resource
 import time
 from collections import OrderedDict
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 from functools import cached_property, partial
 from typing import Any
 
@@ -193,7 +193,7 @@ class StrutProblem:
             non-absolute restorations).
         """
         u = env.unwrapped
-        sim = u.sim
+        sim, config = u.sim, u.config
         cfg: AgeingConfig = sim.ageing
         if cfg.independent_struts:
             raise ValueError("the DP models one PI per truck; use `independent_struts: false`")
@@ -219,13 +219,13 @@ class StrutProblem:
             "aw": metrics["aw_z"],
             "a8_excess": daily["a8_excess"],
             "vdv_excess": daily["vdv_excess"],
-        }[_setting(env, "exposure_metric", "rms")]
+        }[config.exposure_metric]
         return cls(
             ageing=cfg,
             costs=sim.costs,
             pi_floor=float(sim.pi_floor),
-            horizon_h=int(_setting(env, "horizon_h")),
-            exposure_cost_per_unit=float(_setting(env, "w_wbv") * _setting(env, "cost_scale")),
+            horizon_h=int(config.horizon_h),
+            exposure_cost_per_unit=float(config.w_wbv * config.cost_scale),
             table_loss=table_loss,
             table_shock=table_shock,
             table_exposure=exposure.reshape(mesh_l.shape),
@@ -296,7 +296,7 @@ class StrutProblem:
         """A digest of everything the DP reads from this problem: equal digests, equal DPs."""
         content = (
             self.ageing.model_dump(),
-            asdict(self.costs),
+            self.costs.model_dump(),
             self.pi_floor,
             self.horizon_h,
             self.exposure_cost_per_unit,
@@ -317,19 +317,7 @@ class StrutProblem:
         return 1.0 - self.pi_floor
 
 
-_MISSING = object()
 _FORBIDDEN = 1e15  # cost of an action the DP may not take in a state
-
-
-def _setting(env: Any, name: str, default: Any = _MISSING) -> Any:
-    """An env setting: on the env itself, or on the core it wraps (the batched simulator)."""
-    u = env.unwrapped
-    for holder in (u, getattr(u, "core", None)):
-        if holder is not None and hasattr(holder, name):
-            return getattr(holder, name)
-    if default is _MISSING:
-        raise AttributeError(f"the env has no setting `{name}`")
-    return default
 
 
 def _interp_weights(grid: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -973,18 +961,19 @@ def solve(
     """
     grid = grid or OptimumGrid()
     problem = StrutProblem.from_env(env)
+    config = env.unwrapped.config
     framing: tuple[Any, ...]
     run: Callable[[], ShiftSolution | IntervalSolution]
     if is_interval(env):
         framing = (
             "interval",
-            tuple(_setting(env, "sm_intervals_h")),
-            int(_setting(env, "cm_delay_h")),
-            float(_setting(env, "rebuild_pi")),
+            tuple(config.sm_intervals_h),
+            int(config.cm_delay_h),
+            float(config.rebuild_pi),
         )
         run = partial(solve_interval, problem, *framing[1:], grid=grid)
     else:
-        framing = ("shift", int(_setting(env, "decision_hours")))
+        framing = ("shift", int(config.decision_hours))
         run = partial(
             solve_shift, problem, *framing[1:], grid=grid, keep_action_costs=keep_action_costs
         )

@@ -127,16 +127,16 @@ def collect_demonstrations(
                 "(certainty-equivalent) for DAgger rounds or belief entries"
             )
         env = getattr(policy, "env", None) or make_env(env_kwargs, env_id)
-        cost_scale = float(env.unwrapped.cost_scale)
+        cost_scale = float(env.unwrapped.config.cost_scale)
         parts = []
         for e in range(episodes):
             obs, _ = env.reset(seed=seed + e)
             parts.append(_rollout(_SingleEnv(env), obs[None], policy, None, regrets))
     else:
-        core = StrutMaintenanceCore(episodes, framing=framing_of(env_id), **env_kwargs)
+        core = StrutMaintenanceCore.from_kwargs(episodes, framing_of(env_id), env_id, **env_kwargs)
         rngs = [seeding.np_random(seed + i)[0] for i in range(episodes)]
         obs, _ = core.reset(np.arange(episodes), rngs)
-        cost_scale = float(core.cost_scale)
+        cost_scale = float(core.config.cost_scale)
         parts = [_rollout(core, obs, policy, actor, regrets, observer)]
     trucks = [truck for part in parts for truck in part]
     rewards = [t.rewards for t in trucks]

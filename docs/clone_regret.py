@@ -41,7 +41,7 @@ def audit(
     """Episodes from ``seeds`` with ``student`` acting (None: the teacher) and the teacher
     labelling; per life: cost, summed regret, disagreements; regret quantiles (money)."""
     n = len(seeds)
-    core = StrutMaintenanceCore(n, framing="shift", **env_kwargs)
+    core = StrutMaintenanceCore.from_kwargs(n, framing="shift", **env_kwargs)
     obs, _ = core.reset(np.arange(n), [seeding.np_random(s)[0] for s in seeds])
     live, start, belief = np.ones(n, dtype=bool), np.ones(n, dtype=bool), None
     memory = None  # the student's own (a model trained with observe_belief has one)
@@ -64,7 +64,7 @@ def audit(
         disagree += differs
         regrets.append(r[differs & np.isfinite(r)])
         obs, reward, term, trunc, _ = core.step(np.where(live, acted, 0))
-        cost -= np.where(live, reward, 0.0) * core.cost_scale
+        cost -= np.where(live, reward, 0.0) * core.config.cost_scale
         live &= ~(term | trunc)
     spread = np.concatenate(regrets)
     q = np.percentile(spread, [50, 90, 99]) if len(spread) else np.zeros(3)

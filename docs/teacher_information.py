@@ -49,7 +49,7 @@ def episode_costs(
     """Cost a life per episode (seeds ``seeds``, all trucks in one batched core) of ``choose``
     acting on the teacher's estimate, belief and the core."""
     n = len(seeds)
-    core = StrutMaintenanceCore(n, framing="shift", **env_kwargs)
+    core = StrutMaintenanceCore.from_kwargs(n, framing="shift", **env_kwargs)
     obs, _ = core.reset(np.arange(n), [seeding.np_random(s)[0] for s in seeds])
     live, start, belief = np.ones(n, dtype=bool), np.ones(n, dtype=bool), None
     cost = np.zeros(n)
@@ -58,7 +58,7 @@ def episode_costs(
         start[:] = False
         actions = choose(estimate, belief, core)
         obs, reward, term, trunc, _ = core.step(np.where(live, actions, 0))
-        cost -= np.where(live, reward, 0.0) * core.cost_scale
+        cost -= np.where(live, reward, 0.0) * core.config.cost_scale
         live &= ~(term | trunc)
     return cost
 

@@ -16,32 +16,23 @@ Two framings:
 
 from __future__ import annotations
 
-import inspect
 from collections.abc import Sequence
-from numbers import Real
 from typing import Any
 
 import numpy as np
 
 from hislo.envs import step_loops
+from hislo.envs.config import EnvConfig
 from hislo.envs.ids import Framing
 from hislo.envs.observation import ObservedTrend, encode, observation_size
-from hislo.sims.ageing.config import AgeingConfig
-from hislo.sims.ageing.process import STRUT_LIFE_H, Maintenance
+from hislo.sims.ageing.process import Maintenance
 from hislo.sims.maintenance import (
-    EXPOSURE_METRICS,
     MAINTENANCE_LABELS,
-    PHYSICS,
-    Costs,
-    ExposureMetric,
     MaintenanceSim,
-    Physics,
     StepTotals,
     as_actions,
     whole_numbers,
 )
-from hislo.sims.struts import get_strut_model
-from hislo.sims.truck.config import TruckConfig
 
 NOISE_BLOCK = 256
 """Observation-noise draws taken from a truck's generator at a time (one call, not 256)."""
@@ -80,173 +71,28 @@ class StrutMaintenanceCore:
     """``n`` trucks of one strut-maintenance environment, stepped together.
 
     :param n: number of trucks.
-    :param framing: ``"shift"`` or ``"interval"`` (see the module docstring).
-    :param decision_hours: working hours per step (shift framing).
-    :param sm_intervals_h: SM intervals to choose from (interval framing).
-    :param cm_delay_h: hours from a shock to its CM (interval framing).
-    :param rebuild_pi: rebuild when the PI falls below this (interval framing).
-    :param horizon_h: episode length in working hours.
-    :param strut_model: a registered strut model.
-    :param physics: ``"surrogate"`` or ``"exact"``.
-    :param observe_pi: add the true PI to the observation.
-    :param observe_trend: append :class:`~hislo.envs.observation.ObservedTrend` of the
-        observations so far (per-shift framing): the oldest pending shock's age and the mean
-        RMS since the last maintenance action, memory an MLP policy lacks (no new information).
-    :param rms_noise_m_s2: seat RMS sensor noise (standard deviation).
-    :param w_wbv: weight of the exposure term.
-    :param exposure_metric: what the exposure term sums: ``"rms"`` or ``"aw"`` of every HISLO
-        event, or ``"a8_excess"`` / ``"vdv_excess"``: per operator day (8 working hours), the
-        daily A(8) (m/s²) or VDV (m/s^1.75) above the EU action value.
-    :param background_aw_m_s2: haul-road vibration over the rest of each working hour, in the
-        operator's daily A(8) and VDV (0: HISLO alone).
-    :param cost_scale: money per reward unit.
-    :param pi_floor: strut failure threshold.
-    :param start_age_max_h: each truck starts at an age drawn uniformly from
-        ``0..start_age_max_h`` working hours (aged under the 40-hour schedule first), so that
-        training sees late-life states early; 0: new trucks. Evaluate with 0.
-    :param costs: overrides of :class:`~hislo.sims.maintenance.Costs` fields.
-    :param ageing: :class:`~hislo.sims.ageing.config.AgeingConfig` or its fields.
-    :param truck: :class:`~hislo.sims.truck.config.TruckConfig` or its fields.
+    :param config: the environment's settings (:class:`~hislo.envs.config.EnvConfig`: its
+        ``framing`` and every keyword argument of the envs).
     """
 
-    def __init__(
-        self,
-        n: int = 1,
-        *,
-        framing: Framing = "shift",
-        decision_hours: int = 8,
-        sm_intervals_h: tuple[int, ...] | list[int] = (20, 30, 40, 60, 80),
-        cm_delay_h: int = 12,
-        rebuild_pi: float = 0.55,
-        horizon_h: int = STRUT_LIFE_H,
-        strut_model: str = "hydropneumatic",
-        physics: Physics = "surrogate",
-        observe_pi: bool = False,
-        observe_trend: bool = False,
-        rms_noise_m_s2: float = 0.05,
-        w_wbv: float = 0.02,
-        exposure_metric: ExposureMetric = "rms",
-        background_aw_m_s2: float = 0.0,
-        cost_scale: float = 1_000.0,
-        pi_floor: float = 0.5,
-        start_age_max_h: int = 0,
-        costs: dict[str, float] | None = None,
-        ageing: AgeingConfig | dict[str, Any] | None = None,
-        truck: TruckConfig | dict[str, Any] | None = None,
-    ) -> None:
-        if framing not in ("shift", "interval"):
-            raise ValueError(f"`framing` must be 'shift' or 'interval', got {framing!r}")
-        _check_types(
-            whole={
-                "decision_hours": decision_hours,
-                "cm_delay_h": cm_delay_h,
-                "horizon_h": horizon_h,
-                "start_age_max_h": start_age_max_h,
-            },
-            real={
-                "rebuild_pi": rebuild_pi,
-                "rms_noise_m_s2": rms_noise_m_s2,
-                "w_wbv": w_wbv,
-                "background_aw_m_s2": background_aw_m_s2,
-                "cost_scale": cost_scale,
-                "pi_floor": pi_floor,
-            },
-            flags={"observe_pi": observe_pi, "observe_trend": observe_trend},
-        )
-        # Whole numbers from here on (`_check_types`): what is left to check is their range.
-        if decision_hours < 1:
-            raise ValueError(
-                f"`decision_hours` must be a positive integer, got "
-                f"{decision_hours}. Use 8 for one shift."
-            )
-        intervals = tuple(sm_intervals_h)
-        if not intervals:
-            raise ValueError("`sm_intervals_h` is empty; give at least one interval, e.g. (40,)")
-        if any(
-            isinstance(i, bool) or not isinstance(i, Real) or int(i) != i or i < 1
-            for i in intervals
-        ):
-            raise ValueError(f"`sm_intervals_h` must be positive whole hours, got {intervals}")
-        if cm_delay_h < 0:
-            raise ValueError(f"`cm_delay_h` must be a whole number >= 0, got {cm_delay_h}")
-        if horizon_h < 1:
-            raise ValueError(
-                f"`horizon_h` must be a positive whole number of hours, got "
-                f"{horizon_h}. Use 34650 for a 7-year strut life."
-            )
-        try:
-            get_strut_model(strut_model)
-        except ValueError as e:
-            raise ValueError(f"`strut_model`: {e}") from e
-        if physics not in PHYSICS:
-            raise ValueError(f"`physics` must be 'surrogate' or 'exact', got {physics!r}")
-        if exposure_metric not in EXPOSURE_METRICS:
-            raise ValueError(
-                f"`exposure_metric` must be one of {', '.join(EXPOSURE_METRICS)}, got "
-                f"{exposure_metric!r}"
-            )
-        for name, value in (
-            ("w_wbv", w_wbv),
-            ("rms_noise_m_s2", rms_noise_m_s2),
-            ("background_aw_m_s2", background_aw_m_s2),
-        ):
-            if not np.isfinite(value) or value < 0:
-                raise ValueError(f"`{name}` must be a finite number >= 0, got {value}")
-        if not (np.isfinite(cost_scale) and cost_scale > 0):
-            raise ValueError(f"`cost_scale` must be a finite number > 0, got {cost_scale}")
-        if not 0 <= start_age_max_h < horizon_h:
-            raise ValueError(
-                f"`start_age_max_h` must be a whole number of hours in [0, horizon_h), got "
-                f"{start_age_max_h}"
-            )
-        if not 0 < pi_floor < 1:
-            raise ValueError(f"`pi_floor` must lie in (0, 1), got {pi_floor}")
-        if framing == "interval" and not pi_floor < rebuild_pi < 1:
-            raise ValueError(
-                f"`rebuild_pi` must lie between pi_floor ({pi_floor}) and 1, got {rebuild_pi}"
-            )
-        try:
-            cost_obj = Costs(**(costs or {}))
-        except TypeError as e:
-            raise ValueError(
-                f"`costs`: {e}; known keys: {', '.join(Costs.__dataclass_fields__)}"
-            ) from e
-        ageing_cfg = (
-            ageing
-            if isinstance(ageing, AgeingConfig)
-            else AgeingConfig.model_validate(ageing or {})
-        )
-        truck_cfg = (
-            truck if isinstance(truck, TruckConfig) else TruckConfig.model_validate(truck or {})
-        )
-        truck_cfg = truck_cfg.model_copy(update={"strut_model": strut_model})
+    def __init__(self, n: int, config: EnvConfig) -> None:
         self.n = int(n)
-        self.framing: Framing = framing
-        self.decision_hours = int(decision_hours)
-        self.sm_intervals_h = tuple(int(i) for i in intervals)
-        self._interval_choices_h = np.array(self.sm_intervals_h)  # indexed by the action
-        self.cm_delay_h = int(cm_delay_h)
-        self.rebuild_pi = float(rebuild_pi)
-        self.horizon_h = int(horizon_h)
-        self.observe_pi = observe_pi
-        if observe_trend and framing != "shift":
-            raise ValueError(
-                "`observe_trend` applies to the per-shift framing (hislo/StrutMaintenance-v0): "
-                "every interval-env decision follows an SM"
-            )
-        self.observe_trend = bool(observe_trend)
-        # Floats whatever was passed: the compiled end of a step takes one signature.
-        self.rms_noise_m_s2 = float(rms_noise_m_s2)
-        self.w_wbv = float(w_wbv)
-        self.exposure_metric: ExposureMetric = exposure_metric
-        self.cost_scale = float(cost_scale)
-        self.start_age_max_h = int(start_age_max_h)
-        self.background_aw_m_s2 = float(background_aw_m_s2)
+        self.config = config
+        self.framing: Framing = config.framing
+        self._interval_choices_h = np.array(config.sm_intervals_h)  # indexed by the action
         self.sim = MaintenanceSim(
-            ageing_cfg, truck_cfg, physics, cost_obj, pi_floor, self.n, self.background_aw_m_s2
+            config.ageing,
+            config.truck,
+            config.physics,
+            config.costs,
+            config.pi_floor,
+            self.n,
+            config.background_aw_m_s2,
         )
-        self.n_actions = len(Maintenance) if framing == "shift" else len(self.sm_intervals_h)
-        self.n_obs = observation_size(observe_pi, self.observe_trend)
+        self.n_actions = (
+            len(Maintenance) if self.framing == "shift" else len(self.config.sm_intervals_h)
+        )
+        self.n_obs = observation_size(self.config.observe_pi, self.config.observe_trend)
         self.last_rms_m_s2 = np.zeros(self.n)
         self.trend = ObservedTrend(self.n)
         # Interval framing: every step ends with an SM, so hours since SM would always read 0;
@@ -262,6 +108,14 @@ class StrutMaintenanceCore:
             [c.downtime_cost_per_h, c.failure_cost, c.failure_cost_per_remaining_h],
             dtype=np.float64,
         )
+
+    @classmethod
+    def from_kwargs(
+        cls, n: int, framing: Framing = "shift", env: str = "env_kwargs", **kwargs: Any
+    ) -> StrutMaintenanceCore:
+        """A core of ``n`` trucks from an env's keyword arguments (checked by
+        :meth:`~hislo.envs.config.EnvConfig.from_kwargs`, naming ``env``)."""
+        return cls(n, EnvConfig.from_kwargs(kwargs, framing, env))
 
     # -- trucks -----------------------------------------------------------------------------------
     def reset(
@@ -280,14 +134,16 @@ class StrutMaintenanceCore:
         index = np.asarray(trucks, dtype=int)
         if age_h is None:
             age_h = [
-                int(g.integers(0, self.start_age_max_h, endpoint=True))
-                if self.start_age_max_h
+                int(g.integers(0, self.config.start_age_max_h, endpoint=True))
+                if self.config.start_age_max_h
                 else 0
                 for g in rngs
             ]
         ages = np.broadcast_to(np.asarray(age_h, dtype=np.int64), (len(index),))
-        if np.any(ages < 0) or np.any(ages >= self.horizon_h):
-            raise ValueError(f"options['age_h'] must lie in [0, {self.horizon_h}), got {age_h}")
+        if np.any(ages < 0) or np.any(ages >= self.config.horizon_h):
+            raise ValueError(
+                f"options['age_h'] must lie in [0, {self.config.horizon_h}), got {age_h}"
+            )
         if not self._rngs:
             self._rngs = list(rngs) if len(index) == self.n else []
             if not self._rngs:
@@ -347,8 +203,10 @@ class StrutMaintenanceCore:
         out = StepTotals(self.n)
         if self.framing == "shift":
             self.sim.maintain(a, out)
-            hours = np.maximum(np.minimum(self.decision_hours, self.horizon_h - self.age_h), 1)
-            self.sim.work(hours, out, self.exposure_metric)
+            hours = np.maximum(
+                np.minimum(self.config.decision_hours, self.config.horizon_h - self.age_h), 1
+            )
+            self.sim.work(hours, out, self.config.exposure_metric)
         else:
             self._interval_step(self._interval_choices_h[a], out)
         return self._finish(out)
@@ -360,26 +218,30 @@ class StrutMaintenanceCore:
         cm = np.full(self.n, int(Maintenance.CM))
         rebuild = np.full(self.n, int(Maintenance.REBUILD))
         while True:
-            going = (worked < interval_h) & (self.age_h < self.horizon_h) & ~out.failed
+            going = (worked < interval_h) & (self.age_h < self.config.horizon_h) & ~out.failed
             if not going.any():
                 break
             # Work up to the next rule-based event: the CM of a pending shock, or of the next
             # shock to arrive (the world knows when it will; the agent does not).
             pending = state.oldest_pending_shock_h
             arrival = np.ceil(state.next_shock_h.min(axis=1)) - self.age_h
-            to_next = np.maximum(1.0, np.minimum(arrival + self.cm_delay_h, 1e9)).astype(np.int64)
-            hours = np.where(pending >= 0, np.maximum(1, self.cm_delay_h - pending), to_next)
-            hours = np.minimum(np.minimum(hours, interval_h - worked), self.horizon_h - self.age_h)
+            to_next = np.maximum(1.0, np.minimum(arrival + self.config.cm_delay_h, 1e9)).astype(
+                np.int64
+            )
+            hours = np.where(pending >= 0, np.maximum(1, self.config.cm_delay_h - pending), to_next)
+            hours = np.minimum(
+                np.minimum(hours, interval_h - worked), self.config.horizon_h - self.age_h
+            )
             hours = np.where(going, hours, 0)
-            self.sim.work(hours, out, self.exposure_metric)
+            self.sim.work(hours, out, self.config.exposure_metric)
             worked += hours
             self.sim.maintain(
-                cm, out, where=going & (state.oldest_pending_shock_h >= self.cm_delay_h)
+                cm, out, where=going & (state.oldest_pending_shock_h >= self.config.cm_delay_h)
             )
-            self.sim.maintain(rebuild, out, where=going & (self.pi < self.rebuild_pi))
+            self.sim.maintain(rebuild, out, where=going & (self.pi < self.config.rebuild_pi))
         sm = np.full(self.n, int(Maintenance.SM))
         self.last_interval_h = state.hours_since_sm.copy()
-        self.sim.maintain(sm, out, where=~out.failed & (self.age_h < self.horizon_h))
+        self.sim.maintain(sm, out, where=~out.failed & (self.age_h < self.config.horizon_h))
 
     def _finish(
         self, out: StepTotals
@@ -400,9 +262,9 @@ class StrutMaintenanceCore:
             state.loss_ageing,
             state.loss_shock,
             self._prices,
-            self.horizon_h,
-            self.w_wbv,
-            self.cost_scale,
+            self.config.horizon_h,
+            self.config.w_wbv,
+            self.config.cost_scale,
             self.last_rms_m_s2,
         )
         rms, aw, reward_exposure, reward_cost, cost_downtime, cost_failure, reward, pi = values
@@ -451,15 +313,15 @@ class StrutMaintenanceCore:
             self.last_rms_m_s2,
             self._noise,
             self._noise_at,
-            self.rms_noise_m_s2,
+            self.config.rms_noise_m_s2,
         )
         since_sm = self.last_interval_h if self.framing == "interval" else s.hours_since_sm
         rows = slice(None) if trucks is self._all_trucks else trucks  # a view, not a copy
         trend = None
-        if self.observe_trend:
-            self.trend.update(trucks, since_sm[rows], pending, measured, self.decision_hours)
-            trend = self.trend.columns(trucks, self.decision_hours)
-        if self.observe_pi and pi is None:
+        if self.config.observe_trend:
+            self.trend.update(trucks, since_sm[rows], pending, measured, self.config.decision_hours)
+            trend = self.trend.columns(trucks, self.config.decision_hours)
+        if self.config.observe_pi and pi is None:
             pi = self.pi[trucks]
         return encode(
             since_sm[rows],
@@ -468,48 +330,10 @@ class StrutMaintenanceCore:
             pending,
             measured,
             s.age_h[rows],
-            horizon_h=self.horizon_h,
+            horizon_h=self.config.horizon_h,
             max_pending_shocks=self.sim.ageing.max_pending_shocks,
-            pi=pi if self.observe_pi else None,
+            pi=pi if self.config.observe_pi else None,
             trend=trend,
-        )
-
-
-def _check_types(whole: dict[str, Any], real: dict[str, Any], flags: dict[str, Any]) -> None:
-    """Refuse an argument of the wrong kind, naming it: a YAML ``true`` is not a number of hours,
-    nor ``"yes"`` a flag (Python would read the one as 1 and the other as true)."""
-    for name, value in {**whole, **real}.items():
-        kind = "a whole number" if name in whole else "a number"
-        if isinstance(value, bool | np.bool_) or not isinstance(value, Real):
-            raise ValueError(f"`{name}` must be {kind}, got {value!r}")
-        try:
-            as_float = float(value)
-        except OverflowError:  # an int of hundreds of digits (YAML reads one as it is)
-            raise ValueError(
-                f"`{name}` must be {kind} in float range, got one of {len(str(value))} digits"
-            ) from None
-        if name in whole and not as_float.is_integer():  # NaN and inf are not
-            raise ValueError(f"`{name}` must be a whole number, got {value!r}")
-    for name, value in flags.items():
-        if not isinstance(value, bool | np.bool_):
-            raise ValueError(f"`{name}` must be true or false, got {value!r}")
-
-
-CORE_ARGUMENTS: frozenset[str] = frozenset(
-    set(inspect.signature(StrutMaintenanceCore.__init__).parameters) - {"self", "n", "framing"}
-)
-"""Keyword arguments every strut-maintenance environment accepts."""
-SHIFT_ONLY = frozenset({"decision_hours"})
-INTERVAL_ONLY = frozenset({"sm_intervals_h", "cm_delay_h", "rebuild_pi"})
-
-
-def check_kwargs(env: str, framing: Framing, kwargs: dict[str, Any], extra: set[str]) -> None:
-    """Refuse keyword arguments the environment does not take, naming every one it does."""
-    known = (CORE_ARGUMENTS - (INTERVAL_ONLY if framing == "shift" else SHIFT_ONLY)) | extra
-    unknown = sorted(set(kwargs) - known)
-    if unknown:
-        raise ValueError(
-            f"{env}: unknown argument(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}"
         )
 
 

@@ -17,7 +17,7 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv
 
-from hislo.envs.core import StrutMaintenanceCore, check_kwargs, info_rows
+from hislo.envs.core import StrutMaintenanceCore, info_rows
 from hislo.envs.ids import Framing, framing_of
 from hislo.envs.vector import _Trucks, is_int, truck_count
 
@@ -50,8 +50,7 @@ class StrutMaintenanceSB3VecEnv(VecEnv):
 
     def __init__(self, n_envs: int = 1, *, framing: Framing = "shift", **kwargs: Any) -> None:
         n_envs = truck_count("n_envs", n_envs)
-        check_kwargs(type(self).__name__, framing, kwargs, set())
-        self.core = StrutMaintenanceCore(n_envs, framing=framing, **kwargs)
+        self.core = StrutMaintenanceCore.from_kwargs(n_envs, framing, type(self).__name__, **kwargs)
         self._trucks = _Trucks(self.core)
         self.render_mode = None
         super().__init__(

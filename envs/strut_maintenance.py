@@ -13,20 +13,9 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from hislo.envs.core import Framing, StrutMaintenanceCore, check_kwargs, info_row
-
-
-class _FromCore:
-    """A read-only attribute of the env that is its core's attribute of the same name."""
-
-    def __init__(self, doc: str) -> None:
-        self.__doc__ = doc
-
-    def __set_name__(self, owner: type, name: str) -> None:
-        self.name = name
-
-    def __get__(self, env: Any, owner: type | None = None) -> Any:
-        return self if env is None else getattr(env.core, self.name)
+from hislo.envs.config import EnvConfig, arguments_table
+from hislo.envs.core import Framing, StrutMaintenanceCore, info_row
+from hislo.sims.maintenance import MaintenanceSim
 
 
 class _StrutEnvBase(gym.Env[np.ndarray, np.int64]):
@@ -36,24 +25,24 @@ class _StrutEnvBase(gym.Env[np.ndarray, np.int64]):
     framing: Framing = "shift"
 
     def __init__(self, *, render_mode: str | None = None, **kwargs: Any) -> None:
-        check_kwargs(type(self).__name__, self.framing, kwargs, {"render_mode"})
+        config = EnvConfig.from_kwargs(kwargs, self.framing, type(self).__name__, {"render_mode"})
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"`render_mode` must be None or 'rgb_array', got {render_mode!r}")
-        self.core = StrutMaintenanceCore(1, framing=self.framing, **kwargs)
+        self.core = StrutMaintenanceCore(1, config)
         self.render_mode = render_mode
         self.observation_space = spaces.Box(0.0, 1.0, shape=(self.core.n_obs,), dtype=np.float32)
         self.action_space = spaces.Discrete(self.core.n_actions)
         self._history: list[tuple[int, float, float, int]] = []
 
-    # The settings live on the core; these are the ones policies and evaluations read.
-    sim = _FromCore("This truck's :class:`~hislo.sims.maintenance.MaintenanceSim` (true state).")
-    horizon_h = _FromCore("Episode length, working hours.")
-    cost_scale = _FromCore("Money per reward unit.")
-    w_wbv = _FromCore("Weight of the exposure term.")
-    decision_hours = _FromCore("Working hours per step (shift framing).")
-    sm_intervals_h = _FromCore("SM intervals to choose from (interval framing).")
-    cm_delay_h = _FromCore("Hours from a shock to its CM (interval framing).")
-    rebuild_pi = _FromCore("Rebuild threshold (interval framing).")
+    @property
+    def config(self) -> EnvConfig:
+        """The env's settings (every keyword argument, validated)."""
+        return self.core.config
+
+    @property
+    def sim(self) -> MaintenanceSim:
+        """This truck's simulation (the true state)."""
+        return self.core.sim
 
     # -- gymnasium API -------------------------------------------------------------------------
     def reset(
@@ -87,7 +76,7 @@ class _StrutEnvBase(gym.Env[np.ndarray, np.int64]):
             return None
         from hislo.envs.render import history_chart, with_truck_frame
 
-        chart = history_chart(self._history, self.core.horizon_h)
+        chart = history_chart(self._history, self.core.config.horizon_h)
         return with_truck_frame(chart, self.core.sim.truck, self._pi())
 
     def _pi(self) -> float:
@@ -190,25 +179,7 @@ class StrutMaintenanceEnv(_StrutEnvBase):
                    strut_model="hydropneumatic", observe_pi=False)
     ```
 
-    | parameter | type | default | meaning |
-    |---|---|---|---|
-    | decision_hours | int | 8 | working hours per step (one shift) |
-    | horizon_h | int | 34650 | episode length in working hours |
-    | strut_model | str | "hydropneumatic" | "linear" (PI -> k, c) or "hydropneumatic" |
-    | physics | str | "surrogate" | "surrogate" or "exact" (MuJoCo every hour) |
-    | observe_pi | bool | False | add the true PI to the observation |
-    | observe_trend | bool | False | append the observed trend: shock age, mean RMS (below) |
-    | rms_noise_m_s2 | float | 0.05 | seat RMS sensor noise (standard deviation) |
-    | w_wbv | float | 0.02 | weight of the exposure term |
-    | exposure_metric | str | "rms" | "rms", "aw", "a8_excess" or "vdv_excess" |
-    | background_aw_m_s2 | float | 0 | haul-road aw in the daily A(8) and VDV |
-    | cost_scale | float | 1000 | money per reward unit |
-    | pi_floor | float | 0.5 | strut failure threshold |
-    | start_age_max_h | int | 0 | start ages drawn from 0..this at reset |
-    | costs | dict | None | overrides of ``Costs`` fields |
-    | ageing | dict | None | ``AgeingConfig`` fields |
-    | truck | dict | None | ``TruckConfig`` fields |
-    | render_mode | str | None | "rgb_array": a chart of PI, seat RMS and actions |
+    {arguments}
 
     ## Vector Environments
 
@@ -253,12 +224,7 @@ class StrutMaintenanceIntervalEnv(_StrutEnvBase):
     env = gym.make("hislo.envs:hislo/StrutMaintenanceInterval-v0", sm_intervals_h=(20, 40, 80))
     ```
 
-    | parameter | type | default | meaning |
-    |---|---|---|---|
-    | sm_intervals_h | tuple[int, ...] | (20, 30, 40, 60, 80) | the SM intervals to choose from |
-    | cm_delay_h | int | 12 | hours from a shock to its CM |
-    | rebuild_pi | float | 0.55 | rebuild when the PI falls below this |
-    | (others) | | | as ``hislo/StrutMaintenance-v0`` |
+    {arguments}
 
     ## Vector Environments, Version History
 
@@ -266,3 +232,13 @@ class StrutMaintenanceIntervalEnv(_StrutEnvBase):
     """
 
     framing: Framing = "interval"
+
+
+def _with_arguments(env: type[_StrutEnvBase]) -> None:
+    """Fill the ``{arguments}`` table of an env's docstring from its config's fields."""
+    table = arguments_table(env.framing).replace("\n", "\n    ")
+    env.__doc__ = (env.__doc__ or "").replace("{arguments}", table)
+
+
+_with_arguments(StrutMaintenanceEnv)
+_with_arguments(StrutMaintenanceIntervalEnv)

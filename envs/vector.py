@@ -25,7 +25,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from hislo.envs.core import INFO_KEYS, StrutMaintenanceCore, check_kwargs
+from hislo.envs.core import INFO_KEYS, StrutMaintenanceCore
 from hislo.envs.ids import Framing
 
 
@@ -118,8 +118,9 @@ class StrutMaintenanceVectorEnv(VectorEnv):
 
     def __init__(self, num_envs: int = 1, *, framing: Framing = "shift", **kwargs: Any) -> None:
         num_envs = truck_count("num_envs", num_envs)
-        check_kwargs(type(self).__name__, framing, kwargs, set())
-        self.core = StrutMaintenanceCore(num_envs, framing=framing, **kwargs)
+        self.core = StrutMaintenanceCore.from_kwargs(
+            num_envs, framing, type(self).__name__, **kwargs
+        )
         self._trucks = _Trucks(self.core)
         self.num_envs = num_envs
         self.single_observation_space = spaces.Box(0.0, 1.0, (self.core.n_obs,), np.float32)

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
+from pydantic import ConfigDict, Field, ValidationInfo, field_validator
 
 from hislo.sims import maintenance_loops
 from hislo.sims.ageing.config import AgeingConfig
@@ -28,6 +29,7 @@ from hislo.sims.ageing.process import (
     hours_per_truck,
 )
 from hislo.sims.compiled import c_writable
+from hislo.sims.io import ConfigModel
 from hislo.sims.struts import StrutModel, get_strut_model
 from hislo.sims.truck.config import TruckConfig
 from hislo.sims.truck.model import Truck
@@ -66,26 +68,39 @@ PI_SCORED_RANGE = (0.3, 1.0)
 scored as at 0.3 (the response table's edge)."""
 
 
-@dataclass(frozen=True)
-class Costs:
-    """Money and time of maintenance (assumptions: configs/env.yaml states each)."""
+class Costs(ConfigModel):
+    """Money (US$) and time of maintenance and failure: assumptions of the right order for a
+    large surface mine, not data (``configs/env.yaml`` lists them)."""
 
-    cost_sm: float = 1_500.0
-    cost_cm: float = 15_000.0
-    cost_rebuild: float = 120_000.0
-    downtime_h_sm: float = 2.0
-    downtime_h_cm: float = 12.0
-    downtime_h_rebuild: float = 48.0
-    downtime_cost_per_h: float = 600.0
-    failure_cost: float = 250_000.0
-    failure_cost_per_remaining_h: float = 500.0
-    """A failed strut ends the episode; the truck's remaining hours must be bought elsewhere.
-    Without this, every reward being a cost, ending early pays (PPO found that)."""
+    model_config = ConfigDict(extra="forbid", frozen=True)
 
-    def __post_init__(self) -> None:
-        for name, value in self.__dict__.items():
-            if not np.isfinite(value) or value < 0:
-                raise ValueError(f"`{name}` must be a finite number >= 0, got {value}")
+    cost_sm: float = Field(
+        1_500.0, description="nitrogen and oil service of four struts, parts and labour, $"
+    )
+    cost_cm: float = Field(15_000.0, description="corrective repair (seals, valves, bushings), $")
+    cost_rebuild: float = Field(120_000.0, description="four struts rebuilt, $")
+    downtime_h_sm: float = Field(2.0, description="hours an SM keeps the truck off work")
+    downtime_h_cm: float = Field(12.0, description="hours a CM keeps the truck off work")
+    downtime_h_rebuild: float = Field(48.0, description="hours a rebuild keeps the truck off work")
+    downtime_cost_per_h: float = Field(
+        600.0, description="lost haulage of one truck, $ per hour of downtime"
+    )
+    failure_cost: float = Field(
+        250_000.0, description="strut failure in service: damage, recovery, lost production, $"
+    )
+    failure_cost_per_remaining_h: float = Field(
+        500.0,
+        description="$ per working hour left to the horizon when a strut fails: the failed "
+        "truck's hours bought elsewhere (above the ~$190/h a maintained truck costs, so failing "
+        "never pays: without it, every reward being a cost, ending early would)",
+    )
+
+    @field_validator("*")
+    @classmethod
+    def _finite_non_negative(cls, value: float, info: ValidationInfo) -> float:
+        if not np.isfinite(value) or value < 0:
+            raise ValueError(f"`{info.field_name}` must be a finite number >= 0, got {value}")
+        return value
 
     def price(self, action: Maintenance) -> tuple[float, float]:
         """``(money, downtime_h)`` of one maintenance action (operating: ``(0, 0)``)."""

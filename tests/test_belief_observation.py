@@ -46,7 +46,7 @@ def test_entries_are_the_teachers_estimate(observer) -> None:  # type: ignore[no
     from hislo.envs.core import StrutMaintenanceCore
 
     n = 6
-    core = StrutMaintenanceCore(n, framing="shift", **KWARGS)
+    core = StrutMaintenanceCore.from_kwargs(n, framing="shift", **KWARGS)
     obs, _ = core.reset(np.arange(n), [seeding.np_random(s)[0] for s in range(n)])
     rng = np.random.default_rng(0)
     ce = observer.estimator

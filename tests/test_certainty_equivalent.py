@@ -250,7 +250,7 @@ def test_label_prices_every_action_at_the_belief(short_ce) -> None:  # type: ign
         make_env(kwargs, ENV_ID), OptimumGrid(n_loss=21), keep_action_costs=True
     )
     n = 4
-    core = StrutMaintenanceCore(n, **kwargs)
+    core = StrutMaintenanceCore.from_kwargs(n, **kwargs)
     obs, _ = core.reset(np.arange(n), [seeding.np_random(s)[0] for s in range(n)])
     labelled = predicted = None
     start = np.ones(n, dtype=bool)
@@ -290,7 +290,7 @@ def test_the_carried_estimate_is_closer_to_the_true_loss() -> None:
     carried = certainty_equivalent_policy(env, grid, carry_over=True)
     assert not plain.carry_over and carried.carry_over  # type: ignore[union-attr]
     n = 16
-    core = StrutMaintenanceCore(n, framing="shift", **kwargs)
+    core = StrutMaintenanceCore.from_kwargs(n, framing="shift", **kwargs)
     obs, _ = core.reset(np.arange(n), [seeding.np_random(s)[0] for s in range(n)])
     beliefs: list = [None, None]
     errors: list[list[np.ndarray]] = [[], []]

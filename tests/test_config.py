@@ -191,7 +191,7 @@ def test_every_shipped_ppo_config_loads_and_builds_its_env(path: Path) -> None:
 
     cfg = load_ppo_config(path)
     assert cfg.name == path.stem
-    StrutMaintenanceCore(1, framing=framing_of(cfg.env_id), **cfg.training_env_kwargs())
+    StrutMaintenanceCore.from_kwargs(1, framing=framing_of(cfg.env_id), **cfg.training_env_kwargs())
 
 
 def test_a_ppo_config_starts_from_its_base(tmp_path) -> None:

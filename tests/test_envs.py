@@ -218,21 +218,21 @@ def test_registered_on_import() -> None:
 
 
 def test_configs_env_yaml_holds_the_defaults() -> None:
-    import inspect
-
     import yaml
 
-    from hislo.envs.core import INTERVAL_ONLY, StrutMaintenanceCore
+    from hislo.envs.config import INTERVAL_ONLY, EnvConfig, defaults_yaml
     from hislo.sims.maintenance import Costs
     from tests.conftest import REPO
 
-    shipped = yaml.safe_load((REPO / "configs" / "env.yaml").read_text())
+    text = (REPO / "configs" / "env.yaml").read_text()
+    assert text == defaults_yaml(), "regenerate: python -m hislo.envs.config > configs/env.yaml"
+    shipped = yaml.safe_load(text)
     env = gym.make("hislo.envs:hislo/StrutMaintenance-v0", **shipped)  # loads as kwargs
-    assert env.unwrapped.decision_hours == 8
+    assert env.unwrapped.config.decision_hours == 8
     defaults = {
-        k: p.default
-        for k, p in inspect.signature(StrutMaintenanceCore.__init__).parameters.items()
-        if k not in ("self", "n", "framing", "costs", "ageing", "truck", *INTERVAL_ONLY)
+        k: f.default
+        for k, f in EnvConfig.model_fields.items()
+        if k not in ("framing", "costs", "ageing", "truck", *INTERVAL_ONLY)
     }
     assert {k: shipped[k] for k in defaults} == defaults
     assert shipped["costs"] == Costs().__dict__
@@ -294,7 +294,7 @@ def test_interval_env_observes_the_interval_it_worked() -> None:
 
     env = gym.make("hislo.envs:hislo/StrutMaintenanceInterval-v0")
     env.reset(seed=3)
-    intervals = env.unwrapped.sm_intervals_h
+    intervals = env.unwrapped.config.sm_intervals_h
     full = cut = 0
     for step in range(200):
         a = step % len(intervals)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import hislo.envs  # noqa: F401  (registers the environments)
-from hislo.envs.core import StrutMaintenanceCore
+from hislo.envs.config import EnvConfig
 from hislo.sims.io import read_yaml_mapping
 from tests.conftest import REPO
 
@@ -31,9 +31,7 @@ def test_each_scenario_is_a_full_env_config(name) -> None:
 def test_default_scenario_is_the_env_defaults() -> None:
     kwargs = read_yaml_mapping(SCENARIOS / "default.yaml")
     defaults = {
-        k: p.default
-        for k, p in inspect.signature(StrutMaintenanceCore.__init__).parameters.items()
-        if k in kwargs and k != "costs"
+        k: f.default for k, f in EnvConfig.model_fields.items() if k in kwargs and k != "costs"
     }
     assert {k: v for k, v in kwargs.items() if k != "costs"} == defaults
     env = gym.make("hislo.envs:hislo/StrutMaintenance-v0")

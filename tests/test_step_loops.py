@@ -1,5 +1,6 @@
 """The compiled loops of a maintenance step (``sims/maintenance_loops.py``, ``envs/step_loops.py``,
-``DailyExposure.score_days``) against the numpy they stand for, bit for bit."""
+``DailyExposure.score_days``) against the numpy they stand for, bit for bit (the VDV's powers
+where numpy's ``**`` is the C library's, else to 1e-12)."""
 
 from __future__ import annotations
 
@@ -245,7 +246,7 @@ def test_observation_loops_are_numpys() -> None:
 
 
 def test_info_rows_hold_ints_and_floats_as_documented() -> None:
-    core = StrutMaintenanceCore(2, horizon_h=200)
+    core = StrutMaintenanceCore.from_kwargs(2, horizon_h=200)
     core.reset([0, 1], [np.random.default_rng(0), np.random.default_rng(1)])
     *_, info = core.step(np.array([1, 0]))
     row = info_row(info, 1)
@@ -266,11 +267,11 @@ from hislo.sims import maintenance_loops
 from hislo.sims.maintenance import StepTotals
 from hislo.sims.wbv import daily
 cores = [
-    StrutMaintenanceCore(3, horizon_h=300, w_wbv=1, rms_noise_m_s2=0, cost_scale=1000,
+    StrutMaintenanceCore.from_kwargs(3, horizon_h=300, w_wbv=1, rms_noise_m_s2=0, cost_scale=1000,
                          costs={"downtime_cost_per_h": 600, "failure_cost": 1}),
-    StrutMaintenanceCore(2, framing="interval", strut_model="linear", observe_pi=True,
+    StrutMaintenanceCore.from_kwargs(2, framing="interval", strut_model="linear", observe_pi=True,
                          horizon_h=300),
-    StrutMaintenanceCore(2, strut_model="linear", observe_trend=True, horizon_h=300,
+    StrutMaintenanceCore.from_kwargs(2, strut_model="linear", observe_trend=True, horizon_h=300,
                          exposure_metric="vdv_excess", background_aw_m_s2=1),
 ]
 for core in cores:

@@ -155,7 +155,7 @@ def _cmd_optimum(args: argparse.Namespace) -> int:
         lines.append("The optimum is within 1 % of fixed-sm-40.")
     markdown = "\n".join(lines) + "\n"
     out = Path(args.out)
-    horizon = int(env.unwrapped.horizon_h)
+    horizon = int(env.unwrapped.config.horizon_h)
     ages = sorted({0, horizon // 3, (2 * horizon) // 3})
     write_json(out / "optimum.json", report)
     write_text(out / "optimum.md", markdown)
