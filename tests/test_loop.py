@@ -9,7 +9,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from hislo.sims.loop.series import Series, run_series_loop
+from hislo.sims.loop.series import run_series_loop
+from hislo.sims.loop.series_model import Series
 from tests.conftest import SHARED, TABLE_5_1
 from tests.test_cli import run
 
@@ -128,7 +129,8 @@ def test_no_missing_effect_adds_nothing(case) -> None:
 
 
 def test_a_diverging_model_is_reported_unstable_not_infinite() -> None:
-    from hislo.sims.loop.series import FittedModel, SeriesFitter, Structure, errors
+    from hislo.sims.loop.series import errors
+    from hislo.sims.loop.series_model import FittedModel, SeriesFitter, Structure
 
     u, y = oscillator(np.random.default_rng(0))
     series = Series(u, y, {}, 100.0)
@@ -337,7 +339,7 @@ def test_runs_admission_needs_the_bic_margin_as_well_as_validation() -> None:
     from types import SimpleNamespace
 
     from hislo.sims.loop.criteria import RUNS_BIC_MARGIN
-    from hislo.sims.loop.runs import _weigh
+    from hislo.sims.loop.runs import weigh_candidate
 
     rng = np.random.default_rng(0)
     measured = 1 + 0.1 * rng.normal(size=12)
@@ -347,7 +349,7 @@ def test_runs_admission_needs_the_bic_margin_as_well_as_validation() -> None:
     better = 0.1 * err0  # the validation error falls tenfold in every run
     cases = ((-RUNS_BIC_MARGIN - 1, True), (-RUNS_BIC_MARGIN + 1, False), (3.0, False))
     for delta, admitted in cases:
-        row = _weigh(fitter, val, err0, better, "x", delta, 0.01)
+        row = weigh_candidate(fitter, val, err0, better, "x", delta, 0.01)
         assert row["admitted"] is admitted, row
         assert ("does not fall" in row["evidence"]) is not admitted
 

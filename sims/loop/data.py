@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 
 from hislo.sims.errors import HisloInputError
-from hislo.sims.loop.series import Series
+from hislo.sims.loop.series_model import Series
 
 
 def parse_slice(text: str | None, n: int, what: str) -> slice | None:

@@ -60,6 +60,7 @@ from hislo.sims.loop.criteria import (
 )
 from hislo.sims.loop.effects import Effect, Extension, effect_entry
 from hislo.sims.loop.report import LoopResult
+from hislo.sims.loop.series_model import CONVERGED_RTOL
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -104,7 +105,7 @@ class LogModel:
 
 LOG_FIT_RESTARTS = 4
 """A least-squares run is restarted from its own result until its cost stops falling (by more
-than :data:`~hislo.sims.loop.series.CONVERGED_RTOL`) or this many times: a run can stop on its
+than :data:`~hislo.sims.loop.series_model.CONVERGED_RTOL`) or this many times: a run can stop on its
 evaluation budget far from the optimum."""
 
 
@@ -133,8 +134,6 @@ def _fit_params(
     parameter bounds. The drift is fitted from the declared fit's own optimum as well, so an
     extended model is compared with a declared fit that has itself converged.
     """
-    from hislo.sims.loop.series import CONVERGED_RTOL
-
     target = log.pi[rows]
     lower, upper = LOWER, UPPER
     if with_drift:
@@ -562,9 +561,46 @@ class LogLoopResult(LoopResult):
 
     def figure(self) -> Figure:
         """Measured PI with the declared and the extended model."""
-        from hislo.sims.loop.report import log_figure
-
         return log_figure(self.log, self.before, self.after, self.fit_rows, self.test_rows)
+
+
+def log_figure(
+    log: StrutLog,
+    before: np.ndarray,
+    after: np.ndarray,
+    fit_rows: np.ndarray,
+    test_rows: np.ndarray,
+) -> Figure:
+    """Measured PI with the declared and the extended model (fit: replay; test: forecast).
+
+    :param log: the strut log.
+    :param before: the declared model's PI, every row.
+    :param after: the extended model's PI, every row.
+    :param fit_rows: the measured rows of the fit part.
+    :param test_rows: the measured rows of the test part.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = np.concatenate([fit_rows, test_rows])
+    fig, ax = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
+    ax[0].plot(log.t_h[rows], log.pi[rows], "k.", ms=3, label="measured")
+    ax[0].plot(log.t_h[rows], before[rows], lw=0.8, label="declared")
+    ax[0].plot(log.t_h[rows], after[rows], lw=0.8, label="with effects")
+    ax[0].axvline(log.t_h[test_rows].min(), color="0.5", ls="--", lw=0.8)
+    ax[0].set_ylabel("PI")
+    ax[0].legend(fontsize=8)
+    ax[1].plot(log.t_h[rows], log.pi[rows] - before[rows], ".", ms=3, label="declared")
+    ax[1].plot(log.t_h[rows], log.pi[rows] - after[rows], ".", ms=3, label="with effects")
+    ax[1].axhline(0, color="0.5", lw=0.8)
+    ax[1].set_ylabel("residual")
+    ax[1].set_xlabel("working hours (dashed: start of the forecast)")
+    for a in ax:
+        a.grid(alpha=0.3)
+    fig.tight_layout()
+    return fig
 
 
 def _context(log: StrutLog, cut: float) -> LogContext:
@@ -603,13 +639,11 @@ def validation_alpha() -> float:
     return per_test_alpha(len(LOG_EFFECTS) + 1, 1)
 
 
-def run_log_loop(log: StrutLog) -> LogLoopResult:
-    """The loop on a strut log (see the module docstring).
+def measured_parts(log: StrutLog, cut: float) -> tuple[np.ndarray, np.ndarray]:
+    """The measured rows up to ``cut`` (fit) and after it (test).
 
-    :param log: the strut log.
-    :return: the report and the declared and final PI.
+    :raises ValueError: with fewer than 2 fit or 1 test point.
     """
-    cut, est_cut = split_times(log)
     measured = log.measured
     fit_rows = measured[log.t_h[measured] <= cut]
     test_rows = measured[log.t_h[measured] > cut]
@@ -618,6 +652,79 @@ def run_log_loop(log: StrutLog) -> LogLoopResult:
             f"{log.source}: {len(fit_rows)} measured point(s) in the first 75 % of "
             f"the log's time and {len(test_rows)} after it; need at least 2 and 1"
         )
+    return fit_rows, test_rows
+
+
+def weigh_log_effect(
+    effect: LogEffect, est: LogContext, full: LogContext, val: ValidationPart, alpha: float
+) -> tuple[dict[str, Any] | None, dict[str, Any] | None]:
+    """Fit on the estimation part, admit on its evidence there and on the validation part,
+    then refit on the whole fit part. An admitted effect extends ``est.model`` and
+    ``full.model``.
+
+    :return: the candidate's report row (None when the effect does not apply) and, when
+        admitted, its report entry.
+    """
+    on_est = effect.extend(est)
+    if on_est is None:
+        return None, None
+    p, held_out = effect.validate(est, on_est.model, val)
+    evidence = (
+        f"{on_est.evidence} on the estimation part; validation: {held_out}, "
+        f"p = {p:.2g} (level {alpha:.2g})"
+    )
+    admitted = on_est.admitted and p < alpha
+    row = {"name": on_est.name, "admitted": bool(admitted), "evidence": evidence}
+    if not admitted:
+        return row, None
+    est.model = on_est.model
+    on_full = effect.extend(full)
+    assert on_full is not None  # it was fitted on fewer points already
+    full.model = on_full.model
+    return row, _entry(effect, replace(on_full, evidence=evidence))
+
+
+def select_log_effects(
+    est: LogContext | None, full: LogContext, val: ValidationPart, alpha: float
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """Each of :data:`LOG_EFFECTS` in turn, then :data:`FALLBACK` when none was admitted.
+
+    :param est: the estimation part's context (None: no candidate can be judged).
+    :return: the candidates' report rows and the added effects' entries.
+    """
+    if est is None:
+        return [], []
+    outcomes = [weigh_log_effect(effect, est, full, val, alpha) for effect in LOG_EFFECTS]
+    if not any(entry is not None for _, entry in outcomes):
+        outcomes.append(weigh_log_effect(FALLBACK, est, full, val, alpha))
+    tried = [row for row, _ in outcomes if row is not None]
+    added = [entry for _, entry in outcomes if entry is not None]
+    return tried, added
+
+
+def selection_rule(alpha: float) -> str:
+    """How log candidates are admitted, as the report states it."""
+    return (
+        "each candidate fitted on the estimation part (the fit part before its last "
+        "quarter in time) and admitted when its evidence there passes (drift, covariates: "
+        f"BIC below -{LOG_BIC_MARGIN:g}; the shock rate: its likelihood-ratio p below "
+        f"{LOG_SHOCK_RATE_SCREEN_P:g}, a screen) and the validation part supports it (the "
+        "shock rate: the predictive likelihood of its CM times against the constant rate, "
+        "by Monte Carlo; the others: PI replayed through the logged maintenance, block "
+        f"t-test of log MSE ratios), Bonferroni over {len(LOG_EFFECTS) + 1} candidates: "
+        f"per-test level {alpha:.3g} (family-wise {FAMILY_ALPHA:g}); an admitted effect is "
+        "refitted on the whole fit part"
+    )
+
+
+def run_log_loop(log: StrutLog) -> LogLoopResult:
+    """The loop on a strut log (see the module docstring).
+
+    :param log: the strut log.
+    :return: the report and the declared and final PI.
+    """
+    cut, est_cut = split_times(log)
+    fit_rows, test_rows = measured_parts(log, cut)
     fit_log = _sub(log, np.flatnonzero(log.t_h <= cut))
     full = _context(log, cut)
     val = ValidationPart(
@@ -629,7 +736,7 @@ def run_log_loop(log: StrutLog) -> LogLoopResult:
     n_est = len(fit_rows) - len(val.rows)
     # Without points on both sides of the validation cut no candidate can be judged.
     est = _context(fit_log, est_cut) if n_est >= 2 and len(val.rows) >= 1 else None
-    declared, pred = full.declared, full.declared_pred
+    declared, pred = full.declared, full.declared_pred  # before any effect refits the declared
     before = _errors(pred[test_rows], log.pi[test_rows])
     diagnostics = diagnose(log, fit_rows, log.pi[fit_rows] - pred[fit_rows], cut)
     notes = []
@@ -638,43 +745,13 @@ def run_log_loop(log: StrutLog) -> LogLoopResult:
             f"{len(fit_rows)} fit point(s) for {len(FIT_PARAMS)} parameters: the fit is "
             "underdetermined; no effect can be supported by so few points"
         )
-    alpha = validation_alpha()
-    added: list[dict[str, Any]] = []
-    tried: list[dict[str, Any]] = []
-
     if est is None:
         notes.append(
             f"{n_est} measured point(s) before the validation part and {len(val.rows)} in it: "
             "no candidate effect can be judged"
         )
-
-    def weigh(effect: LogEffect) -> None:
-        """Fit on the estimation part, admit on its evidence there and on the validation
-        part, then refit on the whole fit part."""
-        if est is None:
-            return
-        on_est = effect.extend(est)
-        if on_est is None:
-            return
-        p, held_out = effect.validate(est, on_est.model, val)
-        evidence = (
-            f"{on_est.evidence} on the estimation part; validation: {held_out}, "
-            f"p = {p:.2g} (level {alpha:.2g})"
-        )
-        admitted = on_est.admitted and p < alpha
-        tried.append({"name": on_est.name, "admitted": bool(admitted), "evidence": evidence})
-        if not admitted:
-            return
-        est.model = on_est.model
-        on_full = effect.extend(full)
-        assert on_full is not None  # it was fitted on fewer points already
-        full.model = on_full.model
-        added.append(_entry(effect, replace(on_full, evidence=evidence)))
-
-    for effect in LOG_EFFECTS:
-        weigh(effect)
-    if not added:
-        weigh(FALLBACK)
+    alpha = validation_alpha()
+    tried, added = select_log_effects(est, full, val, alpha)
     model = full.model
     after_pred = forecast(log, cut, model)
     after = _errors(after_pred[test_rows], log.pi[test_rows])
@@ -687,18 +764,7 @@ def run_log_loop(log: StrutLog) -> LogLoopResult:
         "n_test": int(len(test_rows)),
         "cut_h": cut,
         "validation_from_h": est_cut,
-        "selection": {
-            "rule": "each candidate fitted on the estimation part (the fit part before its last "
-            "quarter in time) and admitted when its evidence there passes (drift, covariates: "
-            f"BIC below -{LOG_BIC_MARGIN:g}; the shock rate: its likelihood-ratio p below "
-            f"{LOG_SHOCK_RATE_SCREEN_P:g}, a screen) and the validation part supports it (the "
-            "shock rate: the predictive likelihood of its CM times against the constant rate, "
-            "by Monte Carlo; the others: PI replayed through the logged maintenance, block "
-            f"t-test of log MSE ratios), Bonferroni over {len(LOG_EFFECTS) + 1} candidates: "
-            f"per-test level {alpha:.3g} (family-wise {FAMILY_ALPHA:g}); an admitted effect is "
-            "refitted on the whole fit part",
-            "candidates": tried,
-        },
+        "selection": {"rule": selection_rule(alpha), "candidates": tried},
         "before": {
             **before,
             "params": {**declared.params, "shock_rate_per_h": len(full.shock_times) / cut},

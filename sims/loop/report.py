@@ -1,4 +1,5 @@
-"""Reports of ``hislo loop``: one render path from any kind's result to JSON, markdown, figure."""
+"""Reports of ``hislo loop``: one render path from any kind's result to JSON, markdown, figure
+(each kind's result draws its own figure)."""
 
 from __future__ import annotations
 
@@ -6,14 +7,8 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, ClassVar
 
-import numpy as np
-
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
-
-    from hislo.sims.ageing.strut_log import StrutLog
-    from hislo.sims.loop.series import FittedModel, Series
-    from hislo.sims.truck.hislo_runs import HisloRuns
 
 
 @dataclass
@@ -128,103 +123,3 @@ def loop_markdown(report: dict[str, Any]) -> str:
         "",
     ]
     return "\n".join(lines)
-
-
-def residual_figure(
-    series: Series, fit: slice, declared: FittedModel, final: FittedModel
-) -> Figure:
-    """Free-run residual on the fit part before and after the added effects.
-
-    :param series: the series.
-    :param fit: its fit part.
-    :param declared: the declared model.
-    :param final: the model with the added effects.
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    start, stop = fit.start or 0, fit.stop
-    t = np.arange(start, stop) / series.fs_hz
-    fig, ax = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
-    for axis, model, label in ((ax[0], declared, "declared model"), (ax[1], final, "with effects")):
-        sim = model.simulate(series, start, stop)
-        axis.plot(t, series.y[start:stop] - sim, lw=0.4)
-        axis.set_ylabel(f"residual ({label})")
-        axis.grid(alpha=0.3)
-    ax[1].set_xlabel("time s (fit part)")
-    fig.tight_layout()
-    return fig
-
-
-def runs_figure(
-    runs: HisloRuns, test_rows: np.ndarray, before: np.ndarray, after: np.ndarray
-) -> Figure:
-    """Residual of every run against its age (or row), before and after.
-
-    :param runs: the runs table.
-    :param test_rows: the held-out rows.
-    :param before: the declared model's seat RMS, every run.
-    :param after: the extended model's seat RMS, every run.
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    measured = runs.table["rms_vertical"].to_numpy()
-    x = runs.table["age_y"].to_numpy() if "age_y" in runs.table else np.arange(len(measured))
-    test = np.zeros(len(measured), dtype=bool)
-    test[test_rows] = True
-    fig, ax = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
-    for axis, pred, label in ((ax[0], before, "declared model"), (ax[1], after, "with effects")):
-        axis.plot(x[~test], (measured - pred)[~test], "o", ms=4, label="fit rows")
-        axis.plot(x[test], (measured - pred)[test], "s", ms=5, mfc="none", label="test rows")
-        axis.axhline(0, color="0.5", lw=0.8)
-        axis.set_xlabel("age_y")
-        axis.set_title(label)
-        axis.grid(alpha=0.3)
-    ax[0].set_ylabel("seat RMS residual m/s²")
-    ax[0].legend(fontsize=8)
-    fig.tight_layout()
-    return fig
-
-
-def log_figure(
-    log: StrutLog,
-    before: np.ndarray,
-    after: np.ndarray,
-    fit_rows: np.ndarray,
-    test_rows: np.ndarray,
-) -> Figure:
-    """Measured PI with the declared and the extended model (fit: replay; test: forecast).
-
-    :param log: the strut log.
-    :param before: the declared model's PI, every row.
-    :param after: the extended model's PI, every row.
-    :param fit_rows: the measured rows of the fit part.
-    :param test_rows: the measured rows of the test part.
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    rows = np.concatenate([fit_rows, test_rows])
-    fig, ax = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
-    ax[0].plot(log.t_h[rows], log.pi[rows], "k.", ms=3, label="measured")
-    ax[0].plot(log.t_h[rows], before[rows], lw=0.8, label="declared")
-    ax[0].plot(log.t_h[rows], after[rows], lw=0.8, label="with effects")
-    ax[0].axvline(log.t_h[test_rows].min(), color="0.5", ls="--", lw=0.8)
-    ax[0].set_ylabel("PI")
-    ax[0].legend(fontsize=8)
-    ax[1].plot(log.t_h[rows], log.pi[rows] - before[rows], ".", ms=3, label="declared")
-    ax[1].plot(log.t_h[rows], log.pi[rows] - after[rows], ".", ms=3, label="with effects")
-    ax[1].axhline(0, color="0.5", lw=0.8)
-    ax[1].set_ylabel("residual")
-    ax[1].set_xlabel("working hours (dashed: start of the forecast)")
-    for a in ax:
-        a.grid(alpha=0.3)
-    fig.tight_layout()
-    return fig

@@ -355,16 +355,8 @@ class RunsFitter:
         else:
             lo_e = hi_e = np.zeros(0)
 
-        def model_of(theta: np.ndarray) -> RunsModel:
-            shift = None
-            if effect is not None and effect.direction is not None:
-                shift = np.outer(theta[3] * effect.h, effect.direction)
-            elif terms is not None:
-                shift = terms @ theta[3:]
-            return RunsModel(theta[:3].copy(), 1.0, shift)
-
         def residual(theta: np.ndarray) -> np.ndarray:
-            pred = self.predict(model_of(theta), rows)
+            pred = self.predict(_strut_model(theta, effect, terms), rows)
             return y - _level(pred, y) * pred
 
         lower = np.r_[box[0], lo_e]
@@ -376,7 +368,7 @@ class RunsFitter:
             if best is None or sol.cost < best.cost:
                 best = sol
         assert best is not None
-        model = model_of(best.x)
+        model = _strut_model(best.x, effect, terms)
         pred = self.predict(model, rows)
         model.level = _level(pred, y)
         model.values = {n: float(np.exp(v)) for n, v in zip(CALIBRATION, best.x[:3], strict=True)}
@@ -413,6 +405,19 @@ class RunsFitter:
         model.level = _level(pred, y)
         model.values = {**declared.values, "exponent_or_rate": float(sol.x), "level": model.level}
         return model, float(sol.fun)
+
+
+def _strut_model(
+    theta: np.ndarray, effect: RunsEffect | None, terms: np.ndarray | None
+) -> RunsModel:
+    """The model of :meth:`RunsFitter.fit`'s parameters: calibration ``theta[:3]``, then the
+    strut effect's ``g`` or the generic terms' coefficients (level 1)."""
+    shift = None
+    if effect is not None and effect.direction is not None:
+        shift = np.outer(theta[3] * effect.h, effect.direction)
+    elif terms is not None:
+        shift = terms @ theta[3:]
+    return RunsModel(theta[:3].copy(), 1.0, shift)
 
 
 def replace_model(model: RunsModel, **changes: Any) -> RunsModel:
@@ -500,7 +505,7 @@ def select(
     history: list[dict[str, Any]] = []
     chosen: tuple[RunsEffect | None, np.ndarray | None, str] | None = None
     for delta, effect, model in sorted(scored, key=lambda x: x[0]):
-        row = _weigh(fitter, val, err0, model, effect.name, delta, alpha)
+        row = weigh_candidate(fitter, val, err0, model, effect.name, delta, alpha)
         history.append(row)
         if row["admitted"]:
             chosen = (effect, None, effect.name)
@@ -511,7 +516,7 @@ def select(
             name, terms = generic
             model, rss = fitter.fit(est, terms=terms)
             delta = bic(rss, len(est), 4 + terms.shape[2]) - bic0
-            row = _weigh(fitter, val, err0, model, name, delta, alpha)
+            row = weigh_candidate(fitter, val, err0, model, name, delta, alpha)
             history.append(row)
             if row["admitted"]:
                 chosen = (None, terms, name)
@@ -527,7 +532,7 @@ def select(
     return Selection(fit, test, declared, final, added, history, alpha)
 
 
-def _weigh(
+def weigh_candidate(
     fitter: RunsFitter,
     val: np.ndarray,
     err0: np.ndarray,
@@ -661,9 +666,40 @@ class RunsLoopResult(LoopResult):
 
     def figure(self) -> Figure:
         """Residual of every run against its age, declared model and with the effects."""
-        from hislo.sims.loop.report import runs_figure
-
         return runs_figure(self.runs, self.test_rows, self.before, self.after)
+
+
+def runs_figure(
+    runs: HisloRuns, test_rows: np.ndarray, before: np.ndarray, after: np.ndarray
+) -> Figure:
+    """Residual of every run against its age (or row), before and after.
+
+    :param runs: the runs table.
+    :param test_rows: the held-out rows.
+    :param before: the declared model's seat RMS, every run.
+    :param after: the extended model's seat RMS, every run.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    measured = runs.table["rms_vertical"].to_numpy()
+    x = runs.table["age_y"].to_numpy() if "age_y" in runs.table else np.arange(len(measured))
+    test = np.zeros(len(measured), dtype=bool)
+    test[test_rows] = True
+    fig, ax = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    for axis, pred, label in ((ax[0], before, "declared model"), (ax[1], after, "with effects")):
+        axis.plot(x[~test], (measured - pred)[~test], "o", ms=4, label="fit rows")
+        axis.plot(x[test], (measured - pred)[test], "s", ms=5, mfc="none", label="test rows")
+        axis.axhline(0, color="0.5", lw=0.8)
+        axis.set_xlabel("age_y")
+        axis.set_title(label)
+        axis.grid(alpha=0.3)
+    ax[0].set_ylabel("seat RMS residual m/s²")
+    ax[0].legend(fontsize=8)
+    fig.tight_layout()
+    return fig
 
 
 def _calibrated_surface(
@@ -727,19 +763,35 @@ def run_runs_loop(runs: HisloRuns, seed: int = 0, truck: Truck | None = None) ->
     if n < 8:
         raise ValueError(f"{runs.source}: {n} runs; at least 8 are needed to fit and hold out")
     groups = grouping(runs)
-    all_rows = np.arange(n)
-    fit, test = split_rows(all_rows, seed, groups)
+    fit, test = split_rows(np.arange(n), seed, groups)
     physics = RunsPhysics(truck)
     strut_log = strut_logs(runs)
     surface, settling = _calibrated_surface(physics, strut_log, measured, fit)
     fitter = RunsFitter(physics, surface, strut_log, measured)
     chosen = select(fitter, runs, fit, test, seed)
-    # Exact runs of the declared and the final model, every row, in one batch.
+    before_pred, after_pred, surf_err = exact_predictions(fitter, chosen)
+    splits, notes = split_summaries(fitter, runs, chosen, groups, seed)
+    settling = {**settling, "max_rel_error_vs_exact": surf_err, "exact_runs": physics.events}
+    report = runs_report(
+        runs, chosen, groups is not None, settling, before_pred, after_pred, splits, notes
+    )
+    return RunsLoopResult(report, runs, test, before_pred, after_pred)
+
+
+def exact_predictions(
+    fitter: RunsFitter, chosen: Selection
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """Exact runs of the declared and the final model, every row, in one batch.
+
+    :return: the declared and the final model's seat RMS, and the surface's largest relative
+        error against them.
+    """
+    all_rows = np.arange(len(fitter.measured))
     models = [chosen.declared] + ([chosen.final] if chosen.added else [])
-    inputs = [m.run_inputs(strut_log, all_rows) for m in models]
-    exact = physics.rms(
+    inputs = [m.run_inputs(fitter.strut_log, all_rows) for m in models]
+    exact = fitter.physics.rms(
         np.vstack([c for c, _ in inputs]), np.vstack([s for _, s in inputs])
-    ).reshape(len(models), n)
+    ).reshape(len(models), len(all_rows))
     before_pred = chosen.declared.level * exact[0]
     after_pred = chosen.final.level * exact[-1]
     surf_pred = [fitter.predict(m, all_rows) for m in models]
@@ -747,6 +799,14 @@ def run_runs_loop(runs: HisloRuns, seed: int = 0, truck: Truck | None = None) ->
         float(np.max(np.abs(sp / (m.level * e) - 1)))
         for sp, m, e in zip(surf_pred, models, exact, strict=True)
     )
+    return before_pred, after_pred, surf_err
+
+
+def split_summaries(
+    fitter: RunsFitter, runs: HisloRuns, chosen: Selection, groups: np.ndarray | None, seed: int
+) -> tuple[dict[str, Any], list[str]]:
+    """The primary split's summary and, for a grouped split, the same procedure on a random-row
+    split (read from the surface); a note when there is no grouping column."""
     splits = {
         "primary": _split_summary(
             fitter, chosen, "grouped" if groups is not None else "random rows"
@@ -754,7 +814,7 @@ def run_runs_loop(runs: HisloRuns, seed: int = 0, truck: Truck | None = None) ->
     }
     notes = []
     if groups is not None:
-        r_fit, r_test = split_rows(all_rows, seed)
+        r_fit, r_test = split_rows(np.arange(len(fitter.measured)), seed)
         splits["random_rows"] = _split_summary(
             fitter, select(fitter, runs, r_fit, r_test, seed), "random rows"
         )
@@ -763,24 +823,45 @@ def run_runs_loop(runs: HisloRuns, seed: int = 0, truck: Truck | None = None) ->
             f"no grouping column ({GROUP_COLUMN} with three or more shared values): the test "
             "rows are a seeded 25 %"
         )
+    return splits, notes
+
+
+def runs_report(
+    runs: HisloRuns,
+    chosen: Selection,
+    grouped: bool,
+    surface: dict[str, Any],
+    before_pred: np.ndarray,
+    after_pred: np.ndarray,
+    splits: dict[str, Any],
+    notes: list[str],
+) -> dict[str, Any]:
+    """The runs loop's report.
+
+    :param chosen: the primary split's selection.
+    :param grouped: whether the test rows are whole groups.
+    :param surface: how the response surface settled, and its error against exact runs.
+    :param before_pred: the declared model's seat RMS, every run (exact).
+    :param after_pred: the final model's, every run (exact).
+    :param splits: the splits' summaries (:func:`split_summaries`).
+    :param notes: the report's notes.
+    """
+    fit, test = chosen.fit, chosen.test
+    measured = runs.table["rms_vertical"].to_numpy(dtype=np.float64)
     fit_err = _errors(before_pred[fit], measured[fit])
     report = {
         "declared_model": "MuJoCo truck with linear struts (k, c per strut), calibrated on the "
         "fit rows: level, " + ", ".join(CALIBRATION),
         "n_fit": len(fit),
         "n_test": len(test),
-        "split": "whole groups of " + GROUP_COLUMN if groups is not None else "seeded 25 % of rows",
+        "split": "whole groups of " + GROUP_COLUMN if grouped else "seeded 25 % of rows",
         "test_rows": test.tolist(),
         "calibration": {
             "params": {k: v for k, v in chosen.declared.values.items()},
             "fit_rmse": fit_err["rmse"],
             "fit_nrmse": fit_err["nrmse"],
         },
-        "surface": {
-            **settling,
-            "max_rel_error_vs_exact": surf_err,
-            "exact_runs": physics.events,
-        },
+        "surface": surface,
         "before": {**_errors(before_pred[test], measured[test]), "params": chosen.declared.values},
         "diagnostics": diagnose(runs, fit, measured[fit] - before_pred[fit], before_pred[fit]),
         "selection": {
@@ -800,7 +881,7 @@ def run_runs_loop(runs: HisloRuns, seed: int = 0, truck: Truck | None = None) ->
     diag_after = diagnose(runs, fit, measured[fit] - after_pred[fit], after_pred[fit])
     report["diagnostics_after"] = diag_after
     report["residual_structure_left"] = any(d["verdict"] == "structure" for d in diag_after)
-    return RunsLoopResult(report, runs, test, before_pred, after_pred)
+    return report
 
 
 def _split_summary(fitter: RunsFitter, sel: Selection, how: str) -> dict[str, Any]:
