@@ -1,9 +1,11 @@
 # The MuJoCo truck, its HISLO load and the hydro-pneumatic struts: the defaults of
-# hislo.sims.truck_config.TruckConfig, with where each value comes from. Every key is validated;
+# hislo.sims.truck.config.TruckConfig, with where each value comes from. Every key is validated;
 # unknown keys fail. SI units throughout (kg, m, N, s, rad). Derivations: docs/truck.md.
-# Strut k and c are not here: they come per run (from the ageing process, a PI, or a file).
+# The struts' condition is not here (k and c, or nitrogen, oil and orifice): it comes per run
+# (from the ageing process, a PI, or a file). A strut model's parameters are its own section,
+# named as the model's params_section (hydropneumatic: sims/struts/hydropneumatic.py).
 
-strut_model: linear          # linear (the source's k, c) | hydropneumatic (physical states)
+strut_model: hydropneumatic  # hydropneumatic (physical states) | linear (the source's k, c)
 
 geometry:                    # class values for a CAT 793D (spec-sheet scale), assumptions
   sprung_mass_kg: 125000.0   # frame + bed + engine: 165 t empty less wheels, cab, final drives

@@ -198,11 +198,11 @@ class EnvConfig(BaseModel):
     @field_validator("sm_intervals_h", mode="before")
     @classmethod
     def _sm_intervals(cls, value: Any) -> tuple[int, ...]:
-        intervals = tuple(value)
+        intervals: tuple[Any, ...] = tuple(value)
         if not intervals:
             raise ValueError("`sm_intervals_h` is empty; give at least one interval, e.g. (40,)")
         if any(
-            isinstance(i, bool) or not isinstance(i, Real) or int(i) != i or i < 1
+            isinstance(i, bool) or not isinstance(i, Real) or not float(i).is_integer() or i < 1
             for i in intervals
         ):
             raise ValueError(f"`sm_intervals_h` must be positive whole hours, got {intervals}")

@@ -91,7 +91,7 @@ def cases(tmp: Path) -> list[tuple[str, list[str], str]]:
         ("simulate --pi out of range", [*HISLO, "simulate", "--pi", "2"], "--pi"),
         (
             "simulate struts file with a typo",
-            [*HISLO, "simulate", "--struts", str(tmp / "struts.yaml")],
+            [*HISLO, "simulate", "--strut-model", "linear", "--struts", str(tmp / "struts.yaml")],
             "c_n_s_perm",
         ),
         (

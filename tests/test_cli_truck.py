@@ -11,7 +11,8 @@ from tests.test_cli import run
 
 def test_simulate_writes_a_record_that_wbv_reads(tmp_path) -> None:
     out = tmp_path / "sim"
-    report = json.loads(run("simulate", "--pi", "0.9", "--out", str(out), "--json").stdout)
+    args = ("--pi", "0.9", "--strut-model", "linear", "--out", str(out), "--json")
+    report = json.loads(run("simulate", *args).stdout)
     assert set(report) >= {"rms_vertical", "rms_fore_aft", "aw_z", "aw_x", "vdv_z", "peak_vertical"}
     assert (out / "seat.png").exists() and (out / "metrics.json").exists()
     scored = json.loads(run("wbv", str(out / "seat.csv"), "--json").stdout)
@@ -69,7 +70,7 @@ def test_simulate_bad_values_exit_2(args, message) -> None:
 def test_simulate_bad_struts_file_exits_2(tmp_path, text, message) -> None:
     f = tmp_path / "struts.yaml"
     f.write_text(text)
-    res = run("simulate", "--struts", str(f), check=False)
+    res = run("simulate", "--struts", str(f), "--strut-model", "linear", check=False)
     assert res.returncode == 2 and message in res.stderr
 
 
@@ -92,7 +93,7 @@ def test_bad_truck_config_exits_2(tmp_path, yaml_text, message) -> None:
 
 def test_life_writes_csv_json_png(tmp_path) -> None:
     out = tmp_path / "life"
-    run("life", "--years", "0.1", "--out", str(out))
+    run("life", "--years", "0.1", "--strut-model", "linear", "--out", str(out))
     summary = json.loads((out / "life.json").read_text())
     assert summary["hours"] == 495 and not summary["exact"]
     header = (out / "life.csv").read_text().splitlines()[0]

@@ -211,6 +211,7 @@ class _Bar:
 
 def test_life_fleet_on_ray_identical_to_serial(ray_local, tmp_path) -> None:
     common = ["life", "--exact", "--trucks", "2", "--years", "0.002", "--seed", "3"]
+    common += ["--strut-model", "linear"]
     assert main([*common, "--out", str(tmp_path / "serial")]) == 0
     assert main([*common, "--engine", "ray", "--out", str(tmp_path / "ray")]) == 0
     serial = (tmp_path / "serial" / "life.csv").read_bytes()

@@ -14,7 +14,7 @@ from hislo.sims.truck.surrogate import SeatSurrogate
 
 @pytest.fixture(scope="module")
 def truck() -> Truck:
-    return Truck()
+    return Truck(TruckConfig(strut_model="linear"))
 
 
 def test_linear_surrogate_within_0_05_percent(truck) -> None:

@@ -25,7 +25,7 @@ RUNS = REPO / "data" / "source" / "hislo-runs.csv"
 
 @pytest.fixture(scope="module")
 def truck() -> Truck:
-    return Truck()
+    return Truck(TruckConfig(strut_model="linear"))
 
 
 @pytest.fixture(scope="module")
@@ -197,16 +197,16 @@ def test_a_truck_block_is_refused_where_its_copies_could_interact(truck) -> None
 
     import mujoco
 
-    from hislo.sims.truck.model import _physics_only, _TruckBlock
+    from hislo.sims.truck.model import TruckBlock, physics_only
 
-    xml = _physics_only(truck._build_mjcf(truck.payload_kg)).to_xml_string()
+    xml = physics_only(truck._build_mjcf(truck.payload_kg)).to_xml_string()
     model = copy.copy(truck._sim_model)
-    assert _TruckBlock.build(xml, model, 2) is not None
+    assert TruckBlock.build(xml, model, 2) is not None
     model.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_CONTACT)  # contacts on
-    assert _TruckBlock.build(xml, model, 2) is None
+    assert TruckBlock.build(xml, model, 2) is None
     model = copy.copy(truck._sim_model)
     model.jnt_limited[model.joint("cab_heave").id] = 1  # a limit the stroke sensors do not see
-    assert _TruckBlock.build(xml, model, 2) is None
+    assert TruckBlock.build(xml, model, 2) is None
 
 
 def test_roll_out_refuses_what_its_unchecked_rollout_cannot_take(hydro) -> None:
@@ -232,7 +232,7 @@ def test_bed_force_is_weight_ramp_plus_impact() -> None:
 
 
 def test_calibrated_new_truck_scores_like_the_source() -> None:
-    scores = new_truck_scores(TruckConfig())
+    scores = new_truck_scores(TruckConfig(strut_model="linear"))
     assert scores["rms_vertical_10s"] == pytest.approx(TARGETS["rms_vertical_10s"], rel=0.02)
     assert scores["rms_fore_aft_10s"] == pytest.approx(TARGETS["rms_fore_aft_10s"], rel=0.02)
 
@@ -306,6 +306,16 @@ def test_warmer_gas_is_softer() -> None:
     j_base = Truck(base).strut_joints(StrutCondition.new())[0]
     j_warm = Truck(warm).strut_joints(StrutCondition.new())[0]
     assert j_warm.rate_n_per_m(j_warm.static_q_m) < j_base.rate_n_per_m(j_base.static_q_m)
+
+
+def test_a_truck_without_a_variant_has_new_struts_of_its_model(truck, hydro) -> None:
+    """``physics`` and ``modes`` default to the truck's strut model's new struts."""
+    assert Truck().config.strut_model == "hydropneumatic"
+    for t in (truck, hydro):
+        np.testing.assert_array_equal(
+            t.physics().data.qpos, t.physics(t.strut_model.new_variant()).data.qpos
+        )
+    assert modes(hydro) == modes(hydro, StrutCondition.new())
 
 
 def test_wrong_variant_type_is_rejected(truck, hydro) -> None:

@@ -163,7 +163,12 @@ def test_operator_days_do_not_depend_on_how_the_hours_are_stepped() -> None:
 
     def run(chunks: list[int]) -> StepTotals:
         sim = MaintenanceSim(
-            AgeingConfig(), TruckConfig(), "surrogate", Costs(), 0.5, background_aw_m_s2=0.5
+            AgeingConfig(),
+            TruckConfig(strut_model="linear"),
+            "surrogate",
+            Costs(),
+            0.5,
+            background_aw_m_s2=0.5,
         )
         sim.reset(np.random.default_rng(4))
         out = StepTotals(1)

@@ -18,7 +18,7 @@ from hislo.agents.cli.common import (
     shown_out,
 )
 from hislo.sims.errors import HisloInputError
-from hislo.sims.struts import strut_model_names
+from hislo.sims.struts import DEFAULT_STRUT_MODEL, STRUT_MODELS, strut_model_names
 
 
 # -- wbv ---------------------------------------------------------------------------------------
@@ -346,7 +346,8 @@ def _add_truck_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--strut-model",
         choices=strut_model_names(),
-        help="strut model (default: the config's, linear)",
+        help=f"strut model (default: the config's strut_model; {DEFAULT_STRUT_MODEL} where it "
+        "names none)",
     )
     p.add_argument("--config", type=Path, help="truck config YAML (default: built-in)")
 
@@ -357,8 +358,11 @@ def add_simulate(sub: argparse._SubParsersAction) -> None:
         help="simulate one HISLO event on the MuJoCo truck",
         description="One HISLO event: the seat acceleration of the truck with struts given by "
         "age (the fleet-mean PI at that age under 40-hour SM), by PI, or by a YAML "
-        "file (per strut: k_n_per_m and c_n_s_per_m for linear struts; "
-        "gas_mass_fraction, oil_loss_m3, orifice_wear for hydropneumatic ones).",
+        "file (per strut: "
+        + "; ".join(
+            f"{', '.join(m.variant_fields)} for {n} struts" for n, m in STRUT_MODELS.items()
+        )
+        + ").",
     )
     which = p.add_mutually_exclusive_group()
     which.add_argument("--age-years", type=float, metavar="Y", help="truck age, 0 to 7 years")

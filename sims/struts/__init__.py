@@ -8,13 +8,26 @@ Every module that needs to know *how* struts are modelled asks the registry::
     states = model.state(pi, loss_shock)  # the one link from ageing to struts
 
 A new model is one file implementing :class:`~.base.StrutModel` plus one line in
-:data:`STRUT_MODELS` (docs/architecture.md).
+:data:`STRUT_MODELS`; a model with parameters (a :class:`~.base.StrutParams` section) also
+gets that section in ``TruckConfig`` and ``configs/truck.yaml`` (docs/architecture.md). This
+package imports nothing from :mod:`hislo.sims.truck`: the truck builds on the struts.
 """
 
 from __future__ import annotations
 
-from hislo.sims.struts.base import STRUT_NAMES, StrutJoint, StrutLoads, StrutModel
-from hislo.sims.struts.hydropneumatic import HydropneumaticStrutModel, StrutCondition
+from hislo.sims.struts.base import (
+    STRUT_NAMES,
+    StrutJoint,
+    StrutLoads,
+    StrutModel,
+    StrutParams,
+    StrutVariant,
+)
+from hislo.sims.struts.hydropneumatic import (
+    HydropneumaticStrut,
+    HydropneumaticStrutModel,
+    StrutCondition,
+)
 from hislo.sims.struts.linear import LinearStrutModel, StrutParameters, one_to_one
 
 STRUT_MODELS: dict[str, StrutModel] = {
@@ -22,6 +35,10 @@ STRUT_MODELS: dict[str, StrutModel] = {
     "hydropneumatic": HydropneumaticStrutModel(),
 }
 """The registered strut models, by name."""
+
+DEFAULT_STRUT_MODEL = "hydropneumatic"
+"""The strut model of a truck config that names none (``TruckConfig``, the environments and
+the ``hislo`` truck commands alike)."""
 
 
 def strut_model_names() -> tuple[str, ...]:
@@ -44,13 +61,17 @@ def get_strut_model(name: str) -> StrutModel:
 
 
 __all__ = [
+    "DEFAULT_STRUT_MODEL",
     "STRUT_MODELS",
     "STRUT_NAMES",
+    "HydropneumaticStrut",
     "StrutCondition",
     "StrutJoint",
     "StrutLoads",
     "StrutModel",
     "StrutParameters",
+    "StrutParams",
+    "StrutVariant",
     "get_strut_model",
     "one_to_one",
     "strut_model_names",

@@ -5,17 +5,22 @@ Each strut is a slide joint between the frame and its wheel; ``q`` is compressio
 design position of a new strut under the empty truck. MuJoCo 4 takes polynomial stiffness and
 damping on a joint, ``-(k1 w + k2 w^2 + k3 w^3)`` with ``w = q - springref`` and
 ``-(c1 v + c2 v |v|)``, so every model stays callback-free (and usable with ``mujoco.rollout``).
+
+The struts are the layer below the truck: nothing here imports :mod:`hislo.sims.truck`. A
+model's parameters are its own (a :class:`StrutParams` section, in its file); the truck config
+holds that section under the name the model declares (:attr:`StrutModel.params_section`) and
+hands it to :meth:`StrutModel.context`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import Any, Protocol, TypeAlias
 
 import numpy as np
+from pydantic import ConfigDict
 
-if TYPE_CHECKING:
-    from hislo.sims.truck.config import TruckConfig
+from hislo.sims.io import ConfigModel
 
 STRUT_NAMES: tuple[str, ...] = ("front_left", "front_right", "rear_left", "rear_right")
 """Strut order used by every array with a strut axis."""
@@ -89,16 +94,32 @@ class FirstAxis:
     high: float = np.inf
 
 
+class StrutParams(ConfigModel):
+    """Base of a strut model's parameter section in the truck config (validated at load,
+    frozen, unknown keys refused), e.g. :class:`~.hydropneumatic.HydropneumaticStrut`."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+StrutVariant: TypeAlias = object
+"""What one run's four struts are, in their strut model's own terms (its :meth:`StrutModel.variant`,
+e.g. :class:`~.linear.StrutParameters` or :class:`~.hydropneumatic.StrutCondition`). Only the
+model that made a variant reads it: :meth:`StrutModel.joints` refuses another model's."""
+
+
 class StrutModel(Protocol):
     """One way of turning strut condition into MuJoCo joints, and PI into strut condition.
 
-    The *variant* is what one run's four struts are (e.g. :class:`~.linear.StrutParameters`);
-    the *state* is a truck-level row of numbers (all four struts alike) that the seat-metric
-    surrogate tabulates and that the ageing process drives through :meth:`state`.
+    The *variant* is what one run's four struts are (:data:`StrutVariant`); the *state* is a
+    truck-level row of numbers (all four struts alike) that the seat-metric surrogate tabulates
+    and that the ageing process drives through :meth:`state`.
     """
 
     name: str
     """Registry key, e.g. ``"linear"``."""
+    params_section: str | None
+    """Name of the truck config's section that holds this model's :class:`StrutParams` (e.g.
+    ``"hydropneumatic"``), which :meth:`context` receives; None: the model has no parameters."""
     state_axes: tuple[str, ...]
     """Names (with units) of the columns of a state row."""
     variant_fields: tuple[str, ...]
@@ -114,23 +135,28 @@ class StrutModel(Protocol):
         ``(n, len(state_axes))``."""
         ...
 
-    def variant(self, state_row: np.ndarray) -> Any:
+    def variant(self, state_row: np.ndarray) -> StrutVariant:
         """Four struts alike in the condition of one state row."""
         ...
 
-    def variant_from_fields(self, values: dict[str, np.ndarray]) -> Any:
+    def variant_from_fields(self, values: dict[str, np.ndarray]) -> StrutVariant:
         """A variant from per-strut arrays of :attr:`variant_fields` (raises ``ValueError``)."""
         ...
 
-    def new_variant(self) -> Any:
+    def new_variant(self) -> StrutVariant:
         """Four new struts."""
         ...
 
-    def context(self, config: TruckConfig, loads: StrutLoads) -> Any:
-        """What :meth:`joints` needs of one truck, prepared once per truck."""
+    def context(self, params: Any, loads: StrutLoads) -> Any:
+        """What :meth:`joints` needs of one truck, prepared once per truck.
+
+        :param params: this model's parameter section of the truck config (the section named
+            :attr:`params_section`; None where that is None).
+        :param loads: the truck's static strut loads.
+        """
         ...
 
-    def joints(self, variant: Any, context: Any) -> list[StrutJoint]:
+    def joints(self, variant: StrutVariant, context: Any) -> list[StrutJoint]:
         """MuJoCo properties of the four struts of ``variant`` (raises ``ValueError`` for a
         variant of another model)."""
         ...

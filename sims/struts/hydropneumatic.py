@@ -11,9 +11,9 @@ limits). Its ageing states are physical: nitrogen lost (the strut sags and stiff
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
+from pydantic import Field, PositiveFloat
 
 from hislo.sims.struts.base import (
     NOMINAL_C_N_S_PER_M,
@@ -21,10 +21,49 @@ from hislo.sims.struts.base import (
     FirstAxis,
     StrutJoint,
     StrutLoads,
+    StrutParams,
 )
 
-if TYPE_CHECKING:
-    from hislo.sims.truck.config import HydropneumaticStrut, TruckConfig
+
+class HydropneumaticStrut(StrutParams):
+    """Gas-over-oil strut: polytropic nitrogen spring, laminar and orifice damping, bump stops.
+
+    Geometry is sized so that a new strut at the empty truck's static load sits at
+    ``design_stroke_m`` and matches the source's rate and damping (Table 6.1) there. The truck
+    config holds it as its ``hydropneumatic:`` section (``configs/truck.yaml``).
+    """
+
+    polytropic_index: float = Field(default=1.3, ge=1.0, le=1.67)
+    """Between isothermal (1) and adiabatic nitrogen (1.4); 1.3 for loading-rate motion."""
+    piston_area_front_m2: PositiveFloat = 0.0314
+    """200 mm bore (class value)."""
+    piston_area_rear_m2: PositiveFloat = 0.0491
+    """250 mm bore."""
+    stroke_m: PositiveFloat = 0.32
+    """Full extension to full compression."""
+    design_stroke_m: PositiveFloat = 0.10
+    """Stroke of a new strut under the empty truck: room for the load and the pass."""
+    design_gas_column_m: PositiveFloat = 0.12
+    """Gas volume / piston area of a new strut under the empty truck (assumption, class value).
+    Table 6.1's rates would need a 3 cm column (n F / k), shorter than a HISLO stroke:
+    docs/truck.md."""
+    fit_half_window_m: PositiveFloat = 0.03
+    """Half-width of the stroke window over which the cubic spring is fitted to the gas law."""
+    gas_temperature_k: PositiveFloat = 313.15
+    """Gas temperature of this run (40 C in service); warmer gas is softer (P0 V0 = m R T)."""
+    design_temperature_k: PositiveFloat = 313.15
+    """Temperature at which a new strut matches Table 6.1's rate."""
+    oil_density_kg_m3: PositiveFloat = 870.0
+    oil_viscosity_m2_s: PositiveFloat = 4.6e-5
+    """ISO VG 46 at 40 C."""
+    laminar_share: float = Field(default=0.3, ge=0, le=1)
+    """Share of the Table 6.1 damping at the reference velocity given by the laminar throttle."""
+    reference_velocity_m_s: PositiveFloat = 0.1
+    """Strut velocity at which laminar + orifice damping equal Table 6.1's coefficient."""
+    discharge_coefficient: float = Field(default=0.7, gt=0, le=1)
+    bump_stop_n_per_m: PositiveFloat = 5.0e7
+    """Elastomer end stop, acting beyond either end of the stroke (MuJoCo joint limit)."""
+    bump_stop_n_s_per_m: float = Field(default=2.0e5, ge=0)
 
 
 GAS_FRACTION_RANGE = (0.2, 1.2)
@@ -247,6 +286,8 @@ class HydropneumaticStrutModel:
     """Physical hydro-pneumatic struts (state: nitrogen fraction, oil lost, orifice wear)."""
 
     name = "hydropneumatic"
+    params_section: str | None = "hydropneumatic"
+    """:class:`HydropneumaticStrut`, the truck config's ``hydropneumatic:`` section."""
     state_axes: tuple[str, ...] = ("gas_mass_fraction", "oil_loss_m3", "orifice_wear")
     variant_fields: tuple[str, ...] = ("gas_mass_fraction", "oil_loss_m3", "orifice_wear")
     first_axis = FirstAxis(shock_gain=1.0, low=GAS_FRACTION_RANGE[0], high=GAS_FRACTION_RANGE[1])
@@ -274,11 +315,10 @@ class HydropneumaticStrutModel:
         """Four new struts."""
         return StrutCondition.new()
 
-    def context(self, config: TruckConfig, loads: StrutLoads) -> HydropneumaticContext:
+    def context(self, params: HydropneumaticStrut, loads: StrutLoads) -> HydropneumaticContext:
         """Gas springs sized so new struts carry the design load at the design stroke."""
-        cfg = config.hydropneumatic
         return HydropneumaticContext(
-            cfg, size_gas_springs(cfg, loads.design_load_n), loads.expansion_load_n
+            params, size_gas_springs(params, loads.design_load_n), loads.expansion_load_n
         )
 
     def joints(self, variant: object, context: HydropneumaticContext) -> list[StrutJoint]:

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -21,9 +20,6 @@ from hislo.sims.struts.base import (
     StrutJoint,
     StrutLoads,
 )
-
-if TYPE_CHECKING:
-    from hislo.sims.truck.config import TruckConfig
 
 __all__ = [
     "NOMINAL_C_N_S_PER_M",
@@ -120,6 +116,8 @@ class LinearStrutModel:
     """Linear struts driven by the source's one-to-one PI mapping (state: the truck's PI)."""
 
     name = "linear"
+    params_section: str | None = None
+    """No parameters beyond the variant's k and c (and the nominal values of Table 6.1)."""
     state_axes: tuple[str, ...] = ("pi",)
     variant_fields: tuple[str, ...] = ("k_n_per_m", "c_n_s_per_m")
     first_axis = FirstAxis(shock_gain=0.0)
@@ -145,8 +143,8 @@ class LinearStrutModel:
         """Four new struts (Table 6.1)."""
         return NOMINAL_STRUTS
 
-    def context(self, config: TruckConfig, loads: StrutLoads) -> np.ndarray:
-        """The design loads: they fix each strut's free length."""
+    def context(self, params: None, loads: StrutLoads) -> np.ndarray:
+        """The design loads: they fix each strut's free length (``params``: none)."""
         return loads.design_load_n
 
     def joints(self, variant: object, context: np.ndarray) -> list[StrutJoint]:

@@ -5,7 +5,9 @@ the first 7 s (Figure 7.3), fore-aft RMS 0.304 m/s^2 over 10 s. Free parameters,
 stated plausible range: the dump duration of the pass (the source calls its load an "impulse"
 and does not give its duration), the cab's pitch mount stiffness and damping (they carry the
 fore-aft motion), and the seat suspension's damping. The strut values are the source's and are
-never touched: calibration must not force the ageing trend.
+never touched: calibration must not force the ageing trend. It is done with the source's struts,
+the ``linear`` strut model at Table 6.1 (:data:`CALIBRATION_STRUT_MODEL`), whatever the default
+strut model is.
 """
 
 from __future__ import annotations
@@ -15,10 +17,11 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import optimize
 
-from hislo.sims.struts.linear import NOMINAL_STRUTS
 from hislo.sims.truck.config import TruckConfig
 from hislo.sims.truck.model import Truck
 
+CALIBRATION_STRUT_MODEL = "linear"
+"""The strut model of :func:`calibrate`'s default truck: the source's k and c (Table 6.1)."""
 TARGETS: dict[str, float] = {
     "rms_vertical_10s": 3.29,
     "rms_vertical_7s": 3.56,
@@ -54,9 +57,10 @@ def with_values(config: TruckConfig, values: dict[str, float]) -> TruckConfig:
 
 
 def new_truck_scores(config: TruckConfig) -> dict[str, float]:
-    """The three target quantities for a new truck under ``config``."""
+    """The three target quantities for a new truck under ``config`` (new struts of its strut
+    model: Table 6.1's for ``linear``)."""
     truck = Truck(config)
-    response = truck.simulate([NOMINAL_STRUTS])
+    response = truck.simulate([truck.strut_model.new_variant()])
     m10 = response.metrics(0, 10.0)  # raises for a config the model cannot step
     m7 = response.metrics(0, 7.0)
     return {
@@ -77,8 +81,9 @@ class Calibration:
 
 def calibrate(config: TruckConfig | None = None, max_evaluations: int = 60) -> Calibration:
     """Least squares on the weighted relative errors of the targets (log-scaled parameters),
-    starting from ``config``'s values."""
-    base = config or TruckConfig()
+    starting from ``config``'s values (default: the built-in truck with
+    :data:`CALIBRATION_STRUT_MODEL` struts)."""
+    base = config or TruckConfig(strut_model=CALIBRATION_STRUT_MODEL)
     names = list(FREE)
     is_log = np.array([FREE[n][3] for n in names])
 

@@ -1,17 +1,24 @@
-"""Every parameter of the truck, the HISLO load and the hydro-pneumatic struts, validated at load.
+"""Every parameter of the truck, the HISLO load and the strut models, validated at load.
 
 The source gives the strut spring rates and damping coefficients (Table 6.1), the pass (100 t,
 vertical, a "three-step" force), the seat metric and its results. Everything else is stated here
 with where the value comes from; ``configs/truck.yaml`` repeats the defaults with the notes.
+
+A strut model's parameters are its own, defined beside the model in ``sims/struts/`` (e.g.
+:class:`~hislo.sims.struts.hydropneumatic.HydropneumaticStrut`); :class:`TruckConfig` holds
+each such section as one field, named as the model's ``params_section``.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 from pydantic import ConfigDict, Field, PositiveFloat, field_validator, model_validator
 
 from hislo.sims.io import ConfigModel, load_yaml_model
+from hislo.sims.struts import DEFAULT_STRUT_MODEL, get_strut_model
+from hislo.sims.struts.hydropneumatic import HydropneumaticStrut
 
 
 class _Strict(ConfigModel):
@@ -116,64 +123,42 @@ class HisloLoad(_Strict):
         return self
 
 
-class HydropneumaticStrut(_Strict):
-    """Gas-over-oil strut: polytropic nitrogen spring, laminar and orifice damping, bump stops.
-
-    Geometry is sized so that a new strut at the empty truck's static load sits at
-    ``design_stroke_m`` and matches the source's rate and damping (Table 6.1) there.
-    """
-
-    polytropic_index: float = Field(default=1.3, ge=1.0, le=1.67)
-    """Between isothermal (1) and adiabatic nitrogen (1.4); 1.3 for loading-rate motion."""
-    piston_area_front_m2: PositiveFloat = 0.0314
-    """200 mm bore (class value)."""
-    piston_area_rear_m2: PositiveFloat = 0.0491
-    """250 mm bore."""
-    stroke_m: PositiveFloat = 0.32
-    """Full extension to full compression."""
-    design_stroke_m: PositiveFloat = 0.10
-    """Stroke of a new strut under the empty truck: room for the load and the pass."""
-    design_gas_column_m: PositiveFloat = 0.12
-    """Gas volume / piston area of a new strut under the empty truck (assumption, class value).
-    Table 6.1's rates would need a 3 cm column (n F / k), shorter than a HISLO stroke:
-    docs/truck.md."""
-    fit_half_window_m: PositiveFloat = 0.03
-    """Half-width of the stroke window over which the cubic spring is fitted to the gas law."""
-    gas_temperature_k: PositiveFloat = 313.15
-    """Gas temperature of this run (40 C in service); warmer gas is softer (P0 V0 = m R T)."""
-    design_temperature_k: PositiveFloat = 313.15
-    """Temperature at which a new strut matches Table 6.1's rate."""
-    oil_density_kg_m3: PositiveFloat = 870.0
-    oil_viscosity_m2_s: PositiveFloat = 4.6e-5
-    """ISO VG 46 at 40 C."""
-    laminar_share: float = Field(default=0.3, ge=0, le=1)
-    """Share of the Table 6.1 damping at the reference velocity given by the laminar throttle."""
-    reference_velocity_m_s: PositiveFloat = 0.1
-    """Strut velocity at which laminar + orifice damping equal Table 6.1's coefficient."""
-    discharge_coefficient: float = Field(default=0.7, gt=0, le=1)
-    bump_stop_n_per_m: PositiveFloat = 5.0e7
-    """Elastomer end stop, acting beyond either end of the stroke (MuJoCo joint limit)."""
-    bump_stop_n_s_per_m: float = Field(default=2.0e5, ge=0)
-
-
 class TruckConfig(_Strict):
-    """The whole truck and its load; the strut parameters come per run (from ageing)."""
+    """The whole truck and its load; the struts' condition comes per run (from ageing)."""
 
     geometry: TruckGeometry = TruckGeometry()
     tyres: TyreConfig = TyreConfig()
     cab: CabConfig = CabConfig()
     load: HisloLoad = HisloLoad()
     hydropneumatic: HydropneumaticStrut = HydropneumaticStrut()
-    strut_model: str = "linear"
+    """The ``hydropneumatic`` strut model's parameters (its ``params_section``)."""
+    strut_model: str = DEFAULT_STRUT_MODEL
     """A name in the strut-model registry (:data:`hislo.sims.struts.STRUT_MODELS`)."""
 
     @field_validator("strut_model")
     @classmethod
     def _registered(cls, name: str) -> str:
-        from hislo.sims.struts import get_strut_model  # the registry imports this module
-
-        get_strut_model(name)
+        _params_section(name)
         return name
+
+    def strut_params(self) -> Any:
+        """This truck's strut model's parameter section (the field named by the model's
+        ``params_section``; None for a model without parameters), as
+        :meth:`~hislo.sims.struts.base.StrutModel.context` takes it."""
+        section = _params_section(self.strut_model)
+        return None if section is None else getattr(self, section)
+
+
+def _params_section(strut_model: str) -> str | None:
+    """The ``params_section`` of a registered strut model, checked to be a field of
+    :class:`TruckConfig` (raises ``ValueError`` naming the known models, or the section)."""
+    section = get_strut_model(strut_model).params_section
+    if section is not None and section not in TruckConfig.model_fields:
+        raise ValueError(
+            f"strut model {strut_model!r} keeps its parameters in a `{section}` section, "
+            "which TruckConfig has no field for"
+        )
+    return section
 
 
 def load_truck_config(path: str | Path) -> TruckConfig:

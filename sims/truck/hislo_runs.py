@@ -30,7 +30,8 @@ class HisloRuns:
     source: str = "<memory>"
 
     def struts(self) -> list[StrutParameters]:
-        """Strut parameters of each run, in table order."""
+        """Strut parameters of each run, in table order: variants of the ``linear`` strut model
+        (a truck simulates them with ``TruckConfig(strut_model="linear")``)."""
         k = self.table[list(STRUT_COLUMNS_K)].to_numpy(dtype=np.float64)
         c = self.table[list(STRUT_COLUMNS_C)].to_numpy(dtype=np.float64)
         return [StrutParameters(k[i], c[i]) for i in range(len(k))]

@@ -7,7 +7,8 @@ run, solves the static equilibrium, and simulates. :class:`TruckPhysics` is the 
 through ``mujoco.rollout`` on raw ``MjModel`` copies (one per strut variant, multithreaded).
 
 One HISLO event: :mod:`.hislo_load` gives the bed force (the actuator's control), the struts come
-from :mod:`.strut_models`, the seat acceleration goes to :mod:`.wbv` for its metrics.
+from the truck's strut model (:mod:`hislo.sims.struts`), the seat acceleration goes to
+:mod:`hislo.sims.wbv` for its metrics.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TypeAlias
+from typing import Any
 
 import numpy as np
 
@@ -29,21 +30,18 @@ from dm_control import mjcf
 from scipy import optimize
 
 from hislo.sims.errors import NoStaticEquilibriumError, SimulationDivergedError
-from hislo.sims.struts import StrutJoint, StrutLoads, StrutModel, get_strut_model
-from hislo.sims.struts.base import STRUT_NAMES
-from hislo.sims.struts.hydropneumatic import StrutCondition
-from hislo.sims.struts.linear import NOMINAL_STRUTS, StrutParameters
+from hislo.sims.struts import StrutJoint, StrutLoads, StrutModel, StrutVariant, get_strut_model
+from hislo.sims.struts.base import NOMINAL_K_N_PER_M, STRUT_NAMES
 from hislo.sims.truck.config import TruckConfig
 from hislo.sims.truck.hislo_load import G_M_S2, bed_force_n, simulated_payload_kg
 from hislo.sims.wbv import iso2631 as wbv
 
 MODEL_XML = Path(__file__).with_name("truck.xml")
-StrutVariant: TypeAlias = StrutParameters | StrutCondition
 _GRAVITY = np.array([0.0, 0.0, G_M_S2])
 _ROLLOUT_STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS  # what mujoco.rollout starts runs from
 TRUCKS_PER_MODEL = 4
 """HISLO events stepped side by side in one MuJoCo model: that many copies of the truck, which
-do not touch (contacts are off), in one ``MjModel`` (:class:`_TruckBlock`). MuJoCo's work per
+do not touch (contacts are off), in one ``MjModel`` (:class:`TruckBlock`). MuJoCo's work per
 step is per body and per degree of freedom, but each step also has a fixed cost (the pipeline's
 stages, the rollout's bookkeeping), which the copies share: measured on 2 threads, 4 copies
 step an event in about 0.7x the time of one (docs/benchmarks.md)."""
@@ -162,7 +160,7 @@ def seat_metrics(
     return {k: float(v[0]) for k, v in batch_seat_metrics(accel[None], fs_hz, window_s).items()}
 
 
-def _physics_only(root: mjcf.RootElement) -> mjcf.RootElement:
+def physics_only(root: mjcf.RootElement) -> mjcf.RootElement:
     """``root`` without its geoms, lights and cameras: the model that rollouts step.
 
     Contacts are disabled and every inertia is given (``inertiafromgeom="false"``), so the geoms
@@ -192,7 +190,7 @@ class EventBatch:
 
 @dataclass
 class EventBlocks:
-    """Events in models of ``K`` trucks each (:class:`_TruckBlock`): event ``b * K + k`` is
+    """Events in models of ``K`` trucks each (:class:`TruckBlock`): event ``b * K + k`` is
     truck ``k`` of model ``b``; the last model's spare trucks repeat its last event.
 
     ``initial_state`` is (models, nstate) of the block model.
@@ -221,7 +219,7 @@ def _could_couple(model: mujoco.MjModel, limits_allowed: Sequence[int]) -> bool:
 
 
 @dataclass
-class _TruckBlock:
+class TruckBlock:
     """``K`` copies of the physics-only truck side by side in one model, truck ``k``'s names
     prefixed ``t{k}_``: its qpos, qvel and sensors are one copy's, ``k``-th in the block's.
 
@@ -241,7 +239,7 @@ class _TruckBlock:
     nsensordata: int
 
     @staticmethod
-    def build(xml: str, single: mujoco.MjModel, n_trucks: int) -> _TruckBlock | None:
+    def build(xml: str, single: mujoco.MjModel, n_trucks: int) -> TruckBlock | None:
         """The block of ``n_trucks`` copies of the truck ``xml`` (compiled: ``single``), or None
         where copies could meet in the constraint solver other than by a strut's limit, or where
         the block's layout is not the copies' one after the other (events then step alone)."""
@@ -264,7 +262,7 @@ class _TruckBlock:
         # The struts' limits are set per event, later: the compiled block has none yet.
         if not same_options or _could_couple(model, limits_allowed=[]):
             return None
-        block = _TruckBlock(model, n_trucks, single.nq, single.nv, single.nsensordata)
+        block = TruckBlock(model, n_trucks, single.nq, single.nv, single.nsensordata)
         # Truck k's joints, actuator and sensors must lie where the copy-after-copy layout puts
         # them, for the state and sensor slices of `compose` and `Truck._response`.
         for k in range(n_trucks):
@@ -312,7 +310,8 @@ class Truck:
     :meth:`roll_out` on the other set; the two touch disjoint state). The Ray engine builds one
     truck per worker process.
 
-    :param config: the truck, its load and strut model.
+    :param config: the truck, its load and strut model (default ``TruckConfig()``: its default
+        strut model, :data:`~hislo.sims.struts.DEFAULT_STRUT_MODEL`).
     """
 
     def __init__(
@@ -329,7 +328,7 @@ class Truck:
         self._root = self._build_mjcf(self.payload_kg)
         self._physics = TruckPhysics.from_mjcf_model(self._root)
         self._sim_model = self._compile_sim_model(self.payload_kg)
-        """The physics-only model (:func:`_physics_only`) that :meth:`mj_model` copies."""
+        """The physics-only model (:func:`physics_only`) that :meth:`mj_model` copies."""
         self._model_pools: tuple[list[mujoco.MjModel], ...] = ([], [])
         self._block_pools: tuple[list[mujoco.MjModel], ...] = ([], [])
         self._scratch: dict[int, mujoco.MjData] = {}
@@ -341,17 +340,17 @@ class Truck:
         self.t_s = np.arange(self.n_steps) * self.dt_s
         self.bed_force_n = bed_force_n(load, self.t_s, self.duration_s)
         base = self._physics.model.ptr
-        # Static strut loads of the empty truck with new linear struts: what the struts are
-        # designed for (free lengths, gas charge).
-        self.design_load_n = self._static_strut_loads(base, NOMINAL_STRUTS, 0.0)
+        # Static strut loads of the empty truck on springs of the nominal rates (Table 6.1),
+        # whatever the strut model: what the struts are designed for (free lengths, gas charge).
+        self.design_load_n = self._static_strut_loads(base, NOMINAL_K_N_PER_M, 0.0)
         # Nonlinear springs are expanded about the middle of this event's load range.
         mid_payload = load.initial_payload_kg + 0.5 * (self.payload_kg - load.initial_payload_kg)
         self.strut_loads = StrutLoads(
             design_load_n=self.design_load_n,
-            expansion_load_n=self._static_strut_loads(base, NOMINAL_STRUTS, mid_payload),
+            expansion_load_n=self._static_strut_loads(base, NOMINAL_K_N_PER_M, mid_payload),
         )
         self.strut_model: StrutModel = get_strut_model(self.config.strut_model)
-        self.strut_context = self.strut_model.context(self.config, self.strut_loads)
+        self.strut_context = self.strut_model.context(self.config.strut_params(), self.strut_loads)
         """What this truck's strut model needs to build joints (e.g. its sized gas springs)."""
 
     # -- building ------------------------------------------------------------------------------
@@ -406,7 +405,7 @@ class Truck:
         return root
 
     def _compile_sim_model(self, payload_kg: float) -> mujoco.MjModel:
-        return mjcf.Physics.from_mjcf_model(_physics_only(self._build_mjcf(payload_kg))).model.ptr
+        return mjcf.Physics.from_mjcf_model(physics_only(self._build_mjcf(payload_kg))).model.ptr
 
     def _scratch_data(self, model: mujoco.MjModel) -> mujoco.MjData:
         """A reset ``MjData`` for ``model``, reused (allocating one costs about 0.6 ms) for every
@@ -420,13 +419,13 @@ class Truck:
         return data
 
     @functools.cached_property
-    def _block(self) -> _TruckBlock | None:
+    def _block(self) -> TruckBlock | None:
         """The model of :attr:`trucks_per_model` trucks side by side, built on first use; None
-        for one truck a model, or where the copies could interact (:meth:`_TruckBlock.build`)."""
+        for one truck a model, or where the copies could interact (:meth:`TruckBlock.build`)."""
         if self.trucks_per_model == 1:
             return None
-        xml = _physics_only(self._build_mjcf(self.payload_kg)).to_xml_string()
-        return _TruckBlock.build(xml, self._sim_model, self.trucks_per_model)
+        xml = physics_only(self._build_mjcf(self.payload_kg)).to_xml_string()
+        return TruckBlock.build(xml, self._sim_model, self.trucks_per_model)
 
     # -- struts --------------------------------------------------------------------------------
     def strut_joints(self, variant: StrutVariant) -> list[StrutJoint]:
@@ -461,10 +460,11 @@ class Truck:
         self._apply_struts(model, self.strut_joints(variant))
         return model
 
-    def physics(self, variant: StrutVariant = NOMINAL_STRUTS) -> TruckPhysics:
-        """A dm_control ``Physics`` with this variant's struts, at static equilibrium."""
+    def physics(self, variant: StrutVariant | None = None) -> TruckPhysics:
+        """A dm_control ``Physics`` with this variant's struts (default: new ones), at static
+        equilibrium."""
         physics = TruckPhysics.from_mjcf_model(self._root)
-        joints = self.strut_joints(variant)
+        joints = self.strut_joints(self.strut_model.new_variant() if variant is None else variant)
         self._apply_struts(physics.model.ptr, joints)
         state = self.initial_state(physics.model.ptr, joints)
         with physics.reset_context():
@@ -526,15 +526,17 @@ class Truck:
         mujoco.mj_forward(model, data)
 
     def _static_strut_loads(
-        self, base: mujoco.MjModel, struts: StrutParameters, payload_kg: float
+        self, base: mujoco.MjModel, k_n_per_m: np.ndarray, payload_kg: float
     ) -> np.ndarray:
+        """Static loads of the four struts as springs of rates ``k_n_per_m`` (N/m, whole
+        payload in the bed)."""
         model = (
             self._physics.model.ptr
             if payload_kg == self.payload_kg
             else (TruckPhysics.from_mjcf_model(self._build_mjcf(max(payload_kg, 1.0))).model.ptr)
         )
         model = copy.copy(model)
-        k = np.asarray(struts.k_n_per_m)
+        k = np.asarray(k_n_per_m)
         zero = [StrutJoint((float(k[i]), 0.0, 0.0), (0.0, 0.0), 0.0) for i in range(4)]
         self._apply_struts(model, zero)
         data = mujoco.MjData(model)
@@ -577,7 +579,8 @@ class Truck:
     ) -> EventBatch:
         """HISLO events ready to step: one model copy per variant, each at its equilibrium.
 
-        :param variants: strut parameters (linear) or conditions (hydropneumatic), one per run.
+        :param variants: struts of this truck's strut model (e.g. ``StrutParameters`` for
+            ``linear``, ``StrutCondition`` for ``hydropneumatic``), one per run.
         :param edit: ``edit(i, model)`` changes run i's model copy (e.g. its tyre or cab
             parameters) after its struts are set and before its equilibrium is solved, so runs
             of differently tuned trucks share one batch.
@@ -616,7 +619,7 @@ class Truck:
         return EventBatch(models, states, self._lay_out(block, pool, joints, states))
 
     def _lay_out(
-        self, block: _TruckBlock, pool: int, joints: list[list[StrutJoint]], states: np.ndarray
+        self, block: TruckBlock, pool: int, joints: list[list[StrutJoint]], states: np.ndarray
     ) -> EventBlocks:
         """The events side by side in block models (kept copies of set ``pool``), K a model."""
         n, k_max = len(joints), block.n_trucks
@@ -754,7 +757,8 @@ class Truck:
         """Simulate one HISLO event per strut variant, batched with ``mujoco.rollout``
         (:meth:`prepare`, then :meth:`roll_out`).
 
-        :param variants: strut parameters (linear) or conditions (hydropneumatic), one per run.
+        :param variants: struts of this truck's strut model (e.g. ``StrutParameters`` for
+            ``linear``, ``StrutCondition`` for ``hydropneumatic``), one per run.
         :param nthread: rollout threads (default: the CPUs available, at most one per run).
         :param edit: see :meth:`prepare`.
         """
@@ -808,12 +812,13 @@ class Truck:
 
     def render(
         self,
-        variant: StrutVariant = NOMINAL_STRUTS,
+        variant: StrutVariant | None = None,
         at_s: float = 1.0,
         height: int = 480,
         width: int = 640,
     ) -> np.ndarray:
-        """An ``rgb_array`` frame of the truck ``at_s`` seconds into the event (needs GL)."""
+        """An ``rgb_array`` frame of the truck ``at_s`` seconds into the event (needs GL), with
+        ``variant``'s struts (default: new ones)."""
         physics = self.physics(variant)
         for k in range(min(self.n_steps, int(round(at_s / self.dt_s)))):
             physics.data.ctrl[:] = self.bed_force_n[k]
@@ -831,14 +836,15 @@ def describe(truck: Truck) -> dict[str, Any]:
     }
 
 
-def modes(truck: Truck, variant: StrutVariant = NOMINAL_STRUTS) -> list[dict[str, Any]]:
-    """Damped natural frequencies (Hz) and damping ratios of the truck about its equilibrium.
+def modes(truck: Truck, variant: StrutVariant | None = None) -> list[dict[str, Any]]:
+    """Damped natural frequencies (Hz) and damping ratios of the truck about its equilibrium,
+    with ``variant``'s struts (default: new ones).
 
     From the discrete-time transition matrix that ``mujoco.mjd_transitionFD`` linearises, each
     mode labelled by the joint with the largest kinetic-energy share. Overdamped modes (the
     wheel hop under the source's heavily damped struts) have no frequency and are left out.
     """
-    model = truck.mj_model(variant)
+    model = truck.mj_model(truck.strut_model.new_variant() if variant is None else variant)
     data = mujoco.MjData(model)
     data.ctrl[:] = 0.0
     truck._solve_equilibrium(model, data)
