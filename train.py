@@ -161,10 +161,10 @@ def check_env_kwargs(cfg: PPOConfig) -> None:
     except (ValueError, TypeError) as e:
         raise HisloInputError(f"config: {e}") from e
     if cfg.warm_start is not None:
-        from hislo.agents.certainty_equivalent import NAMES
-        from hislo.agents.evaluate import baselines_for
+        from hislo.agents.dp import NAMES
+        from hislo.agents.policies import policy_names
 
-        teachers = [*baselines_for(cfg.env_id, cfg.env_kwargs), "tuned-fixed", "optimal", *NAMES]
+        teachers = policy_names(cfg.env_id)
         if cfg.warm_start.teacher not in teachers:
             raise HisloInputError(
                 f"config: `warm_start.teacher` {cfg.warm_start.teacher!r} is not a baseline of "
@@ -364,9 +364,9 @@ def warm_start(cfg: PPOConfig, model: PPO, run_dir: Path, observer: Any = None) 
     :param run_dir: the run directory.
     :param observer: the belief entries the model sees (``observe_belief``), or None.
     """
-    from hislo.agents.certainty_equivalent import CARRIED, certainty_equivalent_policy
-    from hislo.agents.evaluate import load_policy, make_env
-    from hislo.agents.optimum import forget_action_costs
+    from hislo.agents.dp import CARRIED, certainty_equivalent_policy, forget_action_costs
+    from hislo.agents.evaluate import make_env
+    from hislo.agents.policies import load_policy
     from hislo.agents.warm_start import behaviour_clone, collect_demonstrations
     from hislo.sims.io import write_json
 
@@ -572,7 +572,9 @@ def compare_with_baselines(
     :param timesteps: the model's step counter, recorded in the report.
     :return: the report and its Markdown table.
     """
-    from hislo.agents.evaluate import baselines_for, evaluate, figures, markdown_table, tune_fixed
+    from hislo.agents.baselines import tune_fixed
+    from hislo.agents.evaluate import evaluate, figures, markdown_table
+    from hislo.agents.policies import baselines_for
     from hislo.agents.sb3_policy import load_sb3_policy
     from hislo.sims.io import save_figure, write_json, write_text
 
@@ -582,7 +584,7 @@ def compare_with_baselines(
     tuned_name = getattr(tuned, "name", "tuned-fixed")
     policies = {**baselines_for(cfg.env_id, cfg.env_kwargs), tuned_name: tuned}
     if cfg.warm_start is not None:  # the teacher, beside its clone and PPO
-        from hislo.agents.evaluate import load_policy
+        from hislo.agents.policies import load_policy
 
         name, teacher = load_policy(cfg.warm_start.teacher, cfg.env_kwargs, cfg.env_id)
         policies.setdefault(name, teacher)

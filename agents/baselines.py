@@ -1,34 +1,28 @@
-"""Baseline maintenance policies for ``hislo/StrutMaintenance-v0``, reading only the observation.
+"""Baseline maintenance policies, reading only the observation (both framings).
 
 Every policy here sees what an agent sees (the observation vector documented in the env), so a
-comparison with a learned policy is fair. Observation indices and scales are the env's.
+comparison with a learned policy is fair. Observation indices and scales are the env's. The
+registry (:mod:`hislo.agents.policies`) names them.
 """
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any
 
 import numpy as np
 
+from hislo.agents.evaluate import run_policies
+from hislo.agents.policy import BatchPolicy
+from hislo.envs.config import EnvConfig
+from hislo.envs.ids import framing_of
 from hislo.envs.observation import RMS_SCALE_M_S2, SM_SCALE_H, Obs
 from hislo.sims.ageing.process import HOURS_PER_YEAR, STRUT_LIFE_H, Maintenance
 
 
-class MaintenancePolicy(Protocol):
-    """Anything with SB3's ``predict`` signature (a trained model qualifies)."""
-
-    def predict(
-        self,
-        observation: np.ndarray,
-        state: object = None,
-        episode_start: object = None,
-        deterministic: bool = True,
-    ) -> tuple[np.ndarray, object]: ...
-
-
 @dataclass(frozen=True)
-class RulePolicy:
+class RulePolicy(BatchPolicy):
     """SM on a clock, CM when a shock is pending, rebuild on a clock or a measured-RMS trigger.
 
     :param name: label in reports.
@@ -48,7 +42,7 @@ class RulePolicy:
     horizon_h: float = STRUT_LIFE_H
     """The env's horizon: the observation scales the hours since rebuild by it."""
 
-    def act(self, obs: np.ndarray) -> int:
+    def action(self, obs: np.ndarray) -> int:
         """The action for one observation."""
         since_sm = obs[Obs.HOURS_SINCE_SM] * SM_SCALE_H
         since_rebuild = obs[Obs.HOURS_SINCE_REBUILD] * self.horizon_h
@@ -66,18 +60,11 @@ class RulePolicy:
             return int(Maintenance.SM)
         return int(Maintenance.OPERATE)
 
-    def predict(
-        self,
-        observation: np.ndarray,
-        state: object = None,
-        episode_start: object = None,
-        deterministic: bool = True,
-    ) -> tuple[np.ndarray, object]:
-        """SB3-style: a batch of observations (or one) to actions."""
-        obs = np.asarray(observation)
-        if obs.ndim == 1:
-            return np.array(self.act(obs)), None
-        return np.array([self.act(o) for o in obs]), None
+    def act(
+        self, observations: np.ndarray, state: Any, episode_start: np.ndarray | None
+    ) -> tuple[np.ndarray, None]:
+        """:meth:`action` of each observation."""
+        return np.array([self.action(o) for o in observations]), None
 
 
 def fixed_sm_40() -> RulePolicy:
@@ -102,7 +89,7 @@ def condition_based(threshold_m_s2: float = 3.0) -> RulePolicy:
 def tuned_fixed(
     sm_interval_h: float, rebuild_years: float | None, horizon_h: float = STRUT_LIFE_H
 ) -> RulePolicy:
-    """A fixed schedule from the grid search (``hislo.agents.evaluate.tune_fixed``).
+    """A fixed schedule from the grid search (:func:`tune_fixed`).
 
     :param horizon_h: the env's horizon (its observation scales the hours since rebuild by it).
     """
@@ -115,7 +102,7 @@ def tuned_fixed(
 
 
 @dataclass(frozen=True)
-class IntervalPolicy:
+class IntervalPolicy(BatchPolicy):
     """For ``hislo/StrutMaintenanceInterval-v0``: always the same SM interval.
 
     :param name: label in reports.
@@ -133,30 +120,89 @@ class IntervalPolicy:
                 f"interval {self.interval_h} h is not in the env's set {self.intervals_h}"
             )
 
-    def predict(
-        self,
-        observation: np.ndarray,
-        state: object = None,
-        episode_start: object = None,
-        deterministic: bool = True,
-    ) -> tuple[np.ndarray, object]:
+    def act(
+        self, observations: np.ndarray, state: Any, episode_start: np.ndarray | None
+    ) -> tuple[np.ndarray, None]:
         """The index of ``interval_h`` for every observation."""
-        a = self.intervals_h.index(self.interval_h)
-        obs = np.asarray(observation)
-        return (np.array(a) if obs.ndim == 1 else np.full(len(obs), a)), None
+        return np.full(len(observations), self.intervals_h.index(self.interval_h)), None
 
 
-BASELINES = {
-    "fixed-sm-40": fixed_sm_40,
-    "do-nothing": do_nothing,
-    "condition-based": condition_based,
-}
+SHIFT_ENV_ID = "hislo.envs:hislo/StrutMaintenance-v0"
 
-__all__ = [
-    "BASELINES",
-    "RulePolicy",
-    "condition_based",
-    "do_nothing",
-    "fixed_sm_40",
-    "tuned_fixed",
-]
+
+def tune_fixed(
+    env_kwargs: dict[str, Any] | None = None,
+    episodes: int = 4,
+    seed: int = 100_000,
+    sm_grid_h: tuple[float, ...] = (24, 32, 40, 48, 56, 64, 80, 96, 120, 160),
+    rebuild_grid_y: tuple[float | None, ...] = (None, 4.0, 5.5),
+    env_id: str = SHIFT_ENV_ID,
+) -> tuple[RulePolicy | IntervalPolicy, list[dict[str, Any]]]:
+    """The best fixed schedule (SM interval x rebuild age) by mean total cost in simulation.
+
+    Uses seeds from ``seed`` upward, apart from the evaluation seeds, so the choice is not fitted
+    to the episodes it is judged on.
+    """
+    seeds = [seed + i for i in range(episodes)]
+    table: list[dict[str, Any]] = []
+    config = EnvConfig.from_kwargs(env_kwargs, framing_of(env_id), env_id)
+    if config.framing == "interval":
+        # The interval framing rebuilds by rule: the grid is the interval set itself.
+        intervals = tuple(float(i) for i in config.sm_intervals_h)
+        grid = {
+            str(sm): IntervalPolicy(f"tuned-fixed (SM {sm:g} h)", sm, intervals) for sm in intervals
+        }
+        runs = run_policies(env_id, env_kwargs, grid, seeds)
+        for sm in intervals:
+            costs = [e.total_cost for e in runs[str(sm)]]
+            table.append({"sm_interval_h": sm, "mean_total_cost": float(np.mean(costs))})
+        best = min(table, key=lambda r: float(r["mean_total_cost"]))
+        return IntervalPolicy(
+            f"tuned-fixed (SM {best['sm_interval_h']:g} h)", best["sm_interval_h"], intervals
+        ), table
+    horizon_h = float(config.horizon_h)
+    schedules = list(itertools.product(sm_grid_h, rebuild_grid_y))
+    runs = run_policies(
+        env_id, env_kwargs, {str(k): tuned_fixed(*k, horizon_h) for k in schedules}, seeds
+    )
+    for sm, rb in schedules:
+        costs = [e.total_cost for e in runs[str((sm, rb))]]
+        table.append(
+            {"sm_interval_h": sm, "rebuild_years": rb, "mean_total_cost": float(np.mean(costs))}
+        )
+    best = min(table, key=lambda r: float(r["mean_total_cost"]))
+    return tuned_fixed(best["sm_interval_h"], best["rebuild_years"], horizon_h), table
+
+
+# -- registry factories (:mod:`hislo.agents.policies`): an env id and its kwargs to a policy -----
+def _interval_set(env_id: str, env_kwargs: dict[str, Any]) -> tuple[float, ...]:
+    config = EnvConfig.from_kwargs(env_kwargs, framing_of(env_id), env_id)
+    return tuple(float(i) for i in config.sm_intervals_h)
+
+
+def fixed_sm_40_for(env_id: str, env_kwargs: dict[str, Any]) -> RulePolicy | IntervalPolicy:
+    """fixed-sm-40 in ``env_id``'s action terms (the interval env's 40-hour choice)."""
+    if framing_of(env_id) == "interval":
+        return IntervalPolicy("fixed-sm-40", 40.0, _interval_set(env_id, env_kwargs))
+    return fixed_sm_40()
+
+
+def do_nothing_for(env_id: str, env_kwargs: dict[str, Any]) -> RulePolicy:
+    """:func:`do_nothing` (per-shift env)."""
+    return do_nothing()
+
+
+def condition_based_for(env_id: str, env_kwargs: dict[str, Any]) -> RulePolicy:
+    """:func:`condition_based` at its default threshold (per-shift env)."""
+    return condition_based()
+
+
+def longest_interval_for(env_id: str, env_kwargs: dict[str, Any]) -> IntervalPolicy:
+    """The longest SM interval of the interval env's set, every time."""
+    intervals = _interval_set(env_id, env_kwargs)
+    return IntervalPolicy(f"fixed-sm-{max(intervals):g}", max(intervals), intervals)
+
+
+def tuned_fixed_for(env_id: str, env_kwargs: dict[str, Any]) -> RulePolicy | IntervalPolicy:
+    """:func:`tune_fixed`'s schedule for the env (named by the schedule it chose)."""
+    return tune_fixed(env_kwargs, env_id=env_id)[0]

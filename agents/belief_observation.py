@@ -1,6 +1,6 @@
 """The certainty-equivalent teacher's estimate of the state, appended to the observation.
 
-The per-shift teacher (:class:`~hislo.agents.certainty_equivalent.CertaintyEquivalentPolicy`)
+The per-shift teacher (:class:`~hislo.agents.dp.policies.CertaintyEquivalentPolicy`)
 acts on the DP's state as it estimates it from every observation so far: the loss ``L``, read
 from each RMS reading of the service cycle along the expected ageing path, and the pending
 shocks' ages. An MLP sees one observation; with ``observe_trend`` it also sees the mean RMS
@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from hislo.agents.certainty_equivalent import CARRIED, Belief, CertaintyEquivalentPolicy
+from hislo.agents.dp.policies import CARRIED, Belief, CertaintyEquivalentPolicy
 from hislo.envs.observation import SHOCK_SCALE_H
 
 BELIEF_OBSERVATION: tuple[tuple[str, str, str], ...] = (
@@ -44,7 +44,7 @@ class BeliefObserver:
     """Appends a certainty-equivalent policy's state estimate to observations.
 
     Stateful in SB3's recurrent convention: :meth:`observe` takes and returns the memory (a
-    :class:`~hislo.agents.certainty_equivalent.Belief`) and reads ``episode_start``.
+    :class:`~hislo.agents.dp.policies.Belief`) and reads ``episode_start``.
 
     :param estimator: a per-shift certainty-equivalent policy (only its estimate is used).
     """
@@ -103,11 +103,12 @@ def belief_observer(
     :raises ValueError: for the interval env (its certainty-equivalent policy has no memory
         to share).
     """
-    from hislo.agents.certainty_equivalent import certainty_equivalent_policy
-    from hislo.agents.evaluate import make_env
+    import gymnasium as gym
+
+    from hislo.agents.dp.policies import certainty_equivalent_policy
 
     estimator = certainty_equivalent_policy(
-        make_env(env_kwargs, env_id), carry_over=teacher == CARRIED
+        gym.make(env_id, **env_kwargs), carry_over=teacher == CARRIED
     )
     if not isinstance(estimator, CertaintyEquivalentPolicy):
         raise ValueError(

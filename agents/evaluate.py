@@ -7,9 +7,7 @@ results can be compared pair by pair.
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -17,14 +15,7 @@ import numpy as np
 from scipy import stats
 
 import hislo.envs  # noqa: F401  (registers the environments)
-from hislo.agents.baselines import (
-    BASELINES,
-    IntervalPolicy,
-    MaintenancePolicy,
-    fixed_sm_40,
-    tuned_fixed,
-)
-from hislo.sims.ageing.process import STRUT_LIFE_H
+from hislo.agents.policy import MaintenancePolicy
 from hislo.sims.maintenance import MAINTENANCE_LABELS
 
 ENV_ID = "hislo.envs:hislo/StrutMaintenance-v0"
@@ -299,82 +290,6 @@ def make_env(env_kwargs: dict[str, Any] | None = None, env_id: str = ENV_ID) -> 
     return gym.make(env_id, **(env_kwargs or {}))
 
 
-def is_interval_env(env_id: str) -> bool:
-    """Whether ``env_id`` is the SM-interval framing."""
-    return env_id.endswith("StrutMaintenanceInterval-v0")
-
-
-_OTHER_FRAMING = {True: "hislo/StrutMaintenance-v0", False: "hislo/StrutMaintenanceInterval-v0"}
-"""The env id of the other framing, by whether ``env_id`` is the interval one: a baseline of
-that framing does not apply to this one."""
-
-
-def baselines_for(
-    env_id: str, env_kwargs: dict[str, Any] | None = None
-) -> dict[str, MaintenancePolicy]:
-    """fixed-sm-40 and the other simple baselines, in the action terms of ``env_id``."""
-    if is_interval_env(env_id):
-        intervals = tuple(
-            float(i) for i in (env_kwargs or {}).get("sm_intervals_h", (20, 30, 40, 60, 80))
-        )
-        return {
-            "fixed-sm-40": IntervalPolicy("fixed-sm-40", 40.0, intervals),
-            "longest-interval": IntervalPolicy(
-                f"fixed-sm-{max(intervals):g}", max(intervals), intervals
-            ),
-        }
-    return {
-        "fixed-sm-40": fixed_sm_40(),
-        "do-nothing": BASELINES["do-nothing"](),
-        "condition-based": BASELINES["condition-based"](),
-    }
-
-
-def tune_fixed(
-    env_kwargs: dict[str, Any] | None = None,
-    episodes: int = 4,
-    seed: int = 100_000,
-    sm_grid_h: tuple[float, ...] = (24, 32, 40, 48, 56, 64, 80, 96, 120, 160),
-    rebuild_grid_y: tuple[float | None, ...] = (None, 4.0, 5.5),
-    env_id: str = ENV_ID,
-) -> tuple[MaintenancePolicy, list[dict[str, Any]]]:
-    """The best fixed schedule (SM interval x rebuild age) by mean total cost in simulation.
-
-    Uses seeds from ``seed`` upward, apart from the evaluation seeds, so the choice is not fitted
-    to the episodes it is judged on.
-    """
-    seeds = [seed + i for i in range(episodes)]
-    table: list[dict[str, Any]] = []
-    if is_interval_env(env_id):
-        # The interval framing rebuilds by rule: the grid is the interval set itself.
-        intervals = tuple(
-            float(i) for i in (env_kwargs or {}).get("sm_intervals_h", (20, 30, 40, 60, 80))
-        )
-        grid = {
-            str(sm): IntervalPolicy(f"tuned-fixed (SM {sm:g} h)", sm, intervals) for sm in intervals
-        }
-        runs = run_policies(env_id, env_kwargs, grid, seeds)
-        for sm in intervals:
-            costs = [e.total_cost for e in runs[str(sm)]]
-            table.append({"sm_interval_h": sm, "mean_total_cost": float(np.mean(costs))})
-        best = min(table, key=lambda r: float(r["mean_total_cost"]))
-        return IntervalPolicy(
-            f"tuned-fixed (SM {best['sm_interval_h']:g} h)", best["sm_interval_h"], intervals
-        ), table
-    horizon_h = float((env_kwargs or {}).get("horizon_h", STRUT_LIFE_H))
-    schedules = list(itertools.product(sm_grid_h, rebuild_grid_y))
-    runs = run_policies(
-        env_id, env_kwargs, {str(k): tuned_fixed(*k, horizon_h) for k in schedules}, seeds
-    )
-    for sm, rb in schedules:
-        costs = [e.total_cost for e in runs[str((sm, rb))]]
-        table.append(
-            {"sm_interval_h": sm, "rebuild_years": rb, "mean_total_cost": float(np.mean(costs))}
-        )
-    best = min(table, key=lambda r: float(r["mean_total_cost"]))
-    return tuned_fixed(best["sm_interval_h"], best["rebuild_years"], horizon_h), table
-
-
 def evaluate(
     policies: dict[str, MaintenancePolicy],
     episodes: int,
@@ -473,35 +388,4 @@ def figures(report: dict[str, Any], traces: dict[str, Any]) -> list[tuple[str, A
     return [("distributions.png", fig1), ("episode.png", fig2)]
 
 
-def load_policy(
-    spec: str, env_kwargs: dict[str, Any] | None = None, env_id: str = ENV_ID
-) -> tuple[str, MaintenancePolicy]:
-    """A baseline by name (in ``env_id``'s action terms), or a trained SB3 model (``.zip`` or a
-    run directory)."""
-    simple = baselines_for(env_id, env_kwargs)
-    if spec in simple:
-        return spec, simple[spec]
-    if spec == "tuned-fixed":  # named by the schedule it chose, e.g. "tuned-fixed (SM 60 h)"
-        best, _ = tune_fixed(env_kwargs, env_id=env_id)
-        return getattr(best, "name", "tuned-fixed"), best
-    if spec == "optimal":
-        from hislo.agents.optimum import OptimalPolicy, solve
-
-        env = make_env(env_kwargs, env_id)
-        return "optimal", OptimalPolicy(solve(env.unwrapped), env, "optimal")
-    from hislo.agents.certainty_equivalent import CARRIED, NAMES, certainty_equivalent_policy
-
-    if spec in NAMES:
-        env = make_env(env_kwargs, env_id)
-        return spec, certainty_equivalent_policy(env, name=spec, carry_over=spec == CARRIED)
-    if spec in BASELINES or spec in baselines_for(_OTHER_FRAMING[is_interval_env(env_id)]):
-        raise ValueError(
-            f"baseline {spec!r} does not apply to {env_id}; use one of "
-            f"{', '.join([*simple, 'tuned-fixed'])}"
-        )
-    from hislo.agents.sb3_policy import load_sb3_policy
-
-    return load_sb3_policy(Path(spec))
-
-
-__all__ = ["evaluate", "fixed_sm_40", "load_policy", "markdown_table", "run_episode", "tune_fixed"]
+__all__ = ["evaluate", "markdown_table", "run_episode", "run_episodes", "run_policies"]

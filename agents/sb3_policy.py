@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from hislo.agents.policy import BatchPolicy
 from hislo.sims.errors import HisloInputError
 
 
@@ -25,7 +26,7 @@ def algorithm_class(algo: str) -> Any:
     raise HisloInputError(f"unknown algo {algo!r}; use ppo or maskable_ppo")
 
 
-class SB3Policy:
+class SB3Policy(BatchPolicy):
     """PPO (or any SB3 algorithm) plus the VecNormalize statistics it was trained with.
 
     :param model: the loaded SB3 model.
@@ -35,6 +36,7 @@ class SB3Policy:
     :param observer: appends the belief entries the model was trained with
         (``observe_belief``; None: the env's observation as it is). With one, the policy has a
         memory: ``predict`` takes and returns it (SB3's recurrent convention).
+    :param name: label in reports.
     """
 
     def __init__(
@@ -44,33 +46,37 @@ class SB3Policy:
         clip_obs: float = 10.0,
         epsilon: float = 1e-8,
         observer: Any = None,
+        name: str = "ppo",
     ) -> None:
+        super().__init__(name)
         self.model = model
         self.masked = type(model).__name__ == "MaskablePPO"
         self.obs_rms = obs_rms
         self.clip_obs = clip_obs
         self.epsilon = epsilon
         self.observer = observer
+        self._deterministic = True
 
     def predict(
         self,
         observation: np.ndarray,
-        state: object = None,
-        episode_start: object = None,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
         deterministic: bool = True,
-    ) -> tuple[np.ndarray, object]:
-        obs = np.asarray(observation, dtype=np.float32)
-        if self.observer is not None:
-            single = obs.ndim == 1
-            obs, memory = self.observer.observe(obs, state, episode_start)
-            action, _ = self._act(obs[0] if single else obs, observation, deterministic)
-            return action, memory
-        return self._act(obs, observation, deterministic)
+    ) -> tuple[np.ndarray, Any]:
+        """:meth:`BatchPolicy.predict`, the model sampling its action unless ``deterministic``."""
+        self._deterministic = deterministic
+        return super().predict(observation, state, episode_start, deterministic)
 
-    def _act(
-        self, obs: np.ndarray, observation: np.ndarray, deterministic: bool
-    ) -> tuple[np.ndarray, object]:
-        """The model's action on ``obs`` (the env's ``observation`` with any belief entries)."""
+    def act(
+        self, observations: np.ndarray, state: Any, episode_start: np.ndarray | None
+    ) -> tuple[np.ndarray, Any]:
+        """The model's actions on ``observations`` (with any belief entries appended), and the
+        observer's memory (None without one)."""
+        obs = np.asarray(observations, dtype=np.float32)
+        memory = None
+        if self.observer is not None:
+            obs, memory = self.observer.observe(obs, state, episode_start)
         if self.obs_rms is not None:
             mean, var = self.obs_rms.mean, self.obs_rms.var  # type: ignore[attr-defined]
             obs = np.clip(
@@ -79,11 +85,15 @@ class SB3Policy:
         if self.masked:  # the masks are a function of the (unnormalised) observation
             from hislo.envs.observation import maintenance_action_masks
 
-            masks = maintenance_action_masks(np.asarray(observation))
-            return self.model.predict(  # type: ignore[attr-defined]
-                obs, deterministic=deterministic, action_masks=masks
+            masks = maintenance_action_masks(np.asarray(observations))
+            action, _ = self.model.predict(  # type: ignore[attr-defined]
+                obs, deterministic=self._deterministic, action_masks=masks
             )
-        return self.model.predict(obs, deterministic=deterministic)  # type: ignore[attr-defined]
+        else:
+            action, _ = self.model.predict(  # type: ignore[attr-defined]
+                obs, deterministic=self._deterministic
+            )
+        return np.asarray(action), memory
 
 
 def _run_dir_of(zip_path: Path) -> Path:
@@ -128,8 +138,8 @@ def load_sb3_policy(path: Path) -> tuple[str, SB3Policy]:
     zip_path = path / "best_model.zip" if path.is_dir() else path
     if not zip_path.exists():
         raise HisloInputError(
-            f"{path}: no trained model here; give a baseline name (fixed-sm-40, tuned-fixed, "
-            "do-nothing, condition-based), a model .zip, or a run directory with best_model.zip"
+            f"{path}: no trained model here; give a policy name (hislo evaluate --help lists "
+            "them), a model .zip, or a run directory with best_model.zip"
         )
     run_dir = _run_dir_of(zip_path)
     run = _run_config(run_dir)
@@ -152,5 +162,6 @@ def load_sb3_policy(path: Path) -> tuple[str, SB3Policy]:
         env_kwargs = dict(run.get("env_kwargs") or {})
         observer = belief_observer(str(run["env_id"]), env_kwargs, belief_teacher(run))
         check_belief_model(observer, run_dir)
-    name = zip_path.parent.name if zip_path.name == "best_model.zip" else zip_path.stem
-    return f"ppo:{name}", SB3Policy(model, obs_rms, clip, observer=observer)
+    label = zip_path.parent.name if zip_path.name == "best_model.zip" else zip_path.stem
+    name = f"ppo:{label}"
+    return name, SB3Policy(model, obs_rms, clip, observer=observer, name=name)

@@ -94,7 +94,7 @@ def collect_demonstrations(
     :param student: an SB3 model that acts while the teacher only labels what it sees (DAgger:
         the student meets the states its own mistakes lead to); None: the teacher acts.
     :param regrets: record the teacher's regret of every action (its ``label`` method, e.g.
-        :meth:`~hislo.agents.certainty_equivalent.CertaintyEquivalentPolicy.label` on a
+        :meth:`~hislo.agents.dp.policies.CertaintyEquivalentPolicy.label` on a
         solution kept with action costs) for cost-sensitive cloning.
     :param observer: a :class:`~hislo.agents.belief_observation.BeliefObserver` whose entries
         the student sees (``observe_belief``): the demonstrations' observations carry them,
@@ -104,7 +104,8 @@ def collect_demonstrations(
     """
     from gymnasium.utils import seeding
 
-    from hislo.agents.evaluate import load_policy, make_env
+    from hislo.agents.evaluate import make_env
+    from hislo.agents.policies import load_policy
     from hislo.agents.sb3_policy import SB3Policy
     from hislo.envs.core import StrutMaintenanceCore
     from hislo.envs.ids import framing_of

@@ -5,7 +5,7 @@ own DP costs, on a run's paired comparison episodes.
 
 The teacher (``certainty-equivalent``, solved with every action's expected cost kept) labels
 each state the student reaches and prices every action there
-(:meth:`~hislo.agents.certainty_equivalent.CertaintyEquivalentPolicy.label`). Per model: its
+(:meth:`~hislo.agents.dp.policies.CertaintyEquivalentPolicy.label`). Per model: its
 mean cost against the teacher's on the same episodes, the teacher's regret of the student's
 actions summed over a life (all, and each capped at ``--cap``: the teacher prices a state it
 believes at the failure floor at millions, and a student that knows better does not pay
@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 from gymnasium.utils import seeding
 
-from hislo.agents.certainty_equivalent import CertaintyEquivalentPolicy, certainty_equivalent_policy
+from hislo.agents.dp import CertaintyEquivalentPolicy, certainty_equivalent_policy
 from hislo.agents.evaluate import make_env
 from hislo.agents.ppo_config import load_ppo_config
 from hislo.agents.sb3_policy import load_sb3_policy

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 from gymnasium.utils import seeding
 
-from hislo.agents.certainty_equivalent import (
+from hislo.agents.dp.policies import (
     Belief,
     CertaintyEquivalentPolicy,
     certainty_equivalent_policy,

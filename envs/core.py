@@ -21,13 +21,14 @@ from typing import Any
 
 import numpy as np
 
-from hislo.envs import step_loops
 from hislo.envs.config import EnvConfig
 from hislo.envs.ids import Framing
-from hislo.envs.observation import ObservedTrend, encode, observation_size
+from hislo.envs.observation import ObservedTrend, encode, measure, observation_size
+from hislo.envs.reward import finish_epoch
 from hislo.sims.ageing.process import Maintenance
 from hislo.sims.maintenance import (
     MAINTENANCE_LABELS,
+    EpochCost,
     MaintenanceSim,
     StepTotals,
     as_actions,
@@ -103,11 +104,6 @@ class StrutMaintenanceCore:
         self._noise = np.zeros((self.n, NOISE_BLOCK))
         self._noise_at = np.full(self.n, NOISE_BLOCK)
         self._all_trucks = np.arange(self.n)
-        c = self.sim.costs
-        self._prices = np.array(
-            [c.downtime_cost_per_h, c.failure_cost, c.failure_cost_per_remaining_h],
-            dtype=np.float64,
-        )
 
     @classmethod
     def from_kwargs(
@@ -201,15 +197,23 @@ class StrutMaintenanceCore:
             raise RuntimeError("step() before reset(): call reset() first")
         a = self.check_actions(actions)
         out = StepTotals(self.n)
+        # Each truck on its own: its maintenance and working hours, then their money. What
+        # couples trucks (a shared workshop, a production plan) would sit between the two:
+        # it sets each truck's hours and adds money of its own to the epoch's.
+        self._work_epoch(a, out)
+        cost = self.sim.epoch_cost(out, self.config.horizon_h)
+        return self._finish(out, cost)
+
+    def _work_epoch(self, actions: np.ndarray, out: StepTotals) -> None:
+        """One epoch of every truck by the framing's rules, its totals into ``out``."""
         if self.framing == "shift":
-            self.sim.maintain(a, out)
+            self.sim.maintain(actions, out)
             hours = np.maximum(
                 np.minimum(self.config.decision_hours, self.config.horizon_h - self.age_h), 1
             )
             self.sim.work(hours, out, self.config.exposure_metric)
         else:
-            self._interval_step(self._interval_choices_h[a], out)
-        return self._finish(out)
+            self._interval_step(self._interval_choices_h[actions], out)
 
     def _interval_step(self, interval_h: np.ndarray, out: StepTotals) -> None:
         state = self.sim.state
@@ -244,16 +248,15 @@ class StrutMaintenanceCore:
         self.sim.maintain(sm, out, where=~out.failed & (self.age_h < self.config.horizon_h))
 
     def _finish(
-        self, out: StepTotals
+        self, out: StepTotals, cost: EpochCost
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
-        # The reward and its terms, as the env docstrings state them (envs/step_loops.py).
+        # The reward and its terms, as the env docstrings state them (envs/reward.py).
         state = self.sim.state
         assert state is not None
-        values, terminated, truncated = step_loops.finish(
-            out.cost_by_label,
-            out.downtime_h,
+        values, terminated, truncated = finish_epoch(
+            cost.money,
             out.failed,
-            out.exposure,
+            cost.exposure,
             out.rms_sum,
             out.aw_sum,
             out.hours,
@@ -261,7 +264,6 @@ class StrutMaintenanceCore:
             state.age_h,
             state.loss_ageing,
             state.loss_shock,
-            self._prices,
             self.config.horizon_h,
             self.config.w_wbv,
             self.config.cost_scale,
@@ -307,7 +309,7 @@ class StrutMaintenanceCore:
         s = self.sim.state
         assert s is not None
         self._refill_noise(trucks)
-        measured, pending = step_loops.measure(
+        measured, pending = measure(
             trucks,
             s.shock_age_h,
             self.last_rms_m_s2,

@@ -12,7 +12,7 @@ from enum import IntEnum
 
 import numpy as np
 
-from hislo.envs.step_loops import encode_columns
+from hislo.sims.compiled import entry_point
 
 SM_SCALE_H = 200.0
 """Hours since SM are seen up to 200 h (five 40-hour intervals)."""
@@ -224,3 +224,54 @@ def maintenance_action_masks(obs: np.ndarray) -> np.ndarray:
     masks = np.ones((o.shape[0], 4), dtype=bool)
     masks[:, 2] = o[:, Obs.PENDING_SHOCKS] > 0
     return masks if np.ndim(obs) == 2 else masks[0]
+
+
+# -- compiled: what the operator reads, and its scaling (the numpy they replaced, in its order) --
+@entry_point
+def measure(
+    trucks: np.ndarray,
+    shock_age_h: np.ndarray,
+    last_rms_m_s2: np.ndarray,
+    noise: np.ndarray,
+    noise_at: np.ndarray,
+    rms_noise_m_s2: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """What the operator reads of trucks ``trucks``: the seat RMS with its sensor noise (the
+    next draw of each truck's noise block, which must hold one) and the pending shocks.
+
+    :param shock_age_h: shock slots per truck, strut and slot, ``(n, S, K)`` (-1: empty).
+    :return: ``(measured_rms_m_s2, pending)``: ``max(0, rms + sd * z)``, and the most
+        unrepaired shocks on any strut.
+    """
+    m = trucks.shape[0]
+    measured = np.empty(m)
+    pending = np.empty(m, dtype=np.int64)
+    for r in range(m):
+        t = trucks[r]
+        z = noise[t, noise_at[t]]
+        noise_at[t] += 1
+        measured[r] = np.maximum(0.0, last_rms_m_s2[t] + rms_noise_m_s2 * z)
+        most = 0
+        for s in range(shock_age_h.shape[1]):
+            count = 0
+            for k in range(shock_age_h.shape[2]):
+                count += shock_age_h[t, s, k] != -1
+            most = max(most, count)
+        pending[r] = most
+    return measured, pending
+
+
+@entry_point
+def encode_columns(columns: np.ndarray, scales: np.ndarray) -> np.ndarray:
+    """Observations ``(n, C)``: each column divided by its scale (1: none), as float32,
+    clipped to ``[0, 1]``.
+
+    :param columns: the physical values, ``(C, n)`` float64.
+    """
+    n_columns, n = columns.shape
+    out = np.empty((n, n_columns), dtype=np.float32)
+    for c in range(n_columns):
+        for t in range(n):
+            v = np.float32(columns[c, t] / scales[c])
+            out[t, c] = np.minimum(np.maximum(v, np.float32(0.0)), np.float32(1.0))
+    return out

@@ -19,7 +19,7 @@ from typing import Literal
 import numpy as np
 from pydantic import ConfigDict, Field, ValidationInfo, field_validator
 
-from hislo.sims import maintenance_loops
+from hislo.sims import epoch
 from hislo.sims.ageing.config import AgeingConfig
 from hislo.sims.ageing.process import (
     AgeingProcess,
@@ -200,6 +200,34 @@ class StepTotals:
         return total
 
 
+@dataclass
+class EpochCost:
+    """The money of one decision epoch, $ per truck (:meth:`MaintenanceSim.epoch_cost`), and
+    the exposure a reward prices beside it.
+
+    :param money: ``(len(COST_ROWS), n)``, the rows of :data:`hislo.sims.epoch.COST_ROWS`.
+    :param exposure: the epoch's exposure (its metric's units, :data:`EXPOSURE_METRICS`).
+    """
+
+    money: np.ndarray
+    exposure: np.ndarray
+
+    @property
+    def maintenance(self) -> np.ndarray:
+        """The actions' money (every label's, summed in :data:`MAINTENANCE_LABELS` order)."""
+        return self.money[0]
+
+    @property
+    def downtime(self) -> np.ndarray:
+        """Downtime hours times ``downtime_cost_per_h``."""
+        return self.money[1]
+
+    @property
+    def failure(self) -> np.ndarray:
+        """The failure's cost (0 where none)."""
+        return self.money[2]
+
+
 # Plain ints: an Enum member in an array comparison costs numpy a dozen attribute lookups.
 _ACTION_MIN, _ACTION_MAX = int(min(Maintenance)), int(max(Maintenance))
 assert len(Maintenance) == _ACTION_MAX - _ACTION_MIN + 1, "Maintenance values are contiguous"
@@ -336,7 +364,12 @@ class MaintenanceSim:
         self._open_days = OpenDays(self.n_trucks)  # each truck's operator day so far
         self.process: AgeingProcess | None = None
         self.state: AgeingState | None = None
-        # Per-action price tables, indexed by the action value.
+        # The epoch's prices: per action (indexed by its value), then per hour of downtime and
+        # per failure (epoch.price_epoch).
+        self._epoch_prices = np.array(
+            [costs.downtime_cost_per_h, costs.failure_cost, costs.failure_cost_per_remaining_h],
+            dtype=np.float64,
+        )
         self._money = np.zeros(len(Maintenance))
         self._downtime_h = np.zeros(len(Maintenance))
         for act in Maintenance:
@@ -419,7 +452,7 @@ class MaintenanceSim:
         if not acts.any():  # every truck operates
             return
         self.process.apply(self.state, acts)
-        maintenance_loops.price_actions(
+        epoch.price_actions(
             acts,
             self._money,
             self._downtime_h,
@@ -428,6 +461,21 @@ class MaintenanceSim:
             out.cost_by_label,
             out.count_by_label,
         )
+
+    def epoch_cost(self, out: StepTotals, horizon_h: int) -> EpochCost:
+        """The money of the epoch ``out`` holds, per truck: its actions', its downtime's and its
+        failure's (a failure costs ``failure_cost`` plus ``failure_cost_per_remaining_h`` for
+        each working hour left to ``horizon_h``), and the exposure it leaves to be priced."""
+        assert self.state is not None
+        money = epoch.price_epoch(
+            out.cost_by_label,
+            out.downtime_h,
+            out.failed,
+            self.state.age_h,
+            self._epoch_prices,
+            horizon_h,
+        )
+        return EpochCost(money, out.exposure)
 
     def work(self, hours: np.ndarray | int, out: StepTotals, metric: ExposureMetric) -> None:
         """Run each truck ``hours[i]`` working hours (0: idle), one HISLO evaluation an hour."""
@@ -442,7 +490,7 @@ class MaintenanceSim:
         if self._on_lines:
             hourly = self._metrics_on_lines(pi, per_truck, rows, out.failed)
         else:
-            pi_hours = maintenance_loops.hour_pi(pi, per_truck, rows, self.pi_floor, out.failed)
+            pi_hours = epoch.hour_pi(pi, per_truck, rows, self.pi_floor, out.failed)
             hourly = self._metrics_on_hours(rows, pi_hours)
         # The operator days first: an exposure of daily excesses is their epoch total.
         self.daily.score_days(
@@ -453,7 +501,7 @@ class MaintenanceSim:
             self._open_days,
             *_tallies(out),
         )
-        maintenance_loops.add_hours(
+        epoch.add_hours(
             rows,
             per_truck,
             hourly,
@@ -505,7 +553,7 @@ class MaintenanceSim:
         same numbers): the table's line of each truck, kept while its shock loss stays, read
         at each hour's first-axis value (``failed`` set as :func:`hour_pi` sets it)."""
         assert self.state is not None
-        first, shock, stale = maintenance_loops.line_points(
+        first, shock, stale = epoch.line_points(
             pi_path,
             hours,
             rows,

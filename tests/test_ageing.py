@@ -320,7 +320,7 @@ def test_read_ahead_draws_follow_the_direct_draws() -> None:
         for process, state in zip((ahead, direct), states, strict=True):
             process.advance(state, hours)
             process.apply(state, actions)
-    # Two code paths: read ahead, the process runs in the compiled loops (truck_loops), whose
+    # Two code paths: read ahead, the process runs in the compiled loops (compiled_process), whose
     # `**` and `exp` are the C library's pow and exp; drawing directly, it runs in numpy, whose
     # float64 `**` and `exp` are its own SIMD kernels on AVX-512 (SVML pow, numpy's exp), a
     # last-bit difference for some values (loss_shock by 6.9e-18 in one report). Exact where
@@ -372,7 +372,7 @@ LOOP_CONFIGS = {
 
 @pytest.mark.parametrize("name", list(LOOP_CONFIGS))
 @pytest.mark.parametrize("block", [64, 2])
-def test_compiled_per_truck_loops_follow_the_numpy_process(
+def test_compiled_per_compiled_process_follow_the_numpy_process(
     name: str, block: int, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """A per-truck process stepped in the compiled loops follows the numpy one: the same
@@ -454,3 +454,19 @@ def test_loops_keyword_is_checked_and_uniform_draws_stay_in_numpy() -> None:
     uniform = AgeingConfig.model_validate({"b": {"value": 1.6, "dist": "uniform", "spread": 0.05}})
     assert not AgeingProcess(uniform, [np.random.default_rng(0)]).compiled
     assert not AgeingProcess(AgeingConfig(), np.random.default_rng(0)).compiled  # shared
+
+
+def test_every_copy_of_the_pi_formula_is_the_reference() -> None:
+    """The compiled loops keep their own copy of PI = max(1 - loss_ageing - loss_shock, 0)
+    (numba's cache sees only a loop's own file): each gives the reference's bits."""
+    from hislo.envs import reward
+    from hislo.sims.ageing import compiled_process
+    from hislo.sims.ageing.pi import performance_index
+
+    rng = np.random.default_rng(11)
+    losses = np.concatenate([rng.uniform(-0.2, 1.2, (500, 2)), [[0.0, 0.0], [1.0, 0.0]]])
+    expected = performance_index(losses[:, 0], losses[:, 1])
+    assert (expected == 0).any() and (expected > 1).any()
+    for copy in (compiled_process._performance_index, reward._performance_index):
+        got = np.array([copy(a, b) for a, b in losses])
+        assert got.tobytes() == expected.tobytes(), copy

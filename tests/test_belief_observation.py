@@ -22,8 +22,7 @@ KWARGS = {"horizon_h": 2000}
 @pytest.fixture(scope="module")
 def observer():  # type: ignore[no-untyped-def]
     from hislo.agents.belief_observation import BeliefObserver
-    from hislo.agents.certainty_equivalent import certainty_equivalent_policy
-    from hislo.agents.optimum import OptimumGrid
+    from hislo.agents.dp import OptimumGrid, certainty_equivalent_policy
 
     return BeliefObserver(
         certainty_equivalent_policy(make_env(KWARGS, ENV_ID), OptimumGrid(n_loss=21))
@@ -231,7 +230,7 @@ def test_a_run_with_belief_entries_trains_clones_and_evaluates(tmp_path) -> None
 
 def test_the_belief_is_the_teachers_estimate_kind() -> None:
     from hislo.agents.belief_observation import belief_teacher
-    from hislo.agents.certainty_equivalent import CARRIED
+    from hislo.agents.dp import CARRIED
     from hislo.agents.ppo_config import PPOConfig
 
     assert belief_teacher({"warm_start": {"teacher": CARRIED}}) == CARRIED

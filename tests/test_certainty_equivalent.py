@@ -6,7 +6,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from hislo.agents.evaluate import ENV_ID, baselines_for, make_env, run_episodes
+from hislo.agents.evaluate import ENV_ID, make_env, run_episodes
+from hislo.agents.policies import baselines_for
 from hislo.envs.observation import SM_SCALE_H, Obs, ObservedTrend, trend_index
 from hislo.sims.ageing.process import Maintenance
 
@@ -91,8 +92,7 @@ def test_trend_env_passes_the_checker_and_the_interval_env_refuses_it() -> None:
 
 @pytest.fixture(scope="module")
 def short_ce():  # type: ignore[no-untyped-def]
-    from hislo.agents.certainty_equivalent import certainty_equivalent_policy
-    from hislo.agents.optimum import OptimumGrid
+    from hislo.agents.dp import OptimumGrid, certainty_equivalent_policy
 
     kwargs = {"horizon_h": 2000}
     env = make_env(kwargs, ENV_ID)
@@ -117,7 +117,7 @@ def test_loss_from_rms_inverts_the_seat_table(short_ce) -> None:  # type: ignore
 def test_row_interpolation_is_np_interp_on_every_row() -> None:
     # The seat reading inverts every truck's curve at once; it must give np.interp's numbers
     # exactly, on flat stretches (PI clipped to the scored range), at knots and beyond the ends.
-    from hislo.agents.certainty_equivalent import _interp_rows
+    from hislo.agents.dp.policies import interp_rows
 
     rng = np.random.default_rng(0)
     steps = rng.uniform(0.0, 1.0, (300, 40)) * (rng.uniform(size=(300, 40)) > 0.2)
@@ -127,7 +127,7 @@ def test_row_interpolation_is_np_interp_on_every_row() -> None:
     x[::5] = xp[np.arange(0, 300, 5), rng.integers(0, 40, 60)]
     expected = np.array([np.interp(a, b, fp) for a, b in zip(x, xp, strict=True)])
     # np.interp's arithmetic: equal here; a platform's fused multiply-add may move the last bit
-    np.testing.assert_allclose(_interp_rows(x, xp, fp), expected, rtol=0.0, atol=1e-15)
+    np.testing.assert_allclose(interp_rows(x, xp, fp), expected, rtol=0.0, atol=1e-15)
 
 
 def test_certainty_equivalent_keeps_memory_and_beats_fixed_sm_40(short_ce) -> None:  # type: ignore[no-untyped-def]
@@ -152,7 +152,7 @@ def test_certainty_equivalent_keeps_memory_and_beats_fixed_sm_40(short_ce) -> No
 
 @pytest.fixture(scope="module")
 def short_interval_ce():  # type: ignore[no-untyped-def]
-    from hislo.agents.evaluate import load_policy
+    from hislo.agents.policies import load_policy
 
     kwargs = {"horizon_h": 4000}
     name, ce = load_policy("certainty-equivalent", kwargs, INTERVAL)
@@ -206,7 +206,7 @@ def test_interval_certainty_equivalent_reads_the_rules_that_closed_the_interval(
 def test_interval_certainty_equivalent_is_near_the_optimum(short_interval_ce) -> None:  # type: ignore[no-untyped-def]
     """On 8 paired 4,000-hour episodes it never fails, costs less than fixed-sm-40 and at
     most 1 % more than the DP policy on the true state."""
-    from hislo.agents.optimum import OptimalPolicy
+    from hislo.agents.dp import OptimalPolicy
 
     kwargs, ce = short_interval_ce
     seeds = list(range(1000, 1008))
@@ -226,7 +226,7 @@ def test_interval_certainty_equivalent_is_near_the_optimum(short_interval_ce) ->
 
 
 def test_the_per_shift_policy_refuses_the_interval_solution(short_interval_ce) -> None:  # type: ignore[no-untyped-def]
-    from hislo.agents.certainty_equivalent import CertaintyEquivalentPolicy
+    from hislo.agents.dp import CertaintyEquivalentPolicy
 
     _, ce = short_interval_ce
     with pytest.raises(ValueError, match="IntervalCertaintyEquivalentPolicy"):
@@ -239,8 +239,7 @@ def test_label_prices_every_action_at_the_belief(short_ce) -> None:  # type: ign
     rounding) the least, CM is masked (nan) with nothing pending."""
     from gymnasium.utils import seeding
 
-    from hislo.agents.certainty_equivalent import certainty_equivalent_policy
-    from hislo.agents.optimum import OptimumGrid
+    from hislo.agents.dp import OptimumGrid, certainty_equivalent_policy
     from hislo.envs.core import StrutMaintenanceCore
 
     kwargs, ce = short_ce
@@ -278,9 +277,8 @@ def test_the_carried_estimate_is_closer_to_the_true_loss() -> None:
     plain one, and the interval env refuses it."""
     from gymnasium.utils import seeding
 
-    from hislo.agents.certainty_equivalent import CARRIED, certainty_equivalent_policy
-    from hislo.agents.evaluate import load_policy
-    from hislo.agents.optimum import OptimumGrid
+    from hislo.agents.dp import CARRIED, OptimumGrid, certainty_equivalent_policy
+    from hislo.agents.policies import load_policy
     from hislo.envs.core import StrutMaintenanceCore
 
     kwargs = {"horizon_h": 2000, "start_age_max_h": 1500}

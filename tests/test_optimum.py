@@ -14,8 +14,7 @@ import sys
 import numpy as np
 import pytest
 
-from hislo.agents.evaluate import ENV_ID, INTERVAL_ENV_ID, baselines_for, make_env, run_episode
-from hislo.agents.optimum import (
+from hislo.agents.dp import (
     OptimalPolicy,
     OptimumGrid,
     ShiftSolution,
@@ -24,6 +23,8 @@ from hislo.agents.optimum import (
     forget_action_costs,
     solve,
 )
+from hislo.agents.evaluate import ENV_ID, INTERVAL_ENV_ID, make_env, run_episode
+from hislo.agents.policies import baselines_for
 
 HISLO = [sys.executable, "-m", "hislo.agents.cli"]
 TINY = OptimumGrid(n_loss=3, max_hours_since_sm_h=8, max_pending_shifts=0, n_ccm_nodes=1)
@@ -86,7 +87,8 @@ def test_backward_induction_equals_brute_force_over_all_policies(seed) -> None:
 def test_shift_dp_on_the_env_model_equals_brute_force() -> None:
     """The real env's model on a tiny grid (3 x 2 x 3 states, 4 actions, 2 shifts): the DP's
     value from the start state is the minimum over every policy."""
-    import hislo.agents.optimum as opt
+    import hislo.agents.dp.shift as opt
+    import hislo.agents.dp.solver as dp_solve
 
     env = make_env({"horizon_h": 16, "strut_model": "linear"}, ENV_ID)
     env.reset(seed=0)
@@ -98,9 +100,9 @@ def test_shift_dp_on_the_env_model_equals_brute_force() -> None:
         return original(n_steps, decision, work, block_of_step, work_cost_of_step, **kwargs)
 
     opt.backward_induction = spy
-    opt._SOLVED.clear()  # an earlier test's solution of this model would skip the spy
+    dp_solve.clear_solutions()  # an earlier test's solution of this model would skip the spy
     try:
-        sol = opt.solve(env, TINY)
+        sol = dp_solve.solve(env, TINY)
     finally:
         opt.backward_induction = original
     n_steps, n_states = int(captured["n"]), sol.n_states  # type: ignore[call-overload]
@@ -207,7 +209,9 @@ def test_cli_optimum_bad_input_exits_2(tmp_path, args, named) -> None:
 
 
 def test_evaluate_takes_the_optimum_as_a_policy() -> None:
-    from hislo.agents.evaluate import evaluate, fixed_sm_40, load_policy
+    from hislo.agents.baselines import fixed_sm_40
+    from hislo.agents.evaluate import evaluate
+    from hislo.agents.policies import load_policy
 
     kwargs = {"horizon_h": 400, "strut_model": "linear"}
     name, optimal = load_policy("optimal", kwargs, "hislo.envs:hislo/StrutMaintenance-v0")
@@ -238,7 +242,7 @@ def test_a_problems_digest_is_its_numbers_not_its_arrays_dtype_objects() -> None
     import dataclasses
     import pickle
 
-    from hislo.agents.optimum import StrutProblem
+    from hislo.agents.dp import StrutProblem
 
     problem = StrutProblem.from_env(make_env({"horizon_h": 400, "strut_model": "linear"}))
     float64 = np.dtype(np.float64)

@@ -180,7 +180,7 @@ def test_the_interval_certainty_equivalent_teaches_a_student_by_dagger() -> None
     where the start's reading and the estimate after an SM agree), all valid intervals."""
     from stable_baselines3 import PPO
 
-    from hislo.agents.evaluate import load_policy
+    from hislo.agents.policies import load_policy
     from hislo.agents.warm_start import collect_demonstrations
 
     env_id = "hislo.envs:hislo/StrutMaintenanceInterval-v0"

@@ -1,4 +1,4 @@
-"""The compiled loops of a maintenance step (``sims/maintenance_loops.py``, ``envs/step_loops.py``,
+"""The compiled loops of a maintenance step (``sims/epoch.py``, ``envs/reward.py``,
 ``DailyExposure.score_days``) against the numpy they stand for, bit for bit (the VDV's powers
 where numpy's ``**`` is the C library's, else to 1e-12)."""
 
@@ -7,10 +7,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hislo.envs import step_loops
 from hislo.envs.core import INT_INFO_KEYS, StrutMaintenanceCore, info_row, info_rows
-from hislo.envs.observation import encode
-from hislo.sims import maintenance_loops
+from hislo.envs.observation import encode, measure
+from hislo.envs.reward import FINISH_ROWS, finish_epoch
+from hislo.sims import epoch
 from hislo.sims.ageing.config import AgeingConfig
 from hislo.sims.maintenance import (
     EXPOSURE_METRICS,
@@ -136,7 +136,7 @@ def test_hour_sums_and_prices_are_numpys() -> None:
     rows = np.flatnonzero(hours > 0)
     pi_path = rng.uniform(0.4, 1.0, (h, n, s))
     failed = np.zeros(n, dtype=bool)
-    mean = maintenance_loops.hour_pi(pi_path, hours, rows, 0.5, failed)
+    mean = epoch.hour_pi(pi_path, hours, rows, 0.5, failed)
     valid = np.arange(h)[None, :] < hours[rows, None]
     by_rows = np.moveaxis(pi_path[:, rows], 0, 1)
     assert mean.tobytes() == np.where(valid, by_rows.mean(axis=2), 1.0).tobytes()
@@ -150,7 +150,7 @@ def test_hour_sums_and_prices_are_numpys() -> None:
         # hours, rms, aw, exposure, A(8) and VDV excesses (each its own start), shocks, last
         out = [np.zeros(n, dtype=np.int64), *(np.full(n, 0.5) for _ in range(3))]
         out += [np.full(n, 0.25), np.full(n, 0.75), np.zeros(n, dtype=np.int64), np.full(n, np.nan)]
-        maintenance_loops.add_hours(rows, hours, hourly, 0, 1, code, n_shocks, before, *out)
+        epoch.add_hours(rows, hours, hourly, 0, 1, code, n_shocks, before, *out)
         last = hours[rows] - 1
         at = (np.arange(len(rows)), last)
         rms_sum = np.cumsum(hourly[:, :, 0], axis=1)[at]
@@ -174,7 +174,7 @@ def test_hour_sums_and_prices_are_numpys() -> None:
     money, downtime = np.array([0.0, 1500.0, 15000.0, 120000.0]), np.array([0.0, 2.0, 12.0, 48.0])
     labelled = np.array([1, 2, 3])
     cost, count, down = np.zeros((3, n)), np.zeros((3, n), dtype=np.int64), np.full(n, 1.0)
-    maintenance_loops.price_actions(actions, money, downtime, labelled, down, cost, count)
+    epoch.price_actions(actions, money, downtime, labelled, down, cost, count)
     assert down.tobytes() == (1.0 + downtime[actions]).tobytes()
     for row, act in enumerate(labelled):
         assert cost[row].tobytes() == np.where(actions == act, money[act], 0.0).tobytes()
@@ -193,11 +193,12 @@ def test_finish_is_the_documented_reward() -> None:
     loss_ageing, loss_shock = rng.uniform(0, 0.6, (n, 4)), rng.uniform(0, 0.6, (n, 4))
     prices, w, scale = np.array([600.0, 250_000.0, 500.0]), 0.02, 1000.0
     last_rms = np.full(n, 9.0)
-    values, terminated, truncated = step_loops.finish(
-        cost, downtime_h, failed, exposure, rms_sum, aw_sum, hours, last_epoch, age_h,
-        loss_ageing, loss_shock, prices, horizon, w, scale, last_rms,
+    money_rows = epoch.price_epoch(cost, downtime_h, failed, age_h, prices, horizon)
+    values, terminated, truncated = finish_epoch(
+        money_rows, failed, exposure, rms_sum, aw_sum, hours, last_epoch, age_h,
+        loss_ageing, loss_shock, horizon, w, scale, last_rms,
     )  # fmt: skip
-    got = dict(zip(step_loops.FINISH_ROWS, values, strict=True))
+    got = dict(zip(FINISH_ROWS, values, strict=True))
     downtime_cost = downtime_h * 600.0
     money = ((np.zeros(n) + cost[0]) + cost[1]) + cost[2] + downtime_cost
     failure = np.where(failed, 250_000.0 + 500.0 * np.maximum(horizon - age_h, 0), 0.0)
@@ -239,7 +240,7 @@ def test_observation_loops_are_numpys() -> None:
     trucks = np.array([3, 0, 17, 39])
     z = noise[trucks, noise_at[trucks]]
     at_before = noise_at.copy()
-    measured, pending = step_loops.measure(trucks, shock_age_h, last_rms, noise, noise_at, 2.0)
+    measured, pending = measure(trucks, shock_age_h, last_rms, noise, noise_at, 2.0)
     assert measured.tobytes() == np.maximum(0.0, last_rms[trucks] + 2.0 * z).tobytes()
     assert pending.tolist() == (shock_age_h != -1).sum(axis=-1).max(axis=1)[trucks].tolist()
     assert (noise_at - at_before).tolist() == np.isin(np.arange(n), trucks).astype(int).tolist()
@@ -261,9 +262,10 @@ def test_info_rows_hold_ints_and_floats_as_documented() -> None:
 
 SIGNATURES = """
 import numpy as np
-from hislo.envs import step_loops
 from hislo.envs.core import StrutMaintenanceCore
-from hislo.sims import maintenance_loops
+from hislo.envs.observation import encode_columns, measure
+from hislo.envs.reward import finish_epoch
+from hislo.sims import epoch
 from hislo.sims.maintenance import StepTotals
 from hislo.sims.wbv import daily
 cores = [
@@ -283,9 +285,9 @@ for core in cores:
     core.sim.maintain(frozen + 1, StepTotals(core.n))
     core.sim.maintain(np.broadcast_to(np.int64(1), (core.n,)), StepTotals(core.n))
     core.sim.maintain(1, StepTotals(core.n))
-loops = [maintenance_loops.line_points, maintenance_loops.add_hours,
-         maintenance_loops.price_actions, step_loops.finish, step_loops.measure,
-         step_loops.encode_columns, daily._score_days]
+loops = [epoch.line_points, epoch.add_hours,
+         epoch.price_actions, epoch.price_epoch, finish_epoch, measure,
+         encode_columns, daily._score_days]
 print(*(len(loop.dispatcher.signatures) for loop in loops))
 """
 
@@ -300,7 +302,7 @@ def test_the_step_loops_compile_one_signature_whatever_the_arguments() -> None:
     out = subprocess.run(
         [sys.executable, "-c", SIGNATURES], capture_output=True, text=True, check=True
     ).stdout.split()
-    assert out == ["1"] * 7
+    assert out == ["1"] * 8
 
 
 def test_step_totals_are_distinct_rows_of_their_blocks() -> None:

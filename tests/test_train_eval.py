@@ -208,7 +208,7 @@ def test_hislo_evaluate_json_and_files(tmp_path) -> None:
 
 
 def test_tuned_fixed_reads_the_env_horizon() -> None:
-    from hislo.agents.evaluate import tune_fixed
+    from hislo.agents.baselines import tune_fixed
 
     policy, table = tune_fixed(
         {"horizon_h": 400}, episodes=2, sm_grid_h=(40,), rebuild_grid_y=(None,)

@@ -143,7 +143,8 @@ def test_vector_reset_seeds_each_truck_and_age_option() -> None:
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_batched_evaluation_equals_episode_by_episode(env_id) -> None:
-    from hislo.agents.evaluate import baselines_for, make_env, run_episode, run_episodes
+    from hislo.agents.evaluate import make_env, run_episode, run_episodes
+    from hislo.agents.policies import baselines_for
 
     policy = baselines_for(env_id, SHORT)["fixed-sm-40"]
     seeds = [1000, 1001, 1002]
@@ -182,7 +183,8 @@ def test_policies_in_one_core_check_their_actions() -> None:
 def test_policies_in_one_core_equal_each_policy_alone(env_id) -> None:
     """run_policies (every policy a block of one core) gives each policy's run_episodes, for
     the baselines (do-nothing's trucks fail early and idle along) and a policy with a memory."""
-    from hislo.agents.evaluate import baselines_for, make_env, run_episode, run_policies
+    from hislo.agents.evaluate import make_env, run_episode, run_policies
+    from hislo.agents.policies import baselines_for
 
     full_id = f"hislo.envs:{env_id}"
     policies = dict(baselines_for(env_id, SHORT))

@@ -27,7 +27,7 @@ def _policy_figure(solution: Any, ages_h: list[int]) -> Any:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from hislo.agents.optimum import ShiftSolution
+    from hislo.agents.dp import ShiftSolution
 
     fig, axes = plt.subplots(1, len(ages_h), figsize=(4 * len(ages_h), 3.6), squeeze=False)
     pi = 1.0 - solution.loss_nodes
@@ -61,8 +61,9 @@ def _policy_figure(solution: Any, ages_h: list[int]) -> Any:
 def _cmd_optimum(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from hislo.agents.evaluate import baselines_for, make_env, paired, run_episode, summarise
-    from hislo.agents.optimum import OptimalPolicy, OptimumGrid, solve
+    from hislo.agents.dp import OptimalPolicy, OptimumGrid, solve
+    from hislo.agents.evaluate import make_env, paired, run_episode, summarise
+    from hislo.agents.policies import baselines_for
     from hislo.sims.io import save_figure, write_json, write_text
 
     args.env_id = checked_env_id(args.env_id)

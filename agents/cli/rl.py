@@ -15,6 +15,7 @@ from hislo.agents.cli.common import (
     refuse_render_mode,
     shown_out,
 )
+from hislo.agents.policies import POLICIES
 from hislo.sims.errors import HisloInputError
 
 
@@ -52,7 +53,8 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 def _evaluate_policies(
     args: argparse.Namespace, specs: list[str], env_id: str, env_kwargs: dict[str, Any]
 ) -> int:
-    from hislo.agents.evaluate import evaluate, figures, load_policy, make_env, markdown_table
+    from hislo.agents.evaluate import evaluate, figures, make_env, markdown_table
+    from hislo.agents.policies import load_policy
     from hislo.sims.io import save_figure, write_json, write_text
 
     try:  # the env's own checks first, each naming its argument (a baseline reads some too)
@@ -139,9 +141,7 @@ def add_evaluate(sub: argparse._SubParsersAction) -> None:
         "aw, the operators' daily A(8) and VDV (ISO 2631-1) and the days above the EU VDV "
         "action value, maintenance counts and downtime with "
         "95 % intervals, and paired differences to fixed-sm-40. Policies: "
-        "fixed-sm-40, tuned-fixed, do-nothing, condition-based, optimal, certainty-equivalent, "
-        "or a trained model "
-        "(.zip or a train.py run directory).",
+        f"{', '.join(POLICIES)}, or a trained model (.zip or a train.py run directory).",
     )
     p.add_argument(
         "--policy",
@@ -155,22 +155,9 @@ def add_evaluate(sub: argparse._SubParsersAction) -> None:
         action="extend",
         nargs="+",
         metavar="NAME",
-        choices=(
-            "fixed-sm-40",
-            "tuned-fixed",
-            "do-nothing",
-            "condition-based",
-            "longest-interval",
-            "optimal",
-            "certainty-equivalent",
-            "certainty-equivalent-carried",
-        ),
-        help="a baseline (repeatable): fixed-sm-40, tuned-fixed (the best fixed schedule on "
-        "its own seeds), do-nothing, condition-based, longest-interval (interval env), "
-        "optimal (dynamic programming on the true state, a yardstick; about a minute to "
-        "solve), certainty-equivalent (the optimum's action at the state estimated from "
-        "the observations: so far per shift, the last reading per interval), "
-        "certainty-equivalent-carried (per shift, its estimate carried across services)",
+        choices=tuple(POLICIES),
+        help="a registered policy (repeatable): "
+        + "; ".join(f"{name}: {entry.about}" for name, entry in POLICIES.items()),
     )
     add_paired_episode_options(p)
     p.add_argument("--env-config", type=Path, help="env kwargs YAML (default: env defaults)")

@@ -27,6 +27,7 @@ from typing import Any, Literal
 import numpy as np
 
 from hislo.sims.ageing.config import SOLUTION_36
+from hislo.sims.ageing.pi import performance_index
 from hislo.sims.ageing.strut_log import StrutLog
 from hislo.sims.errors import HisloInputError
 
@@ -131,7 +132,7 @@ def deterministic_pi(
             loss_shock = loss_shock_resid
             if onset == onset:  # not NaN: the row lies in a shock cycle
                 loss_shock = loss_shock + c * (t - onset) ** d
-            out[:, i] = np.maximum(1.0 - loss_ageing - loss_shock, 0.0)
+            out[:, i] = performance_index(loss_ageing, loss_shock)
             if ev == "sm":
                 loss_ageing_base = np.maximum(loss_ageing - csm * (1.0 + drift * n_sm), 0.0)
                 n_sm += 1
@@ -153,7 +154,7 @@ def deterministic_pi(
             if after_action:
                 ageing_now = loss_ageing if ev == "inspect" else loss_ageing_base
                 shock_now = loss_shock_resid if ev in ("cm", "rebuild") else loss_shock
-                out[:, i] = np.maximum(1.0 - ageing_now - shock_now, 0.0)
+                out[:, i] = performance_index(ageing_now, shock_now)
     return out
 
 

@@ -27,7 +27,7 @@ truck draws from its own two streams and its hours are split only at its own sho
 a truck's path does not depend on which other trucks are simulated with it: a batch of
 environments and one environment per truck give the same numbers, bit for bit. In that mode,
 unless a parameter is drawn uniform, :meth:`AgeingProcess.advance` and
-:meth:`AgeingProcess.apply` run truck by truck in compiled loops (:mod:`.truck_loops`), which
+:meth:`AgeingProcess.apply` run truck by truck in compiled loops (:mod:`.compiled_process`), which
 follow this module's numpy code operation for operation.
 """
 
@@ -42,8 +42,9 @@ from typing import Literal
 
 import numpy as np
 
-from hislo.sims.ageing import truck_loops
+from hislo.sims.ageing import compiled_process
 from hislo.sims.ageing.config import AgeingConfig, ParamDist
+from hislo.sims.ageing.pi import performance_index
 from hislo.sims.ageing.streams import TruckStreams, runs
 from hislo.sims.compiled import c_writable
 
@@ -52,7 +53,7 @@ DAYS_PER_YEAR = 330
 HOURS_PER_YEAR = HOURS_PER_DAY * DAYS_PER_YEAR  # 4,950 working hours: one truck year
 STRUT_LIFE_H = 7 * HOURS_PER_YEAR  # 34,650 working hours: the source's 7-year strut life
 
-_EMPTY = truck_loops.EMPTY  # marks an unused shock slot
+_EMPTY = compiled_process.EMPTY  # marks an unused shock slot
 
 
 class Maintenance(IntEnum):
@@ -69,10 +70,10 @@ class Maintenance(IntEnum):
 _OPERATE, _SM, _CM = int(Maintenance.OPERATE), int(Maintenance.SM), int(Maintenance.CM)
 _REBUILD = int(Maintenance.REBUILD)
 assert (_OPERATE, _SM, _CM, _REBUILD) == (
-    truck_loops.OPERATE,
-    truck_loops.SM,
-    truck_loops.CM,
-    truck_loops.REBUILD,
+    compiled_process.OPERATE,
+    compiled_process.SM,
+    compiled_process.CM,
+    compiled_process.REBUILD,
 ), "the compiled loops read actions by these values"
 
 
@@ -110,7 +111,7 @@ class AgeingState:
     @property
     def pi(self) -> np.ndarray:
         """Performance index per truck and strut, (n, S)."""
-        return np.maximum(1.0 - self.loss_ageing - self.loss_shock, 0.0)
+        return performance_index(self.loss_ageing, self.loss_shock)
 
     @property
     def pending_shocks(self) -> np.ndarray:
@@ -200,7 +201,7 @@ def hours_per_truck(hours: int | np.ndarray, n: int) -> np.ndarray:
 
 _STATE_FIELDS = tuple(f.name for f in fields(AgeingState))
 _arrays: Callable[[AgeingState], tuple[np.ndarray, ...]] = operator.attrgetter(*_STATE_FIELDS)
-"""The state's arrays in field order, as :mod:`.truck_loops` takes them (one C call)."""
+"""The state's arrays in field order, as :mod:`.compiled_process` takes them (one C call)."""
 
 
 _NO_PATH = np.empty((0, 1, 1))
@@ -208,17 +209,17 @@ _RESERVE = 8
 """Unused draws each truck's block holds before a compiled loop runs (so that a loop rarely
 stops for a refill)."""
 _LOOP_MODES = {
-    "absolute": truck_loops.ABSOLUTE,
-    "relative": truck_loops.RELATIVE,
-    "renew": truck_loops.RENEW,
+    "absolute": compiled_process.ABSOLUTE,
+    "relative": compiled_process.RELATIVE,
+    "renew": compiled_process.RENEW,
 }
 
 
 def _loop_dist(dist: ParamDist) -> tuple[float, float, float]:
-    """A parameter draw as a row of :mod:`.truck_loops`' ``dists``: kind, value, spread."""
+    """A parameter draw as a row of :mod:`.compiled_process`' ``dists``: kind, value, spread."""
     if not dist.random:
-        return (truck_loops.FIXED, dist.value, 0.0)
-    kinds = {"normal": truck_loops.NORMAL, "lognormal": truck_loops.LOGNORMAL}
+        return (compiled_process.FIXED, dist.value, 0.0)
+    kinds = {"normal": compiled_process.NORMAL, "lognormal": compiled_process.LOGNORMAL}
     return (kinds[dist.dist], dist.value, dist.spread)
 
 
@@ -230,7 +231,7 @@ class AgeingProcess:
         A sequence of generators, one per truck, gives every truck its own two streams (the
         state must then have that many trucks) and keeps trucks independent of each other.
     :param loops: ``"compiled"`` steps per-truck processes one truck at a time in compiled
-        loops (:mod:`.truck_loops`), ``"numpy"`` all trucks at once in numpy (the reference,
+        loops (:mod:`.compiled_process`), ``"numpy"`` all trucks at once in numpy (the reference,
         and the only way for a shared generator or a uniform parameter draw, which use it
         whatever this says).
     """
@@ -265,11 +266,11 @@ class AgeingProcess:
             self._modes = np.array([_LOOP_MODES[config.sm.mode], _LOOP_MODES[config.cm.mode]])
             rate = config.shock_rate_per_h
             self._interarrival_h = 1.0 / rate if rate > 0.0 else np.inf
-            self._scratch = truck_loops.scratch(config.n_struts, config.max_pending_shocks)
+            self._scratch = compiled_process.scratch(config.n_struts, config.max_pending_shocks)
 
     @property
     def compiled(self) -> bool:
-        """Whether :meth:`advance` and :meth:`apply` run in :mod:`.truck_loops` (per-truck
+        """Whether :meth:`advance` and :meth:`apply` run in :mod:`.compiled_process` (per-truck
         mode with the parameter draws read ahead, unless built with ``loops="numpy"``)."""
         return self._loops == "compiled" and self.truckwise and self._draws is not None
 
@@ -434,7 +435,7 @@ class AgeingProcess:
         return pis
 
     def _loop_arrays(self, state: AgeingState) -> tuple[np.ndarray, ...]:
-        """The state's arrays for :mod:`.truck_loops`, once its shape is checked: the loops
+        """The state's arrays for :mod:`.compiled_process`, once its shape is checked: the loops
         index the streams and their scratch by it, and numba checks no bounds."""
         shape = (len(self._draw_rngs), self.config.n_struts, self.config.max_pending_shocks)
         if state.shock_age_h.shape != shape:
@@ -448,7 +449,7 @@ class AgeingProcess:
     def _advance_compiled(
         self, state: AgeingState, hours: np.ndarray, pis: np.ndarray | None
     ) -> None:
-        """:meth:`advance` in :mod:`.truck_loops` (per-truck mode, draws read ahead)."""
+        """:meth:`advance` in :mod:`.compiled_process` (per-truck mode, draws read ahead)."""
         st = self._loop_arrays(state)
         path = _NO_PATH if pis is None else pis
         shocks, draws = self._shocks, self._draws
@@ -457,7 +458,7 @@ class AgeingProcess:
         draws.reserve(_RESERVE)
         start = 0
         while True:
-            status = truck_loops.advance(
+            status = compiled_process.advance(
                 hours,
                 st,
                 path,
@@ -468,20 +469,20 @@ class AgeingProcess:
                 *self._scratch,
                 start,
             )
-            if status == truck_loops.DONE:
+            if status == compiled_process.DONE:
                 return
             start, short = divmod(status, 2)
-            (shocks if short == truck_loops.SHORT_SHOCKS else draws).make_room(start)
+            (shocks if short == compiled_process.SHORT_SHOCKS else draws).make_room(start)
 
     def _apply_compiled(self, state: AgeingState, actions: np.ndarray) -> None:
-        """:meth:`apply` in :mod:`.truck_loops` (per-truck mode, draws read ahead)."""
+        """:meth:`apply` in :mod:`.compiled_process` (per-truck mode, draws read ahead)."""
         st = self._loop_arrays(state)
         draws = self._draws
         assert draws is not None
         draws.reserve(_RESERVE)
         start = 0
         while True:
-            status = truck_loops.apply(
+            status = compiled_process.apply(
                 actions,
                 st,
                 draws.block,
@@ -492,7 +493,7 @@ class AgeingProcess:
                 self._floor,
                 start,
             )
-            if status == truck_loops.DONE:
+            if status == compiled_process.DONE:
                 return
             start = status // 2
             draws.make_room(start)
@@ -528,9 +529,7 @@ class AgeingProcess:
                 np.add.at(shock, (slice(None), at, strut), grow)  # type: ignore[arg-type]
             state.shock_age_h[truck, strut, slot] += m[truck]
         if pis is not None and shock is not None:
-            full = np.maximum(
-                1.0 - (state.loss_ageing[sel] + ageing) - (state.loss_shock[sel] + shock), 0.0
-            )
+            full = performance_index(state.loss_ageing[sel] + ageing, state.loss_shock[sel] + shock)
             o = offset[rows]
             if (o == o[0]).all():
                 # The usual segment: every moving truck from the same row. A truck with fewer

@@ -1,11 +1,11 @@
-"""The optimum's actions on what the observation tells: certainty-equivalent policies.
+"""Policies that act on a DP solution: at the true state, or at the state the observations tell.
 
-:class:`~hislo.agents.optimum.OptimalPolicy` reads the true state; an agent sees only the
-observation (hours since SM, the pending-shock count, a noisy seat RMS, the age). This policy
-closes the gap the simplest way that is still honest: it *estimates* the DP's state from the
-observations seen so far and takes the DP's action at the estimate, as if it were certain.
-Its cost is therefore achievable with the default observation, and bounds the value of
-information from below (``docs/results.md``), where the optimum bounds it from above.
+:class:`OptimalPolicy` takes the DP's action at the env's TRUE state (a yardstick, not an
+agent). An agent sees only the observation (hours since SM, the pending-shock count, a noisy
+seat RMS, the age); the *certainty-equivalent* policies *estimate* the DP's state from the
+observations seen so far and take the DP's action at the estimate, as if it were certain. Their
+cost is therefore achievable with the default observation. Neither is proven optimal for the
+env: the DP solves a discretised model of it (:mod:`.problem`).
 
 The estimate, per truck, from the observations alone:
 
@@ -21,7 +21,7 @@ The estimate, per truck, from the observations alone:
 The belief reads only observations, not the policy's own actions, so it can label the states
 another policy visits (DAgger, :mod:`hislo.agents.warm_start`). It is stateful (SB3's
 recurrent convention): ``predict`` takes and returns ``state`` and reads
-``episode_start``; :func:`hislo.agents.evaluate.run_episodes` threads both.
+``episode_start``; :func:`hislo.agents.evaluate.run_policies` threads both.
 
 The interval env decides once per SM, and its reading is of the interval's last hour:
 :class:`IntervalCertaintyEquivalentPolicy` reads the loss from it alone, with no memory.
@@ -35,9 +35,45 @@ from typing import Any
 
 import numpy as np
 
-from hislo.agents.optimum import IntervalSolution, OptimumGrid, ShiftSolution, StrutProblem, solve
+from hislo.agents.dp.interval import IntervalSolution
+from hislo.agents.dp.problem import OptimumGrid, StrutProblem
+from hislo.agents.dp.shift import ShiftSolution
+from hislo.agents.dp.solver import solve
+from hislo.agents.policy import BatchPolicy
 from hislo.envs.observation import CM_SCALE_H, RMS_SCALE_M_S2, SM_SCALE_H, Obs, ObservedTrend
 from hislo.sims.ageing.process import Maintenance
+
+
+class OptimalPolicy(BatchPolicy):
+    """The DP's action at the TRUE state of the env it acts in (not an observation policy).
+
+    ``predict`` ignores the observation and reads ``env.unwrapped.sim.state``; it has the SB3
+    signature so :func:`hislo.agents.evaluate.run_episode` drives it like any other policy,
+    on the same paired episodes. Use it only in the env it was given.
+
+    :param solution: the solved MDP (:func:`solve`).
+    :param env: the env the policy acts in.
+    :param name: label in reports.
+    """
+
+    needs_env = True
+    """It reads its env's true state: evaluations run it in ``env``, episode by episode."""
+
+    def __init__(
+        self, solution: ShiftSolution | IntervalSolution, env: Any, name: str = "optimum"
+    ) -> None:
+        super().__init__(name)
+        self.solution = solution
+        self.env = env
+
+    def act(
+        self, observations: np.ndarray, state: Any, episode_start: np.ndarray | None
+    ) -> tuple[np.ndarray, None]:
+        """The DP's action at the env's true state (the observation is not used)."""
+        sim_state = self.env.unwrapped.sim.state
+        if sim_state is None:
+            raise RuntimeError("reset the env before asking the optimal policy for an action")
+        return np.array([self.solution.action(sim_state)]), None
 
 
 class SeatReading:
@@ -78,14 +114,14 @@ class SeatReading:
         curves = (1 - w)[:, None] * self._table_rms[:, j].T + w[:, None] * self._table_rms[
             :, j + 1
         ].T
-        return _interp_rows(
+        return interp_rows(
             np.asarray(rms_m_s2, dtype=np.float64),
             curves[:, self._order],
             self._table_loss[self._order],
         )
 
 
-def _interp_rows(x: np.ndarray, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:
+def interp_rows(x: np.ndarray, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:
     """``np.interp(x[i], xp[i], fp)`` for every row ``i`` of the non-decreasing ``xp``, in one
     pass (the same arithmetic: the segment is the last knot at or below ``x``; ends clamp)."""
     n, m = xp.shape
@@ -163,11 +199,11 @@ _NEW_STRUT_VARIANCE = 1e-8
 """PI² after a rebuild: the strut is new."""
 
 
-class _ObservationReader:
+class _ObservationReader(BatchPolicy):
     """What both certainty-equivalent policies hold: their DP's solution, the observation's
     scales, and the DP's seat table read backwards (:class:`SeatReading`).
 
-    :param solution: the solved env (:func:`~hislo.agents.optimum.solve`).
+    :param solution: the solved env (:func:`~hislo.agents.dp.solver.solve`).
     :param max_pending_shocks: the env's pending-shock scale of the observation.
     :param name: label in reports.
     """
@@ -178,10 +214,10 @@ class _ObservationReader:
         max_pending_shocks: float,
         name: str,
     ) -> None:
+        super().__init__(name)
         self.solution = solution
         self.horizon_h = float(solution.problem.horizon_h)
         self.max_pending_shocks = float(max_pending_shocks)
-        self.name = name
         self.reader = SeatReading(solution.problem)
 
 
@@ -191,7 +227,7 @@ class CertaintyEquivalentPolicy(_ObservationReader):
     Build it with :func:`certainty_equivalent_policy`, which solves the env's DP (about a
     minute).
 
-    :param solution: the solved ``hislo/StrutMaintenance-v0`` (:func:`~hislo.agents.optimum.solve`).
+    :param solution: the solved ``hislo/StrutMaintenance-v0`` (:func:`.solver.solve`).
     :param max_pending_shocks: the env's pending-shock scale of the observation.
     :param name: label in reports.
     """
@@ -298,20 +334,16 @@ class CertaintyEquivalentPolicy(_ObservationReader):
             fresh, np.where(known, 1.0 / variance, 0.0), belief.prior_precision
         )
 
-    def predict(
+    def act(
         self,
-        observation: np.ndarray,
+        observations: np.ndarray,
         state: Belief | None = None,
         episode_start: np.ndarray | None = None,
-        deterministic: bool = True,
     ) -> tuple[np.ndarray, Belief]:
-        """SB3-style, with a memory: observations ``(n, size)`` (or one) to actions and the
-        updated belief. ``state=None`` or ``episode_start`` true starts a truck afresh."""
-        obs = np.asarray(observation, dtype=np.float64)
-        single = obs.ndim == 1
-        estimate, belief = self.estimate(np.atleast_2d(obs), state, episode_start)
-        actions = self._allowed(self.solution.actions(*estimate), belief)
-        return (actions[0] if single else actions), belief
+        """Actions for observations ``(n, size)`` and the updated belief (SB3's recurrent
+        convention: ``state=None`` or ``episode_start`` true starts a truck afresh)."""
+        estimate, belief = self.estimate(observations, state, episode_start)
+        return self._allowed(self.solution.actions(*estimate), belief), belief
 
     def label(
         self,
@@ -353,7 +385,7 @@ class CertaintyEquivalentPolicy(_ObservationReader):
         episode_start: np.ndarray | None = None,
     ) -> tuple[tuple[np.ndarray, ...], Belief]:
         """The DP's state each truck is estimated in after observations ``(n, size)`` (the
-        arguments of :meth:`~hislo.agents.optimum.ShiftSolution.actions`: whole hours of age
+        arguments of :meth:`~hislo.agents.dp.shift.ShiftSolution.actions`: whole hours of age
         and since SM, ``L``, the pending shocks' ages in shifts), and the updated belief;
         ``state`` and ``episode_start`` as in :meth:`predict`."""
         obs = np.atleast_2d(np.asarray(observation, dtype=np.float64))
@@ -439,21 +471,16 @@ class IntervalCertaintyEquivalentPolicy(_ObservationReader):
             loss = np.where(np.asarray(episode_start, dtype=bool).reshape(n), read, loss)
         return loss, pending
 
-    def predict(
-        self,
-        observation: np.ndarray,
-        state: object = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = True,
+    def act(
+        self, observations: np.ndarray, state: Any = None, episode_start: np.ndarray | None = None
     ) -> tuple[np.ndarray, None]:
-        """SB3-style: observations ``(n, size)`` (or one) to interval indices."""
-        obs = np.atleast_2d(np.asarray(observation, dtype=np.float64))
+        """Interval indices for observations ``(n, size)`` (no memory)."""
+        obs = np.asarray(observations, dtype=np.float64)
         loss, pending = self.estimate(obs, episode_start)
         age_h = (obs[:, Obs.AGE] * self.horizon_h + 0.5).astype(np.int64)
         q = self.solution.expected_costs(age_h, loss)
         q = np.where(pending[:, None], q[:, :, 1:].mean(axis=2), q[:, :, 0])
-        actions = np.argmin(q, axis=1).astype(np.int64)
-        return (actions if np.ndim(observation) == 2 else actions[0]), None
+        return np.argmin(q, axis=1).astype(np.int64), None
 
 
 CARRIED = "certainty-equivalent-carried"
@@ -469,7 +496,7 @@ def certainty_equivalent_policy(
     keep_action_costs: bool = False,
     carry_over: bool = False,
 ) -> CertaintyEquivalentPolicy | IntervalCertaintyEquivalentPolicy:
-    """Solve ``env``'s DP (:func:`~hislo.agents.optimum.solve`, either framing) and return the
+    """Solve ``env``'s DP (:func:`~hislo.agents.dp.solver.solve`, either framing) and return the
     certainty-equivalent policy on its solution (``keep_action_costs``: per shift, one whose
     :meth:`CertaintyEquivalentPolicy.label` gives regrets; ``carry_over``: per shift, its
     estimate of ``L`` carried across services, each reading weighed by the env's sensor noise
@@ -492,12 +519,41 @@ def certainty_equivalent_policy(
     return CertaintyEquivalentPolicy(solution, max_pending, name, True, max(noise, 1e-9))
 
 
+def dp_true_state_for(env_id: str, env_kwargs: dict[str, Any]) -> OptimalPolicy:
+    """The DP's policy at the true state of its own env of ``env_id`` (solves its DP)."""
+    import gymnasium as gym
+
+    env = gym.make(env_id, **env_kwargs)
+    return OptimalPolicy(solve(env.unwrapped), env, "optimal")
+
+
+def certainty_equivalent_for(
+    env_id: str, env_kwargs: dict[str, Any]
+) -> CertaintyEquivalentPolicy | IntervalCertaintyEquivalentPolicy:
+    """The certainty-equivalent policy of ``env_id`` (solves its DP)."""
+    import gymnasium as gym
+
+    return certainty_equivalent_policy(gym.make(env_id, **env_kwargs))
+
+
+def carried_certainty_equivalent_for(
+    env_id: str, env_kwargs: dict[str, Any]
+) -> CertaintyEquivalentPolicy | IntervalCertaintyEquivalentPolicy:
+    """The per-shift certainty-equivalent policy whose estimate is carried across services."""
+    import gymnasium as gym
+
+    return certainty_equivalent_policy(
+        gym.make(env_id, **env_kwargs), name=CARRIED, carry_over=True
+    )
+
+
 __all__ = [
     "CARRIED",
     "NAMES",
     "Belief",
     "CertaintyEquivalentPolicy",
     "IntervalCertaintyEquivalentPolicy",
+    "OptimalPolicy",
     "SeatReading",
     "certainty_equivalent_policy",
 ]

@@ -1,7 +1,11 @@
-"""The per-truck sums of a maintenance step's working hours, as compiled loops.
+"""One decision epoch of the maintenance simulation, per truck, as compiled loops: the PI and
+seat-table points of its working hours, its totals, and its money.
 
 :meth:`~hislo.sims.maintenance.MaintenanceSim.work` turns the hour-by-hour PI path of each
-truck into the PI its seat model reads and into the epoch's totals. Done in numpy that was
+truck into the PI its seat model reads and into the epoch's totals;
+:meth:`~hislo.sims.maintenance.MaintenanceSim.maintain` prices the actions
+(:func:`price_actions`) and :meth:`~hislo.sims.maintenance.MaintenanceSim.epoch_cost` the
+epoch (:func:`price_epoch`). Done in numpy that was
 some forty array operations per step on a few hundred numbers, where numpy's cost per call was
 the time (:mod:`hislo.sims.compiled`); these loops do the same operations, in the same order,
 so the same bits: a mean over struts summed strut after strut (numpy's order for fewer than
@@ -181,3 +185,37 @@ def price_actions(
             if act == label_actions[row]:
                 cost[row, t] += money[act]
                 count[row, t] += 1
+
+
+COST_ROWS: tuple[str, ...] = ("maintenance", "downtime", "failure")
+"""Rows of :func:`price_epoch`'s block, in order."""
+
+
+@entry_point
+def price_epoch(
+    cost_by_label: np.ndarray,
+    downtime_h: np.ndarray,
+    failed: np.ndarray,
+    age_h: np.ndarray,
+    prices: np.ndarray,
+    horizon_h: int,
+) -> np.ndarray:
+    """Each truck's money of an epoch, ``(len(COST_ROWS), n)``: its actions' (the labels
+    summed in their order), its downtime's, and its failure's (a fixed cost plus a cost per
+    working hour left to the horizon).
+
+    :param cost_by_label: maintenance money per action label and truck, ``(labels, n)``.
+    :param prices: ``downtime_cost_per_h``, ``failure_cost``, ``failure_cost_per_remaining_h``.
+    """
+    n = age_h.shape[0]
+    money = np.empty((len(COST_ROWS), n))
+    per_h, failure_cost, per_remaining_h = prices[0], prices[1], prices[2]
+    for t in range(n):
+        maintenance = 0.0
+        for row in range(cost_by_label.shape[0]):
+            maintenance += cost_by_label[row, t]
+        remaining_h = max(horizon_h - age_h[t], 0)
+        money[0, t] = maintenance
+        money[1, t] = downtime_h[t] * per_h
+        money[2, t] = failure_cost + per_remaining_h * remaining_h if failed[t] else 0.0
+    return money

@@ -57,6 +57,12 @@ def _maximum(x: float, y: float) -> float:
 
 
 @jit
+def _performance_index(loss_ageing: float, loss_shock: float) -> float:
+    """:func:`hislo.sims.ageing.pi.performance_index` of one strut (its copy in this file)."""
+    return _maximum(1.0 - loss_ageing - loss_shock, 0.0)
+
+
+@jit
 def _minimum(x: float, y: float) -> float:
     """numpy's ``minimum`` of two floats."""
     return x if (x <= y or x != x) else y
@@ -168,9 +174,7 @@ def _age_segment(i: int, m: int, offset: int, st: State, pis: np.ndarray, write_
                 k = j + 1.0
                 ageing = a[i, s] * ((t0 + k) ** bb - start)
                 shock = _shock_growth(i, s, k, shock_age, shock_c, shock_d)
-                pis[offset + j, i, s] = _maximum(
-                    1.0 - (la[i, s] + ageing) - (ls[i, s] + shock), 0.0
-                )
+                pis[offset + j, i, s] = _performance_index(la[i, s] + ageing, ls[i, s] + shock)
         step = a[i, s] * ((t0 + last) ** bb - start)
         d_end = _shock_growth(i, s, last, shock_age, shock_c, shock_d)
         for slot in range(K):

@@ -1,0 +1,440 @@
+"""The per-shift env's DP (``hislo/StrutMaintenance-v0``): one decision per shift.
+
+State: ``L`` (PI points lost apart from pending shocks, linear interpolation on ``n_loss`` nodes
+over ``[0, 1 - pi_floor]``); ``tau``, the hours since SM (or CM / rebuild), a multiple of the
+shift capped at ``max_hours_since_sm_h`` (beyond it ageing continues at the cap's rate); the
+ages in shifts of the oldest and the second-oldest unrepaired shock, each capped at
+``max_pending_shifts`` (a third is ignored); and the decision epoch, to the horizon.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+
+from hislo.agents.dp.problem import (
+    FORBIDDEN,
+    OptimumGrid,
+    StrutProblem,
+    dp_loss,
+    interp_weights,
+    peak_rss_mb,
+    quadrature,
+)
+from hislo.sims.ageing.pi import performance_index
+from hislo.sims.ageing.process import AgeingState, Maintenance
+
+
+@dataclass
+class StageOperator:
+    """One stage of a step as sparse rows: ``value(s) = cost[s] + sum_k weight[s,k] *
+    next_value[index[s,k]]`` (an extra leading axis over actions for the decision stage)."""
+
+    cost: np.ndarray
+    weight: np.ndarray
+    index: np.ndarray
+
+
+def backward_induction(
+    n_steps: int,
+    decision: list[StageOperator],
+    work: list[StageOperator],
+    block_of_step: np.ndarray,
+    work_cost_of_step: Any = None,
+    post_out: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Finite-horizon backward induction with a decision stage then a work stage per step.
+
+    ``V_N = 0``; ``W_t = work.cost + work.weight @ V_{t+1}``; ``Q_t[a] = decision.cost[a] +
+    decision.weight[a] @ W_t``; ``V_t = min_a Q_t[a]``.
+
+    :param n_steps: number of decision epochs.
+    :param decision: per block, the decision stage (arrays with a leading action axis).
+    :param work: per block, the work stage (from post-decision to next pre-decision states).
+    :param block_of_step: which block's operators each step uses.
+    :param work_cost_of_step: optional ``f(step, block) -> cost`` replacing ``work.cost``
+        (time-dependent parts such as the failure cost per remaining hour).
+    :param post_out: optional ``(n_steps, states)`` array filled with ``W_t`` (the
+        post-decision values), from which ``Q_t`` of every action can be rebuilt later.
+    :return: ``V_0`` over states and the policy (n_steps, states) as int8 action indices.
+    """
+    n_states = work[0].cost.shape[0]
+    value = np.zeros(n_states)
+    policy = np.empty((n_steps, n_states), dtype=np.int8)
+    for t in range(n_steps - 1, -1, -1):
+        b = int(block_of_step[t])
+        wk = work[b]
+        cost = wk.cost if work_cost_of_step is None else work_cost_of_step(t, b)
+        post = cost + np.einsum("sk,sk->s", wk.weight, value[wk.index])
+        if post_out is not None:
+            post_out[t] = post
+        dec = decision[b]
+        q = dec.cost + np.einsum("ask,ask->as", dec.weight, post[dec.index])
+        policy[t] = np.argmin(q, axis=0)
+        value = q[policy[t], np.arange(n_states)]
+    return value, policy
+
+
+@dataclass
+class ShiftSolution:
+    """The solved ``hislo/StrutMaintenance-v0``: its grid, policy table and value."""
+
+    problem: StrutProblem
+    grid: OptimumGrid
+    decision_hours: int
+    loss_nodes: np.ndarray
+    pending: list[tuple[int, int]]
+    policy: np.ndarray
+    """(steps, n_loss, n_tau, n_pending) action per node."""
+    value_start: float
+    """Expected total cost (money) from a new truck at age 0."""
+    wall_s: float
+    memory_mb: float
+    n_states: int
+    decision: StageOperator | None = None
+    """The decision stage (time-independent), kept with :attr:`post_value`."""
+    post_value: np.ndarray | None = None
+    """(steps, states) float32 expected cost (money) after each decision to the horizon
+    (``W_t``), kept only when solved with ``keep_action_costs`` (about 1 GB at the default
+    grid)."""
+
+    def action(self, state: AgeingState) -> int:
+        """The DP's action at the true state of the (single) truck."""
+        h = self.decision_hours
+        ages = np.sort(state.shock_age_h[0].reshape(-1))[::-1]
+        ages = ages[ages >= 0]
+        oldest = int(ages[0]) // h if len(ages) else -1
+        second = int(ages[1]) // h if len(ages) > 1 else -1
+        return int(
+            self.actions(
+                np.array([int(state.age_h[0])]),
+                np.array([dp_loss(state)]),
+                np.array([int(state.hours_since_sm[0])]),
+                np.array([oldest]),
+                np.array([second]),
+            )[0]
+        )
+
+    def actions(
+        self,
+        age_h: np.ndarray,
+        loss: np.ndarray,
+        hours_since_sm_h: np.ndarray,
+        oldest_shifts: np.ndarray,
+        second_shifts: np.ndarray,
+    ) -> np.ndarray:
+        """The policy table at states given per truck: whole working hours of age and since SM,
+        the loss ``L``, and the ages in shifts of the two oldest pending shocks (-1: none;
+        capped at the grid's ``max_pending_shifts``)."""
+        step, node = self._nodes(age_h, loss, hours_since_sm_h, oldest_shifts, second_shifts)
+        return self.policy.reshape(len(self.policy), -1)[step, node]
+
+    def action_costs(self, *state: np.ndarray) -> np.ndarray:
+        """Expected cost to the horizon (money) of each action, ``(n, 4)`` in
+        :class:`~hislo.sims.ageing.process.Maintenance` order, at the states given as to
+        :meth:`actions` and the nodes it reads; the policy's action is their argmin (within
+        the float32 rounding of :attr:`post_value`). An action the DP does not allow there
+        (operating on a shock as old as the pending axis) is ``inf``.
+
+        :raises ValueError: for a solution solved without ``keep_action_costs``.
+        """
+        if self.post_value is None or self.decision is None:
+            raise ValueError(
+                "this solution kept no action costs: solve it with keep_action_costs=True "
+                "(solve(env, keep_action_costs=True))"
+            )
+        step, node = self._nodes(*state)
+        dec = self.decision
+        post = self.post_value[step[None, :, None], dec.index[:, node]].astype(np.float64)
+        costs = dec.cost[:, node] + np.einsum("ank,ank->an", dec.weight[:, node], post)
+        return np.where(dec.cost[:, node] >= FORBIDDEN, np.inf, costs).T
+
+    def _nodes(self, *state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The decision step and the flat state index of each truck's state (the arguments
+        of :meth:`actions`)."""
+        age_h, loss, hours_since_sm_h, oldest_shifts, second_shifts = state
+        h = self.decision_hours
+        n_steps, n_loss, n_tau, n_p = self.policy.shape
+        step = np.minimum(np.asarray(age_h, dtype=np.int64) // h, n_steps - 1)
+        # The node at or above the loss: on the safe side of the failure floor.
+        i = np.minimum(np.searchsorted(self.loss_nodes, loss), n_loss - 1)
+        tau = np.minimum(np.asarray(hours_since_sm_h, dtype=np.int64) // h, n_tau - 1)
+        k_max = self.grid.max_pending_shifts
+        oldest = np.minimum(oldest_shifts, k_max)
+        second = np.minimum(second_shifts, k_max)
+        return step, (i * n_tau + tau) * n_p + self._pending_lookup[oldest + 1, second + 1]
+
+    @cached_property
+    def _pending_lookup(self) -> np.ndarray:
+        """Index in :attr:`pending` of each (oldest, second) pair of ages, offset by one."""
+        k_max = self.grid.max_pending_shifts
+        lookup = np.zeros((k_max + 2, k_max + 2), dtype=np.int64)
+        for i, (k1, k2) in enumerate(self.pending):
+            lookup[k1 + 1, k2 + 1] = i
+        return lookup
+
+
+def pending_states(k_max: int) -> list[tuple[int, int]]:
+    """The pending-shock axis: (oldest, second-oldest) ages in shifts, -1 for none."""
+    states = [(-1, -1)]
+    for k1 in range(k_max + 1):
+        states.append((k1, -1))
+        states.extend((k1, k2) for k2 in range(k1 + 1))
+    return states
+
+
+class ShiftStates:
+    """The per-shift DP's state space: loss nodes x hours since SM x pending shocks, flat.
+
+    :param problem: the env's model.
+    :param decision_hours: working hours per step.
+    :param grid: the resolution.
+    """
+
+    def __init__(self, problem: StrutProblem, decision_hours: int, grid: OptimumGrid) -> None:
+        self.h = h = int(decision_hours)
+        self.n_steps = -(-problem.horizon_h // h)
+        self.L = np.linspace(0.0, problem.loss_max, grid.n_loss)
+        self.n_tau = max(grid.max_hours_since_sm_h // h, 1) + 1
+        self.tau_h = np.arange(self.n_tau) * h
+        self.pend = pending_states(grid.max_pending_shifts)
+        self.n_p = len(self.pend)
+        self.pidx = {p: i for i, p in enumerate(self.pend)}
+        self.k_max = grid.max_pending_shifts
+        self.nL = grid.n_loss
+        self.shape = (self.nL, self.n_tau, self.n_p)
+        self.n_states = self.nL * self.n_tau * self.n_p
+        self.il, self.it, self.ip = (
+            x.reshape(-1)
+            for x in np.meshgrid(
+                np.arange(self.nL), np.arange(self.n_tau), np.arange(self.n_p), indexing="ij"
+            )
+        )
+        self.k1 = np.array([p[0] for p in self.pend])
+        self.k2 = np.array([p[1] for p in self.pend])
+
+    def flat(self, il: np.ndarray, it: np.ndarray, ip: np.ndarray) -> np.ndarray:
+        """The flat index of (loss node, hours-since-SM node, pending state)."""
+        return (il * self.n_tau + it) * self.n_p + ip
+
+
+@dataclass
+class ShockTransitions:
+    """How the pending shocks move over one shift, per pending state."""
+
+    dmg_now: np.ndarray
+    """Expected damage of the pending shocks at the decision."""
+    ip_aged: np.ndarray
+    """The pending state a shift later without a new shock ..."""
+    ip_shock: np.ndarray
+    """... and with one (a third pending shock is not tracked)."""
+    dmg_end: np.ndarray
+    """Expected damage at the shift's end (the exposure reads it)."""
+    dmg_spread: np.ndarray
+    """End-of-shift damage samples: the oldest shock over its arrival hour and its (c, d)
+    quadrature, the second at its mean; ``(pending states, samples)`` ..."""
+    dmg_spread_w: np.ndarray
+    """... and their weights, ``(1, samples)``."""
+
+
+def shock_transitions(problem: StrutProblem, states: ShiftStates) -> ShockTransitions:
+    """The pending shocks' damage and transitions of :class:`ShiftStates`."""
+    h, k_max, pend, pidx = states.h, states.k_max, states.pend, states.pidx
+
+    def damage_k(k: np.ndarray) -> np.ndarray:
+        return problem.shock_damage_after(k, h)
+
+    dmg_now = damage_k(states.k1) + damage_k(states.k2)
+    aged = [
+        (min(a + 1, k_max) if a >= 0 else -1, min(b + 1, k_max) if b >= 0 else -1) for a, b in pend
+    ]
+    after_shock = []
+    for a, b in pend:
+        if a < 0:
+            after_shock.append((0, -1))
+        elif b < 0:
+            after_shock.append((min(a + 1, k_max), 0))
+        else:  # a third pending shock is not tracked
+            after_shock.append((min(a + 1, k_max), min(b + 1, k_max)))
+    c_nodes, c_w = quadrature(problem.ageing.c, 3)
+    d_nodes, d_w_q = quadrature(problem.ageing.d, 3)
+    u_h = np.arange(h)
+    spread_w = (c_w[:, None, None] * d_w_q[None, :, None] * np.full(h, 1.0 / h)).reshape(-1)
+    dmg_spread = np.zeros((states.n_p, len(spread_w)))
+    for i_p, (a, b) in enumerate(aged):
+        if a >= 0:
+            age = h * a + u_h
+            dmg_spread[i_p] = (
+                c_nodes[:, None, None] * (age[None, None, :] ** d_nodes[None, :, None])
+            ).reshape(-1)
+        if b >= 0:
+            dmg_spread[i_p] += float(damage_k(np.array(b)))
+    return ShockTransitions(
+        dmg_now=dmg_now,
+        ip_aged=np.array([pidx[p] for p in aged]),
+        ip_shock=np.array([pidx[p] for p in after_shock]),
+        dmg_end=np.array([damage_k(np.array(a)) + damage_k(np.array(b)) for a, b in aged]).reshape(
+            -1
+        ),
+        dmg_spread=dmg_spread,
+        dmg_spread_w=spread_w[None, :],
+    )
+
+
+def decision_stage(
+    problem: StrutProblem, states: ShiftStates, shocks: ShockTransitions, n_ccm_nodes: int
+) -> StageOperator:
+    """The decision stage (it does not depend on time): operate, SM, CM, rebuild."""
+    L, il, it, ip, flat = states.L, states.il, states.it, states.ip, states.flat
+    n_states = states.n_states
+    csm = problem.mean_restoration(Maintenance.SM)
+    ccm, ccm_w = quadrature(problem.ageing.cm.amount, n_ccm_nodes)
+    kmax_dec = 2 * len(ccm)
+    d_w = np.zeros((4, n_states, kmax_dec))
+    d_i = np.zeros((4, n_states, kmax_dec), dtype=np.int64)
+    d_c = np.zeros((4, n_states))
+    d_w[0, :, 0] = 1.0
+    d_i[0, :, 0] = np.arange(n_states)
+    i_sm, w_sm = interp_weights(L, np.maximum(L[il] - csm, 0.0))
+    d_i[1, :, 0], d_i[1, :, 1] = flat(i_sm, 0 * it, ip), flat(i_sm + 1, 0 * it, ip)
+    d_w[1, :, 0], d_w[1, :, 1] = 1.0 - w_sm, w_sm
+    d_c[1] = problem.price(Maintenance.SM)
+    for j, (g, wq) in enumerate(zip(ccm, ccm_w, strict=True)):
+        # CCM goes first to the pending damage, the rest to L; damage beyond it stays in L.
+        i_cm, w_cm = interp_weights(L, np.maximum(L[il] + shocks.dmg_now[ip] - g, 0.0))
+        d_i[2, :, 2 * j] = flat(i_cm, 0 * it, 0 * ip)
+        d_i[2, :, 2 * j + 1] = flat(i_cm + 1, 0 * it, 0 * ip)
+        d_w[2, :, 2 * j], d_w[2, :, 2 * j + 1] = wq * (1.0 - w_cm), wq * w_cm
+    d_c[2] = problem.price(Maintenance.CM)
+    d_w[3, :, 0] = 1.0
+    d_i[3, :, 0] = flat(np.zeros_like(il), 0 * it, 0 * ip)
+    d_c[3] = problem.price(Maintenance.REBUILD)
+    # A shock as old as the pending axis's cap must be repaired now: the DP may delay a CM by
+    # at most `max_pending_shifts` shifts (its damage is not tracked beyond).
+    at_cap = states.k1[ip] >= states.k_max
+    d_c[0, at_cap] = d_c[1, at_cap] = FORBIDDEN
+    return StageOperator(d_c, d_w, d_i)
+
+
+def work_stage(
+    problem: StrutProblem,
+    states: ShiftStates,
+    shocks: ShockTransitions,
+    age_h: float,
+    hours: int,
+) -> tuple[StageOperator, np.ndarray]:
+    """The work stage of ``hours`` working hours at truck age ``age_h`` (from post-decision to
+    next pre-decision states), and each state's failure probability."""
+    L, il, it, ip, flat = states.L, states.il, states.it, states.ip, states.flat
+    q = problem.ageing.virtual_age_factor
+    p_shock = 1.0 - math.exp(-problem.ageing.shock_rate_per_h * states.h)
+    v = q * np.maximum(age_h - states.tau_h[it], 0.0)
+    j = np.arange(1, hours + 1)
+    path = L[il][:, None] + problem.ageing_loss(0.0, (v + states.tau_h[it])[:, None], j[None, :])
+    expo = problem.exposure_per_h(path, shocks.dmg_end[ip][:, None]).sum(axis=1)
+    end = path[:, -1]
+    # Failure is a probability: within its age bucket (arrival hour) and over the shock's own c,
+    # d draws the oldest shock's damage spreads; a DP that tested the mean only would walk the
+    # truck right up to the floor.
+    below = performance_index(end[:, None], shocks.dmg_spread[ip]) < problem.pi_floor
+    p_fail = (below * shocks.dmg_spread_w).sum(axis=1)
+    i_n, w_n = interp_weights(L, end)
+    it_n = np.minimum(it + 1, states.n_tau - 1)
+    idx = np.stack(
+        [
+            flat(i_n, it_n, shocks.ip_aged[ip]),
+            flat(i_n + 1, it_n, shocks.ip_aged[ip]),
+            flat(i_n, it_n, shocks.ip_shock[ip]),
+            flat(i_n + 1, it_n, shocks.ip_shock[ip]),
+        ],
+        axis=1,
+    )
+    wts = np.stack(
+        [
+            (1 - p_shock) * (1 - w_n),
+            (1 - p_shock) * w_n,
+            p_shock * (1 - w_n),
+            p_shock * w_n,
+        ],
+        axis=1,
+    )
+    wts *= (1.0 - p_fail)[:, None]  # a failure ends the episode
+    return StageOperator(problem.exposure_cost_per_unit * expo, wts, idx), p_fail
+
+
+def work_stages(
+    problem: StrutProblem, states: ShiftStates, shocks: ShockTransitions, block_h: int
+) -> tuple[list[StageOperator], list[np.ndarray], np.ndarray]:
+    """The work stages per block of steps (the virtual age, held over a block, moves the loss
+    path; the last, shorter step its own), their failure probabilities, and each step's block."""
+    h, n_steps = states.h, states.n_steps
+    block_steps = max(block_h // h, 1)
+    last_h = problem.horizon_h - (n_steps - 1) * h
+    block_of_step = np.zeros(n_steps, dtype=np.int64)
+    works: list[StageOperator] = []
+    fails: list[np.ndarray] = []
+    for b, s0 in enumerate(range(0, n_steps - 1, block_steps)):
+        block_of_step[s0 : s0 + block_steps] = b
+        mid_h = (s0 + min(s0 + block_steps, n_steps - 1)) / 2 * h
+        wk, fl = work_stage(problem, states, shocks, mid_h, h)
+        works.append(wk)
+        fails.append(fl)
+    wk, fl = work_stage(problem, states, shocks, (n_steps - 1) * h, last_h)
+    works.append(wk)
+    fails.append(fl)
+    block_of_step[n_steps - 1] = len(works) - 1
+    return works, fails, block_of_step
+
+
+def solve_shift(
+    problem: StrutProblem,
+    decision_hours: int,
+    grid: OptimumGrid,
+    keep_action_costs: bool = False,
+) -> ShiftSolution:
+    """Backward induction for ``hislo/StrutMaintenance-v0``.
+
+    :param problem: the env's model (:meth:`StrutProblem.from_env`).
+    :param decision_hours: working hours per step.
+    :param grid: the resolution.
+    :param keep_action_costs: keep what :meth:`ShiftSolution.action_costs` needs (the
+        post-decision values of every step: ``steps x states`` float32, about 1 GB at the
+        default grid).
+    """
+    t0 = time.perf_counter()
+    states = ShiftStates(problem, decision_hours, grid)
+    h, H, n_steps = states.h, problem.horizon_h, states.n_steps
+    shocks = shock_transitions(problem, states)
+    decision = decision_stage(problem, states, shocks, grid.n_ccm_nodes)
+    works, fails, block_of_step = work_stages(problem, states, shocks, grid.block_h)
+
+    def work_cost(t: int, b: int) -> np.ndarray:
+        end_h = min((t + 1) * h, H)
+        return works[b].cost + fails[b] * problem.failure_cost(H - end_h)
+
+    post = np.empty((n_steps, states.n_states), dtype=np.float32) if keep_action_costs else None
+    value, policy = backward_induction(
+        n_steps, [decision] * len(works), works, block_of_step, work_cost, post_out=post
+    )
+    start = states.flat(np.array(0), np.array(0), np.array(states.pidx[(-1, -1)]))
+    mem = policy.nbytes + sum(w.weight.nbytes + w.index.nbytes for w in works)
+    mem += decision.weight.nbytes + decision.index.nbytes + (0 if post is None else post.nbytes)
+    return ShiftSolution(
+        problem=problem,
+        grid=grid,
+        decision_hours=h,
+        loss_nodes=states.L,
+        pending=states.pend,
+        policy=policy.reshape(n_steps, *states.shape),
+        value_start=float(value[start]),
+        wall_s=time.perf_counter() - t0,
+        memory_mb=max(mem / 2**20, peak_rss_mb()),
+        n_states=states.n_states,
+        decision=decision if keep_action_costs else None,
+        post_value=post,
+    )
