@@ -267,7 +267,6 @@ def behaviour_clone(
         scale or cap that is not positive and finite.
     """
     import torch
-    from torch.nn import functional
 
     policy = model.policy
     policy.set_training_mode(True)
@@ -275,13 +274,50 @@ def behaviour_clone(
     obs = torch.as_tensor(demos.observations, device=policy.device)
     actions = torch.as_tensor(demos.actions, device=policy.device)
     returns = torch.as_tensor(demos.returns, device=policy.device)
-    counts = np.bincount(demos.actions, minlength=int(demos.actions.max()) + 1)
-    share = np.maximum(counts, 1) / counts.sum()
-    weight_np = share[demos.actions] ** -class_weighting
-    weights = torch.as_tensor(
-        weight_np / weight_np.mean(), dtype=torch.float32, device=policy.device
+    weights = _class_weights(demos.actions, class_weighting, policy.device)
+    costed = (
+        None
+        if regret_scale is None
+        else _RegretTargets(demos, regret_scale, regret_cap, policy.device)
     )
-    if regret_scale is not None:
+    # Adam moves a weight by about the learning rate per step: a critic starting at 0 would
+    # need thousands of steps to reach returns of tens of units, so start it at their mean.
+    with torch.no_grad():
+        policy.value_net.bias.fill_(float(returns.mean()))
+    gen = torch.Generator().manual_seed(seed)
+    losses = (0.0, 0.0, 0.0)
+    for _ in range(epochs):
+        batches = (obs, actions, returns, weights)
+        losses = _clone_epoch(policy, optimiser, batches, costed, gen, batch_size, label_smoothing)
+    policy.set_training_mode(False)
+    return _clone_fit(policy, obs, actions, demos.actions, losses, costed)
+
+
+def _class_weights(actions: np.ndarray, class_weighting: float, device: Any) -> Any:
+    """Each demonstration's cross-entropy weight, ``(share of its action) ** -weighting``,
+    normalised to mean 1 (a torch tensor)."""
+    import torch
+
+    counts = np.bincount(actions, minlength=int(actions.max()) + 1)
+    share = np.maximum(counts, 1) / counts.sum()
+    weight_np = share[actions] ** -class_weighting
+    return torch.as_tensor(weight_np / weight_np.mean(), dtype=torch.float32, device=device)
+
+
+class _RegretTargets:
+    """The teacher's regrets as cost-sensitive cloning reads them: capped, scaled, with the
+    actions the env allows (``nan`` regrets are masked; ``inf``: allowed but not priced by the
+    DP, so at the cap like any other regret above it).
+
+    :raises ValueError: demonstrations without regrets, or a scale or cap that is not positive
+        and finite.
+    """
+
+    def __init__(
+        self, demos: Demonstrations, regret_scale: float, regret_cap: float, device: Any
+    ) -> None:
+        import torch
+
         if demos.regrets is None:
             raise ValueError(
                 "regret_scale needs demonstrations with regrets: collect them with "
@@ -292,64 +328,86 @@ def behaviour_clone(
                 f"`regret_scale` and `regret_cap` must be positive and finite, got "
                 f"{regret_scale} and {regret_cap}"
             )
-        # nan: masked by the env (out of the student's odds); inf: allowed but not priced by
-        # the DP, so at the cap like any other regret above it.
         masked = np.isnan(demos.regrets)
-        unpriced = float(np.isinf(demos.regrets).any(axis=1).mean())
+        self.scale = regret_scale
+        self.unpriced = float(np.isinf(demos.regrets).any(axis=1).mean())
         regret_np = np.minimum(np.nan_to_num(demos.regrets, nan=0.0), regret_cap) / regret_scale
-        allowed = torch.as_tensor(~masked, device=policy.device)
-        regret = torch.as_tensor(regret_np, dtype=torch.float32, device=policy.device)
-    # Adam moves a weight by about the learning rate per step: a critic starting at 0 would
-    # need thousands of steps to reach returns of tens of units, so start it at their mean.
-    with torch.no_grad():
-        policy.value_net.bias.fill_(float(returns.mean()))
-    gen = torch.Generator().manual_seed(seed)
+        self.allowed = torch.as_tensor(~masked, device=device)
+        self.regret = torch.as_tensor(regret_np, dtype=torch.float32, device=device)
+
+
+def _clone_epoch(
+    policy: Any,
+    optimiser: Any,
+    batches: tuple[Any, Any, Any, Any],
+    costed: _RegretTargets | None,
+    gen: Any,
+    batch_size: int,
+    label_smoothing: float,
+) -> tuple[float, float, float]:
+    """One epoch over the demonstrations in shuffled minibatches; its mean cross-entropy,
+    value error and (scaled, capped) expected regret."""
+    import torch
+    from torch.nn import functional
+
+    obs, actions, returns, weights = batches
     n = len(actions)
-    ce = value = regret_mean = 0.0
-    for _ in range(epochs):
-        order = torch.randperm(n, generator=gen)
-        ce_sum = value_sum = regret_sum = 0.0
-        for start in range(0, n, batch_size):
-            idx = order[start : start + batch_size]
-            # Categorical logits are normalised log-probabilities, one column per action.
-            log_p = policy.get_distribution(obs[idx]).distribution.logits
-            chosen = log_p.gather(1, actions[idx, None]).squeeze(1)
-            target = (1.0 - label_smoothing) * chosen + label_smoothing * log_p.mean(1)
-            loss_ce = -(weights[idx] * target).mean()
-            values = policy.predict_values(obs[idx])
-            loss_v = functional.mse_loss(values.flatten(), returns[idx])
-            loss = loss_ce + 0.5 * loss_v
-            if regret_scale is not None:
-                # MaskablePPO masks what the env does not allow: the odds among the rest.
-                p = torch.softmax(log_p.masked_fill(~allowed[idx], -torch.inf), dim=1)
-                loss_r = (p * regret[idx]).sum(1).mean()
-                loss = loss + loss_r
-                regret_sum += loss_r.item() * len(idx)
-            optimiser.zero_grad()
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(policy.parameters(), 1.0)
-            optimiser.step()
-            ce_sum += loss_ce.item() * len(idx)
-            value_sum += loss_v.item() * len(idx)
-        ce, value, regret_mean = ce_sum / n, value_sum / n, regret_sum / n
-    policy.set_training_mode(False)
+    order = torch.randperm(n, generator=gen)
+    ce_sum = value_sum = regret_sum = 0.0
+    for start in range(0, n, batch_size):
+        idx = order[start : start + batch_size]
+        # Categorical logits are normalised log-probabilities, one column per action.
+        log_p = policy.get_distribution(obs[idx]).distribution.logits
+        chosen = log_p.gather(1, actions[idx, None]).squeeze(1)
+        target = (1.0 - label_smoothing) * chosen + label_smoothing * log_p.mean(1)
+        loss_ce = -(weights[idx] * target).mean()
+        values = policy.predict_values(obs[idx])
+        loss_v = functional.mse_loss(values.flatten(), returns[idx])
+        loss = loss_ce + 0.5 * loss_v
+        if costed is not None:
+            # MaskablePPO masks what the env does not allow: the odds among the rest.
+            p = torch.softmax(log_p.masked_fill(~costed.allowed[idx], -torch.inf), dim=1)
+            loss_r = (p * costed.regret[idx]).sum(1).mean()
+            loss = loss + loss_r
+            regret_sum += loss_r.item() * len(idx)
+        optimiser.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(policy.parameters(), 1.0)
+        optimiser.step()
+        ce_sum += loss_ce.item() * len(idx)
+        value_sum += loss_v.item() * len(idx)
+    return ce_sum / n, value_sum / n, regret_sum / n
+
+
+def _clone_fit(
+    policy: Any,
+    obs: Any,
+    actions: Any,
+    teacher_actions: np.ndarray,
+    losses: tuple[float, float, float],
+    costed: _RegretTargets | None,
+) -> dict[str, float]:
+    """:func:`behaviour_clone`'s summary of the fitted policy (see its ``:return:``)."""
+    import torch
+
+    ce, value, regret_mean = losses
     with torch.no_grad():
         logits = policy.get_distribution(obs).distribution.logits
         chosen = logits.argmax(dim=1)
     hit = (chosen == actions).cpu().numpy()
     fit = {"cross_entropy": ce, "value_mse": value, "agreement": float(hit.mean())}
-    if regret_scale is not None:
+    if costed is not None:
         # Per step, in money, capped: the loss's term, and the regret of the clone's own
         # choices among the actions the env allows (as MaskablePPO takes them).
-        fit["expected_regret"] = regret_mean * regret_scale
-        own = logits.masked_fill(~allowed, -torch.inf).argmax(dim=1)
-        taken = regret.gather(1, own[:, None]).squeeze(1).cpu().numpy()
-        fit["regret_of_choice"] = float(taken.mean()) * regret_scale
+        fit["expected_regret"] = regret_mean * costed.scale
+        own = logits.masked_fill(~costed.allowed, -torch.inf).argmax(dim=1)
+        taken = costed.regret.gather(1, own[:, None]).squeeze(1).cpu().numpy()
+        fit["regret_of_choice"] = float(taken.mean()) * costed.scale
         # States where the DP does not price an allowed action (at the cap above).
-        fit["unpriced_share"] = unpriced
+        fit["unpriced_share"] = costed.unpriced
     # Agreement per teacher action: the overall figure hides the rare ones.
-    for a in np.unique(demos.actions):
-        fit[f"agreement_action_{a}"] = float(hit[demos.actions == a].mean())
+    for a in np.unique(teacher_actions):
+        fit[f"agreement_action_{a}"] = float(hit[teacher_actions == a].mean())
     return fit
 
 

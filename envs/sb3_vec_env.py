@@ -19,7 +19,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from hislo.envs.core import StrutMaintenanceCore, info_rows
 from hislo.envs.ids import Framing, framing_of
-from hislo.envs.vector import _Trucks, is_int, truck_count
+from hislo.envs.trucks import Trucks, is_int, truck_count
 
 
 def make_sb3_vec_env(env_id: str, n_envs: int, seed: int | None = None, **kwargs: Any) -> Any:
@@ -51,7 +51,7 @@ class StrutMaintenanceSB3VecEnv(VecEnv):
     def __init__(self, n_envs: int = 1, *, framing: Framing = "shift", **kwargs: Any) -> None:
         n_envs = truck_count("n_envs", n_envs)
         self.core = StrutMaintenanceCore.from_kwargs(n_envs, framing, type(self).__name__, **kwargs)
-        self._trucks = _Trucks(self.core)
+        self._trucks = Trucks(self.core)
         self.render_mode = None
         super().__init__(
             n_envs,

@@ -244,12 +244,3 @@ def test_gymnasiums_vector_api_loads_neither_sb3_nor_torch() -> None:
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr[-800:]
     assert res.stdout.strip().splitlines()[-1] == "[]"
-
-
-def test_the_sb3_vec_env_is_still_importable_from_its_old_module() -> None:
-    from hislo.envs import sb3_vec_env, vector
-
-    assert vector.make_sb3_vec_env is sb3_vec_env.make_sb3_vec_env
-    assert vector.StrutMaintenanceSB3VecEnv is StrutMaintenanceSB3VecEnv
-    with pytest.raises(AttributeError, match="no attribute 'nothing'"):
-        vector.nothing  # noqa: B018

@@ -58,16 +58,8 @@ def _policy_figure(solution: Any, ages_h: list[int]) -> Any:
     return fig
 
 
-def _cmd_optimum(args: argparse.Namespace) -> int:
-    import numpy as np
-
-    from hislo.agents.dp import OptimalPolicy, OptimumGrid, solve
-    from hislo.agents.evaluate import make_env, paired, run_episode, summarise
-    from hislo.agents.policies import baselines_for
-    from hislo.sims.io import save_figure, write_json, write_text
-
-    args.env_id = checked_env_id(args.env_id)
-    env_id = f"hislo.envs:{args.env_id}"
+def _env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    """``--env-config`` with ``--env-kwargs`` on top."""
     env_kwargs: dict[str, Any] = {}
     if args.env_config is not None:
         env_kwargs = read_yaml_mapping(args.env_config, "env config")
@@ -79,6 +71,18 @@ def _cmd_optimum(args: argparse.Namespace) -> int:
         if not isinstance(extra, dict):
             raise HisloInputError("--env-kwargs: expected a JSON object of env arguments")
         env_kwargs = merged_mapping(env_kwargs, extra)
+    return env_kwargs
+
+
+def _cmd_optimum(args: argparse.Namespace) -> int:
+    from hislo.agents.dp import OptimalPolicy, OptimumGrid, solve
+    from hislo.agents.evaluate import make_env, paired, run_episode, summarise
+    from hislo.agents.policies import baselines_for
+    from hislo.sims.io import save_figure, write_json, write_text
+
+    args.env_id = checked_env_id(args.env_id)
+    env_id = f"hislo.envs:{args.env_id}"
+    env_kwargs = _env_kwargs(args)
     try:
         grid = OptimumGrid.parse(args.grid or "")
     except (ValueError, TypeError) as e:
@@ -99,8 +103,35 @@ def _cmd_optimum(args: argparse.Namespace) -> int:
         "optimum": [run_episode(env, optimum, args.seed + i) for i in range(args.episodes)],
         "fixed-sm-40": [run_episode(env, reference, args.seed + i) for i in range(args.episodes)],
     }
-    diff = paired(runs["optimum"], runs["fixed-sm-40"])
     summary = {name: summarise(eps) for name, eps in runs.items()}
+    report = _report(args, env_kwargs, grid, solution, runs, summary, paired)
+    markdown = _markdown(args, grid, solution, summary, report)
+    out = Path(args.out)
+    horizon = int(env.unwrapped.config.horizon_h)
+    ages = sorted({0, horizon // 3, (2 * horizon) // 3})
+    write_json(out / "optimum.json", report)
+    write_text(out / "optimum.md", markdown)
+    save_figure(out / "policy.png", _policy_figure(solution, ages))
+    if args.json:
+        print_json({k: v for k, v in report.items() if k != "per_episode_total_cost"})
+        return 0
+    print(markdown)
+    print(f"wrote {shown_out(args) / 'optimum.json'}, optimum.md, policy.png")
+    return 0
+
+
+def _report(
+    args: argparse.Namespace,
+    env_kwargs: dict[str, Any],
+    grid: Any,
+    solution: Any,
+    runs: dict[str, list[Any]],
+    summary: dict[str, Any],
+    paired: Any,
+) -> dict[str, Any]:
+    """``optimum.json``: the solve, both policies' summaries and their paired difference."""
+    import numpy as np
+
     report: dict[str, Any] = {
         "env_id": args.env_id,
         "env_kwargs": env_kwargs,
@@ -115,17 +146,28 @@ def _cmd_optimum(args: argparse.Namespace) -> int:
         },
         "dp_value_estimate": solution.value_start,
         "policies": summary,
-        "paired_optimum_vs_fixed_sm_40": diff,
+        "paired_optimum_vs_fixed_sm_40": paired(runs["optimum"], runs["fixed-sm-40"]),
         "per_episode_total_cost": {name: [e.total_cost for e in eps] for name, eps in runs.items()},
     }
-    opt_mean = summary["optimum"]["total_cost"]["mean"]
-    ref_mean = summary["fixed-sm-40"]["total_cost"]["mean"]
-    d = diff["total_cost"]
-    lo, hi = d["ci95"]
-    better = float(
+    report["optimum_not_worse_rate"] = float(
         np.mean([a.total_cost <= b.total_cost for a, b in zip(*runs.values(), strict=True)])
     )
-    report["optimum_not_worse_rate"] = better
+    return report
+
+
+def _markdown(
+    args: argparse.Namespace,
+    grid: Any,
+    solution: Any,
+    summary: dict[str, Any],
+    report: dict[str, Any],
+) -> str:
+    """``optimum.md``: the table and the paired difference, in words."""
+    opt_mean = summary["optimum"]["total_cost"]["mean"]
+    ref_mean = summary["fixed-sm-40"]["total_cost"]["mean"]
+    d = report["paired_optimum_vs_fixed_sm_40"]["total_cost"]
+    lo, hi = d["ci95"]
+    better = report["optimum_not_worse_rate"]
     rel = opt_mean / ref_mean - 1.0
     lines = [
         f"# Optimum of {args.env_id}",
@@ -154,19 +196,7 @@ def _cmd_optimum(args: argparse.Namespace) -> int:
     ]
     if abs(rel) < 0.01:
         lines.append("The optimum is within 1 % of fixed-sm-40.")
-    markdown = "\n".join(lines) + "\n"
-    out = Path(args.out)
-    horizon = int(env.unwrapped.config.horizon_h)
-    ages = sorted({0, horizon // 3, (2 * horizon) // 3})
-    write_json(out / "optimum.json", report)
-    write_text(out / "optimum.md", markdown)
-    save_figure(out / "policy.png", _policy_figure(solution, ages))
-    if args.json:
-        print_json({k: v for k, v in report.items() if k != "per_episode_total_cost"})
-        return 0
-    print(markdown)
-    print(f"wrote {shown_out(args) / 'optimum.json'}, optimum.md, policy.png")
-    return 0
+    return "\n".join(lines) + "\n"
 
 
 def add_optimum(sub: argparse._SubParsersAction) -> None:
