@@ -28,10 +28,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks.bench_loop_rates import wilson
 from hislo.sims.loop.log import (
-    _shock_times,
-    _sub,
+    log_rows,
     shock_rate_screen,
     shock_rate_validation,
+    shock_times,
     split_times,
     validation_alpha,
 )
@@ -48,7 +48,7 @@ def decide(beta: float, n_shocks: int, seed: int) -> tuple[bool, bool, int, int]
     """
     log = synthetic_log(beta=beta, seed=seed, n_shocks=n_shocks)
     cut, est_cut = split_times(log)
-    times = _shock_times(_sub(log, np.flatnonzero(log.t_h <= cut)))
+    times = shock_times(log_rows(log, np.flatnonzero(log.t_h <= cut)))
     est, val = times[times <= est_cut], times[times > est_cut]
     beta_hat, _, _, screened = shock_rate_screen(est, est_cut)
     gain, p = shock_rate_validation(beta_hat, len(est), est_cut, val, est_cut, cut)

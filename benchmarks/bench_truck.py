@@ -28,6 +28,7 @@ from tqdm import tqdm
 
 from hislo.sims.ageing.process import STRUT_LIFE_H, FixedSchedule
 from hislo.sims.life import EXACT_CHUNK, age_one_truck, strut_life
+from hislo.sims.struts import strut_model_names
 from hislo.sims.truck.config import TruckConfig
 from hislo.sims.truck.engine import SerialEngine, chunk_metrics
 from hislo.sims.truck.model import TRUCKS_PER_MODEL, Truck
@@ -137,7 +138,12 @@ def main() -> None:
     parser.add_argument("--events", type=int, default=768)
     parser.add_argument("--tune", action="store_true", help="(a) over chunk sizes and threads")
     parser.add_argument("--life", action="store_true", help="also time the exact 7-year life")
-    parser.add_argument("--strut-model", default="linear", choices=("linear", "hydropneumatic"))
+    parser.add_argument(
+        "--strut-model",
+        default="linear",
+        choices=strut_model_names(),
+        help="the strut model of the events (default: %(default)s, as the recorded runs)",
+    )
     parser.add_argument("--trucks-per-model", type=int, default=TRUCKS_PER_MODEL)
     args = parser.parse_args()
     threads = os.cpu_count() or 1

@@ -33,7 +33,7 @@ from hislo.envs.ids import Framing
 from hislo.sims.ageing.config import AgeingConfig
 from hislo.sims.ageing.process import STRUT_LIFE_H
 from hislo.sims.maintenance import EXPOSURE_METRICS, PHYSICS, Costs, ExposureMetric, Physics
-from hislo.sims.struts import get_strut_model, strut_model_names
+from hislo.sims.struts import DEFAULT_STRUT_MODEL, get_strut_model, strut_model_names
 from hislo.sims.truck.config import TruckConfig
 
 SHIFT_ONLY = frozenset({"decision_hours"})
@@ -126,7 +126,7 @@ class EnvConfig(BaseModel):
         "330 days x 15 h x 7)",
     )
     strut_model: str = Field(
-        "hydropneumatic",
+        DEFAULT_STRUT_MODEL,
         description="a registered strut model: hydropneumatic, or linear (the source's one-to-one "
         "PI -> k, c, whose seat RMS falls with age: docs/truck.md)",
     )

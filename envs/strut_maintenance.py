@@ -15,7 +15,9 @@ from gymnasium import spaces
 
 from hislo.envs.config import EnvConfig, arguments_table
 from hislo.envs.core import Framing, StrutMaintenanceCore, info_row
-from hislo.sims.maintenance import MaintenanceSim
+from hislo.envs.observation import markdown_table as observation_table
+from hislo.sims.ageing.process import Maintenance
+from hislo.sims.maintenance import Costs, MaintenanceSim
 
 
 class _StrutEnvBase(gym.Env[np.ndarray, np.int64]):
@@ -105,12 +107,7 @@ class StrutMaintenanceEnv(_StrutEnvBase):
 
     ``Discrete(4)``:
 
-    | action | meaning | cost (default) | downtime |
-    |---|---|---|---|
-    | 0 | operate | 0 | 0 h |
-    | 1 | scheduled maintenance (SM: nitrogen and oil service) | 1,500 | 2 h |
-    | 2 | corrective maintenance (CM: repairs pending shock damage) | 15,000 | 12 h |
-    | 3 | rebuild (all four struts as new) | 120,000 | 48 h |
+    {actions}
 
     Maintenance happens at the start of the epoch; downtime is not working time.
 
@@ -119,17 +116,7 @@ class StrutMaintenanceEnv(_StrutEnvBase):
     ``Box(0, 1, (6,), float32)`` (one more with ``observe_pi=True``, two more with
     ``observe_trend=True``, in that order), each entry scaled and clipped:
 
-    | index | observation | unit | scale |
-    |---|---|---|---|
-    | 0 | hours since the last SM or CM (interval env: up to the step's closing SM) | h | / 200 |
-    | 1 | hours since the last CM | h | / 5,000 |
-    | 2 | hours since the last rebuild | h | / horizon |
-    | 3 | pending (unrepaired) shocks on the worst strut | count | / max_pending_shocks |
-    | 4 | last measured seat RMS (vertical, the source's metric) + N(0, rms_noise) | m/s² | / 10 |
-    | 5 | truck age | h | / horizon |
-    | 6 | true PI of the worst strut (only with observe_pi=True) | - | 1 |
-    | +1 | age of the oldest pending shock, from first seen (0: none; observe_trend) | h | / 100 |
-    | +2 | mean measured seat RMS since the last maintenance (observe_trend) | m/s² | / 10 |
+    {observation}
 
     ``+1``, ``+2`` come after the entries above. They are computed from the observations so
     far (:class:`~hislo.envs.observation.ObservedTrend`): memory for a policy that sees one
@@ -234,11 +221,38 @@ class StrutMaintenanceIntervalEnv(_StrutEnvBase):
     framing: Framing = "interval"
 
 
-def _with_arguments(env: type[_StrutEnvBase]) -> None:
-    """Fill the ``{arguments}`` table of an env's docstring from its config's fields."""
-    table = arguments_table(env.framing).replace("\n", "\n    ")
-    env.__doc__ = (env.__doc__ or "").replace("{arguments}", table)
+ACTION_MEANINGS: dict[Maintenance, str] = {
+    Maintenance.OPERATE: "operate",
+    Maintenance.SM: "scheduled maintenance (SM: nitrogen and oil service)",
+    Maintenance.CM: "corrective maintenance (CM: repairs pending shock damage)",
+    Maintenance.REBUILD: "rebuild (all four struts as new)",
+}
+"""What each action of the per-shift env does (its docstring's action table)."""
 
 
-_with_arguments(StrutMaintenanceEnv)
-_with_arguments(StrutMaintenanceIntervalEnv)
+def action_table() -> str:
+    """The per-shift env's actions with their default money and downtime (``Costs``)."""
+    costs = Costs()
+    rows = ["| action | meaning | cost (default) | downtime |", "|---|---|---|---|"]
+    for action, meaning in ACTION_MEANINGS.items():
+        money, downtime_h = costs.price(action)
+        rows.append(f"| {int(action)} | {meaning} | {money:,.0f} | {downtime_h:g} h |")
+    return "\n".join(rows)
+
+
+def _document(env: type[_StrutEnvBase]) -> None:
+    """Fill an env docstring's tables from the definitions they show: the actions, the
+    observation and the arguments (:class:`~hislo.envs.config.EnvConfig`)."""
+    tables = {
+        "{actions}": action_table(),
+        "{observation}": observation_table(),
+        "{arguments}": arguments_table(env.framing),
+    }
+    doc = env.__doc__ or ""
+    for placeholder, table in tables.items():
+        doc = doc.replace(placeholder, table.replace("\n", "\n    "))
+    env.__doc__ = doc
+
+
+_document(StrutMaintenanceEnv)
+_document(StrutMaintenanceIntervalEnv)

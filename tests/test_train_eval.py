@@ -397,3 +397,14 @@ def test_vec_env_switch_picks_the_batched_core_with_the_same_numbers(monkeypatch
         np.testing.assert_array_equal(made["batched"][i].reset(), made["dummy"][i].reset())
     actions = np.array([1, 0, 2])
     np.testing.assert_array_equal(batched.step(actions)[1], dummy.step(actions)[1])
+
+
+def test_the_architecture_docs_list_every_registered_policy() -> None:
+    """docs/architecture.md's table of policies is the registry's own (regenerate it from
+    ``hislo.agents.policies.markdown_table()``)."""
+    from hislo.agents.policies import markdown_table
+
+    text = (REPO / "docs" / "architecture.md").read_text(encoding="utf-8")
+    start = text.index("<!-- policies table")
+    block = text[text.index("\n", start) + 1 : text.index("<!-- end of policies table")]
+    assert block == markdown_table()

@@ -1,10 +1,13 @@
 """When ``hislo loop`` admits an effect: the information criterion and every threshold.
 
-All choices are made on the fit part. An effect must lower the Bayesian information criterion
-by more than the kind's margin; series and runs then also need their **validation part** (carved
-from the fit part, see :func:`validation_gain_p`) to show a lower error at the Bonferroni level
-of :func:`per_test_alpha`, while a log is still admitted on its fit part alone (BIC, and the
-likelihood-ratio test for the shock rate). A BIC change of -2 ln K approximates a Bayes factor K
+All choices are made on the fit part. Every kind fits a candidate on the fit part's estimation
+part and admits it only when its **validation part** (the rest of the fit part, see
+:data:`VALIDATION_FRACTION`) shows a lower error at the Bonferroni level of
+:func:`per_test_alpha`: series and runs by :func:`validation_gain_p`, a log by its PI replayed
+at the validation points (or, for the shock rate, the predictive likelihood of the validation
+part's CM times). Before that, a candidate must lower the Bayesian information criterion on the
+estimation part by more than the kind's margin (a log's shock rate: pass a likelihood-ratio
+screen, :data:`LOG_SHOCK_RATE_SCREEN_P`). A BIC change of -2 ln K approximates a Bayes factor K
 for the extended model; Kass and Raftery (1995) call a fall of more than 6 strong evidence and of
 more than 10 very strong. Series take the stricter margin: their residuals are tens of thousands
 of autocorrelated samples, on which a term that does not carry over to the free-run simulation

@@ -68,7 +68,8 @@ if TYPE_CHECKING:
 FIT_FRACTION = 0.75
 
 
-def _sub(log: StrutLog, rows: np.ndarray) -> StrutLog:
+def log_rows(log: StrutLog, rows: np.ndarray) -> StrutLog:
+    """The log's rows ``rows`` (indices, in order) as a log of their own."""
     return StrutLog(
         t_h=log.t_h[rows],
         event=log.event[rows],
@@ -173,7 +174,8 @@ def _fit_params(
     return ParamFit(params, float(best_x[6]) if with_drift else 0.0, rss, convergence)
 
 
-def _shock_times(log: StrutLog) -> np.ndarray:
+def shock_times(log: StrutLog) -> np.ndarray:
+    """The hours of the log's CMs: each repairs one shock, so they stand for its shocks."""
     return log.t_h[log.event == "cm"]
 
 
@@ -269,7 +271,7 @@ def diagnose(
 ) -> list[dict[str, Any]]:
     """Shock-rate trend (Laplace test), residual against time, SM count and covariates."""
     out = []
-    times = _shock_times(_sub(log, np.flatnonzero(log.t_h <= cut_h)))
+    times = shock_times(log_rows(log, np.flatnonzero(log.t_h <= cut_h)))
     if len(times) >= 3:
         u = (np.mean(times) - cut_h / 2) / (cut_h * np.sqrt(1.0 / (12 * len(times))))
         out.append(_row("laplace_trend_of_cm_times", float(u), float(2 * stats.norm.sf(abs(u)))))
@@ -607,8 +609,8 @@ def _context(log: StrutLog, cut: float) -> LogContext:
     """The declared model fitted (to convergence) on the log's measured points up to ``cut``."""
     measured = log.measured
     rows = measured[log.t_h[measured] <= cut]
-    fit_log = _sub(log, np.flatnonzero(log.t_h <= cut))
-    times = _shock_times(fit_log)
+    fit_log = log_rows(log, np.flatnonzero(log.t_h <= cut))
+    times = shock_times(fit_log)
     # The fit sees the log only up to the cut: replaying the whole log would date a fit point's
     # shock cycle from a CM after the cut (the replay fills a cycle's onset back from its CM).
     fit = _fit_params(fit_log, rows, with_drift=False)
@@ -725,7 +727,7 @@ def run_log_loop(log: StrutLog) -> LogLoopResult:
     """
     cut, est_cut = split_times(log)
     fit_rows, test_rows = measured_parts(log, cut)
-    fit_log = _sub(log, np.flatnonzero(log.t_h <= cut))
+    fit_log = log_rows(log, np.flatnonzero(log.t_h <= cut))
     full = _context(log, cut)
     val = ValidationPart(
         rows=fit_rows[log.t_h[fit_rows] > est_cut],
