@@ -8,6 +8,7 @@ circle closed by a lazy import is still two modules that each need the other).
 from __future__ import annotations
 
 import ast
+import functools
 from pathlib import Path
 
 from tests.conftest import REPO
@@ -50,6 +51,7 @@ def _imports(name: str, path: Path, modules: dict[str, Path]) -> list[tuple[str,
     return [(m, names) for m, names in found if m in modules]
 
 
+@functools.cache
 def _graph() -> tuple[dict[str, set[str]], list[str]]:
     modules = _modules()
     graph: dict[str, set[str]] = {m: set() for m in modules}
