@@ -22,7 +22,8 @@ exposure_metric: rms         # what the exposure term sums: rms (the source's me
                              # action value
 background_aw_m_s2: 0.0      # haul-road aw between HISLO events, in the daily A(8) and VDV, m/s²
 cost_scale: 1000.0           # money (US$) per reward unit
-pi_floor: 0.5                # a strut fails below this PI (terminates the episode)
+pi_floor: 0.5                # a strut fails below this PI (the episode ends; a fleet's truck is
+                             # rebuilt)
 start_age_max_h: 0           # > 0: each reset without age_h starts at an age drawn from 0..this
                              # working hours (training coverage of late life; evaluate with 0)
 costs:

@@ -8,7 +8,7 @@ From other code (Gymnasium 1.x has no plugin auto-loading)::
 
 from gymnasium.envs.registration import register
 
-from hislo.envs.ids import ENV_IDS, framing_of
+from hislo.envs.ids import ENV_IDS, TRUCK_ENV_IDS, framing_of
 
 # String entry points keep the import lazy; truncation is the env's own (`horizon_h` working
 # hours, whatever `decision_hours` is), so no TimeLimit step count is set here.
@@ -24,6 +24,11 @@ register(
     entry_point="hislo.envs.strut_maintenance:StrutMaintenanceIntervalEnv",
     vector_entry_point="hislo.envs.vector:IntervalVectorEnv",
 )
+# A fleet of trucks sharing a workshop; its PettingZoo face is hislo.envs.fleet_parallel.
+register(
+    id="hislo/FleetMaintenance-v0",
+    entry_point="hislo.envs.fleet:FleetMaintenanceEnv",
+)
 
 
 def make_sb3_vec_env(env_id: str, n_envs: int, seed: int | None = None, **kwargs: object) -> object:
@@ -35,4 +40,4 @@ def make_sb3_vec_env(env_id: str, n_envs: int, seed: int | None = None, **kwargs
     return make(env_id, n_envs, seed, **kwargs)
 
 
-__all__ = ["ENV_IDS", "framing_of", "make_sb3_vec_env"]
+__all__ = ["ENV_IDS", "TRUCK_ENV_IDS", "framing_of", "make_sb3_vec_env"]

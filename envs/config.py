@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping
 from numbers import Real
-from typing import Annotated, Any, get_args
+from typing import Annotated, Any, ClassVar
 
 from pydantic import (
     AfterValidator,
@@ -31,7 +31,7 @@ from pydantic import (
 
 from hislo.envs.ids import Framing
 from hislo.sims.ageing.config import AgeingConfig
-from hislo.sims.ageing.process import STRUT_LIFE_H
+from hislo.sims.ageing.process import HOURS_PER_YEAR, STRUT_LIFE_H
 from hislo.sims.maintenance import EXPOSURE_METRICS, PHYSICS, Costs, ExposureMetric, Physics
 from hislo.sims.struts import DEFAULT_STRUT_MODEL, get_strut_model, strut_model_names
 from hislo.sims.truck.config import TruckConfig
@@ -106,6 +106,7 @@ class EnvConfig(BaseModel):
     docstrings for what each does to a step. Build it with :meth:`from_kwargs`."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
+    FRAMINGS: ClassVar[tuple[str, ...]] = ("shift", "interval")
 
     framing: Framing = Field(
         "shift", description="set by the env id: one decision per shift, or per SM interval"
@@ -161,7 +162,8 @@ class EnvConfig(BaseModel):
     )
     cost_scale: Number = Field(1000.0, description="money (US$) per reward unit")
     pi_floor: Number = Field(
-        0.5, description="a strut fails below this PI (terminates the episode)"
+        0.5,
+        description="a strut fails below this PI (the episode ends; a fleet's truck is rebuilt)",
     )
     start_age_max_h: WholeNumber = Field(
         0,
@@ -182,8 +184,10 @@ class EnvConfig(BaseModel):
     @field_validator("framing", mode="before")
     @classmethod
     def _framing(cls, value: Any) -> Any:
-        if value not in get_args(Framing):
-            raise ValueError(f"`framing` must be 'shift' or 'interval', got {value!r}")
+        if value not in cls.FRAMINGS:
+            raise ValueError(
+                f"`framing` must be {' or '.join(map(repr, cls.FRAMINGS))}, got {value!r}"
+            )
         return value
 
     @field_validator("decision_hours")
@@ -343,6 +347,125 @@ class EnvConfig(BaseModel):
         return {k: v for k, v in self.model_dump(mode="python").items() if k in names}
 
 
+FLEET_ONLY = frozenset(
+    {
+        "n_trucks",
+        "n_bays",
+        "workshop_hours_per_day",
+        "trucks_required",
+        "shortfall_cost_per_h",
+        "n_priorities",
+    }
+)
+"""Arguments of ``hislo/FleetMaintenance-v0`` beyond the per-shift env's."""
+
+
+class FleetConfig(EnvConfig):
+    """The settings of ``hislo/FleetMaintenance-v0``: a fleet of per-shift trucks (every
+    argument of ``hislo/StrutMaintenance-v0``, for each truck) sharing a workshop, against a
+    production plan. ``horizon_h`` is the fleet's episode, ``start_age_max_h`` spreads the
+    trucks' ages at its start."""
+
+    FRAMINGS: ClassVar[tuple[str, ...]] = ("fleet",)
+
+    framing: Framing = Field("fleet", description="set by the env id: the fleet")
+    n_trucks: WholeNumber = Field(16, description="trucks in the fleet")
+    n_bays: WholeNumber = Field(1, description="service bays in the workshop")
+    workshop_hours_per_day: Number = Field(
+        16.0,
+        description="hours a day the bays work (the trucks work 15): 16, two mechanics' shifts; "
+        "24 around the clock",
+    )
+    trucks_required: WholeNumber | None = Field(
+        None,
+        description="the production plan: trucks hauling every working hour (None: the mean "
+        "number hauling under fixed-sm-40, rounded down, measured for the fleet's shape)",
+    )
+    shortfall_cost_per_h: NonNegative = Field(
+        1000.0,
+        description="$ per truck-hour below the plan: haulage the plan needs and no truck "
+        "moves (an assumption of the right order)",
+    )
+    n_priorities: WholeNumber = Field(
+        2, description="priority levels a truck's request may take (a higher one is served first)"
+    )
+    horizon_h: WholeNumber = Field(
+        HOURS_PER_YEAR, description="episode length, working hours of the fleet (4,950: a year)"
+    )
+    start_age_max_h: WholeNumber = Field(
+        STRUT_LIFE_H - 1,
+        description="each truck starts at an age drawn from 0..this working hours (aged under "
+        "the 40-hour schedule first): a mixed fleet over the strut life",
+    )
+
+    @field_validator("n_trucks", "n_bays", "n_priorities")
+    @classmethod
+    def _at_least_one(cls, value: int, info: ValidationInfo) -> int:
+        if value < 1:
+            raise ValueError(f"`{info.field_name}` must be a whole number >= 1, got {value}")
+        return value
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_remaining_hours_charge(cls, data: Any) -> Any:
+        """A failed truck's lost hours are priced as shortfall, not per remaining hour."""
+        if not isinstance(data, dict):
+            return data
+        costs = data.get("costs") or {}
+        if isinstance(costs, Mapping):
+            given = costs.get("failure_cost_per_remaining_h", 0.0)
+            if given not in (0, 0.0):
+                raise ValueError(
+                    "`costs.failure_cost_per_remaining_h`: a failed truck of the fleet is "
+                    "rebuilt and returns, and its lost hours count as shortfall; give 0 or "
+                    "leave it out"
+                )
+            data = {**data, "costs": {**costs, "failure_cost_per_remaining_h": 0.0}}
+        return data
+
+    @field_validator("workshop_hours_per_day")
+    @classmethod
+    def _workshop_hours(cls, value: float) -> float:
+        if not 0 < value <= 24:
+            raise ValueError(f"`workshop_hours_per_day` must lie in (0, 24], got {value}")
+        return value
+
+    @model_validator(mode="after")
+    def _ranges_between_fields(self) -> FleetConfig:
+        if not 0 <= self.start_age_max_h < STRUT_LIFE_H:
+            raise ValueError(
+                f"`start_age_max_h` must be a whole number of hours in [0, {STRUT_LIFE_H}), got "
+                f"{self.start_age_max_h}"
+            )
+        if self.trucks_required is not None and not 0 <= self.trucks_required <= self.n_trucks:
+            raise ValueError(
+                f"`trucks_required` must lie in [0, n_trucks = {self.n_trucks}], got "
+                f"{self.trucks_required}"
+            )
+        if self.costs.failure_cost_per_remaining_h != 0.0:
+            raise ValueError("`costs.failure_cost_per_remaining_h` must be 0 in the fleet")
+        return self
+
+    @classmethod
+    def argument_names(cls, framing: Framing = "fleet") -> frozenset[str]:
+        """The keyword arguments the fleet env takes."""
+        return EnvConfig.argument_names("shift") | FLEET_ONLY
+
+    def truck_config(self) -> EnvConfig:
+        """Each truck's per-shift settings: the strut life as its age scale and horizon (the
+        fleet keeps its own clock), no start-age draw (the fleet gives each its age)."""
+        values = {
+            k: v for k, v in self.model_dump(mode="python").items() if k in EnvConfig.model_fields
+        }
+        values |= {"framing": "shift", "horizon_h": STRUT_LIFE_H, "start_age_max_h": 0}
+        return EnvConfig.model_validate(values)
+
+
+def config_class(framing: Framing) -> type[EnvConfig]:
+    """The config of an env of ``framing``."""
+    return FleetConfig if framing == "fleet" else EnvConfig
+
+
 def problems(err: ValidationError) -> str:
     """A validation error as one line per problem, each naming its key: a check of ours says
     it in its own words, pydantic's own ones get the key path and the value given."""
@@ -362,40 +485,45 @@ def problems(err: ValidationError) -> str:
 
 
 # -- what is generated from the fields ----------------------------------------------------------
-_TYPE_NAMES = {"costs": "dict", "ageing": "dict", "truck": "dict"}
+_TYPE_NAMES = {"costs": "dict", "ageing": "dict", "truck": "dict", "trucks_required": "int or None"}
 
 
-def _type_name(name: str) -> str:
+def _type_name(model: type[EnvConfig], name: str) -> str:
     if name in _TYPE_NAMES:
         return _TYPE_NAMES[name]
-    default = EnvConfig.model_fields[name].default
+    default = model.model_fields[name].default
     if isinstance(default, tuple):
         return "tuple[int, ...]"
     return type(default).__name__
 
 
-def _default_text(name: str) -> str:
-    field = EnvConfig.model_fields[name]
+def _default_text(model: type[EnvConfig], name: str) -> str:
+    field = model.model_fields[name]
     if field.default_factory is not None:
         return "defaults"
     default = field.default
     return f'"{default}"' if isinstance(default, str) else repr(default)
 
 
-def arguments_table(framing: Framing) -> str:
-    """The markdown table of an env's arguments (parameter, type, default, meaning)."""
-    names = EnvConfig.argument_names(framing)
+def arguments_table(framing: Framing, render_mode: str | None = None) -> str:
+    """The markdown table of an env's arguments (parameter, type, default, meaning).
+
+    :param render_mode: what ``render_mode="rgb_array"`` draws (None: the env renders nothing).
+    """
+    model = config_class(framing)
+    names = model.argument_names(framing)
     rows = [
         "| parameter | type | default | meaning |",
         "|---|---|---|---|",
         *(
-            f"| {name} | {_type_name(name)} | {_default_text(name)} | "
-            f"{EnvConfig.model_fields[name].description} |"
-            for name in EnvConfig.model_fields
+            f"| {name} | {_type_name(model, name)} | {_default_text(model, name)} | "
+            f"{model.model_fields[name].description} |"
+            for name in model.model_fields
             if name in names
         ),
-        '| render_mode | str | None | "rgb_array": a chart of PI, seat RMS and actions |',
     ]
+    if render_mode is not None:
+        rows.append(f'| render_mode | str | None | "rgb_array": {render_mode} |')
     return "\n".join(rows)
 
 

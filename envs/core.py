@@ -153,7 +153,7 @@ class StrutMaintenanceCore:
         # The seat of each truck as it stands, at its worst strut's PI.
         self.last_rms_m_s2[index] = self.sim.seat_metrics_now(index)["rms_vertical"]
         self.trend.restart(index)
-        obs = self._observation(index)
+        obs = self.observation(index)
         return obs, {"pi": self.pi[index], "age_h": self.age_h[index]}
 
     @property
@@ -293,7 +293,7 @@ class StrutMaintenanceCore:
         }
         info |= {f"n_{label}": out.count[label] for label in MAINTENANCE_LABELS.values()}
         info |= {"pi": pi, "shocks": out.shocks, "age_h": state.age_h.copy()}
-        obs = self._observation(self._all_trucks, pi)
+        obs = self.observation(self._all_trucks, pi)
         return obs, reward, terminated, truncated, info
 
     # -- observation ------------------------------------------------------------------------------
@@ -304,7 +304,7 @@ class StrutMaintenanceCore:
             self._noise[i] = self._rngs[i].standard_normal(NOISE_BLOCK)
             self._noise_at[i] = 0
 
-    def _observation(self, trucks: np.ndarray, pi: np.ndarray | None = None) -> np.ndarray:
+    def observation(self, trucks: np.ndarray, pi: np.ndarray | None = None) -> np.ndarray:
         """Observations of ``trucks`` (``pi``: their worst strut's PI, if known already)."""
         s = self.sim.state
         assert s is not None

@@ -6,14 +6,18 @@ from __future__ import annotations
 
 from typing import Literal
 
-Framing = Literal["shift", "interval"]
-"""How a decision step is framed: one per shift (``shift``) or one per service interval."""
+Framing = Literal["shift", "interval", "fleet"]
+"""How a decision step is framed: one per shift (``shift``), one per service interval, or one
+per shift for every truck of a fleet sharing a workshop (``fleet``)."""
 
 ENV_FRAMINGS: dict[str, Framing] = {
     "hislo/StrutMaintenance-v0": "shift",
     "hislo/StrutMaintenanceInterval-v0": "interval",
+    "hislo/FleetMaintenance-v0": "fleet",
 }
 ENV_IDS: tuple[str, ...] = tuple(ENV_FRAMINGS)
+TRUCK_ENV_IDS: tuple[str, ...] = tuple(i for i, f in ENV_FRAMINGS.items() if f != "fleet")
+"""The single-truck envs (one truck per env; a vector env of them steps trucks together)."""
 
 
 def short_env_id(env_id: str) -> str:

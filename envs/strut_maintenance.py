@@ -246,7 +246,7 @@ def _document(env: type[_StrutEnvBase]) -> None:
     tables = {
         "{actions}": action_table(),
         "{observation}": observation_table(),
-        "{arguments}": arguments_table(env.framing),
+        "{arguments}": arguments_table(env.framing, "a chart of PI, seat RMS and actions"),
     }
     doc = env.__doc__ or ""
     for placeholder, table in tables.items():

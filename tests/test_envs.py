@@ -9,7 +9,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import hislo.envs
-from hislo.envs import ENV_IDS
+from hislo.envs import TRUCK_ENV_IDS
 
 SHORT = {"horizon_h": 400}
 
@@ -18,7 +18,7 @@ def make(env_id: str, **kwargs):  # type: ignore[no-untyped-def]
     return gym.make(f"hislo.envs:{env_id}", **(SHORT | kwargs))
 
 
-@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("env_id", TRUCK_ENV_IDS)
 def test_gymnasium_and_sb3_checkers_pass(env_id) -> None:
     from gymnasium.utils.env_checker import check_env
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
@@ -27,7 +27,7 @@ def test_gymnasium_and_sb3_checkers_pass(env_id) -> None:
     sb3_check_env(make(env_id).unwrapped, warn=True)
 
 
-@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("env_id", TRUCK_ENV_IDS)
 def test_observations_finite_and_inside_the_space(env_id) -> None:
     env = make(env_id)
     obs, _ = env.reset(seed=3)
@@ -51,7 +51,7 @@ def rollout(env_id: str, seed: int, actions: list[int], **kwargs) -> tuple[np.nd
     return np.concatenate(trace), infos
 
 
-@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("env_id", TRUCK_ENV_IDS)
 def test_same_seed_same_trajectory_different_seeds_differ(env_id) -> None:
     actions = [0, 1, 0, 0, 2, 0, 1, 0, 0, 0] * 5
     if env_id.endswith("Interval-v0"):

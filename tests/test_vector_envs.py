@@ -6,7 +6,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from hislo.envs import ENV_IDS, make_sb3_vec_env
+from hislo.envs import TRUCK_ENV_IDS, make_sb3_vec_env
 from hislo.envs.sb3_vec_env import StrutMaintenanceSB3VecEnv
 from hislo.envs.vector import StrutMaintenanceVectorEnv
 
@@ -20,7 +20,7 @@ REBUILDING = {"pi_floor": 0.97, "rebuild_pi": 0.975}
 
 # The observed trend (per-shift env only) is memory per truck: it must survive batching and
 # resets too.
-VARIANTS = [(e, m) for e in ENV_IDS for m in ("hydropneumatic", "linear")]
+VARIANTS = [(e, m) for e in TRUCK_ENV_IDS for m in ("hydropneumatic", "linear")]
 VARIANTS.append(("hislo/StrutMaintenance-v0", "hydropneumatic+trend"))
 
 
@@ -78,7 +78,7 @@ def test_gymnasium_vector_env_equals_single_envs_bit_for_bit(env_id, variant) ->
     assert rebuilds > 0
 
 
-@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("env_id", TRUCK_ENV_IDS)
 def test_sb3_vec_env_equals_dummy_vec_env_bit_for_bit(env_id) -> None:
     from stable_baselines3.common.vec_env import DummyVecEnv
 
@@ -141,7 +141,7 @@ def test_vector_reset_seeds_each_truck_and_age_option() -> None:
     assert np.all(info["age_h"] == 200)
 
 
-@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("env_id", TRUCK_ENV_IDS)
 def test_batched_evaluation_equals_episode_by_episode(env_id) -> None:
     from hislo.agents.evaluate import make_env, run_episode, run_episodes
     from hislo.agents.policies import baselines_for
@@ -179,7 +179,7 @@ def test_policies_in_one_core_check_their_actions() -> None:
         run_policies("hislo.envs:hislo/StrutMaintenance-v0", SHORT, {"f": Fractional()}, [1, 2])
 
 
-@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("env_id", TRUCK_ENV_IDS)
 def test_policies_in_one_core_equal_each_policy_alone(env_id) -> None:
     """run_policies (every policy a block of one core) gives each policy's run_episodes, for
     the baselines (do-nothing's trucks fail early and idle along) and a policy with a memory."""
