@@ -257,19 +257,21 @@ def ci95(x: np.ndarray) -> list[float]:
     return [float(lo), float(hi)]
 
 
-def summarise(episodes: list[Episode]) -> dict[str, dict[str, Any]]:
+def summarise(episodes: list[Any], metrics: tuple[str, ...] = METRICS) -> dict[str, dict[str, Any]]:
     """Mean and 95 % confidence interval (t) of every metric."""
     out = {}
-    for m in METRICS:
+    for m in metrics:
         x = np.array([float(getattr(e, m)) for e in episodes])
         out[m] = {"mean": float(x.mean()), "ci95": ci95(x)}
     return out
 
 
-def paired(episodes: list[Episode], reference: list[Episode]) -> dict[str, dict[str, Any]]:
+def paired(
+    episodes: list[Any], reference: list[Any], metrics: tuple[str, ...] = METRICS
+) -> dict[str, dict[str, Any]]:
     """Paired (episode by episode) differences to the reference policy, with 95 % intervals."""
     out = {}
-    for m in METRICS:
+    for m in metrics:
         d = np.array(
             [
                 float(getattr(a, m)) - float(getattr(b, m))
@@ -302,20 +304,35 @@ def evaluate(
 
     :param progress: a progress bar over working hours (shown on a terminal only).
     """
+    from hislo.envs.ids import framing_of
+
     if episodes < 2:
         raise ValueError(f"`episodes` must be at least 2 for confidence intervals, got {episodes}")
     seeds = [seed + i for i in range(episodes)]
-    runs = run_policies(env_id, env_kwargs, policies, seeds, keep_trace=True, progress=progress)
+    metrics = METRICS
+    if framing_of(env_id) == "fleet":
+        from hislo.agents.fleet_evaluate import FLEET_METRICS, run_fleet_policies
+
+        metrics = FLEET_METRICS
+        runs: dict[str, list[Any]] = run_fleet_policies(
+            env_kwargs, policies, seeds, keep_trace=True, progress=progress
+        )
+    else:
+        runs = dict(
+            run_policies(env_id, env_kwargs, policies, seeds, keep_trace=True, progress=progress)
+        )
     report: dict[str, Any] = {
         "env_id": env_id,
         "episodes": episodes,
         "seed": seed,
         "env_kwargs": env_kwargs or {},
-        "policies": {name: summarise(eps) for name, eps in runs.items()},
+        "policies": {name: summarise(eps, metrics) for name, eps in runs.items()},
     }
     if REFERENCE in runs:
         report["paired_vs_fixed_sm_40"] = {
-            name: paired(eps, runs[REFERENCE]) for name, eps in runs.items() if name != REFERENCE
+            name: paired(eps, runs[REFERENCE], metrics)
+            for name, eps in runs.items()
+            if name != REFERENCE
         }
     traces = {name: eps[0].trace for name, eps in runs.items()}
     report["per_episode"] = {

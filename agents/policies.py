@@ -32,23 +32,32 @@ class PolicyEntry:
     """One registered policy.
 
     :param factory: ``"module:function"`` of its :data:`Factory` (imported when the policy is
-        made, as Gymnasium's entry points are: listing names loads nothing).
-    :param framings: the framings it applies to.
+        made, as Gymnasium's entry points are: listing names loads nothing), for ``framings``.
+    :param framings: the framings ``factory`` serves (the fleet's is ``fleet_factory``).
     :param about: what it is, one line (the CLI's help and the docs' table).
     :param simple: cheap to build (no tuning, no DP): a baseline of every comparison.
     :param named_by_policy: reports name it by the policy's own ``name`` (a tuned schedule says
         which it chose), not by its registry name.
     """
 
-    factory: str
+    factory: str | None
     framings: tuple[Framing, ...]
     about: str
     simple: bool = False
     named_by_policy: bool = False
+    fleet_factory: str | None = None
+    """``"module:function"`` of the policy on ``hislo/FleetMaintenance-v0`` (None: none)."""
 
-    def load(self) -> Factory:
-        """The factory function."""
-        module, _, function = self.factory.partition(":")
+    @property
+    def all_framings(self) -> tuple[Framing, ...]:
+        """Every framing the policy applies to."""
+        return (*self.framings, *(("fleet",) if self.fleet_factory else ()))
+
+    def load(self, framing: Framing) -> Factory:
+        """The factory function of ``framing``."""
+        spec = self.fleet_factory if framing == "fleet" else self.factory
+        assert spec is not None, f"no factory for {framing}"
+        module, _, function = spec.partition(":")
         factory: Factory = getattr(importlib.import_module(module), function)
         return factory
 
@@ -56,12 +65,16 @@ class PolicyEntry:
 BOTH: tuple[Framing, ...] = ("shift", "interval")
 _BASE = "hislo.agents.baselines"
 _DP = "hislo.agents.dp.policies"
+_FLEET = "hislo.agents.fleet_baselines"
+_FP = "hislo.agents.dp.fleet_policies"
 POLICIES: dict[str, PolicyEntry] = {
     "fixed-sm-40": PolicyEntry(
         f"{_BASE}:fixed_sm_40_for",
         BOTH,
-        "SM every 40 working hours, CM at each shock (the source's regime)",
+        "SM every 40 working hours, CM at each shock (the source's regime); a fleet's requests "
+        "first come, first served",
         simple=True,
+        fleet_factory=f"{_FLEET}:fleet_fixed_sm_40_for",
     ),
     "do-nothing": PolicyEntry(
         f"{_BASE}:do_nothing_for", ("shift",), "never maintain (until a strut fails)", simple=True
@@ -77,6 +90,14 @@ POLICIES: dict[str, PolicyEntry] = {
         ("interval",),
         "always the longest SM interval of the env's set",
         simple=True,
+    ),
+    "staggered-fixed": PolicyEntry(
+        None,
+        (),
+        "the planner's habit: each truck's SM every 40 working hours, the fleet's SMs spread "
+        "evenly over the shifts; CM at each shock",
+        simple=True,
+        fleet_factory=f"{_FLEET}:staggered_fixed_for",
     ),
     "tuned-fixed": PolicyEntry(
         f"{_BASE}:tuned_fixed_for",
@@ -94,7 +115,28 @@ POLICIES: dict[str, PolicyEntry] = {
         f"{_DP}:certainty_equivalent_for",
         BOTH,
         "the DP's action at the state estimated from the observations (so far per shift, the "
-        "last reading per interval)",
+        "last reading per interval; in a fleet each truck's, first come first served)",
+        fleet_factory=f"{_FP}:fleet_ce_for",
+    ),
+    "certainty-equivalent-urgency": PolicyEntry(
+        None,
+        (),
+        "each truck's certainty-equivalent action, a request's priority by its urgency (the "
+        "DP's value gap between servicing now and waiting)",
+        fleet_factory=f"{_FP}:fleet_ce_urgency_for",
+    ),
+    "lagrangian-index": PolicyEntry(
+        None,
+        (),
+        "the Lagrangian index policy: bays to the trucks whose priced service gains most, at "
+        "the relaxation's prices, each truck's state estimated from its observations",
+        fleet_factory=f"{_FP}:lagrangian_index_for",
+    ),
+    "lagrangian-index-true-state": PolicyEntry(
+        None,
+        (),
+        "the same on each truck's TRUE state (a reference, not an observation policy)",
+        fleet_factory=f"{_FP}:lagrangian_index_true_state_for",
     ),
     "certainty-equivalent-carried": PolicyEntry(
         f"{_DP}:carried_certainty_equivalent_for",
@@ -112,7 +154,7 @@ def policy_names(env_id: str | None = None) -> list[str]:
     from hislo.envs.ids import framing_of
 
     framing = framing_of(env_id)
-    return [name for name, e in POLICIES.items() if framing in e.framings]
+    return [name for name, e in POLICIES.items() if framing in e.all_framings]
 
 
 def _full_id(env_id: str) -> str:
@@ -133,12 +175,13 @@ def make_policy(
     entry = POLICIES.get(name)
     if entry is None:
         raise ValueError(f"unknown policy {name!r}; known: {', '.join(POLICIES)}")
-    if framing_of(env_id) not in entry.framings:
+    framing = framing_of(env_id)
+    if framing not in entry.all_framings:
         raise ValueError(
             f"baseline {name!r} does not apply to {env_id}; use one of "
             f"{', '.join(policy_names(env_id))}"
         )
-    policy = entry.load()(env_id, dict(env_kwargs or {}))
+    policy = entry.load(framing)(env_id, dict(env_kwargs or {}))
     return (getattr(policy, "name", name) if entry.named_by_policy else name), policy
 
 
@@ -172,7 +215,7 @@ def markdown_table() -> str:
     envs = {framing: env_id for env_id, framing in ENV_FRAMINGS.items()}
     rows = ["| policy | environments | what it is |", "|---|---|---|"]
     for name, e in POLICIES.items():
-        rows.append(f"| `{name}` | {', '.join(envs[f] for f in e.framings)} | {e.about} |")
+        rows.append(f"| `{name}` | {', '.join(envs[f] for f in e.all_framings)} | {e.about} |")
     return "\n".join(rows) + "\n"
 
 

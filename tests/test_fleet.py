@@ -167,3 +167,172 @@ def test_bad_fleet_arguments_name_themselves() -> None:
     env.reset(seed=0)
     with pytest.raises(ValueError, match=r"priority must be 0\.\.1"):
         env.step(np.array([0, 2] * 4))
+
+
+def _plain_fleet_run(config: FleetConfig, seed: int, actions: np.ndarray) -> list[tuple]:
+    """The fleet written plainly: one single-truck core per truck, the workshop a Python list,
+    to hold the batched core to (rewards and the workshop's numbers per step)."""
+    from gymnasium.utils import seeding
+
+    from hislo.envs.core import StrutMaintenanceCore
+    from hislo.sims.maintenance import StepTotals
+
+    g = seeding.np_random(seed)[0]
+    n, w = config.n_trucks, config.decision_hours
+    ages = g.integers(0, config.start_age_max_h, size=n, endpoint=True)
+    trucks = []
+    for rng, age in zip(g.spawn(n), ages, strict=True):
+        core = StrutMaintenanceCore(1, config.truck_config())
+        core.reset([0], [rng], int(age))
+        trucks.append(core)
+    job_h = [
+        0.0,
+        config.costs.downtime_h_sm,
+        config.costs.downtime_h_cm,
+        config.costs.downtime_h_rebuild,
+    ]
+    queue: list[tuple[int, int, int]] = []  # (key, truck, action) waiting
+    bays: list[list[float]] = []  # [truck, action, hours left] in a bay
+    seq, t_h, out = 0, 0, []
+    plan = FleetCore(1, config).trucks_required
+    for a in actions:
+        hours = min(w, config.horizon_h - t_h)
+        cap = hours * config.workshop_hours_per_day / 15
+        busy_now = {int(b[0]) for b in bays} | {q[1] for q in queue}
+        for i in range(n):
+            if i not in busy_now and a[i, 0] != 0:
+                seq += 1
+                queue.append(((config.n_priorities - 1 - a[i, 1]) * 2**40 + seq, i, int(a[i, 0])))
+        totals = [StepTotals(1) for _ in range(n)]
+        worked = [hours if i not in busy_now and a[i, 0] == 0 else 0 for i in range(n)]
+        now, busy = 0.0, 0.0
+        while True:
+            while len(bays) < config.n_bays and queue:
+                queue.sort()
+                _, i, act = queue.pop(0)
+                trucks[i].sim.maintain(np.array([act]), totals[i])
+                bays.append([i, act, job_h[act]])
+            step = min([cap - now] + [b[2] for b in bays])
+            for b in bays:
+                b[2] -= step
+                busy += step
+            now += step
+            for b in [b for b in bays if b[2] <= 1e-9]:
+                bays.remove(b)
+                worked[int(b[0])] = int(np.floor((cap - now) / cap * hours + 1e-9))
+            if now >= cap - 1e-9:
+                break
+        reward, hauling = 0.0, np.zeros(hours, dtype=int)
+        for i, core in enumerate(trucks):
+            core.sim.work(np.array([worked[i]]), totals[i], core.config.exposure_metric)
+            totals[i].downtime_h[:] = hours - worked[i]
+            cost = core.sim.epoch_cost(totals[i], core.config.horizon_h)
+            reward -= config.w_wbv * cost.exposure[0] + cost.money[:, 0].sum() / config.cost_scale
+            hauling[hours - worked[i] :] += 1
+            if totals[i].failed[0]:
+                queue.append((-(2**62) + i, i, 3))
+        shortfall = float(np.maximum(plan - hauling, 0).sum())
+        reward -= config.shortfall_cost_per_h * shortfall / config.cost_scale
+        out.append((reward, shortfall, busy))
+        t_h += hours
+    return out
+
+
+def test_the_batched_core_is_the_plain_per_truck_loop() -> None:
+    cfg = FleetConfig.from_kwargs(
+        {**SMALL, "n_trucks": 5, "n_bays": 2, "pi_floor": 0.9, "start_age_max_h": 30000}, "fleet"
+    )
+    actions = _random_actions(np.random.default_rng(8), 5, 40)
+    core = FleetCore(1, cfg)
+    core.reset([0], seed=21)
+    got, failures = [], 0
+    for a in actions:
+        _, r, _, _, info = core.step(a[None])
+        got.append((r[0], info["shortfall_h"][0], info["busy_bay_h"][0]))
+        failures += int(info["failures"][0])
+    want = _plain_fleet_run(cfg, 21, actions)
+    assert np.allclose(np.array(got), np.array(want), rtol=1e-12, atol=1e-9)
+    assert sum(w[1] for w in want) > 0 and sum(w[2] for w in want) > 0 and failures > 0
+
+
+def test_the_relaxation_lies_below_the_joint_dp_of_a_fleet_small_enough_to_solve_whole() -> None:
+    """Two trucks, one bay, six shifts, a tiny grid: the joint DP over both trucks' states (the
+    second of two requests waits for the bay and hauls an hour less) is at or above the
+    relaxation (each truck's priced DP, less the bays' priced capacity) at every bay price."""
+    from hislo.agents.dp import OptimumGrid
+    from hislo.agents.dp.fleet import Prices, fleet_truck_problem, job_of, solve_fleet_truck
+    from hislo.agents.dp.problem import FORBIDDEN
+    from hislo.agents.dp.shift import ShiftStates, decision_stage, shock_transitions, work_stage
+
+    short = {"downtime_h_sm": 2.0, "downtime_h_cm": 2.0, "downtime_h_rebuild": 2.0}
+    cfg = FleetConfig.from_kwargs(
+        {"n_trucks": 2, "n_bays": 1, "workshop_hours_per_day": 24, "horizon_h": 48,
+         "start_age_max_h": 0, "trucks_required": 0, "pi_floor": 0.05, "costs": short},
+        "fleet",
+    )  # fmt: skip
+    grid = OptimumGrid(n_loss=3, max_hours_since_sm_h=16, max_pending_shifts=1, n_ccm_nodes=1)
+    problem = fleet_truck_problem(FleetCore(1, cfg))
+    states = ShiftStates(problem, 8, grid)
+    shocks = shock_transitions(problem, states)
+    dec = decision_stage(problem, states, shocks, 1)
+    m = states.n_states
+    assert job_of(2.0, 8, 24.0).worked == 6  # first served; the second waits 2 h: 5 hours
+
+    fresh = int(states.flat(np.array(0), np.array(0), np.array(states.pidx[(-1, -1)])))
+
+    def dense(weight: np.ndarray, index: np.ndarray, rows: int, cols: int) -> np.ndarray:
+        out = np.zeros((rows, cols))
+        np.add.at(
+            out,
+            (np.repeat(np.arange(len(weight)), weight.shape[1]), index.reshape(-1)),
+            weight.reshape(-1),
+        )
+        return out
+
+    # A truck's states and one more, "failed": it must rebuild at the next decision (the
+    # failure cost charged as it fails), as the per-truck model prices a failure.
+    work = {}
+    for h in (8, 6, 5):
+        op, p_fail = work_stage(problem, states, shocks, 24.0, h, shock_hours=h)
+        to_next = dense(op.weight, op.index, m, m + 1)
+        to_next[:, m] = p_fail
+        work[h] = (op.cost + p_fail * cfg.costs.failure_cost, to_next)
+    decide = []
+    for a in range(4):
+        d = np.zeros((m + 1, m))
+        d[:m] = dense(dec.weight[a], dec.index[a], m, m)
+        d[m, fresh] = 1.0 if a == 3 else 0.0
+        decide.append(d)
+    allowed = [np.append(dec.cost[a] < FORBIDDEN, a == 3) for a in range(4)]
+    money = np.array([0.0, 1500.0, 15000.0, 120000.0])
+    v = np.zeros((m + 1, m + 1))
+    for _ in range(states.n_steps):
+        best = np.full((m + 1, m + 1), np.inf)
+        for a1 in range(4):
+            for a2 in range(4):
+                orders = [(8 if a1 == 0 else 6, 8 if a2 == 0 else 6)]
+                if a1 and a2:
+                    orders = [(6, 5), (5, 6)]  # either served first (freer than the queue)
+                for h1, h2 in orders:
+                    (e1, t1), (e2, t2) = work[h1], work[h2]
+                    w = e1[:, None] + e2[None, :] + t1 @ v @ t2.T
+                    q = (
+                        money[a1]
+                        + money[a2]
+                        + 600.0 * (16 - h1 - h2)
+                        + decide[a1] @ w @ decide[a2].T
+                    )
+                    q[~allowed[a1], :] = np.inf
+                    q[:, ~allowed[a2]] = np.inf
+                    best = np.minimum(best, q)
+        v = best
+    joint = v[fresh, fresh]
+    capacity = 48 * 24 / 15  # one bay's bay-hours in the episode
+    for price in (0.0, 30.0, 150.0, 1000.0):
+        sol = solve_fleet_truck(problem, 8, grid, Prices(bay_per_h=price), 0.0, 24.0)
+        relaxed = 2 * float(sol.value[0][fresh]) - price * capacity
+        assert relaxed <= joint + 1e-6, (price, relaxed, joint)
+    assert (
+        2 * float(solve_fleet_truck(problem, 8, grid, Prices(), 0.0, 24.0).value[0][fresh])
+        > 0.5 * joint
+    )

@@ -83,6 +83,8 @@ def _cmd_optimum(args: argparse.Namespace) -> int:
     args.env_id = checked_env_id(args.env_id)
     env_id = f"hislo.envs:{args.env_id}"
     env_kwargs = _env_kwargs(args)
+    if args.env_id.endswith("FleetMaintenance-v0"):
+        return _cmd_fleet_optimum(args, env_kwargs)
     try:
         grid = OptimumGrid.parse(args.grid or "")
     except (ValueError, TypeError) as e:
@@ -197,6 +199,77 @@ def _markdown(
     if abs(rel) < 0.01:
         lines.append("The optimum is within 1 % of fixed-sm-40.")
     return "\n".join(lines) + "\n"
+
+
+def _cmd_fleet_optimum(args: argparse.Namespace, env_kwargs: dict[str, Any]) -> int:
+    """The fleet: the relaxation estimate on the paired episodes, and the index policy and
+    fixed-sm-40 on them, each policy's gap to the estimate."""
+    import numpy as np
+
+    from hislo.agents.dp.fleet_relaxation import relaxation_on
+    from hislo.agents.evaluate import ci95, evaluate
+    from hislo.agents.fleet_evaluate import fleet_markdown_table
+    from hislo.agents.policies import load_policy
+    from hislo.sims.io import write_json, write_text
+
+    refuse_render_mode(env_kwargs, "--env-kwargs / --env-config")
+    seeds = [args.seed + i for i in range(args.episodes)]
+    try:
+        rel = relaxation_on(env_kwargs, seeds)
+        names = ("fixed-sm-40", "lagrangian-index", "lagrangian-index-true-state")
+        policies = dict(load_policy(n, env_kwargs, args.env_id) for n in names)
+    except ValueError as e:
+        raise HisloInputError(f"{args.env_id}: {e}") from e
+    report, _ = evaluate(
+        policies, args.episodes, args.seed, env_kwargs, f"hislo.envs:{args.env_id}"
+    )
+    estimate = np.array(rel.per_episode)
+    gaps = {}
+    for name, eps in report["per_episode"].items():
+        d = np.array([e["total_cost"] for e in eps]) - estimate
+        gaps[name] = {
+            "mean_gap": float(d.mean()),
+            "ci95": ci95(d),
+            "relative": float(d.mean() / estimate.mean()),
+        }
+    report |= {
+        "relaxation_estimate": {
+            "what": "the weakly coupled relaxation of the workshop and the plan, each truck's "
+            "priced DP value on the discretised model: an estimate, not a bound",
+            "per_episode": rel.per_episode,
+            "mean": float(estimate.mean()),
+            "prices": {"bay_per_h": rel.prices.bay_per_h, "lost_per_h": rel.prices.lost_per_h},
+            "iterates": rel.iterates,
+            "n_classes": rel.n_classes,
+            "seconds": rel.seconds,
+        },
+        "gap_to_relaxation_estimate": gaps,
+    }
+    table = fleet_markdown_table(report)
+    lines = [
+        f"# The fleet's relaxation estimate: {args.env_id}",
+        "",
+        table,
+        f"Relaxation estimate (a DP on the discretised model, not a bound): "
+        f"{estimate.mean():,.0f} $ per fleet episode at {rel.prices.bay_per_h:g} $ per "
+        f"bay-hour ({len(rel.iterates)} price iterates, {rel.n_classes} age classes).",
+        "",
+        *(
+            f"- {name}: {g['mean_gap']:,.0f} $ above it [{g['ci95'][0]:,.0f}, "
+            f"{g['ci95'][1]:,.0f}] ({g['relative']:+.1%})"
+            for name, g in gaps.items()
+        ),
+    ]
+    markdown = "\n".join(lines) + "\n"
+    out = Path(args.out)
+    write_json(out / "optimum.json", report)
+    write_text(out / "optimum.md", markdown)
+    if args.json:
+        print_json({k: v for k, v in report.items() if k != "per_episode"})
+        return 0
+    print(markdown)
+    print(f"wrote {shown_out(args) / 'optimum.json'}, optimum.md")
+    return 0
 
 
 def add_optimum(sub: argparse._SubParsersAction) -> None:

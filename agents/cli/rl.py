@@ -76,8 +76,12 @@ def _evaluate_policies(
     except ValueError as e:
         raise HisloInputError(str(e)) from e
     out = Path(args.out)
-    table = markdown_table(report)
-    figs = figures(report, traces)
+    if env_id.endswith("FleetMaintenance-v0"):
+        from hislo.agents.fleet_evaluate import fleet_figures, fleet_markdown_table
+
+        table, figs = fleet_markdown_table(report), fleet_figures(report, traces)
+    else:
+        table, figs = markdown_table(report), figures(report, traces)
     write_json(out / "report.json", report)
     write_text(out / "report.md", table)
     for name, fig in figs:
@@ -165,9 +169,9 @@ def add_evaluate(sub: argparse._SubParsersAction) -> None:
         "--env-id",
         default=None,
         metavar="ID",
-        help="environment, hislo/StrutMaintenance-v0 or hislo/StrutMaintenanceInterval-v0 "
-        "(the hislo.envs: prefix is optional); default: a trained run's own, else "
-        "hislo/StrutMaintenance-v0",
+        help="environment, hislo/StrutMaintenance-v0, hislo/StrutMaintenanceInterval-v0 or "
+        "hislo/FleetMaintenance-v0 (the hislo.envs: prefix is optional); default: a trained "
+        "run's own, else hislo/StrutMaintenance-v0",
     )
     p.add_argument(
         "--physics",

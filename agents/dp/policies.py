@@ -213,10 +213,15 @@ class _ObservationReader(BatchPolicy):
         solution: ShiftSolution | IntervalSolution,
         max_pending_shocks: float,
         name: str,
+        observation_horizon_h: float | None = None,
     ) -> None:
         super().__init__(name)
         self.solution = solution
-        self.horizon_h = float(solution.problem.horizon_h)
+        # The observation's scale of the age (a fleet truck's is the strut life, not the DP's
+        # horizon).
+        self.horizon_h = float(
+            solution.problem.horizon_h if observation_horizon_h is None else observation_horizon_h
+        )
         self.max_pending_shocks = float(max_pending_shocks)
         self.reader = SeatReading(solution.problem)
 
@@ -241,8 +246,9 @@ class CertaintyEquivalentPolicy(_ObservationReader):
         name: str = "certainty-equivalent",
         carry_over: bool = False,
         rms_noise_m_s2: float = 0.05,
+        observation_horizon_h: float | None = None,
     ) -> None:
-        if not isinstance(solution, ShiftSolution):
+        if isinstance(solution, IntervalSolution):
             raise ValueError(
                 "CertaintyEquivalentPolicy is built on the per-shift solution "
                 "(hislo/StrutMaintenance-v0); for the interval env use "
@@ -250,7 +256,7 @@ class CertaintyEquivalentPolicy(_ObservationReader):
             )
         if not rms_noise_m_s2 > 0:
             raise ValueError(f"`rms_noise_m_s2` must be positive, got {rms_noise_m_s2}")
-        super().__init__(solution, max_pending_shocks, name)
+        super().__init__(solution, max_pending_shocks, name, observation_horizon_h)
         self._q = float(solution.problem.ageing.virtual_age_factor)
         self.carry_over = carry_over
         # A reading's precision in PI at each loss: (local slope of the seat table / noise)²

@@ -171,7 +171,12 @@ class StrutProblem:
             non-absolute restorations).
         """
         u = env.unwrapped
-        sim, config = u.sim, u.config
+        return cls.from_sim(u.sim, u.config)
+
+    @classmethod
+    def from_sim(cls, sim: Any, config: Any, horizon_h: int | None = None) -> StrutProblem:
+        """:meth:`from_env` from a simulation and its env's config (``horizon_h``: another
+        horizon than the config's, e.g. a fleet's episode)."""
         cfg: AgeingConfig = sim.ageing
         if cfg.independent_struts:
             raise ValueError("the DP models one PI per truck; use `independent_struts: false`")
@@ -202,7 +207,7 @@ class StrutProblem:
             ageing=cfg,
             costs=sim.costs,
             pi_floor=float(sim.pi_floor),
-            horizon_h=int(config.horizon_h),
+            horizon_h=int(config.horizon_h if horizon_h is None else horizon_h),
             exposure_cost_per_unit=float(config.w_wbv * config.cost_scale),
             table_loss=table_loss,
             table_shock=table_shock,
@@ -304,6 +309,12 @@ def interp_weights(grid: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndar
     i = np.clip(np.searchsorted(grid, x, side="right") - 1, 0, len(grid) - 2)
     w = (x - grid[i]) / (grid[i + 1] - grid[i])
     return i, w
+
+
+def dp_loss_per_truck(state: AgeingState, trucks: np.ndarray) -> np.ndarray:
+    """:func:`dp_loss` of each truck ``trucks`` of a state."""
+    residual = state.loss_shock[trucks] - state.cycle_loss_shock[trucks]
+    return (state.loss_ageing[trucks] + residual).max(axis=1)
 
 
 def dp_loss(state: AgeingState) -> float:

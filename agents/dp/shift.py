@@ -327,12 +327,18 @@ def work_stage(
     shocks: ShockTransitions,
     age_h: float,
     hours: int,
+    shock_hours: int | None = None,
 ) -> tuple[StageOperator, np.ndarray]:
     """The work stage of ``hours`` working hours at truck age ``age_h`` (from post-decision to
-    next pre-decision states), and each state's failure probability."""
+    next pre-decision states), and each state's failure probability.
+
+    :param shock_hours: the hours over which a shock may arrive (default: a whole shift, as the
+        per-shift DP takes its shorter last step).
+    """
     L, il, it, ip, flat = states.L, states.il, states.it, states.ip, states.flat
     q = problem.ageing.virtual_age_factor
-    p_shock = 1.0 - math.exp(-problem.ageing.shock_rate_per_h * states.h)
+    exposed_h = states.h if shock_hours is None else shock_hours
+    p_shock = 1.0 - math.exp(-problem.ageing.shock_rate_per_h * exposed_h)
     v = q * np.maximum(age_h - states.tau_h[it], 0.0)
     j = np.arange(1, hours + 1)
     path = L[il][:, None] + problem.ageing_loss(0.0, (v + states.tau_h[it])[:, None], j[None, :])
