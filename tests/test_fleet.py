@@ -336,3 +336,37 @@ def test_the_relaxation_lies_below_the_joint_dp_of_a_fleet_small_enough_to_solve
         2 * float(solve_fleet_truck(problem, 8, grid, Prices(), 0.0, 24.0).value[0][fresh])
         > 0.5 * joint
     )
+
+
+def test_hislo_evaluate_and_optimum_run_on_a_small_fleet(tmp_path) -> None:
+    import json
+    import subprocess
+    import sys
+
+    kwargs = json.dumps({"n_trucks": 3, "n_bays": 1, "horizon_h": 120, "trucks_required": 2})
+    config = tmp_path / "fleet.yaml"
+    config.write_text("n_trucks: 3\nn_bays: 1\nhorizon_h: 120\ntrucks_required: 2\n")
+    hislo = [sys.executable, "-m", "hislo.agents.cli"]
+    fleet = ["--env-id", "hislo/FleetMaintenance-v0"]
+    evaluate = [*hislo, "evaluate", *fleet, "--env-config", str(config), "--episodes", "2"]
+    baselines = ["--baseline", "staggered-fixed", "certainty-equivalent"]
+    run = subprocess.run(
+        [*evaluate, *baselines, "--out", str(tmp_path / "e")],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr[-1500:]
+    report = json.loads((tmp_path / "e" / "report.json").read_text())
+    assert set(report["policies"]) == {"fixed-sm-40", "staggered-fixed", "certainty-equivalent"}
+    assert "cost per truck-life" in (tmp_path / "e" / "report.md").read_text()
+    optimum = [*hislo, "optimum", *fleet, "--env-kwargs", kwargs, "--episodes", "4"]
+    run = subprocess.run(
+        [*optimum, "--out", str(tmp_path / "o")], capture_output=True, text=True, timeout=600
+    )
+    assert run.returncode == 0, run.stderr[-1500:]
+    out = json.loads((tmp_path / "o" / "optimum.json").read_text())
+    estimate = out["relaxation_estimate"]
+    assert "not a bound" in estimate["what"] and len(estimate["per_episode"]) == 4
+    # Every simulated policy's mean lies above the estimate's (an expected cost: a lucky episode
+    # may cost less than it).
+    for name, eps in out["per_episode"].items():
+        assert np.mean([e["total_cost"] for e in eps]) > estimate["mean"], name

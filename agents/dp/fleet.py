@@ -322,16 +322,30 @@ def solve_classes(
     ]
 
 
-@functools.lru_cache(maxsize=8)
 def cached_classes(
     config_json: str, bay_per_h: float, lost_per_h: float, n_classes: int = 4
 ) -> list[FleetTruckSolution]:
-    """:func:`solve_classes` of a fleet config (as JSON), kept: the relaxation's price iterates
-    and the policies at the chosen prices share them (about 180 MB a class)."""
+    """:func:`solve_classes` of a fleet config (as JSON), kept: the relaxation's price iterates,
+    the policies at the chosen prices and the fleet's other shapes (a truck's problem knows
+    nothing of the fleet's size, bays or plan) share them (about 180 MB a class)."""
+    from hislo.envs.config import FleetConfig
+
+    config = FleetConfig.model_validate_json(config_json)
+    # A truck's own problem: the fleet's size, bays, plan and priorities set to one value.
+    own = config.model_copy(
+        update={"n_trucks": 1, "n_bays": 1, "trucks_required": 0, "n_priorities": 1}
+    ).model_dump_json()
+    return _classes_of(own, bay_per_h, lost_per_h, n_classes)
+
+
+@functools.lru_cache(maxsize=8)
+def _classes_of(
+    own_json: str, bay_per_h: float, lost_per_h: float, n_classes: int
+) -> list[FleetTruckSolution]:
     from hislo.envs.config import FleetConfig
     from hislo.envs.fleet_core import FleetCore
 
-    core = FleetCore(1, FleetConfig.model_validate_json(config_json))
+    core = FleetCore(1, FleetConfig.model_validate_json(own_json))
     return solve_classes(core, Prices(bay_per_h, lost_per_h), n_classes)
 
 

@@ -10,8 +10,9 @@ rules for the workshop:
 - ``urgency``: the same requests, a request's priority by its urgency (the DP's value gap between
   servicing now and waiting, ``Q(operate) - min Q(service)``);
 - ``index``: the Lagrangian index policy: the bays go first to the requests whose service gains
-  most on the priced problem (the same gap at the relaxation's prices): the largest gains, as
-  many as the workshop has bays, at the top level, the rest first come, first served.
+  most per bay-hour it holds on the priced problem (the same gap at the relaxation's prices, over
+  the job's bay-hours): the largest, as many as the workshop has bays, at the top level, the rest
+  first come, first served.
 """
 
 from __future__ import annotations
@@ -74,6 +75,9 @@ class FleetDPPolicy(BatchPolicy):
             observation_horizon_h=STRUT_LIFE_H,
         )
         self._width = class_width(layout, len(classes))
+        c = classes[0].problem.costs
+        # Bay-hours of each action's job (operate: 1, never divided by as it never asks).
+        self.job_bay_h = np.array([1.0, c.downtime_h_sm, c.downtime_h_cm, c.downtime_h_rebuild])
         self._core: Any = None
         self._rows: np.ndarray | None = None
         self.needs_state = true_state
@@ -145,12 +149,14 @@ class FleetDPPolicy(BatchPolicy):
             return choice, level
         asks = (choice != int(Maintenance.OPERATE)) & ~away
         if self.rule == "index":
-            # Bays to the requests whose priced service gains most: the largest gains, as many
-            # as the workshop has bays, at the top level; the rest first come, first served.
+            # Bays to the requests whose priced service gains most per bay-hour it holds (the
+            # c-mu rule: a 2-hour SM ahead of a 12-hour CM of equal gain), as many as the
+            # workshop has bays, at the top level; the rest first come, first served.
+            rate = gain / self.job_bay_h[choice]
             for f in range(fleets):
                 rows = np.arange(f * n, (f + 1) * n)
                 mine = rows[asks[rows]]
-                ranked = mine[np.argsort(-gain[mine], kind="stable")]
+                ranked = mine[np.argsort(-rate[mine], kind="stable")]
                 level[ranked[: self.n_bays]] = top
             return choice, level
         # urgency: the most urgent half of a fleet's requests at the top level
