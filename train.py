@@ -255,8 +255,9 @@ def latest_checkpoint(run_dir: Path) -> tuple[Path, Path | None]:
 
 
 def eval_seed(cfg: PPOConfig) -> int:
-    """The seed of the evaluation episodes: not the training ones, nor the comparison's."""
-    return cfg.seed + 10_000
+    """The seed of the evaluation episodes: not the training ones, nor the comparison's
+    (:meth:`~hislo.agents.ppo_config.PPOConfig.seed_sets`)."""
+    return cfg.eval_seed
 
 
 def make_envs(

@@ -258,6 +258,27 @@ class PPOConfig(ConfigModel):
             )
         return self
 
+    @property
+    def eval_seed(self) -> int:
+        """The first seed of the evaluation episodes (``best_model.zip``'s): 10,000 above the
+        training seeds, away from the comparison's."""
+        return self.seed + 10_000
+
+    def seed_sets(self) -> dict[str, range]:
+        """Every set of episode seeds a run uses, by what it is for: they must not overlap (a
+        choice made on one set is judged on another). The training envs' trucks are seeded
+        once (``seed + i``) and go on from their generators."""
+        sets = {
+            "training": range(self.seed, self.seed + self.n_envs),
+            "evaluation (best_model)": range(self.eval_seed, self.eval_seed + self.eval_episodes),
+            "comparison": range(self.compare_seed, self.compare_seed + self.compare_episodes),
+            "tuned-fixed's grid": range(100_000, 100_000 + 4),
+        }
+        if self.warm_start is not None:
+            ws = self.warm_start
+            sets["warm start"] = range(ws.seed, ws.seed + (ws.dagger_rounds + 1) * ws.episodes)
+        return sets
+
     def training_env_kwargs(self) -> dict[str, Any]:
         """The training envs' keyword arguments: ``env_kwargs`` updated by ``train_env_kwargs``."""
         return self.env_kwargs | self.train_env_kwargs

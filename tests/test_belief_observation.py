@@ -239,3 +239,50 @@ def test_the_belief_is_the_teachers_estimate_kind() -> None:
     cfg = PPOConfig(normalize=False, warm_start={"teacher": CARRIED})
     assert belief_teacher(cfg) == CARRIED
     assert belief_teacher(PPOConfig(normalize=False)) == "certainty-equivalent"
+
+
+def test_entries_ignore_the_hidden_state_under_the_same_observations(observer) -> None:  # type: ignore[no-untyped-def]
+    """The wrapper's entries are a function of the observations alone: a vec env whose
+    observations are the real env's but whose infos carry other hidden numbers (true PI, age,
+    shocks, every cost term) gives the same entries, step for step."""
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    from hislo.agents.belief_observation import BeliefObservationVecEnv
+
+    class Scrambled(VecEnvWrapper):  # type: ignore[misc]
+        """The same observations and ends; every info number but the terminal observation
+        replaced by noise."""
+
+        def __init__(self, venv) -> None:  # type: ignore[no-untyped-def]
+            super().__init__(venv)
+            self.rng = np.random.default_rng(99)
+
+        def reset(self):  # type: ignore[no-untyped-def]
+            return self.venv.reset()
+
+        def step_wait(self):  # type: ignore[no-untyped-def]
+            obs, rewards, dones, infos = self.venv.step_wait()
+            for info in infos:
+                for key, value in list(info.items()):
+                    if key != "terminal_observation" and isinstance(value, float | int):
+                        info[key] = type(value)(self.rng.uniform(0, 10))
+            return obs, rewards, dones, infos
+
+    _, honest = _raw_and_wrapped(observer, 4, 600)
+    raw_b, _ = _raw_and_wrapped(observer, 4, 600)
+    scrambled = BeliefObservationVecEnv(Scrambled(raw_b), observer)
+    a, b = honest.reset(), scrambled.reset()
+    rng = np.random.default_rng(3)
+    ended = 0
+    for _ in range(120):
+        assert np.array_equal(a, b)
+        actions = rng.integers(0, 4, size=4)
+        a, _, done_a, info_a = honest.step(actions)
+        b, _, done_b, info_b = scrambled.step(actions)
+        assert np.array_equal(done_a, done_b)
+        for i in np.flatnonzero(done_a):
+            ended += 1
+            assert np.array_equal(
+                info_a[i]["terminal_observation"], info_b[i]["terminal_observation"]
+            )
+    assert ended > 0

@@ -217,3 +217,49 @@ def test_a_ppo_config_starts_from_its_base(tmp_path) -> None:
     (tmp_path / "typo.yaml").write_text("base: main.yaml\nn_env: 2\n")
     with pytest.raises(HisloInputError, match="n_env"):
         load_ppo_config(tmp_path / "typo.yaml")
+
+
+ENV_YAMLS = sorted(
+    [
+        REPO / "configs" / "env.yaml",
+        REPO / "configs" / "fleet.yaml",
+        *(REPO / "configs" / "scenarios").glob("*.yaml"),
+    ]
+)
+
+
+@pytest.mark.parametrize("path", ENV_YAMLS, ids=lambda p: p.name)
+def test_every_shipped_env_config_validates_as_its_env_takes_it(path: Path) -> None:
+    """Each env-kwargs YAML in configs/ (the defaults, the fleet, every cost scenario) is a
+    valid config of the envs it is for: a fleet file of the fleet, the others of both
+    single-truck framings."""
+    from hislo.envs.config import EnvConfig, FleetConfig
+    from hislo.sims.io import read_yaml_mapping
+
+    kwargs = read_yaml_mapping(path)
+    if path.name.startswith("fleet"):
+        FleetConfig.from_kwargs(kwargs, "fleet", path.name)
+    else:
+        framings = ("shift",) if "decision_hours" in kwargs else ("shift", "interval")
+        for framing in framings:
+            EnvConfig.from_kwargs(kwargs, framing, path.name)
+
+
+@pytest.mark.parametrize("path", sorted((REPO / "configs").glob("ppo*.yaml")), ids=lambda p: p.name)
+def test_a_runs_seed_sets_are_disjoint(path: Path) -> None:
+    """Training, best-model evaluation, the final comparison, the warm start's teacher
+    episodes and tuned-fixed's grid use seeds no other of them uses."""
+    import inspect
+
+    from hislo.agents.baselines import tune_fixed
+    from hislo.agents.ppo_config import load_ppo_config
+
+    sets = load_ppo_config(path).seed_sets()
+    grid = inspect.signature(tune_fixed).parameters
+    assert sets["tuned-fixed's grid"] == range(
+        grid["seed"].default, grid["seed"].default + grid["episodes"].default
+    )
+    names = list(sets)
+    for i, a in enumerate(names):
+        for b in names[i + 1 :]:
+            assert not set(sets[a]) & set(sets[b]), (a, b)

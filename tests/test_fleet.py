@@ -370,3 +370,27 @@ def test_hislo_evaluate_and_optimum_run_on_a_small_fleet(tmp_path) -> None:
     # may cost less than it).
     for name, eps in out["per_episode"].items():
         assert np.mean([e["total_cost"] for e in eps]) > estimate["mean"], name
+
+
+def test_docs_fleet_md_regenerates_from_the_committed_reports_and_refuses_a_missing_one(
+    tmp_path,
+) -> None:
+    import shutil
+    import subprocess
+    import sys
+
+    from tests.conftest import REPO
+
+    check = subprocess.run(
+        [sys.executable, str(REPO / "docs" / "gen_fleet.py"), "--check"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert check.returncode == 0, "docs/fleet.md is stale: python docs/gen_fleet.py"
+    copy = tmp_path / "repo"
+    shutil.copytree(REPO / "docs", copy / "docs")
+    (copy / "docs" / "reports" / "fleet" / "default-16x1.json").unlink()
+    missing = subprocess.run(
+        [sys.executable, str(copy / "docs" / "gen_fleet.py")],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert missing.returncode == 2 and "default-16x1.json" in missing.stderr
