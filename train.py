@@ -18,7 +18,9 @@ A run directory holds:
 - ``eval/evaluations.npz`` and ``best_model.zip``: SB3's EvalCallback on the same episodes
   every time, the first before PPO's first step (a warm start competes too);
 - ``final_model.zip`` and ``vecnormalize.pkl``: the model and statistics at the last step;
-- ``comparison/``: ``report.json``, ``report.md`` and the figures.
+- ``comparison/``: ``report.json``, ``report.md`` and the figures;
+- ``report.html``: the run's page (the training curve, then the comparison), one file that
+  opens offline; ``hislo report RUN_DIR`` rebuilds it.
 """
 
 from __future__ import annotations
@@ -686,8 +688,9 @@ def main(argv: list[str] | None = None) -> int:
     callbacks = make_callbacks(cfg, eval_env, run_dir)
     interrupted = train(model, callbacks, cfg.n_timesteps, resumed=checkpoint is not None)
 
-    # -- 8. save
+    # -- 8. save (the TensorBoard events flushed too: the run's page reads them)
     ckpt = save(model, env, run_dir)
+    model.logger.close()
     env.close()
     eval_env.close()
     if interrupted:
@@ -697,9 +700,13 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 130
 
-    # -- 9. compare with the fixed schedules on common random numbers
+    # -- 9. compare with the fixed schedules on common random numbers; the run's page
     report, table = compare_with_baselines(cfg, run_dir, model.num_timesteps)
+    from hislo.agents.report import write_report_html
+
+    page = write_report_html(run_dir)
     print_summary(report, table, cfg.compare_episodes, run_dir)
+    print(f"report page:   {page} (hislo report {run_dir} rebuilds it)")
     return 0
 
 

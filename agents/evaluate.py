@@ -12,29 +12,26 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from scipy import stats
 
 import hislo.envs  # noqa: F401  (registers the environments)
+from hislo.agents.paired import (
+    COST_PARTS,
+    METRICS,
+    REFERENCE,
+    SCHEMA,
+    SCHEMA_VERSION,
+    ci95,
+    compact,
+    paired,
+    summarise,
+)
 from hislo.agents.policy import MaintenancePolicy
 from hislo.sims.maintenance import MAINTENANCE_LABELS
 
 ENV_ID = "hislo.envs:hislo/StrutMaintenance-v0"
 INTERVAL_ENV_ID = "hislo.envs:hislo/StrutMaintenanceInterval-v0"
-METRICS = (
-    "total_cost",
-    "money_cost",
-    "mean_rms",
-    "mean_aw",
-    "mean_a8",
-    "mean_vdv",
-    "days_vdv_above_action",
-    "n_sm",
-    "n_cm",
-    "n_rebuild",
-    "downtime_h",
-    "failed",
-)
-REFERENCE = "fixed-sm-40"
+TRACE_KEYS = ("age_h", "pi", "rms", "action", "shocks")
+"""Per step of a kept episode: truck age h, PI, seat RMS m/s², action, shocks arrived."""
 
 
 @dataclass
@@ -55,6 +52,14 @@ class Episode:
     n_rebuild: int
     downtime_h: float
     failed: bool
+    cost_sm: float = 0.0
+    """$ of scheduled maintenance (and the other ``cost_*``: the parts of ``total_cost``)."""
+    cost_cm: float = 0.0
+    cost_rebuild: float = 0.0
+    cost_downtime: float = 0.0
+    cost_failure: float = 0.0
+    cost_exposure: float = 0.0
+    """$ the reward charges for whole-body vibration: ``total_cost - money_cost``."""
     trace: dict[str, list[float]] = field(default_factory=dict)
 
 
@@ -74,9 +79,10 @@ class _Totals:
         self.ret, self.money, self.rms, self.aw = (np.zeros(n) for _ in range(4))
         self.sums = {k: np.zeros(n) for k in self._SUMS}
         self.counts = {k: np.zeros(n, dtype=np.int64) for k in self._COUNTS}
+        self.parts = {k: np.zeros(n) for k in self._MONEY}
         self.failed = np.zeros(n, dtype=bool)
         self.keep_trace = keep_trace
-        self.trace: dict[str, list[float]] = {"age_h": [], "pi": [], "rms": [], "action": []}
+        self.trace: dict[str, list[float]] = {k: [] for k in TRACE_KEYS}
 
     def add(
         self,
@@ -90,6 +96,8 @@ class _Totals:
         get = {k: np.asarray(v, dtype=np.float64).reshape(-1) for k, v in info.items()}
         self.ret[live] += np.asarray(reward, dtype=np.float64).reshape(-1)[live]
         self.money[live] += np.sum([get[k] for k in self._MONEY], axis=0)[live]
+        for k in self._MONEY:
+            self.parts[k][live] += get[k][live]
         self.rms[live] += (get["rms"] * get["hours"])[live]
         self.aw[live] += (get["aw"] * get["hours"])[live]
         for k in self._SUMS:
@@ -103,6 +111,7 @@ class _Totals:
                 ("pi", get["pi"][0]),
                 ("rms", get["rms"][0]),
                 ("action", actions[0]),
+                ("shocks", get["shocks"][0]),
             ):
                 self.trace[key].append(float(value))
 
@@ -123,6 +132,8 @@ class _Totals:
                 n_rebuild=int(self.counts["n_rebuild"][i]),
                 downtime_h=float(self.sums["downtime_h"][i]),
                 failed=bool(self.failed[i]),
+                **{k: float(v[i]) for k, v in self.parts.items()},
+                cost_exposure=float(-self.ret[i] * cost_scale - self.money[i]),
                 trace=self.trace if self.keep_trace and i == 0 else {},
             )
             for i in range(len(self.ret))
@@ -249,44 +260,6 @@ def run_policies(
     return {name: out[name] for name in policies}
 
 
-def ci95(x: np.ndarray) -> list[float]:
-    """95 % confidence interval (Student's t) of the mean of ``x``; a constant gives a point."""
-    if len(x) < 2 or np.allclose(x, x[0]):
-        return [float(x.mean()), float(x.mean())]
-    lo, hi = stats.t.interval(0.95, len(x) - 1, loc=x.mean(), scale=stats.sem(x))
-    return [float(lo), float(hi)]
-
-
-def summarise(episodes: list[Any], metrics: tuple[str, ...] = METRICS) -> dict[str, dict[str, Any]]:
-    """Mean and 95 % confidence interval (t) of every metric."""
-    out = {}
-    for m in metrics:
-        x = np.array([float(getattr(e, m)) for e in episodes])
-        out[m] = {"mean": float(x.mean()), "ci95": ci95(x)}
-    return out
-
-
-def paired(
-    episodes: list[Any], reference: list[Any], metrics: tuple[str, ...] = METRICS
-) -> dict[str, dict[str, Any]]:
-    """Paired (episode by episode) differences to the reference policy, with 95 % intervals."""
-    out = {}
-    for m in metrics:
-        d = np.array(
-            [
-                float(getattr(a, m)) - float(getattr(b, m))
-                for a, b in zip(episodes, reference, strict=True)
-            ]
-        )
-        ref = np.mean([float(getattr(b, m)) for b in reference])
-        out[m] = {
-            "mean_difference": float(d.mean()),
-            "ci95": ci95(d),
-            "ratio_of_means": float((ref + d.mean()) / ref) if ref else None,
-        }
-    return out
-
-
 def make_env(env_kwargs: dict[str, Any] | None = None, env_id: str = ENV_ID) -> gym.Env:
     """The evaluation environment."""
     return gym.make(env_id, **(env_kwargs or {}))
@@ -322,10 +295,14 @@ def evaluate(
             run_policies(env_id, env_kwargs, policies, seeds, keep_trace=True, progress=progress)
         )
     report: dict[str, Any] = {
+        "schema": SCHEMA,
+        "schema_version": SCHEMA_VERSION,
         "env_id": env_id,
+        "framing": framing_of(env_id),
         "episodes": episodes,
         "seed": seed,
         "env_kwargs": env_kwargs or {},
+        **_env_facts(env_id, env_kwargs),
         "policies": {name: summarise(eps, metrics) for name, eps in runs.items()},
     }
     if REFERENCE in runs:
@@ -335,11 +312,32 @@ def evaluate(
             if name != REFERENCE
         }
     traces = {name: eps[0].trace for name, eps in runs.items()}
+    # The first episode's life under each policy (seed ``seed``), for hislo report's timeline.
+    report["traces"] = {name: compact(trace) for name, trace in traces.items()}
     report["per_episode"] = {
         name: [{k: v for k, v in asdict(e).items() if k != "trace"} for e in eps]
         for name, eps in runs.items()
     }
     return report, traces
+
+
+def _env_facts(env_id: str, env_kwargs: dict[str, Any] | None) -> dict[str, Any]:
+    """What a report needs to read its episodes: the horizon (h), and a fleet's bays and plan."""
+    from hislo.envs.config import EnvConfig, FleetConfig
+    from hislo.envs.ids import framing_of
+
+    framing = framing_of(env_id)
+    if framing == "fleet":
+        from hislo.envs.fleet_core import FleetCore
+
+        fleet = FleetConfig.from_kwargs(env_kwargs, framing, env_id)
+        return {
+            "horizon_h": fleet.horizon_h,
+            "n_trucks": fleet.n_trucks,
+            "n_bays": fleet.n_bays,
+            "trucks_required": FleetCore(1, fleet).trucks_required,
+        }
+    return {"horizon_h": EnvConfig.from_kwargs(env_kwargs, framing, env_id).horizon_h}
 
 
 def markdown_table(report: dict[str, Any]) -> str:
@@ -405,4 +403,19 @@ def figures(report: dict[str, Any], traces: dict[str, Any]) -> list[tuple[str, A
     return [("distributions.png", fig1), ("episode.png", fig2)]
 
 
-__all__ = ["evaluate", "markdown_table", "run_episode", "run_episodes", "run_policies"]
+__all__ = [
+    "COST_PARTS",
+    "METRICS",
+    "REFERENCE",
+    "SCHEMA",
+    "SCHEMA_VERSION",
+    "ci95",
+    "compact",
+    "evaluate",
+    "markdown_table",
+    "paired",
+    "run_episode",
+    "run_episodes",
+    "run_policies",
+    "summarise",
+]

@@ -13,17 +13,21 @@ from typing import Any
 
 import numpy as np
 
+from hislo.agents.paired import FLEET_COST_PARTS
 from hislo.agents.policy import MaintenancePolicy
 from hislo.envs.config import FleetConfig
 from hislo.envs.fleet_core import FLEET_INFO_KEYS, FleetCore
-from hislo.sims.ageing.process import STRUT_LIFE_H
+from hislo.sims.ageing.process import HOURS_PER_DAY, STRUT_LIFE_H
 from hislo.sims.maintenance import MAINTENANCE_LABELS
+from hislo.sims.workshop import QUEUED
 
 FLEET_METRICS: tuple[str, ...] = (
     "total_cost",
     "cost_per_truck_life",
     "money_cost",
     "cost_shortfall",
+    *(f"cost_{part}" for part in ("sm", "cm", "rebuild", "downtime", "queueing", "failure")),
+    "cost_exposure",
     "shortfall_h",
     "utilisation",
     "wait_bay_h_per_truck",
@@ -48,6 +52,16 @@ class FleetEpisode:
     money_cost: float
     """Maintenance, downtime, failure and shortfall money (exposure's price left out)."""
     cost_shortfall: float
+    cost_sm: float
+    cost_cm: float
+    cost_rebuild: float
+    cost_downtime: float
+    """$ of working hours lost in a bay (``cost_queueing`` is the rest of the downtime)."""
+    cost_queueing: float
+    """$ of working hours lost waiting for a bay, at the downtime price."""
+    cost_failure: float
+    cost_exposure: float
+    """$ the reward charges for whole-body vibration: ``total_cost - money_cost``."""
     shortfall_h: float
     """Truck-hours below the production plan."""
     utilisation: float
@@ -67,33 +81,46 @@ class FleetEpisode:
 
 
 class _FleetTotals:
-    """Per-episode sums over the steps of a block of fleets."""
+    """Per-episode sums over the steps of a block of fleets, and the trace of its first fleet:
+    per shift (ending at ``t_h`` fleet working hours) the trucks hauling (mean over the shift's
+    hours), the bays' utilisation, the trucks queued at its end, each truck's PI, and every job
+    as ``[truck, action, start_h, end_h]`` (working hours: the bays' clock at the trucks' pace).
+    """
 
-    def __init__(self, n: int) -> None:
+    def __init__(self, n: int, first_fleet: int) -> None:
         self.ret = np.zeros(n)
         self.sums = {k: np.zeros(n) for k in FLEET_INFO_KEYS}
         self.steps = 0
-        self.trace: dict[str, list[float]] = {
-            "t_h": [],
-            "hauling": [],
-            "utilisation": [],
-            "queue": [],
-            "pi_mean": [],
+        self.first_fleet = first_fleet
+        self.trace: dict[str, Any] = {
+            k: [] for k in ("t_h", "hauling", "utilisation", "queued", "pi_mean", "pi", "jobs")
         }
 
-    def add(self, reward: np.ndarray, info: dict[str, np.ndarray], t_h: float) -> None:
+    def add(self, reward: np.ndarray, info: dict[str, np.ndarray], core: FleetCore) -> None:
         self.ret += reward
         for k in FLEET_INFO_KEYS:
             self.sums[k] += info[k]
         self.steps += 1
+        f, n_trucks = self.first_fleet, core.n_trucks
+        rows = slice(f * n_trucks, (f + 1) * n_trucks)
+        t_end = float(core.t_h[f])
+        t_start = float(self.trace["t_h"][-1]) if self.trace["t_h"] else 0.0
+        # Bay-hours of the clock to working hours: a bay works workshop_hours_per_day a day.
+        pace = HOURS_PER_DAY / core.config.workshop_hours_per_day
+        for i in np.flatnonzero(core.last_started[rows]):
+            action = int(core.job_action[rows][i])
+            start = t_start + float(core.last_wait_h[rows][i]) * pace
+            end = start + float(core.job_bay_h(action)) * pace
+            self.trace["jobs"].append([int(i), action, start, end])
         for key, value in (
-            ("t_h", t_h),
+            ("t_h", t_end),
             ("hauling", info["hauling"][0]),
             ("utilisation", info["utilisation"][0]),
-            ("queue", info["wait_bay_h"][0]),
+            ("queued", np.count_nonzero(core.status[rows] == QUEUED)),
             ("pi_mean", info["pi_mean"][0]),
         ):
             self.trace[key].append(float(value))
+        self.trace["pi"].append(core.last_pi[rows].tolist())
 
     def episodes(self, config: FleetConfig, keep_trace: bool) -> list[FleetEpisode]:
         n, hours = config.n_trucks, config.horizon_h
@@ -101,12 +128,18 @@ class _FleetTotals:
         money = sum(s[f"cost_{label}"] for label in MAINTENANCE_LABELS.values())
         money = money + s["cost_downtime"] + s["cost_failure"] + s["cost_shortfall"]
         total = -self.ret * config.cost_scale
+        parts = {f"cost_{label}": s[f"cost_{label}"] for label in MAINTENANCE_LABELS.values()}
         return [
             FleetEpisode(
                 total_cost=float(total[i]),
                 cost_per_truck_life=float(total[i] / (n * hours) * STRUT_LIFE_H),
                 money_cost=float(money[i]),
                 cost_shortfall=float(s["cost_shortfall"][i]),
+                **{k: float(v[i]) for k, v in parts.items()},
+                cost_downtime=float(s["cost_downtime"][i] - s["cost_queueing"][i]),
+                cost_queueing=float(s["cost_queueing"][i]),
+                cost_failure=float(s["cost_failure"][i]),
+                cost_exposure=float(total[i] - money[i]),
                 shortfall_h=float(s["shortfall_h"][i]),
                 utilisation=float(s["utilisation"][i] / self.steps),
                 wait_bay_h_per_truck=float(s["wait_bay_h"][i] / n),
@@ -148,7 +181,7 @@ def run_fleet_policies(
         if getattr(policies[name], "needs_state", False):
             rows = np.arange(j * n * config.n_trucks, (j + 1) * n * config.n_trucks)
             policies[name].attach(core, rows)
-    totals = [_FleetTotals(n) for _ in names]
+    totals = [_FleetTotals(n, block.start) for block in blocks]
     memory: list[Any] = [None] * len(names)
     start = np.ones(n, dtype=bool)
     bar = tqdm(total=config.horizon_h, unit="h", desc="fleets", disable=None if progress else True)
@@ -162,7 +195,7 @@ def run_fleet_policies(
         start = np.zeros(n, dtype=bool)
         obs, reward, _, truncated, info = core.step(np.concatenate(parts))
         for t, block in zip(totals, blocks, strict=True):
-            t.add(reward[block], {k: v[block] for k, v in info.items()}, float(core.t_h[0]))
+            t.add(reward[block], {k: v[block] for k, v in info.items()}, core)
         bar.update(int(core.t_h.min()) - bar.n)
         if truncated.all():
             break
@@ -225,6 +258,7 @@ def fleet_figures(report: dict[str, Any], traces: dict[str, Any]) -> list[tuple[
 
 
 __all__ = [
+    "FLEET_COST_PARTS",
     "FLEET_METRICS",
     "FleetEpisode",
     "fleet_figures",

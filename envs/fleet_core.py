@@ -21,7 +21,7 @@ from gymnasium.utils import seeding
 from hislo.envs.config import FleetConfig
 from hislo.envs.core import StrutMaintenanceCore
 from hislo.envs.reward import FINISH_ROWS, finish_epoch
-from hislo.sims.ageing.process import Maintenance
+from hislo.sims.ageing.process import HOURS_PER_DAY, Maintenance
 from hislo.sims.maintenance import MAINTENANCE_LABELS, StepTotals
 from hislo.sims.workshop import IN_BAY, QUEUED, WORKING, bay_hours_per_shift, run_shift
 
@@ -49,6 +49,7 @@ FLEET_INFO_KEYS: tuple[str, ...] = (
     "cost_downtime",
     "cost_failure",
     "cost_shortfall",
+    "cost_queueing",
     "exposure",
     "rms",
     "hours",
@@ -109,6 +110,11 @@ class FleetCore:
         self.forced = np.zeros(self.n, dtype=bool)
         self.t_h = np.zeros(self.n_fleets, dtype=np.int64)
         self.last_hauling = np.zeros(self.n_fleets, dtype=np.int64)
+        # The last shift's workshop, per truck, for reports: whose job started, after how
+        # many clock bay-hours of the shift, and every truck's PI at the shift's end.
+        self.last_started = np.zeros(self.n, dtype=bool)
+        self.last_wait_h = np.zeros(self.n)
+        self.last_pi = np.ones(self.n)
         self._seq = 0
         costs = config.costs
         self._job_bay_h = np.array(
@@ -118,6 +124,10 @@ class FleetCore:
         self.truck_obs = self.trucks.n_obs + len(WORKSHOP_OBSERVATION)
         self.n_obs = self.n_trucks * self.truck_obs + len(FLEET_OBSERVATION)
         self._required: int | None = config.trucks_required
+
+    def job_bay_h(self, action: int) -> float:
+        """Bay-hours (clock) a job of ``action`` takes: the action's downtime hours."""
+        return float(self._job_bay_h[action])
 
     @property
     def trucks_required(self) -> int:
@@ -254,6 +264,7 @@ class FleetCore:
         if started.any():
             self.sim.maintain(self.job_action, out, where=started)
             self.forced[started] = False
+        self.last_started, self.last_wait_h = started, wait_h
         return worked, wait_h, busy_h
 
     def _send_failed_to_rebuild(self, failed: np.ndarray) -> None:
@@ -321,6 +332,12 @@ class FleetCore:
             "cost_downtime": cost.downtime.reshape(per_fleet).sum(axis=1),
             "cost_failure": cost.failure.reshape(per_fleet).sum(axis=1),
             "cost_shortfall": cost_shortfall,
+            # The part of cost_downtime lost in the queue: the working hours that pass while a
+            # truck waits (its clock bay-hours of waiting at the trucks' pace), at the
+            # downtime price; the rest of cost_downtime is time in a bay.
+            "cost_queueing": self.config.costs.downtime_cost_per_h
+            * wait_h.reshape(per_fleet).sum(axis=1)
+            * (HOURS_PER_DAY / self.config.workshop_hours_per_day),
             "exposure": cost.exposure.reshape(per_fleet).sum(axis=1),
             "rms": out.rms_sum.reshape(per_fleet).sum(axis=1),
             "hours": out.hours.reshape(per_fleet).sum(axis=1),
@@ -334,6 +351,7 @@ class FleetCore:
             f"n_{label}": out.count[label].reshape(per_fleet).sum(axis=1)
             for label in MAINTENANCE_LABELS.values()
         }
+        self.last_pi = terms["pi"]
         pi = terms["pi"].reshape(per_fleet)
         info |= {
             "failures": failed.reshape(per_fleet).sum(axis=1),

@@ -50,3 +50,9 @@ def test_bench_truck_compares_the_engine_with_raw_stepping() -> None:
     out = bench("bench_truck.py", "--events", "8")
     assert re.search(r"engine [\d.]+ ms/event, raw rollout stepping [\d.]+", out), out
     assert re.search(r"4 to a MuJoCo model .* the engine is [\d.]+x that", out), out
+
+
+def test_bench_report_prints_size_and_build_time_of_the_example_record() -> None:
+    out = bench("bench_report.py", "--rounds", "1", "--skip-fleet")
+    assert re.search(r"plotly\.js inlined: [\d.]+ MB", out)
+    assert re.search(r"^one truck: .+ [\d.]+ +[\d.]+ +[\d.]+$", out, re.M), out

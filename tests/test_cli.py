@@ -11,7 +11,9 @@ import pytest
 from tests.conftest import TABLE_5_1
 
 HISLO = [sys.executable, "-m", "hislo.agents.cli"]
-SUBCOMMANDS = ["fit-ageing", "fleet", "wbv", "simulate", "life", "evaluate", "loop"]
+SUBCOMMANDS = [
+    "fit-ageing", "fleet", "wbv", "simulate", "life", "evaluate", "loop", "optimum", "report"
+]  # fmt: skip
 
 
 def run(*args: str, check: bool = True) -> subprocess.CompletedProcess[str]:

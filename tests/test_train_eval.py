@@ -56,6 +56,8 @@ def test_training_smoke_and_resume(tmp_path, env_id) -> None:
     assert any(b"_hparams_/session_start_info" in e.read_bytes() for e in events)
     for name in ("best_model.zip", "vecnormalize.pkl", "config.yaml", "command.txt"):
         assert (run_dir / name).exists(), name
+    page = (run_dir / "report.html").read_text()  # the run's page: its curve and comparison
+    assert 'id="fig-training"' in page and 'id="fig-headline"' in page
     report = json.loads((run_dir / "comparison" / "report.json").read_text())
     assert "fixed-sm-40" in report["policies"] and "paired_vs_fixed_sm_40" in report
     model = PPO.load(run_dir / "best_model.zip", device="cpu")

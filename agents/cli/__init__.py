@@ -4,6 +4,7 @@
 - :mod:`.truck`: ``wbv``, ``simulate``, ``life``;
 - :mod:`.rl`: ``evaluate``;
 - :mod:`.loop`: ``loop``;
+- :mod:`.report`: ``report`` (the HTML page of any of them);
 - :mod:`.sweep`: ``sweep`` (Ray Tune; its folder is not staged, so ``--resume`` finds it).
 
 Subcommands import what they need when they run, so ``hislo wbv`` or ``hislo fit-ageing`` work
@@ -18,7 +19,7 @@ import os
 import sys
 from collections.abc import Callable, Sequence
 
-from hislo.agents.cli import ageing, loop, optimum, rl, sweep, truck
+from hislo.agents.cli import ageing, loop, optimum, report, rl, sweep, truck
 from hislo.agents.cli.common import DefaultsHelpFormatter, Handler
 from hislo.sims.errors import HisloInputError
 
@@ -33,6 +34,7 @@ _SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
     loop.add_loop,
     optimum.add_optimum,
     sweep.add_sweep,
+    report.add_report,
 )
 
 

@@ -89,6 +89,14 @@ def shown_out(args: argparse.Namespace) -> Path:
     return Path(getattr(args, "out_final", None) or args.out)
 
 
+def write_html_page(args: argparse.Namespace, kind: str, report: dict[str, Any]) -> Path:
+    """Write ``report.html`` into the ``--out`` folder from the report just written beside it
+    (the page :mod:`hislo.agents.report` draws, as ``hislo report`` would rebuild it)."""
+    from hislo.agents.report import Source, write_page
+
+    return write_page(Source(kind, shown_out(args), report), Path(args.out) / "report.html")
+
+
 class DefaultsHelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
     """Adds "(default: X)" to an option's help where it does not say its default already and
     the default is a value (not None or False)."""

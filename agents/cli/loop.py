@@ -8,7 +8,13 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from hislo.agents.cli.common import positive_float, print_json, seed_arg, shown_out
+from hislo.agents.cli.common import (
+    positive_float,
+    print_json,
+    seed_arg,
+    shown_out,
+    write_html_page,
+)
 from hislo.sims.errors import HisloInputError
 
 if TYPE_CHECKING:
@@ -59,11 +65,12 @@ def _write_loop_report(args: argparse.Namespace, result: LoopResult) -> int:
     write_json(out / "report.json", rendered.report)
     write_text(out / "report.md", rendered.markdown)
     save_figure(out / "residual.png", rendered.figure)
-    if args.json:
-        print_json(rendered.report)
+    write_html_page(args, "loop", rendered.report)
+    if args.json:  # the residuals' points are in report.json
+        print_json({k: v for k, v in rendered.report.items() if k != "residuals"})
         return 0
     print(rendered.markdown)
-    print(f"wrote {shown_out(args) / 'report.json'}, report.md, residual.png")
+    print(f"wrote {shown_out(args) / 'report.json'}, report.md, report.html, residual.png")
     return 0
 
 

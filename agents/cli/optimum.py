@@ -14,48 +14,78 @@ from hislo.agents.cli.common import (
     print_json,
     refuse_render_mode,
     shown_out,
+    write_html_page,
 )
 from hislo.sims.errors import HisloInputError
 from hislo.sims.io import merged_mapping, read_yaml_mapping
 
 
-def _policy_figure(solution: Any, ages_h: list[int]) -> Any:
-    """Action over (loss as PI, hours since SM) at a few truck ages, no shock pending."""
+def policy_maps(solution: Any, ages_h: list[int]) -> list[dict[str, Any]]:
+    """The DP policy's action over (PI with no shock pending, the map's x) at a few truck ages,
+    as JSON: ``age_h``, ``x`` and ``x_label``, ``pi`` (rows), ``action`` (rows x x: the index
+    into ``labels``). ``policy.png`` and ``report.html`` both draw these."""
+    import numpy as np
+
+    from hislo.agents.dp import ShiftSolution
+
+    pi = (1.0 - solution.loss_nodes).tolist()
+    maps = []
+    for age in ages_h:
+        if isinstance(solution, ShiftSolution):
+            step = min(age // solution.decision_hours, solution.policy.shape[0] - 1)
+            table = solution.policy[step, :, :, 0]  # (loss, tau)
+            x = (np.arange(table.shape[1]) * solution.decision_hours).tolist()
+            x_label, labels = "hours since SM", ["operate", "SM", "CM", "rebuild"]
+        else:
+            e = min(age // solution.epoch_h, solution.q_values.shape[0] - 1)
+            # Hours since SM are 0 at every decision: the axis is the pending shock's age.
+            table = np.argmin(solution.q_values[e], axis=0)  # (loss, pending)
+            x = (np.arange(table.shape[1]) - 1).tolist()
+            x_label = "pending shock age h (-1: none)"
+            labels = [f"SM in {i} h" for i in solution.intervals_h]
+        maps.append(
+            {
+                "age_h": int(age),
+                "x": x,
+                "x_label": x_label,
+                "pi": pi,
+                "action": np.asarray(table, dtype=np.int64).tolist(),
+                "labels": labels,
+            }
+        )
+    return maps
+
+
+def _policy_figure(maps: list[dict[str, Any]]) -> Any:
+    """Action over (PI with no shock pending, x) at each map's truck age (:func:`policy_maps`)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from hislo.agents.dp import ShiftSolution
-
-    fig, axes = plt.subplots(1, len(ages_h), figsize=(4 * len(ages_h), 3.6), squeeze=False)
-    pi = 1.0 - solution.loss_nodes
-    for ax, age in zip(axes[0], ages_h, strict=True):
-        if isinstance(solution, ShiftSolution):
-            step = min(age // solution.decision_hours, solution.policy.shape[0] - 1)
-            table = solution.policy[step, :, :, 0].astype(float)  # (loss, tau)
-            tau = np.arange(table.shape[1]) * solution.decision_hours
-            labels = ["operate", "SM", "CM", "rebuild"]
-            im = ax.pcolormesh(
-                tau, pi, table, vmin=-0.5, vmax=3.5, cmap="viridis", shading="nearest"
-            )
-            ax.set_xlabel("hours since SM")
-        else:
-            e = min(age // solution.epoch_h, solution.q_values.shape[0] - 1)
-            # Hours since SM are 0 at every decision: the axis is the pending shock's age.
-            table = np.argmin(solution.q_values[e], axis=0).astype(float)  # (loss, pending)
-            x = np.arange(table.shape[1]) - 1
-            labels = [f"{i} h" for i in solution.intervals_h]
-            im = ax.pcolormesh(
-                x, pi, table, vmin=-0.5, vmax=len(labels) - 0.5, cmap="viridis", shading="nearest"
-            )
-            ax.set_xlabel("pending shock age h (-1: none)")
-        ax.set_title(f"truck age {age:,} h")
+    fig, axes = plt.subplots(1, len(maps), figsize=(4 * len(maps), 3.6), squeeze=False)
+    for ax, m in zip(axes[0], maps, strict=True):
+        table = np.asarray(m["action"], dtype=float)
+        im = ax.pcolormesh(
+            m["x"],
+            m["pi"],
+            table,
+            vmin=-0.5,
+            vmax=len(m["labels"]) - 0.5,
+            cmap="viridis",
+            shading="nearest",
+        )
+        ax.set_xlabel(m["x_label"])
+        ax.set_title(f"truck age {m['age_h']:,} h")
     axes[0][0].set_ylabel("PI without pending shock")
-    cbar = fig.colorbar(im, ax=axes[0].tolist(), ticks=range(len(labels)))
-    cbar.ax.set_yticklabels(labels)
+    cbar = fig.colorbar(im, ax=axes[0].tolist(), ticks=range(len(maps[0]["labels"])))
+    cbar.ax.set_yticklabels(maps[0]["labels"])
     return fig
+
+
+_BULKY = ("per_episode", "per_episode_total_cost", "traces", "policy_maps")
+"""Left out of ``--json`` (they are in optimum.json)."""
 
 
 def _env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
@@ -76,7 +106,7 @@ def _env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
 
 def _cmd_optimum(args: argparse.Namespace) -> int:
     from hislo.agents.dp import OptimalPolicy, OptimumGrid, solve
-    from hislo.agents.evaluate import make_env, paired, run_episode, summarise
+    from hislo.agents.evaluate import evaluate, make_env
     from hislo.agents.policies import baselines_for
     from hislo.sims.io import save_figure, write_json, write_text
 
@@ -99,46 +129,46 @@ def _cmd_optimum(args: argparse.Namespace) -> int:
         solution = solve(env, grid)
     except ValueError as e:
         raise HisloInputError(f"{args.env_id}: {e}") from e
-    optimum = OptimalPolicy(solution, env)
-    reference = baselines_for(env_id, env_kwargs)["fixed-sm-40"]
-    runs = {
-        "optimum": [run_episode(env, optimum, args.seed + i) for i in range(args.episodes)],
-        "fixed-sm-40": [run_episode(env, reference, args.seed + i) for i in range(args.episodes)],
+    policies = {
+        "optimum": OptimalPolicy(solution, env),
+        "fixed-sm-40": baselines_for(env_id, env_kwargs)["fixed-sm-40"],
     }
-    summary = {name: summarise(eps) for name, eps in runs.items()}
-    report = _report(args, env_kwargs, grid, solution, runs, summary, paired)
-    markdown = _markdown(args, grid, solution, summary, report)
-    out = Path(args.out)
+    # The optimum runs episode by episode on its env (it reads the true state), fixed-sm-40 in
+    # the batched core: the same episodes (common random numbers).
+    evaluation, _ = evaluate(policies, args.episodes, args.seed, env_kwargs, env_id)
     horizon = int(env.unwrapped.config.horizon_h)
-    ages = sorted({0, horizon // 3, (2 * horizon) // 3})
+    maps = policy_maps(solution, sorted({0, horizon // 3, (2 * horizon) // 3}))
+    report = _report(args, grid, solution, evaluation, maps)
+    markdown = _markdown(args, grid, solution, report["policies"], report)
+    out = Path(args.out)
     write_json(out / "optimum.json", report)
     write_text(out / "optimum.md", markdown)
-    save_figure(out / "policy.png", _policy_figure(solution, ages))
+    save_figure(out / "policy.png", _policy_figure(maps))
+    write_html_page(args, "optimum", report)
     if args.json:
-        print_json({k: v for k, v in report.items() if k != "per_episode_total_cost"})
+        print_json({k: v for k, v in report.items() if k not in _BULKY})
         return 0
     print(markdown)
-    print(f"wrote {shown_out(args) / 'optimum.json'}, optimum.md, policy.png")
+    print(f"wrote {shown_out(args) / 'optimum.json'}, optimum.md, report.html, policy.png")
     return 0
 
 
 def _report(
     args: argparse.Namespace,
-    env_kwargs: dict[str, Any],
     grid: Any,
     solution: Any,
-    runs: dict[str, list[Any]],
-    summary: dict[str, Any],
-    paired: Any,
+    evaluation: dict[str, Any],
+    maps: list[dict[str, Any]],
 ) -> dict[str, Any]:
-    """``optimum.json``: the solve, both policies' summaries and their paired difference."""
+    """``optimum.json``: the paired evaluation of the optimum and fixed-sm-40
+    (:func:`~hislo.agents.evaluate.evaluate`'s report) with the solve and the policy maps."""
     import numpy as np
 
-    report: dict[str, Any] = {
+    per = evaluation["per_episode"]
+    costs = {name: [e["total_cost"] for e in eps] for name, eps in per.items()}
+    return {
+        **evaluation,
         "env_id": args.env_id,
-        "env_kwargs": env_kwargs,
-        "episodes": args.episodes,
-        "seed": args.seed,
         "grid": grid.__dict__,
         "solve": {
             "wall_s": solution.wall_s,
@@ -147,14 +177,13 @@ def _report(
             "n_loss": len(solution.loss_nodes),
         },
         "dp_value_estimate": solution.value_start,
-        "policies": summary,
-        "paired_optimum_vs_fixed_sm_40": paired(runs["optimum"], runs["fixed-sm-40"]),
-        "per_episode_total_cost": {name: [e.total_cost for e in eps] for name, eps in runs.items()},
+        "paired_optimum_vs_fixed_sm_40": evaluation["paired_vs_fixed_sm_40"]["optimum"],
+        "per_episode_total_cost": costs,
+        "optimum_not_worse_rate": float(
+            np.mean(np.array(costs["optimum"]) <= np.array(costs["fixed-sm-40"]))
+        ),
+        "policy_maps": maps,
     }
-    report["optimum_not_worse_rate"] = float(
-        np.mean([a.total_cost <= b.total_cost for a, b in zip(*runs.values(), strict=True)])
-    )
-    return report
 
 
 def _markdown(
@@ -264,11 +293,12 @@ def _cmd_fleet_optimum(args: argparse.Namespace, env_kwargs: dict[str, Any]) -> 
     out = Path(args.out)
     write_json(out / "optimum.json", report)
     write_text(out / "optimum.md", markdown)
+    write_html_page(args, "optimum", report)
     if args.json:
-        print_json({k: v for k, v in report.items() if k != "per_episode"})
+        print_json({k: v for k, v in report.items() if k not in _BULKY})
         return 0
     print(markdown)
-    print(f"wrote {shown_out(args) / 'optimum.json'}, optimum.md")
+    print(f"wrote {shown_out(args) / 'optimum.json'}, optimum.md, report.html")
     return 0
 
 

@@ -14,6 +14,7 @@ from hislo.agents.cli.common import (
     print_json,
     refuse_render_mode,
     shown_out,
+    write_html_page,
 )
 from hislo.agents.policies import POLICIES
 from hislo.sims.errors import HisloInputError
@@ -86,12 +87,16 @@ def _evaluate_policies(
     write_text(out / "report.md", table)
     for name, fig in figs:
         save_figure(out / name, fig)
+    write_html_page(args, "evaluation", report)
     if args.json:
-        print_json({k: v for k, v in report.items() if k != "per_episode"})
+        print_json({k: v for k, v in report.items() if k not in ("per_episode", "traces")})
         return 0
     print(f"evaluate: {args.episodes} paired episodes from seed {args.seed}\n")
     print(table)
-    print(f"wrote {shown_out(args) / 'report.json'}, report.md, distributions.png, episode.png")
+    print(
+        f"wrote {shown_out(args) / 'report.json'}, report.md, report.html, distributions.png, "
+        "episode.png"
+    )
     return 0
 
 

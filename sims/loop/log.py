@@ -59,7 +59,7 @@ from hislo.sims.loop.criteria import (
     validation_gain_p,
 )
 from hislo.sims.loop.effects import Effect, Extension, effect_entry
-from hislo.sims.loop.report import LoopResult
+from hislo.sims.loop.report import LoopResult, Residuals
 from hislo.sims.loop.series_model import CONVERGED_RTOL
 
 if TYPE_CHECKING:
@@ -564,6 +564,18 @@ class LogLoopResult(LoopResult):
     def figure(self) -> Figure:
         """Measured PI with the declared and the extended model."""
         return log_figure(self.log, self.before, self.after, self.fit_rows, self.test_rows)
+
+    def residuals(self) -> Residuals:
+        """PI residual of the measured rows (fit: replay; test: forecast) over working hours."""
+        rows = np.concatenate([self.fit_rows, self.test_rows])
+        return Residuals(
+            x_label="working hours",
+            y_label="measured - modelled PI",
+            x=self.log.t_h[rows],
+            before=self.log.pi[rows] - self.before[rows],
+            after=self.log.pi[rows] - self.after[rows],
+            test=np.arange(len(rows)) >= len(self.fit_rows),
+        )
 
 
 def log_figure(

@@ -7,8 +7,52 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, ClassVar
 
+import numpy as np
+
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
+
+SCHEMA = "hislo-loop"
+SCHEMA_VERSION = 2
+"""Version of the loop's ``report.json``: 2 added the residuals before and after and this field
+(:mod:`hislo.agents.report` draws them, and refuses an older report by name)."""
+MAX_RESIDUAL_POINTS = 5000
+"""A saved residual keeps at most this many points (every k-th sample of a long series)."""
+
+
+@dataclass
+class Residuals:
+    """The measured minus the modelled, before (declared model) and after (with the effects),
+    at the same points, and which points are the held-out test part.
+
+    :param x: where each point is (``x_label`` names it and its unit).
+    :param y_label: what the residual is, with its unit.
+    """
+
+    x_label: str
+    y_label: str
+    x: np.ndarray
+    before: np.ndarray
+    after: np.ndarray
+    test: np.ndarray
+
+    def to_json(self, max_points: int = MAX_RESIDUAL_POINTS) -> dict[str, Any]:
+        """The residuals as JSON lists, every ``k``-th point kept past ``max_points``; a
+        diverged simulation's NaN as null."""
+        step = max(1, -(-len(self.x) // max_points))
+
+        def values(a: np.ndarray) -> list[Any]:
+            return [None if not np.isfinite(v) else float(f"{v:.6g}") for v in a[::step]]
+
+        return {
+            "x_label": self.x_label,
+            "y_label": self.y_label,
+            "every": step,
+            "x": values(np.asarray(self.x, dtype=np.float64)),
+            "before": values(np.asarray(self.before, dtype=np.float64)),
+            "after": values(np.asarray(self.after, dtype=np.float64)),
+            "test": [bool(b) for b in np.asarray(self.test)[::step]],
+        }
 
 
 @dataclass
@@ -28,6 +72,10 @@ class LoopResult(ABC):
     def figure(self) -> Figure:
         """The kind's residual figure."""
 
+    @abstractmethod
+    def residuals(self) -> Residuals:
+        """The residuals before and after the effects, for the report."""
+
 
 @dataclass
 class RenderedLoop:
@@ -44,7 +92,14 @@ def render_loop(result: LoopResult, data: str) -> RenderedLoop:
     :param result: any kind's result.
     :param data: the data file as the report names it.
     """
-    report = {"kind": result.kind, "data": data, **result.report}
+    report = {
+        "schema": SCHEMA,
+        "schema_version": SCHEMA_VERSION,
+        "kind": result.kind,
+        "data": data,
+        **result.report,
+        "residuals": result.residuals().to_json(),
+    }
     return RenderedLoop(report, loop_markdown(report), result.figure())
 
 

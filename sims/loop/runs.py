@@ -60,7 +60,7 @@ from hislo.sims.loop.criteria import (
     validation_gain_p,
 )
 from hislo.sims.loop.effects import AGE_COLUMN, PAYLOAD_COLUMN, TEMPERATURE_COLUMN, effect_entry
-from hislo.sims.loop.report import LoopResult
+from hislo.sims.loop.report import LoopResult, Residuals
 from hislo.sims.struts.base import STRUT_NAMES
 from hislo.sims.struts.linear import NOMINAL_C_N_S_PER_M, NOMINAL_K_N_PER_M, StrutParameters
 from hislo.sims.truck.config import TruckConfig
@@ -667,6 +667,21 @@ class RunsLoopResult(LoopResult):
     def figure(self) -> Figure:
         """Residual of every run against its age, declared model and with the effects."""
         return runs_figure(self.runs, self.test_rows, self.before, self.after)
+
+    def residuals(self) -> Residuals:
+        """Seat RMS residual of every run against its age (or row)."""
+        measured = self.runs.table["rms_vertical"].to_numpy()
+        aged = "age_y" in self.runs.table
+        test = np.zeros(len(measured), dtype=bool)
+        test[self.test_rows] = True
+        return Residuals(
+            x_label="truck age y" if aged else "run (row)",
+            y_label="measured - modelled seat RMS m/s²",
+            x=self.runs.table["age_y"].to_numpy() if aged else np.arange(len(measured)),
+            before=measured - self.before,
+            after=measured - self.after,
+            test=test,
+        )
 
 
 def runs_figure(

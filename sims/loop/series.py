@@ -37,7 +37,7 @@ from hislo.sims.loop.criteria import (
     validation_gain_p,
 )
 from hislo.sims.loop.effects import Extension, effect_entry
-from hislo.sims.loop.report import LoopResult
+from hislo.sims.loop.report import LoopResult, Residuals
 from hislo.sims.loop.series_effects import generic_effect, named_effects
 from hislo.sims.loop.series_model import (
     FittedModel,
@@ -259,6 +259,19 @@ class SeriesLoopResult(LoopResult):
     def figure(self) -> Figure:
         """Residual on the fit part, declared model and with the effects."""
         return residual_figure(self.series, self.fit, self.declared, self.final)
+
+    def residuals(self) -> Residuals:
+        """Free-run residual of both models over the fit part and the test part after it."""
+        start, stop = self.fit.start or 0, len(self.series.y)
+        y = self.series.y[start:stop]
+        return Residuals(
+            x_label="time s",
+            y_label="measured - simulated output",
+            x=np.arange(start, stop) / self.series.fs_hz,
+            before=y - self.declared.simulate(self.series, start, stop),
+            after=y - self.final.simulate(self.series, start, stop),
+            test=np.arange(start, stop) >= self.fit.stop,
+        )
 
 
 def residual_figure(
