@@ -1,4 +1,4 @@
-"""Every maintenance policy by name: the registry that ``hislo evaluate``, ``hislo optimum``,
+"""Every maintenance policy by name: the registry that ``hislo evaluate``, ``hislo dp``,
 ``train.py`` (teachers, the comparison) and the docs read.
 
 A new baseline is one class (a :class:`~hislo.agents.policy.BatchPolicy`, in
@@ -105,11 +105,12 @@ POLICIES: dict[str, PolicyEntry] = {
         "the best fixed schedule (SM interval x rebuild age) on its own seeds",
         named_by_policy=True,
     ),
-    "optimal": PolicyEntry(
+    "dp-policy": PolicyEntry(
         f"{_DP}:dp_true_state_for",
         BOTH,
-        "the DP's action at the env's TRUE state (dynamic programming on a discretised model, "
-        "about a minute to solve)",
+        "the DP policy: the action of dynamic programming on a discretised model at the env's "
+        "TRUE state (about a minute to solve; a reference, not a proven optimum; alias "
+        "`optimal`)",
     ),
     "certainty-equivalent": PolicyEntry(
         f"{_DP}:certainty_equivalent_for",
@@ -145,6 +146,13 @@ POLICIES: dict[str, PolicyEntry] = {
     ),
 }
 """Every policy by name."""
+ALIASES: dict[str, str] = {"optimal": "dp-policy"}
+"""Earlier names still read (commands, configs and reports written before a rename)."""
+
+
+def canonical_name(name: str) -> str:
+    """The registry's name for ``name`` (itself, or what an alias stands for)."""
+    return ALIASES.get(name, name)
 
 
 def policy_names(env_id: str | None = None) -> list[str]:
@@ -172,6 +180,7 @@ def make_policy(
     from hislo.envs.ids import framing_of
 
     env_id = _full_id(env_id)
+    name = canonical_name(name)
     entry = POLICIES.get(name)
     if entry is None:
         raise ValueError(f"unknown policy {name!r}; known: {', '.join(POLICIES)}")
@@ -201,7 +210,7 @@ def load_policy(
 ) -> tuple[str, MaintenancePolicy]:
     """A registered policy by name (in ``env_id``'s action terms), or a trained SB3 model
     (``.zip`` or a run directory); returns its report name and the policy."""
-    if spec in POLICIES:
+    if canonical_name(spec) in POLICIES:
         return make_policy(spec, env_id, env_kwargs)
     from hislo.agents.sb3_policy import load_sb3_policy
 
@@ -220,9 +229,11 @@ def markdown_table() -> str:
 
 
 __all__ = [
+    "ALIASES",
     "POLICIES",
     "PolicyEntry",
     "baselines_for",
+    "canonical_name",
     "load_policy",
     "make_policy",
     "markdown_table",

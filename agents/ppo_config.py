@@ -14,6 +14,7 @@ from typing import Any, Literal
 
 from pydantic import ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from hislo.agents.policies import canonical_name
 from hislo.sims.errors import HisloInputError
 from hislo.sims.io import (
     SEED_LIMIT,
@@ -72,9 +73,10 @@ class WarmStartConfig(ConfigModel):
     """Behaviour cloning before PPO (:mod:`hislo.agents.warm_start`)."""
 
     model_config = ConfigDict(extra="forbid")
-    teacher: str = "optimal"
-    """A baseline of ``hislo evaluate`` (``optimal``, ``fixed-sm-40``, ``tuned-fixed``, ...),
-    run in the training env."""
+    teacher: str = "dp-policy"
+    """A baseline of ``hislo evaluate`` (``dp-policy``, ``certainty-equivalent``,
+    ``fixed-sm-40``, ``tuned-fixed``, ...; ``optimal`` is read as ``dp-policy``), run in the
+    training env."""
     episodes: int = Field(default=16, ge=1)
     epochs: int = Field(default=20, ge=1)
     learning_rate: float = Field(default=1e-3, gt=0)
@@ -243,9 +245,10 @@ class PPOConfig(ConfigModel):
                 f"`observe_belief` is the per-shift certainty-equivalent estimate; env_id "
                 f"{self.env_id!r} is not hislo/StrutMaintenance-v0 (set observe_belief: false)"
             )
-        if self.warm_start is not None and self.warm_start.teacher == "optimal":
+        if self.warm_start is not None and canonical_name(self.warm_start.teacher) == "dp-policy":
             raise ValueError(
-                "`observe_belief` with warm_start.teacher 'optimal': that teacher acts on the "
+                f"`observe_belief` with warm_start.teacher {self.warm_start.teacher!r}: the DP "
+                "policy acts on the "
                 "true state in its own env, one episode at a time, and its demonstrations "
                 "carry no belief; use teacher certainty-equivalent"
             )

@@ -6,7 +6,7 @@ followed (scaled as PPO's rewards are). The student's actor learns the actions b
 and its critic the returns by squared error, so PPO's first updates start from a policy that
 already keeps the struts alive and a value function that prices it, rather than from failures.
 
-The teacher may read what the student cannot (``optimal`` reads the true PI); the student
+The teacher may read what the student cannot (``dp-policy`` reads the true PI); the student
 learns the best imitation its observation allows, and PPO then trains it on its own returns.
 Reports show the cloned policy before PPO beside the trained one (``train.py`` saves it as
 ``bc_model.zip``).
@@ -82,11 +82,11 @@ def collect_demonstrations(
     policy it loaded) for ``episodes`` episodes from seeds ``seed, seed + 1, ...``.
 
     Pass the loaded policy when collecting several times (DAgger rounds): loading
-    ``optimal`` or ``certainty-equivalent`` solves the env's DP, 0.5-1 minute each time.
+    ``dp-policy`` or ``certainty-equivalent`` solves the env's DP, 0.5-1 minute each time.
 
     A teacher that reads only the observation runs all episodes at once in one batched core
     (the same episodes as single envs, :mod:`hislo.envs.core`); one that reads the true state
-    (``optimal``) runs them one by one in its own env.
+    (``dp-policy``) runs them one by one in its own env.
 
     :param env_kwargs: the training env's kwargs (random start ages widen what is seen).
     :param gamma: PPO's discount, for the returns.

@@ -29,7 +29,7 @@ TRUCK_BASELINES = [
     "condition-based",
     "certainty-equivalent",
     "certainty-equivalent-carried",
-    "optimal",
+    "dp-policy",
 ]
 FLEET_POLICIES = [
     "fixed-sm-40",

@@ -2,7 +2,7 @@
 # per-truck argument of hislo/StrutMaintenance-v0 (configs/env.yaml) applies to each truck too.
 # Money in US dollars; the plan's price and the workshop's hours are ASSUMPTIONS of the right
 # order, not data. Use: hislo evaluate --env-id hislo/FleetMaintenance-v0 --env-config
-# configs/fleet.yaml; hislo optimum --env-id hislo/FleetMaintenance-v0 --env-config ...
+# configs/fleet.yaml; hislo dp --env-id hislo/FleetMaintenance-v0 --env-config ...
 n_trucks: 16                 # a mid-sized mine's haul fleet
 n_bays: 1                    # with a 16-hour workshop day, fixed-sm-40 keeps it ~89 % busy
 workshop_hours_per_day: 16   # two mechanics' shifts; the trucks work 15 hours a day

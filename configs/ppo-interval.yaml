@@ -19,9 +19,9 @@ policy_kwargs:
 normalize: false             # observations already lie in [0, 1]; rewards take a fixed scale
 reward_scale: 0.001          # fixed: an SM interval's ~12 reward units reach PPO as ~0.012
 warm_start:                  # behaviour cloning before PPO (agents/warm_start.py)
-  teacher: certainty-equivalent  # the interval optimum's choice at the state it reads from
-                             # the last RMS reading (0.2-0.3 % above the optimum on the true
-                             # state); PPO from scratch stayed 1-14 % above the optimum
+  teacher: certainty-equivalent  # the interval DP policy's choice at the state it reads from
+                             # the last RMS reading (0.2-0.3 % above the DP policy on the true
+                             # state); PPO from scratch stayed 1-14 % above the DP policy
   episodes: 64               # per round, all at once in one batched core
   epochs: 60
   class_weighting: 0.5       # the rarer intervals are the ones a clone must not miss

@@ -1,7 +1,7 @@
 # MaskablePPO deciding every shift on hislo/StrutMaintenance-v0 (SM, CM and rebuild), on the
 # batched env: 64 trucks stepped together (docs/benchmarks.md: about 18x the throughput of
 # 4 DummyVecEnv envs), so a few million steps fit in minutes. An experiment beside the default
-# (configs/ppo.yaml); its results and the optimum it is measured against: docs/results.md.
+# (configs/ppo.yaml); its results and the DP policy it is measured against: docs/results.md.
 name: ppo-shift-masked
 algo: maskable_ppo           # CM with no pending shock is masked (it would be a 10x-price SM)
 env_id: hislo.envs:hislo/StrutMaintenance-v0

@@ -27,8 +27,8 @@ normalize: false             # observations already lie in [0, 1]; rewards take 
 reward_scale: 0.01           # a shift's ~1.9 reward units reach PPO as ~0.02, a failure as
                              # 2.5-175: VecNormalize's statistics never forget early failures
 warm_start:                  # behaviour cloning before PPO (agents/warm_start.py)
-  teacher: certainty-equivalent  # the optimum's action at the state it estimates from the
-                             # observations (0.943x fixed-sm-40; the optimum on the true
+  teacher: certainty-equivalent  # the DP policy's action at the state it estimates from the
+                             # observations (0.943x fixed-sm-40; the DP policy on the true
                              # state: 0.939x); fixed-sm-40's clone never left fixed-sm-40
   episodes: 64               # per round, all at once in one batched core
   epochs: 20

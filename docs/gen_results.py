@@ -5,7 +5,7 @@
 Inputs (``runs/`` is output only, not committed; each is one command, listed in the doc):
 
 - ``runs/scen-<scenario>-<framing>/report.json``: ``hislo evaluate --baseline fixed-sm-40
-  tuned-fixed optimal --env-config configs/scenarios/<scenario>.yaml`` on seeds 1000-1029;
+  tuned-fixed dp-policy --env-config configs/scenarios/<scenario>.yaml`` on seeds 1000-1029;
   ``runs/scen2-<scenario>-shift/report.json`` where present supersedes its tuned-fixed (the
   per-shift grid was refined after the first reports);
 - ``runs/ce-<scenario>-<framing>/report.json``: ``hislo evaluate --baseline fixed-sm-40
@@ -146,11 +146,11 @@ def _certainty_equivalent(scenario: str, framing: str, carried: bool = False) ->
 
 def table() -> str:
     lines = [
-        "| scenario | framing | fixed-sm-40 $M | tuned-fixed $M (ratio) | optimum $M (ratio) | "
+        "| scenario | framing | fixed-sm-40 $M | tuned-fixed $M (ratio) | DP policy $M (ratio) | "
         "certainty-equivalent (the row's teacher) $M (ratio) | "
         "PPO: IQM ratio [95 % CI] over seeds | PPO seeds cheaper than fixed-sm-40 (paired CI) "
-        "| PPO IQM above the optimum | its clone before PPO: IQM ratio "
-        "| seat RMS m/s²: fixed / optimum / PPO |",
+        "| PPO IQM above the DP policy | its clone before PPO: IQM ratio "
+        "| seat RMS m/s²: fixed / DP policy / PPO |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for scenario in SCENARIOS:
@@ -161,7 +161,8 @@ def table() -> str:
                 continue
             fixed = base["fixed-sm-40"]["total_cost"]["mean"]
             tuned_name = next(n for n in base if n.startswith("tuned-fixed"))
-            tuned, opt = base[tuned_name], base["optimal"]
+            tuned = base[tuned_name]
+            opt = base["dp-policy"] if "dp-policy" in base else base["optimal"]
             runs = [
                 REPO / r
                 for r in PPO_RUNS.get((scenario, row_name), [])
@@ -211,13 +212,14 @@ def table() -> str:
 
 
 def value_of_information_table() -> str:
-    """Certainty-equivalent (observation only) against the optimum (true state), paired by
+    """Certainty-equivalent (observation only) against the DP policy (true state), paired by
     episode: both reports ran seeds 1000-1029, the same shocks."""
     from hislo.agents.evaluate import ci95
 
     lines = [
-        "| scenario | framing | optimum (true state) $M | certainty-equivalent (observation) $M "
-        "| CE - optimum, paired $ [95 % CI] | CE cheaper in | value of information |",
+        "| scenario | framing | DP policy (true state) $M | certainty-equivalent (observation) $M "
+        "| CE - DP policy, paired $ [95 % CI] | CE cheaper in | what the true state is worth to "
+        "the DP |",
         "|---|---|---|---|---|---|---|",
     ]
     for framing in ("shift", "interval"):
@@ -229,7 +231,8 @@ def value_of_information_table() -> str:
             keys = ("env_id", "env_kwargs", "seed", "episodes")
             if any(base[k] != ce[k] for k in keys):
                 raise SystemExit(f"{scenario} {framing}: the two reports ran other episodes")
-            opt = np.array([e["total_cost"] for e in base["per_episode"]["optimal"]])
+            dp_name = "dp-policy" if "dp-policy" in base["per_episode"] else "optimal"
+            opt = np.array([e["total_cost"] for e in base["per_episode"][dp_name]])
             cep = np.array([e["total_cost"] for e in ce["per_episode"]["certainty-equivalent"]])
             fixed = np.mean([e["total_cost"] for e in ce["per_episode"]["fixed-sm-40"]])
             d = cep - opt
@@ -240,7 +243,9 @@ def value_of_information_table() -> str:
             elif lo <= 0:
                 verdict = f"none measurable ({share:+.1f} %, interval spans 0)"
             else:
-                verdict = f"at most ${d.mean() / 1e3:,.0f}k a life ({share:.1f} %)"
+                # Neither policy is proven optimal: a difference of two policies, not a bound on
+                # the value of information.
+                verdict = f"${d.mean() / 1e3:,.0f}k a life ({share:.1f} %)"
             lines.append(
                 f"| {scenario} | {framing} | {opt.mean() / 1e6:.3f} | {cep.mean() / 1e6:.3f} "
                 f"({cep.mean() / fixed:.3f}x fixed-sm-40) | {d.mean():+,.0f} [{lo:+,.0f}, "

@@ -21,7 +21,7 @@ CM_SCALE_H = 5_000.0
 RMS_SCALE_M_S2 = 10.0
 """Seat RMS is seen up to 10 m/s² (new trucks score about 3)."""
 SHOCK_SCALE_H = 100.0
-"""The oldest pending shock's age is seen up to 100 h (the optimum repairs by about 40 h)."""
+"""The oldest pending shock's age is seen up to 100 h (the DP policy repairs by about 40 h)."""
 
 
 class Obs(IntEnum):
@@ -96,7 +96,7 @@ def trend_index(observe_pi: bool) -> tuple[int, int]:
 class ObservedTrend:
     """What the observations so far say beyond the latest one, per truck.
 
-    An MLP policy sees one observation; the optimum's actions depend on how long a shock has
+    An MLP policy sees one observation; the DP policy's actions depend on how long a shock has
     been pending and on PI, which one noisy RMS reading places only to about ±0.03. Both are
     recoverable from the observation history, and this keeps them: the ages in decisions of
     the two oldest pending shocks, counted from the decision at which the pending count rose

@@ -22,11 +22,9 @@ KWARGS = {"horizon_h": 2000}
 @pytest.fixture(scope="module")
 def observer():  # type: ignore[no-untyped-def]
     from hislo.agents.belief_observation import BeliefObserver
-    from hislo.agents.dp import OptimumGrid, certainty_equivalent_policy
+    from hislo.agents.dp import DPGrid, certainty_equivalent_policy
 
-    return BeliefObserver(
-        certainty_equivalent_policy(make_env(KWARGS, ENV_ID), OptimumGrid(n_loss=21))
-    )
+    return BeliefObserver(certainty_equivalent_policy(make_env(KWARGS, ENV_ID), DPGrid(n_loss=21)))
 
 
 def _raw_and_wrapped(observer, n: int, horizon_h: int):  # type: ignore[no-untyped-def]

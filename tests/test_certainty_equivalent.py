@@ -92,12 +92,12 @@ def test_trend_env_passes_the_checker_and_the_interval_env_refuses_it() -> None:
 
 @pytest.fixture(scope="module")
 def short_ce():  # type: ignore[no-untyped-def]
-    from hislo.agents.dp import OptimumGrid, certainty_equivalent_policy
+    from hislo.agents.dp import DPGrid, certainty_equivalent_policy
 
     kwargs = {"horizon_h": 2000}
     env = make_env(kwargs, ENV_ID)
     env.reset(seed=0)
-    return kwargs, certainty_equivalent_policy(env, OptimumGrid(n_loss=21))
+    return kwargs, certainty_equivalent_policy(env, DPGrid(n_loss=21))
 
 
 def test_loss_from_rms_inverts_the_seat_table(short_ce) -> None:  # type: ignore[no-untyped-def]
@@ -206,7 +206,7 @@ def test_interval_certainty_equivalent_reads_the_rules_that_closed_the_interval(
 def test_interval_certainty_equivalent_is_near_the_optimum(short_interval_ce) -> None:  # type: ignore[no-untyped-def]
     """On 8 paired 4,000-hour episodes it never fails, costs less than fixed-sm-40 and at
     most 1 % more than the DP policy on the true state."""
-    from hislo.agents.dp import OptimalPolicy
+    from hislo.agents.dp import DPPolicy
 
     kwargs, ce = short_interval_ce
     seeds = list(range(1000, 1008))
@@ -215,7 +215,7 @@ def test_interval_certainty_equivalent_is_near_the_optimum(short_interval_ce) ->
         name: run_episodes(INTERVAL, kwargs, policy, seeds)
         for name, policy in {
             "ce": ce,
-            "optimum": OptimalPolicy(ce.solution, env),
+            "optimum": DPPolicy(ce.solution, env),
             "fixed": baselines_for(INTERVAL, kwargs)["fixed-sm-40"],
         }.items()
     }
@@ -239,14 +239,14 @@ def test_label_prices_every_action_at_the_belief(short_ce) -> None:  # type: ign
     rounding) the least, CM is masked (nan) with nothing pending."""
     from gymnasium.utils import seeding
 
-    from hislo.agents.dp import OptimumGrid, certainty_equivalent_policy
+    from hislo.agents.dp import DPGrid, certainty_equivalent_policy
     from hislo.envs.core import StrutMaintenanceCore
 
     kwargs, ce = short_ce
     with pytest.raises(ValueError, match="keep_action_costs"):
         ce.label(np.zeros((1, 6), dtype=np.float32))
     costed = certainty_equivalent_policy(
-        make_env(kwargs, ENV_ID), OptimumGrid(n_loss=21), keep_action_costs=True
+        make_env(kwargs, ENV_ID), DPGrid(n_loss=21), keep_action_costs=True
     )
     n = 4
     core = StrutMaintenanceCore.from_kwargs(n, **kwargs)
@@ -277,13 +277,13 @@ def test_the_carried_estimate_is_closer_to_the_true_loss() -> None:
     plain one, and the interval env refuses it."""
     from gymnasium.utils import seeding
 
-    from hislo.agents.dp import CARRIED, OptimumGrid, certainty_equivalent_policy
+    from hislo.agents.dp import CARRIED, DPGrid, certainty_equivalent_policy
     from hislo.agents.policies import load_policy
     from hislo.envs.core import StrutMaintenanceCore
 
     kwargs = {"horizon_h": 2000, "start_age_max_h": 1500}
     env = make_env(kwargs, ENV_ID)
-    grid = OptimumGrid(n_loss=21)
+    grid = DPGrid(n_loss=21)
     plain = certainty_equivalent_policy(env, grid)
     carried = certainty_equivalent_policy(env, grid, carry_over=True)
     assert not plain.carry_over and carried.carry_over  # type: ignore[union-attr]

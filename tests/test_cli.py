@@ -12,7 +12,7 @@ from tests.conftest import TABLE_5_1
 
 HISLO = [sys.executable, "-m", "hislo.agents.cli"]
 SUBCOMMANDS = [
-    "fit-ageing", "fleet", "wbv", "simulate", "life", "evaluate", "loop", "optimum", "report"
+    "fit-ageing", "fleet", "wbv", "simulate", "life", "evaluate", "loop", "dp", "report"
 ]  # fmt: skip
 
 

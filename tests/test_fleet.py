@@ -259,7 +259,7 @@ def test_the_relaxation_lies_below_the_joint_dp_of_a_fleet_small_enough_to_solve
     """Two trucks, one bay, six shifts, a tiny grid: the joint DP over both trucks' states (the
     second of two requests waits for the bay and hauls an hour less) is at or above the
     relaxation (each truck's priced DP, less the bays' priced capacity) at every bay price."""
-    from hislo.agents.dp import OptimumGrid
+    from hislo.agents.dp import DPGrid
     from hislo.agents.dp.fleet import Prices, fleet_truck_problem, job_of, solve_fleet_truck
     from hislo.agents.dp.problem import FORBIDDEN
     from hislo.agents.dp.shift import ShiftStates, decision_stage, shock_transitions, work_stage
@@ -270,7 +270,7 @@ def test_the_relaxation_lies_below_the_joint_dp_of_a_fleet_small_enough_to_solve
          "start_age_max_h": 0, "trucks_required": 0, "pi_floor": 0.05, "costs": short},
         "fleet",
     )  # fmt: skip
-    grid = OptimumGrid(n_loss=3, max_hours_since_sm_h=16, max_pending_shifts=1, n_ccm_nodes=1)
+    grid = DPGrid(n_loss=3, max_hours_since_sm_h=16, max_pending_shifts=1, n_ccm_nodes=1)
     problem = fleet_truck_problem(FleetCore(1, cfg))
     states = ShiftStates(problem, 8, grid)
     shocks = shock_transitions(problem, states)
@@ -338,7 +338,7 @@ def test_the_relaxation_lies_below_the_joint_dp_of_a_fleet_small_enough_to_solve
     )
 
 
-def test_hislo_evaluate_and_optimum_run_on_a_small_fleet(tmp_path) -> None:
+def test_hislo_evaluate_and_dp_run_on_a_small_fleet(tmp_path) -> None:
     import json
     import subprocess
     import sys
@@ -358,12 +358,12 @@ def test_hislo_evaluate_and_optimum_run_on_a_small_fleet(tmp_path) -> None:
     report = json.loads((tmp_path / "e" / "report.json").read_text())
     assert set(report["policies"]) == {"fixed-sm-40", "staggered-fixed", "certainty-equivalent"}
     assert "cost per truck-life" in (tmp_path / "e" / "report.md").read_text()
-    optimum = [*hislo, "optimum", *fleet, "--env-kwargs", kwargs, "--episodes", "4"]
+    optimum = [*hislo, "dp", *fleet, "--env-kwargs", kwargs, "--episodes", "4"]
     run = subprocess.run(
         [*optimum, "--out", str(tmp_path / "o")], capture_output=True, text=True, timeout=600
     )
     assert run.returncode == 0, run.stderr[-1500:]
-    out = json.loads((tmp_path / "o" / "optimum.json").read_text())
+    out = json.loads((tmp_path / "o" / "dp.json").read_text())
     estimate = out["relaxation_estimate"]
     assert "not a bound" in estimate["what"] and len(estimate["per_episode"]) == 4
     # Every simulated policy's mean lies above the estimate's (an expected cost: a lucky episode

@@ -23,7 +23,7 @@ FLEET_KWARGS = {"n_trucks": 4, "n_bays": 1, "horizon_h": 600}
 @pytest.fixture(scope="module")
 def outputs(tmp_path_factory) -> dict[str, Path]:
     """One output of each kind the page reads: an evaluation, a fleet evaluation, the loop,
-    the DP (hislo optimum) and a train.py run directory (its events written here)."""
+    the DP (hislo dp) and a train.py run directory (its events written here)."""
     root = tmp_path_factory.mktemp("report")
     env = root / "env.yaml"
     env.write_text("horizon_h: 3000\n")
@@ -40,15 +40,15 @@ def outputs(tmp_path_factory) -> dict[str, Path]:
     )  # fmt: skip
     run("loop", str(TABLE_5_1), "--kind", "log", "--out", str(root / "loop"), "--json")
     run(
-        "optimum", "--env-id", "hislo/StrutMaintenance-v0", "--episodes", "2", "--grid",
+        "dp", "--env-id", "hislo/StrutMaintenance-v0", "--episodes", "2", "--grid",
         "n_loss=11", "--env-kwargs", '{"horizon_h": 400, "strut_model": "linear"}',
-        "--out", str(root / "optimum"), "--json",
+        "--out", str(root / "dp"), "--json",
     )  # fmt: skip
     return {
         "evaluation": root / "eval",
         "fleet": root / "fleet",
         "loop": root / "loop",
-        "optimum": root / "optimum",
+        "dp": root / "dp",
         "run": fake_run(root / "run", root / "eval"),
     }
 
@@ -182,7 +182,7 @@ def test_report_refuses_an_old_loop_report_and_a_folder_of_nothing(outputs, tmp_
     (empty / "notes.txt").write_text("nothing here\n")
     res = run("report", str(empty), check=False)
     assert res.returncode == 2
-    for known in ("report.json", "optimum.json", "comparison/report.json"):
+    for known in ("report.json", "dp.json", "comparison/report.json"):
         assert known in res.stderr
     assert sorted(p.name for p in empty.iterdir()) == ["notes.txt"]
     res = run("report", str(tmp_path / "missing"), check=False)
@@ -211,9 +211,9 @@ def test_report_of_the_loop_runs_without_gymnasium_or_torch(outputs, tmp_path) -
     assert (tmp_path / "page.html").stat().st_size > 1_000_000  # plotly.js is inlined
 
 
-def test_evaluate_optimum_and_loop_write_their_page(outputs) -> None:
+def test_evaluate_dp_and_loop_write_their_page(outputs) -> None:
     """Each command's page, self-contained: no script, style or image fetched from anywhere."""
-    for kind in ("evaluation", "fleet", "loop", "optimum"):
+    for kind in ("evaluation", "fleet", "loop", "dp"):
         page = (outputs[kind] / "report.html").read_text()
         assert page.startswith("<!DOCTYPE html>"), kind
         for fetch in ("<script src", "<link", "<img", "@import", "url(http"):
@@ -242,7 +242,7 @@ EXPECTED = {
         "fig-headline", "fig-cost-breakdown", "fig-cost-distribution", "fig-paired-differences",
         "fig-bays", "fig-fleet-time", "fig-fleet-pi",
     },
-    "optimum": {
+    "dp": {
         "fig-headline", "fig-cost-breakdown", "fig-cost-distribution", "fig-paired-differences",
         "fig-life", "fig-policy-maps",
     },
@@ -275,7 +275,7 @@ def test_page_draws_in_headless_chromium(chromium, outputs, kind, tmp_path) -> N
     assert console_errors(chromium) == []
     assert EXPECTED[kind] <= set(figures), sorted(figures)
     assert all(f["drawn"] for f in figures.values())
-    report_json = d / ("optimum.json" if kind == "optimum" else "report.json")
+    report_json = d / ("dp.json" if kind == "dp" else "report.json")
     if kind == "run":
         report_json = d / "comparison" / "report.json"
     if kind != "loop":

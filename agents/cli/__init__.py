@@ -4,6 +4,7 @@
 - :mod:`.truck`: ``wbv``, ``simulate``, ``life``;
 - :mod:`.rl`: ``evaluate``;
 - :mod:`.loop`: ``loop``;
+- :mod:`.dp`: ``dp`` (``optimum``, its earlier name);
 - :mod:`.report`: ``report`` (the HTML page of any of them);
 - :mod:`.sweep`: ``sweep`` (Ray Tune; its folder is not staged, so ``--resume`` finds it).
 
@@ -19,7 +20,7 @@ import os
 import sys
 from collections.abc import Callable, Sequence
 
-from hislo.agents.cli import ageing, loop, optimum, report, rl, sweep, truck
+from hislo.agents.cli import ageing, dp, loop, report, rl, sweep, truck
 from hislo.agents.cli.common import DefaultsHelpFormatter, Handler
 from hislo.sims.errors import HisloInputError
 
@@ -32,7 +33,7 @@ _SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
     truck.add_life,
     rl.add_evaluate,
     loop.add_loop,
-    optimum.add_optimum,
+    dp.add_dp,
     sweep.add_sweep,
     report.add_report,
 )

@@ -25,7 +25,7 @@ def add_report(sub: argparse._SubParsersAction) -> None:
         help="rebuild report.html from the JSON of an evaluation, a run, the loop or the DP",
         description="One self-contained HTML page (plotly inlined: opens offline from a "
         "file:// URL) from the saved output in DIRECTORY: the --out folder of hislo evaluate, "
-        "hislo loop or hislo optimum, or a train.py run directory.",
+        "hislo loop or hislo dp, or a train.py run directory.",
     )
     p.add_argument("directory", metavar="DIRECTORY", help="the output folder to read")
     # dest "page": a file, not the --out folder every other command stages and replaces.

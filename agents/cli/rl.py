@@ -16,7 +16,7 @@ from hislo.agents.cli.common import (
     shown_out,
     write_html_page,
 )
-from hislo.agents.policies import POLICIES
+from hislo.agents.policies import ALIASES, POLICIES
 from hislo.sims.errors import HisloInputError
 
 
@@ -164,7 +164,7 @@ def add_evaluate(sub: argparse._SubParsersAction) -> None:
         action="extend",
         nargs="+",
         metavar="NAME",
-        choices=tuple(POLICIES),
+        choices=(*POLICIES, *ALIASES),
         help="a registered policy (repeatable): "
         + "; ".join(f"{name}: {entry.about}" for name, entry in POLICIES.items()),
     )

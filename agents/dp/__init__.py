@@ -11,11 +11,11 @@ from hislo.agents.dp.policies import (
     CARRIED,
     NAMES,
     CertaintyEquivalentPolicy,
+    DPPolicy,
     IntervalCertaintyEquivalentPolicy,
-    OptimalPolicy,
     certainty_equivalent_policy,
 )
-from hislo.agents.dp.problem import OptimumGrid, StrutProblem
+from hislo.agents.dp.problem import DPGrid, StrutProblem
 from hislo.agents.dp.shift import ShiftSolution, StageOperator, backward_induction, solve_shift
 from hislo.agents.dp.solver import forget_action_costs, is_interval, solve
 
@@ -23,10 +23,10 @@ __all__ = [
     "CARRIED",
     "NAMES",
     "CertaintyEquivalentPolicy",
+    "DPGrid",
+    "DPPolicy",
     "IntervalCertaintyEquivalentPolicy",
     "IntervalSolution",
-    "OptimalPolicy",
-    "OptimumGrid",
     "ShiftSolution",
     "StageOperator",
     "StrutProblem",

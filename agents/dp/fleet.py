@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from hislo.agents.dp.problem import FORBIDDEN, OptimumGrid, StrutProblem, peak_rss_mb
+from hislo.agents.dp.problem import FORBIDDEN, DPGrid, StrutProblem, peak_rss_mb
 from hislo.agents.dp.shift import (
     ShiftStates,
     ShockTransitions,
@@ -86,7 +86,7 @@ class FleetTruckSolution:
     """The solved priced problem of one age class."""
 
     problem: StrutProblem
-    grid: OptimumGrid
+    grid: DPGrid
     states: ShiftStates
     prices: Prices
     age_offset_h: float
@@ -204,7 +204,7 @@ def _work_stages(
 def solve_fleet_truck(
     problem: StrutProblem,
     decision_hours: int,
-    grid: OptimumGrid,
+    grid: DPGrid,
     prices: Prices,
     age_offset_h: float,
     workshop_hours_per_day: float,
@@ -302,7 +302,7 @@ def fleet_truck_problem(core: Any) -> StrutProblem:
 
 
 def solve_classes(
-    core: Any, prices: Prices, n_classes: int = 4, grid: OptimumGrid | None = None
+    core: Any, prices: Prices, n_classes: int = 4, grid: DPGrid | None = None
 ) -> list[FleetTruckSolution]:
     """The priced problem of ``n_classes`` age classes spread over the fleet's start ages (each
     solved at its class's middle age)."""
@@ -313,7 +313,7 @@ def solve_classes(
         solve_fleet_truck(
             problem,
             config.decision_hours,
-            grid or OptimumGrid(),
+            grid or DPGrid(),
             prices,
             (k + 0.5) * width,
             config.workshop_hours_per_day,

@@ -33,7 +33,7 @@ from hislo.agents.dp.fleet import (
     class_width,
     solve_classes,
 )
-from hislo.agents.dp.problem import OptimumGrid, dp_loss_per_truck
+from hislo.agents.dp.problem import DPGrid, dp_loss_per_truck
 from hislo.envs.config import FleetConfig
 from hislo.envs.fleet_core import FleetCore
 from hislo.sims.workshop import bay_hours_per_shift
@@ -108,7 +108,7 @@ def relaxation(
     config: FleetConfig,
     seeds: list[int],
     n_classes: int = 4,
-    grid: OptimumGrid | None = None,
+    grid: DPGrid | None = None,
     bay_prices: tuple[float, ...] = BAY_PRICES,
     plan_shares: tuple[float, ...] = PLAN_SHARES,
 ) -> Relaxation:

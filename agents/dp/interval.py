@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hislo.agents.dp.problem import (
-    OptimumGrid,
+    DPGrid,
     StrutProblem,
     dp_loss,
     interp_weights,
@@ -32,7 +32,7 @@ class IntervalSolution:
     """The solved ``hislo/StrutMaintenanceInterval-v0``."""
 
     problem: StrutProblem
-    grid: OptimumGrid
+    grid: DPGrid
     intervals_h: tuple[int, ...]
     cm_delay_h: int
     epoch_h: int
@@ -82,7 +82,7 @@ class IntervalModel:
         intervals_h: tuple[int, ...],
         cm_delay_h: int,
         rebuild_pi: float,
-        grid: OptimumGrid,
+        grid: DPGrid,
     ) -> None:
         self.problem = problem
         self.H = problem.horizon_h
@@ -270,7 +270,7 @@ def solve_interval(
     intervals_h: tuple[int, ...],
     cm_delay_h: int,
     rebuild_pi: float,
-    grid: OptimumGrid,
+    grid: DPGrid,
 ) -> IntervalSolution:
     """Backward induction over SM epochs for ``hislo/StrutMaintenanceInterval-v0``.
 

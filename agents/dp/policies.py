@@ -1,11 +1,13 @@
 """Policies that act on a DP solution: at the true state, or at the state the observations tell.
 
-:class:`OptimalPolicy` takes the DP's action at the env's TRUE state (a yardstick, not an
-agent). An agent sees only the observation (hours since SM, the pending-shock count, a noisy
-seat RMS, the age); the *certainty-equivalent* policies *estimate* the DP's state from the
-observations seen so far and take the DP's action at the estimate, as if it were certain. Their
-cost is therefore achievable with the default observation. Neither is proven optimal for the
-env: the DP solves a discretised model of it (:mod:`.problem`).
+:class:`DPPolicy` (the registry's ``dp-policy``) takes the DP's action at the env's TRUE
+state (a reference policy, not an agent). An agent sees only the observation (hours since SM,
+the pending-shock count, a noisy seat RMS, the age); the *certainty-equivalent* policies
+*estimate* the DP's state from the observations seen so far and take the DP's action at the
+estimate, as if it were certain. Their cost is therefore achievable with the default
+observation. Neither is proven optimal for the
+env: the DP solves a discretised model of it (:mod:`.problem`), so neither's cost bounds what
+another policy can reach, with or without the true state.
 
 The estimate, per truck, from the observations alone:
 
@@ -36,7 +38,7 @@ from typing import Any
 import numpy as np
 
 from hislo.agents.dp.interval import IntervalSolution
-from hislo.agents.dp.problem import OptimumGrid, StrutProblem
+from hislo.agents.dp.problem import DPGrid, StrutProblem
 from hislo.agents.dp.shift import ShiftSolution
 from hislo.agents.dp.solver import solve
 from hislo.agents.policy import BatchPolicy
@@ -44,7 +46,7 @@ from hislo.envs.observation import CM_SCALE_H, RMS_SCALE_M_S2, SM_SCALE_H, Obs, 
 from hislo.sims.ageing.process import Maintenance
 
 
-class OptimalPolicy(BatchPolicy):
+class DPPolicy(BatchPolicy):
     """The DP's action at the TRUE state of the env it acts in (not an observation policy).
 
     ``predict`` ignores the observation and reads ``env.unwrapped.sim.state``; it has the SB3
@@ -60,7 +62,7 @@ class OptimalPolicy(BatchPolicy):
     """It reads its env's true state: evaluations run it in ``env``, episode by episode."""
 
     def __init__(
-        self, solution: ShiftSolution | IntervalSolution, env: Any, name: str = "optimum"
+        self, solution: ShiftSolution | IntervalSolution, env: Any, name: str = "dp-policy"
     ) -> None:
         super().__init__(name)
         self.solution = solution
@@ -72,7 +74,7 @@ class OptimalPolicy(BatchPolicy):
         """The DP's action at the env's true state (the observation is not used)."""
         sim_state = self.env.unwrapped.sim.state
         if sim_state is None:
-            raise RuntimeError("reset the env before asking the optimal policy for an action")
+            raise RuntimeError("reset the env before asking the DP policy for an action")
         return np.array([self.solution.action(sim_state)]), None
 
 
@@ -192,7 +194,8 @@ class Belief:
 
 _SM_VARIANCE = 3e-6
 """PI² a service cycle adds to the carried estimate's variance (the ageing path's and the
-SM's spread; chosen on seeds 5000-5029 of production-first among 1e-6 to 1e-3, docs/optimum.md)."""
+SM's spread; chosen on seeds 5000-5029 of production-first among 1e-6 to 1e-3,
+docs/dp-policy.md)."""
 _CM_VARIANCE = 1e-3
 """PI² after a CM: the repaired shock's residual is not observed (about one reading's worth)."""
 _NEW_STRUT_VARIANCE = 1e-8
@@ -497,7 +500,7 @@ NAMES = ("certainty-equivalent", CARRIED)
 
 def certainty_equivalent_policy(
     env: Any,
-    grid: OptimumGrid | None = None,
+    grid: DPGrid | None = None,
     name: str = "certainty-equivalent",
     keep_action_costs: bool = False,
     carry_over: bool = False,
@@ -525,12 +528,12 @@ def certainty_equivalent_policy(
     return CertaintyEquivalentPolicy(solution, max_pending, name, True, max(noise, 1e-9))
 
 
-def dp_true_state_for(env_id: str, env_kwargs: dict[str, Any]) -> OptimalPolicy:
+def dp_true_state_for(env_id: str, env_kwargs: dict[str, Any]) -> DPPolicy:
     """The DP's policy at the true state of its own env of ``env_id`` (solves its DP)."""
     import gymnasium as gym
 
     env = gym.make(env_id, **env_kwargs)
-    return OptimalPolicy(solve(env.unwrapped), env, "optimal")
+    return DPPolicy(solve(env.unwrapped), env, "dp-policy")
 
 
 def certainty_equivalent_for(
@@ -558,8 +561,8 @@ __all__ = [
     "NAMES",
     "Belief",
     "CertaintyEquivalentPolicy",
+    "DPPolicy",
     "IntervalCertaintyEquivalentPolicy",
-    "OptimalPolicy",
     "SeatReading",
     "certainty_equivalent_policy",
 ]

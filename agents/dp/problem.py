@@ -6,7 +6,7 @@ the env's own cost model (``Costs``, ``w_wbv``, ``cost_scale``, ``pi_floor``, th
 with its per-remaining-hour part, downtime) and the env's own seat metric (a table of exposure
 per working hour built once from the truck's strut model and seat surrogate).
 
-Approximations (also in docs/optimum.md), so the DP's policy is a heuristic for the env, and
+Approximations (also in docs/dp-policy.md), so the DP's policy is a heuristic for the env, and
 its value an estimate, not a bound:
 
 1. The per-cycle parameter draws (a, b, c, d, CSM) enter through their expectations: the
@@ -48,8 +48,8 @@ from hislo.sims.maintenance import PI_SCORED_RANGE, Costs
 
 
 @dataclass(frozen=True)
-class OptimumGrid:
-    """Resolution of the DP; each field is refined in docs/optimum.md.
+class DPGrid:
+    """Resolution of the DP; each field is refined in docs/dp-policy.md.
 
     :param n_loss: nodes of the loss ``L`` over ``[0, 1 - pi_floor]``.
     :param max_hours_since_sm_h: cap of the hours-since-SM axis (per-shift env).
@@ -79,7 +79,7 @@ class OptimumGrid:
             raise ValueError(f"`block_h` must be >= 1, got {self.block_h}")
 
     @classmethod
-    def parse(cls, text: str) -> OptimumGrid:
+    def parse(cls, text: str) -> DPGrid:
         """From ``"n_loss=61,max_pending_shifts=10"`` (unnamed fields keep their defaults)."""
         kwargs: dict[str, int] = {}
         names = set(cls.__dataclass_fields__)

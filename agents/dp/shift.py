@@ -19,7 +19,7 @@ import numpy as np
 
 from hislo.agents.dp.problem import (
     FORBIDDEN,
-    OptimumGrid,
+    DPGrid,
     StrutProblem,
     dp_loss,
     interp_weights,
@@ -85,7 +85,7 @@ class ShiftSolution:
     """The solved ``hislo/StrutMaintenance-v0``: its grid, policy table and value."""
 
     problem: StrutProblem
-    grid: OptimumGrid
+    grid: DPGrid
     decision_hours: int
     loss_nodes: np.ndarray
     pending: list[tuple[int, int]]
@@ -196,7 +196,7 @@ class ShiftStates:
     :param grid: the resolution.
     """
 
-    def __init__(self, problem: StrutProblem, decision_hours: int, grid: OptimumGrid) -> None:
+    def __init__(self, problem: StrutProblem, decision_hours: int, grid: DPGrid) -> None:
         self.h = h = int(decision_hours)
         self.n_steps = -(-problem.horizon_h // h)
         self.L = np.linspace(0.0, problem.loss_max, grid.n_loss)
@@ -400,7 +400,7 @@ def work_stages(
 def solve_shift(
     problem: StrutProblem,
     decision_hours: int,
-    grid: OptimumGrid,
+    grid: DPGrid,
     keep_action_costs: bool = False,
 ) -> ShiftSolution:
     """Backward induction for ``hislo/StrutMaintenance-v0``.

@@ -9,7 +9,7 @@ from functools import partial
 from typing import Any
 
 from hislo.agents.dp.interval import IntervalSolution, solve_interval
-from hislo.agents.dp.problem import OptimumGrid, StrutProblem
+from hislo.agents.dp.problem import DPGrid, StrutProblem
 from hislo.agents.dp.shift import ShiftSolution, solve_shift
 
 
@@ -24,11 +24,11 @@ _SOLVED: OrderedDict[tuple[Any, ...], ShiftSolution | IntervalSolution] = Ordere
 _SOLVED_KEPT = 2
 """Solutions kept in memory (about 250 MB each per shift, 1.25 GB with action costs): a
 training run solves its teacher's DP for the warm start and the comparison, an evaluation its
-optimum's and its CE's."""
+DP policy's and its CE's."""
 
 
 def solve(
-    env: Any, grid: OptimumGrid | None = None, keep_action_costs: bool = False
+    env: Any, grid: DPGrid | None = None, keep_action_costs: bool = False
 ) -> ShiftSolution | IntervalSolution:
     """Solve the env's MDP by backward induction (either framing).
 
@@ -37,12 +37,12 @@ def solve(
     0.5-1 minute solve. Solutions are read, never changed, by the policies built on them.
 
     :param env: a ``hislo/StrutMaintenance-v0`` or ``-Interval-v0`` env.
-    :param grid: the resolution; default :class:`OptimumGrid` ().
+    :param grid: the resolution; default :class:`DPGrid` ().
     :param keep_action_costs: per shift, keep every action's expected cost
         (:meth:`ShiftSolution.action_costs`, about 1 GB more); the interval solution always
         has them (:meth:`IntervalSolution.expected_costs`).
     """
-    grid = grid or OptimumGrid()
+    grid = grid or DPGrid()
     problem = StrutProblem.from_env(env)
     config = env.unwrapped.config
     framing: tuple[Any, ...]

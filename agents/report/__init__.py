@@ -5,7 +5,7 @@
 - :mod:`.page`: the sections, the page (plotly.js inlined once) and its atomic write;
 - :mod:`.palette`: colours a colour-blind reader tells apart.
 
-``hislo evaluate``, ``hislo optimum``, ``hislo loop`` and ``train.py`` write the page beside
+``hislo evaluate``, ``hislo dp``, ``hislo loop`` and ``train.py`` write the page beside
 their JSON; ``hislo report DIR`` rebuilds it from the JSON alone.
 """
 

@@ -364,7 +364,7 @@ def build_page(source: Source) -> Page:
     sections = evaluation_sections(report, palette)
     what = {
         "evaluation": "hislo evaluate",
-        "optimum": "hislo optimum",
+        "dp": "hislo dp",
         "training run": "train.py run, its comparison",
     }[source.kind]
     if source.kind == "training run":

@@ -3,8 +3,9 @@
 ``hislo report DIR`` reads the outputs of four commands: ``hislo evaluate`` (``report.json``,
 schema ``hislo-evaluation``), a ``train.py`` run directory (``config.yaml`` and
 ``comparison/report.json``, with its TensorBoard events), ``hislo loop`` (``report.json``,
-schema ``hislo-loop``) and ``hislo optimum`` (``optimum.json``, an evaluation's schema with the
-DP's fields). Each JSON names its schema and version; an older one (written before the version
+schema ``hislo-loop``) and ``hislo dp`` (``dp.json``, an evaluation's schema with the
+DP's fields; ``optimum.json`` from before ``hislo optimum`` became ``hislo dp``). Each JSON
+names its schema and version; an older one (written before the version
 was kept) or a newer one is refused with what to run instead.
 """
 
@@ -21,10 +22,10 @@ from hislo.sims.errors import HisloInputError
 from hislo.sims.loop.report import SCHEMA as LOOP_SCHEMA
 from hislo.sims.loop.report import SCHEMA_VERSION as LOOP_VERSION
 
-SourceKind = Literal["evaluation", "training run", "loop", "optimum"]
+SourceKind = Literal["evaluation", "training run", "loop", "dp"]
 KNOWN = (
     "report.json (hislo evaluate --out DIR, or hislo loop --out DIR), "
-    "optimum.json (hislo optimum --out DIR), "
+    "dp.json (hislo dp --out DIR), "
     "or config.yaml with comparison/report.json (a train.py run directory)"
 )
 RERUN = {
@@ -121,8 +122,9 @@ def read_source(directory: str | Path) -> Source:
         if (d / "warm_start.json").is_file():
             run["warm_start"] = _read_json(d / "warm_start.json")
         return Source("training run", d, _evaluation(comparison), run)
-    if (d / "optimum.json").is_file():
-        return Source("optimum", d, _evaluation(d / "optimum.json"))
+    for name in ("dp.json", "optimum.json"):
+        if (d / name).is_file():
+            return Source("dp", d, _evaluation(d / name))
     if (d / "report.json").is_file():
         data = _read_json(d / "report.json")
         if data.get("schema") == LOOP_SCHEMA or ("schema" not in data and "declared_model" in data):

@@ -1,7 +1,7 @@
 # Scenario "default": today's costs, the env's defaults written out (configs/env.yaml explains
 # each). Money in US dollars of a large surface mine; every figure is an ASSUMPTION of the right
 # order, not data. Use: hislo evaluate --env-config configs/scenarios/default.yaml ...;
-# hislo optimum --env-config ...; env_config: in a PPO config.
+# hislo dp --env-config ...; env_config: in a PPO config.
 w_wbv: 0.02                  # reward per (m/s^2 x HISLO event) of seat RMS: a mild comfort price
 exposure_metric: rms         # the source's metric, one HISLO event per working hour
 background_aw_m_s2: 0.0      # HISLO alone

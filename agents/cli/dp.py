@@ -1,5 +1,7 @@
-"""``hislo optimum``: solve an env's MDP by dynamic programming and measure the optimum against
-fixed-sm-40 on the same paired episodes."""
+"""``hislo dp`` (also ``hislo optimum``, its earlier name): solve an env's MDP by dynamic
+programming on a discretised model and measure the DP policy against fixed-sm-40 on the same
+paired episodes. The DP is exact for its model only: its policy is a policy, not a proven
+optimum of the env, and its value an estimate, not a bound (``docs/dp-policy.md``)."""
 
 from __future__ import annotations
 
@@ -18,6 +20,9 @@ from hislo.agents.cli.common import (
 )
 from hislo.sims.errors import HisloInputError
 from hislo.sims.io import merged_mapping, read_yaml_mapping
+
+DP_POLICY = "dp-policy"
+"""The DP policy's name in reports (the registry's name; ``optimal`` is its alias)."""
 
 
 def policy_maps(solution: Any, ages_h: list[int]) -> list[dict[str, Any]]:
@@ -85,7 +90,7 @@ def _policy_figure(maps: list[dict[str, Any]]) -> Any:
 
 
 _BULKY = ("per_episode", "per_episode_total_cost", "traces", "policy_maps")
-"""Left out of ``--json`` (they are in optimum.json)."""
+"""Left out of ``--json`` (they are in dp.json)."""
 
 
 def _env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
@@ -104,8 +109,8 @@ def _env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     return env_kwargs
 
 
-def _cmd_optimum(args: argparse.Namespace) -> int:
-    from hislo.agents.dp import OptimalPolicy, OptimumGrid, solve
+def _cmd_dp(args: argparse.Namespace) -> int:
+    from hislo.agents.dp import DPGrid, DPPolicy, solve
     from hislo.agents.evaluate import evaluate, make_env
     from hislo.agents.policies import baselines_for
     from hislo.sims.io import save_figure, write_json, write_text
@@ -114,9 +119,9 @@ def _cmd_optimum(args: argparse.Namespace) -> int:
     env_id = f"hislo.envs:{args.env_id}"
     env_kwargs = _env_kwargs(args)
     if args.env_id.endswith("FleetMaintenance-v0"):
-        return _cmd_fleet_optimum(args, env_kwargs)
+        return _cmd_fleet_dp(args, env_kwargs)
     try:
-        grid = OptimumGrid.parse(args.grid or "")
+        grid = DPGrid.parse(args.grid or "")
     except (ValueError, TypeError) as e:
         raise HisloInputError(f"--grid: {e}") from e
     refuse_render_mode(env_kwargs, "--env-kwargs / --env-config")
@@ -130,10 +135,10 @@ def _cmd_optimum(args: argparse.Namespace) -> int:
     except ValueError as e:
         raise HisloInputError(f"{args.env_id}: {e}") from e
     policies = {
-        "optimum": OptimalPolicy(solution, env),
+        DP_POLICY: DPPolicy(solution, env),
         "fixed-sm-40": baselines_for(env_id, env_kwargs)["fixed-sm-40"],
     }
-    # The optimum runs episode by episode on its env (it reads the true state), fixed-sm-40 in
+    # The DP policy runs episode by episode on its env (it reads the true state), fixed-sm-40 in
     # the batched core: the same episodes (common random numbers).
     evaluation, _ = evaluate(policies, args.episodes, args.seed, env_kwargs, env_id)
     horizon = int(env.unwrapped.config.horizon_h)
@@ -141,15 +146,15 @@ def _cmd_optimum(args: argparse.Namespace) -> int:
     report = _report(args, grid, solution, evaluation, maps)
     markdown = _markdown(args, grid, solution, report["policies"], report)
     out = Path(args.out)
-    write_json(out / "optimum.json", report)
-    write_text(out / "optimum.md", markdown)
+    write_json(out / "dp.json", report)
+    write_text(out / "dp.md", markdown)
     save_figure(out / "policy.png", _policy_figure(maps))
-    write_html_page(args, "optimum", report)
+    write_html_page(args, "dp", report)
     if args.json:
         print_json({k: v for k, v in report.items() if k not in _BULKY})
         return 0
     print(markdown)
-    print(f"wrote {shown_out(args) / 'optimum.json'}, optimum.md, report.html, policy.png")
+    print(f"wrote {shown_out(args) / 'dp.json'}, dp.md, report.html, policy.png")
     return 0
 
 
@@ -160,7 +165,7 @@ def _report(
     evaluation: dict[str, Any],
     maps: list[dict[str, Any]],
 ) -> dict[str, Any]:
-    """``optimum.json``: the paired evaluation of the optimum and fixed-sm-40
+    """``dp.json``: the paired evaluation of the DP policy and fixed-sm-40
     (:func:`~hislo.agents.evaluate.evaluate`'s report) with the solve and the policy maps."""
     import numpy as np
 
@@ -177,10 +182,10 @@ def _report(
             "n_loss": len(solution.loss_nodes),
         },
         "dp_value_estimate": solution.value_start,
-        "paired_optimum_vs_fixed_sm_40": evaluation["paired_vs_fixed_sm_40"]["optimum"],
+        "paired_dp_policy_vs_fixed_sm_40": evaluation["paired_vs_fixed_sm_40"][DP_POLICY],
         "per_episode_total_cost": costs,
-        "optimum_not_worse_rate": float(
-            np.mean(np.array(costs["optimum"]) <= np.array(costs["fixed-sm-40"]))
+        "dp_policy_not_worse_rate": float(
+            np.mean(np.array(costs[DP_POLICY]) <= np.array(costs["fixed-sm-40"]))
         ),
         "policy_maps": maps,
     }
@@ -193,15 +198,15 @@ def _markdown(
     summary: dict[str, Any],
     report: dict[str, Any],
 ) -> str:
-    """``optimum.md``: the table and the paired difference, in words."""
-    opt_mean = summary["optimum"]["total_cost"]["mean"]
+    """``dp.md``: the table and the paired difference, in words."""
+    opt_mean = summary[DP_POLICY]["total_cost"]["mean"]
     ref_mean = summary["fixed-sm-40"]["total_cost"]["mean"]
-    d = report["paired_optimum_vs_fixed_sm_40"]["total_cost"]
+    d = report["paired_dp_policy_vs_fixed_sm_40"]["total_cost"]
     lo, hi = d["ci95"]
-    better = report["optimum_not_worse_rate"]
+    better = report["dp_policy_not_worse_rate"]
     rel = opt_mean / ref_mean - 1.0
     lines = [
-        f"# Optimum of {args.env_id}",
+        f"# DP policy of {args.env_id} (a DP on its discretised model)",
         "",
         f"{args.episodes} paired episodes from seed {args.seed}; grid {grid.__dict__}.",
         "",
@@ -217,20 +222,22 @@ def _markdown(
         )
     lines += [
         "",
-        f"- paired difference optimum - fixed-sm-40: {d['mean_difference']:,.0f} $ "
-        f"[{lo:,.0f}, {hi:,.0f}] ({rel:+.2%}); optimum not worse in {better:.0%} of episodes",
+        f"- paired difference DP policy - fixed-sm-40: {d['mean_difference']:,.0f} $ "
+        f"[{lo:,.0f}, {hi:,.0f}] ({rel:+.2%}); the DP policy not worse in {better:.0%} of "
+        "episodes",
         f"- DP value estimate from the start state: {solution.value_start:,.0f} $ "
         f"(simulated mean {opt_mean:,.0f} $)",
         f"- solve: {solution.wall_s:.1f} s, {solution.memory_mb:,.0f} MB",
         "",
-        "The optimal policy reads the env's TRUE state (not the observation).",
+        "The DP policy reads the env's TRUE state (not the observation). It is exact for the "
+        "DP's discretised model only: neither its cost nor its DP value bounds the env's best.",
     ]
     if abs(rel) < 0.01:
-        lines.append("The optimum is within 1 % of fixed-sm-40.")
+        lines.append("The DP policy is within 1 % of fixed-sm-40.")
     return "\n".join(lines) + "\n"
 
 
-def _cmd_fleet_optimum(args: argparse.Namespace, env_kwargs: dict[str, Any]) -> int:
+def _cmd_fleet_dp(args: argparse.Namespace, env_kwargs: dict[str, Any]) -> int:
     """The fleet: the relaxation estimate on the paired episodes, and the index policy and
     fixed-sm-40 on them, each policy's gap to the estimate."""
     import numpy as np
@@ -291,25 +298,28 @@ def _cmd_fleet_optimum(args: argparse.Namespace, env_kwargs: dict[str, Any]) -> 
     ]
     markdown = "\n".join(lines) + "\n"
     out = Path(args.out)
-    write_json(out / "optimum.json", report)
-    write_text(out / "optimum.md", markdown)
-    write_html_page(args, "optimum", report)
+    write_json(out / "dp.json", report)
+    write_text(out / "dp.md", markdown)
+    write_html_page(args, "dp", report)
     if args.json:
         print_json({k: v for k, v in report.items() if k not in _BULKY})
         return 0
     print(markdown)
-    print(f"wrote {shown_out(args) / 'optimum.json'}, optimum.md, report.html")
+    print(f"wrote {shown_out(args) / 'dp.json'}, dp.md, report.html")
     return 0
 
 
-def add_optimum(sub: argparse._SubParsersAction) -> None:
+def add_dp(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
-        "optimum",
-        help="solve the maintenance MDP by dynamic programming; compare with fixed-sm-40",
+        "dp",
+        aliases=["optimum"],  # its earlier name: old commands still run
+        help="the DP policy: dynamic programming on a discretised model; against fixed-sm-40",
         description="Backward induction over a discretised full-information state of "
-        "hislo/StrutMaintenance-v0 or -Interval-v0 (docs/optimum.md states the "
-        "approximations), then the optimal policy, reading the true state, against "
-        "fixed-sm-40 on the same paired episodes (seeds from --seed).",
+        "hislo/StrutMaintenance-v0 or -Interval-v0 (docs/dp-policy.md states the "
+        "approximations), then the DP policy, reading the true state, against fixed-sm-40 on "
+        "the same paired episodes (seeds from --seed). For hislo/FleetMaintenance-v0: the "
+        "relaxation estimate and the index policies. Exact for the discretised model only: "
+        "the DP's value is an estimate, not a bound on the env's cost.",
     )
     p.add_argument(  # checked when the command runs (checked_env_id)
         "--env-id",
@@ -339,4 +349,4 @@ def add_optimum(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--out", type=Path, required=True, metavar="DIR")
     p.add_argument("--json", action="store_true", help="print the report as one JSON object")
-    p.set_defaults(handler=_cmd_optimum)
+    p.set_defaults(handler=_cmd_dp)

@@ -1,4 +1,4 @@
-"""The DP optimum: backward induction against brute force, the policy against fixed-sm-40, the CLI.
+"""The DP policy: backward induction against brute force, the policy against fixed-sm-40, the CLI.
 
 The env here uses the ``linear`` strut model: its seat table is 25 MuJoCo runs (the default
 hydropneumatic table is 385, half a minute in a fresh cache), and the DP is the same code.
@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 from hislo.agents.dp import (
-    OptimalPolicy,
-    OptimumGrid,
+    DPGrid,
+    DPPolicy,
     ShiftSolution,
     StageOperator,
     backward_induction,
@@ -27,7 +27,7 @@ from hislo.agents.evaluate import ENV_ID, INTERVAL_ENV_ID, make_env, run_episode
 from hislo.agents.policies import baselines_for
 
 HISLO = [sys.executable, "-m", "hislo.agents.cli"]
-TINY = OptimumGrid(n_loss=3, max_hours_since_sm_h=8, max_pending_shifts=0, n_ccm_nodes=1)
+TINY = DPGrid(n_loss=3, max_hours_since_sm_h=8, max_pending_shifts=0, n_ccm_nodes=1)
 
 
 def _policy_cost(
@@ -139,14 +139,14 @@ def test_shift_dp_on_the_env_model_equals_brute_force() -> None:
 
 
 @pytest.mark.parametrize("env_id", [ENV_ID, INTERVAL_ENV_ID])
-def test_optimum_not_worse_than_fixed_sm_40_on_paired_episodes(env_id) -> None:
-    """Short horizon (2,000 h), 6 paired seeds: the optimum's cost is at most fixed-sm-40's in
+def test_dp_policy_not_worse_than_fixed_sm_40_on_paired_episodes(env_id) -> None:
+    """Short horizon (2,000 h), 6 paired seeds: the DP policy's cost is at most fixed-sm-40's in
     at least 5 of 6 episodes and on average."""
     kwargs = {"horizon_h": 2000, "strut_model": "linear"}
     env = make_env(kwargs, env_id)
     env.reset(seed=0)
-    sol = solve(env, OptimumGrid(n_loss=21))
-    optimum = OptimalPolicy(sol, env)
+    sol = solve(env, DPGrid(n_loss=21))
+    optimum = DPPolicy(sol, env)
     reference = baselines_for(env_id, kwargs)["fixed-sm-40"]
     seeds = range(1000, 1006)
     opt_cost = np.array([run_episode(env, optimum, s).total_cost for s in seeds])
@@ -156,12 +156,12 @@ def test_optimum_not_worse_than_fixed_sm_40_on_paired_episodes(env_id) -> None:
     assert opt_cost.mean() <= ref_cost.mean()
 
 
-def test_cli_optimum_smoke(tmp_path) -> None:
+def test_cli_dp_smoke(tmp_path) -> None:
     out = tmp_path / "opt"
     res = subprocess.run(
         [
             *HISLO,
-            "optimum",
+            "dp",
             "--env-id",
             "hislo/StrutMaintenanceInterval-v0",
             "--episodes",
@@ -181,8 +181,8 @@ def test_cli_optimum_smoke(tmp_path) -> None:
     )
     report = json.loads(res.stdout)
     assert report["episodes"] == 2 and np.isfinite(report["dp_value_estimate"])
-    assert {"optimum", "fixed-sm-40"} <= set(report["policies"])
-    for name in ("optimum.json", "optimum.md", "policy.png"):
+    assert {"dp-policy", "fixed-sm-40"} <= set(report["policies"])
+    for name in ("dp.json", "dp.md", "policy.png", "report.html"):
         assert (out / name).stat().st_size > 0
 
 
@@ -196,7 +196,7 @@ def test_cli_optimum_smoke(tmp_path) -> None:
         (["--episodes", "1"], "--episodes"),
     ],
 )
-def test_cli_optimum_bad_input_exits_2(tmp_path, args, named) -> None:
+def test_cli_dp_bad_input_exits_2(tmp_path, args, named) -> None:
     res = subprocess.run(
         [*HISLO, "optimum", *args, "--out", str(tmp_path / "x")],
         capture_output=True,
@@ -208,16 +208,17 @@ def test_cli_optimum_bad_input_exits_2(tmp_path, args, named) -> None:
     assert not (tmp_path / "x").exists()
 
 
-def test_evaluate_takes_the_optimum_as_a_policy() -> None:
+def test_evaluate_takes_the_dp_policy_by_its_name_and_its_old_alias() -> None:
     from hislo.agents.baselines import fixed_sm_40
     from hislo.agents.evaluate import evaluate
     from hislo.agents.policies import load_policy
 
     kwargs = {"horizon_h": 400, "strut_model": "linear"}
-    name, optimal = load_policy("optimal", kwargs, "hislo.envs:hislo/StrutMaintenance-v0")
-    report, _ = evaluate({"fixed-sm-40": fixed_sm_40(), name: optimal}, 3, 1000, kwargs)
-    paired = report["paired_vs_fixed_sm_40"]["optimal"]["total_cost"]
-    assert paired["mean_difference"] <= 0  # the optimum is never worse on average here
+    name, dp_policy = load_policy("optimal", kwargs, "hislo.envs:hislo/StrutMaintenance-v0")
+    assert name == "dp-policy"  # the alias reads as the registry's name
+    report, _ = evaluate({"fixed-sm-40": fixed_sm_40(), name: dp_policy}, 3, 1000, kwargs)
+    paired = report["paired_vs_fixed_sm_40"]["dp-policy"]["total_cost"]
+    assert paired["mean_difference"] <= 0  # the DP policy is never worse on average here
 
 
 @pytest.mark.parametrize("env_id", [ENV_ID, INTERVAL_ENV_ID])
@@ -231,7 +232,7 @@ def test_solve_gives_an_equal_model_its_earlier_solution(env_id) -> None:
     dearer = solve(make_env({**kwargs, "costs": {"cost_sm": 3000.0}}, env_id), TINY)
     assert dearer is not first
     assert dearer.problem.fingerprint() != first.problem.fingerprint()
-    assert solve(make_env(kwargs, env_id), OptimumGrid(n_loss=4)) is not first
+    assert solve(make_env(kwargs, env_id), DPGrid(n_loss=4)) is not first
 
 
 def test_a_problems_digest_is_its_numbers_not_its_arrays_dtype_objects() -> None:
@@ -265,7 +266,7 @@ def test_shift_action_costs_rebuild_the_policy_and_the_value() -> None:
     # argmin is the policy table at every node, and at the start state their minimum is
     # the DP's value.
     env = make_env({"horizon_h": 96, "strut_model": "linear"}, ENV_ID)
-    grid = OptimumGrid(n_loss=5, max_hours_since_sm_h=24, max_pending_shifts=2)
+    grid = DPGrid(n_loss=5, max_hours_since_sm_h=24, max_pending_shifts=2)
     plain = solve(env, grid)
     with pytest.raises(ValueError, match="keep_action_costs"):
         plain.action_costs(*(np.zeros(1, dtype=np.int64),) * 5)
