@@ -24,6 +24,14 @@ METRICS = (  # the fields of evaluate.Episode a summary reports
     *(f"cost_{part}" for part in ("sm", "cm", "rebuild", "downtime", "failure", "exposure")),
 )
 REFERENCE = "fixed-sm-40"
+DEVELOPMENT_SEED, DEVELOPMENT_EPISODES = 1000, 30
+"""The development episodes (seeds 1000-1029): every comparison the docs report, and every
+choice made so far (configs, network width, learning rate, the CE's fixes) was made on them."""
+TEST_SEED, TEST_EPISODES = 900_000, 100
+"""The untouched test episodes (seeds 900000-900099): evaluation only. No config, no
+hyperparameter, no fix is chosen on them; they are reported beside the development episodes
+(``hislo evaluate --episode-set test``). Every config's own seed sets stay clear of them
+(:meth:`hislo.agents.ppo_config.PPOConfig.seed_sets`, tested)."""
 COST_PARTS: dict[str, str] = {
     "cost_sm": "SM",
     "cost_cm": "CM",

@@ -162,6 +162,13 @@ def load_sb3_policy(path: Path) -> tuple[str, SB3Policy]:
         env_kwargs = dict(run.get("env_kwargs") or {})
         observer = belief_observer(str(run["env_id"]), env_kwargs, belief_teacher(run))
         check_belief_model(observer, run_dir)
-    label = zip_path.parent.name if zip_path.name == "best_model.zip" else zip_path.stem
+    # A run's best model is named by its run; another of its files by both (every run has a
+    # bc_model.zip: two runs' clones in one evaluation need two names).
+    if zip_path.name == "best_model.zip":
+        label = zip_path.parent.name
+    elif run:
+        label = f"{run_dir.name}/{zip_path.stem}"
+    else:
+        label = zip_path.stem
     name = f"ppo:{label}"
     return name, SB3Policy(model, obs_rms, clip, observer=observer, name=name)

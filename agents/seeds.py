@@ -1,5 +1,6 @@
 """Statistics over training seeds, as rliable reports them: the interquartile mean (IQM) of
-each seed's cost ratio to fixed-sm-40 and a bootstrap interval over seeds.
+each seed's cost ratio to fixed-sm-40 and the interval of rliable's stratified bootstrap over
+seeds, from five seeds on (below, the mean and a t-interval: :func:`over_seeds`).
 
 Each train.py run directory holds ``comparison/report.json``: its PPO against the baselines on
 the same paired episodes. One number per seed is taken from it (the ratio of mean costs, PPO
@@ -74,25 +75,62 @@ def seed_ratios(run_dirs: list[Path]) -> dict[str, dict[str, Any]]:
     return rows
 
 
+MIN_SEEDS_FOR_IQM = 5
+"""Below five seeds the IQM trims nothing worth the name (four: the mean of the middle two) and
+a bootstrap over seeds is [min, max]: the plain mean with a t-interval is reported instead."""
+
+
+def over_seeds(values: np.ndarray, reps: int = 10_000, seed: int = 0) -> dict[str, Any]:
+    """One number per training seed, aggregated: from :data:`MIN_SEEDS_FOR_IQM` seeds on, the
+    IQM with the 95 % interval of rliable's stratified bootstrap (one task: a percentile
+    bootstrap over seeds); below, the mean with a Student-t 95 % interval over seeds.
+
+    :return: ``statistic`` ("IQM" or "mean"), ``value``, ``ci95``, ``seeds``, ``values``.
+    """
+    x = np.asarray(values, dtype=np.float64)
+    if len(x) < 2:
+        raise HisloInputError("an interval over seeds needs at least two runs")
+    if len(x) < MIN_SEEDS_FOR_IQM:
+        from hislo.agents.paired import ci95
+
+        return {
+            "statistic": "mean",
+            "value": float(x.mean()),
+            "ci95": ci95(x),
+            "seeds": len(x),
+            "values": x.tolist(),
+        }
+    # rliable's interval for one task: its stratified bootstrap resamples runs within each
+    # task, here the seeds, so it is the percentile bootstrap of the IQM over seeds. Computed
+    # here: rliable 1.2 pins arch<8, whose 7.x does not import under pandas 3.
+    rng = np.random.default_rng(seed)
+    boot = np.array([iqm(rng.choice(x, len(x))) for _ in range(reps)])
+    return {
+        "statistic": "IQM",
+        "value": iqm(x),
+        "ci95": [float(np.percentile(boot, 2.5)), float(np.percentile(boot, 97.5))],
+        "seeds": len(x),
+        "values": x.tolist(),
+    }
+
+
 def seed_summary(run_dirs: list[Path], reps: int = 10_000, seed: int = 0) -> dict[str, Any]:
-    """IQM over seeds of PPO's cost ratio to fixed-sm-40, with a bootstrap 95 % interval, and
-    how many seeds beat it with a paired interval that excludes zero."""
+    """PPO's cost ratio to fixed-sm-40 over seeds (:func:`over_seeds`: the IQM from five seeds,
+    else the mean), and how many seeds beat it with a paired interval that excludes zero."""
     rows = seed_ratios(run_dirs)
     ratios = np.array([r["ratio"][r["ppo"]] for r in rows.values()])
-    if len(ratios) < 2:
-        raise HisloInputError("an interval over seeds needs at least two runs")
-    rng = np.random.default_rng(seed)
-    boot = np.array([iqm(rng.choice(ratios, len(ratios))) for _ in range(reps)])
+    summary = over_seeds(ratios, reps, seed)
     better = sum(r["ci_excludes_zero"] and r["paired_difference"] < 0 for r in rows.values())
     return {
         "seeds": len(ratios),
         "ratios": ratios.tolist(),
-        "iqm": iqm(ratios),
-        "iqm_ci95": [float(np.percentile(boot, 2.5)), float(np.percentile(boot, 97.5))],
+        "statistic": summary["statistic"],
+        "iqm": summary["value"],
+        "iqm_ci95": summary["ci95"],
         "mean": float(ratios.mean()),
         "seeds_cheaper_with_ci": int(better),
         "runs": rows,
     }
 
 
-__all__ = ["iqm", "seed_ratios", "seed_summary"]
+__all__ = ["MIN_SEEDS_FOR_IQM", "iqm", "over_seeds", "seed_ratios", "seed_summary"]

@@ -4,6 +4,8 @@ screenshot that is not blank)."""
 
 from __future__ import annotations
 
+import contextlib
+import io
 import itertools
 import json
 import shutil
@@ -24,22 +26,28 @@ FLEET_KWARGS = {"n_trucks": 4, "n_bays": 1, "horizon_h": 600}
 def outputs(tmp_path_factory) -> dict[str, Path]:
     """One output of each kind the page reads: an evaluation, a fleet evaluation, the loop,
     the DP (hislo dp) and a train.py run directory (its events written here)."""
+    from hislo.agents.cli import main
+
+    def hislo(*args: str) -> None:  # in this process: one interpreter's imports for all four
+        with contextlib.redirect_stdout(io.StringIO()):
+            assert main(list(args)) == 0, args
+
     root = tmp_path_factory.mktemp("report")
     env = root / "env.yaml"
     env.write_text("horizon_h: 3000\n")
-    run(
+    hislo(
         "evaluate", "--baseline", *EVAL_POLICIES, "--episodes", "3", "--seed", "100",
         "--env-config", str(env), "--out", str(root / "eval"), "--json",
     )  # fmt: skip
     fleet = root / "fleet.yaml"
     fleet.write_text("\n".join(f"{k}: {v}" for k, v in FLEET_KWARGS.items()) + "\n")
-    run(
+    hislo(
         "evaluate", "--env-id", "hislo/FleetMaintenance-v0", "--baseline", "fixed-sm-40",
         "staggered-fixed", "--episodes", "2", "--env-config", str(fleet),
         "--out", str(root / "fleet"), "--json",
     )  # fmt: skip
-    run("loop", str(TABLE_5_1), "--kind", "log", "--out", str(root / "loop"), "--json")
-    run(
+    hislo("loop", str(TABLE_5_1), "--kind", "log", "--out", str(root / "loop"), "--json")
+    hislo(
         "dp", "--env-id", "hislo/StrutMaintenance-v0", "--episodes", "2", "--grid",
         "n_loss=11", "--env-kwargs", '{"horizon_h": 400, "strut_model": "linear"}',
         "--out", str(root / "dp"), "--json",
@@ -137,12 +145,22 @@ def test_training_curve_reads_the_events_in_dollars(outputs) -> None:
 
 
 # -- hislo report --------------------------------------------------------------------------------
-def test_report_rebuilds_the_page_evaluate_wrote(outputs, tmp_path) -> None:
+def report_command(capsys, *args: str) -> tuple[int, str]:  # type: ignore[no-untyped-def]
+    """``hislo report ...`` in this process (the command's own code path, without a new
+    interpreter's imports): its exit code and stderr."""
+    from hislo.agents.cli import main
+
+    capsys.readouterr()
+    code = main(["report", *args])
+    return code, capsys.readouterr().err
+
+
+def test_report_rebuilds_the_page_evaluate_wrote(outputs, tmp_path, capsys) -> None:
     copy = tmp_path / outputs["evaluation"].name
     shutil.copytree(outputs["evaluation"], copy)
     written = (copy / "report.html").read_bytes()
     (copy / "report.html").unlink()
-    run("report", str(copy))
+    assert report_command(capsys, str(copy))[0] == 0
     assert (copy / "report.html").read_bytes() == written
 
 
@@ -155,38 +173,42 @@ def test_report_rebuilds_the_page_evaluate_wrote(outputs, tmp_path) -> None:
         (lambda r: r.pop("traces"), "'traces'"),
     ],
 )
-def test_report_refuses_json_of_another_version_by_name(outputs, tmp_path, change, named) -> None:
+def test_report_refuses_json_of_another_version_by_name(  # type: ignore[no-untyped-def]
+    outputs, tmp_path, capsys, change, named
+) -> None:
     d = tmp_path / "old"
     shutil.copytree(outputs["evaluation"], d)
     (d / "report.html").unlink()
     report = json.loads((d / "report.json").read_text())
     change(report)
     (d / "report.json").write_text(json.dumps(report))
-    res = run("report", str(d), check=False)
-    assert res.returncode == 2, res.stderr
-    assert named in res.stderr and "report.json" in res.stderr
+    code, err = report_command(capsys, str(d))
+    assert code == 2, err
+    assert named in err and "report.json" in err
     assert not (d / "report.html").exists() and not list(d.glob(".*tmp*"))
 
 
-def test_report_refuses_an_old_loop_report_and_a_folder_of_nothing(outputs, tmp_path) -> None:
+def test_report_refuses_an_old_loop_report_and_a_folder_of_nothing(  # type: ignore[no-untyped-def]
+    outputs, tmp_path, capsys
+) -> None:
     d = tmp_path / "loop"
     shutil.copytree(outputs["loop"], d)
     report = json.loads((d / "report.json").read_text())
     for key in ("schema", "schema_version", "residuals"):
         report.pop(key)
     (d / "report.json").write_text(json.dumps(report))
-    res = run("report", str(d), check=False)
-    assert res.returncode == 2 and "hislo loop" in res.stderr and "older" in res.stderr
+    code, err = report_command(capsys, str(d))
+    assert code == 2 and "hislo loop" in err and "older" in err
     empty = tmp_path / "empty"
     empty.mkdir()
     (empty / "notes.txt").write_text("nothing here\n")
-    res = run("report", str(empty), check=False)
-    assert res.returncode == 2
+    code, err = report_command(capsys, str(empty))
+    assert code == 2
     for known in ("report.json", "dp.json", "comparison/report.json"):
-        assert known in res.stderr
+        assert known in err
     assert sorted(p.name for p in empty.iterdir()) == ["notes.txt"]
-    res = run("report", str(tmp_path / "missing"), check=False)
-    assert res.returncode == 2 and "not a directory" in res.stderr
+    code, err = report_command(capsys, str(tmp_path / "missing"))
+    assert code == 2 and "not a directory" in err
 
 
 def test_report_of_the_loop_runs_without_gymnasium_or_torch(outputs, tmp_path) -> None:
@@ -269,7 +291,7 @@ def test_page_draws_in_headless_chromium(chromium, outputs, kind, tmp_path) -> N
     d = outputs[kind]
     page = d / "report.html"
     if kind == "run":
-        run("report", str(d))
+        run("report", str(d))  # the command a user runs on a run directory, end to end
     console_errors(chromium)  # a clean log before this page
     figures = {f["id"]: f for f in read_page(chromium, page)}
     assert console_errors(chromium) == []

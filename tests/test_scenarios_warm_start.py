@@ -118,6 +118,11 @@ def test_seed_summary_iqm_and_interval(tmp_path) -> None:
     assert summary["seeds_cheaper_with_ci"] == 3
     with pytest.raises(HisloInputError, match="r9"):
         seed_summary([*runs, tmp_path / "r9"])
+    # Below five seeds: the mean and a t-interval over seeds, not an IQM that trims nothing.
+    few = seed_summary(runs[:3], reps=2_000)
+    assert few["statistic"] == "mean" and summary["statistic"] == "IQM"
+    assert few["iqm"] == pytest.approx(np.mean([0.99, 0.98, 0.97]))
+    assert few["iqm_ci95"][0] < 0.97 and few["iqm_ci95"][1] > 0.99  # t with 2 dof is wide
 
 
 def test_batched_demonstrations_are_the_single_env_episodes() -> None:

@@ -209,6 +209,25 @@ def test_hislo_evaluate_json_and_files(tmp_path) -> None:
     assert bad.returncode == 2 and "no trained model here" in bad.stderr
 
 
+def test_evaluate_on_the_untouched_test_episodes(tmp_path) -> None:
+    """--episode-set test: seeds 900000-900099 whatever --seed says, and the report says so."""
+    from hislo.agents.paired import DEVELOPMENT_EPISODES, DEVELOPMENT_SEED, TEST_EPISODES, TEST_SEED
+    from tests.test_cli import run
+
+    env = tmp_path / "env.yaml"
+    env.write_text("horizon_h: 200\n")
+    report = json.loads(
+        run(
+            "evaluate", "--baseline", "fixed-sm-40", "--episode-set", "test", "--seed", "5",
+            "--env-config", str(env), "--out", str(tmp_path / "test"), "--json",
+        ).stdout
+    )  # fmt: skip
+    assert (report["seed"], report["episodes"]) == (TEST_SEED, TEST_EPISODES)
+    assert report["episode_set"] == "test"
+    development = range(DEVELOPMENT_SEED, DEVELOPMENT_SEED + DEVELOPMENT_EPISODES)
+    assert not set(development) & set(range(TEST_SEED, TEST_SEED + TEST_EPISODES))
+
+
 def test_tuned_fixed_reads_the_env_horizon() -> None:
     from hislo.agents.baselines import tune_fixed
 

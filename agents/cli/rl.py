@@ -47,6 +47,10 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         )
     from hislo.sims.truck.engine import use_engine
 
+    if args.episode_set == "test":  # the untouched episodes: their seeds and count are fixed
+        from hislo.agents.paired import TEST_EPISODES, TEST_SEED
+
+        args.seed, args.episodes = TEST_SEED, TEST_EPISODES
     with use_engine(engine_from_args(args)):
         return _evaluate_policies(args, specs, env_id, env_kwargs)
 
@@ -76,6 +80,7 @@ def _evaluate_policies(
         )
     except ValueError as e:
         raise HisloInputError(str(e)) from e
+    report["episode_set"] = args.episode_set
     out = Path(args.out)
     if env_id.endswith("FleetMaintenance-v0"):
         from hislo.agents.fleet_evaluate import fleet_figures, fleet_markdown_table
@@ -91,7 +96,7 @@ def _evaluate_policies(
     if args.json:
         print_json({k: v for k, v in report.items() if k not in ("per_episode", "traces")})
         return 0
-    print(f"evaluate: {args.episodes} paired episodes from seed {args.seed}\n")
+    print(f"evaluate: {args.episodes} paired {args.episode_set} episodes from seed {args.seed}\n")
     print(table)
     print(
         f"wrote {shown_out(args) / 'report.json'}, report.md, report.html, distributions.png, "
@@ -169,6 +174,14 @@ def add_evaluate(sub: argparse._SubParsersAction) -> None:
         + "; ".join(f"{name}: {entry.about}" for name, entry in POLICIES.items()),
     )
     add_paired_episode_options(p)
+    p.add_argument(
+        "--episode-set",
+        choices=("development", "test"),
+        default="development",
+        help="development: the --episodes from --seed; test: the untouched test episodes, "
+        "seeds 900000-900099 (100 episodes, --seed and --episodes ignored), on which no choice "
+        "is made",
+    )
     p.add_argument("--env-config", type=Path, help="env kwargs YAML (default: env defaults)")
     p.add_argument(
         "--env-id",

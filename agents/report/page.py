@@ -138,6 +138,10 @@ def _bound_note(report: dict[str, Any]) -> tuple[str, list[list[str]]]:
     return " ".join(notes), rows
 
 
+def _episode_set(report: dict[str, Any]) -> str:
+    return "untouched test " if report.get("episode_set") == "test" else ""
+
+
 def evaluation_sections(report: dict[str, Any], palette: Palette) -> list[Section]:
     """The headline, the costs, the episodes and one paired episode of an evaluation."""
     fleet = report.get("framing") == "fleet"
@@ -145,7 +149,8 @@ def evaluation_sections(report: dict[str, Any], palette: Palette) -> list[Sectio
     n, seed = report["episodes"], report["seed"]
     kwargs = report["env_kwargs"] or "the defaults"
     intro = (
-        f'<p class="note">{n} paired episodes of {_e(report["env_id"])} from seed {seed} '
+        f'<p class="note">{n} paired {_episode_set(report)}episodes of {_e(report["env_id"])} '
+        f"from seed {seed} "
         f"(episode i of every policy on seed {seed} + i: the same trucks and shocks), env "
         f"arguments {_e(kwargs)}. A truck-life is {figures.STRUT_LIFE_H:,} working hours"
         + (
