@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from hislo.agents.evaluate import run_policies
+from hislo.agents.paired import TUNING_EPISODES, TUNING_SEED
 from hislo.agents.policy import BatchPolicy
 from hislo.envs.config import EnvConfig
 from hislo.envs.ids import framing_of
@@ -132,8 +133,8 @@ SHIFT_ENV_ID = "hislo.envs:hislo/StrutMaintenance-v0"
 
 def tune_fixed(
     env_kwargs: dict[str, Any] | None = None,
-    episodes: int = 4,
-    seed: int = 100_000,
+    episodes: int = TUNING_EPISODES,
+    seed: int = TUNING_SEED,
     sm_grid_h: tuple[float, ...] = (24, 32, 40, 48, 56, 64, 80, 96, 120, 160),
     rebuild_grid_y: tuple[float | None, ...] = (None, 4.0, 5.5),
     env_id: str = SHIFT_ENV_ID,
@@ -141,7 +142,9 @@ def tune_fixed(
     """The best fixed schedule (SM interval x rebuild age) by mean total cost in simulation.
 
     Uses seeds from ``seed`` upward, apart from the evaluation seeds, so the choice is not fitted
-    to the episodes it is judged on.
+    to the episodes it is judged on: 32 of them (all schedules in one batched core, about ten
+    seconds), where 4 once chose a per-shift schedule that failed in 3 % of the comparison's
+    episodes.
     """
     seeds = [seed + i for i in range(episodes)]
     table: list[dict[str, Any]] = []

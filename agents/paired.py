@@ -27,6 +27,8 @@ REFERENCE = "fixed-sm-40"
 DEVELOPMENT_SEED, DEVELOPMENT_EPISODES = 1000, 30
 """The development episodes (seeds 1000-1029): every comparison the docs report, and every
 choice made so far (configs, network width, learning rate, the CE's fixes) was made on them."""
+TUNING_SEED, TUNING_EPISODES = 100_000, 32
+"""The episodes tuned-fixed chooses its schedule on (seeds 100000-100031)."""
 TEST_SEED, TEST_EPISODES = 900_000, 100
 """The untouched test episodes (seeds 900000-900099): evaluation only. No config, no
 hyperparameter, no fix is chosen on them; they are reported beside the development episodes

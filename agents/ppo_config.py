@@ -14,7 +14,7 @@ from typing import Any, Literal
 
 from pydantic import ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from hislo.agents.paired import TEST_EPISODES, TEST_SEED
+from hislo.agents.paired import TEST_EPISODES, TEST_SEED, TUNING_EPISODES, TUNING_SEED
 from hislo.agents.policies import canonical_name
 from hislo.sims.errors import HisloInputError
 from hislo.sims.io import (
@@ -276,7 +276,7 @@ class PPOConfig(ConfigModel):
             "training": range(self.seed, self.seed + self.n_envs),
             "evaluation (best_model)": range(self.eval_seed, self.eval_seed + self.eval_episodes),
             "comparison": range(self.compare_seed, self.compare_seed + self.compare_episodes),
-            "tuned-fixed's grid": range(100_000, 100_000 + 4),
+            "tuned-fixed's grid": range(TUNING_SEED, TUNING_SEED + TUNING_EPISODES),
             "test (untouched)": range(TEST_SEED, TEST_SEED + TEST_EPISODES),
         }
         if self.warm_start is not None:
