@@ -31,14 +31,6 @@ TRUCK_BASELINES = [
     "certainty-equivalent-carried",
     "dp-policy",
 ]
-FLEET_POLICIES = [
-    "fixed-sm-40",
-    "staggered-fixed",
-    "certainty-equivalent",
-    "certainty-equivalent-urgency",
-    "lagrangian-index",
-    "lagrangian-index-true-state",
-]
 FLEET_KWARGS = {"n_trucks": 16, "n_bays": 2}
 
 
@@ -88,9 +80,11 @@ def main() -> int:
             what = "one truck: a fresh evaluation (30 episodes x 6 policies)"
         cases.append((what, truck))
         if not args.skip_fleet:
-            fleet = evaluation(
-                "hislo.envs:hislo/FleetMaintenance-v0", FLEET_POLICIES, FLEET_KWARGS, work / "f"
-            )
+            from hislo.agents.policies import policy_names
+
+            fleet_id = "hislo.envs:hislo/FleetMaintenance-v0"
+            # Every fleet policy of the registry: the six of docs/fleet.md's tables.
+            fleet = evaluation(fleet_id, policy_names(fleet_id), FLEET_KWARGS, work / "f")
             cases.append(("fleet 16 x 2 bays (30 episodes x 6 policies)", fleet))
         print(f"plotly.js inlined: {bundle / 1e6:.2f} MB\n")
         print(f"{'case':52s} {'build s (median)':>17s} {'page MB':>8s} {'JSON MB':>8s}")

@@ -53,7 +53,7 @@ def env_kwargs(scenario: str, shape: str) -> dict[str, Any]:
 
 def cell_report(scenario: str, shape: str, episodes: int, seed: int) -> dict[str, Any]:
     """One cell's comparison and relaxation estimate."""
-    from hislo.agents.dp.fleet_relaxation import relaxation_on
+    from hislo.agents.dp.fleet_relaxation import gaps_to_estimate, relaxation_on
     from hislo.agents.evaluate import ci95, evaluate
     from hislo.agents.policies import load_policy
 
@@ -65,14 +65,7 @@ def cell_report(scenario: str, shape: str, episodes: int, seed: int) -> dict[str
     policies = dict(load_policy(name, kwargs, env_id) for name in POLICIES)
     report, _ = evaluate(policies, episodes, seed, kwargs, f"hislo.envs:{env_id}")
     estimate = np.array(rel.per_episode)
-    gaps = {}
-    for name, eps in report["per_episode"].items():
-        d = np.array([e["total_cost"] for e in eps]) - estimate
-        gaps[name] = {
-            "mean_gap": float(d.mean()),
-            "ci95": ci95(d),
-            "relative": float(d.mean() / estimate.mean()),
-        }
+    gaps = gaps_to_estimate(report["per_episode"], rel.per_episode)
     from hislo.envs.config import FleetConfig
     from hislo.envs.fleet_core import FleetCore
 

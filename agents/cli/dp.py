@@ -242,8 +242,8 @@ def _cmd_fleet_dp(args: argparse.Namespace, env_kwargs: dict[str, Any]) -> int:
     fixed-sm-40 on them, each policy's gap to the estimate."""
     import numpy as np
 
-    from hislo.agents.dp.fleet_relaxation import relaxation_on
-    from hislo.agents.evaluate import ci95, evaluate
+    from hislo.agents.dp.fleet_relaxation import gaps_to_estimate, relaxation_on
+    from hislo.agents.evaluate import evaluate
     from hislo.agents.fleet_evaluate import fleet_markdown_table
     from hislo.agents.policies import load_policy
     from hislo.sims.io import write_json, write_text
@@ -260,14 +260,7 @@ def _cmd_fleet_dp(args: argparse.Namespace, env_kwargs: dict[str, Any]) -> int:
         policies, args.episodes, args.seed, env_kwargs, f"hislo.envs:{args.env_id}"
     )
     estimate = np.array(rel.per_episode)
-    gaps = {}
-    for name, eps in report["per_episode"].items():
-        d = np.array([e["total_cost"] for e in eps]) - estimate
-        gaps[name] = {
-            "mean_gap": float(d.mean()),
-            "ci95": ci95(d),
-            "relative": float(d.mean() / estimate.mean()),
-        }
+    gaps = gaps_to_estimate(report["per_episode"], rel.per_episode)
     report |= {
         "relaxation_estimate": {
             "what": "the weakly coupled relaxation of the workshop and the plan, each truck's "

@@ -154,3 +154,27 @@ def relaxation_on(env_kwargs: dict[str, Any] | None, seeds: list[int], **kw: Any
     return relaxation(
         FleetConfig.from_kwargs(env_kwargs, "fleet", "hislo/FleetMaintenance-v0"), seeds, **kw
     )
+
+
+def gaps_to_estimate(
+    per_episode: dict[str, list[dict[str, Any]]], estimate: list[float]
+) -> dict[str, dict[str, Any]]:
+    """Each policy's paired gap to the relaxation estimate on the same episodes: the mean of
+    its episode costs minus the estimate's, its 95 % interval, and the mean relative to the
+    estimate's (an estimate, not a bound: the gap is not certified).
+
+    :param per_episode: an evaluation report's ``per_episode`` (each episode's ``total_cost``).
+    :param estimate: the estimate per episode, in the same order.
+    """
+    from hislo.agents.paired import ci95
+
+    est = np.asarray(estimate, dtype=np.float64)
+    gaps = {}
+    for name, eps in per_episode.items():
+        d = np.array([e["total_cost"] for e in eps]) - est
+        gaps[name] = {
+            "mean_gap": float(d.mean()),
+            "ci95": ci95(d),
+            "relative": float(d.mean() / est.mean()),
+        }
+    return gaps

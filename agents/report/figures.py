@@ -215,6 +215,25 @@ def _actions(trace: dict[str, list[float]]) -> dict[int, list[int]]:
     return {int(k): np.flatnonzero(a == k).tolist() for k in ACTION_SYMBOLS}
 
 
+def _policy_line(
+    palette: Palette, name: str, x: np.ndarray, y: Any, hover: str, first: bool, **line: Any
+) -> go.Scatter:
+    """A policy's timeline in its colour and dash; ``hover`` formats one point (plotly's
+    template, the policy's name before it); only its ``first`` line shows in the legend."""
+    style = {"color": palette.colour(name), "dash": palette.dash(name), "width": 1.4, **line}
+    return go.Scatter(
+        x=x,
+        y=y,
+        name=name,
+        legendgroup=name,
+        showlegend=first,
+        meta={"policy": name},
+        mode="lines",
+        line=style,
+        hovertemplate=f"{name}<br>{hover}<extra></extra>",
+    )
+
+
 def truck_life(report: dict[str, Any], palette: Palette) -> go.Figure:
     """One paired episode (seed ``report['seed']``) under each policy: PI, each action as a
     marker in the policy's lane, the shocks that arrived, and the seat RMS, over working hours."""
@@ -230,18 +249,9 @@ def truck_life(report: dict[str, Any], palette: Palette) -> go.Figure:
     for name, t in traces.items():
         x = np.asarray(t["age_h"], dtype=np.float64)
         k = _every(len(x), MAX_LINE_POINTS)
-        style = {"color": palette.colour(name), "dash": palette.dash(name), "width": 1.4}
+        pi = np.asarray(t["pi"])
         fig.add_trace(
-            go.Scatter(
-                x=x[::k],
-                y=np.asarray(t["pi"])[::k],
-                name=name,
-                legendgroup=name,
-                meta={"policy": name},
-                mode="lines",
-                line=style,
-                hovertemplate=f"{name}<br>%{{x:,.0f}} h: PI %{{y:.4f}}<extra></extra>",
-            ),
+            _policy_line(palette, name, x[::k], pi[::k], "%{x:,.0f} h: PI %{y:.4f}", True),
             row=1,
             col=1,
         )
@@ -262,28 +272,16 @@ def truck_life(report: dict[str, Any], palette: Palette) -> go.Figure:
                         "size": 6 if action == 1 else 10,
                         "color": palette.colour(name),
                     },
-                    customdata=np.asarray(t["pi"])[steps],
+                    customdata=pi[steps],
                     hovertemplate=f"{name}<br>{ACTION_NAMES[action]} at %{{x:,.0f}} h "
                     "(PI %{customdata:.4f} after)<extra></extra>",
                 ),
                 row=2,
                 col=1,
             )
-        fig.add_trace(
-            go.Scatter(
-                x=x[::k],
-                y=np.asarray(t["rms"])[::k],
-                name=name,
-                legendgroup=name,
-                showlegend=False,
-                meta={"policy": name},
-                mode="lines",
-                line=style,
-                hovertemplate=f"{name}<br>%{{x:,.0f}} h: seat RMS %{{y:.3f}} m/s²<extra></extra>",
-            ),
-            row=4,
-            col=1,
-        )
+        rms = np.asarray(t["rms"])[::k]
+        hover = "%{x:,.0f} h: seat RMS %{y:.3f} m/s²"
+        fig.add_trace(_policy_line(palette, name, x[::k], rms, hover, False), row=4, col=1)
     first = traces[names[0]]
     shocks = np.asarray(first["shocks"], dtype=np.int64)
     at = np.flatnonzero(shocks > 0)
@@ -372,36 +370,11 @@ def fleet_over_time(report: dict[str, Any], palette: Palette, plan: int | None) 
     fig = make_subplots(rows=2, cols=1, shared_xaxes=True, vertical_spacing=0.06)
     for name, t in report["traces"].items():
         x = np.asarray(t["t_h"], dtype=np.float64)
-        style = {"color": palette.colour(name), "dash": palette.dash(name), "width": 1.2}
-        fig.add_trace(
-            go.Scatter(
-                x=x,
-                y=t["queued"],
-                name=name,
-                legendgroup=name,
-                meta={"policy": name},
-                mode="lines",
-                line={**style, "shape": "hv"},
-                hovertemplate=f"{name}<br>%{{x:,.0f}} h: %{{y}} trucks queued<extra></extra>",
-            ),
-            row=1,
-            col=1,
-        )
-        fig.add_trace(
-            go.Scatter(
-                x=x,
-                y=t["hauling"],
-                name=name,
-                legendgroup=name,
-                showlegend=False,
-                meta={"policy": name},
-                mode="lines",
-                line=style,
-                hovertemplate=f"{name}<br>%{{x:,.0f}} h: %{{y:.2f}} trucks hauling<extra></extra>",
-            ),
-            row=2,
-            col=1,
-        )
+        queued = _policy_line(palette, name, x, t["queued"], "%{x:,.0f} h: %{y} trucks queued",
+                              True, shape="hv")  # fmt: skip
+        fig.add_trace(queued, row=1, col=1)
+        hover = "%{x:,.0f} h: %{y:.2f} trucks hauling"
+        fig.add_trace(_policy_line(palette, name, x, t["hauling"], hover, False), row=2, col=1)
     if plan is not None:
         fig.add_hline(
             y=plan,
