@@ -394,3 +394,18 @@ def test_docs_fleet_md_regenerates_from_the_committed_reports_and_refuses_a_miss
         capture_output=True, text=True, timeout=120,
     )  # fmt: skip
     assert missing.returncode == 2 and "default-16x1.json" in missing.stderr
+
+
+def test_the_relaxation_estimate_lies_below_every_simulated_policy_in_every_report() -> None:
+    """The estimate is not a bound, but on every committed shape and scenario it lies below
+    every policy's simulated cost, episode by episode on average and by the paired interval."""
+    import json
+
+    from tests.conftest import REPO
+
+    reports = sorted((REPO / "docs" / "reports" / "fleet").glob("*.json"))
+    assert len(reports) == 8
+    for path in reports:
+        report = json.loads(path.read_text())
+        for name, gap in report["gap_to_relaxation_estimate"].items():
+            assert gap["ci95"][0] > 0, (path.name, name, gap)
