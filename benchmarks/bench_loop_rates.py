@@ -41,6 +41,8 @@ class Case:
     name: str
     run: Callable[[int], dict[str, Any]]
     planted: str | None
+    min_seeds: int = 0
+    """At least this many seeds, whatever ``--seeds`` says (a rate that needs them)."""
 
 
 def _series(make: Callable[[np.random.Generator], tuple[Any, ...]]) -> Callable[[int], dict]:
@@ -52,6 +54,26 @@ def _log(beta: float, drift: float = 0.0) -> Callable[[int], dict[str, Any]]:
         from hislo.sims.loop.log import run_log_loop
 
         return run_log_loop(cases.synthetic_log(beta=beta, seed=seed, drift=drift)).report
+
+    return run
+
+
+def _independent_log(**planted: float) -> Callable[[int], dict[str, Any]]:
+    """A log from the generator written apart from the project (``tests/independent_strut_log``),
+    read back from its CSV as a user's file would be."""
+
+    def run(seed: int) -> dict[str, Any]:
+        import tempfile
+        from dataclasses import replace
+
+        from hislo.sims.ageing.strut_log import read_strut_log
+        from hislo.sims.loop.log import run_log_loop
+        from tests.independent_strut_log import Truth, simulate, write_csv
+
+        truth = replace(Truth(), **planted)
+        with tempfile.TemporaryDirectory() as tmp:
+            log = read_strut_log(write_csv(simulate(truth, seed), Path(tmp) / "log.csv"))
+        return run_log_loop(log).report
 
     return run
 
@@ -73,6 +95,25 @@ CASES = [
         "temperature stiffness, another truck (runs)", _runs("temperature"), "temperature_stiffness"
     ),
     Case("null runs, another truck", _runs(None), None),
+    Case("independent null log, 15,000 h", _independent_log(), None, min_seeds=80),
+    Case(
+        "independent log, 15,000 h, ageing rate x exp(0.03 per C of ambient_temp_c)",
+        _independent_log(temperature_ageing_per_c=0.03),
+        "covariate_ageing_rate: ambient_temp_c",
+        min_seeds=20,
+    ),
+    Case(
+        "independent log, 15,000 h, SM gives back x exp(0.02 per C of ambient_temp_c)",
+        _independent_log(temperature_sm_quality_per_c=0.02),
+        "covariate_sm_quality: ambient_temp_c",
+        min_seeds=20,
+    ),
+    Case(
+        "independent log, 15,000 h, shock rate x exp(0.05 per C of ambient_temp_c)",
+        _independent_log(temperature_shock_rate_per_c=0.05),
+        "covariate_shock_rate: ambient_temp_c",
+        min_seeds=20,
+    ),
 ]
 
 
@@ -162,7 +203,7 @@ def main() -> None:
     chosen = [c for c in CASES if not args.cases or any(k in c.name for k in args.cases.split(","))]
     rows = []
     for case in chosen:
-        rows.append(measure(case, range(args.seeds)))
+        rows.append(measure(case, range(max(args.seeds, case.min_seeds))))
         print(f"{case.name}: {rows[-1]['seconds_per_run']:.1f} s per run", file=sys.stderr)
     print(markdown(rows))
     if args.json:

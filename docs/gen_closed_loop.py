@@ -14,12 +14,14 @@ rewritten whole, so the document cannot drift from what the code does:
 - ``rates_log``: the same for the strut-log cases (``--log-rates-json``; 5-15 s per run);
 - ``rates_runs``: the same for the runs cases (``--runs-rates-json``; 10-30 s per run);
 - ``rates_log_power``: ``benchmarks/bench_log_rate_power.py``, the shock-rate decision against
-  the log's length over ``--power-seeds`` seeds (about 70 s for 1000).
+  the log's length over ``--power-seeds`` seeds (about 70 s for 1000);
+- ``rates_independent``: the rates on logs from the generator written apart from the project,
+  read from the committed report :data:`INDEPENDENT_RATES` only (a missing one is an error).
 
     python docs/gen_closed_loop.py [--seeds 20] [--rates-json FILE] [--log-rates-json FILE]
         [--runs-rates-json FILE] [--power-seeds 1000]
         [--only silverbox,emps,runs_source,runs_synthetic,rates,rates_log,rates_runs,
-                rates_log_power]
+                rates_log_power,rates_independent]
 """
 
 from __future__ import annotations
@@ -43,6 +45,7 @@ EMPS_FIT = MEASURED / "emps" / "DATA_EMPS.csv"
 EMPS_TEST = MEASURED / "emps" / "DATA_EMPS_PULSES.csv"
 SOURCE_RUNS = REPO / "data" / "source" / "hislo-runs.csv"
 SYNTHETIC_RUNS_SEED = 7
+INDEPENDENT_RATES = REPO / "docs" / "reports" / "loop" / "independent-log-rates.json"
 BLOCKS = (
     "silverbox",
     "emps",
@@ -52,6 +55,7 @@ BLOCKS = (
     "rates_log",
     "rates_runs",
     "rates_log_power",
+    "rates_independent",
 )
 
 
@@ -257,7 +261,10 @@ def emps() -> str:
 
 
 def _group(name: str) -> str:
-    """A benchmark case's kind, from its name: ``series``, ``log`` or ``runs``."""
+    """A benchmark case's kind, from its name: ``independent`` (data from generators written
+    apart from the project), ``series``, ``log`` or ``runs``."""
+    if name.startswith("independent"):
+        return "independent"
     return "runs" if "runs" in name else "log" if "log" in name else "series"
 
 
@@ -268,7 +275,26 @@ def rates(seeds: int, rates_json: Path | None, group: str) -> str:
     if rates_json is not None:
         rows = [r for r in json.loads(rates_json.read_text())["rows"] if _group(r["case"]) == group]
     else:
-        rows = [bench.measure(c, range(seeds)) for c in bench.CASES if _group(c.name) == group]
+        rows = [
+            bench.measure(c, range(max(seeds, c.min_seeds)))
+            for c in bench.CASES
+            if _group(c.name) == group
+        ]
+    return bench.markdown(rows)
+
+
+def independent_rates() -> str:
+    """The independent-generator rows, from the committed report only."""
+    from benchmarks import bench_loop_rates as bench
+
+    if not INDEPENDENT_RATES.is_file():
+        print(
+            f"gen_closed_loop: {INDEPENDENT_RATES} is missing (python "
+            "benchmarks/bench_loop_rates.py --cases independent --seeds 0 --json FILE writes it)",
+            file=sys.stderr,
+        )
+        raise SystemExit(2)
+    rows = json.loads(INDEPENDENT_RATES.read_text(encoding="utf-8"))["rows"]
     return bench.markdown(rows)
 
 
@@ -315,6 +341,8 @@ def main() -> None:
         from benchmarks.bench_log_rate_power import POWER_SHOCKS, power_table
 
         text = replace_block(text, "rates_log_power", power_table(args.power_seeds, POWER_SHOCKS))
+    if "rates_independent" in only:
+        text = replace_block(text, "rates_independent", independent_rates())
     from hislo.sims.io import write_text
 
     write_text(DOC, text)

@@ -581,3 +581,21 @@ def test_emps_coulomb_friction_within_six_percent_on_the_test_record(tmp_path) -
     assert report["effects_added"][0]["name"] == "coulomb_friction"
     assert report["after"]["relative_error"] <= 0.06
     assert report["after"]["params"]["M"] * 35.15 == pytest.approx(95.11, rel=0.02)
+
+
+def test_runs_inadequacy_is_stated_when_a_plain_line_predicts_better() -> None:
+    """The runs kind's model-inadequacy finding: a declared truck whose validation RMSE is not
+    below both plain baselines (the estimation rows' mean, a line in the input columns) is said
+    to be inadequate; one that beats them is not."""
+    from hislo.sims.loop.runs import inadequacy
+    from hislo.sims.truck.hislo_runs import REQUIRED, HisloRuns
+
+    rng = np.random.default_rng(0)
+    n = 40
+    table = pd.DataFrame({c: rng.uniform(1, 2, n) for c in REQUIRED if c != "run_id"})
+    table.insert(0, "run_id", [f"r{i}" for i in range(n)])
+    y = 3.0 + 0.5 * table["k_fl"].to_numpy() + 0.01 * rng.standard_normal(n)
+    est, val = np.arange(30), np.arange(30, n)
+    lines = inadequacy(HisloRuns(table), y, est, val, declared_rmse=0.2)
+    assert len(lines) == 1 and lines[0].startswith("model inadequacy")
+    assert inadequacy(HisloRuns(table), y, est, val, declared_rmse=0.001) == []

@@ -21,6 +21,7 @@ from hislo.agents.paired import COST_PARTS, FLEET_COST_PARTS, REFERENCE, ci95
 from hislo.agents.report.palette import Palette
 from hislo.agents.report.sources import Source, read_source
 from hislo.sims.errors import HisloInputError
+from hislo.sims.loop.report import verdict
 
 FIGURE_CONFIG = {"displaylogo": False, "responsive": True, "toImageButtonOptions": {"scale": 2}}
 CSS = """
@@ -306,7 +307,10 @@ def _num(x: float | None, pct: bool = False) -> str:
 def loop_sections(report: dict[str, Any]) -> list[Section]:
     """The errors before and after, the effects and their evidence, the residuals."""
     b, a = report["before"], report["after"]
+    # The verdict first, as report.md prints it (reports written before it existed: rebuilt).
+    lines = report.get("verdict") or verdict(report)
     summary = (
+        '<ul class="verdict">' + "".join(f"<li><b>{_e(v)}</b></li>" for v in lines) + "</ul>"
         f'<p class="note">Data {_e(report.get("data", ""))} ({_e(report["kind"])}); declared '
         f"model: {_e(report['declared_model'])}; fit part {report['n_fit']}, test part "
         f"{report['n_test']}.</p>"
@@ -330,7 +334,10 @@ def loop_sections(report: dict[str, Any]) -> list[Section]:
             rows.append([f"<b>{_e(e['name'])}</b>", _e(e["evidence"]), _e(params)])
         found = _table(["effect added", "evidence", "parameters (95 % CI)"], rows)
     else:
-        found = '<p class="note">No effect added: no candidate was supported by the fit part.</p>'
+        found = (
+            '<p class="note">No effect added: no candidate passed its evidence and the '
+            "validation part.</p>"
+        )
     diag = (
         _table(
             ["test on the declared model's residual", "statistic", "p-value", "verdict"],

@@ -101,6 +101,8 @@ def deterministic_pi(
     virtual_age_factor: float = 0.0,
     after_action: bool = False,
     sm_quality_drift: np.ndarray | float = 0.0,
+    ageing_log_rate: np.ndarray | None = None,
+    sm_log_quality: np.ndarray | None = None,
 ) -> np.ndarray:
     """PI at every row of ``log`` for P parameter sets at once.
 
@@ -110,6 +112,13 @@ def deterministic_pi(
     :param after_action: PI just after each row's action instead of just before it.
     :param sm_quality_drift: the k-th SM gives back ``csm * (1 + drift * k)`` (0: constant
         maintenance quality, the source's model).
+    :param ageing_log_rate: per row (n_rows,) or per set and row (P, n_rows), the log of a
+        factor on the type I ageing rate (a covariate's effect, e.g. ``k z``). Between two rows
+        it is taken as linear in time, and the loss accrued there is scaled by its exponential
+        at the stretch's mean time weighted by that loss (``d(t^b)``: late hours age more).
+        None: 1, and the loss of a cycle in closed form.
+    :param sm_log_quality: per row (n_rows,) or (P, n_rows), the log of a factor on what an SM
+        on that row gives back (a covariate's effect on maintenance quality); None: 1.
     :return: array (P, n_rows).
     """
     p = {n: np.atleast_1d(np.asarray(params[n], dtype=np.float64)) for n in FIT_PARAMS}
@@ -125,16 +134,44 @@ def deterministic_pi(
     v_b = v**b  # changes only with v
     t_cycle = 0.0
     out = np.empty((P, len(log.t_h)))
+    quality = None
+    if sm_log_quality is not None:
+        quality = np.exp(
+            np.broadcast_to(np.asarray(sm_log_quality, dtype=np.float64), (P, len(log.t_h)))
+        )
+    rate = None
+    if ageing_log_rate is not None:
+        rate = np.broadcast_to(np.asarray(ageing_log_rate, dtype=np.float64), (P, len(log.t_h)))
+        prev_rate = rate[:, 0]
+    # With a rate: the cycle's type I loss so far, and at the previous row v + tau, its b-th
+    # and (b + 1)-th powers.
+    accrued = np.zeros(P)
+    prev_vt, prev_b, prev_b1 = v, v_b, v ** (b + 1)
     with np.errstate(over="ignore", invalid="ignore"):
         for i, (t, ev, onset) in enumerate(rows):
             tau = t - t_cycle
-            loss_ageing = loss_ageing_base + a * ((v + tau) ** b - v_b)
+            if rate is None:
+                loss_ageing = loss_ageing_base + a * ((v + tau) ** b - v_b)
+            else:  # the loss accrued since the previous row, at that stretch's rate
+                vt = v + tau
+                now_b, now_b1 = vt**b, vt ** (b + 1)
+                grown = now_b - prev_b
+                # The loss-weighted mean of v + tau over the stretch, as a fraction of it.
+                mean_vt = b / (b + 1) * (now_b1 - prev_b1) / grown
+                frac = np.where(grown > 0, (mean_vt - prev_vt) / (vt - prev_vt), 1.0)
+                log_rate = prev_rate + np.clip(frac, 0.0, 1.0) * (rate[:, i] - prev_rate)
+                accrued = accrued + a * grown * np.exp(log_rate)
+                prev_vt, prev_b, prev_b1, prev_rate = vt, now_b, now_b1, rate[:, i]
+                loss_ageing = loss_ageing_base + accrued
             loss_shock = loss_shock_resid
             if onset == onset:  # not NaN: the row lies in a shock cycle
                 loss_shock = loss_shock + c * (t - onset) ** d
             out[:, i] = performance_index(loss_ageing, loss_shock)
             if ev == "sm":
-                loss_ageing_base = np.maximum(loss_ageing - csm * (1.0 + drift * n_sm), 0.0)
+                given = csm * (1.0 + drift * n_sm)
+                if quality is not None:
+                    given = given * quality[:, i]
+                loss_ageing_base = np.maximum(loss_ageing - given, 0.0)
                 n_sm += 1
             elif ev == "cm":
                 from_shock = np.minimum(ccm, loss_shock)
@@ -151,6 +188,8 @@ def deterministic_pi(
                 v_b = v**b
             if ev in ("sm", "cm", "rebuild"):
                 t_cycle = float(t)
+                accrued = np.zeros(P)
+                prev_vt, prev_b, prev_b1 = v, v_b, v ** (b + 1)
             if after_action:
                 ageing_now = loss_ageing if ev == "inspect" else loss_ageing_base
                 shock_now = loss_shock_resid if ev in ("cm", "rebuild") else loss_shock

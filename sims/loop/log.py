@@ -15,24 +15,40 @@ Candidate effects:
 - ``age_dependent_shock_rate``: shocks as a power-law non-homogeneous Poisson process,
   ``lambda(t) = alpha beta t^(beta - 1)`` (Crow-AMSAA), fitted to the fit part's CM times by
   maximum likelihood; evidence is the likelihood ratio against beta = 1;
+- per numeric covariate column ``X`` of the log (``z`` the column standardised on the fit part):
+  ``covariate_ageing_rate: X`` (the type I ageing rate times ``exp(k z)``),
+  ``covariate_sm_quality: X`` (what an SM gives back times ``exp(k z)``), both fitted jointly
+  with the six parameters, evidence the BIC of the PI residual; ``covariate_shock_rate: X``
+  (shock intensity ``rate exp(k z(t))``, maximum likelihood on the CM times, evidence the
+  likelihood ratio against k = 0). They compete: the best BIC on the estimation part is
+  weighed first, the rest refitted on the model it leaves;
 - ``drifting_maintenance_quality``: the k-th SM gives back ``CSM (1 + drift k)``, fitted with the
-  other parameters; evidence is BIC of the PI residual on the fit part;
+  other parameters; evidence is BIC of the PI residual on the fit part; tried after the
+  covariates, which would explain a drift if they could;
 - ``generic``: only when no named effect is added, a sparse regression (PySINDy STLSQ) of the
   PI residual on the covariate columns, added to the forecast.
 
-Each is an object in :data:`LOG_EFFECTS` (named, each added when its evidence passes, in order)
-or :data:`FALLBACK`; thresholds are in :mod:`.criteria`. Each candidate is fitted on the
-estimation part (the fit part before its last quarter in time, :func:`split_times`) and admitted
-only if the validation part (that last quarter) supports it at the Bonferroni level
-(:func:`validation_alpha`): the shock rate by the predictive likelihood of the validation part's
-CM times, which must rise (:func:`shock_rate_validation`), the others by the PI at the
-validation points replayed through their logged maintenance (:func:`replay_validation`).
+:func:`candidate_effects` lists a log's named effects (:data:`LOG_EFFECTS` for a log without
+covariates), :data:`FALLBACK` is the generic one; thresholds are in :mod:`.criteria`. Each
+candidate is fitted on the estimation part (the fit part before its last quarter in time,
+:func:`split_times`) and admitted only if the validation part (that last quarter) supports it
+at the Bonferroni level over the log's candidates (:func:`validation_alpha`): the shock rates by
+the predictive likelihood of the validation part's CM times, which must rise
+(:func:`rate_validation`), the others by the PI at the validation points replayed through their
+logged maintenance (:func:`replay_validation`). An extra that ends on its own bound is not
+admitted.
+
+Before any effect, the declared fit says what it can: whether it beats a straight line in time
+and the covariates on the validation part, its parameters on the search box's bounds, and the
+combinations the log does not determine (:func:`declared_findings`, :func:`identifiability`);
+the report's verdict leads with them.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING, Any, ClassVar, Protocol
+from typing import TYPE_CHECKING, Any, ClassVar, Literal, Protocol
 
 import numpy as np
 from scipy import stats
@@ -79,12 +95,101 @@ def log_rows(log: StrutLog, rows: np.ndarray) -> StrutLog:
     )
 
 
+@dataclass(frozen=True)
+class SMQualityDrift:
+    """A PI-model extra: the k-th SM gives back ``CSM (1 + drift k)``."""
+
+    name: str = "drift_per_sm"
+    lower: float = -0.02
+    upper: float = 0.02
+
+    def pi_kwargs(self, values: np.ndarray, log: StrutLog) -> dict[str, np.ndarray]:
+        """:func:`deterministic_pi`'s arguments for ``values`` (P,)."""
+        return {"sm_quality_drift": values}
+
+
+CovariateTarget = Literal["ageing_rate", "sm_quality"]
+COVARIATE_TARGETS: dict[str, str] = {
+    "ageing_rate": "ageing_log_rate",
+    "sm_quality": "sm_log_quality",
+}
+"""What a covariate may drive, and the :func:`deterministic_pi` argument that takes its log."""
+
+
+@dataclass(frozen=True)
+class CovariateFactor:
+    """A PI-model extra: a covariate ``column`` scales the type I ageing rate
+    (``ageing_rate``) or what an SM gives back (``sm_quality``) by ``exp(k z)``, ``z`` the
+    column standardised by the fit part's ``centre`` and ``scale`` (log-linear, the Arrhenius
+    form for a temperature); between rows as :func:`deterministic_pi` takes it."""
+
+    column: str
+    target: CovariateTarget
+    centre: float
+    scale: float
+    lower: float = -1.5
+    upper: float = 1.5
+    """Bounds of k per standard deviation: a factor of 4.5 either way per sd."""
+
+    @property
+    def name(self) -> str:
+        return f"{self.target}_per_sd:{self.column}"
+
+    def pi_kwargs(self, values: np.ndarray, log: StrutLog) -> dict[str, np.ndarray]:
+        z = (np.asarray(log.covariates[self.column], dtype=np.float64) - self.centre) / self.scale
+        return {COVARIATE_TARGETS[self.target]: np.asarray(values)[:, None] * z[None, :]}
+
+
+PIExtra = SMQualityDrift | CovariateFactor
+"""What an effect adds to the PI replay (fitted jointly with the six parameters)."""
+
+
+def pi_kwargs(
+    extras: tuple[PIExtra, ...], values: np.ndarray, log: StrutLog
+) -> dict[str, np.ndarray]:
+    """:func:`deterministic_pi`'s arguments for extras whose values are ``values`` (P, E):
+    covariate factors on one target multiply (their logs add)."""
+    out: dict[str, np.ndarray] = {}
+    for j, extra in enumerate(extras):
+        for key, v in extra.pi_kwargs(values[:, j], log).items():
+            out[key] = out[key] + v if key in out else v
+    return out
+
+
+@dataclass(frozen=True)
+class ShockCovariate:
+    """Shocks as a Poisson process of intensity ``rate_per_h exp(k z(t))``, ``z`` the covariate
+    ``column`` standardised by ``centre`` and ``scale``, linear in time between the log's rows
+    (log-linear; a hot season with more shocks, say)."""
+
+    column: str
+    centre: float
+    scale: float
+    k: float
+    rate_per_h: float
+    k_se: float = float("nan")
+    """k's standard error (from the profile likelihood's curvature)."""
+
+    def z(self, log: StrutLog, t: np.ndarray) -> np.ndarray:
+        """The standardised covariate at hours ``t``."""
+        x = np.interp(t, log.t_h, np.asarray(log.covariates[self.column], dtype=np.float64))
+        return np.asarray((x - self.centre) / self.scale)
+
+    def expected(self, t0: float, t1: np.ndarray, log: StrutLog) -> np.ndarray:
+        """Expected shocks in (t0, t1] for each ``t1`` (trapezoids on an hourly grid)."""
+        if len(t1) == 0:
+            return np.zeros(0)
+        grid = np.linspace(t0, float(t1.max()), max(int(t1.max() - t0), 1) + 1)
+        lam = self.rate_per_h * np.exp(self.k * self.z(log, grid))
+        cum = np.concatenate([[0.0], np.cumsum(0.5 * (lam[1:] + lam[:-1]) * np.diff(grid))])
+        return np.interp(t1, grid, cum)
+
+
 @dataclass
 class LogModel:
-    """Fitted ageing parameters, the shock-rate model, the maintenance-quality drift."""
+    """Fitted ageing parameters and PI extras, the shock-rate model."""
 
     params: dict[str, float]
-    drift: float = 0.0
     beta: float = 1.0
     n_shocks: int = 0
     t_fit_h: float = 1.0
@@ -93,15 +198,31 @@ class LogModel:
     sm_interval_h: float = 40.0
     correction: np.ndarray | None = None
     """PI added at every row of the log (the generic effect: a regression on covariates)."""
+    shock_covariate: ShockCovariate | None = None
+    """A covariate-driven shock rate in place of the power law (then ``beta`` is 1)."""
+    extras: tuple[PIExtra, ...] = ()
+    extra_values: tuple[float, ...] = ()
+    extra_ci95: tuple[tuple[float, float] | None, ...] = ()
+    fit_rss: float = float("nan")
+    """Residual sum of squares of the PI fit at the fit points."""
 
-    def expected_shocks(self, t0: float, t1: np.ndarray) -> np.ndarray:
-        """Expected number of shocks in (t0, t1] from the rate fitted on (0, t_fit]."""
+    def expected_shocks(self, t0: float, t1: np.ndarray, log: StrutLog) -> np.ndarray:
+        """Expected number of shocks in (t0, t1] from the rate fitted on (0, t_fit] (with a
+        covariate rate, from ``log``'s covariate column)."""
+        if self.shock_covariate is not None:
+            return self.shock_covariate.expected(t0, np.asarray(t1, dtype=np.float64), log)
         alpha = self.n_shocks / self.t_fit_h**self.beta
         return alpha * (np.asarray(t1) ** self.beta - t0**self.beta)
 
     def net_shock_effect(self) -> float:
         """PI change of one shock and its CM (positive: the repair gives back more)."""
         return self.params["ccm"] - self.shock_loss
+
+    def pi(self, log: StrutLog) -> np.ndarray:
+        """The model's PI replayed through ``log``'s events (its covariates where extras read
+        them), every row."""
+        kwargs = pi_kwargs(self.extras, np.array([self.extra_values]), log) if self.extras else {}
+        return deterministic_pi(self.params, log, **kwargs)[0]
 
 
 LOG_FIT_RESTARTS = 4
@@ -112,57 +233,122 @@ evaluation budget far from the optimum."""
 
 @dataclass
 class ParamFit:
-    """A least-squares fit of the ageing parameters (and the drift) from several starts."""
+    """A least-squares fit of the ageing parameters (and any PI extras) from several starts."""
 
     params: dict[str, float]
-    drift: float
+    extra_values: tuple[float, ...]
     rss: float
     convergence: dict[str, Any]
+    identifiability: dict[str, Any]
+    extra_ci95: tuple[tuple[float, float] | None, ...] = ()
+
+
+IDENTIFIED_SE = 0.25
+"""A direction of the fit's parameters (log10 for a, c, CSM, CCM; b and d as they are) counts
+as not determined by the log when its standard error is above this (a factor of 1.8 in a
+multiplier, 0.25 in an exponent): the box it may wander in is 2 wide."""
+
+
+def identifiability(
+    names: list[str], x: np.ndarray, jac: np.ndarray, rss: float, n: int, active: np.ndarray
+) -> dict[str, Any]:
+    """What the data cannot tell of a least-squares fit: its parameters on a bound of the
+    search box, and the directions of its parameters (in the fit's variables) whose
+    standard error, from the Jacobian at the optimum, is above :data:`IDENTIFIED_SE`.
+
+    :param names: the parameters, in the columns' order.
+    :param x: the optimum (fit variables).
+    :param jac: the residual's Jacobian there (any scale: ``rss`` is in the same units).
+    :param rss: the residual sum of squares in the Jacobian's units.
+    :param n: the number of residuals.
+    :param active: scipy's ``active_mask`` (-1, 0, 1 per parameter).
+    :return: ``on_bound`` (name: "lower" or "upper"), ``not_determined`` (each direction's
+        standard error and its loadings above 0.3), ``se`` (per parameter, None when the
+        Jacobian is singular) and the standard errors' variables.
+    """
+    p = len(names)
+    s2 = rss / max(n - p, 1)
+    _, sv, vt = np.linalg.svd(jac, full_matrices=False)
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+        se_dir = np.sqrt(s2) / sv
+        cov = s2 * (vt.T / sv**2) @ vt if np.all(sv > 0) else None
+    weak = []
+    for k in np.argsort(-se_dir):
+        if not se_dir[k] > IDENTIFIED_SE:
+            break
+        load = {names[j]: round(float(vt[k, j]), 3) for j in range(p) if abs(vt[k, j]) > 0.3}
+        sd = float(se_dir[k]) if np.isfinite(se_dir[k]) else None
+        weak.append({"se": sd, "loadings": load})
+    se: dict[str, float | None] = {
+        n_: (float(np.sqrt(cov[j, j])) if cov is not None and np.isfinite(cov[j, j]) else None)
+        for j, n_ in enumerate(names)
+    }
+    return {
+        "on_bound": {names[j]: ("lower" if a < 0 else "upper") for j, a in enumerate(active) if a},
+        "not_determined": weak,
+        "se": se,
+        "variables": "log10 of a, c, csm, ccm; b, d and the extras as they are",
+    }
 
 
 def _fit_params(
     log: StrutLog,
     rows: np.ndarray,
-    with_drift: bool,
+    extras: tuple[PIExtra, ...] = (),
     starts: list[dict[str, float]] | None = None,
+    extra_start: tuple[float, ...] | None = None,
 ) -> ParamFit:
-    """Least squares of (a, b, c, d, CSM, CCM[, drift]) on the measured points ``rows``, to
+    """Least squares of (a, b, c, d, CSM, CCM, extras) on the measured points ``rows``, to
     convergence from several starts.
 
     Each start is restarted from its own result until the cost stops falling; the best is kept,
     and the fit counts as converged when at least two starts end within the relative tolerance
     of it. Starts: ``starts`` (default: the source's solution No. 36), then the middle of the
-    parameter bounds. The drift is fitted from the declared fit's own optimum as well, so an
-    extended model is compared with a declared fit that has itself converged.
+    parameter bounds; the extras from ``extra_start`` (default 0). An extended model is thus
+    compared with a fit that has itself converged.
     """
     target = log.pi[rows]
-    lower, upper = LOWER, UPPER
-    if with_drift:
-        lower, upper = np.append(lower, -0.02), np.append(upper, 0.02)
+    e = len(extras)
+    lower = np.append(LOWER, [x.lower for x in extras])
+    upper = np.append(UPPER, [x.upper for x in extras])
 
-    def residuals(x: np.ndarray) -> np.ndarray:  # (P, 6 or 7) -> (P, rows), in per mille
-        drift = x[:, 6] if with_drift else 0.0
-        pi = deterministic_pi(to_params(x[:, :6]), log, sm_quality_drift=drift)
+    def residuals(x: np.ndarray) -> np.ndarray:  # (P, 6 + E) -> (P, rows), in per mille
+        kwargs = pi_kwargs(extras, x[:, 6:], log) if e else {}
+        pi = deterministic_pi(to_params(x[:, :6]), log, **kwargs)
         return (pi[:, rows] - target) * 1e3
 
     x_starts = [np.clip(to_x(st), LOWER, UPPER) for st in (starts or [SOLUTION_36])]
     x_starts.append(0.5 * (LOWER + UPPER))
+    e0 = np.clip(np.asarray(extra_start or (0.0,) * e, dtype=np.float64), lower[6:], upper[6:])
     runs = []
     for x0 in x_starts:
-        x = np.append(x0, 0.0) if with_drift else x0
-        cost, nfev = np.inf, 0
+        x = np.append(x0, e0)
+        cost, nfev, sol = np.inf, 0, None
         for _ in range(LOG_FIT_RESTARTS + 1):
-            sol = batched_least_squares(residuals, x, bounds=(lower, upper), max_nfev=3000)
-            nfev += int(sol.nfev)
-            improved = sol.cost < cost * (1 - CONVERGED_RTOL)
-            x, cost = sol.x, min(cost, float(sol.cost))
+            step = batched_least_squares(residuals, x, bounds=(lower, upper), max_nfev=3000)
+            nfev += int(step.nfev)
+            improved = step.cost < cost * (1 - CONVERGED_RTOL)
+            if step.cost < cost:
+                sol = step
+            x, cost = step.x, min(cost, float(step.cost))
             if not improved:
                 break
-        runs.append((cost, x, nfev))
-    best_cost, best_x, _ = min(runs, key=lambda r: r[0])
+        runs.append((cost, sol, nfev))
+    best_cost, best, _ = min(runs, key=lambda r: r[0])
+    assert best is not None  # every start ran at least once
     agree = sum(abs(c - best_cost) <= CONVERGED_RTOL * max(best_cost, 1e-300) for c, _, _ in runs)
+    best_x = best.x
     params = {n: float(v[0]) for n, v in to_params(best_x[:6]).items()}
-    rss = float(np.sum((residuals(best_x[None])[0] / 1e3) ** 2))
+    res = residuals(best_x[None])[0]
+    rss = float(np.sum((res / 1e3) ** 2))
+    names = [*FIT_PARAMS, *(x.name for x in extras)]
+    ident = identifiability(names, best_x, best.jac, float(np.sum(res**2)), len(rows),
+                            best.active_mask)  # fmt: skip
+    extra_ci: list[tuple[float, float] | None] = []
+    for j in range(e):
+        sd = ident["se"][names[6 + j]]
+        v = float(best_x[6 + j])
+        extra_ci.append(None if sd is None else (v - 1.96 * sd, v + 1.96 * sd))
     convergence = {
         "method": "least squares, each start restarted until its cost stops falling",
         "starts": len(runs),
@@ -171,7 +357,8 @@ def _fit_params(
         "evaluations": [n for _, _, n in runs],
         "converged": bool(agree >= 2),
     }
-    return ParamFit(params, float(best_x[6]) if with_drift else 0.0, rss, convergence)
+    values = tuple(float(v) for v in best_x[6:])
+    return ParamFit(params, values, rss, convergence, ident, tuple(extra_ci))
 
 
 def shock_times(log: StrutLog) -> np.ndarray:
@@ -215,15 +402,21 @@ def forecast(log: StrutLog, cut_h: float, model: LogModel) -> np.ndarray:
     # Measurements sort before a planned SM at the same time (PI is read before the action).
     kind = np.concatenate([np.zeros(early.sum()), np.ones(len(plan)), np.zeros(len(later_t))])
     order = np.lexsort((kind, t))
-    replay = StrutLog(t_h=t[order], event=ev[order], pi=np.full(len(t), np.nan), covariates={})
-    pi_all = deterministic_pi(model.params, replay, sm_quality_drift=model.drift)[0]
+    # The covariates are logged, not planned: at a planned SM, as interpolated in time.
+    replay = StrutLog(
+        t_h=t[order],
+        event=ev[order],
+        pi=np.full(len(t), np.nan),
+        covariates={k: np.interp(t[order], log.t_h, v) for k, v in log.covariates.items()},
+    )
+    pi_all = model.pi(replay)
     # Map back: rows of the original log are the early rows and the "inspect" rows.
     position = np.empty(len(t), dtype=int)
     position[order] = np.arange(len(t))
     pi = np.empty(len(log.t_h))
     pi[early] = pi_all[position[: early.sum()]]
     pi[~early] = pi_all[position[early.sum() + len(plan) :]]
-    pi[~early] += model.expected_shocks(cut_h, later_t) * model.net_shock_effect()
+    pi[~early] += model.expected_shocks(cut_h, later_t, log) * model.net_shock_effect()
     return pi if model.correction is None else pi + model.correction
 
 
@@ -307,6 +500,8 @@ class LogContext:
     model: LogModel
     convergence: dict[str, Any] = field(default_factory=dict)
     """How the declared fit converged."""
+    identifiability: dict[str, Any] = field(default_factory=dict)
+    """What the log cannot tell of the declared fit (:func:`identifiability`)."""
 
     @property
     def n_fit(self) -> int:
@@ -367,8 +562,31 @@ def shock_rate_validation(
     # The log-intensity ratio at each time, less the difference of expected counts.
     missing = alpha * (end_h**beta - start_h**beta) - rate_flat * (end_h - start_h)
 
+    def log_ratio(t: np.ndarray) -> np.ndarray:
+        return np.log(alpha * beta / rate_flat) + (beta - 1) * np.log(t)
+
+    return rate_validation(log_ratio, missing, rate_flat, times, start_h, end_h)
+
+
+def rate_validation(
+    log_ratio: Callable[[np.ndarray], np.ndarray],
+    missing: float,
+    rate_flat: float,
+    times: np.ndarray,
+    start_h: float,
+    end_h: float,
+) -> tuple[float, float]:
+    """The validation of a shock-rate model against the constant rate ``rate_flat`` on the
+    window (start_h, end_h] (:func:`shock_rate_validation` describes it): the log-likelihood
+    gain of the window's CM times ``times`` and its Monte-Carlo p.
+
+    :param log_ratio: the log of the model's intensity over the constant rate, at given times.
+    :param missing: the model's expected count in the window less the constant rate's.
+    :return: (log-likelihood gain, p; 1 when the gain is not positive).
+    """
+
     def gains(t: np.ndarray, counts: np.ndarray) -> np.ndarray:
-        per_time = np.log(alpha * beta / rate_flat) + (beta - 1) * np.log(t)
+        per_time = log_ratio(t)
         at = np.concatenate([[0], np.cumsum(counts)])
         return np.add.reduceat(np.append(per_time, 0.0), at[:-1]) * (counts > 0) - missing
 
@@ -433,6 +651,189 @@ class AgeDependentShockRate:
         return {"beta": [beta - 1.96 * se, beta + 1.96 * se]}
 
 
+SHOCK_COVARIATE_K_BOUND = 3.0
+"""Bound of the covariate shock rate's k per standard deviation (a factor of 20 per sd)."""
+
+
+def covariate_rate_fit(
+    times: np.ndarray, log: StrutLog, column: str, t_end: float
+) -> tuple[ShockCovariate, float, float] | None:
+    """Maximum likelihood of a log-linear shock rate in one covariate on (0, t_end] (the
+    baseline rate profiled out), its likelihood-ratio statistic against k = 0, and k's
+    standard error from the profile's curvature.
+
+    :return: (the rate, the statistic, k's standard error), or None when the column does not
+        vary or there are fewer than three CM times.
+    """
+    from scipy.optimize import minimize_scalar
+
+    x = np.asarray(log.covariates[column], dtype=np.float64)[log.t_h <= t_end]
+    scale = float(np.std(x))
+    n = len(times)
+    if n < 3 or not scale > 0:
+        return None
+    centre = float(np.mean(x))
+    grid = np.linspace(0.0, t_end, max(int(t_end), 1) + 1)
+    probe = ShockCovariate(column, centre, scale, 0.0, 1.0)
+    zg, zt = probe.z(log, grid), probe.z(log, times)
+    dt = np.diff(grid)
+
+    def integral(k: float) -> float:
+        e = np.exp(k * zg)
+        return float(np.sum(0.5 * (e[1:] + e[:-1]) * dt))
+
+    def profile(k: float) -> float:  # the log-likelihood less constants
+        return float(k * zt.sum() - n * np.log(integral(k)))
+
+    bound = SHOCK_COVARIATE_K_BOUND
+    k = float(minimize_scalar(lambda v: -profile(v), bounds=(-bound, bound), method="bounded").x)
+    lr = max(2 * (profile(k) - profile(0.0)), 0.0)
+    h = 1e-3
+    curvature = (profile(k + h) - 2 * profile(k) + profile(k - h)) / h**2
+    se = float(1 / np.sqrt(-curvature)) if curvature < 0 else float("inf")
+    return replace(probe, k=k, rate_per_h=n / integral(k), k_se=se), lr, se
+
+
+@dataclass
+class CovariateShockRate:
+    """A logged covariate drives the shock rate, ``rate exp(k z(t))`` (:class:`ShockCovariate`);
+    the CM times are the evidence, as for the age-dependent rate. Tried only while the rate is
+    not age-dependent (the two are not combined)."""
+
+    column: str
+
+    @property
+    def name(self) -> str:
+        return f"covariate_shock_rate: {self.column}"
+
+    parameters: tuple[str, ...] = ("shock_rate_per_sd",)
+
+    def extend(self, context: LogContext) -> Extension[LogModel] | None:
+        """The maximum-likelihood k on the fit part's CM times, screened by its likelihood
+        ratio as the age-dependent rate is.
+
+        :return: None when the rate is already age-dependent, the column does not vary, or
+            there are fewer than three CM times.
+        """
+        if context.model.beta != 1.0:
+            return None
+        fit = covariate_rate_fit(context.shock_times, context.log, self.column, context.cut_h)
+        if fit is None:
+            return None
+        rate, lr, _ = fit
+        n = len(context.shock_times)
+        p = float(stats.chi2.sf(lr, 1))
+        delta_bic = likelihood_ratio_delta_bic(lr, n)
+        on_bound = abs(rate.k) >= 0.999 * SHOCK_COVARIATE_K_BOUND
+        return Extension(
+            name=self.name,
+            parameters=self.parameters,
+            model=replace(context.model, shock_covariate=rate),
+            delta_bic=delta_bic,
+            admitted=p < LOG_SHOCK_RATE_SCREEN_P and not on_bound,
+            evidence=f"likelihood ratio {lr:.1f} on {n} CM times (p = {p:.2g}), "
+            f"BIC {delta_bic:+.1f}",
+            values={
+                "shock_rate_per_sd": rate.k,
+                f"shock_rate_per_unit_of_{self.column}": rate.k / rate.scale,
+            },
+        )
+
+    def validate(
+        self, context: LogContext, candidate: LogModel, val: ValidationPart
+    ) -> tuple[float, str]:
+        """The covariate rate's predictive likelihood of the validation part's CM times against
+        the constant rate fitted on the same part (Monte-Carlo p, :func:`rate_validation`)."""
+        rate = candidate.shock_covariate
+        assert rate is not None
+        flat = candidate.n_shocks / candidate.t_fit_h
+        expected = float(rate.expected(val.start_h, np.array([val.end_h]), context.log)[0])
+        missing = expected - flat * (val.end_h - val.start_h)
+
+        def log_ratio(t: np.ndarray) -> np.ndarray:
+            return np.log(rate.rate_per_h / flat) + rate.k * rate.z(context.log, t)
+
+        gain, p = rate_validation(log_ratio, missing, flat, val.shock_times, val.start_h,
+                                  val.end_h)  # fmt: skip
+        return p, f"{len(val.shock_times)} CM times, log-likelihood gain {gain:+.2f}"
+
+    def ci95(self, extension: Extension[LogModel]) -> dict[str, list[float]]:
+        """k's asymptotic interval from the profile likelihood's curvature."""
+        rate = extension.model.shock_covariate
+        if rate is None or not np.isfinite(rate.k_se):
+            return {}
+        return {"shock_rate_per_sd": [rate.k - 1.96 * rate.k_se, rate.k + 1.96 * rate.k_se]}
+
+
+def _with_fit(
+    model: LogModel, fit: ParamFit, extras: tuple[PIExtra, ...], log: StrutLog
+) -> LogModel:
+    """``model`` with the PI fit's parameters and extras (and its shock loss recomputed)."""
+    loss, _ = _cycle_stats(log, fit.params)
+    return replace(
+        model,
+        params=fit.params,
+        extras=extras,
+        extra_values=fit.extra_values,
+        extra_ci95=fit.extra_ci95,
+        fit_rss=fit.rss,
+        shock_loss=loss,
+    )
+
+
+def pi_extension(
+    context: LogContext, extra: PIExtra, name: str, parameters: tuple[str, ...]
+) -> Extension[LogModel] | None:
+    """The current model's PI fit with one more extra, refitted jointly from the current
+    model, and judged by BIC against the current model refitted from the extended optimum
+    (the extended fit's starts may find a better optimum of the old parameters too: that gain
+    is the optimiser's, not the effect's, and goes to the current model).
+
+    :return: None with too few points for the parameters and a residual.
+    """
+    n_fit = context.n_fit
+    current = context.model
+    extras = (*current.extras, extra)
+    if n_fit <= len(FIT_PARAMS) + len(extras) + 1:
+        return None
+    log, rows = context.fit_log, context.fit_rows
+    wider = _fit_params(
+        log, rows, extras, [current.params, SOLUTION_36], (*current.extra_values, 0.0)
+    )
+    again = _fit_params(log, rows, current.extras, [wider.params], wider.extra_values[:-1])
+    if again.rss < current.fit_rss:
+        context.model = current = _with_fit(current, again, current.extras, log)
+        if not current.extras:
+            context.declared = replace(
+                context.declared,
+                params=again.params,
+                shock_loss=current.shock_loss,
+                fit_rss=again.rss,
+            )
+            context.declared_rss = again.rss
+    k = len(FIT_PARAMS) + len(current.extras)
+    delta_bic = bic(wider.rss, n_fit, k + 1) - bic(current.fit_rss, n_fit, k)
+    value = wider.extra_values[-1]
+    on_bound = [p for p in wider.identifiability["on_bound"] if p not in FIT_PARAMS]
+    return Extension(
+        name=name,
+        parameters=parameters,
+        model=_with_fit(current, wider, extras, log),
+        delta_bic=delta_bic,
+        admitted=delta_bic < -LOG_BIC_MARGIN and not on_bound,
+        evidence=f"BIC {delta_bic:+.1f} on {n_fit} fit points"
+        + (f" (its {', '.join(on_bound)} ends on its bound)" if on_bound else ""),
+        values={parameters[0]: value},
+    )
+
+
+def _last_ci95(extension: Extension[LogModel], parameter: str) -> dict[str, list[float]]:
+    """The asymptotic 95 % interval of the extra an effect added (from the joint fit's
+    Jacobian), when the Jacobian gives one."""
+    ci = extension.model.extra_ci95[-1] if extension.model.extra_ci95 else None
+    return {} if ci is None else {parameter: [ci[0], ci[1]]}
+
+
 @dataclass
 class DriftingMaintenanceQuality:
     """The k-th SM gives back ``CSM (1 + drift k)``; the PI points are the evidence."""
@@ -441,48 +842,59 @@ class DriftingMaintenanceQuality:
     parameters: tuple[str, ...] = ("drift_per_sm",)
 
     def extend(self, context: LogContext) -> Extension[LogModel] | None:
-        """The six parameters and the drift refitted together, from the declared fit.
+        """The current model's parameters and the drift refitted together (:func:`pi_extension`).
 
         :param context: the log's fit part and the current model.
-        :return: the model with the drift, or None with too few points for seven parameters
-            and a residual.
+        :return: the model with the drift, or None with too few points.
         """
-        n_fit = context.n_fit
-        if n_fit <= len(FIT_PARAMS) + 2:
-            return None
-        fit_d = _fit_params(
-            context.fit_log,
-            context.fit_rows,
-            with_drift=True,
-            starts=[context.declared.params, SOLUTION_36],
-        )
-        params_d, drift, rss_d = fit_d.params, fit_d.drift, fit_d.rss
-        # The drift fit's starts may find a better optimum of the six parameters too: refit
-        # them without the drift from there, and keep it as the model the drift must beat
-        # (else its gain would be the optimiser's, not the drift's).
-        again = _fit_params(context.fit_log, context.fit_rows, with_drift=False, starts=[params_d])
-        if again.rss < context.declared_rss:
-            loss, _ = _cycle_stats(context.fit_log, again.params)
-            context.declared = replace(context.declared, params=again.params, shock_loss=loss)
-            context.model = replace(context.model, params=again.params, shock_loss=loss)
-            context.declared_rss = again.rss
-        delta_bic = bic(rss_d, n_fit, len(FIT_PARAMS) + 1) - context.declared_bic()
-        loss_d, _ = _cycle_stats(context.fit_log, params_d)
-        return Extension(
-            name=self.name,
-            parameters=self.parameters,
-            model=replace(context.model, params=params_d, drift=drift, shock_loss=loss_d),
-            delta_bic=delta_bic,
-            admitted=delta_bic < -LOG_BIC_MARGIN,
-            evidence=f"BIC {delta_bic:+.1f} on {n_fit} fit points",
-            values={"drift_per_sm": drift},
-        )
+        return pi_extension(context, SMQualityDrift(), self.name, self.parameters)
 
     validate = staticmethod(replay_validation)
 
     def ci95(self, extension: Extension[LogModel]) -> dict[str, list[float]]:
-        """No interval is computed for the drift (it is refitted jointly with the six)."""
-        return {}
+        """The drift's asymptotic interval from the joint fit's Jacobian."""
+        return _last_ci95(extension, "drift_per_sm")
+
+
+@dataclass
+class CovariateEffect:
+    """A logged covariate drives the type I ageing rate or the SM quality, ``exp(k z)`` with
+    ``z`` the column standardised on the fit part (:class:`CovariateFactor`); the PI points
+    are the evidence. Per numeric column, one candidate per target, tried before the
+    covariate-free drift."""
+
+    column: str
+    target: CovariateTarget = "ageing_rate"
+
+    @property
+    def name(self) -> str:
+        return f"covariate_{self.target}: {self.column}"
+
+    @property
+    def parameters(self) -> tuple[str, ...]:
+        return (f"{self.target}_per_sd",)
+
+    def extend(self, context: LogContext) -> Extension[LogModel] | None:
+        """The current model's parameters and k refitted together (:func:`pi_extension`).
+
+        :return: None when the column does not vary on the fit part, or with too few points.
+        """
+        x = np.asarray(context.fit_log.covariates[self.column], dtype=np.float64)
+        scale = float(np.std(x))
+        if not scale > 0:
+            return None
+        extra = CovariateFactor(self.column, self.target, float(np.mean(x)), scale)
+        ext = pi_extension(context, extra, self.name, self.parameters)
+        if ext is not None:  # per unit of the column too: k / sd
+            per_sd = ext.values[self.parameters[0]]
+            ext.values[f"{self.target}_per_unit_of_{self.column}"] = per_sd / scale
+        return ext
+
+    validate = staticmethod(replay_validation)
+
+    def ci95(self, extension: Extension[LogModel]) -> dict[str, list[float]]:
+        """k's asymptotic interval (per sd) from the joint fit's Jacobian."""
+        return _last_ci95(extension, self.parameters[0])
 
 
 @dataclass
@@ -545,7 +957,28 @@ class LogEffect(Effect[LogContext, LogModel], Protocol):
 
 
 LOG_EFFECTS: tuple[LogEffect, ...] = (AgeDependentShockRate(), DriftingMaintenanceQuality())
-"""The named effects, tried in this order on the model extended by those admitted before."""
+"""The named effects of a log without covariates, tried in this order on the model extended
+by those admitted before; a log's covariates add theirs (:func:`candidate_effects`)."""
+
+
+def candidate_effects(log: StrutLog | None = None) -> tuple[LogEffect, ...]:
+    """The named effects tried on ``log``: the shock rate; for each of its numeric columns (in
+    the file's order) a covariate ageing rate, SM quality and shock rate; then the
+    covariate-free SM-quality drift, which a covariate would explain if it could."""
+    columns = list(log.covariates) if log is not None else []
+    rate, drift = LOG_EFFECTS
+    per_column = (
+        effect
+        for c in columns
+        for effect in (
+            CovariateEffect(c, "ageing_rate"),
+            CovariateEffect(c, "sm_quality"),
+            CovariateShockRate(c),
+        )
+    )
+    return (rate, *per_column, drift)
+
+
 FALLBACK: LogEffect = GenericCovariates()
 """Tried only when no named effect is admitted, on the declared model."""
 
@@ -625,14 +1058,29 @@ def _context(log: StrutLog, cut: float) -> LogContext:
     times = shock_times(fit_log)
     # The fit sees the log only up to the cut: replaying the whole log would date a fit point's
     # shock cycle from a CM after the cut (the replay fills a cycle's onset back from its CM).
-    fit = _fit_params(fit_log, rows, with_drift=False)
+    fit = _fit_params(fit_log, rows)
     loss, ts = _cycle_stats(fit_log, fit.params)
     declared = LogModel(
-        fit.params, n_shocks=len(times), t_fit_h=cut, shock_loss=loss, sm_interval_h=ts
+        fit.params,
+        n_shocks=len(times),
+        t_fit_h=cut,
+        shock_loss=loss,
+        sm_interval_h=ts,
+        fit_rss=fit.rss,
     )
     pred = forecast(log, cut, declared)
     return LogContext(
-        log, cut, rows, fit_log, times, declared, fit.rss, pred, declared, fit.convergence
+        log,
+        cut,
+        rows,
+        fit_log,
+        times,
+        declared,
+        fit.rss,
+        pred,
+        declared,
+        fit.convergence,
+        fit.identifiability,
     )
 
 
@@ -648,9 +1096,10 @@ def split_times(log: StrutLog) -> tuple[float, float]:
     return cut, t0 + FIT_FRACTION * (cut - t0)
 
 
-def validation_alpha() -> float:
-    """Per-test level of the validation tests: Bonferroni over the log kind's candidates."""
-    return per_test_alpha(len(LOG_EFFECTS) + 1, 1)
+def validation_alpha(log: StrutLog | None = None) -> float:
+    """Per-test level of the validation tests: Bonferroni over the candidates tried on
+    ``log`` (:func:`candidate_effects` and the fallback; None: a log without covariates)."""
+    return per_test_alpha(len(candidate_effects(log)) + 1, 1)
 
 
 def measured_parts(log: StrutLog, cut: float) -> tuple[np.ndarray, np.ndarray]:
@@ -670,16 +1119,23 @@ def measured_parts(log: StrutLog, cut: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def weigh_log_effect(
-    effect: LogEffect, est: LogContext, full: LogContext, val: ValidationPart, alpha: float
+    effect: LogEffect,
+    est: LogContext,
+    full: LogContext,
+    val: ValidationPart,
+    alpha: float,
+    on_est: Extension[LogModel] | None = None,
 ) -> tuple[dict[str, Any] | None, dict[str, Any] | None]:
     """Fit on the estimation part, admit on its evidence there and on the validation part,
     then refit on the whole fit part. An admitted effect extends ``est.model`` and
     ``full.model``.
 
+    :param on_est: the effect already fitted on the estimation part (None: fitted here).
     :return: the candidate's report row (None when the effect does not apply) and, when
         admitted, its report entry.
     """
-    on_est = effect.extend(est)
+    if on_est is None:
+        on_est = effect.extend(est)
     if on_est is None:
         return None, None
     p, held_out = effect.validate(est, on_est.model, val)
@@ -701,14 +1157,25 @@ def weigh_log_effect(
 def select_log_effects(
     est: LogContext | None, full: LogContext, val: ValidationPart, alpha: float
 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
-    """Each of :data:`LOG_EFFECTS` in turn, then :data:`FALLBACK` when none was admitted.
+    """Each of :func:`candidate_effects` in turn, then :data:`FALLBACK` when none was
+    admitted.
 
     :param est: the estimation part's context (None: no candidate can be judged).
     :return: the candidates' report rows and the added effects' entries.
     """
     if est is None:
         return [], []
-    outcomes = [weigh_log_effect(effect, est, full, val, alpha) for effect in LOG_EFFECTS]
+    rate, *covariates, drift = candidate_effects(full.log)
+    outcomes = [weigh_log_effect(rate, est, full, val, alpha)]
+    # The covariate candidates compete: the best BIC on the estimation part is weighed first
+    # (one column's effect on the ageing rate and on the SM quality can mimic each other),
+    # then the rest are refitted on the model it leaves.
+    while covariates:
+        fitted = [(effect, effect.extend(est)) for effect in covariates]
+        effect, ext = min(fitted, key=lambda f: np.inf if f[1] is None else f[1].delta_bic)
+        outcomes.append(weigh_log_effect(effect, est, full, val, alpha, on_est=ext))
+        covariates.remove(effect)
+    outcomes.append(weigh_log_effect(drift, est, full, val, alpha))
     if not any(entry is not None for _, entry in outcomes):
         outcomes.append(weigh_log_effect(FALLBACK, est, full, val, alpha))
     tried = [row for row, _ in outcomes if row is not None]
@@ -716,7 +1183,7 @@ def select_log_effects(
     return tried, added
 
 
-def selection_rule(alpha: float) -> str:
+def selection_rule(alpha: float, n_candidates: int) -> str:
     """How log candidates are admitted, as the report states it."""
     return (
         "each candidate fitted on the estimation part (the fit part before its last "
@@ -725,10 +1192,60 @@ def selection_rule(alpha: float) -> str:
         f"{LOG_SHOCK_RATE_SCREEN_P:g}, a screen) and the validation part supports it (the "
         "shock rate: the predictive likelihood of its CM times against the constant rate, "
         "by Monte Carlo; the others: PI replayed through the logged maintenance, block "
-        f"t-test of log MSE ratios), Bonferroni over {len(LOG_EFFECTS) + 1} candidates: "
+        f"t-test of log MSE ratios), Bonferroni over {n_candidates} candidates: "
         f"per-test level {alpha:.3g} (family-wise {FAMILY_ALPHA:g}); an admitted effect is "
         "refitted on the whole fit part"
     )
+
+
+def linear_baseline_rmse(log: StrutLog, fit: np.ndarray, rows: np.ndarray) -> float:
+    """RMSE at ``rows`` of a plain baseline fitted on ``fit``: least squares of PI on a
+    straight line in time and every covariate column."""
+    columns = [np.ones(len(log.t_h)), log.t_h, *log.covariates.values()]
+    design = np.column_stack(columns).astype(np.float64)
+    coef, *_ = np.linalg.lstsq(design[fit], log.pi[fit], rcond=None)
+    return float(np.sqrt(np.mean((design[rows] @ coef - log.pi[rows]) ** 2)))
+
+
+def declared_findings(full: LogContext, est: LogContext | None, val: ValidationPart) -> list[str]:
+    """What the declared fit itself says, before any effect: whether it beats a plain
+    baseline on the validation part (model inadequacy), its parameters on a bound of the
+    search box, the combinations the log does not determine, and whether it converged."""
+    out = []
+    if est is not None:
+        declared = forecast(est.log, val.end_h, est.declared)[val.rows] - est.log.pi[val.rows]
+        rmse = float(np.sqrt(np.mean(declared**2)))
+        plain = linear_baseline_rmse(est.log, est.fit_rows, val.rows)
+        if rmse >= plain:
+            out.append(
+                "model inadequacy: the declared model, fitted on the estimation part and "
+                "replayed through the validation part's logged maintenance, is no closer to "
+                f"the measured PI there (RMSE {rmse:.3g}) than a straight line in time and "
+                f"the covariates fitted on the same points (RMSE {plain:.3g}); candidates are "
+                "weighed against a model that misses more than they may name"
+            )
+    ident = full.identifiability
+    if ident.get("on_bound"):
+        where = ", ".join(f"{k} ({v})" for k, v in ident["on_bound"].items())
+        out.append(
+            f"the declared fit ends on its search box's bound for {where}: the box is a decade "
+            "either way of the source's values for a, c, CSM and CCM and (1.05, 3.5] for b "
+            "and d, so the log either needs values outside it or cannot fix them"
+        )
+    for weak in ident.get("not_determined", []):
+        se = "unbounded" if weak["se"] is None else f"{weak['se']:.2g}"
+        combo = " ".join(f"{v:+.2f} {k}" for k, v in weak["loadings"].items())
+        out.append(
+            f"the log does not determine the combination {combo} of the fit's variables "
+            f"(standard error {se}): its residual there is not evidence of an effect"
+        )
+    if not full.convergence.get("converged", True):
+        costs = ", ".join(f"{c:.4g}" for c in full.convergence.get("costs", []))
+        out.append(
+            f"the declared fit's starts ended apart (costs {costs}): the lowest is kept, and a "
+            "lower optimum may exist"
+        )
+    return out
 
 
 def run_log_loop(log: StrutLog) -> LogLoopResult:
@@ -764,7 +1281,8 @@ def run_log_loop(log: StrutLog) -> LogLoopResult:
             f"{n_est} measured point(s) before the validation part and {len(val.rows)} in it: "
             "no candidate effect can be judged"
         )
-    alpha = validation_alpha()
+    alpha = validation_alpha(log)
+    findings = declared_findings(full, est, val)
     tried, added = select_log_effects(est, full, val, alpha)
     model = full.model
     after_pred = forecast(log, cut, model)
@@ -778,17 +1296,31 @@ def run_log_loop(log: StrutLog) -> LogLoopResult:
         "n_test": int(len(test_rows)),
         "cut_h": cut,
         "validation_from_h": est_cut,
-        "selection": {"rule": selection_rule(alpha), "candidates": tried},
+        "findings": findings,
+        "selection": {
+            "rule": selection_rule(alpha, len(candidate_effects(log)) + 1),
+            "candidates": tried,
+        },
         "before": {
             **before,
             "params": {**declared.params, "shock_rate_per_h": len(full.shock_times) / cut},
             "convergence": full.convergence,
+            "identifiability": full.identifiability,
         },
         "diagnostics": diagnostics,
         "effects_added": added,
         "after": {
             **after,
-            "params": {**model.params, "beta": model.beta, "drift_per_sm": model.drift},
+            "params": {
+                **model.params,
+                "beta": model.beta,
+                **{e.name: v for e, v in zip(model.extras, model.extra_values, strict=True)},
+                **(
+                    {f"shock_rate_per_sd:{model.shock_covariate.column}": model.shock_covariate.k}
+                    if model.shock_covariate is not None
+                    else {}
+                ),
+            },
         },
         "diagnostics_after": diag_after,
         "residual_structure_left": any(

@@ -97,10 +97,47 @@ def render_loop(result: LoopResult, data: str) -> RenderedLoop:
         "schema_version": SCHEMA_VERSION,
         "kind": result.kind,
         "data": data,
+        "verdict": verdict(result.report),
         **result.report,
         "residuals": result.residuals().to_json(),
     }
     return RenderedLoop(report, loop_markdown(report), result.figure())
+
+
+def _structure_tests(report: dict[str, Any]) -> list[str]:
+    return [d["test"] for d in report.get("diagnostics_after", []) if d["verdict"] == "structure"]
+
+
+def verdict(report: dict[str, Any]) -> list[str]:
+    """The report's first lines: what was added and what it did to the test error, whether
+    that error rose, what the kind found wrong with the declared fit itself (``findings``),
+    and whether structure is left when nothing was added (never "no false discovery": a
+    loop cannot know that of data it did not make)."""
+    b, a = report["before"], report["after"]
+    added = [e["name"] for e in report["effects_added"]]
+    lines = []
+    rose = a["rmse"] is not None and b["rmse"] is not None and a["rmse"] > b["rmse"]
+    if added:
+        change = f"test RMSE {_num(b['rmse'])} -> {_num(a['rmse'])}"
+        lines.append(f"added {', '.join(added)}; {change}")
+        if rose:
+            lines.append(
+                "the test error ROSE after the added effects: chosen on the validation part, "
+                "they do not carry to the test part; read them as unconfirmed"
+            )
+    lines += list(report.get("findings", []))
+    left = _structure_tests(report)
+    if not added:
+        if left:
+            lines.append(
+                "nothing was added, yet the declared model's residual has structure "
+                f"({', '.join(left)}): something is missing that no candidate names"
+            )
+        else:
+            lines.append("nothing was added, and the residual tests find no structure")
+    elif left:
+        lines.append(f"structure is left in the residual after the effects ({', '.join(left)})")
+    return lines
 
 
 def _pct(x: float | None) -> str:
@@ -119,6 +156,8 @@ def loop_markdown(report: dict[str, Any]) -> str:
     b, a = report["before"], report["after"]
     lines = [
         f"# Closed loop: {report.get('data', '')} ({report['kind']})",
+        "",
+        *(f"- **{line}**" for line in report.get("verdict", verdict(report))),
         "",
         f"Declared model: {report['declared_model']}.",
         f"Fit part {report['n_fit']}, test part {report['n_test']} "
@@ -162,7 +201,7 @@ def loop_markdown(report: dict[str, Any]) -> str:
         )
     lines += ["", "## Effects added", ""]
     if not report["effects_added"]:
-        lines.append("None: no candidate effect is supported by the fit part (no false discovery).")
+        lines.append("None: no candidate effect passed its evidence and the validation part.")
     for e in report["effects_added"]:
         parts = []
         for k, v in e["params"].items():

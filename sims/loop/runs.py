@@ -484,6 +484,8 @@ class Selection:
     added: list[dict[str, Any]]
     history: list[dict[str, Any]]
     alpha: float
+    findings: list[str]
+    """What the declared model's validation error says before any effect."""
 
 
 def select(
@@ -497,6 +499,7 @@ def select(
     y = fitter.measured
     current, rss0 = fitter.fit(est)
     err0 = y[val] - fitter.predict(current, val)
+    findings = inadequacy(runs, y, est, val, float(np.sqrt(np.mean(err0**2))))
     bic0 = bic(rss0, len(est), 4)
     scored = []
     for effect in effects:
@@ -529,7 +532,33 @@ def select(
         ci = _profile_ci(fitter, fit, named, final) if named is not None else {}
         params = {k: v for k, v in final.values.items() if k not in CALIBRATION}
         added.append(effect_entry(name, history[-1]["evidence"], params, ci))
-    return Selection(fit, test, declared, final, added, history, alpha)
+    return Selection(fit, test, declared, final, added, history, alpha, findings)
+
+
+def inadequacy(
+    runs: HisloRuns, y: np.ndarray, est: np.ndarray, val: np.ndarray, declared_rmse: float
+) -> list[str]:
+    """The model-inadequacy finding: the calibrated declared truck's validation RMSE against
+    two plain baselines fitted on the estimation rows, their mean and a least-squares line in
+    every numeric input column (strut rates, age, covariates).
+
+    :return: one line when the declared model does no better than the better baseline.
+    """
+    table = runs.table
+    columns = [c for c in table.columns if c != "run_id" and not c.startswith("rms")]
+    design = np.column_stack([np.ones(len(y)), table[columns].to_numpy(dtype=np.float64)])
+    mean_rmse = float(np.sqrt(np.mean((y[val] - y[est].mean()) ** 2)))
+    coef, *_ = np.linalg.lstsq(design[est], y[est], rcond=None)
+    linear_rmse = float(np.sqrt(np.mean((y[val] - design[val] @ coef) ** 2)))
+    best = min(mean_rmse, linear_rmse)
+    if declared_rmse < best:
+        return []
+    return [
+        "model inadequacy: the calibrated declared truck predicts the validation rows no better "
+        f"(RMSE {declared_rmse:.3g}) than a plain baseline fitted on the estimation rows (their "
+        f"mean: {mean_rmse:.3g}; a line in the {len(columns)} input columns: {linear_rmse:.3g}); "
+        "candidates are weighed against a model that misses more than they may name"
+    ]
 
 
 def weigh_candidate(
@@ -888,6 +917,7 @@ def runs_report(
             "refitted with the calibration on all fit rows",
             "candidates": chosen.history,
         },
+        "findings": chosen.findings,
         "effects_added": chosen.added,
         "after": {**_errors(after_pred[test], measured[test]), "params": chosen.final.values},
         "splits": splits,
