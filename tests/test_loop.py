@@ -105,6 +105,7 @@ def test_finds_an_undeclared_cubic_spring() -> None:
         assert report["effects_added"][0]["name"] == "cubic_stiffness"
         assert report["after"]["nrmse"] <= 0.5 * report["before"]["nrmse"]
         assert report["after"]["convergence"]["converged"]
+        assert report["findings"] == []  # the linear model beats the plain baselines
 
 
 def test_finds_temperature_dependent_stiffness() -> None:
@@ -126,6 +127,9 @@ def test_no_missing_effect_adds_nothing(case) -> None:
         assert report["effects_added"] == []
         assert report["after"] == report["before"]
         assert report["before"]["convergence"]["converged"]
+        # Pure noise: the declared model is no better than the output's mean, and says so.
+        inadequate = any(f.startswith("model inadequacy") for f in report["findings"])
+        assert inadequate == (case is noise_case)
 
 
 def test_a_diverging_model_is_reported_unstable_not_infinite() -> None:

@@ -439,6 +439,40 @@ def declared_model_text(model: ModelKind, order: int) -> str:
     return "inverse dynamic model F = M q'' + Fv q' + off (force from the measured motion)"
 
 
+def inadequacy(
+    fitter: SeriesFitter, est: slice, val: slice, declared: FittedModel, val_errors: np.ndarray
+) -> list[str]:
+    """The model-inadequacy finding: the declared model's validation RMSE (free-run, or the
+    inverse model's prediction) against two plain baselines fitted on the estimation part: the
+    output's mean, and a static least-squares line in the input and every covariate.
+
+    :return: one line when the declared model does no better than the better baseline.
+    """
+    series, structure = fitter.series, declared.structure
+    at_val = np.arange(val.stop - len(val_errors), val.stop)
+    at_est = np.arange(est.start + structure.seed, est.stop)
+    y_est = target(structure, series, at_est, fitter.signals)
+    y_val = target(structure, series, at_val, fitter.signals)
+    columns = [series.u, *series.covariates.values()]
+
+    def line_inputs(idx: np.ndarray) -> np.ndarray:
+        return np.column_stack([np.ones(len(idx)), *(np.asarray(c)[idx] for c in columns)])
+
+    coef, *_ = np.linalg.lstsq(line_inputs(at_est), y_est, rcond=None)
+    mean_rmse = float(np.sqrt(np.mean((y_val - y_est.mean()) ** 2)))
+    line_rmse = float(np.sqrt(np.mean((y_val - line_inputs(at_val) @ coef) ** 2)))
+    rmse = float(np.sqrt(np.mean(val_errors**2)))
+    if rmse < min(mean_rmse, line_rmse):
+        return []
+    return [
+        f"model inadequacy: the declared model predicts the validation part no better (RMSE "
+        f"{rmse:.3g}) than a plain baseline fitted on the estimation part (the output's mean: "
+        f"{mean_rmse:.3g}; a static line in the input and {len(columns) - 1} covariate(s): "
+        f"{line_rmse:.3g}); candidates are weighed against a model that misses more than they "
+        "may name"
+    ]
+
+
 def run_series_loop(
     series: Series,
     fit: slice,
@@ -474,6 +508,7 @@ def run_series_loop(
     context = SeriesContext(fitter, est, val, initial, val_err, alpha)
     context = search_order(context, DECLARED_ORDER + order_steps, history)
     declared = context.model  # the linear part at the order chosen: what the effects extend
+    findings = inadequacy(fitter, est, val, declared, context.val_errors)
     before = errors(fitter, declared, test, windows)
     diagnostics = diagnose(fitter, est, declared, named)
     context, added = add_effects(context, named, history)
@@ -488,6 +523,7 @@ def run_series_loop(
         "n_estimation": int(est.stop - est.start),
         "n_validation": int(val.stop - val.start),
         "n_test": int(test.stop - (test.start or 0)),
+        "findings": findings,
         "selection": {
             "rule": selection_rule(order_steps, len(named) + 1, alpha),
             "candidates": history,
