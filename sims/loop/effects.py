@@ -4,7 +4,7 @@ An effect has a name (as the report names it), the parameters it adds to the dec
 way to extend the current model and fit the extension on the fit part, and the evidence for it
 (the BIC change and the kind's extra test, see :mod:`.criteria`). Each kind keeps its effects in
 one candidate list (:func:`.series_effects.named_effects`, :func:`.runs.candidate_effects`,
-:data:`.log.LOG_EFFECTS`): a new effect is one class there plus one entry in that list.
+:func:`.log.candidate_effects`): a new effect is one class there plus one entry in that list.
 
 Which named effects apply to a covariate is read from its column name, once for every kind.
 """
