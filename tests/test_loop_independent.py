@@ -164,3 +164,28 @@ def test_the_independent_rates_table_is_generated_from_its_committed_report(
     with pytest.raises(SystemExit) as exit_:
         gen.independent_rates()
     assert exit_.value.code == 2
+
+
+def test_no_admitted_effect_raised_its_validation_error_in_the_committed_rates() -> None:
+    """Chosen on validation: in every seed of the committed independent-log rates, each
+    admitted candidate lowered the validation part's PI error (or, for a shock rate, raised
+    the likelihood of its CM times), as its evidence states it."""
+    import json
+    import re
+
+    from tests.conftest import REPO
+
+    report = REPO / "docs" / "reports" / "loop" / "independent-log-rates.json"
+    admitted = 0
+    for row in json.loads(report.read_text(encoding="utf-8"))["rows"]:
+        for seed in row["per_seed"]:
+            for c in (c for c in seed["candidates"] if c["admitted"]):
+                admitted += 1
+                rmse = re.search(r"PI RMSE ([0-9.e-]+) -> ([0-9.e-]+)", c["evidence"])
+                gain = re.search(r"log-likelihood gain ([+-][0-9.]+)", c["evidence"])
+                assert rmse or gain, c["evidence"]
+                if rmse:
+                    assert float(rmse.group(2)) < float(rmse.group(1)), c["evidence"]
+                else:
+                    assert gain is not None and float(gain.group(1)) > 0, c["evidence"]
+    assert admitted >= 46  # 20 + 20 + 6 planted effects found, and the extras
