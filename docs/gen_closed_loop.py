@@ -16,12 +16,14 @@ rewritten whole, so the document cannot drift from what the code does:
 - ``rates_log_power``: ``benchmarks/bench_log_rate_power.py``, the shock-rate decision against
   the log's length over ``--power-seeds`` seeds (about 70 s for 1000);
 - ``rates_independent``: the rates on logs from the generator written apart from the project,
-  read from the committed report :data:`INDEPENDENT_RATES` only (a missing one is an error).
+  read from the committed report :data:`INDEPENDENT_RATES` only (a missing one is an error);
+- ``verdict_independent``: the verdict lines of ``hislo loop`` on two of those logs, from the
+  committed reports :data:`INDEPENDENT_VERDICTS` only.
 
     python docs/gen_closed_loop.py [--seeds 20] [--rates-json FILE] [--log-rates-json FILE]
         [--runs-rates-json FILE] [--power-seeds 1000]
         [--only silverbox,emps,runs_source,runs_synthetic,rates,rates_log,rates_runs,
-                rates_log_power,rates_independent]
+                rates_log_power,rates_independent,verdict_independent]
 """
 
 from __future__ import annotations
@@ -46,6 +48,11 @@ EMPS_TEST = MEASURED / "emps" / "DATA_EMPS_PULSES.csv"
 SOURCE_RUNS = REPO / "data" / "source" / "hislo-runs.csv"
 SYNTHETIC_RUNS_SEED = 7
 INDEPENDENT_RATES = REPO / "docs" / "reports" / "loop" / "independent-log-rates.json"
+INDEPENDENT_VERDICTS = {
+    "a log whose ageing rate rises 0.03 per C (seed 0)": REPO
+    / "docs/reports/loop/independent-temperature-s0.json",
+    "a null log (seed 0)": REPO / "docs/reports/loop/independent-null-s0.json",
+}
 BLOCKS = (
     "silverbox",
     "emps",
@@ -56,6 +63,7 @@ BLOCKS = (
     "rates_runs",
     "rates_log_power",
     "rates_independent",
+    "verdict_independent",
 )
 
 
@@ -283,19 +291,32 @@ def rates(seeds: int, rates_json: Path | None, group: str) -> str:
     return bench.markdown(rows)
 
 
+def _committed(path: Path, how: str) -> Any:
+    """A committed report, or exit 2 naming it and how it is written."""
+    if not path.is_file():
+        print(f"gen_closed_loop: {path} is missing ({how} writes it)", file=sys.stderr)
+        raise SystemExit(2)
+    return json.loads(path.read_text(encoding="utf-8"))
+
+
 def independent_rates() -> str:
     """The independent-generator rows, from the committed report only."""
     from benchmarks import bench_loop_rates as bench
 
-    if not INDEPENDENT_RATES.is_file():
-        print(
-            f"gen_closed_loop: {INDEPENDENT_RATES} is missing (python "
-            "benchmarks/bench_loop_rates.py --cases independent --seeds 0 --json FILE writes it)",
-            file=sys.stderr,
-        )
-        raise SystemExit(2)
-    rows = json.loads(INDEPENDENT_RATES.read_text(encoding="utf-8"))["rows"]
-    return bench.markdown(rows)
+    how = "python benchmarks/bench_loop_rates.py --cases independent --seeds 0 --json FILE"
+    return bench.markdown(_committed(INDEPENDENT_RATES, how)["rows"])
+
+
+def independent_verdicts() -> str:
+    """The verdict lines ``hislo loop`` printed on the committed independent logs."""
+    how = "hislo loop independent-*-s0.csv --kind log --out DIR, its report.json"
+    out = []
+    for what, path in INDEPENDENT_VERDICTS.items():
+        report = _committed(path, how)
+        out += [f"On {what} (`{report['data']}`):", ""]
+        out += [f"- **{line}**" for line in report["verdict"]]
+        out.append("")
+    return "\n".join(out).rstrip()
 
 
 def replace_block(text: str, name: str, body: str) -> str:
@@ -343,6 +364,8 @@ def main() -> None:
         text = replace_block(text, "rates_log_power", power_table(args.power_seeds, POWER_SHOCKS))
     if "rates_independent" in only:
         text = replace_block(text, "rates_independent", independent_rates())
+    if "verdict_independent" in only:
+        text = replace_block(text, "verdict_independent", independent_verdicts())
     from hislo.sims.io import write_text
 
     write_text(DOC, text)

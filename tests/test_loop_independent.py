@@ -160,9 +160,19 @@ def test_the_independent_rates_table_is_generated_from_its_committed_report(
     assert block.group(1) == gen.independent_rates()
     rows = json.loads(gen.INDEPENDENT_RATES.read_text(encoding="utf-8"))["rows"]
     assert sorted(r["n"] for r in rows) == [20, 20, 20, 80]
+    verdicts = re.search(
+        r"<!-- gen:verdict_independent -->\n(.*?)\n<!-- /gen:verdict_independent -->",
+        doc,
+        re.DOTALL,
+    )
+    assert verdicts is not None and verdicts.group(1) == gen.independent_verdicts()
     monkeypatch.setattr(gen, "INDEPENDENT_RATES", tmp_path / "missing.json")
     with pytest.raises(SystemExit) as exit_:
         gen.independent_rates()
+    assert exit_.value.code == 2
+    monkeypatch.setitem(gen.INDEPENDENT_VERDICTS, "a null log (seed 0)", tmp_path / "gone.json")
+    with pytest.raises(SystemExit) as exit_:
+        gen.independent_verdicts()
     assert exit_.value.code == 2
 
 
