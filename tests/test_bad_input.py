@@ -362,17 +362,28 @@ def test_sigint_ends_a_running_command_with_130(tmp_path) -> None:
 
 
 COMPILE_THEN_CTRL_C = """
-import os, signal, threading
+import os, signal
 import numpy as np
+from numba.core import compiler
 from hislo.sims.truck.tensor_spline import TensorSpline
 spline = TensorSpline.interpolate(
     (np.linspace(0, 1, 6), np.linspace(0, 1, 5)), np.ones((6, 5, 1))
 )
-threading.Timer(0.4, os.kill, (os.getpid(), signal.SIGINT)).start()
+# Ctrl-C inside numba's compiler, every time: at the start of the first compile (a timer at
+# 0.4 s could fire after a short compile on a loaded machine, and the run said nothing).
+compile_extra = compiler.compile_extra
+compiled = []
+def interrupted_compile(*args, **kwargs):
+    compiler.compile_extra = compile_extra
+    os.kill(os.getpid(), signal.SIGINT)
+    result = compile_extra(*args, **kwargs)  # held, the interrupt waits for this
+    compiled.append(True)
+    return result
+compiler.compile_extra = interrupted_compile
 try:
-    spline(np.full((1, 2), 0.5))  # compiles its loops: a few seconds
+    spline(np.full((1, 2), 0.5))  # compiles its loops
 except KeyboardInterrupt:
-    print("interrupted after the compile")
+    print("interrupted after the compile" if compiled else "interrupted inside the compile")
 """
 
 
