@@ -365,12 +365,20 @@ COMPILE_THEN_CTRL_C = """
 import os, signal
 import numpy as np
 from numba.core import compiler
-from hislo.sims.truck.tensor_spline import TensorSpline
-spline = TensorSpline.interpolate(
-    (np.linspace(0, 1, 6), np.linspace(0, 1, 5)), np.ones((6, 5, 1))
-)
-# Ctrl-C inside numba's compiler, every time: at the start of the first compile (a timer at
-# 0.4 s could fire after a short compile on a loaded machine, and the run said nothing).
+from hislo.sims.compiled import entry_point
+
+# A loop defined here, where no cache can hold it (it has no source file): its first call
+# always compiles. (The clean-clone CI run once compiled nothing for a package loop whose cache
+# folder was empty; not explained, so the test no longer depends on it.)
+@entry_point
+def total(x):
+    s = 0.0
+    for v in x:
+        s += v
+    return s
+
+# Ctrl-C inside numba's compiler, every time: at the start of the compile (a timer at 0.4 s
+# could also fire after a short compile on a loaded machine).
 compile_extra = compiler.compile_extra
 compiled = []
 def interrupted_compile(*args, **kwargs):
@@ -381,7 +389,7 @@ def interrupted_compile(*args, **kwargs):
     return result
 compiler.compile_extra = interrupted_compile
 try:
-    spline(np.full((1, 2), 0.5))  # compiles its loops
+    total(np.ones(3))
 except KeyboardInterrupt:
     print("interrupted after the compile" if compiled else "interrupted inside the compile")
 """
@@ -391,7 +399,7 @@ def test_ctrl_c_while_a_loop_compiles_arrives_after_the_compile(tmp_path) -> Non
     # Unheld, a SIGINT inside numba's compiler lands in an llvmlite callback that ignores it
     # ("Exception ignored ... KeyboardInterrupt"): the interrupt was lost, or the compile
     # failed later with "RuntimeError: no compiled object yet" and a traceback (seen in CI,
-    # where `hislo evaluate` was stopped while compiling). An empty cache forces a compile.
+    # where `hislo evaluate` was stopped while compiling). The script's own loop always compiles.
     res = subprocess.run(
         [sys.executable, "-c", COMPILE_THEN_CTRL_C],
         capture_output=True,
