@@ -113,7 +113,6 @@ def _cmd_dp(args: argparse.Namespace) -> int:
     from hislo.agents.dp import DPGrid, DPPolicy, solve
     from hislo.agents.evaluate import evaluate, make_env
     from hislo.agents.policies import baselines_for
-    from hislo.sims.io import save_figure, write_json, write_text
 
     args.env_id = checked_env_id(args.env_id)
     env_id = f"hislo.envs:{args.env_id}"
@@ -145,17 +144,7 @@ def _cmd_dp(args: argparse.Namespace) -> int:
     maps = policy_maps(solution, sorted({0, horizon // 3, (2 * horizon) // 3}))
     report = _report(args, grid, solution, evaluation, maps)
     markdown = _markdown(args, grid, solution, report["policies"], report)
-    out = Path(args.out)
-    write_json(out / "dp.json", report)
-    write_text(out / "dp.md", markdown)
-    save_figure(out / "policy.png", _policy_figure(maps))
-    write_html_page(args, "dp", report)
-    if args.json:
-        print_json({k: v for k, v in report.items() if k not in _BULKY})
-        return 0
-    print(markdown)
-    print(f"wrote {shown_out(args) / 'dp.json'}, dp.md, report.html, policy.png")
-    return 0
+    return _write_outputs(args, report, markdown, _policy_figure(maps))
 
 
 def _report(
@@ -246,7 +235,6 @@ def _cmd_fleet_dp(args: argparse.Namespace, env_kwargs: dict[str, Any]) -> int:
     from hislo.agents.evaluate import evaluate
     from hislo.agents.fleet_evaluate import fleet_markdown_table
     from hislo.agents.policies import load_policy
-    from hislo.sims.io import write_json, write_text
 
     refuse_render_mode(env_kwargs, "--env-kwargs / --env-config")
     seeds = [args.seed + i for i in range(args.episodes)]
@@ -290,16 +278,7 @@ def _cmd_fleet_dp(args: argparse.Namespace, env_kwargs: dict[str, Any]) -> int:
         ),
     ]
     markdown = "\n".join(lines) + "\n"
-    out = Path(args.out)
-    write_json(out / "dp.json", report)
-    write_text(out / "dp.md", markdown)
-    write_html_page(args, "dp", report)
-    if args.json:
-        print_json({k: v for k, v in report.items() if k not in _BULKY})
-        return 0
-    print(markdown)
-    print(f"wrote {shown_out(args) / 'dp.json'}, dp.md, report.html")
-    return 0
+    return _write_outputs(args, report, markdown)
 
 
 def add_dp(sub: argparse._SubParsersAction) -> None:
@@ -343,3 +322,28 @@ def add_dp(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, required=True, metavar="DIR")
     p.add_argument("--json", action="store_true", help="print the report as one JSON object")
     p.set_defaults(handler=_cmd_dp)
+
+
+def _write_outputs(
+    args: argparse.Namespace, report: dict[str, Any], markdown: str, policy: Any = None
+) -> int:
+    """Write ``dp.json``, ``dp.md``, the policy figure (when there is one) and the page, then
+    print the JSON (``--json``) or the markdown and what was written.
+
+    :return: the exit status, 0.
+    """
+    from hislo.sims.io import save_figure, write_json, write_text
+
+    out = Path(args.out)
+    write_json(out / "dp.json", report)
+    write_text(out / "dp.md", markdown)
+    if policy is not None:
+        save_figure(out / "policy.png", policy)
+    write_html_page(args, "dp", report)
+    if args.json:
+        print_json({k: v for k, v in report.items() if k not in _BULKY})
+        return 0
+    print(markdown)
+    written = "dp.md, report.html" + (", policy.png" if policy is not None else "")
+    print(f"wrote {shown_out(args) / 'dp.json'}, {written}")
+    return 0

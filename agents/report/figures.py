@@ -140,6 +140,23 @@ def cost_breakdown(report: dict[str, Any], parts: dict[str, str], palette: Palet
     )
 
 
+def _episode_box(name: str, y: np.ndarray, seed: int, palette: Palette, after: str = "") -> go.Box:
+    """One policy's per-episode values as a box with every point, each point's hover naming
+    its episode's seed (episodes run from ``seed``); ``after`` follows the value there."""
+    return go.Box(
+        y=y,
+        name=name,
+        meta={"policy": name},
+        boxpoints="all",
+        jitter=0.4,
+        pointpos=0,
+        marker={"color": palette.colour(name), "size": 5},
+        line={"color": palette.colour(name)},
+        customdata=np.arange(seed, seed + len(y)),
+        hovertemplate="%{x}<br>seed %{customdata}: %{y:$,.0f}" + after + "<extra></extra>",
+    )
+
+
 def cost_distribution(report: dict[str, Any], palette: Palette) -> go.Figure:
     """Per-episode cost per truck-life of every policy (one box per policy, every episode a
     point; hover names its seed)."""
@@ -147,20 +164,7 @@ def cost_distribution(report: dict[str, Any], palette: Palette) -> go.Figure:
     seed = int(report["seed"])
     fig = go.Figure()
     for name, c in costs.items():
-        fig.add_trace(
-            go.Box(
-                y=c,
-                name=name,
-                meta={"policy": name},
-                boxpoints="all",
-                jitter=0.4,
-                pointpos=0,
-                marker={"color": palette.colour(name), "size": 5},
-                line={"color": palette.colour(name)},
-                customdata=np.arange(seed, seed + len(c)),
-                hovertemplate="%{x}<br>seed %{customdata}: %{y:$,.0f}<extra></extra>",
-            )
-        )
+        fig.add_trace(_episode_box(name, c, seed, palette))
     return _layout(
         fig,
         "Cost per truck-life of every episode",
@@ -183,21 +187,7 @@ def paired_differences(report: dict[str, Any], palette: Palette) -> go.Figure | 
     for name, c in costs.items():
         if name == REFERENCE:
             continue
-        fig.add_trace(
-            go.Box(
-                y=c - ref,
-                name=name,
-                meta={"policy": name},
-                boxpoints="all",
-                jitter=0.4,
-                pointpos=0,
-                marker={"color": palette.colour(name), "size": 5},
-                line={"color": palette.colour(name)},
-                customdata=np.arange(seed, seed + len(c)),
-                hovertemplate="%{x}<br>seed %{customdata}: %{y:$,.0f} vs fixed-sm-40"
-                "<extra></extra>",
-            )
-        )
+        fig.add_trace(_episode_box(name, c - ref, seed, palette, " vs fixed-sm-40"))
     fig.add_hline(y=0.0, line={"color": "#888", "dash": "dot"})
     return _layout(
         fig,
