@@ -8,6 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from hislo.agents.cli.common import (
+    ENV_CONFIG_FILE,
+    checked_env_yaml,
     nonneg_int,
     positive_float,
     positive_int,
@@ -35,12 +37,27 @@ def _cmd_fit_ageing(args: argparse.Namespace) -> int:
     report = fit.to_json(log)
     report["log"] = str(args.log)
     if args.out is not None:
-        from hislo.sims.io import save_figure, write_json
+        from hislo.sims.ageing.config import FittedFrom
+        from hislo.sims.ageing.fitted import fitted_config, log_shock_rate_per_h
+        from hislo.sims.io import save_figure, write_json, write_text
         from hislo.sims.plots import fit_ageing_figure
 
         fig = fit_ageing_figure(fit, log)
+        config = fitted_config(
+            fit.params,
+            log_shock_rate_per_h(log),
+            FittedFrom(
+                log=str(args.log), by=f"hislo fit-ageing --method {fit.method}", ci95=fit.ci95
+            ),
+        )
+        env_yaml = checked_env_yaml(
+            config,
+            f"The ageing model hislo fit-ageing fitted to {args.log} (shock rate: its CMs "
+            "over its hours).",
+        )
         write_json(Path(args.out) / "fit.json", report)
         save_figure(Path(args.out) / "fit.png", fig)
+        write_text(Path(args.out) / ENV_CONFIG_FILE, env_yaml)
     if args.json:
         print_json(report)
         return 0
@@ -65,7 +82,10 @@ def _cmd_fit_ageing(args: argparse.Namespace) -> int:
     for note in fit.notes:
         print(f"note: {note}")
     if args.out is not None:
-        print(f"wrote {shown_out(args) / 'fit.json'} and {shown_out(args) / 'fit.png'}")
+        print(
+            f"wrote {shown_out(args) / 'fit.json'}, fit.png and {ENV_CONFIG_FILE} (the fit as "
+            "an env config)"
+        )
     return 0
 
 
@@ -103,7 +123,12 @@ def add_fit_ageing(sub: argparse._SubParsersAction) -> None:
         default=10,
         help="NSGA-II runs with successive seeds for the 95 %% intervals (default: %(default)s)",
     )
-    p.add_argument("--out", type=Path, metavar="DIR", help="write fit.json and fit.png here")
+    p.add_argument(
+        "--out",
+        type=Path,
+        metavar="DIR",
+        help="write fit.json, fit.png and env.yaml (the fit as an env config) here",
+    )
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.set_defaults(handler=_cmd_fit_ageing)
 

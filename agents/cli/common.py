@@ -161,3 +161,36 @@ def checked_env_id(env_id: str) -> str:
         return short_env_id(env_id)
     except ValueError as e:
         raise HisloInputError(f"--env-id: {e}") from e
+
+
+ENV_CONFIG_FILE = "env.yaml"
+"""The fitted ageing model as an env config, in a fit's or a loop's output folder."""
+
+
+def checked_env_yaml(config: Any, comment: str) -> str:
+    """An ageing config as env-config YAML (:func:`~hislo.sims.ageing.fitted.env_config_yaml`),
+    with a comment on how to use it and what it does not hold, after checking that the env
+    reads it back to the same config (so a written file is one the env takes)."""
+    import yaml
+
+    from hislo.envs.config import EnvConfig
+    from hislo.sims.ageing.fitted import env_config_yaml
+
+    lines = [
+        comment,
+        "",
+        "Use it as it is: gymnasium.make('hislo.envs:hislo/StrutMaintenance-v0', **yaml),",
+        "hislo evaluate / hislo dp --env-config, train.py --env-config. Draws are fixed at the",
+        "point estimates; ageing.fitted_from holds the intervals and what was not carried.",
+    ]
+    effects = config.effects
+    if effects:
+        lines.append(
+            f"Effects beyond the source's model: {', '.join(effects)} (the DP does not take "
+            "them yet)."
+        )
+    text = env_config_yaml(config, "\n".join(lines))
+    again = EnvConfig.from_kwargs(yaml.safe_load(text)).ageing
+    if again != config:
+        raise AssertionError("the env read the written config back differently")
+    return text

@@ -9,6 +9,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from hislo.agents.cli.common import (
+    ENV_CONFIG_FILE,
+    checked_env_yaml,
     positive_float,
     print_json,
     seed_arg,
@@ -61,17 +63,36 @@ def _write_loop_report(args: argparse.Namespace, result: LoopResult) -> int:
     from hislo.sims.loop.report import render_loop
 
     rendered = render_loop(result, str(args.data))  # everything is built before anything is written
+    env_yaml = _loop_env_config(args, result)
     out = Path(args.out)
     write_json(out / "report.json", rendered.report)
     write_text(out / "report.md", rendered.markdown)
     save_figure(out / "residual.png", rendered.figure)
+    if env_yaml is not None:
+        write_text(out / ENV_CONFIG_FILE, env_yaml)
     write_html_page(args, "loop", rendered.report)
     if args.json:  # the residuals' points are in report.json
         print_json({k: v for k, v in rendered.report.items() if k != "residuals"})
         return 0
     print(rendered.markdown)
-    print(f"wrote {shown_out(args) / 'report.json'}, report.md, report.html, residual.png")
+    extra = f", {ENV_CONFIG_FILE} (the fitted model as an env config)" if env_yaml else ""
+    print(f"wrote {shown_out(args) / 'report.json'}, report.md, report.html, residual.png{extra}")
     return 0
+
+
+def _loop_env_config(args: argparse.Namespace, result: LoopResult) -> str | None:
+    """A log loop's final model as an env config (None for the other kinds)."""
+    from hislo.sims.loop.log import LogLoopResult
+    from hislo.sims.loop.log_config import loop_ageing_config
+
+    if not isinstance(result, LogLoopResult):
+        return None
+    config = loop_ageing_config(result, str(args.data))
+    return checked_env_yaml(
+        config,
+        f"The ageing model hislo loop --kind log fitted to {args.data}, with every effect it "
+        "admitted.",
+    )
 
 
 def _cmd_loop(args: argparse.Namespace) -> int:

@@ -168,7 +168,7 @@ class StrutProblem:
 
         :param env: a ``hislo/StrutMaintenance*-v0`` env (the gymnasium wrapper is fine).
         :raises ValueError: for a process the DP does not model (four independent struts,
-            non-absolute restorations).
+            non-absolute restorations, the effects beyond the source's model).
         """
         u = env.unwrapped
         return cls.from_sim(u.sim, u.config)
@@ -180,6 +180,13 @@ class StrutProblem:
         cfg: AgeingConfig = sim.ageing
         if cfg.independent_struts:
             raise ValueError("the DP models one PI per truck; use `independent_struts: false`")
+        if cfg.effects:
+            names = ", ".join(f"`{k}`" for k in cfg.effects)
+            raise ValueError(
+                f"the DP models the source's ageing process; this config sets {names} "
+                "(effects a fitted log admitted): simulate and train on it, but leave it out of "
+                "the DP, the DP policy and the certainty-equivalent policies"
+            )
         for name in ("sm", "cm"):
             if getattr(cfg, name).mode != "absolute":
                 raise ValueError(
@@ -278,7 +285,7 @@ class StrutProblem:
     def fingerprint(self) -> str:
         """A digest of everything the DP reads from this problem: equal digests, equal DPs."""
         content = (
-            self.ageing.model_dump(),
+            self.ageing.source_dump(),
             self.costs.model_dump(),
             self.pi_floor,
             self.horizon_h,

@@ -417,6 +417,7 @@ def apply(
                     la[i, s] = _maximum(la[i, s] - give, floor)
                 draw_used[i] += _random(dists, amount) * S
             st[16][i] += 1
+            st[19][i] += 1  # SMs since the rebuild
             _new_ageing_cycle(i, mode != RENEW, st, draw_block, draw_used, dists, factor)
             st[13][i] = 0
         elif act == CM:
@@ -443,6 +444,7 @@ def apply(
                 va[i, s] = 0.0
             _clear_shocks(i, st)
             st[18][i] += 1
+            st[19][i] = 0
             _new_ageing_cycle(i, False, st, draw_block, draw_used, dists, factor)
             st[13][i] = 0
             st[14][i] = 0

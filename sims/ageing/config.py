@@ -185,6 +185,89 @@ def quality_preset(name: str, ratio: float = 1.5) -> dict[str, Any]:
     return {"sm": r, "cm": r, "pi_max": 1.05 if name == "better_than_new" else 1.0}
 
 
+TRUCK_YEAR_H = 4950.0
+"""Working hours in a truck year (``process.HOURS_PER_YEAR``: 330 days of 15 hours); the
+default period of a season."""
+
+
+class SeasonalCovariate(ConfigModel):
+    """An exogenous covariate that follows the seasons (the ambient temperature, say), and what
+    it does to the ageing process.
+
+    At working hour ``t`` of the process (``AgeingState.age_h``: rebuilds do not reset the
+    calendar) the covariate is ``mean + amplitude sin(2 pi (t + phase_h) / period_h)``: the
+    season, not the day's weather. Its effects are log-linear per standard deviation of the
+    covariate as the log recorded it (``z = (value - centre) / scale``), as the closed loop fits
+    them (:class:`hislo.sims.loop.log.CovariateFactor`): the type I ageing rate is scaled by
+    ``exp(ageing_rate_per_sd z)`` hour by hour, and what an SM gives back by
+    ``exp(sm_quality_per_sd z)`` at the hour it is done.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    name: str = "ambient_temp_c"
+    """The log column it stands for (the observation and the reports name it so)."""
+    mean: float = 0.0
+    amplitude: float = Field(default=0.0, ge=0.0)
+    period_h: float = Field(default=TRUCK_YEAR_H, gt=0.0)
+    phase_h: float = 0.0
+    centre: float = 0.0
+    scale: float = Field(default=1.0, gt=0.0)
+    ageing_rate_per_sd: float = Field(default=0.0, ge=-3.0, le=3.0)
+    sm_quality_per_sd: float = Field(default=0.0, ge=-3.0, le=3.0)
+
+    @model_validator(mode="after")
+    def _check(self) -> SeasonalCovariate:
+        for name in ("mean", "phase_h", "centre"):
+            if not np.isfinite(getattr(self, name)):
+                raise ValueError(f"`{name}` must be finite, got {getattr(self, name)}")
+        return self
+
+    def value(self, t_h: np.ndarray) -> np.ndarray:
+        """The covariate at working hours ``t_h`` of the process."""
+        t = np.asarray(t_h, dtype=np.float64)
+        return self.mean + self.amplitude * np.sin(2 * np.pi * (t + self.phase_h) / self.period_h)
+
+    def z(self, t_h: np.ndarray) -> np.ndarray:
+        """The covariate standardised as its effects read it."""
+        return (self.value(t_h) - self.centre) / self.scale
+
+    @property
+    def active(self) -> bool:
+        """Whether it changes the process at all."""
+        return self.ageing_rate_per_sd != 0.0 or self.sm_quality_per_sd != 0.0
+
+
+class FittedFrom(ConfigModel):
+    """Where a fitted ageing config came from. No step of the process reads it: it is carried
+    so that a plan made on the config can say what it rests on."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    log: str
+    """The strut log (or logs) fitted."""
+    by: str
+    """What fitted it (``hislo fit-ageing``, ``hislo loop --kind log``)."""
+    ci95: dict[str, tuple[float, float]] = Field(default_factory=dict)
+    """95 % intervals of the fitted values (estimation uncertainty; the draws above are fixed
+    at the point estimates)."""
+    effects_admitted: tuple[str, ...] = ()
+    """The effects the loop admitted, by the loop's names."""
+    not_carried: tuple[str, ...] = ()
+    """What the fit found that this config cannot hold, each with the reason."""
+    notes: tuple[str, ...] = ()
+
+
+EFFECT_FIELDS: dict[str, Any] = {
+    "sm_quality_drift_per_sm": 0.0,
+    "shock_rate_age_exponent": 1.0,
+    "shock_rate_reference_h": 10_000.0,
+    "covariate": None,
+}
+"""The fields of the effects the closed loop can admit, at their values that leave the
+source's model (so a config without them dumps, and fingerprints, as before they existed)."""
+
+
 class AgeingConfig(ConfigModel):
     """The whole stochastic ageing process of one strut (or of a truck's four struts together).
 
@@ -218,6 +301,24 @@ class AgeingConfig(ConfigModel):
     max_pending_shocks: int = Field(default=8, ge=1, le=64)
     """Concurrent unrepaired shock cycles tracked per strut; later ones count but add no damage
     (by then the strut is far below any failure floor)."""
+
+    # -- effects beyond the source's model (what the closed loop on a strut log can admit) ---
+    sm_quality_drift_per_sm: float = Field(default=0.0, ge=-0.05, le=0.05)
+    """The k-th SM since the last rebuild (k from 0) gives back ``(1 + drift k)`` times its
+    amount, never less than nothing (``hislo loop --kind log``'s
+    ``drifting_maintenance_quality``)."""
+    shock_rate_age_exponent: float = Field(default=1.0, ge=0.2, le=5.0)
+    """beta of a power-law shock process in the hours ``s`` since the last rebuild: expected
+    shocks ``shock_rate_per_h * T * (s / T)**beta`` by age ``s``, ``T`` the
+    ``shock_rate_reference_h`` (1: the homogeneous Poisson process; above 1 shocks come
+    faster as the strut ages; ``age_dependent_shock_rate``)."""
+    shock_rate_reference_h: float = Field(default=10_000.0, gt=0.0)
+    """``T`` above: the age up to which ``shock_rate_per_h`` is the mean rate (a fitted log's
+    length)."""
+    covariate: SeasonalCovariate | None = None
+    """A seasonal covariate driving the ageing rate and the SM quality (None: none)."""
+    fitted_from: FittedFrom | None = None
+    """Provenance of a config fitted to a log (read by nothing in the process)."""
 
     @model_validator(mode="before")
     @classmethod
@@ -259,7 +360,36 @@ class AgeingConfig(ConfigModel):
             p = getattr(self, name)
             if p.lowest() < 0 or p.value <= 0:
                 raise ValueError(f"`{name}` must be positive (use lognormal for spread), got {p}")
+        quality_effect = self.sm_quality_drift_per_sm != 0.0 or (
+            self.covariate is not None and self.covariate.sm_quality_per_sd != 0.0
+        )
+        if quality_effect and self.sm.mode == "renew":
+            raise ValueError(
+                "`sm.mode` renew gives back all loss whatever its quality: an SM-quality effect "
+                "(`sm_quality_drift_per_sm`, `covariate.sm_quality_per_sd`) needs `absolute` or "
+                "`relative`"
+            )
         return self
+
+    @property
+    def effects(self) -> dict[str, Any]:
+        """The effects beyond the source's model that this config sets (name: value)."""
+        out = {k: getattr(self, k) for k, off in EFFECT_FIELDS.items() if getattr(self, k) != off}
+        if self.shock_rate_age_exponent == 1.0:
+            out.pop("shock_rate_reference_h", None)  # no power law: its reference reads nothing
+        if self.covariate is not None and not self.covariate.active:
+            out.pop("covariate")
+        return out
+
+    def source_dump(self) -> dict[str, Any]:
+        """:meth:`model_dump` without the effect fields left at their off values: what a
+        digest of the config reads, the same as before the effects existed."""
+        dump = self.model_dump()
+        dump.pop("fitted_from")  # provenance: no step reads it
+        for key, off in EFFECT_FIELDS.items():
+            if getattr(self, key) == off:
+                dump.pop(key)
+        return dump
 
     @property
     def n_struts(self) -> int:

@@ -110,8 +110,8 @@ def deterministic_pi(
     :param log: the events (their ``pi`` column is not used).
     :param virtual_age_factor: Kijima factor q (0: the source's model).
     :param after_action: PI just after each row's action instead of just before it.
-    :param sm_quality_drift: the k-th SM gives back ``csm * (1 + drift * k)`` (0: constant
-        maintenance quality, the source's model).
+    :param sm_quality_drift: the k-th SM since the last rebuild (k from 0) gives back
+        ``csm * max(1 + drift * k, 0)`` (0: constant maintenance quality, the source's model).
     :param ageing_log_rate: per row (n_rows,) or per set and row (P, n_rows), the log of a
         factor on the type I ageing rate (a covariate's effect, e.g. ``k z``). Between two rows
         it is taken as linear in time, and the loss accrued there is scaled by its exponential
@@ -168,7 +168,7 @@ def deterministic_pi(
                 loss_shock = loss_shock + c * (t - onset) ** d
             out[:, i] = performance_index(loss_ageing, loss_shock)
             if ev == "sm":
-                given = csm * (1.0 + drift * n_sm)
+                given = csm * np.maximum(1.0 + drift * n_sm, 0.0)  # as the process gives
                 if quality is not None:
                     given = given * quality[:, i]
                 loss_ageing_base = np.maximum(loss_ageing - given, 0.0)
@@ -181,6 +181,7 @@ def deterministic_pi(
                 loss_ageing_base = np.zeros(P)
                 loss_shock_resid = np.zeros(P)
                 v = np.zeros(P)
+                n_sm = 0  # a rebuilt strut's SM quality starts again
             if ev in ("sm", "cm") and virtual_age_factor:
                 v = v + virtual_age_factor * tau
                 v_b = v**b

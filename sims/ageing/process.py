@@ -85,7 +85,8 @@ class AgeingState:
     of maintenance), ``cycle_loss_ageing`` and ``cycle_loss_shock`` (lost since the cycle began),
     ``virtual_age_h``, this cycle's ``a`` and ``b``, ``n_shocks``, ``next_shock_h`` (age at which
     the next shock arrives). Per shock slot (n, S, K): ``shock_age_h`` (-1 = empty), its ``c``,
-    ``d``. Per truck (n,): ``age_h`` and the hours since SM, CM and rebuild, and the counts.
+    ``d``. Per truck (n,): ``age_h`` and the hours since SM, CM and rebuild, and the counts
+    (``n_sm_since_rebuild``: the SMs of the struts as they are, what a drifting SM quality reads).
     """
 
     loss_ageing: np.ndarray
@@ -107,6 +108,7 @@ class AgeingState:
     n_sm: np.ndarray
     n_cm: np.ndarray
     n_rebuild: np.ndarray
+    n_sm_since_rebuild: np.ndarray
 
     @property
     def pi(self) -> np.ndarray:
@@ -272,7 +274,12 @@ class AgeingProcess:
     def compiled(self) -> bool:
         """Whether :meth:`advance` and :meth:`apply` run in :mod:`.compiled_process` (per-truck
         mode with the parameter draws read ahead, unless built with ``loops="numpy"``)."""
-        return self._loops == "compiled" and self.truckwise and self._draws is not None
+        return (
+            self._loops == "compiled"
+            and self.truckwise
+            and self._draws is not None
+            and not self.config.effects  # the loops hold the source's model only
+        )
 
     @classmethod
     def per_truck(cls, config: AgeingConfig, n_trucks: int) -> AgeingProcess:
@@ -342,6 +349,42 @@ class AgeingProcess:
             return self._shock_rng.exponential(1.0 / rate, size=len(trucks))
         return (1.0 / rate) * self._shocks.take(trucks)
 
+    def _power_law_age(self, s_h: np.ndarray, interarrival_h: np.ndarray) -> np.ndarray:
+        """The age since rebuild of the next shock after age ``s_h``, from the draws of the
+        homogeneous process (``interarrival_h``: its hours, an exponential of mean 1 / rate):
+        the power law's cumulative intensity ``rate T (s / T)**beta`` moves on by as much as
+        the homogeneous one would (the same draws, so common random numbers hold)."""
+        beta = self.config.shock_rate_age_exponent
+        if beta == 1.0:
+            return s_h + interarrival_h
+        big_t = self.config.shock_rate_reference_h
+        return big_t * ((s_h / big_t) ** beta + interarrival_h / big_t) ** (1.0 / beta)
+
+    def _next_arrival(self, state: AgeingState, due: np.ndarray) -> None:
+        """The next arrival where a shock just arrived (``due``: per strut)."""
+        trucks = np.nonzero(due)[0]
+        gaps = self._draw_interarrival(trucks)
+        if self.config.shock_rate_age_exponent == 1.0:
+            state.next_shock_h[due] += gaps
+            return
+        rebuilt_at = (state.age_h - state.hours_since_rebuild)[trucks]
+        s = state.next_shock_h[due] - rebuilt_at
+        state.next_shock_h[due] = rebuilt_at + self._power_law_age(s, gaps)
+
+    def _restart_arrivals(self, state: AgeingState, trucks: np.ndarray) -> None:
+        """At a rebuild (before its counters reset): the power law starts again from age 0,
+        with what was left of the pending arrival's exponential (memoryless: no new draw)."""
+        beta = self.config.shock_rate_age_exponent
+        if beta == 1.0:
+            return
+        big_t = self.config.shock_rate_reference_h
+        now = state.hours_since_rebuild[trucks, None].astype(np.float64)
+        s_next = state.next_shock_h[trucks] - (state.age_h[trucks, None] - now)
+        left = big_t * ((s_next / big_t) ** beta - (now / big_t) ** beta)  # in HPP hours
+        state.next_shock_h[trucks] = state.age_h[trucks, None] + self._power_law_age(
+            np.zeros_like(left), left
+        )
+
     # -- construction -------------------------------------------------------------------------
     def new_state(self, n_trucks: int) -> AgeingState:
         """``n_trucks`` trucks with brand-new struts at age 0."""
@@ -364,9 +407,10 @@ class AgeingProcess:
             a=zeros.copy(),
             b=zeros.copy(),
             n_shocks=np.zeros((n_trucks, S), dtype=np.int64),
-            next_shock_h=self._draw_interarrival(np.repeat(np.arange(n_trucks), S)).reshape(
-                n_trucks, S
-            ),
+            next_shock_h=self._power_law_age(
+                np.zeros(n_trucks * S),
+                self._draw_interarrival(np.repeat(np.arange(n_trucks), S)),
+            ).reshape(n_trucks, S),
             shock_age_h=np.full((n_trucks, S, K), _EMPTY, dtype=np.int64),
             shock_c=np.zeros((n_trucks, S, K)),
             shock_d=np.zeros((n_trucks, S, K)),
@@ -377,6 +421,7 @@ class AgeingProcess:
             n_sm=izeros.copy(),
             n_cm=izeros.copy(),
             n_rebuild=izeros.copy(),
+            n_sm_since_rebuild=izeros.copy(),
         )
         self._new_ageing_cycle(state, np.ones((n_trucks, S), dtype=bool))
         return state
@@ -430,7 +475,7 @@ class AgeingProcess:
             due = state.next_shock_h <= state.age_h[:, None]
             while due.any():
                 self._open_shocks(state, due)
-                state.next_shock_h[due] += self._draw_interarrival(np.nonzero(due)[0])
+                self._next_arrival(state, due)
                 due = state.next_shock_h <= state.age_h[:, None]
         return pis
 
@@ -514,6 +559,12 @@ class AgeingProcess:
         b = state.b[sel]
         start = t0**b
         ageing = state.a[sel] * ((t0 + k) ** b - start)  # (m, moving, S), since segment start
+        cov = self.config.covariate
+        if cov is not None and cov.ageing_rate_per_sd != 0.0:
+            # Hour by hour: each hour's loss at the rate of its middle.
+            hour_mid = state.age_h[sel][None, :, None] + k - 0.5
+            rate = np.exp(cov.ageing_rate_per_sd * cov.z(hour_mid))
+            ageing = np.cumsum(np.diff(ageing, axis=0, prepend=0.0) * rate, axis=0)
         shock = np.zeros_like(ageing) if pis is not None else None
         # Shock cycles are rare (a few trucks at a time): work on the active slots only.
         truck, strut, slot = np.nonzero((state.shock_age_h != _EMPTY) & moving[:, None, None])
@@ -591,8 +642,10 @@ class AgeingProcess:
             state.virtual_age_h[m] = 0.0
         else:
             give = self._restoration_amount(sm.mode, sm.amount, state.cycle_loss_ageing, m)
+            give = give * self._sm_quality(state, m)
             state.loss_ageing[m] = np.maximum(state.loss_ageing[m] - give, self._floor)
         state.n_sm[trucks] += 1
+        state.n_sm_since_rebuild[trucks] += 1
         self._new_ageing_cycle(state, m, keep_virtual_age=sm.mode != "renew")
         state.hours_since_sm[trucks] = 0
 
@@ -626,11 +679,25 @@ class AgeingProcess:
             arr[m] = 0.0
         state.shock_age_h[trucks] = _EMPTY
         state.n_rebuild[trucks] += 1
+        state.n_sm_since_rebuild[trucks] = 0
+        self._restart_arrivals(state, trucks)
         self._new_ageing_cycle(state, m, keep_virtual_age=False)
         for counter in (state.hours_since_sm, state.hours_since_cm, state.hours_since_rebuild):
             counter[trucks] = 0
 
     # -- helpers -------------------------------------------------------------------------------
+    def _sm_quality(self, state: AgeingState, m: np.ndarray) -> np.ndarray | float:
+        """The factor on what an SM gives back where ``m`` (per strut): the drift with the SMs
+        since the rebuild and the covariate at this hour (1 in the source's model)."""
+        cfg, factor = self.config, 1.0
+        if cfg.sm_quality_drift_per_sm != 0.0:
+            k = np.broadcast_to(state.n_sm_since_rebuild[:, None], m.shape)[m]
+            factor = np.maximum(1.0 + cfg.sm_quality_drift_per_sm * k, 0.0)
+        if cfg.covariate is not None and cfg.covariate.sm_quality_per_sd != 0.0:
+            t = np.broadcast_to(state.age_h[:, None], m.shape)[m]
+            factor = factor * np.exp(cfg.covariate.sm_quality_per_sd * cfg.covariate.z(t))
+        return factor
+
     def _restoration_amount(
         self,
         mode: str,

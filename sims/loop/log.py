@@ -992,6 +992,8 @@ class LogLoopResult(LoopResult):
     after: np.ndarray
     fit_rows: np.ndarray
     test_rows: np.ndarray
+    model: LogModel | None = None
+    """The final model (the declared one with every admitted effect), refitted on the fit part."""
     kind: ClassVar[str] = "log"
 
     def figure(self) -> Figure:
@@ -1330,7 +1332,7 @@ def run_log_loop(log: StrutLog) -> LogLoopResult:
         ),
         "notes": notes,
     }
-    return LogLoopResult(report, log, pred, after_pred, fit_rows, test_rows)
+    return LogLoopResult(report, log, pred, after_pred, fit_rows, test_rows, model)
 
 
 def _entry(effect: LogEffect, extension: Extension[LogModel]) -> dict[str, Any]:
