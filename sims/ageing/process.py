@@ -561,9 +561,15 @@ class AgeingProcess:
         ageing = state.a[sel] * ((t0 + k) ** b - start)  # (m, moving, S), since segment start
         cov = self.config.covariate
         if cov is not None and cov.ageing_rate_per_sd != 0.0:
-            # Hour by hour: each hour's loss at the rate of its middle.
-            hour_mid = state.age_h[sel][None, :, None] + k - 0.5
-            rate = np.exp(cov.ageing_rate_per_sd * cov.z(hour_mid))
+            # Hour by hour, each hour's loss at the covariate of its loss-weighted mean time
+            # (late minutes of an hour age more: d(x**b)), as the fit's replay weighs a stretch.
+            x0, x1 = t0 + k - 1.0, t0 + k
+            grown = x1**b - x0**b
+            with np.errstate(divide="ignore", invalid="ignore"):
+                mean_x = b / (b + 1) * (x1 ** (b + 1) - x0 ** (b + 1)) / grown
+            within = np.where(grown > 0, mean_x - x0, 0.5)
+            t_mean = state.age_h[sel][None, :, None] + k - 1.0 + within
+            rate = np.exp(cov.ageing_rate_per_sd * cov.z(t_mean))
             ageing = np.cumsum(np.diff(ageing, axis=0, prepend=0.0) * rate, axis=0)
         shock = np.zeros_like(ageing) if pis is not None else None
         # Shock cycles are rare (a few trucks at a time): work on the active slots only.

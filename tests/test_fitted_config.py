@@ -1,0 +1,214 @@
+"""A fitted ageing model as data that flows: the effects in the process, the fitted config, the
+log replayed through it, and the files hislo fit-ageing and hislo loop write."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import yaml
+
+from hislo.agents.cli import main
+from hislo.envs.config import EnvConfig
+from hislo.sims.ageing.config import (
+    EFFECT_FIELDS,
+    SOLUTION_36,
+    AgeingConfig,
+    FittedFrom,
+    SeasonalCovariate,
+)
+from hislo.sims.ageing.fit import deterministic_pi
+from hislo.sims.ageing.fitted import fit_season, fitted_config, replay_log
+from hislo.sims.ageing.process import AgeingProcess, Maintenance
+from hislo.sims.ageing.strut_log import StrutLog, read_strut_log
+from tests.test_loop import synthetic_log
+
+PROVENANCE = FittedFrom(log="test", by="tests")
+
+
+def whole_hour_log(drift: float = 0.0, seed: int = 0) -> StrutLog:
+    """The loop tests' synthetic log (SM every 40 h, a CM 12 h after each shock) on whole
+    hours, as a mine records them: the process steps whole working hours."""
+    log = synthetic_log(beta=1.0, seed=seed, drift=drift)
+    t = np.round(log.t_h)
+    truth = {"a": 2.2e-7, "b": 2.4, "c": 5e-6, "d": 2.2, "csm": 0.0016, "ccm": 0.0002}
+    clean = StrutLog(t, log.event, np.zeros(len(t)), {})
+    pi = deterministic_pi(truth, clean, sm_quality_drift=drift)[0]
+    noise = 2e-5 * np.random.default_rng(seed).standard_normal(len(t))
+    return StrutLog(t, log.event, np.where(log.event == "sm", pi + noise, np.nan), {}, "whole")
+
+
+def write_log(log: StrutLog, path: Path) -> Path:
+    with path.open("w", newline="") as f:
+        out = csv.writer(f)
+        out.writerow(["t_h", "event", "pi", *log.covariates])
+        for i in range(len(log.t_h)):
+            pi = "" if np.isnan(log.pi[i]) else f"{log.pi[i]:.8f}"
+            extra = [f"{v[i]:.6f}" for v in log.covariates.values()]
+            out.writerow([int(log.t_h[i]), log.event[i], pi, *extra])
+    return path
+
+
+def test_a_config_without_effects_digests_as_before_they_existed() -> None:
+    """The DP's fingerprint reads ``source_dump``: the effect fields at their off values and
+    the provenance are not in it, so no cached DP or recorded fingerprint moves."""
+    dump = AgeingConfig().source_dump()
+    assert not set(EFFECT_FIELDS) & set(dump) and "fitted_from" not in dump
+    assert AgeingConfig().effects == {}
+    drifting = AgeingConfig(sm_quality_drift_per_sm=-1e-3)
+    assert drifting.effects == {"sm_quality_drift_per_sm": -1e-3}
+    assert "sm_quality_drift_per_sm" in drifting.source_dump()
+
+
+@pytest.mark.parametrize("drift", [0.0, -1e-3, 2e-3])
+def test_the_process_replays_a_log_onto_the_fitted_model_bit_for_bit(drift: float) -> None:
+    """Draws fixed, shocks opened where the fit puts them: the process gives the fit's PI
+    at every row (the same operations, so the same numbers), drift or none."""
+    log = whole_hour_log(drift)
+    config = fitted_config(SOLUTION_36, 0.005, PROVENANCE, sm_quality_drift_per_sm=drift)
+    replayed = replay_log(config, log)
+    fitted = deterministic_pi(SOLUTION_36, log, sm_quality_drift=drift)[0]
+    np.testing.assert_allclose(replayed, fitted, rtol=0, atol=1e-12)
+    if drift:  # the effect reaches the PI: the config without it replays elsewhere
+        plain = replay_log(fitted_config(SOLUTION_36, 0.005, PROVENANCE), log)
+        assert np.abs(plain - fitted).max() > 1e-3
+
+
+def test_a_seasonal_covariate_ages_the_strut_as_the_fit_does() -> None:
+    """The season's effect on the ageing rate and on the SM quality, hour by hour in the
+    process, matches the fit's replay (which interpolates the covariate linearly between the
+    log's rows, where the season curves: 1e-8 on an hourly log): to 1e-7 on
+    a log with a row every hour, to 1e-4 on the 40-hour log, and not at all without it."""
+    season = SeasonalCovariate(
+        name="ambient_temp_c",
+        mean=15.0,
+        amplitude=12.0,
+        period_h=6000.0,
+        phase_h=300.0,
+        centre=14.0,
+        scale=8.5,
+        ageing_rate_per_sd=0.4,
+        sm_quality_per_sd=0.1,
+    )
+    config = fitted_config(SOLUTION_36, 0.005, PROVENANCE, covariate=season)
+    base = whole_hour_log()
+    hourly_t = np.arange(1.0, 3001.0)
+    events = np.where(hourly_t % 40 == 0, "sm", "inspect")
+    hourly = StrutLog(hourly_t, events, np.zeros(len(hourly_t)), {})
+    for log, atol in ((hourly, 1e-7), (base, 1e-4)):
+        z = season.z(log.t_h)
+        cov_log = StrutLog(log.t_h, log.event, log.pi, {"ambient_temp_c": season.value(log.t_h)})
+        fitted = deterministic_pi(
+            SOLUTION_36, cov_log, ageing_log_rate=0.4 * z, sm_log_quality=0.1 * z
+        )[0]
+        np.testing.assert_allclose(replay_log(config, cov_log), fitted, rtol=0, atol=atol)
+    plain = replay_log(fitted_config(SOLUTION_36, 0.005, PROVENANCE), base)
+    assert np.abs(plain - fitted).max() > 1e-3
+
+
+def test_a_power_law_shock_rate_counts_shocks_by_age_and_restarts_at_a_rebuild() -> None:
+    """beta = 2: expected shocks by age s are ``rate T (s / T)**2``; a rebuild at 10,000 h
+    starts the count again (the next 2,000 h see as few shocks as the first 2,000). Means of
+    300 trucks within 4 standard errors (Poisson counts)."""
+    rate, big_t, n = 1 / 170, 10_000.0, 300
+    config = AgeingConfig(
+        shock_rate_per_h=rate, shock_rate_age_exponent=2.0, shock_rate_reference_h=big_t
+    )
+    process = AgeingProcess(config, [np.random.default_rng(i) for i in range(n)])
+    assert not process.compiled  # the compiled loops hold the source's model only
+    state = process.new_state(n)
+    counts = []
+    for age in (2000, 10_000):
+        process.advance(state, age - int(state.age_h[0]))
+        counts.append(state.n_shocks[:, 0].copy())
+    process.apply(state, np.full(n, int(Maintenance.REBUILD)))
+    process.advance(state, 2000)
+    counts.append(state.n_shocks[:, 0] - counts[1])
+    for count, age in zip(counts, (2000, 10_000, 2000), strict=True):
+        expected = rate * big_t * (age / big_t) ** 2
+        assert abs(count.mean() - expected) < 4 * np.sqrt(expected / n), (age, count.mean())
+
+
+def test_drift_counts_the_sms_since_the_rebuild_in_both_loops() -> None:
+    """The compiled loops keep ``n_sm_since_rebuild`` as the numpy process does (a config
+    without effects runs there), and a rebuild sets it to 0."""
+    rngs = [np.random.default_rng(i) for i in range(3)]
+    process = AgeingProcess(AgeingConfig(), rngs)
+    assert process.compiled
+    state = process.new_state(3)
+    for action in (Maintenance.SM, Maintenance.SM, Maintenance.CM):
+        process.advance(state, 40)
+        process.apply(state, np.full(3, int(action)))
+    assert state.n_sm_since_rebuild.tolist() == [2, 2, 2]
+    process.apply(state, np.array([int(Maintenance.REBUILD), 0, int(Maintenance.SM)]))
+    assert state.n_sm_since_rebuild.tolist() == [0, 2, 3]
+
+
+def test_fit_season_finds_the_season_and_refuses_weather() -> None:
+    rng = np.random.default_rng(3)
+    t = np.arange(0.0, 15_000.0, 40.0)
+    temp = 15 + 12 * np.sin(2 * np.pi * (t + 500) / 6000) + rng.normal(0, 2, len(t))
+    season, r2 = fit_season(t, temp, "ambient_temp_c")
+    assert season is not None and r2 > 0.9
+    assert abs(season.period_h - 6000) < 60 and abs(season.amplitude - 12) < 0.5
+    assert (
+        abs(season.value(np.array([1234.0]))[0] - (15 + 12 * np.sin(2 * np.pi * 1734 / 6000))) < 1
+    )
+    none, r2 = fit_season(t, rng.normal(0, 1, len(t)), "noise")
+    assert none is None and r2 < 0.5
+
+
+def test_an_sm_quality_effect_needs_an_sm_that_is_not_a_renewal() -> None:
+    with pytest.raises(ValueError, match="sm_quality_drift_per_sm"):
+        AgeingConfig(preset="as_good_as_new", sm_quality_drift_per_sm=-1e-3)
+
+
+def test_the_loops_env_config_loads_in_the_env_and_reproduces_its_fitted_path(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """hislo loop --kind log on a log with a drifting SM quality writes env.yaml; the env
+    takes it as it is (gymnasium.make and a step), it holds the admitted drift, and the
+    process of that config replays the log onto the loop's final model (its parameters in
+    report.json). The DP refuses it by the effect's name."""
+    from hislo.agents.dp.problem import StrutProblem
+
+    log_path = write_log(whole_hour_log(drift=-1e-3), tmp_path / "drift.csv")
+    assert main(["loop", str(log_path), "--kind", "log", "--out", str(tmp_path / "loop")]) == 0
+    assert "env.yaml" in capsys.readouterr().out
+    kwargs = yaml.safe_load((tmp_path / "loop" / "env.yaml").read_text())
+    ageing = EnvConfig.from_kwargs(kwargs).ageing
+    assert ageing.fitted_from is not None
+    assert ageing.fitted_from.effects_admitted == ("drifting_maintenance_quality",)
+    assert -1.2e-3 < ageing.sm_quality_drift_per_sm < -0.8e-3
+    low, high = ageing.fitted_from.ci95["sm_quality_drift_per_sm"]
+    assert low < ageing.sm_quality_drift_per_sm < high
+    log = read_strut_log(log_path)
+    after = json.loads((tmp_path / "loop" / "report.json").read_text())["after"]["params"]
+    fitted = deterministic_pi(after, log, sm_quality_drift=after["drift_per_sm"])[0]
+    np.testing.assert_allclose(replay_log(ageing, log), fitted, rtol=0, atol=1e-12)
+    env = gym.make("hislo.envs:hislo/StrutMaintenance-v0", **kwargs)
+    env.reset(seed=0)
+    env.step(env.action_space.sample())
+    assert env.unwrapped.config.ageing == ageing
+    with pytest.raises(ValueError, match="sm_quality_drift_per_sm"):
+        StrutProblem.from_env(env)
+
+
+def test_fit_ageing_writes_its_fit_as_an_env_config(tmp_path: Path) -> None:
+    """hislo fit-ageing --out writes env.yaml beside fit.json: the fitted values, the log's
+    shock rate, the intervals, and a replay of the log onto the fit's own path."""
+    log_path = write_log(whole_hour_log(), tmp_path / "plain.csv")
+    out = tmp_path / "fit"
+    assert main(["fit-ageing", str(log_path), "--method", "least-squares", "--out", str(out)]) == 0
+    ageing = EnvConfig.from_kwargs(yaml.safe_load((out / "env.yaml").read_text())).ageing
+    report = yaml.safe_load((out / "fit.json").read_text())
+    assert ageing.a.value == report["params"]["a"] and ageing.effects == {}
+    log = read_strut_log(log_path)
+    assert ageing.shock_rate_per_h == pytest.approx((log.event == "cm").sum() / log.t_h.max())
+    model = np.array([p["model"] for p in report["points"]])
+    rows = log.measured
+    np.testing.assert_allclose(replay_log(ageing, log)[rows], model, atol=1e-12)
