@@ -298,7 +298,9 @@ def class_width(config: Any, n_classes: int) -> float:
 
 def fleet_truck_problem(core: Any) -> StrutProblem:
     """A fleet core's truck model with the fleet's horizon."""
-    return StrutProblem.from_sim(core.sim, core.trucks.config, horizon_h=core.config.horizon_h)
+    problem = StrutProblem.from_sim(core.sim, core.trucks.config, horizon_h=core.config.horizon_h)
+    problem.check_effects("the fleet's per-truck DP")
+    return problem
 
 
 def solve_classes(

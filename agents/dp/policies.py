@@ -259,6 +259,9 @@ class CertaintyEquivalentPolicy(_ObservationReader):
             )
         if not rms_noise_m_s2 > 0:
             raise ValueError(f"`rms_noise_m_s2` must be positive, got {rms_noise_m_s2}")
+        solution.problem.check_effects(
+            "the certainty-equivalent policy (its estimate follows the source's ageing path)"
+        )
         super().__init__(solution, max_pending_shocks, name, observation_horizon_h)
         self._q = float(solution.problem.ageing.virtual_age_factor)
         self.carry_over = carry_over

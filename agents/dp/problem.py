@@ -28,6 +28,16 @@ its value an estimate, not a bound:
    the interval set.
 6. Shock arrivals are the Poisson process, never the sim's pre-drawn next arrival (that would
    be clairvoyance); the true-state policy reads every other field of the true state.
+7. The effects a fitted log may add (per-shift DP only; :meth:`StrutProblem.check_effects`):
+   a power-law shock rate reads the truck's age as the hours since the rebuild (as the
+   virtual age does); a drifting SM quality is taken at each step's mean count of SMs since
+   the rebuild under the DP's own policy (solved again with the counts its policy gives,
+   :data:`~hislo.agents.dp.shift.SM_COUNT_ROUNDS` times, from the age over
+   :data:`SM_REFERENCE_INTERVAL_H`): the DP does not see that an SM lowers every later SM's
+   quality (the count is not in its state); the season's factor on
+   the ageing rate is held over a step (at its middle hour), and every factor, the shift's
+   shock probability too, is rounded to :data:`EFFECT_QUANTUM` in log so that steps alike
+   share one operator (memory: one work operator per distinct value, about 4 MB each).
 """
 
 from __future__ import annotations
@@ -98,6 +108,18 @@ class DPGrid:
 
 
 # -- the model the DP sees -----------------------------------------------------------------------
+SM_REFERENCE_INTERVAL_H = 40
+"""Hours per SM that the DP takes to count the SMs since the rebuild (a drifting SM quality)."""
+EFFECT_QUANTUM = 0.02
+"""Factors of the effects (and the shock probability under a power law) are rounded to this
+step in log (2 %), so that steps with about the same values share one DP operator."""
+
+
+def quantized(x: float) -> float:
+    """``x > 0`` rounded to :data:`EFFECT_QUANTUM` in log (0 stays 0)."""
+    if x <= 0:
+        return 0.0
+    return math.exp(round(math.log(x) / EFFECT_QUANTUM) * EFFECT_QUANTUM)
 
 
 def mean_power(x: np.ndarray, p: ParamDist) -> np.ndarray:
@@ -180,13 +202,6 @@ class StrutProblem:
         cfg: AgeingConfig = sim.ageing
         if cfg.independent_struts:
             raise ValueError("the DP models one PI per truck; use `independent_struts: false`")
-        if cfg.effects:
-            names = ", ".join(f"`{k}`" for k in cfg.effects)
-            raise ValueError(
-                f"the DP models the source's ageing process; this config sets {names} "
-                "(effects a fitted log admitted): simulate and train on it, but leave it out of "
-                "the DP, the DP policy and the certainty-equivalent policies"
-            )
         for name in ("sm", "cm"):
             if getattr(cfg, name).mode != "absolute":
                 raise ValueError(
@@ -266,6 +281,46 @@ class StrutProblem:
         u = np.arange(decision_hours)
         d = self.shock_damage(decision_hours * np.maximum(k, 0)[..., None] + u).mean(axis=-1)
         return np.where(k >= 0, d, 0.0)
+
+    def check_effects(self, solver: str) -> None:
+        """Refuse a process with effects beyond the source's model where ``solver`` (named in
+        the message) does not model them: only the per-shift DP does (approximation 7)."""
+        if self.ageing.effects:
+            names = ", ".join(f"`{k}`" for k in self.ageing.effects)
+            raise ValueError(
+                f"{solver} models the source's ageing process; this config sets {names} "
+                "(effects a fitted log admitted): the per-shift DP "
+                "(hislo/StrutMaintenance-v0, dp-policy) takes them"
+            )
+
+    def ageing_rate_factor(self, t_h: float) -> float:
+        """The season's factor on the type I ageing rate at working hour ``t_h`` (1 without)."""
+        cov = self.ageing.covariate
+        if cov is None or cov.ageing_rate_per_sd == 0.0:
+            return 1.0
+        return float(np.exp(cov.ageing_rate_per_sd * cov.z(np.array(t_h))))
+
+    def sm_quality_factor(self, age_h: float, sm_count: float | None = None) -> float:
+        """The factor on what an SM gives back at age ``age_h`` (1 in the source's model): the
+        drift at ``sm_count`` SMs since the rebuild (default ``age_h /
+        SM_REFERENCE_INTERVAL_H``), the season."""
+        cfg = self.ageing
+        k = age_h / SM_REFERENCE_INTERVAL_H if sm_count is None else sm_count
+        factor = max(1.0 + cfg.sm_quality_drift_per_sm * k, 0.0)
+        if cfg.covariate is not None and cfg.covariate.sm_quality_per_sd != 0.0:
+            z = float(cfg.covariate.z(np.array(age_h)))
+            factor *= math.exp(cfg.covariate.sm_quality_per_sd * z)
+        return factor
+
+    def shock_probability(self, age_h: float, hours: float) -> float:
+        """Probability of at least one shock in ``hours`` working hours from age ``age_h``."""
+        cfg = self.ageing
+        rate = cfg.shock_rate_per_h
+        if cfg.shock_rate_age_exponent == 1.0:
+            return 1.0 - math.exp(-rate * hours)
+        beta, big_t = cfg.shock_rate_age_exponent, cfg.shock_rate_reference_h
+        expected = rate * big_t * (((age_h + hours) / big_t) ** beta - (age_h / big_t) ** beta)
+        return 1.0 - math.exp(-expected)
 
     def mean_restoration(self, action: Maintenance) -> float:
         """PI points an SM or a CM restores on average (the DP's CSM; CCM's mean)."""

@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from collections import OrderedDict
+from collections.abc import Callable
+from dataclasses import dataclass, replace
 from functools import cached_property
 from typing import Any
 
@@ -22,12 +24,14 @@ from hislo.agents.dp.problem import (
     DPGrid,
     StrutProblem,
     dp_loss,
+    dp_loss_per_truck,
     interp_weights,
     peak_rss_mb,
     quadrature,
+    quantized,
 )
 from hislo.sims.ageing.pi import performance_index
-from hislo.sims.ageing.process import AgeingState, Maintenance
+from hislo.sims.ageing.process import AgeingProcess, AgeingState, Maintenance
 
 
 @dataclass
@@ -40,6 +44,10 @@ class StageOperator:
     index: np.ndarray
 
 
+SMRow = tuple[np.ndarray, np.ndarray]
+"""The SM action's row of a decision stage: next-state indices and weights, ``(states, 2)``."""
+
+
 def backward_induction(
     n_steps: int,
     decision: list[StageOperator],
@@ -47,6 +55,7 @@ def backward_induction(
     block_of_step: np.ndarray,
     work_cost_of_step: Any = None,
     post_out: np.ndarray | None = None,
+    sm_row_of_step: Callable[[int], SMRow | None] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Finite-horizon backward induction with a decision stage then a work stage per step.
 
@@ -61,6 +70,9 @@ def backward_induction(
         (time-dependent parts such as the failure cost per remaining hour).
     :param post_out: optional ``(n_steps, states)`` array filled with ``W_t`` (the
         post-decision values), from which ``Q_t`` of every action can be rebuilt later.
+    :param sm_row_of_step: optional ``f(step)``: the SM action's row (action 1) at that step
+        in place of the decision stage's, or None to keep it (an SM quality that changes with
+        age).
     :return: ``V_0`` over states and the policy (n_steps, states) as int8 action indices.
     """
     n_states = work[0].cost.shape[0]
@@ -75,6 +87,10 @@ def backward_induction(
             post_out[t] = post
         dec = decision[b]
         q = dec.cost + np.einsum("ask,ask->as", dec.weight, post[dec.index])
+        sm_row = None if sm_row_of_step is None else sm_row_of_step(t)
+        if sm_row is not None:
+            index, weight = sm_row
+            q[1] = dec.cost[1] + np.einsum("sk,sk->s", weight, post[index])
         policy[t] = np.argmin(q, axis=0)
         value = q[policy[t], np.arange(n_states)]
     return value, policy
@@ -102,6 +118,14 @@ class ShiftSolution:
     """(steps, states) float32 expected cost (money) after each decision to the horizon
     (``W_t``), kept only when solved with ``keep_action_costs`` (about 1 GB at the default
     grid)."""
+    sm_factor_of_step: np.ndarray | None = None
+    """Per step, the rounded factor on what an SM gives back (None: 1 at every step)."""
+    work_operators_built: int = 0
+    """Work-stage operators built (one per distinct step, or per block without effects)."""
+    sm_counts: np.ndarray | None = None
+    """A drifting SM quality: the SMs since the rebuild by step the DP was solved with."""
+    sm_count_change: float | None = None
+    """... and the largest gap (SMs) between them and the counts its own policy gives."""
 
     def action(self, state: AgeingState) -> int:
         """The DP's action at the true state of the (single) truck."""
@@ -152,6 +176,19 @@ class ShiftSolution:
         dec = self.decision
         post = self.post_value[step[None, :, None], dec.index[:, node]].astype(np.float64)
         costs = dec.cost[:, node] + np.einsum("ank,ank->an", dec.weight[:, node], post)
+        if self.sm_factor_of_step is not None:  # the SM row of each truck's step
+            _, _, n_tau, n_p = self.policy.shape
+            restored = self.problem.mean_restoration(Maintenance.SM)
+            index, weight = sm_row(
+                self.loss_nodes,
+                node // (n_tau * n_p),
+                node % n_p,
+                n_tau,
+                n_p,
+                restored * self.sm_factor_of_step[step],
+            )
+            sm_post = self.post_value[step[:, None], index].astype(np.float64)
+            costs[1] = dec.cost[1, node] + (weight * sm_post).sum(axis=1)
         return np.where(dec.cost[:, node] >= FORBIDDEN, np.inf, costs).T
 
     def _nodes(self, *state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -328,20 +365,27 @@ def work_stage(
     age_h: float,
     hours: int,
     shock_hours: int | None = None,
+    rate_factor: float = 1.0,
+    p_shock: float | None = None,
 ) -> tuple[StageOperator, np.ndarray]:
     """The work stage of ``hours`` working hours at truck age ``age_h`` (from post-decision to
     next pre-decision states), and each state's failure probability.
 
     :param shock_hours: the hours over which a shock may arrive (default: a whole shift, as the
         per-shift DP takes its shorter last step).
+    :param rate_factor: a factor on the type I ageing rate over the step (a season's).
+    :param p_shock: the probability of a shock in the step (default: the homogeneous rate's
+        over ``shock_hours``).
     """
     L, il, it, ip, flat = states.L, states.il, states.it, states.ip, states.flat
     q = problem.ageing.virtual_age_factor
     exposed_h = states.h if shock_hours is None else shock_hours
-    p_shock = 1.0 - math.exp(-problem.ageing.shock_rate_per_h * exposed_h)
+    if p_shock is None:
+        p_shock = 1.0 - math.exp(-problem.ageing.shock_rate_per_h * exposed_h)
     v = q * np.maximum(age_h - states.tau_h[it], 0.0)
     j = np.arange(1, hours + 1)
-    path = L[il][:, None] + problem.ageing_loss(0.0, (v + states.tau_h[it])[:, None], j[None, :])
+    ageing = problem.ageing_loss(0.0, (v + states.tau_h[it])[:, None], j[None, :])
+    path = L[il][:, None] + (ageing if rate_factor == 1.0 else rate_factor * ageing)
     expo = problem.exposure_per_h(path, shocks.dmg_end[ip][:, None]).sum(axis=1)
     end = path[:, -1]
     # Failure is a probability: within its age bucket (arrival hour) and over the shock's own c,
@@ -373,6 +417,81 @@ def work_stage(
     return StageOperator(problem.exposure_cost_per_unit * expo, wts, idx), p_fail
 
 
+def sm_row(
+    loss_nodes: np.ndarray, il: np.ndarray, ip: np.ndarray, n_tau: int, n_p: int, restored: float
+) -> SMRow:
+    """Where an SM restoring ``restored`` PI takes the states at loss nodes ``il`` with pending
+    states ``ip`` (hours since SM 0, the shocks kept): indices and weights, ``(states, 2)``."""
+    i_sm, w_sm = interp_weights(loss_nodes, np.maximum(loss_nodes[il] - restored, 0.0))
+    index = np.stack([i_sm * n_tau * n_p + ip, (i_sm + 1) * n_tau * n_p + ip], axis=1)
+    return index, np.stack([1.0 - w_sm, w_sm], axis=1)
+
+
+class EffectWorkStages:
+    """The work stages of a process with effects (approximation 7 of :mod:`.problem`), built
+    when backward induction first asks for them and kept, the most recent
+    :data:`KEPT_STAGES`, as a list-like of operators by key.
+
+    Each step's key is its virtual-age block (when the virtual age moves), its hours, and its
+    rounded ageing-rate factor and shock probability; steps with one key share one operator.
+    """
+
+    KEPT_STAGES = 96
+    """Operators kept at once (about 4 MB each at the default grid): a season's factor levels
+    fit, so a season is built once, not once a year."""
+
+    def __init__(
+        self, problem: StrutProblem, states: ShiftStates, shocks: ShockTransitions, block_h: int
+    ) -> None:
+        h, n_steps = states.h, states.n_steps
+        block_steps = max(block_h // h, 1)
+        last_h = problem.horizon_h - (n_steps - 1) * h
+        moving = problem.ageing.virtual_age_factor > 0
+        power_law = problem.ageing.shock_rate_age_exponent != 1.0
+        keys: dict[tuple[float, int, float, float], int] = {}
+        self.block_of_step = np.zeros(n_steps, dtype=np.int64)
+        for t in range(n_steps):
+            hours = h if t < n_steps - 1 else last_h
+            s0 = (t // block_steps) * block_steps
+            if not moving:
+                v_age_h = 0.0
+            elif t < n_steps - 1:  # the block's middle, as without effects
+                v_age_h = (s0 + min(s0 + block_steps, n_steps - 1)) / 2 * h
+            else:
+                v_age_h = float((n_steps - 1) * h)
+            rate = quantized(problem.ageing_rate_factor(t * h + hours / 2))
+            p = problem.shock_probability(t * h, h)  # a whole shift's, as work_stage takes it
+            key = (v_age_h, hours, rate, quantized(p) if power_law else p)
+            self.block_of_step[t] = keys.setdefault(key, len(keys))
+        self.keys = list(keys)
+        self._args = (problem, states, shocks)
+        self._kept: OrderedDict[int, tuple[StageOperator, np.ndarray]] = OrderedDict()
+        self.built = 0
+        """Operators built so far (a key asked for again after it was dropped counts again)."""
+
+    def __len__(self) -> int:
+        return len(self.keys)
+
+    def stage(self, k: int) -> tuple[StageOperator, np.ndarray]:
+        """Operator ``k`` and its failure probabilities."""
+        if k in self._kept:
+            self._kept.move_to_end(k)
+            return self._kept[k]
+        v_age_h, hours, rate, p = self.keys[k]
+        built = work_stage(*self._args, v_age_h, hours, rate_factor=rate, p_shock=p)
+        self.built += 1
+        self._kept[k] = built
+        while len(self._kept) > self.KEPT_STAGES:
+            self._kept.popitem(last=False)
+        return built
+
+    def __getitem__(self, k: int) -> StageOperator:
+        return self.stage(k)[0]
+
+    def fail(self, k: int) -> np.ndarray:
+        return self.stage(k)[1]
+
+
 def work_stages(
     problem: StrutProblem, states: ShiftStates, shocks: ShockTransitions, block_h: int
 ) -> tuple[list[StageOperator], list[np.ndarray], np.ndarray]:
@@ -397,6 +516,68 @@ def work_stages(
     return works, fails, block_of_step
 
 
+def _sm_rows(
+    problem: StrutProblem, states: ShiftStates, sm_counts: np.ndarray | None
+) -> tuple[np.ndarray | None, Callable[[int], SMRow | None] | None]:
+    """Each step's rounded SM quality factor and the SM rows they give (one per factor,
+    built once), or (None, None) where the quality never changes.
+
+    :param sm_counts: per step, the SMs since the rebuild (None: the age over 40 h)."""
+    h = states.h
+    counts = [None if sm_counts is None else float(sm_counts[t]) for t in range(states.n_steps)]
+    factors = np.array(
+        [quantized(problem.sm_quality_factor(t * h, k)) for t, k in enumerate(counts)]
+    )
+    if (factors == 1.0).all():
+        return None, None
+    csm = problem.mean_restoration(Maintenance.SM)
+    rows: dict[float, SMRow] = {}
+
+    def row(t: int) -> SMRow:
+        f = float(factors[t])
+        if f not in rows:
+            rows[f] = sm_row(states.L, states.il, states.ip, states.n_tau, states.n_p, csm * f)
+        return rows[f]
+
+    return factors, row
+
+
+SM_COUNT_ROUNDS = 2
+"""Times a DP with a drifting SM quality is solved again with the SM counts by step that its
+own policy gives (:func:`sm_counts_by_step`)."""
+SM_COUNT_TRUCKS = 32
+SM_COUNT_SEED = 424_242
+"""Trucks and seed of the runs that count a policy's SMs (apart from every episode set)."""
+
+
+def sm_counts_by_step(
+    solution: ShiftSolution, n_trucks: int = SM_COUNT_TRUCKS, seed: int = SM_COUNT_SEED
+) -> np.ndarray:
+    """Mean SMs since the rebuild at each decision step when the DP's policy runs the ageing
+    process from new struts (true state, as the DP policy reads it; a failed truck runs on)."""
+    problem, h = solution.problem, solution.decision_hours
+    n_steps = solution.policy.shape[0]
+    process = AgeingProcess(
+        problem.ageing, [np.random.default_rng([seed, i]) for i in range(n_trucks)]
+    )
+    state = process.new_state(n_trucks)
+    trucks = np.arange(n_trucks)
+    counts = np.empty(n_steps)
+    for t in range(n_steps):
+        counts[t] = state.n_sm_since_rebuild.mean()
+        ages = -np.sort(-state.shock_age_h.reshape(n_trucks, -1), axis=1)  # oldest first
+        oldest = np.where(ages[:, 0] >= 0, ages[:, 0] // h, -1)
+        second = np.full(n_trucks, -1)
+        if ages.shape[1] > 1:
+            second = np.where(ages[:, 1] >= 0, ages[:, 1] // h, -1)
+        actions = solution.actions(
+            state.age_h, dp_loss_per_truck(state, trucks), state.hours_since_sm, oldest, second
+        )
+        process.apply(state, actions.astype(np.int64))
+        process.advance(state, min(h, problem.horizon_h - t * h))
+    return counts
+
+
 def solve_shift(
     problem: StrutProblem,
     decision_hours: int,
@@ -404,6 +585,10 @@ def solve_shift(
     keep_action_costs: bool = False,
 ) -> ShiftSolution:
     """Backward induction for ``hislo/StrutMaintenance-v0``.
+
+    With a drifting SM quality the DP is solved :data:`SM_COUNT_ROUNDS` more times, each with
+    the SM counts by step that the previous policy gave (approximation 7 of :mod:`.problem`);
+    the solution says how far its own policy's counts are from the ones it was solved with.
 
     :param problem: the env's model (:meth:`StrutProblem.from_env`).
     :param decision_hours: working hours per step.
@@ -413,22 +598,62 @@ def solve_shift(
         default grid).
     """
     t0 = time.perf_counter()
+    if problem.ageing.sm_quality_drift_per_sm == 0.0:
+        return _solve_shift_once(problem, decision_hours, grid, keep_action_costs, None)
+    counts = None
+    for _ in range(SM_COUNT_ROUNDS):
+        solution = _solve_shift_once(problem, decision_hours, grid, False, counts)
+        counts = sm_counts_by_step(solution)
+    solution = _solve_shift_once(problem, decision_hours, grid, keep_action_costs, counts)
+    assert counts is not None
+    change = float(np.abs(sm_counts_by_step(solution) - counts).max())
+    return replace(
+        solution, sm_counts=counts, sm_count_change=change, wall_s=time.perf_counter() - t0
+    )
+
+
+def _solve_shift_once(
+    problem: StrutProblem,
+    decision_hours: int,
+    grid: DPGrid,
+    keep_action_costs: bool,
+    sm_counts: np.ndarray | None,
+) -> ShiftSolution:
+    """One backward induction of :func:`solve_shift` (``sm_counts``: the SMs since the
+    rebuild by step that a drifting quality reads; None: the age over 40 h)."""
+    t0 = time.perf_counter()
     states = ShiftStates(problem, decision_hours, grid)
     h, H, n_steps = states.h, problem.horizon_h, states.n_steps
     shocks = shock_transitions(problem, states)
     decision = decision_stage(problem, states, shocks, grid.n_ccm_nodes)
-    works, fails, block_of_step = work_stages(problem, states, shocks, grid.block_h)
+    works: list[StageOperator] | EffectWorkStages
+    fail_of: Callable[[int], np.ndarray]
+    sm_factors, sm_row_of_step = None, None
+    if problem.ageing.effects:
+        works = EffectWorkStages(problem, states, shocks, grid.block_h)
+        fail_of, block_of_step = works.fail, works.block_of_step
+        sm_factors, sm_row_of_step = _sm_rows(problem, states, sm_counts)
+    else:
+        works, fails, block_of_step = work_stages(problem, states, shocks, grid.block_h)
+        fail_of = fails.__getitem__
 
     def work_cost(t: int, b: int) -> np.ndarray:
         end_h = min((t + 1) * h, H)
-        return works[b].cost + fails[b] * problem.failure_cost(H - end_h)
+        return works[b].cost + fail_of(b) * problem.failure_cost(H - end_h)
 
     post = np.empty((n_steps, states.n_states), dtype=np.float32) if keep_action_costs else None
     value, policy = backward_induction(
-        n_steps, [decision] * len(works), works, block_of_step, work_cost, post_out=post
+        n_steps,
+        [decision] * len(works),
+        works,  # type: ignore[arg-type]  # a list, or the lazy stages of a list's interface
+        block_of_step,
+        work_cost,
+        post_out=post,
+        sm_row_of_step=sm_row_of_step,
     )
     start = states.flat(np.array(0), np.array(0), np.array(states.pidx[(-1, -1)]))
-    mem = policy.nbytes + sum(w.weight.nbytes + w.index.nbytes for w in works)
+    held = [w for w, _ in works._kept.values()] if isinstance(works, EffectWorkStages) else works
+    mem = policy.nbytes + sum(w.weight.nbytes + w.index.nbytes for w in held)
     mem += decision.weight.nbytes + decision.index.nbytes + (0 if post is None else post.nbytes)
     return ShiftSolution(
         problem=problem,
@@ -443,4 +668,6 @@ def solve_shift(
         n_states=states.n_states,
         decision=decision if keep_action_costs else None,
         post_value=post,
+        sm_factor_of_step=sm_factors,
+        work_operators_built=works.built if isinstance(works, EffectWorkStages) else len(works),
     )

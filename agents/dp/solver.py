@@ -48,6 +48,7 @@ def solve(
     framing: tuple[Any, ...]
     run: Callable[[], ShiftSolution | IntervalSolution]
     if is_interval(env):
+        problem.check_effects("the interval DP (hislo/StrutMaintenanceInterval-v0)")
         framing = (
             "interval",
             tuple(config.sm_intervals_h),
