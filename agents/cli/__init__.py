@@ -5,6 +5,7 @@
 - :mod:`.rl`: ``evaluate``;
 - :mod:`.loop`: ``loop``;
 - :mod:`.dp`: ``dp`` (``optimum``, its earlier name);
+- :mod:`.plan`: ``plan`` (a strut log to a plan: the loop, its model, the DP on it);
 - :mod:`.report`: ``report`` (the HTML page of any of them);
 - :mod:`.sweep`: ``sweep`` (Ray Tune; its folder is not staged, so ``--resume`` finds it).
 
@@ -20,7 +21,7 @@ import os
 import sys
 from collections.abc import Callable, Sequence
 
-from hislo.agents.cli import ageing, dp, loop, report, rl, sweep, truck
+from hislo.agents.cli import ageing, dp, loop, plan, report, rl, sweep, truck
 from hislo.agents.cli.common import DefaultsHelpFormatter, Handler
 from hislo.sims.errors import HisloInputError
 
@@ -34,6 +35,7 @@ _SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
     rl.add_evaluate,
     loop.add_loop,
     dp.add_dp,
+    plan.add_plan,
     sweep.add_sweep,
     report.add_report,
 )

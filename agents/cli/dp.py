@@ -61,7 +61,7 @@ def policy_maps(solution: Any, ages_h: list[int]) -> list[dict[str, Any]]:
     return maps
 
 
-def _policy_figure(maps: list[dict[str, Any]]) -> Any:
+def policy_figure(maps: list[dict[str, Any]]) -> Any:
     """Action over (PI with no shock pending, x) at each map's truck age (:func:`policy_maps`)."""
     import matplotlib
 
@@ -144,7 +144,7 @@ def _cmd_dp(args: argparse.Namespace) -> int:
     maps = policy_maps(solution, sorted({0, horizon // 3, (2 * horizon) // 3}))
     report = _report(args, grid, solution, evaluation, maps)
     markdown = _markdown(args, grid, solution, report["policies"], report)
-    return _write_outputs(args, report, markdown, _policy_figure(maps))
+    return _write_outputs(args, report, markdown, policy_figure(maps))
 
 
 def _report(

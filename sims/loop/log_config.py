@@ -33,9 +33,12 @@ from hislo.sims.loop.log import CovariateFactor, LogLoopResult, LogModel, SMQual
 
 _Z95 = 1.959963984540054
 _LOG10_PARAMS = ("a", "c", "csm", "ccm")
+_WIDEST_LOG10 = 3.0
+"""An interval wider than this either way (decades for a, c, CSM, CCM; units for b, d) is
+left out: the log does not determine that parameter."""
 
 
-def _declared_ci95(result: LogLoopResult) -> dict[str, tuple[float, float]]:
+def declared_ci95(result: LogLoopResult) -> dict[str, tuple[float, float]]:
     """The declared fit's asymptotic 95 % intervals (from its Jacobian's standard errors in
     the fit's variables: log10 for a, c, CSM, CCM), where the log determines them."""
     before = result.report["before"]
@@ -43,8 +46,8 @@ def _declared_ci95(result: LogLoopResult) -> dict[str, tuple[float, float]]:
     out: dict[str, tuple[float, float]] = {}
     for name in FIT_PARAMS:
         s = se.get(name)
-        if s is None or not np.isfinite(s):
-            continue
+        if s is None or not np.isfinite(s) or _Z95 * s > _WIDEST_LOG10:
+            continue  # not determined by the log (declared_findings says so)
         value = float(before["params"][name])
         if name in _LOG10_PARAMS:
             out[name] = (value * 10 ** (-_Z95 * s), value * 10 ** (_Z95 * s))
@@ -104,7 +107,7 @@ def loop_ageing_config(result: LogLoopResult, log_name: str) -> AgeingConfig:
     if model is None:
         raise ValueError("this loop result carries no model (made before loops kept one)")
     added = tuple(entry["name"] for entry in result.report["effects_added"])
-    ci95 = _declared_ci95(result) if not added else {}
+    ci95 = declared_ci95(result) if not added else {}
     effects: dict[str, object] = {}
     for extra, value, ci in zip(
         model.extras,
