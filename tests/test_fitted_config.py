@@ -212,3 +212,50 @@ def test_fit_ageing_writes_its_fit_as_an_env_config(tmp_path: Path) -> None:
     model = np.array([p["model"] for p in report["points"]])
     rows = log.measured
     np.testing.assert_allclose(replay_log(ageing, log)[rows], model, atol=1e-12)
+
+
+def test_hislo_plan_from_a_log_to_a_plan_end_to_end(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """hislo plan on a log with a drifting SM quality, a short env (1,000 h, linear struts):
+    the loop's effect reaches the env config and the plan, both DP policies and fixed-sm-40
+    are on the same paired episodes, the cost of the declared model is their paired
+    difference, and progress goes to stderr by stage."""
+    log_path = write_log(whole_hour_log(drift=-1e-3), tmp_path / "drift.csv")
+    env = tmp_path / "env.yaml"
+    env.write_text("horizon_h: 1000\nstrut_model: linear\n")
+    out = tmp_path / "plan"
+    args = ["plan", str(log_path), "--env-config", str(env), "--episodes", "3", "--out", str(out)]
+    assert main([*args, "--grid", "n_loss=21"]) == 0
+    captured = capsys.readouterr()
+    assert "1/4" in captured.err and "4/4" in captured.err
+    report = json.loads((out / "plan.json").read_text())
+    assert [e["name"] for e in report["loop"]["effects_added"]] == ["drifting_maintenance_quality"]
+    assert set(report["policies"]) == {"dp-policy", "dp-policy-declared-model", "fixed-sm-40"}
+    per = report["evaluation"]["per_episode"]
+    diff = [
+        b["total_cost"] - a["total_cost"]
+        for a, b in zip(per["dp-policy"], per["dp-policy-declared-model"], strict=True)
+    ]
+    assert report["cost_of_the_declared_model"]["mean_difference"] == pytest.approx(np.mean(diff))
+    kwargs = yaml.safe_load((out / "env.yaml").read_text())
+    assert "sm_quality_drift_per_sm" in EnvConfig.from_kwargs(kwargs).ageing.effects
+    assert (out / "policy.png").is_file() and (out / "loop" / "report.md").is_file()
+    assert "dp-policy-declared-model" in (out / "plan.md").read_text()
+
+
+def test_hislo_plan_refuses_a_bad_log_and_an_env_config_with_ageing(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t_h,event,pi\n0,inspect,0.99\n40,service,0.98\n")
+    assert main(["plan", str(bad), "--out", str(tmp_path / "a")]) == 2
+    err = capsys.readouterr().err
+    assert "line 3" in err and "event" in err and len(err.strip().splitlines()) == 1
+    good = write_log(whole_hour_log(), tmp_path / "good.csv")
+    env = tmp_path / "env.yaml"
+    env.write_text("ageing: {shock_rate_per_h: 0.01}\n")
+    args = ["plan", str(good), "--env-config", str(env), "--out", str(tmp_path / "b")]
+    assert main(args) == 2
+    assert "`ageing`" in capsys.readouterr().err
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
