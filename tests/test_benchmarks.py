@@ -56,3 +56,9 @@ def test_bench_report_prints_size_and_build_time_of_the_example_record() -> None
     out = bench("bench_report.py", "--rounds", "1", "--skip-fleet")
     assert re.search(r"plotly\.js inlined: [\d.]+ MB", out)
     assert re.search(r"^one truck: .+ [\d.]+ +[\d.]+ +[\d.]+$", out, re.M), out
+
+
+def test_bench_dp_effects_prints_each_effect_against_the_plain_dp() -> None:
+    out = bench("bench_dp_effects.py", "--horizon-h", "200", "--strut-model", "linear")
+    for name in ("plain", "drift", "power_law", "season"):
+        assert re.search(rf"^ *{name}: +[\d.]+ s \([\d.]+x\), +\d+ operators", out, re.M), out

@@ -1,4 +1,4 @@
-"""The per-shift DP on a process with the effects a fitted log can add (approximation 7 of
+"""The per-shift DP on a process with the effects a fitted log can add (approximation 8 of
 ``agents/dp/problem.py``): the same DP where the effects are neutral, the SM row it swaps in,
 a value that follows the effects, and the solvers that refuse them by name.
 

@@ -30,10 +30,11 @@ from tests.test_loop import synthetic_log
 PROVENANCE = FittedFrom(log="test", by="tests")
 
 
-def whole_hour_log(drift: float = 0.0, seed: int = 0) -> StrutLog:
-    """The loop tests' synthetic log (SM every 40 h, a CM 12 h after each shock) on whole
-    hours, as a mine records them: the process steps whole working hours."""
-    log = synthetic_log(beta=1.0, seed=seed, drift=drift)
+def whole_hour_log(drift: float = 0.0, seed: int = 0, hours: float = 20_000.0) -> StrutLog:
+    """The loop tests' synthetic log (SM every 40 h, a CM 12 h after each shock, 150 shocks in
+    20,000 h) on whole hours, as a mine records them: the process steps whole working hours."""
+    n_shocks = round(150 * hours / 20_000)
+    log = synthetic_log(beta=1.0, seed=seed, drift=drift, hours=hours, n_shocks=n_shocks)
     t = np.round(log.t_h)
     truth = {"a": 2.2e-7, "b": 2.4, "c": 5e-6, "d": 2.2, "csm": 0.0016, "ccm": 0.0002}
     clean = StrutLog(t, log.event, np.zeros(len(t)), {})
@@ -167,37 +168,6 @@ def test_an_sm_quality_effect_needs_an_sm_that_is_not_a_renewal() -> None:
         AgeingConfig(preset="as_good_as_new", sm_quality_drift_per_sm=-1e-3)
 
 
-def test_the_loops_env_config_loads_in_the_env_and_reproduces_its_fitted_path(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
-    """hislo loop --kind log on a log with a drifting SM quality writes env.yaml; the env
-    takes it as it is (gymnasium.make and a step), it holds the admitted drift, and the
-    process of that config replays the log onto the loop's final model (its parameters in
-    report.json). The DP refuses it by the effect's name."""
-    from hislo.agents.dp.problem import StrutProblem
-
-    log_path = write_log(whole_hour_log(drift=-1e-3), tmp_path / "drift.csv")
-    assert main(["loop", str(log_path), "--kind", "log", "--out", str(tmp_path / "loop")]) == 0
-    assert "env.yaml" in capsys.readouterr().out
-    kwargs = yaml.safe_load((tmp_path / "loop" / "env.yaml").read_text())
-    ageing = EnvConfig.from_kwargs(kwargs).ageing
-    assert ageing.fitted_from is not None
-    assert ageing.fitted_from.effects_admitted == ("drifting_maintenance_quality",)
-    assert -1.2e-3 < ageing.sm_quality_drift_per_sm < -0.8e-3
-    low, high = ageing.fitted_from.ci95["sm_quality_drift_per_sm"]
-    assert low < ageing.sm_quality_drift_per_sm < high
-    log = read_strut_log(log_path)
-    after = json.loads((tmp_path / "loop" / "report.json").read_text())["after"]["params"]
-    fitted = deterministic_pi(after, log, sm_quality_drift=after["drift_per_sm"])[0]
-    np.testing.assert_allclose(replay_log(ageing, log), fitted, rtol=0, atol=1e-12)
-    env = gym.make("hislo.envs:hislo/StrutMaintenance-v0", **kwargs)
-    env.reset(seed=0)
-    env.step(env.action_space.sample())
-    assert env.unwrapped.config.ageing == ageing
-    with pytest.raises(ValueError, match="sm_quality_drift_per_sm"):
-        StrutProblem.from_env(env)
-
-
 def test_fit_ageing_writes_its_fit_as_an_env_config(tmp_path: Path) -> None:
     """hislo fit-ageing --out writes env.yaml beside fit.json: the fitted values, the log's
     shock rate, the intervals, and a replay of the log onto the fit's own path."""
@@ -220,7 +190,8 @@ def test_hislo_plan_from_a_log_to_a_plan_end_to_end(
     """hislo plan on a log with a drifting SM quality, a short env (1,000 h, linear struts):
     the loop's effect reaches the env config and the plan, both DP policies and fixed-sm-40
     are on the same paired episodes, the cost of the declared model is their paired
-    difference, and progress goes to stderr by stage."""
+    difference, and progress goes to stderr by stage. Its env.yaml (the one hislo loop --kind
+    log writes too) loads in gymnasium.make and replays the log onto the loop's model."""
     log_path = write_log(whole_hour_log(drift=-1e-3), tmp_path / "drift.csv")
     env = tmp_path / "env.yaml"
     env.write_text("horizon_h: 1000\nstrut_model: linear\n")
@@ -238,10 +209,26 @@ def test_hislo_plan_from_a_log_to_a_plan_end_to_end(
         for a, b in zip(per["dp-policy"], per["dp-policy-declared-model"], strict=True)
     ]
     assert report["cost_of_the_declared_model"]["mean_difference"] == pytest.approx(np.mean(diff))
-    kwargs = yaml.safe_load((out / "env.yaml").read_text())
-    assert "sm_quality_drift_per_sm" in EnvConfig.from_kwargs(kwargs).ageing.effects
     assert (out / "policy.png").is_file() and (out / "loop" / "report.md").is_file()
     assert "dp-policy-declared-model" in (out / "plan.md").read_text()
+    # env.yaml: the env takes it as it is, it holds the admitted drift with its interval, and
+    # its process replays the log onto the loop's final model (its parameters in report.json).
+    kwargs = yaml.safe_load((out / "env.yaml").read_text())
+    assert kwargs["horizon_h"] == 1000 and kwargs["strut_model"] == "linear"  # --env-config's
+    ageing = EnvConfig.from_kwargs(kwargs).ageing
+    assert ageing.fitted_from is not None
+    assert ageing.fitted_from.effects_admitted == ("drifting_maintenance_quality",)
+    assert -1.2e-3 < ageing.sm_quality_drift_per_sm < -0.8e-3
+    low, high = ageing.fitted_from.ci95["sm_quality_drift_per_sm"]
+    assert low < ageing.sm_quality_drift_per_sm < high
+    log = read_strut_log(log_path)
+    after = json.loads((out / "loop" / "report.json").read_text())["after"]["params"]
+    fitted = deterministic_pi(after, log, sm_quality_drift=after["drift_per_sm"])[0]
+    np.testing.assert_allclose(replay_log(ageing, log), fitted, rtol=0, atol=1e-12)
+    env = gym.make("hislo.envs:hislo/StrutMaintenance-v0", **kwargs)
+    env.reset(seed=0)
+    env.step(env.action_space.sample())
+    assert env.unwrapped.config.ageing == ageing
 
 
 def test_hislo_plan_refuses_a_bad_log_and_an_env_config_with_ageing(

@@ -478,6 +478,15 @@ def test_table_5_1_log_is_too_short_to_conclude(tmp_path) -> None:
     assert report["effects_added"] == [] and report["after"]["nrmse"] is None
     assert any("underdetermined" in n for n in report["notes"])
     assert (out / "report.md").exists()
+    # The fit as an env config, read back as the env reads it (tests/test_fitted_config.py
+    # replays a richer log through one).
+    import yaml
+
+    from hislo.sims.ageing.config import AgeingConfig
+
+    ageing = AgeingConfig.model_validate(yaml.safe_load((out / "env.yaml").read_text())["ageing"])
+    assert ageing.fitted_from is not None and ageing.fitted_from.by == "hislo loop --kind log"
+    assert ageing.a.value == report["after"]["params"]["a"] and ageing.effects == {}
 
 
 def test_log_covariate_without_a_name_is_found_by_the_generic_search() -> None:

@@ -167,13 +167,14 @@ ENV_CONFIG_FILE = "env.yaml"
 """The fitted ageing model as an env config, in a fit's or a loop's output folder."""
 
 
-def checked_env_yaml(config: Any, comment: str) -> str:
-    """An ageing config as env-config YAML (:func:`~hislo.sims.ageing.fitted.env_config_yaml`),
-    with a comment on how to use it and what it does not hold, after checking that the env
-    reads it back to the same config (so a written file is one the env takes)."""
+def checked_env_yaml(config: Any, comment: str, env_kwargs: dict[str, Any] | None = None) -> str:
+    """An ageing config (with ``env_kwargs``, the env's other arguments) as env-config YAML
+    (:func:`~hislo.sims.ageing.fitted.env_config_yaml`),
+    with a comment on how to use it and what it does not hold, after checking that it reads
+    back to the same config (so a written file is one the env takes)."""
     import yaml
 
-    from hislo.envs.config import EnvConfig
+    from hislo.sims.ageing.config import AgeingConfig
     from hislo.sims.ageing.fitted import env_config_yaml
 
     lines = [
@@ -189,8 +190,11 @@ def checked_env_yaml(config: Any, comment: str) -> str:
             f"Effects beyond the source's model: {', '.join(effects)} (the DP does not take "
             "them yet)."
         )
-    text = env_config_yaml(config, "\n".join(lines))
-    again = EnvConfig.from_kwargs(yaml.safe_load(text)).ageing
-    if again != config:
-        raise AssertionError("the env read the written config back differently")
+    text = env_config_yaml(config, "\n".join(lines), env_kwargs)
+    # Read back as the env reads its `ageing` (EnvConfig validates it with this model; the
+    # ageing commands run without gymnasium, so the env itself is not imported here).
+    written = yaml.safe_load(text)
+    ageing = AgeingConfig.model_validate(written.pop("ageing"))
+    if ageing != config or written != (env_kwargs or {}):
+        raise AssertionError("the written env config reads back as another ageing model")
     return text

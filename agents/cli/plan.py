@@ -58,9 +58,10 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     env_yaml = checked_env_yaml(
         plan.discovered,
         f"The ageing model hislo plan fitted to {args.log} (the closed loop's, with every "
-        "effect it admitted).",
+        "effect it admitted), in the env of --env-config.",
+        {k: v for k, v in plan.env_kwargs.items() if k != "ageing"},
     )
-    return _write(args, report, _markdown(report, DP_POLICY), env_yaml, plan, maps)
+    return _write(args, report, plan_markdown(report, DP_POLICY), env_yaml, plan, maps)
 
 
 def _report(args: argparse.Namespace, plan: Any, maps: list[dict[str, Any]]) -> dict[str, Any]:
@@ -122,7 +123,7 @@ def _plain(value: Any) -> Any:
     return value.model_dump(mode="json") if hasattr(value, "model_dump") else value
 
 
-def _markdown(report: dict[str, Any], dp_name: str) -> str:
+def plan_markdown(report: dict[str, Any], dp_name: str = "dp-policy") -> str:
     """``plan.md``: what the loop found, the plan's cost against fixed-sm-40, model error."""
     lines = [f"# Maintenance plan from {report['log']}", ""]
     added = report["loop"]["effects_added"]

@@ -28,7 +28,9 @@ its value an estimate, not a bound:
    the interval set.
 6. Shock arrivals are the Poisson process, never the sim's pre-drawn next arrival (that would
    be clairvoyance); the true-state policy reads every other field of the true state.
-7. The effects a fitted log may add (per-shift DP only; :meth:`StrutProblem.check_effects`):
+7. The per-shift policy table is looked up at the ``L`` node at or above the true ``L`` (the
+   safe side of the failure floor); the interval policy interpolates its Q-values in ``L``.
+8. The effects a fitted log may add (per-shift DP only; :meth:`StrutProblem.check_effects`):
    a power-law shock rate reads the truck's age as the hours since the rebuild (as the
    virtual age does); a drifting SM quality is taken at each step's mean count of SMs since
    the rebuild under the DP's own policy (solved again with the counts its policy gives,
@@ -284,7 +286,7 @@ class StrutProblem:
 
     def check_effects(self, solver: str) -> None:
         """Refuse a process with effects beyond the source's model where ``solver`` (named in
-        the message) does not model them: only the per-shift DP does (approximation 7)."""
+        the message) does not model them: only the per-shift DP does (approximation 8)."""
         if self.ageing.effects:
             names = ", ".join(f"`{k}`" for k in self.ageing.effects)
             raise ValueError(

@@ -428,7 +428,7 @@ def sm_row(
 
 
 class EffectWorkStages:
-    """The work stages of a process with effects (approximation 7 of :mod:`.problem`), built
+    """The work stages of a process with effects (approximation 8 of :mod:`.problem`), built
     when backward induction first asks for them and kept, the most recent
     :data:`KEPT_STAGES`, as a list-like of operators by key.
 
@@ -587,7 +587,7 @@ def solve_shift(
     """Backward induction for ``hislo/StrutMaintenance-v0``.
 
     With a drifting SM quality the DP is solved :data:`SM_COUNT_ROUNDS` more times, each with
-    the SM counts by step that the previous policy gave (approximation 7 of :mod:`.problem`);
+    the SM counts by step that the previous policy gave (approximation 8 of :mod:`.problem`);
     the solution says how far its own policy's counts are from the ones it was solved with.
 
     :param problem: the env's model (:meth:`StrutProblem.from_env`).

@@ -118,10 +118,13 @@ def fit_season(
     return season, r2
 
 
-def env_config_yaml(config: AgeingConfig, comment: str) -> str:
-    """An env config (the ``ageing:`` mapping, every env argument else at its default) as YAML
-    text, ``comment`` on top: what ``gymnasium.make(..., **yaml)``, ``hislo evaluate
-    --env-config``, ``hislo dp --env-config`` and ``train.py --env-config`` take."""
+def env_config_yaml(
+    config: AgeingConfig, comment: str, env_kwargs: Mapping[str, Any] | None = None
+) -> str:
+    """An env config (``env_kwargs``, then the ``ageing:`` mapping; every other env argument at
+    its default) as YAML text, ``comment`` on top: what ``gymnasium.make(..., **yaml)``,
+    ``hislo evaluate --env-config``, ``hislo dp --env-config`` and ``train.py --env-config``
+    take."""
     import yaml
 
     dump = config.model_dump(mode="json")
@@ -131,7 +134,7 @@ def env_config_yaml(config: AgeingConfig, comment: str) -> str:
     if config.fitted_from is None:
         dump.pop("fitted_from")
     head = "".join(f"# {line}\n" if line else "#\n" for line in comment.splitlines())
-    return head + yaml.safe_dump({"ageing": dump}, sort_keys=False)
+    return head + yaml.safe_dump({**(env_kwargs or {}), "ageing": dump}, sort_keys=False)
 
 
 def replay_log(config: AgeingConfig, log: StrutLog) -> np.ndarray:
