@@ -158,10 +158,11 @@ def check_env_kwargs(cfg: PPOConfig) -> None:
 
     try:
         framing = framing_of(cfg.env_id)
-        EnvConfig.from_kwargs(cfg.env_kwargs, framing, "env_kwargs")
+        env_config = EnvConfig.from_kwargs(cfg.env_kwargs, framing, "env_kwargs")
         EnvConfig.from_kwargs(cfg.training_env_kwargs(), framing, "train_env_kwargs")
     except (ValueError, TypeError) as e:
         raise HisloInputError(f"config: {e}") from e
+    _check_estimate_takes_the_model(cfg, env_config.ageing.effects)
     if cfg.warm_start is not None:
         from hislo.agents.dp import NAMES
         from hislo.agents.policies import policy_names
@@ -183,6 +184,30 @@ def check_env_kwargs(cfg: PPOConfig) -> None:
                 f"{cfg.warm_start.teacher!r} on {cfg.env_id} with algo {cfg.algo}: remove "
                 "regret_scale"
             )
+
+
+def _check_estimate_takes_the_model(cfg: PPOConfig, effects: dict[str, Any]) -> None:
+    """Refuse the certainty-equivalent estimate (a teacher, or the belief entries) on an env
+    whose ageing has effects beyond the source's model (a fitted log's): it follows the
+    source's ageing path (docs/plan.md)."""
+    from hislo.agents.dp import NAMES
+    from hislo.sims.errors import HisloInputError
+
+    if not effects:
+        return
+    uses = []
+    if cfg.observe_belief:
+        uses.append("`observe_belief`")
+    if cfg.warm_start is not None and cfg.warm_start.teacher in NAMES:
+        uses.append(f"`warm_start.teacher` {cfg.warm_start.teacher!r}")
+    if uses:
+        names = ", ".join(f"`{k}`" for k in effects)
+        raise HisloInputError(
+            f"config: {' and '.join(uses)} read the certainty-equivalent estimate, which follows "
+            f"the source's ageing path; env_kwargs' ageing sets {names} (a fitted log's "
+            "effects): set observe_belief: false and warm_start: {teacher: dp-policy} (without "
+            "regret_scale and dagger_rounds), or warm_start: null"
+        )
 
 
 def make_run_dir(args: Args, cfg: PPOConfig) -> Path:

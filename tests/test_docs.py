@@ -81,3 +81,22 @@ def test_the_committed_reports_cover_the_test_set_and_every_seed() -> None:
         assert len(spec["seeds"]) >= (5 if cell == "default-shift" else 3), cell
         for r in runs:
             assert r["test"]["seed"] == TEST_SEED and r["development"]["seed"] == 1000
+
+
+@pytest.mark.parametrize("missing", ["dp-effects.json", "example/plan.json"])
+def test_plan_md_regenerates_and_refuses_a_missing_report(tmp_path, missing) -> None:
+    """docs/plan.md's tables are what docs/gen_plan.py writes from docs/reports/plan/; without
+    one of its reports it exits 2 naming the report and the command that writes it."""
+    check = subprocess.run(
+        [sys.executable, str(REPO / "docs" / "gen_plan.py"), "--check"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert check.returncode == 0, "docs/plan.md is stale: python docs/gen_plan.py"
+    copy = tmp_path / "repo"
+    shutil.copytree(REPO / "docs", copy / "docs")
+    (copy / "docs" / "reports" / "plan" / missing).unlink()
+    res = subprocess.run(
+        [sys.executable, str(copy / "docs" / "gen_plan.py")],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert res.returncode == 2 and missing in res.stderr and "write it:" in res.stderr

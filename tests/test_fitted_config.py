@@ -246,3 +246,29 @@ def test_hislo_plan_refuses_a_bad_log_and_an_env_config_with_ageing(
     assert main(args) == 2
     assert "`ageing`" in capsys.readouterr().err
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
+def test_train_refuses_the_certainty_equivalent_estimate_on_a_fitted_effect(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The main job's teacher and belief entries are the certainty-equivalent estimate, which
+    follows the source's ageing path: on an env config with a fitted effect train.py says so,
+    naming the effect and what to set, exit 2, and makes no run directory."""
+    import importlib.util
+    import sys
+
+    from tests.conftest import REPO
+
+    spec = importlib.util.spec_from_file_location("train_script", REPO / "train.py")
+    assert spec is not None and spec.loader is not None
+    train = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, spec.name, train)  # its dataclasses look themselves up
+    spec.loader.exec_module(train)
+    env = tmp_path / "env.yaml"
+    env.write_text("ageing: {sm_quality_drift_per_sm: -0.001}\n")
+    run_dir = tmp_path / "run"
+    argv = ["--config", str(REPO / "configs" / "ppo.yaml"), "--env-config", str(env)]
+    assert train.main([*argv, "--run-dir", str(run_dir), "--total-timesteps", "64"]) == 2
+    err = capsys.readouterr().err
+    assert "sm_quality_drift_per_sm" in err and "teacher: dp-policy" in err
+    assert not run_dir.exists()
