@@ -20,6 +20,7 @@ REPORTS = REPO / "docs" / "reports" / "fleet"
 sys.path.insert(0, str(REPO))
 
 from docs.fleet_reports import POLICIES, SCENARIOS, SHAPES  # noqa: E402
+from docs.generated import replace_between, write_or_check  # noqa: E402
 
 BEGIN, END = "<!-- gen_fleet: begin -->", "<!-- gen_fleet: end -->"
 
@@ -128,13 +129,8 @@ def main(argv: list[str] | None = None) -> int:
     except FileNotFoundError as e:
         print(f"gen_fleet.py: error: {e}", file=sys.stderr)
         return 2
-    text = DOC.read_text(encoding="utf-8")
-    start, stop = text.index(BEGIN) + len(BEGIN), text.index(END)
-    new = text[:start] + "\n" + generated + text[stop:]
-    if args.check:
-        return 0 if new == text else 1
-    DOC.write_text(new, encoding="utf-8")
-    return 0
+    new = replace_between(DOC.read_text(encoding="utf-8"), BEGIN, END, generated)
+    return write_or_check(DOC, new, args.check)
 
 
 if __name__ == "__main__":

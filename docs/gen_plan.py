@@ -20,6 +20,10 @@ from pathlib import Path
 from typing import Any
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from docs.generated import replace_between, write_or_check  # noqa: E402
+
 DOC = REPO / "docs" / "plan.md"
 REPORTS = REPO / "docs" / "reports" / "plan"
 WRITERS = {
@@ -44,7 +48,8 @@ def effects_table() -> str:
     """What each effect costs the per-shift DP (bench_dp_effects.py's report)."""
     report = _read("dp-effects.json")
     lines = [
-        f"Default env, default grid; {report['machine']}.",
+        f"Default env, default grid; {report['machine']}. Peak memory is the process's so far "
+        "(it only grows; the plain solve runs first).",
         "",
         "| process | solve s | vs plain | work operators built | vs plain | peak memory MB | "
         "DP value $ |",
@@ -61,7 +66,6 @@ def effects_table() -> str:
 
 def example() -> str:
     """The worked example: what hislo plan printed, from its committed plan.json."""
-    sys.path.insert(0, str(REPO))
     from hislo.agents.cli.plan import plan_markdown
 
     text = plan_markdown(_read("example/plan.json"))
@@ -77,15 +81,11 @@ def main(argv: list[str] | None = None) -> int:
     except FileNotFoundError as e:
         print(f"gen_plan.py: error: {e}", file=sys.stderr)
         return 2
-    text = new = DOC.read_text(encoding="utf-8")
+    new = DOC.read_text(encoding="utf-8")
     for name in BLOCKS:
         begin, end = f"<!-- gen_plan:{name} begin -->", f"<!-- gen_plan:{name} end -->"
-        start, stop = new.index(begin) + len(begin), new.index(end)
-        new = new[:start] + "\n" + blocks[name] + new[stop:]
-    if args.check:
-        return 0 if new == text else 1
-    DOC.write_text(new, encoding="utf-8")
-    return 0
+        new = replace_between(new, begin, end, blocks[name])
+    return write_or_check(DOC, new, args.check)
 
 
 if __name__ == "__main__":

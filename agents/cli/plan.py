@@ -115,7 +115,9 @@ def _report(args: argparse.Namespace, plan: Any, maps: list[dict[str, Any]]) -> 
         "cost_of_the_declared_model": model_error,
         "notes": plan.notes,
         "policy_maps": maps,
-        "evaluation": evaluation,
+        # The paired evaluation without its first episode's traces (hislo evaluate keeps them
+        # for its page; here they would be nine tenths of the file).
+        "evaluation": {k: v for k, v in evaluation.items() if k != "traces"},
     }
 
 
@@ -169,8 +171,8 @@ def plan_markdown(report: dict[str, Any], dp_name: str = "dp-policy") -> str:
         lines.append(
             f"- planning on the declared model instead costs {error['mean_difference']:,.0f} $ "
             f"[{lo:,.0f}, {hi:,.0f}] per truck life ({error['relative']:+.2%}) in this model's "
-            "env (whether the model is the truth, no log can say: docs/plan.md measures it on "
-            "known truths)"
+            "env: what ignoring the loop costs if this model is right (whether it is, no log "
+            "can say)"
         )
     lines += [f"- {n}" for n in report["notes"]]
     return "\n".join(lines) + "\n"
