@@ -30,7 +30,9 @@ class FleetLayout:
     def __init__(self, config: FleetConfig) -> None:
         self.n_trucks = config.n_trucks
         self.n_priorities = config.n_priorities
-        self.truck_size = observation_size(config.observe_pi, config.observe_trend)
+        self.truck_size = observation_size(
+            config.observe_pi, config.observe_trend, config.observe_season
+        )
         self.block = self.truck_size + len(WORKSHOP_OBSERVATION)
         self.n_fleet_entries = len(FLEET_OBSERVATION)
         self.horizon_h = config.horizon_h

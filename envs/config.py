@@ -341,6 +341,13 @@ class EnvConfig(BaseModel):
         except ValidationError as e:
             raise ValueError(problems(e)) from e
 
+    @property
+    def observe_season(self) -> bool:
+        """Whether the observation ends with the season's entries: the ageing has a seasonal
+        covariate that changes it (``ageing.covariate``)."""
+        cov = self.ageing.covariate
+        return cov is not None and cov.active
+
     def kwargs(self) -> dict[str, Any]:
         """The keyword arguments that build this config again (its framing's, plain values)."""
         names = self.argument_names(self.framing)

@@ -23,7 +23,13 @@ import numpy as np
 
 from hislo.envs.config import EnvConfig
 from hislo.envs.ids import Framing
-from hislo.envs.observation import ObservedTrend, encode, measure, observation_size
+from hislo.envs.observation import (
+    ObservedTrend,
+    encode,
+    measure,
+    observation_size,
+    season_columns,
+)
 from hislo.envs.reward import finish_epoch
 from hislo.sims.ageing.process import Maintenance
 from hislo.sims.maintenance import (
@@ -93,7 +99,9 @@ class StrutMaintenanceCore:
         self.n_actions = (
             len(Maintenance) if self.framing == "shift" else len(self.config.sm_intervals_h)
         )
-        self.n_obs = observation_size(self.config.observe_pi, self.config.observe_trend)
+        self.n_obs = observation_size(
+            self.config.observe_pi, self.config.observe_trend, self.config.observe_season
+        )
         self.last_rms_m_s2 = np.zeros(self.n)
         self.trend = ObservedTrend(self.n)
         # Interval framing: every step ends with an SM, so hours since SM would always read 0;
@@ -325,6 +333,10 @@ class StrutMaintenanceCore:
             trend = self.trend.columns(trucks, self.config.decision_hours)
         if self.config.observe_pi and pi is None:
             pi = self.pi[trucks]
+        season = None
+        if self.config.observe_season:
+            assert self.config.ageing.covariate is not None
+            season = season_columns(self.config.ageing.covariate, s.age_h[rows])
         return encode(
             since_sm[rows],
             s.hours_since_cm[rows],
@@ -336,6 +348,7 @@ class StrutMaintenanceCore:
             max_pending_shocks=self.sim.ageing.max_pending_shocks,
             pi=pi if self.config.observe_pi else None,
             trend=trend,
+            season=season,
         )
 
 

@@ -12,6 +12,7 @@ from enum import IntEnum
 
 import numpy as np
 
+from hislo.sims.ageing.config import SeasonalCovariate
 from hislo.sims.compiled import entry_point
 
 SM_SCALE_H = 200.0
@@ -81,10 +82,26 @@ TREND_OBSERVATION: tuple[tuple[str, str, str], ...] = (
 :class:`ObservedTrend` of the observations so far, memory rather than new information."""
 
 
-def observation_size(observe_pi: bool, observe_trend: bool = False) -> int:
+SEASON_OBSERVATION: tuple[tuple[str, str, str], ...] = (
+    (
+        "season: (1 + sin of its phase) / 2 (an ageing covariate's season, `ageing.covariate`)",
+        "-",
+        "1",
+    ),
+    ("season: (1 + cos of its phase) / 2", "-", "1"),
+)
+"""(meaning, unit, scale) of the entries an env whose ageing has a seasonal covariate appends
+last: where in its year the season is (the DP reads it from the truck's age; a policy on the
+observation would have to learn the calendar from the age otherwise)."""
+
+
+def observation_size(
+    observe_pi: bool, observe_trend: bool = False, observe_season: bool = False
+) -> int:
     """Length of the observation vector."""
     base = len(OBSERVATION) if observe_pi else len(OBSERVATION) - 1
-    return base + (len(TREND_OBSERVATION) if observe_trend else 0)
+    base += len(TREND_OBSERVATION) if observe_trend else 0
+    return base + (len(SEASON_OBSERVATION) if observe_season else 0)
 
 
 def trend_index(observe_pi: bool) -> tuple[int, int]:
@@ -177,12 +194,14 @@ def encode(
     max_pending_shocks: float,
     pi: np.ndarray | None = None,
     trend: list[np.ndarray] | None = None,
+    season: list[np.ndarray] | None = None,
 ) -> np.ndarray:
     """Observations ``(n, size)`` (float32, clipped to ``[0, 1]``) of physical values, one
     array of ``n`` trucks per entry.
 
     :param pi: the true PI; given only when the observation includes it.
     :param trend: :meth:`ObservedTrend.columns`; given only when the observation includes it.
+    :param season: the season entries (:func:`season_columns`), when the ageing has a season.
     """
     columns = [
         hours_since_sm,
@@ -199,9 +218,19 @@ def encode(
     if trend is not None:
         columns += trend
         scales += [SHOCK_SCALE_H, RMS_SCALE_M_S2]
+    if season is not None:
+        columns += season
+        scales += [1.0, 1.0]
     # float64 holds every whole number of hours exactly: x / scale as numpy divides an int.
     values = np.stack(columns, dtype=np.float64)
     return encode_columns(values, np.array(scales, dtype=np.float64))
+
+
+def season_columns(covariate: SeasonalCovariate, age_h: np.ndarray) -> list[np.ndarray]:
+    """The season entries at the trucks' ages (the process's calendar: ``age_h``)."""
+    phase = 2 * np.pi * (np.asarray(age_h, dtype=np.float64) + covariate.phase_h)
+    phase /= covariate.period_h
+    return [(1.0 + np.sin(phase)) / 2, (1.0 + np.cos(phase)) / 2]
 
 
 def markdown_table() -> str:
@@ -209,6 +238,9 @@ def markdown_table() -> str:
     rows = ["| index | observation | unit | scale |", "|---|---|---|---|"]
     rows += [f"| {e.index.value} | {e.meaning} | {e.unit} | {e.scale} |" for e in OBSERVATION]
     rows += [f"| +{k + 1} | {m} | {u} | {sc} |" for k, (m, u, sc) in enumerate(TREND_OBSERVATION)]
+    rows += [
+        f"| last {2 - k} | {m} | {u} | {sc} |" for k, (m, u, sc) in enumerate(SEASON_OBSERVATION)
+    ]
     return "\n".join(rows)
 
 

@@ -69,9 +69,10 @@ def test_a_dp_that_holds_the_season_plans_for_it() -> None:
     with the season expects its policy's cost to within 1 %, and that policy costs at least
     2 % less there than the policy of the DP that does not know the season."""
     season = {"amplitude": 1.5, "period_h": 1000.0, "ageing_rate_per_sd": 0.8}
+    no_shocks = DPGrid(max_pending_shifts=0)  # no shock is ever pending: the axis is moot
     truth = deterministic_env(2000, covariate=season)
-    aware = solve(truth, DPGrid())
-    declared = solve(deterministic_env(2000), DPGrid())
+    aware = solve(truth, no_shocks)
+    declared = solve(deterministic_env(2000), no_shocks)
     cost = run_episode(truth, DPPolicy(aware, truth), 1000).total_cost
     assert run_episode(truth, DPPolicy(aware, truth), 1001).total_cost == cost  # no chance
     assert abs(aware.value_start / cost - 1) < 0.01, (aware.value_start, cost)

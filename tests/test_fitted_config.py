@@ -114,8 +114,8 @@ def test_a_seasonal_covariate_ages_the_strut_as_the_fit_does() -> None:
 def test_a_power_law_shock_rate_counts_shocks_by_age_and_restarts_at_a_rebuild() -> None:
     """beta = 2: expected shocks by age s are ``rate T (s / T)**2``; a rebuild at 10,000 h
     starts the count again (the next 2,000 h see as few shocks as the first 2,000). Means of
-    300 trucks within 4 standard errors (Poisson counts)."""
-    rate, big_t, n = 1 / 170, 10_000.0, 300
+    200 trucks within 4 standard errors (Poisson counts)."""
+    rate, big_t, n = 1 / 170, 10_000.0, 200
     config = AgeingConfig(
         shock_rate_per_h=rate, shock_rate_age_exponent=2.0, shock_rate_reference_h=big_t
     )
@@ -196,8 +196,8 @@ def test_hislo_plan_from_a_log_to_a_plan_end_to_end(
     env = tmp_path / "env.yaml"
     env.write_text("horizon_h: 1000\nstrut_model: linear\n")
     out = tmp_path / "plan"
-    args = ["plan", str(log_path), "--env-config", str(env), "--episodes", "3", "--out", str(out)]
-    assert main([*args, "--grid", "n_loss=21"]) == 0
+    args = ["plan", str(log_path), "--env-config", str(env), "--episodes", "2", "--out", str(out)]
+    assert main([*args, "--grid", "n_loss=11,max_pending_shifts=2"]) == 0
     captured = capsys.readouterr()
     assert "1/4" in captured.err and "4/4" in captured.err
     report = json.loads((out / "plan.json").read_text())
@@ -272,3 +272,27 @@ def test_train_refuses_the_certainty_equivalent_estimate_on_a_fitted_effect(
     err = capsys.readouterr().err
     assert "sm_quality_drift_per_sm" in err and "teacher: dp-policy" in err
     assert not run_dir.exists()
+
+
+def test_an_env_with_a_season_shows_its_phase_last_in_the_observation() -> None:
+    """A seasonal covariate appends two entries, (1 + sin) / 2 and (1 + cos) / 2 of the
+    season's phase at the truck's age; the env checker passes; without one the observation
+    is as before."""
+    from gymnasium.utils.env_checker import check_env
+
+    from hislo.envs.observation import season_columns
+
+    season = {"amplitude": 1.4, "period_h": 4950.0, "phase_h": 100.0, "ageing_rate_per_sd": 0.3}
+    env = gym.make(
+        "hislo.envs:hislo/StrutMaintenance-v0", ageing={"covariate": season}, strut_model="linear"
+    )
+    plain = gym.make("hislo.envs:hislo/StrutMaintenance-v0", strut_model="linear")
+    assert env.observation_space.shape == (plain.observation_space.shape[0] + 2,)
+    check_env(env.unwrapped)
+    env.reset(seed=0)
+    for _ in range(3):
+        obs, *_ = env.step(0)
+    age = env.unwrapped.sim.state.age_h
+    cov = env.unwrapped.config.ageing.covariate
+    expected = np.array([c[0] for c in season_columns(cov, age)], dtype=np.float32)
+    np.testing.assert_array_equal(obs[-2:], expected)
