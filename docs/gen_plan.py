@@ -19,6 +19,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
@@ -31,8 +33,10 @@ WRITERS = {
     "docs/reports/plan/dp-effects.json",
     "example/plan.json": "hislo plan data/logs/temperature-ageing.csv --out "
     "docs/reports/plan/example",
+    "model-error.json": "python benchmarks/bench_model_error.py --logs 5 --out "
+    "docs/reports/plan/model-error.json",
 }
-BLOCKS = ("effects", "example")
+BLOCKS = ("effects", "example", "model_error")
 
 
 def _read(name: str) -> dict[str, Any]:
@@ -72,12 +76,67 @@ def example() -> str:
     return text.replace("# Maintenance plan from", "#### Maintenance plan from", 1)
 
 
+def _money(values: list[float]) -> str:
+    """Median and range of per-log values in $k."""
+    v = sorted(values)
+    return f"{np.median(v) / 1e3:,.1f}k [{v[0] / 1e3:,.1f}k, {v[-1] / 1e3:,.1f}k]"
+
+
+def _share(logs: list[dict[str, Any]]) -> str:
+    """Median and range of the share of the model error discovery recovers, over the logs
+    whose declared plan cost more than the truth's (elsewhere there is nothing to recover)."""
+    known = sorted(
+        (r["mean"]["declared"] - r["mean"]["discovered"]) / r["model_error"]
+        for r in logs
+        if r["model_error"] > 0
+    )
+    if not known:
+        return f"- (0 of {len(logs)} logs with a model error)"
+    return (
+        f"{np.median(known):.0%} [{known[0]:.0%}, {known[-1]:.0%}] "
+        f"({len(known)} of {len(logs)} logs with a model error)"
+    )
+
+
+def model_error_table() -> str:
+    """The planners on each truth (bench_model_error.py's report): medians over logs, with
+    the range of the logs (the logs are few: no interval is claimed)."""
+    report = _read("model-error.json")
+    lines = [
+        f"{report['logs_per_truth']} logs of {report['log_hours']:,} h per truth; "
+        f"{report['episodes']} paired episodes of {report['horizon_h']:,} h per planner; "
+        "medians over the logs [their range], $ per episode.",
+        "",
+        "| truth | effect admitted | cost of model error (1 - 4) | effect missed, parameters "
+        "right (E - 4) | the declared fit (1 - E) | discovery recovers (1 - 2) / (1 - 4) | "
+        "discovered vs declared (2 / 1 - 1) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for name, truth in report["truths"].items():
+        logs = truth["logs"]
+        admitted = sum(bool(row["effects_added"]) for row in logs)
+        ratio = sorted(row["discovered_vs_declared"] for row in logs)
+        lines.append(
+            f"| {name} | {admitted} of {len(logs)} | "
+            f"{_money([r['model_error'] for r in logs])} | "
+            f"{_money([r['missed_effect'] for r in logs])} | "
+            f"{_money([r['declared_fit'] for r in logs])} | "
+            f"{_share(logs)} | "
+            f"{np.median(ratio):+.2%} [{ratio[0]:+.2%}, {ratio[-1]:+.2%}] |"
+        )
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--check", action="store_true", help="exit 1 if docs/plan.md is stale")
     args = p.parse_args(argv)
     try:
-        blocks = {"effects": effects_table(), "example": example()}
+        blocks = {
+            "effects": effects_table(),
+            "example": example(),
+            "model_error": model_error_table(),
+        }
     except FileNotFoundError as e:
         print(f"gen_plan.py: error: {e}", file=sys.stderr)
         return 2

@@ -22,6 +22,10 @@ Effects that can be planted (all off by default, the null):
   temperature of the hour it is done in (a service in the heat restores more, say);
 - ``temperature_shock_rate_per_c``: the shock rate scales by ``exp(k (T - T_ref))`` (drawn
   hour by hour).
+- ``sm_quality_drift_per_sm``: the k-th SM (k from 0) gives back ``csm max(1 + drift k, 0)``;
+- ``shock_rate_age_exponent``: shocks a power-law process, expected ``(t / T)**beta T / m`` by
+  hour ``t`` (``T`` the log's hours, ``m`` the mean hours between shocks: the same count over
+  the log as the constant rate's), by inverting the cumulative intensity at exponential sums.
 
 The log is written as the project's CSV (``t_h,event,pi,ambient_temp_c``).
 """
@@ -59,6 +63,8 @@ class Truth:
     temperature_ageing_per_c: float = 0.0
     temperature_sm_quality_per_c: float = 0.0
     temperature_shock_rate_per_c: float = 0.0
+    sm_quality_drift_per_sm: float = 0.0
+    shock_rate_age_exponent: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -83,6 +89,15 @@ def _temperatures(truth: Truth, rng: np.random.Generator) -> np.ndarray:
 
 def _shocks(truth: Truth, temps: np.ndarray, rng: np.random.Generator) -> list[int]:
     """The working hours in which a shock happens."""
+    if truth.shock_rate_age_exponent != 1.0:  # a power law: the cumulative intensity inverted
+        shocks, e = [], 0.0
+        per_h = 1.0 / truth.mean_hours_between_shocks
+        while True:
+            e += rng.exponential()
+            t = truth.hours * (e / (per_h * truth.hours)) ** (1.0 / truth.shock_rate_age_exponent)
+            if t >= truth.hours:
+                return shocks
+            shocks.append(math.ceil(t))
     if truth.temperature_shock_rate_per_c == 0.0:  # exponential gaps
         shocks, t = [], 0.0
         while True:
@@ -129,6 +144,7 @@ def simulate(truth: Truth, seed: int) -> list[Row]:
     ageing = 0.0  # type I loss
     shock_left = 0.0  # shock loss that repairs have not given back
     since = 0  # hours since the last maintenance
+    n_sm = 0  # SMs so far
     rows: list[Row] = []
     for h in range(1, truth.hours + 1):
         rate = math.exp(truth.temperature_ageing_per_c * (temps[h] - truth.temperature_mean_c))
@@ -148,9 +164,10 @@ def simulate(truth: Truth, seed: int) -> list[Row]:
             rows.append(Row(h, event, round(measured, 8), round(float(temps[h]), 3)))
         if event == "sm":
             dt = temps[h] - truth.temperature_mean_c
-            ageing = max(
-                ageing - truth.csm * math.exp(truth.temperature_sm_quality_per_c * dt), 0.0
-            )
+            drift = max(1.0 + truth.sm_quality_drift_per_sm * n_sm, 0.0)
+            given = truth.csm * drift * math.exp(truth.temperature_sm_quality_per_c * dt)
+            ageing = max(ageing - given, 0.0)
+            n_sm += 1
             since = 0
         elif event == "cm":
             # The repair gives back shock damage first, this cycle's and any left unrepaired.

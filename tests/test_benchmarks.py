@@ -62,3 +62,12 @@ def test_bench_dp_effects_prints_each_effect_against_the_plain_dp() -> None:
     out = bench("bench_dp_effects.py", "--horizon-h", "200", "--strut-model", "linear")
     for name in ("plain", "drift", "power_law", "season"):
         assert re.search(rf"^ *{name}: +[\d.]+ s \([\d.]+x\), +\d+ operators", out, re.M), out
+
+
+def test_bench_model_error_prints_each_log_s_planners() -> None:
+    out = bench(
+        "bench_model_error.py",
+        *("--logs", "1", "--episodes", "2", "--horizon-h", "200"),
+        *("--truths", "null", "--strut-model", "linear"),
+    )
+    assert re.search(r"null log 0: added .+; model error [-\d,]+ \$", out), out

@@ -71,15 +71,21 @@ def test_sweep_refuses_a_used_folder_and_an_empty_resume(tmp_path, capsys) -> No
 
 @pytest.mark.slow
 def test_smoke_sweep_end_to_end_and_resume(tmp_path) -> None:
+    """The shipped smoke sweep with one seed (its two scenarios: two trials; the shipped four
+    are counted above), end to end on Ray, then resumed."""
     pytest.importorskip("ray")
+    text = SMOKE.read_text().replace("base: ppo.yaml", f"base: {REPO / 'configs' / 'ppo.yaml'}")
+    assert "  seed: [0, 1]\n" in text
+    smoke = tmp_path / "smoke.yaml"
+    smoke.write_text(text.replace("  seed: [0, 1]\n", "  seed: [0]\n"))
     out = tmp_path / "sweep"
-    argv = ["sweep", str(SMOKE), "--num-cpus", "2", "--out", str(out), "--json"]
+    argv = ["sweep", str(smoke), "--num-cpus", "2", "--out", str(out), "--json"]
     assert main(argv) == 0
     results = json.loads((out / "results.json").read_text())
     rows = results["trials"]
-    assert len(rows) == 4 and all(r["status"] == "done" for r in rows)
+    assert len(rows) == 2 and all(r["status"] == "done" for r in rows)
     assert {(r["params"]["seed"], r["params"]["scenario"]) for r in rows} == {
-        (s, c) for s in (0, 1) for c in ("default", "dear-service")
+        (0, c) for c in ("default", "dear-service")
     }
     for r in rows:
         run = Path(r["run_dir"])

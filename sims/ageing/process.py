@@ -263,6 +263,7 @@ class AgeingProcess:
         # Floor of the type I loss: 0 keeps PI <= 1; negative only for better-than-new.
         self._floor = 1.0 - config.pi_max
         self._loops = loops
+        self._effects = bool(config.effects)  # read every step: computed once (frozen config)
         if self.compiled:
             self._dists = np.array([_loop_dist(d) for d in config.draws()])
             self._modes = np.array([_LOOP_MODES[config.sm.mode], _LOOP_MODES[config.cm.mode]])
@@ -278,7 +279,7 @@ class AgeingProcess:
             self._loops == "compiled"
             and self.truckwise
             and self._draws is not None
-            and not self.config.effects  # the loops hold the source's model only
+            and not self._effects  # the loops hold the source's model only
         )
 
     @classmethod

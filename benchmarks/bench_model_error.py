@@ -1,0 +1,185 @@
+"""Model error in dollars: what planning on the declared model costs when a strut's truth holds
+an effect the model lacks, and how much of it the closed loop's discovery gives back.
+
+Truths (``tests/independent_strut_log.py``'s generator, written apart from ``sims/``; the source's
+solution No. 36, SM every 40 h, a shock in about 170 h): ``null``, ``drift`` (SM quality
+-1e-3 per SM), ``shock_rate_age`` (a power-law shock rate, beta 2) and ``temperature_ageing``
+(type I ageing 3 % faster per degree of a seasonal ambient temperature). Per truth, ``--logs``
+logs of 15,000 working hours (seeds 0, 1, ...); each goes through the closed loop, and four
+planners are scored on the truth's env, on the same paired episodes (``--episodes`` from seed
+1000; ``--horizon-h`` working hours from a new strut):
+
+1. the DP on the declared model fitted to the log (the loop's fit before any effect);
+2. the DP on the model the loop discovered;
+3. (not run here: PPO fine-tuned on the truth);
+4. the DP on the truth (the reference);
+E. the DP on the declared model with the truth's own parameters (the effect missed, nothing
+   mis-estimated).
+
+Per log: the cost of model error ``1 - 4``, its part ``E - 4`` (the effect missed with the
+parameters right) and ``1 - E`` (the rest: the declared fit of a log that holds the effect),
+and the share discovery recovers ``(1 - 2) / (1 - 4)``. Costs are means over the paired
+episodes, per truck life. The truth's env is the project's process with the generator's
+parameters (draws fixed, no virtual age), the effect as the env holds it: the SM count from
+the strut's first SM, the power law over the log's 15,000 h, the temperature as its season
+(the generator's daily weather is not in the env). The generator's shock damage grows from the
+maintenance before the CM (the fits' convention), the env's from the shock's arrival: both
+planners' fits read the log one way and are scored the other (docs/plan.md).
+
+    python benchmarks/bench_model_error.py --logs 5 --out docs/reports/plan/model-error.json
+    python benchmarks/bench_model_error.py --logs 1 --episodes 2 --horizon-h 400 --truths null
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import numpy as np
+
+from hislo.agents.dp import DPGrid, DPPolicy, solve
+from hislo.agents.evaluate import ENV_ID, make_env, run_episode
+from hislo.sims.ageing.config import AgeingConfig, FittedFrom, SeasonalCovariate
+from hislo.sims.ageing.fitted import fitted_config
+from hislo.sims.ageing.strut_log import read_strut_log
+from hislo.sims.io import write_json
+from hislo.sims.loop.log import run_log_loop
+from hislo.sims.loop.log_config import loop_ageing_config
+from tests.independent_strut_log import Truth, simulate, write_csv
+
+TRUTHS: dict[str, dict[str, float]] = {
+    "null": {},
+    "drift": {"sm_quality_drift_per_sm": -1e-3},
+    "shock_rate_age": {"shock_rate_age_exponent": 2.0},
+    "temperature_ageing": {"temperature_ageing_per_c": 0.03},
+}
+PLANNERS = ("declared", "discovered", "truth", "truth_without_effect")
+
+
+def truth_ageing(truth: Truth, with_effect: bool = True) -> AgeingConfig:
+    """The env's process of a generator truth (``with_effect=False``: its declared part)."""
+    effects: dict[str, Any] = {}
+    if with_effect and truth.sm_quality_drift_per_sm:
+        effects["sm_quality_drift_per_sm"] = truth.sm_quality_drift_per_sm
+    if with_effect and truth.shock_rate_age_exponent != 1.0:
+        effects["shock_rate_age_exponent"] = truth.shock_rate_age_exponent
+        effects["shock_rate_reference_h"] = float(truth.hours)
+    if with_effect and truth.temperature_ageing_per_c:
+        effects["covariate"] = SeasonalCovariate(
+            mean=truth.temperature_mean_c,
+            amplitude=truth.temperature_amplitude_c,
+            period_h=truth.season_h,
+            centre=truth.temperature_mean_c,
+            scale=1.0,  # per degree
+            ageing_rate_per_sd=truth.temperature_ageing_per_c,
+        )
+    params = {k: getattr(truth, k) for k in ("a", "b", "c", "d", "csm", "ccm")}
+    return fitted_config(
+        params,
+        1.0 / truth.mean_hours_between_shocks,
+        FittedFrom(log="the generator's truth", by="bench_model_error.py"),
+        **effects,
+    )
+
+
+def episode_costs(ageing: AgeingConfig, truth_kwargs: dict[str, Any], seeds: list[int]) -> Any:
+    """Costs in the truth's env of the DP policy solved on ``ageing``'s env (same other
+    arguments), one per paired episode."""
+    planned = make_env({**truth_kwargs, "ageing": ageing.model_dump(mode="json")}, ENV_ID)
+    solution = solve(planned, DPGrid())
+    truth_env = make_env(truth_kwargs, ENV_ID)
+    policy = DPPolicy(solution, truth_env)
+    return np.array([run_episode(truth_env, policy, s).total_cost for s in seeds])
+
+
+def run_truth(name: str, args: argparse.Namespace) -> dict[str, Any]:
+    truth = replace(Truth(), **TRUTHS[name])
+    base: dict[str, Any] = {"horizon_h": args.horizon_h, "strut_model": args.strut_model}
+    truth_kwargs = {**base, "ageing": truth_ageing(truth).model_dump(mode="json")}
+    seeds = list(range(1000, 1000 + args.episodes))
+    t0 = time.perf_counter()
+    reference = {
+        "truth": episode_costs(truth_ageing(truth), truth_kwargs, seeds),
+        "truth_without_effect": episode_costs(truth_ageing(truth, False), truth_kwargs, seeds),
+    }
+    logs = []
+    for seed in range(args.logs):
+        with tempfile.TemporaryDirectory() as tmp:
+            log = read_strut_log(write_csv(simulate(truth, seed), Path(tmp) / "log.csv"))
+        loop = run_log_loop(log)
+        before = loop.report["before"]["params"]
+        declared = fitted_config(
+            before, before["shock_rate_per_h"], FittedFrom(log=f"seed {seed}", by="declared")
+        )
+        costs = {
+            "declared": episode_costs(declared, truth_kwargs, seeds),
+            "discovered": episode_costs(
+                loop_ageing_config(loop, f"seed {seed}"), truth_kwargs, seeds
+            ),
+            **reference,
+        }
+        mean = {k: float(v.mean()) for k, v in costs.items()}
+        error = mean["declared"] - mean["truth"]
+        logs.append(
+            {
+                "seed": seed,
+                "effects_added": [e["name"] for e in loop.report["effects_added"]],
+                "per_episode": {k: v.tolist() for k, v in costs.items()},
+                "mean": mean,
+                "model_error": error,
+                "missed_effect": mean["truth_without_effect"] - mean["truth"],
+                "declared_fit": mean["declared"] - mean["truth_without_effect"],
+                # Only a plan that cost more than the truth's leaves something to recover.
+                "recovered_share": (mean["declared"] - mean["discovered"]) / error
+                if error > 0
+                else None,
+                "discovered_vs_declared": mean["discovered"] / mean["declared"] - 1,
+            }
+        )
+        print(
+            f"{name:>18} log {seed}: added {logs[-1]['effects_added'] or 'nothing'}; "
+            f"model error {error:,.0f} $, discovery recovers "
+            + ("-" if logs[-1]["recovered_share"] is None else f"{logs[-1]['recovered_share']:.0%}")
+            + f", discovered vs declared {logs[-1]['discovered_vs_declared']:+.2%}",
+            flush=True,
+        )
+    return {
+        "truth": TRUTHS[name],
+        "seconds": time.perf_counter() - t0,
+        "logs": logs,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--logs", type=int, default=5, help="logs per truth (seeds 0, 1, ...)")
+    parser.add_argument("--episodes", type=int, default=10, help="paired episodes per planner")
+    parser.add_argument("--horizon-h", type=int, default=9_900, help="episode working hours")
+    parser.add_argument("--strut-model", default="hydropneumatic")
+    parser.add_argument("--truths", nargs="+", choices=tuple(TRUTHS), default=list(TRUTHS))
+    parser.add_argument("--out", help="write the report as JSON here")
+    args = parser.parse_args()
+    report = {
+        "what": "planners scored on each truth's env, paired episodes (bench_model_error.py)",
+        "logs_per_truth": args.logs,
+        "episodes": args.episodes,
+        "horizon_h": args.horizon_h,
+        "strut_model": args.strut_model,
+        "log_hours": Truth().hours,
+        "truths": {name: run_truth(name, args) for name in args.truths},
+    }
+    if args.out:
+        write_json(args.out, report)
+
+
+if __name__ == "__main__":
+    main()
