@@ -48,6 +48,7 @@ import numpy as np
 
 from hislo.agents.dp import DPGrid, DPPolicy, solve
 from hislo.agents.evaluate import ENV_ID, make_env, run_episode
+from hislo.agents.plan import declared_config
 from hislo.sims.ageing.config import AgeingConfig, FittedFrom, SeasonalCovariate
 from hislo.sims.ageing.fitted import fitted_config
 from hislo.sims.ageing.strut_log import read_strut_log
@@ -116,10 +117,7 @@ def run_truth(name: str, args: argparse.Namespace) -> dict[str, Any]:
         with tempfile.TemporaryDirectory() as tmp:
             log = read_strut_log(write_csv(simulate(truth, seed), Path(tmp) / "log.csv"))
         loop = run_log_loop(log)
-        before = loop.report["before"]["params"]
-        declared = fitted_config(
-            before, before["shock_rate_per_h"], FittedFrom(log=f"seed {seed}", by="declared")
-        )
+        declared = declared_config(loop, f"seed {seed}")
         costs = {
             "declared": episode_costs(declared, truth_kwargs, seeds),
             "discovered": episode_costs(

@@ -74,16 +74,17 @@ def _report(args: argparse.Namespace, plan: Any, maps: list[dict[str, Any]]) -> 
     if DP_DECLARED in evaluation["per_episode"]:
         import numpy as np
 
+        from hislo.agents.paired import ci95
+
         ours = np.array([e["total_cost"] for e in evaluation["per_episode"][DP_DISCOVERED]])
         theirs = np.array([e["total_cost"] for e in evaluation["per_episode"][DP_DECLARED]])
         d = theirs - ours
-        half = 1.959963984540054 * d.std(ddof=1) / np.sqrt(len(d))
         model_error = {
             "what": f"{DP_DECLARED} minus {DP_DISCOVERED}, paired, in the discovered model's "
             "env: what planning without the loop's effects costs if the discovered model is "
             "right",
             "mean_difference": float(d.mean()),
-            "ci95": [float(d.mean() - half), float(d.mean() + half)],
+            "ci95": ci95(d),  # Student's t, as every paired interval of the project
             "relative": float(d.mean() / ours.mean()),
         }
     loop = plan.loop.report

@@ -23,7 +23,6 @@ from hislo.agents.dp.problem import (
     FORBIDDEN,
     DPGrid,
     StrutProblem,
-    dp_loss,
     dp_loss_per_truck,
     interp_weights,
     peak_rss_mb,
@@ -129,20 +128,19 @@ class ShiftSolution:
 
     def action(self, state: AgeingState) -> int:
         """The DP's action at the true state of the (single) truck."""
-        h = self.decision_hours
-        ages = np.sort(state.shock_age_h[0].reshape(-1))[::-1]
-        ages = ages[ages >= 0]
-        oldest = int(ages[0]) // h if len(ages) else -1
-        second = int(ages[1]) // h if len(ages) > 1 else -1
-        return int(
-            self.actions(
-                np.array([int(state.age_h[0])]),
-                np.array([dp_loss(state)]),
-                np.array([int(state.hours_since_sm[0])]),
-                np.array([oldest]),
-                np.array([second]),
-            )[0]
+        return int(self.actions(*self.true_state(state))[0])
+
+    def true_state(self, state: AgeingState) -> tuple[np.ndarray, ...]:
+        """What :meth:`actions` reads of every truck of a true state: age, ``L``, hours since
+        SM, and the ages in shifts of the two oldest pending shocks (-1: none)."""
+        h, n = self.decision_hours, len(state.age_h)
+        ages = -np.sort(-state.shock_age_h.reshape(n, -1), axis=1)  # oldest first, -1 empty
+        oldest, second = (
+            np.where(ages[:, k] >= 0, ages[:, k] // h, -1) if ages.shape[1] > k else np.full(n, -1)
+            for k in (0, 1)
         )
+        loss = dp_loss_per_truck(state, np.arange(n))
+        return state.age_h, loss, state.hours_since_sm, oldest, second
 
     def actions(
         self,
@@ -561,18 +559,10 @@ def sm_counts_by_step(
         problem.ageing, [np.random.default_rng([seed, i]) for i in range(n_trucks)]
     )
     state = process.new_state(n_trucks)
-    trucks = np.arange(n_trucks)
     counts = np.empty(n_steps)
     for t in range(n_steps):
         counts[t] = state.n_sm_since_rebuild.mean()
-        ages = -np.sort(-state.shock_age_h.reshape(n_trucks, -1), axis=1)  # oldest first
-        oldest = np.where(ages[:, 0] >= 0, ages[:, 0] // h, -1)
-        second = np.full(n_trucks, -1)
-        if ages.shape[1] > 1:
-            second = np.where(ages[:, 1] >= 0, ages[:, 1] // h, -1)
-        actions = solution.actions(
-            state.age_h, dp_loss_per_truck(state, trucks), state.hours_since_sm, oldest, second
-        )
+        actions = solution.actions(*solution.true_state(state))
         process.apply(state, actions.astype(np.int64))
         process.advance(state, min(h, problem.horizon_h - t * h))
     return counts
