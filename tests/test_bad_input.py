@@ -11,6 +11,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -244,27 +245,76 @@ def cases(tmp: Path) -> list[tuple[str, list[str], str]]:
     ]
 
 
-def test_every_bad_input_exits_2_naming_it_and_writes_nothing(tmp_path) -> None:
+def _check(name: str, code: object, stderr: str, needle: str, out: Path) -> list[str]:
+    """What is wrong with a case's exit code, message and output folder (nothing: [])."""
+    found = []
+    if code != 2 or needle.lower() not in stderr.lower():
+        found.append(f"{name}: exit {code}, stderr {stderr[-400:]!r}")
+    elif "Traceback" in stderr:
+        found.append(f"{name}: traceback in {stderr[-400:]!r}")
+    if out.exists():
+        found.append(f"{name}: left {out} behind")
+    return found
+
+
+def _entry_points(monkeypatch: pytest.MonkeyPatch) -> dict[tuple[str, ...], Any]:
+    """The functions behind ``HISLO`` and ``TRAIN`` (what their processes run), by prefix."""
+    import importlib.util
+
+    from hislo.agents.cli import main
+
+    spec = importlib.util.spec_from_file_location("train_script", REPO / "train.py")
+    assert spec is not None and spec.loader is not None
+    train = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, spec.name, train)  # its dataclasses look themselves up
+    spec.loader.exec_module(train)
+    return {tuple(HISLO): main, tuple(TRAIN): train.main}
+
+
+def test_every_bad_input_exits_2_naming_it_and_writes_nothing(tmp_path, monkeypatch) -> None:
+    """Every case through the function its command runs (``hislo``'s ``main``, train.py's),
+    in this process: a fresh interpreter per case would spend most of the test importing
+    (:func:`test_the_commands_exit_2_in_a_fresh_interpreter` runs two as processes)."""
+    import contextlib
+    import io
+
+    entries = _entry_points(monkeypatch)
+    monkeypatch.chdir(REPO)
+    failures = []
+    for i, (name, command, needle) in enumerate(cases(tmp_path)):
+        out = tmp_path / f"out{i}"
+        command = [str(out) if a == OUT else a for a in command]
+        prefix = next(k for k in entries if tuple(command[: len(k)]) == k)
+        err = io.StringIO()
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+            try:
+                code: object = entries[prefix](command[len(prefix) :])
+            except SystemExit as done:  # argparse's usage errors
+                code = done.code
+            except Exception as e:  # a crash, not a message
+                code = f"{type(e).__name__}: {e}"
+        failures += _check(name, code, err.getvalue(), needle, out)
+    assert not failures, "\n".join(failures)
+
+
+def test_the_commands_exit_2_in_a_fresh_interpreter(tmp_path) -> None:
+    """The console path of the table's cases: one ``hislo`` and one train.py case as
+    processes (exit status and stderr as a shell sees them)."""
     from concurrent.futures import ThreadPoolExecutor
 
-    def check(i: int, name: str, command: list[str], needle: str) -> list[str]:
+    chosen = ("fit-ageing missing file", "train.py config: unknown nested kwarg")
+    picked = [(i, c) for i, c in enumerate(cases(tmp_path)) if c[0] in chosen]
+    assert len(picked) == len(chosen)
+
+    def run(i: int, name: str, command: list[str], needle: str) -> list[str]:
         out = tmp_path / f"out{i}"
         command = [str(out) if a == OUT else a for a in command]
         res = subprocess.run(command, capture_output=True, text=True, cwd=REPO, timeout=300)
-        found = []
-        if res.returncode != 2 or needle.lower() not in res.stderr.lower():
-            found.append(f"{name}: exit {res.returncode}, stderr {res.stderr[-400:]!r}")
-        elif "Traceback" in res.stderr:
-            found.append(f"{name}: traceback in {res.stderr[-400:]!r}")
-        if out.exists():
-            found.append(f"{name}: left {out} behind")
-        return found
+        return _check(name, res.returncode, res.stderr, needle, out)
 
-    # Each case is a fresh interpreter, mostly importing: two at a time on two cores.
     with ThreadPoolExecutor(max_workers=2) as pool:
-        results = pool.map(lambda c: check(c[0], *c[1]), enumerate(cases(tmp_path)))
-    failures = [f for found in results for f in found]
-    assert not failures, "\n".join(failures)
+        found = [f for r in pool.map(lambda c: run(c[0], *c[1]), picked) for f in r]
+    assert not found, "\n".join(found)
 
 
 def test_gym_make_unknown_argument_lists_every_known_one() -> None:

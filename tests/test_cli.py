@@ -27,8 +27,14 @@ def test_help_lists_every_subcommand() -> None:
 
 
 @pytest.mark.parametrize("name", SUBCOMMANDS)
-def test_subcommand_help(name) -> None:
-    assert "usage: hislo " + name in run(name, "--help").stdout
+def test_subcommand_help(name, capsys) -> None:
+    # In this process: the parser is what --help prints (the console path is the test above).
+    from hislo.agents.cli import main
+
+    with pytest.raises(SystemExit) as done:
+        main([name, "--help"])
+    assert done.value.code == 0
+    assert "usage: hislo " + name in capsys.readouterr().out
 
 
 def test_fit_ageing_end_to_end(tmp_path) -> None:

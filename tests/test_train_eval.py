@@ -43,6 +43,8 @@ def train(*args: str, check: bool = True) -> subprocess.CompletedProcess[str]:
     ["hislo.envs:hislo/StrutMaintenanceInterval-v0", "hislo.envs:hislo/StrutMaintenance-v0"],
 )
 def test_training_smoke_and_resume(tmp_path, env_id) -> None:
+    """The main job end to end on each framing; resumed on the per-shift one (a resume reads
+    the run directory the same way whatever the env)."""
     from stable_baselines3 import PPO
 
     cfg = tmp_path / "smoke.yaml"
@@ -63,9 +65,10 @@ def test_training_smoke_and_resume(tmp_path, env_id) -> None:
     model = PPO.load(run_dir / "best_model.zip", device="cpu")
     action, _ = model.predict(model.observation_space.sample(), deterministic=True)
     assert model.action_space.contains(int(action))
-    train("--config", str(cfg), "--resume", str(run_dir), "--total-timesteps", "3072")
-    steps = sorted(int(p.stem.split("_")[1]) for p in (run_dir / "checkpoints").glob("ppo_*.zip"))
-    assert steps[-1] == 3072 and 2048 in steps
+    if "Interval" not in env_id:
+        train("--config", str(cfg), "--resume", str(run_dir), "--total-timesteps", "3072")
+        steps = [int(p.stem.split("_")[1]) for p in (run_dir / "checkpoints").glob("ppo_*.zip")]
+        assert max(steps) == 3072 and 2048 in steps
     check_model_travels_with_its_statistics(run_dir)
     check_evaluate_reads_the_run(tmp_path, run_dir, env_id)
 
