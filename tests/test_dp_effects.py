@@ -7,6 +7,8 @@ The env uses the ``linear`` strut model (a 25-run seat table), as tests/test_dp_
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -127,3 +129,56 @@ def test_solvers_without_the_effects_refuse_them_by_name() -> None:
     assert isinstance(solution, ShiftSolution)
     with pytest.raises(ValueError, match=r"(?s)certainty-equivalent.*sm_quality_drift_per_sm"):
         CertaintyEquivalentPolicy(solution, 8)
+
+
+def test_a_power_law_that_does_not_rise_gives_every_life_the_new_trucks_dp() -> None:
+    """Lives (approximation 9) wired right: under a rate that does not move with age (beta
+    a hair above 1, on the power-law path), every life is the new truck's DP, so the value is
+    the single life's bit for bit and each later life's table is the new truck's there."""
+    env = env_with(1200, shock_rate_age_exponent=1.0 + 1e-12)
+    one = solve(env, replace(SMALL, rebuild_block_h=10**6))
+    lives = solve(env, SMALL)
+    assert isinstance(one, ShiftSolution) and isinstance(lives, ShiftSolution)
+    assert one.lives is not None and len(one.lives.starts) == 1
+    assert lives.lives is not None and len(lives.lives.starts) == 2
+    assert lives.value_start == one.value_start
+    flat = one.policy.reshape(len(one.policy), -1)
+    for first, table in zip(lives.lives.first, lives.lives.policies, strict=True):
+        np.testing.assert_array_equal(table, flat[first:])
+
+
+def test_a_rebuilt_truck_reads_the_table_of_its_life() -> None:
+    """A truck rebuilt at step r reads life ``round(r / life_steps)``'s table at its own step
+    and state; a truck never rebuilt reads the new truck's; without the hours since the
+    rebuild the lookup refuses, as does a request for action costs."""
+    env = env_with(2400, shock_rate_age_exponent=2.0, shock_rate_reference_h=2400.0)
+    grid = DPGrid(n_loss=11, max_pending_shifts=2, rebuild_block_h=400)
+    sol = solve(env, grid)
+    assert isinstance(sol, ShiftSolution) and sol.lives is not None
+    lives, h = sol.lives, sol.decision_hours
+    assert lives.life_steps == 50 and list(lives.starts) == [0, 50, 100, 150, 200, 250, 300]
+    assert list(lives.life_of_step(np.array([0, 24, 25, 74, 75, 299]))) == [0, 0, 1, 1, 2, 6]
+    rng = np.random.default_rng(1)
+    n = 200
+    rebuilt_step = rng.integers(0, 300, n)
+    step = rebuilt_step + rng.integers(0, 300 - rebuilt_step)
+    state = (
+        step * h,
+        rng.choice(sol.loss_nodes, n),
+        rng.integers(0, 4, n) * h,
+        rng.integers(-1, 2, n),
+        np.full(n, -1),
+        (step - rebuilt_step) * h,
+    )
+    chosen = sol.actions(*state)
+    _, node = sol._nodes(*state)
+    life = np.where(rebuilt_step > 0, lives.life_of_step(rebuilt_step), 0)
+    flat = sol.policy.reshape(len(sol.policy), -1)
+    for k in range(n):
+        table = flat if life[k] == 0 else lives.policies[life[k]]
+        assert chosen[k] == table[step[k] - lives.first[life[k]], node[k]]
+    assert len(set(life)) > 3
+    with pytest.raises(ValueError, match="hours since the rebuild"):
+        sol.actions(*state[:5])
+    with pytest.raises(ValueError, match="keep_action_costs=False"):
+        solve(env, grid, keep_action_costs=True)

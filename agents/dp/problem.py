@@ -31,8 +31,7 @@ its value an estimate, not a bound:
 7. The per-shift policy table is looked up at the ``L`` node at or above the true ``L`` (the
    safe side of the failure floor); the interval policy interpolates its Q-values in ``L``.
 8. The effects a fitted log may add (per-shift DP only; :meth:`StrutProblem.check_effects`):
-   a power-law shock rate reads the truck's age as the hours since the rebuild (as the
-   virtual age does); a drifting SM quality is taken at each step's mean count of SMs since
+   a drifting SM quality is taken at each step's mean count of SMs since
    the rebuild under the DP's own policy (solved again with the counts its policy gives,
    :data:`~hislo.agents.dp.shift.SM_COUNT_ROUNDS` times, from the age over
    :data:`SM_REFERENCE_INTERVAL_H`): the DP does not see that an SM lowers every later SM's
@@ -40,6 +39,13 @@ its value an estimate, not a bound:
    the ageing rate is held over a step (at its middle hour), and every factor, the shift's
    shock probability too, is rounded to :data:`EFFECT_QUANTUM` in log so that steps alike
    share one operator (memory: one work operator per distinct value, about 4 MB each).
+9. A power-law shock rate reads the hours since the rebuild, rounded: the DP is solved once
+   per *life*, a truck rebuilt at a multiple of ``rebuild_block_h`` (and the new truck), and a
+   rebuild continues in the life whose start is nearest (:class:`~hislo.agents.dp.shift.
+   RebuildLives`), so a rebuilt truck's hours since the rebuild are off by at most half of
+   ``rebuild_block_h``; the virtual age still reads the truck's age (approximation 2). Time
+   and the policy table's memory grow with the lives, about half their number times the
+   single life's.
 """
 
 from __future__ import annotations
@@ -68,6 +74,9 @@ class DPGrid:
     :param max_pending_shifts: cap of a pending shock's age in shifts (per-shift env).
     :param n_ccm_nodes: Gauss-Hermite nodes for the CM restoration CCM.
     :param block_h: hours over which the virtual age (and the operators) are held fixed.
+    :param rebuild_block_h: hours between the rebuild times the DP tells apart under a shock
+        rate rising with the hours since the rebuild (one backward induction per such time,
+        approximation 9).
     """
 
     n_loss: int = 41
@@ -75,6 +84,7 @@ class DPGrid:
     max_pending_shifts: int = 8
     n_ccm_nodes: int = 3
     block_h: int = 400
+    rebuild_block_h: int = 800
 
     def __post_init__(self) -> None:
         if self.n_loss < 2:
@@ -89,6 +99,8 @@ class DPGrid:
             raise ValueError(f"`n_ccm_nodes` must be >= 1, got {self.n_ccm_nodes}")
         if self.block_h < 1:
             raise ValueError(f"`block_h` must be >= 1, got {self.block_h}")
+        if self.rebuild_block_h < 1:
+            raise ValueError(f"`rebuild_block_h` must be >= 1, got {self.rebuild_block_h}")
 
     @classmethod
     def parse(cls, text: str) -> DPGrid:

@@ -55,6 +55,9 @@ def backward_induction(
     work_cost_of_step: Any = None,
     post_out: np.ndarray | None = None,
     sm_row_of_step: Callable[[int], SMRow | None] | None = None,
+    first_step: int = 0,
+    rebuilt_post_of_step: Callable[[int], float | None] | None = None,
+    fresh_out: tuple[int, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Finite-horizon backward induction with a decision stage then a work stage per step.
 
@@ -72,27 +75,71 @@ def backward_induction(
     :param sm_row_of_step: optional ``f(step)``: the SM action's row (action 1) at that step
         in place of the decision stage's, or None to keep it (an SM quality that changes with
         age).
-    :return: ``V_0`` over states and the policy (n_steps, states) as int8 action indices.
+    :param first_step: the first step solved (a life that starts later, :class:`RebuildLives`).
+    :param rebuilt_post_of_step: optional ``f(step)``: the post-decision value of a truck
+        rebuilt at that step where the rebuild starts another life (None: this one's new
+        state).
+    :param fresh_out: optional ``(state, out)``: ``out[t]`` is filled with ``W_t[state]``.
+    :return: ``V_first`` over states and the policy (n_steps - first_step, states) as int8
+        action indices.
     """
     n_states = work[0].cost.shape[0]
     value = np.zeros(n_states)
-    policy = np.empty((n_steps, n_states), dtype=np.int8)
-    for t in range(n_steps - 1, -1, -1):
+    policy = np.empty((n_steps - first_step, n_states), dtype=np.int8)
+    for t in range(n_steps - 1, first_step - 1, -1):
         b = int(block_of_step[t])
         wk = work[b]
         cost = wk.cost if work_cost_of_step is None else work_cost_of_step(t, b)
         post = cost + np.einsum("sk,sk->s", wk.weight, value[wk.index])
         if post_out is not None:
             post_out[t] = post
+        if fresh_out is not None:
+            fresh_out[1][t] = post[fresh_out[0]]
         dec = decision[b]
         q = dec.cost + np.einsum("ask,ask->as", dec.weight, post[dec.index])
         sm_row = None if sm_row_of_step is None else sm_row_of_step(t)
         if sm_row is not None:
             index, weight = sm_row
             q[1] = dec.cost[1] + np.einsum("sk,sk->s", weight, post[index])
-        policy[t] = np.argmin(q, axis=0)
-        value = q[policy[t], np.arange(n_states)]
+        rebuilt = None if rebuilt_post_of_step is None else rebuilt_post_of_step(t)
+        if rebuilt is not None:
+            q[Maintenance.REBUILD] = dec.cost[Maintenance.REBUILD] + rebuilt
+        chosen = np.argmin(q, axis=0)
+        policy[t - first_step] = chosen
+        value = q[chosen, np.arange(n_states)]
     return value, policy
+
+
+@dataclass
+class RebuildLives:
+    """A shock rate rising with the hours since the rebuild (approximation 9 of
+    :mod:`.problem`): the DP is solved once per *life*, a truck rebuilt at step
+    ``starts[i]`` (life 0: new struts at step 0), each life from the horizon back to
+    ``first[i]``, half a life block before its start. A rebuild at step ``t`` starts life
+    :meth:`life_of_step` ``(t)``, the one whose start is nearest: the hours since the rebuild
+    the DP reads are off by at most half of the grid's ``rebuild_block_h`` (0 for a truck
+    never rebuilt)."""
+
+    life_steps: int
+    """Steps between the lives' starts."""
+    starts: np.ndarray
+    first: np.ndarray
+    policies: list[np.ndarray]
+    """Life ``i``'s policy, ``(n_steps - first[i], states)`` int8 (life 0's is the
+    solution's :attr:`ShiftSolution.policy`)."""
+
+    def life_of_step(self, step: np.ndarray) -> np.ndarray:
+        """The life a rebuild at decision step ``step`` starts."""
+        life = (np.asarray(step, dtype=np.int64) + self.life_steps // 2) // self.life_steps
+        return np.minimum(life, len(self.starts) - 1)
+
+
+def rebuild_life_starts(n_steps: int, life_steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """The start and first solved step of each life (:class:`RebuildLives`): every step's
+    rebuild rounds to a life that has started by then."""
+    n_lives = (n_steps - 1 + life_steps // 2) // life_steps + 1
+    starts = np.arange(n_lives) * life_steps
+    return starts, np.maximum(starts - life_steps // 2, 0)
 
 
 @dataclass
@@ -125,6 +172,8 @@ class ShiftSolution:
     """A drifting SM quality: the SMs since the rebuild by step the DP was solved with."""
     sm_count_change: float | None = None
     """... and the largest gap (SMs) between them and the counts its own policy gives."""
+    lives: RebuildLives | None = None
+    """A power-law shock rate: the policies of trucks rebuilt during the episode."""
 
     def action(self, state: AgeingState) -> int:
         """The DP's action at the true state of the (single) truck."""
@@ -132,7 +181,8 @@ class ShiftSolution:
 
     def true_state(self, state: AgeingState) -> tuple[np.ndarray, ...]:
         """What :meth:`actions` reads of every truck of a true state: age, ``L``, hours since
-        SM, and the ages in shifts of the two oldest pending shocks (-1: none)."""
+        SM, the ages in shifts of the two oldest pending shocks (-1: none), and the hours since
+        the rebuild."""
         h, n = self.decision_hours, len(state.age_h)
         ages = -np.sort(-state.shock_age_h.reshape(n, -1), axis=1)  # oldest first, -1 empty
         oldest, second = (
@@ -140,7 +190,7 @@ class ShiftSolution:
             for k in (0, 1)
         )
         loss = dp_loss_per_truck(state, np.arange(n))
-        return state.age_h, loss, state.hours_since_sm, oldest, second
+        return state.age_h, loss, state.hours_since_sm, oldest, second, state.hours_since_rebuild
 
     def actions(
         self,
@@ -149,12 +199,31 @@ class ShiftSolution:
         hours_since_sm_h: np.ndarray,
         oldest_shifts: np.ndarray,
         second_shifts: np.ndarray,
+        hours_since_rebuild_h: np.ndarray | None = None,
     ) -> np.ndarray:
         """The policy table at states given per truck: whole working hours of age and since SM,
-        the loss ``L``, and the ages in shifts of the two oldest pending shocks (-1: none;
-        capped at the grid's ``max_pending_shifts``)."""
+        the loss ``L``, the ages in shifts of the two oldest pending shocks (-1: none; capped
+        at the grid's ``max_pending_shifts``), and the hours since the rebuild (read only by a
+        solution with :attr:`lives`, which needs them).
+
+        :raises ValueError: for a solution with lives and no hours since the rebuild.
+        """
         step, node = self._nodes(age_h, loss, hours_since_sm_h, oldest_shifts, second_shifts)
-        return self.policy.reshape(len(self.policy), -1)[step, node]
+        chosen = self.policy.reshape(len(self.policy), -1)[step, node]
+        if self.lives is None:
+            return chosen
+        if hours_since_rebuild_h is None:
+            raise ValueError(
+                "this DP was solved for a shock rate rising with the hours since the rebuild: "
+                "give them (hours_since_rebuild_h, the last field of true_state)"
+            )
+        rebuilt_h = np.asarray(age_h, dtype=np.int64) - np.asarray(hours_since_rebuild_h)
+        life = np.where(rebuilt_h > 0, self.lives.life_of_step(rebuilt_h // self.decision_hours), 0)
+        for i in np.unique(life[life > 0]):
+            trucks = life == i
+            table = self.lives.policies[i]
+            chosen[trucks] = table[step[trucks] - self.lives.first[i], node[trucks]]
+        return chosen
 
     def action_costs(self, *state: np.ndarray) -> np.ndarray:
         """Expected cost to the horizon (money) of each action, ``(n, 4)`` in
@@ -165,6 +234,11 @@ class ShiftSolution:
 
         :raises ValueError: for a solution solved without ``keep_action_costs``.
         """
+        if self.lives is not None:
+            raise ValueError(
+                "a DP solved in lives (a shock rate rising with the hours since the rebuild) "
+                "keeps no action costs"
+            )
         if self.post_value is None or self.decision is None:
             raise ValueError(
                 "this solution kept no action costs: solve it with keep_action_costs=True "
@@ -192,7 +266,7 @@ class ShiftSolution:
     def _nodes(self, *state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The decision step and the flat state index of each truck's state (the arguments
         of :meth:`actions`)."""
-        age_h, loss, hours_since_sm_h, oldest_shifts, second_shifts = state
+        age_h, loss, hours_since_sm_h, oldest_shifts, second_shifts = state[:5]
         h = self.decision_hours
         n_steps, n_loss, n_tau, n_p = self.policy.shape
         step = np.minimum(np.asarray(age_h, dtype=np.int64) // h, n_steps - 1)
@@ -431,7 +505,8 @@ class EffectWorkStages:
     :data:`KEPT_STAGES`, as a list-like of operators by key.
 
     Each step's key is its virtual-age block (when the virtual age moves), its hours, and its
-    rounded ageing-rate factor and shock probability; steps with one key share one operator.
+    rounded ageing-rate factor and shock probability; steps with one key share one operator,
+    across the lives of :class:`RebuildLives` too (:meth:`steps`).
     """
 
     KEPT_STAGES = 96
@@ -441,13 +516,25 @@ class EffectWorkStages:
     def __init__(
         self, problem: StrutProblem, states: ShiftStates, shocks: ShockTransitions, block_h: int
     ) -> None:
-        h, n_steps = states.h, states.n_steps
-        block_steps = max(block_h // h, 1)
+        self._problem, self._h, self._n_steps = problem, states.h, states.n_steps
+        self._block_steps = max(block_h // states.h, 1)
+        self._key_index: dict[tuple[float, int, float, float], int] = {}
+        self.keys: list[tuple[float, int, float, float]] = []
+        self.block_of_step = self.steps(0.0)
+        """The operator of each step of a truck never rebuilt."""
+        self._args = (problem, states, shocks)
+        self._kept: OrderedDict[int, tuple[StageOperator, np.ndarray]] = OrderedDict()
+        self.built = 0
+        """Operators built so far (a key asked for again after it was dropped counts again)."""
+
+    def steps(self, rebuilt_at_h: float) -> np.ndarray:
+        """The operator of each step of a truck rebuilt at working hour ``rebuilt_at_h`` (a
+        power-law shock rate reads the hours since then; 0 before it), adding new keys."""
+        problem, h, n_steps, block_steps = self._problem, self._h, self._n_steps, self._block_steps
         last_h = problem.horizon_h - (n_steps - 1) * h
         moving = problem.ageing.virtual_age_factor > 0
         power_law = problem.ageing.shock_rate_age_exponent != 1.0
-        keys: dict[tuple[float, int, float, float], int] = {}
-        self.block_of_step = np.zeros(n_steps, dtype=np.int64)
+        index = np.zeros(n_steps, dtype=np.int64)
         for t in range(n_steps):
             hours = h if t < n_steps - 1 else last_h
             s0 = (t // block_steps) * block_steps
@@ -458,14 +545,14 @@ class EffectWorkStages:
             else:
                 v_age_h = float((n_steps - 1) * h)
             rate = quantized(problem.ageing_rate_factor(t * h + hours / 2))
-            p = problem.shock_probability(t * h, h)  # a whole shift's, as work_stage takes it
+            # A whole shift's, as work_stage takes it.
+            p = problem.shock_probability(max(t * h - rebuilt_at_h, 0.0), h)
             key = (v_age_h, hours, rate, quantized(p) if power_law else p)
-            self.block_of_step[t] = keys.setdefault(key, len(keys))
-        self.keys = list(keys)
-        self._args = (problem, states, shocks)
-        self._kept: OrderedDict[int, tuple[StageOperator, np.ndarray]] = OrderedDict()
-        self.built = 0
-        """Operators built so far (a key asked for again after it was dropped counts again)."""
+            if key not in self._key_index:
+                self._key_index[key] = len(self.keys)
+                self.keys.append(key)
+            index[t] = self._key_index[key]
+        return index
 
     def __len__(self) -> int:
         return len(self.keys)
@@ -632,19 +719,49 @@ def _solve_shift_once(
         return works[b].cost + fail_of(b) * problem.failure_cost(H - end_h)
 
     post = np.empty((n_steps, states.n_states), dtype=np.float32) if keep_action_costs else None
-    value, policy = backward_induction(
-        n_steps,
-        [decision] * len(works),
-        works,  # type: ignore[arg-type]  # a list, or the lazy stages of a list's interface
-        block_of_step,
-        work_cost,
-        post_out=post,
-        sm_row_of_step=sm_row_of_step,
-    )
-    start = states.flat(np.array(0), np.array(0), np.array(states.pidx[(-1, -1)]))
+    fresh = int(states.flat(np.array(0), np.array(0), np.array(states.pidx[(-1, -1)])))
+    lives = None
+    if isinstance(works, EffectWorkStages) and problem.ageing.shock_rate_age_exponent != 1.0:
+        if keep_action_costs:
+            raise ValueError(
+                "a DP for a shock rate rising with the hours since the rebuild is solved in "
+                "lives and keeps no action costs: solve it with keep_action_costs=False"
+            )
+        life_steps = max(grid.rebuild_block_h // h, 1)
+        starts, firsts = rebuild_life_starts(n_steps, life_steps)
+        lives = RebuildLives(life_steps, starts, firsts, [])
+        life_blocks = [works.steps(float(start * h)) for start in starts]
+    else:
+        starts, firsts, life_blocks = np.zeros(1, np.int64), np.zeros(1, np.int64), [block_of_step]
+    # Later lives first: a rebuild in an earlier life continues in a later one's new state.
+    fresh_post = np.zeros((len(starts), n_steps))
+    policies: list[np.ndarray] = [np.empty(0, np.int8)] * len(starts)
+    for i in range(len(starts) - 1, -1, -1):
+
+        def rebuilt_post(t: int, i: int = i) -> float | None:
+            assert lives is not None
+            life = int(lives.life_of_step(np.array(t)))
+            return None if life == i else float(fresh_post[life, t])
+
+        value, policies[i] = backward_induction(
+            n_steps,
+            [decision] * len(works),
+            works,  # type: ignore[arg-type]  # a list, or the lazy stages of a list's interface
+            life_blocks[i],
+            work_cost,
+            post_out=post,
+            sm_row_of_step=sm_row_of_step,
+            first_step=int(firsts[i]),
+            rebuilt_post_of_step=None if lives is None else rebuilt_post,
+            fresh_out=(fresh, fresh_post[i]),
+        )
+    policy = policies[0]
+    if lives is not None:
+        lives.policies.extend(policies)
     held = [w for w, _ in works._kept.values()] if isinstance(works, EffectWorkStages) else works
     mem = policy.nbytes + sum(w.weight.nbytes + w.index.nbytes for w in held)
     mem += decision.weight.nbytes + decision.index.nbytes + (0 if post is None else post.nbytes)
+    mem += sum(p.nbytes for p in policies[1:])
     return ShiftSolution(
         problem=problem,
         grid=grid,
@@ -652,7 +769,7 @@ def _solve_shift_once(
         loss_nodes=states.L,
         pending=states.pend,
         policy=policy.reshape(n_steps, *states.shape),
-        value_start=float(value[start]),
+        value_start=float(value[fresh]),
         wall_s=time.perf_counter() - t0,
         memory_mb=max(mem / 2**20, peak_rss_mb()),
         n_states=states.n_states,
@@ -660,4 +777,5 @@ def _solve_shift_once(
         post_value=post,
         sm_factor_of_step=sm_factors,
         work_operators_built=works.built if isinstance(works, EffectWorkStages) else len(works),
+        lives=lives,
     )
