@@ -5,6 +5,8 @@ file and the command that writes it), never a dropped row.
 
 - ``dp-effects.json``: ``python benchmarks/bench_dp_effects.py --out
   docs/reports/plan/dp-effects.json``
+- ``dp-lives.json``: ``python benchmarks/bench_dp_lives.py --out
+  docs/reports/plan/dp-lives.json``
 - ``example/plan.json``: ``hislo plan data/logs/temperature-ageing.csv --out
   docs/reports/plan/example``
 
@@ -31,12 +33,13 @@ REPORTS = REPO / "docs" / "reports" / "plan"
 WRITERS = {
     "dp-effects.json": "python benchmarks/bench_dp_effects.py --out "
     "docs/reports/plan/dp-effects.json",
+    "dp-lives.json": "python benchmarks/bench_dp_lives.py --out docs/reports/plan/dp-lives.json",
     "example/plan.json": "hislo plan data/logs/temperature-ageing.csv --out "
     "docs/reports/plan/example",
     "model-error.json": "python benchmarks/bench_model_error.py --logs 5 --out "
     "docs/reports/plan/model-error.json",
 }
-BLOCKS = ("effects", "example", "model_error")
+BLOCKS = ("effects", "lives", "example", "model_error")
 
 
 def _read(name: str) -> dict[str, Any]:
@@ -64,6 +67,38 @@ def effects_table() -> str:
             f"| {name} | {row['wall_s']:.0f} | {row['wall_ratio']:.2f}x | "
             f"{row['work_operators_built']} | {row['operators_ratio']:.2f}x | "
             f"{row['peak_memory_mb']:,.0f} | {row['value_start']:,.0f} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def lives_table() -> str:
+    """The DP in lives, in one life and at the constant rate on the age-rising shock rate's
+    truth (bench_dp_lives.py's report)."""
+    report = _read("dp-lives.json")
+    truth = ", ".join(f"`{k}` {v:g}" for k, v in report["truth"].items())
+    lines = [
+        f"Truth {truth}; env {report['env_kwargs']['horizon_h']:,} h, "
+        f"`{report['env_kwargs']['strut_model']}`; {len(report['seeds'])} paired episodes "
+        f"(seeds {report['seeds'][0]}-{report['seeds'][-1]}); default grid; "
+        f"{report['machine']}. Intervals: 95 %, Student's t.",
+        "",
+        "| DP | lives | solve s | vs one life | peak memory MB | DP value $ | its policy's cost $ "
+        "| value / cost | rebuilds an episode | minus lives, paired $ |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, row in report["planners"].items():
+        low, high = row["cost_ci95"]
+        paired = row.get("minus_lives")
+        diff = (
+            "-"
+            if paired is None
+            else f"{paired['mean']:+,.0f} [{paired['ci95'][0]:+,.0f}, {paired['ci95'][1]:+,.0f}]"
+        )
+        lines.append(
+            f"| {name} | {row['lives']} | {row['solve_s']:.0f} | {row['solve_ratio']:.2f}x | "
+            f"{row['peak_memory_mb']:,.0f} | {row['value_start']:,.0f} | "
+            f"{row['cost_mean']:,.0f} [{low:,.0f}, {high:,.0f}] | {row['value_over_cost']:.3f} | "
+            f"{row['rebuilds_per_episode']:.2f} | {diff} |"
         )
     return "\n".join(lines) + "\n"
 
@@ -134,6 +169,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         blocks = {
             "effects": effects_table(),
+            "lives": lives_table(),
             "example": example(),
             "model_error": model_error_table(),
         }

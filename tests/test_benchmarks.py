@@ -64,6 +64,18 @@ def test_bench_dp_effects_prints_each_effect_against_the_plain_dp() -> None:
         assert re.search(rf"^ *{name}: +[\d.]+ s \([\d.]+x\), +\d+ operators", out, re.M), out
 
 
+def test_bench_dp_lives_prints_each_dp_and_its_paired_difference() -> None:
+    out = bench(
+        "bench_dp_lives.py", "--horizon-h", "200", "--episodes", "2", "--strut-model", "linear"
+    )
+    for name in ("lives", "one_life", "constant_rate"):
+        assert re.search(rf"^ *{name}: solve +[\d.]+ s, +\d+ lives, value [\d,]+ \$", out, re.M), (
+            out
+        )
+    for name in ("one_life", "constant_rate"):
+        assert re.search(rf"^ *{name} - lives: [-+][\d,]+ \$ \[", out, re.M), out
+
+
 def test_bench_model_error_prints_each_log_s_planners() -> None:
     out = bench(
         "bench_model_error.py",

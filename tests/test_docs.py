@@ -83,7 +83,9 @@ def test_the_committed_reports_cover_the_test_set_and_every_seed() -> None:
             assert r["test"]["seed"] == TEST_SEED and r["development"]["seed"] == 1000
 
 
-@pytest.mark.parametrize("missing", ["dp-effects.json", "example/plan.json", "model-error.json"])
+@pytest.mark.parametrize(
+    "missing", ["dp-effects.json", "dp-lives.json", "example/plan.json", "model-error.json"]
+)
 def test_plan_md_regenerates_and_refuses_a_missing_report(tmp_path, missing) -> None:
     """docs/plan.md's tables are what docs/gen_plan.py writes from docs/reports/plan/; without
     one of its reports it exits 2 naming the report and the command that writes it."""
