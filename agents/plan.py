@@ -20,16 +20,18 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from hislo.agents.dp import DPGrid, DPPolicy, ShiftSolution, solve
-from hislo.agents.evaluate import ENV_ID, evaluate, make_env
-from hislo.agents.policies import baselines_for
-from hislo.sims.ageing.config import AgeingConfig, FittedFrom
-from hislo.sims.ageing.fitted import fitted_config
-from hislo.sims.ageing.strut_log import StrutLog
-from hislo.sims.loop.log import LogLoopResult, run_log_loop
-from hislo.sims.loop.log_config import declared_ci95, loop_ageing_config
+if TYPE_CHECKING:  # imported where used: hislo report reads the schema without the DP or loop
+    from hislo.agents.dp import DPGrid, ShiftSolution
+    from hislo.sims.ageing.config import AgeingConfig
+    from hislo.sims.ageing.strut_log import StrutLog
+    from hislo.sims.loop.log import LogLoopResult
+
+PLAN_SCHEMA = "hislo-plan"
+PLAN_SCHEMA_VERSION = 2
+"""plan.json's schema and version (2: ``schema_version`` as every report's; 1 wrote
+``version``)."""
 
 DP_DISCOVERED = "dp-policy"
 DP_DECLARED = "dp-policy-declared-model"
@@ -53,6 +55,10 @@ class Plan:
 
 def declared_config(loop: LogLoopResult, log_name: str) -> AgeingConfig:
     """The loop's declared fit (before any effect) as an ageing config."""
+    from hislo.sims.ageing.config import FittedFrom
+    from hislo.sims.ageing.fitted import fitted_config
+    from hislo.sims.loop.log_config import declared_ci95
+
     before = loop.report["before"]["params"]
     return fitted_config(
         before,
@@ -80,6 +86,12 @@ def make_plan(
         replaced by the log's.
     :param say: progress lines, one per stage.
     """
+    from hislo.agents.dp import DPPolicy, ShiftSolution, solve
+    from hislo.agents.evaluate import ENV_ID, evaluate, make_env
+    from hislo.agents.policies import baselines_for
+    from hislo.sims.loop.log import run_log_loop
+    from hislo.sims.loop.log_config import loop_ageing_config
+
     if "ageing" in base_env_kwargs:
         raise ValueError(
             "the env arguments hold `ageing`: the plan's ageing comes from the log; leave it out"

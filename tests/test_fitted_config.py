@@ -211,6 +211,8 @@ def test_hislo_plan_from_a_log_to_a_plan_end_to_end(
     assert report["cost_of_the_declared_model"]["mean_difference"] == pytest.approx(np.mean(diff))
     assert (out / "policy.png").is_file() and (out / "loop" / "report.md").is_file()
     assert "dp-policy-declared-model" in (out / "plan.md").read_text()
+    page = (out / "report.html").read_text()  # the plan's page, beside its JSON
+    assert "drifting_maintenance_quality" in page and 'id="fig-policy-maps"' in page
     # env.yaml: the env takes it as it is, it holds the admitted drift with its interval, and
     # its process replays the log onto the loop's final model (its parameters in report.json).
     kwargs = yaml.safe_load((out / "env.yaml").read_text())

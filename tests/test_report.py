@@ -19,6 +19,7 @@ import pytest
 from tests.test_cli import TABLE_5_1, run
 
 EVAL_POLICIES = ["fixed-sm-40", "do-nothing", "condition-based"]
+PLAN_EXAMPLE = Path(__file__).resolve().parents[1] / "docs" / "reports" / "plan" / "example"
 FLEET_KWARGS = {"n_trucks": 4, "n_bays": 1, "horizon_h": 600}
 
 
@@ -52,12 +53,16 @@ def outputs(tmp_path_factory) -> dict[str, Path]:
         "n_loss=11", "--env-kwargs", '{"horizon_h": 400, "strut_model": "linear"}',
         "--out", str(root / "dp"), "--json",
     )  # fmt: skip
+    # A plan: the committed example (hislo plan's output, docs/plan.md), its page not kept.
+    plan = root / "plan"
+    shutil.copytree(PLAN_EXAMPLE, plan, ignore=shutil.ignore_patterns("report.html", ".hislo*"))
     return {
         "evaluation": root / "eval",
         "fleet": root / "fleet",
         "loop": root / "loop",
         "dp": root / "dp",
         "run": fake_run(root / "run", root / "eval"),
+        "plan": plan,
     }
 
 
@@ -188,6 +193,30 @@ def test_report_refuses_json_of_another_version_by_name(  # type: ignore[no-unty
     assert not (d / "report.html").exists() and not list(d.glob(".*tmp*"))
 
 
+def test_a_plans_page_says_what_the_loop_admitted_and_what_the_declared_model_costs(
+    outputs, tmp_path, capsys
+) -> None:
+    """hislo report on a plan folder: the loop's effects and the plan's model first, the price
+    of the declared model with its interval, the evaluation; a plan.json of version 1 (before
+    ``schema_version``) is refused, naming the command that rebuilds it."""
+    d = tmp_path / "plan"
+    shutil.copytree(outputs["plan"], d)
+    assert report_command(capsys, str(d))[0] == 0
+    page = (d / "report.html").read_text()
+    plan = json.loads((d / "plan.json").read_text())
+    for effect in plan["loop"]["effects_added"]:
+        assert effect["name"] in page
+    low, high = plan["cost_of_the_declared_model"]["ci95"]
+    assert f"${low:,.0f}, ${high:,.0f}" in page and 'href="loop/report.html"' in page
+    assert page.index('id="plan"') < page.index('id="headline"') < page.index('id="policy"')
+    plan["version"] = plan.pop("schema_version")
+    (d / "plan.json").write_text(json.dumps(plan))
+    (d / "report.html").unlink()
+    code, err = report_command(capsys, str(d))
+    assert code == 2 and "older hislo-gym" in err and "hislo plan LOG --out DIR" in err
+    assert not (d / "report.html").exists()
+
+
 def test_report_refuses_an_old_loop_report_and_a_folder_of_nothing(  # type: ignore[no-untyped-def]
     outputs, tmp_path, capsys
 ) -> None:
@@ -204,17 +233,21 @@ def test_report_refuses_an_old_loop_report_and_a_folder_of_nothing(  # type: ign
     (empty / "notes.txt").write_text("nothing here\n")
     code, err = report_command(capsys, str(empty))
     assert code == 2
-    for known in ("report.json", "dp.json", "comparison/report.json"):
+    for known in ("report.json", "dp.json", "plan.json", "comparison/report.json"):
         assert known in err
     assert sorted(p.name for p in empty.iterdir()) == ["notes.txt"]
     code, err = report_command(capsys, str(tmp_path / "missing"))
     assert code == 2 and "not a directory" in err
 
 
-def test_report_of_the_loop_runs_without_gymnasium_or_torch(outputs, tmp_path) -> None:
-    """A planner reading the loop's output needs neither the environments nor torch."""
-    d = tmp_path / "loop"
-    shutil.copytree(outputs["loop"], d)
+@pytest.mark.parametrize("kind", ["loop", "plan"])
+def test_report_of_the_loop_or_a_plan_runs_without_gymnasium_or_torch(
+    outputs, tmp_path, kind
+) -> None:
+    """A planner reading the loop's or a plan's output needs neither the environments nor
+    torch."""
+    d = tmp_path / kind
+    shutil.copytree(outputs[kind], d)
     # Not installed: a finder that refuses them (sys.modules[name] = None would leave a None
     # that scipy's array-API check trips over, which an uninstalled torch never does).
     code = (
@@ -270,6 +303,10 @@ EXPECTED = {
     },
     "run": {"fig-training", "fig-headline", "fig-cost-breakdown", "fig-life"},
     "loop": {"fig-residuals"},
+    "plan": {
+        "fig-headline", "fig-cost-breakdown", "fig-cost-distribution", "fig-paired-differences",
+        "fig-policy-maps",
+    },
 }  # fmt: skip
 PER_POLICY = {"fig-headline", "fig-cost-distribution", "fig-life", "fig-bays", "fig-fleet-time",
               "fig-fleet-pi"}  # fmt: skip
@@ -290,8 +327,8 @@ def test_page_draws_in_headless_chromium(chromium, outputs, kind, tmp_path) -> N
 
     d = outputs[kind]
     page = d / "report.html"
-    if kind == "run":
-        run("report", str(d))  # the command a user runs on a run directory, end to end
+    if kind in ("run", "plan"):
+        run("report", str(d))  # the command a user runs on the folder, end to end
     console_errors(chromium)  # a clean log before this page
     figures = {f["id"]: f for f in read_page(chromium, page)}
     assert console_errors(chromium) == []
@@ -301,7 +338,8 @@ def test_page_draws_in_headless_chromium(chromium, outputs, kind, tmp_path) -> N
     if kind == "run":
         report_json = d / "comparison" / "report.json"
     if kind != "loop":
-        policies = list(json.loads(report_json.read_text())["per_episode"])
+        evaluation = json.loads((d / "plan.json" if kind == "plan" else report_json).read_text())
+        policies = list(evaluation.get("evaluation", evaluation)["per_episode"])
         for fid in EXPECTED[kind] & PER_POLICY:
             lines = [
                 t["meta"]["policy"]

@@ -20,9 +20,6 @@ from hislo.agents.cli.common import (
 )
 from hislo.sims.errors import HisloInputError
 
-PLAN_SCHEMA = "hislo-plan"
-PLAN_VERSION = 1
-
 
 def _cmd_plan(args: argparse.Namespace) -> int:
     import warnings
@@ -66,7 +63,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
 def _report(args: argparse.Namespace, plan: Any, maps: list[dict[str, Any]]) -> dict[str, Any]:
     """``plan.json``: the loop's verdict and effects, the model, the DP and the evaluation."""
-    from hislo.agents.plan import DP_DECLARED, DP_DISCOVERED
+    from hislo.agents.plan import DP_DECLARED, DP_DISCOVERED, PLAN_SCHEMA, PLAN_SCHEMA_VERSION
 
     evaluation = plan.evaluation
     paired = evaluation["paired_vs_fixed_sm_40"]
@@ -90,7 +87,7 @@ def _report(args: argparse.Namespace, plan: Any, maps: list[dict[str, Any]]) -> 
     loop = plan.loop.report
     return {
         "schema": PLAN_SCHEMA,
-        "version": PLAN_VERSION,
+        "schema_version": PLAN_SCHEMA_VERSION,
         "log": str(args.log),
         "loop": {
             "findings": loop["findings"],
@@ -202,13 +199,14 @@ def _write(
     save_figure(out / "loop" / "residual.png", rendered.figure)
     page = argparse.Namespace(out=out / "loop", out_final=shown_out(args) / "loop")
     write_html_page(page, "loop", rendered.report)
+    write_html_page(args, "plan", report)
     if args.json:
         print_json({k: v for k, v in report.items() if k not in ("evaluation", "policy_maps")})
         return 0
     print(markdown)
     print(
-        f"wrote {shown_out(args) / 'plan.md'}, plan.json, env.yaml, policy.png and loop/ "
-        "(the loop's report)"
+        f"wrote {shown_out(args) / 'plan.md'}, plan.json, report.html (hislo report "
+        "rebuilds it), env.yaml, policy.png and loop/ (the loop's report)"
     )
     return 0
 

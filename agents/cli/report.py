@@ -22,10 +22,10 @@ def _cmd_report(args: argparse.Namespace) -> int:
 def add_report(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "report",
-        help="rebuild report.html from the JSON of an evaluation, a run, the loop or the DP",
+        help="rebuild report.html from the JSON of an evaluation, a run, the loop, a DP or plan",
         description="One self-contained HTML page (plotly inlined: opens offline from a "
         "file:// URL) from the saved output in DIRECTORY: the --out folder of hislo evaluate, "
-        "hislo loop or hislo dp, or a train.py run directory.",
+        "hislo loop, hislo dp or hislo plan, or a train.py run directory.",
     )
     p.add_argument("directory", metavar="DIRECTORY", help="the output folder to read")
     # dest "page": a file, not the --out folder every other command stages and replaces.

@@ -203,7 +203,7 @@ def evaluation_sections(report: dict[str, Any], palette: Palette) -> list[Sectio
                 ],
             )
         )
-    else:
+    elif "traces" in report:  # a plan keeps no traces (they would be most of its file)
         out.append(
             Section(
                 "life",
@@ -361,9 +361,83 @@ def loop_sections(report: dict[str, Any]) -> list[Section]:
     ]
 
 
+# -- a plan --------------------------------------------------------------------------------------
+def _effect_value(value: Any) -> str:
+    if isinstance(value, dict):
+        return ", ".join(
+            f"{k} {_effect_value(v)}" for k, v in value.items() if v not in (None, 0.0)
+        )
+    return f"{value:.4g}" if isinstance(value, float) else _e(value)
+
+
+def plan_sections(plan: dict[str, Any]) -> list[Section]:
+    """What the loop found in the log, the model the plan is solved on, the DP, the price of
+    planning on the declared model; then the evaluation's sections (no life: a plan keeps no
+    traces)."""
+    loop, model, dp = plan["loop"], plan["model"], plan["dp"]
+    found = (
+        _table(
+            ["effect admitted", "evidence"],
+            [[f"<b>{_e(e['name'])}</b>", _e(e["evidence"])] for e in loop["effects_added"]],
+        )
+        if loop["effects_added"]
+        else '<p class="note">The loop admitted no effect: the plan is the declared model\'s.</p>'
+    )
+    before, after = loop["test_error_before"], loop["test_error_after"]
+    rows = [[_e(k), _effect_value(v)] for k, v in model["effects"].items()]
+    fitted = model["fitted_from"]
+    rows += [
+        [f"95 % CI of {_e(k)}", f"[{v[0]:.4g}, {v[1]:.4g}]"] for k, v in fitted["ci95"].items()
+    ]
+    carried = _table(["in the plan's model", "value"], rows) if rows else ""
+    left = "".join(f'<p class="note">Not carried: {_e(n)}.</p>' for n in fitted["not_carried"])
+    notes = "".join(
+        f'<p class="note">Note: {_e(n)}.</p>' for n in [*loop["findings"], *plan.get("notes", [])]
+    )
+    # hislo plan writes the loop's own page beside this one (relative: the folder may move).
+    link = (
+        '<p class="note">The loop\'s own page: <a href="loop/report.html">loop/report.html</a>.</p>'
+    )
+    summary = (
+        f'<p class="note">Log {_e(plan["log"])}. PI test error (the loop\'s test part): NRMSE '
+        f"{_num(before['nrmse'], True)} with the declared model, {_num(after['nrmse'], True)} "
+        f"with the effects. The model is {_e(model['env_config'])} beside this page "
+        "(gym.make(..., **yaml), hislo evaluate --env-config).</p>" + found + carried + left + link
+    )
+    sol = (
+        f'<p class="note">The per-shift DP on the plan\'s model: value estimate '
+        f"{_money(dp['value_estimate'])} from a new truck (an estimate on its grid, not a bound), "
+        f"solved in {dp['wall_s']:,.0f} s, {dp['memory_mb']:,.0f} MB.</p>"
+    )
+    error = plan.get("cost_of_the_declared_model")
+    if error is not None:
+        low, high = error["ci95"]
+        sol += (
+            f'<p class="note"><b>Planning on the declared model</b> costs '
+            f"{_money(error['mean_difference'])} [{_money(low)}, {_money(high)}] an episode "
+            f"more ({error['relative']:+.1%}; paired, 95 % t): {_e(error['what'])}.</p>"
+        )
+    # Its env's ageing is the model above (env.yaml): not again as a mapping in the headline.
+    env_kwargs = {k: v for k, v in plan["evaluation"]["env_kwargs"].items() if k != "ageing"}
+    env_kwargs["ageing"] = f"the plan's model ({model['env_config']})"
+    evaluation = plan["evaluation"] | {"policy_maps": plan["policy_maps"], "env_kwargs": env_kwargs}
+    palette = Palette(list(evaluation["per_episode"]))
+    return [
+        Section("plan", "What the log says", summary + notes),
+        Section("dp", "The plan", sol),
+        *evaluation_sections(evaluation, palette),
+    ]
+
+
 # -- the page -----------------------------------------------------------------------------------
 def build_page(source: Source) -> Page:
     """Every section of ``source``'s page, its figures drawn."""
+    if source.kind == "plan":
+        return Page(
+            f"Maintenance plan from {source.report['log']}",
+            f"hislo plan in {source.directory.name}, hislo-gym {_hislo_version()}",
+            plan_sections(source.report),
+        )
     if source.kind == "loop":
         r = source.report
         return Page(

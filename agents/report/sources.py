@@ -1,10 +1,11 @@
 """What a directory holds, read and checked before anything is drawn.
 
-``hislo report DIR`` reads the outputs of four commands: ``hislo evaluate`` (``report.json``,
+``hislo report DIR`` reads the outputs of five commands: ``hislo evaluate`` (``report.json``,
 schema ``hislo-evaluation``), a ``train.py`` run directory (``config.yaml`` and
 ``comparison/report.json``, with its TensorBoard events), ``hislo loop`` (``report.json``,
-schema ``hislo-loop``) and ``hislo dp`` (``dp.json``, an evaluation's schema with the
-DP's fields; ``optimum.json`` from before ``hislo optimum`` became ``hislo dp``). Each JSON
+schema ``hislo-loop``), ``hislo dp`` (``dp.json``, an evaluation's schema with the
+DP's fields; ``optimum.json`` from before ``hislo optimum`` became ``hislo dp``) and
+``hislo plan`` (``plan.json``, schema ``hislo-plan``, its evaluation inside). Each JSON
 names its schema and version; an older one (written before the version
 was kept) or a newer one is refused with what to run instead.
 """
@@ -18,20 +19,22 @@ from typing import Any, Literal
 
 from hislo.agents.paired import SCHEMA as EVALUATION_SCHEMA
 from hislo.agents.paired import SCHEMA_VERSION as EVALUATION_VERSION
+from hislo.agents.plan import PLAN_SCHEMA, PLAN_SCHEMA_VERSION
 from hislo.sims.errors import HisloInputError
 from hislo.sims.loop.report import SCHEMA as LOOP_SCHEMA
 from hislo.sims.loop.report import SCHEMA_VERSION as LOOP_VERSION
 
-SourceKind = Literal["evaluation", "training run", "loop", "dp"]
+SourceKind = Literal["evaluation", "training run", "loop", "dp", "plan"]
 KNOWN = (
     "report.json (hislo evaluate --out DIR, or hislo loop --out DIR), "
-    "dp.json (hislo dp --out DIR), "
+    "dp.json (hislo dp --out DIR), plan.json (hislo plan LOG --out DIR), "
     "or config.yaml with comparison/report.json (a train.py run directory)"
 )
 RERUN = {
     EVALUATION_SCHEMA: "hislo evaluate ... --out DIR (or train.py's comparison: rerun the run, "
     "or hislo evaluate --policy RUN_DIR --out DIR)",
     LOOP_SCHEMA: "hislo loop ... --out DIR",
+    PLAN_SCHEMA: "hislo plan LOG --out DIR",
 }
 
 
@@ -85,12 +88,28 @@ def check_schema(path: Path, data: dict[str, Any], schema: str, version: int) ->
         )
 
 
-def _evaluation(path: Path) -> dict[str, Any]:
-    data = _read_json(path)
+def _evaluation(
+    path: Path, data: dict[str, Any] | None = None, traces: bool = True
+) -> dict[str, Any]:
+    """The evaluation in ``path`` (or ``data``, read from it), checked; ``traces``: it must hold
+    its first episode's traces (a plan's evaluation does not)."""
+    data = _read_json(path) if data is None else data
     check_schema(path, data, EVALUATION_SCHEMA, EVALUATION_VERSION)
-    for key in ("policies", "per_episode", "traces", "seed", "horizon_h"):
+    for key in ("policies", "per_episode", "seed", "horizon_h", *(("traces",) if traces else ())):
         if key not in data:
             raise HisloInputError(f"{path}: no {key!r} entry (an evaluation report has one)")
+    return data
+
+
+def _plan(path: Path) -> dict[str, Any]:
+    data = _read_json(path)
+    check_schema(path, data, PLAN_SCHEMA, PLAN_SCHEMA_VERSION)
+    for key in ("log", "loop", "model", "dp", "evaluation", "policy_maps"):
+        if key not in data:
+            raise HisloInputError(f"{path}: no {key!r} entry (a plan has one)")
+    if not isinstance(data["evaluation"], dict):
+        raise HisloInputError(f"{path}: its 'evaluation' is not an object")
+    _evaluation(path, data["evaluation"], traces=False)
     return data
 
 
@@ -122,6 +141,8 @@ def read_source(directory: str | Path) -> Source:
         if (d / "warm_start.json").is_file():
             run["warm_start"] = _read_json(d / "warm_start.json")
         return Source("training run", d, _evaluation(comparison), run)
+    if (d / "plan.json").is_file():
+        return Source("plan", d, _plan(d / "plan.json"))
     for name in ("dp.json", "optimum.json"):
         if (d / name).is_file():
             return Source("dp", d, _evaluation(d / name))
