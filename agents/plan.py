@@ -71,6 +71,24 @@ def declared_config(loop: LogLoopResult, log_name: str) -> AgeingConfig:
     )
 
 
+def _lives_note(env: Any, grid: DPGrid | None) -> str:
+    """What a power law's lives will cost the solve (approximation 9), for the progress line."""
+    from hislo.agents.dp import DPGrid
+    from hislo.agents.dp.shift import rebuild_life_starts
+
+    config = env.unwrapped.config
+    if config.ageing.shock_rate_age_exponent == 1.0:
+        return ""
+    grid = DPGrid() if grid is None else grid
+    h = config.decision_hours
+    starts, _ = rebuild_life_starts(-(-config.horizon_h // h), max(grid.rebuild_block_h // h, 1))
+    return (
+        f" (a shock rate rising with age: {len(starts)} lives of {grid.rebuild_block_h} h, "
+        f"about {max(len(starts) / 2, 1):.0f} times a plain solve; --grid rebuild_block_h=H "
+        "for fewer)"
+    )
+
+
 def make_plan(
     log: StrutLog,
     log_name: str,
@@ -104,7 +122,7 @@ def make_plan(
     declared_kwargs = base_env_kwargs | {"ageing": declared.model_dump(mode="json")}
     env = make_env(env_kwargs, ENV_ID)
     env.reset(seed=seed)
-    say("2/4 the DP on the discovered model")
+    say("2/4 the DP on the discovered model" + _lives_note(env, grid))
     solution = solve(env, grid)
     assert isinstance(solution, ShiftSolution)
     policies: dict[str, Any] = {DP_DISCOVERED: DPPolicy(solution, env)}

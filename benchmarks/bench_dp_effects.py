@@ -7,8 +7,10 @@ then on it with one effect at a time (the sizes a strut log gives: ``docs/plan.m
 - ``power_law``: ``shock_rate_age_exponent`` 1.5 over ``shock_rate_reference_h`` 10,000 h;
 - ``season``: a yearly season of 1.4 sd driving the ageing rate by 0.3 per sd.
 
-Each row: wall time and peak memory of the solve, work operators built, their ratios to the
-plain solve of the same run, and the DP value. The process's peak memory only grows, so the
+Each row: wall time and peak memory of the solve, work operators built (and their costly
+parts, the bases: steps alike but for a power law's shock probability share one), their ratios
+to the plain solve of the same run, the DP's lives (a power law: approximation 9) and the DP
+value. The process's peak memory only grows, so the
 peak column is the largest so far (the plain solve runs first). The report is JSON
 (``--out``), read by ``docs/gen_plan.py``.
 
@@ -75,6 +77,8 @@ def main() -> None:
             "wall_s": wall,
             "peak_memory_mb": solution.memory_mb,
             "work_operators_built": solution.work_operators_built,
+            "work_bases_built": solution.work_bases_built,
+            "lives": 1 if solution.lives is None else len(solution.lives.starts),
             "value_start": solution.value_start,
             "sm_count_change": solution.sm_count_change,
         }
@@ -86,7 +90,8 @@ def main() -> None:
         print(
             f"{name:>10}: {wall:6.1f} s ({rows[name]['wall_ratio']:.2f}x), "
             f"{solution.work_operators_built:4d} operators "
-            f"({rows[name]['operators_ratio']:.2f}x), peak {solution.memory_mb:,.0f} MB, "
+            f"({rows[name]['operators_ratio']:.2f}x; {solution.work_bases_built} bases), "
+            f"{rows[name]['lives']} lives, peak {solution.memory_mb:,.0f} MB, "
             f"value {solution.value_start:,.0f}",
             flush=True,
         )

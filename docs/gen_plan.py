@@ -58,14 +58,15 @@ def effects_table() -> str:
         f"Default env, default grid; {report['machine']}. Peak memory is the process's so far "
         "(it only grows; the plain solve runs first).",
         "",
-        "| process | solve s | vs plain | work operators built | vs plain | peak memory MB | "
-        "DP value $ |",
-        "|---|---|---|---|---|---|---|",
+        "| process | solve s | vs plain | work operators built | vs plain | their bases | lives | "
+        "peak memory MB | DP value $ |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for name, row in report["cases"].items():
         lines.append(
             f"| {name} | {row['wall_s']:.0f} | {row['wall_ratio']:.2f}x | "
             f"{row['work_operators_built']} | {row['operators_ratio']:.2f}x | "
+            f"{row['work_bases_built']} | {row['lives']} | "
             f"{row['peak_memory_mb']:,.0f} | {row['value_start']:,.0f} |"
         )
     return "\n".join(lines) + "\n"

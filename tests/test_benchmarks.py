@@ -61,7 +61,8 @@ def test_bench_report_prints_size_and_build_time_of_the_example_record() -> None
 def test_bench_dp_effects_prints_each_effect_against_the_plain_dp() -> None:
     out = bench("bench_dp_effects.py", "--horizon-h", "200", "--strut-model", "linear")
     for name in ("plain", "drift", "power_law", "season"):
-        assert re.search(rf"^ *{name}: +[\d.]+ s \([\d.]+x\), +\d+ operators", out, re.M), out
+        pattern = rf"^ *{name}: +[\d.]+ s \([\d.]+x\), +\d+ operators .+ \d+ bases\), \d+ lives"
+        assert re.search(pattern, out, re.M), out
 
 
 def test_bench_dp_lives_prints_each_dp_and_its_paired_difference() -> None:

@@ -143,8 +143,8 @@ def test_a_power_law_that_does_not_rise_gives_every_life_the_new_trucks_dp() -> 
     assert lives.lives is not None and len(lives.lives.starts) == 2
     assert lives.value_start == one.value_start
     flat = one.policy.reshape(len(one.policy), -1)
-    for first, table in zip(lives.lives.first, lives.lives.policies, strict=True):
-        np.testing.assert_array_equal(table, flat[first:])
+    for i, first in enumerate(lives.lives.first):
+        np.testing.assert_array_equal(lives.lives.table(i), flat[first:])
 
 
 def test_a_rebuilt_truck_reads_the_table_of_its_life() -> None:
@@ -174,11 +174,40 @@ def test_a_rebuilt_truck_reads_the_table_of_its_life() -> None:
     _, node = sol._nodes(*state)
     life = np.where(rebuilt_step > 0, lives.life_of_step(rebuilt_step), 0)
     flat = sol.policy.reshape(len(sol.policy), -1)
+    tables = [flat, *(lives.table(i) for i in range(1, len(lives.starts)))]
     for k in range(n):
-        table = flat if life[k] == 0 else lives.policies[life[k]]
-        assert chosen[k] == table[step[k] - lives.first[life[k]], node[k]]
+        assert chosen[k] == tables[life[k]][step[k] - lives.first[life[k]], node[k]]
     assert len(set(life)) > 3
     with pytest.raises(ValueError, match="hours since the rebuild"):
         sol.actions(*state[:5])
     with pytest.raises(ValueError, match="keep_action_costs=False"):
         solve(env, grid, keep_action_costs=True)
+
+
+def test_lives_tables_pack_four_actions_to_a_byte_and_read_back_whole() -> None:
+    """The lives' tables are kept at two bits an action: any table of actions 0..3 (a state
+    count that is no multiple of four too) reads back whole and action by action."""
+    from hislo.agents.dp.shift import RebuildLives, pack_actions
+
+    rng = np.random.default_rng(3)
+    table = rng.integers(0, 4, (7, 4 * 9 + 3)).astype(np.int8)
+    lives = RebuildLives(5, np.array([0, 5]), np.array([0, 3]), table.shape[1], [])
+    lives.packed.extend(
+        [pack_actions(np.zeros((10, table.shape[1]), np.int8)), pack_actions(table)]
+    )
+    assert lives.packed[1].nbytes == 7 * 10
+    np.testing.assert_array_equal(lives.table(1), table)
+    step, node = rng.integers(3, 10, 50), rng.integers(0, table.shape[1], 50)
+    np.testing.assert_array_equal(lives.actions(1, step, node), table[step - 3, node])
+
+
+def test_hislo_plan_says_how_many_lives_a_power_law_will_take() -> None:
+    """The plan's DP stage line names the lives (and how to have fewer) under a power law,
+    and says nothing of them otherwise."""
+    from hislo.agents.plan import _lives_note
+
+    power_law = env_with(2400, shock_rate_age_exponent=2.0)
+    assert "7 lives of 400 h" in _lives_note(power_law, DPGrid(rebuild_block_h=400))
+    assert "4 lives of 800 h" in _lives_note(power_law, None)
+    assert "rebuild_block_h" in _lives_note(power_law, None)
+    assert _lives_note(env_with(2400), None) == ""

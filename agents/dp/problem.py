@@ -45,7 +45,8 @@ its value an estimate, not a bound:
    RebuildLives`), so a rebuilt truck's hours since the rebuild are off by at most half of
    ``rebuild_block_h``; the virtual age still reads the truck's age (approximation 2). Time
    and the policy table's memory grow with the lives, about half their number times the
-   single life's.
+   single life's (the lives' tables at two bits an action; the operators' costly part, all
+   but the shock probability, shared by the steps alike but for it).
 """
 
 from __future__ import annotations

@@ -124,14 +124,38 @@ class RebuildLives:
     """Steps between the lives' starts."""
     starts: np.ndarray
     first: np.ndarray
-    policies: list[np.ndarray]
-    """Life ``i``'s policy, ``(n_steps - first[i], states)`` int8 (life 0's is the
-    solution's :attr:`ShiftSolution.policy`)."""
+    n_states: int
+    packed: list[np.ndarray]
+    """Life ``i``'s policy, ``(n_steps - first[i], states)``, four actions to a byte
+    (:func:`pack_actions`: the lives' tables are most of the solution's memory); life 0's is
+    also the solution's :attr:`ShiftSolution.policy`."""
 
     def life_of_step(self, step: np.ndarray) -> np.ndarray:
         """The life a rebuild at decision step ``step`` starts."""
         life = (np.asarray(step, dtype=np.int64) + self.life_steps // 2) // self.life_steps
         return np.minimum(life, len(self.starts) - 1)
+
+    def actions(self, life: int, step: np.ndarray, node: np.ndarray) -> np.ndarray:
+        """Life ``life``'s actions at decision steps ``step`` and flat states ``node``."""
+        byte = self.packed[life][step - self.first[life], node >> 2]
+        return ((byte >> (2 * (node & 3))) & 3).astype(np.int8)
+
+    def table(self, life: int) -> np.ndarray:
+        """Life ``life``'s whole policy, ``(n_steps - first[life], states)`` int8."""
+        packed = self.packed[life]
+        bits = np.stack([(packed >> (2 * k)) & 3 for k in range(4)], axis=-1)
+        return bits.reshape(len(packed), -1)[:, : self.n_states].astype(np.int8)
+
+
+def pack_actions(policy: np.ndarray) -> np.ndarray:
+    """``(steps, states)`` actions in 0..3 as ``(steps, ceil(states / 4))`` bytes, state ``s``
+    in bits ``2 (s % 4)`` of byte ``s // 4``."""
+    steps, n = policy.shape
+    padded = np.zeros((steps, -(-n // 4) * 4), dtype=np.uint8)
+    padded[:, :n] = policy
+    return (
+        padded[:, 0::4] | (padded[:, 1::4] << 2) | (padded[:, 2::4] << 4) | (padded[:, 3::4] << 6)
+    )
 
 
 def rebuild_life_starts(n_steps: int, life_steps: int) -> tuple[np.ndarray, np.ndarray]:
@@ -168,6 +192,8 @@ class ShiftSolution:
     """Per step, the rounded factor on what an SM gives back (None: 1 at every step)."""
     work_operators_built: int = 0
     """Work-stage operators built (one per distinct step, or per block without effects)."""
+    work_bases_built: int = 0
+    """... and their costly parts (:class:`WorkBase`; as many without effects)."""
     sm_counts: np.ndarray | None = None
     """A drifting SM quality: the SMs since the rebuild by step the DP was solved with."""
     sm_count_change: float | None = None
@@ -221,8 +247,7 @@ class ShiftSolution:
         life = np.where(rebuilt_h > 0, self.lives.life_of_step(rebuilt_h // self.decision_hours), 0)
         for i in np.unique(life[life > 0]):
             trucks = life == i
-            table = self.lives.policies[i]
-            chosen[trucks] = table[step[trucks] - self.lives.first[i], node[trucks]]
+            chosen[trucks] = self.lives.actions(int(i), step[trucks], node[trucks])
         return chosen
 
     def action_costs(self, *state: np.ndarray) -> np.ndarray:
@@ -430,30 +455,46 @@ def decision_stage(
     return StageOperator(d_c, d_w, d_i)
 
 
-def work_stage(
+@dataclass
+class WorkBase:
+    """A work stage apart from its shock probability (which enters only the weights: a
+    power law's steps alike but for it share this, :class:`EffectWorkStages`)."""
+
+    cost: np.ndarray
+    """Exposure cost (money) over the step, per state."""
+    p_fail: np.ndarray
+    index: np.ndarray
+    """Next states ``(states, 4)``: lower and upper loss node, without and with a shock."""
+    w_next: np.ndarray
+    """Weight of the upper loss node."""
+
+    def with_shock(self, p_shock: float) -> StageOperator:
+        """The work stage with shock probability ``p_shock`` over the step."""
+        w_n = self.w_next
+        wts = np.stack(
+            [
+                (1 - p_shock) * (1 - w_n),
+                (1 - p_shock) * w_n,
+                p_shock * (1 - w_n),
+                p_shock * w_n,
+            ],
+            axis=1,
+        )
+        wts *= (1.0 - self.p_fail)[:, None]  # a failure ends the episode
+        return StageOperator(self.cost, wts, self.index)
+
+
+def work_base(
     problem: StrutProblem,
     states: ShiftStates,
     shocks: ShockTransitions,
     age_h: float,
     hours: int,
-    shock_hours: int | None = None,
     rate_factor: float = 1.0,
-    p_shock: float | None = None,
-) -> tuple[StageOperator, np.ndarray]:
-    """The work stage of ``hours`` working hours at truck age ``age_h`` (from post-decision to
-    next pre-decision states), and each state's failure probability.
-
-    :param shock_hours: the hours over which a shock may arrive (default: a whole shift, as the
-        per-shift DP takes its shorter last step).
-    :param rate_factor: a factor on the type I ageing rate over the step (a season's).
-    :param p_shock: the probability of a shock in the step (default: the homogeneous rate's
-        over ``shock_hours``).
-    """
+) -> WorkBase:
+    """:func:`work_stage` but for its shock probability."""
     L, il, it, ip, flat = states.L, states.il, states.it, states.ip, states.flat
     q = problem.ageing.virtual_age_factor
-    exposed_h = states.h if shock_hours is None else shock_hours
-    if p_shock is None:
-        p_shock = 1.0 - math.exp(-problem.ageing.shock_rate_per_h * exposed_h)
     v = q * np.maximum(age_h - states.tau_h[it], 0.0)
     j = np.arange(1, hours + 1)
     ageing = problem.ageing_loss(0.0, (v + states.tau_h[it])[:, None], j[None, :])
@@ -476,17 +517,33 @@ def work_stage(
         ],
         axis=1,
     )
-    wts = np.stack(
-        [
-            (1 - p_shock) * (1 - w_n),
-            (1 - p_shock) * w_n,
-            p_shock * (1 - w_n),
-            p_shock * w_n,
-        ],
-        axis=1,
-    )
-    wts *= (1.0 - p_fail)[:, None]  # a failure ends the episode
-    return StageOperator(problem.exposure_cost_per_unit * expo, wts, idx), p_fail
+    return WorkBase(problem.exposure_cost_per_unit * expo, p_fail, idx, w_n)
+
+
+def work_stage(
+    problem: StrutProblem,
+    states: ShiftStates,
+    shocks: ShockTransitions,
+    age_h: float,
+    hours: int,
+    shock_hours: int | None = None,
+    rate_factor: float = 1.0,
+    p_shock: float | None = None,
+) -> tuple[StageOperator, np.ndarray]:
+    """The work stage of ``hours`` working hours at truck age ``age_h`` (from post-decision to
+    next pre-decision states), and each state's failure probability.
+
+    :param shock_hours: the hours over which a shock may arrive (default: a whole shift, as the
+        per-shift DP takes its shorter last step).
+    :param rate_factor: a factor on the type I ageing rate over the step (a season's).
+    :param p_shock: the probability of a shock in the step (default: the homogeneous rate's
+        over ``shock_hours``).
+    """
+    exposed_h = states.h if shock_hours is None else shock_hours
+    if p_shock is None:
+        p_shock = 1.0 - math.exp(-problem.ageing.shock_rate_per_h * exposed_h)
+    base = work_base(problem, states, shocks, age_h, hours, rate_factor)
+    return base.with_shock(p_shock), base.p_fail
 
 
 def sm_row(
@@ -524,8 +581,12 @@ class EffectWorkStages:
         """The operator of each step of a truck never rebuilt."""
         self._args = (problem, states, shocks)
         self._kept: OrderedDict[int, tuple[StageOperator, np.ndarray]] = OrderedDict()
+        self._bases: OrderedDict[tuple[float, int, float], WorkBase] = OrderedDict()
         self.built = 0
         """Operators built so far (a key asked for again after it was dropped counts again)."""
+        self.bases_built = 0
+        """... and the costly part of them (:class:`WorkBase`): steps alike but for their
+        shock probability share one."""
 
     def steps(self, rebuilt_at_h: float) -> np.ndarray:
         """The operator of each step of a truck rebuilt at working hour ``rebuilt_at_h`` (a
@@ -563,7 +624,17 @@ class EffectWorkStages:
             self._kept.move_to_end(k)
             return self._kept[k]
         v_age_h, hours, rate, p = self.keys[k]
-        built = work_stage(*self._args, v_age_h, hours, rate_factor=rate, p_shock=p)
+        base_key = (v_age_h, hours, rate)
+        if base_key in self._bases:
+            self._bases.move_to_end(base_key)
+            base = self._bases[base_key]
+        else:
+            base = work_base(*self._args, v_age_h, hours, rate_factor=rate)
+            self._bases[base_key] = base
+            self.bases_built += 1
+            while len(self._bases) > self.KEPT_STAGES:
+                self._bases.popitem(last=False)
+        built = base.with_shock(p), base.p_fail
         self.built += 1
         self._kept[k] = built
         while len(self._kept) > self.KEPT_STAGES:
@@ -729,7 +800,7 @@ def _solve_shift_once(
             )
         life_steps = max(grid.rebuild_block_h // h, 1)
         starts, firsts = rebuild_life_starts(n_steps, life_steps)
-        lives = RebuildLives(life_steps, starts, firsts, [])
+        lives = RebuildLives(life_steps, starts, firsts, states.n_states, [])
         life_blocks = [works.steps(float(start * h)) for start in starts]
     else:
         starts, firsts, life_blocks = np.zeros(1, np.int64), np.zeros(1, np.int64), [block_of_step]
@@ -743,7 +814,7 @@ def _solve_shift_once(
             life = int(lives.life_of_step(np.array(t)))
             return None if life == i else float(fresh_post[life, t])
 
-        value, policies[i] = backward_induction(
+        value, life_policy = backward_induction(
             n_steps,
             [decision] * len(works),
             works,  # type: ignore[arg-type]  # a list, or the lazy stages of a list's interface
@@ -755,9 +826,10 @@ def _solve_shift_once(
             rebuilt_post_of_step=None if lives is None else rebuilt_post,
             fresh_out=(fresh, fresh_post[i]),
         )
+        policies[i] = life_policy if i == 0 else pack_actions(life_policy)
     policy = policies[0]
     if lives is not None:
-        lives.policies.extend(policies)
+        lives.packed.extend([pack_actions(policy), *policies[1:]])
     held = [w for w, _ in works._kept.values()] if isinstance(works, EffectWorkStages) else works
     mem = policy.nbytes + sum(w.weight.nbytes + w.index.nbytes for w in held)
     mem += decision.weight.nbytes + decision.index.nbytes + (0 if post is None else post.nbytes)
@@ -777,5 +849,6 @@ def _solve_shift_once(
         post_value=post,
         sm_factor_of_step=sm_factors,
         work_operators_built=works.built if isinstance(works, EffectWorkStages) else len(works),
+        work_bases_built=works.bases_built if isinstance(works, EffectWorkStages) else len(works),
         lives=lives,
     )
