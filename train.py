@@ -162,7 +162,15 @@ def check_env_kwargs(cfg: PPOConfig) -> None:
         EnvConfig.from_kwargs(cfg.training_env_kwargs(), framing, "train_env_kwargs")
     except (ValueError, TypeError) as e:
         raise HisloInputError(f"config: {e}") from e
-    _check_estimate_takes_the_model(cfg, env_config.ageing.effects)
+    teacher_config = env_config
+    if cfg.warm_start is not None and cfg.warm_start.teacher_env_kwargs:
+        try:
+            teacher_config = EnvConfig.from_kwargs(
+                teacher_env_kwargs(cfg, cfg.env_kwargs), framing, "warm_start.teacher_env_kwargs"
+            )
+        except (ValueError, TypeError) as e:
+            raise HisloInputError(f"config: `warm_start.teacher_env_kwargs`: {e}") from e
+    _check_estimate_takes_the_model(cfg, env_config.ageing.effects, teacher_config.ageing.effects)
     if cfg.warm_start is not None:
         from hislo.agents.dp import NAMES
         from hislo.agents.policies import policy_names
@@ -186,28 +194,60 @@ def check_env_kwargs(cfg: PPOConfig) -> None:
             )
 
 
-def _check_estimate_takes_the_model(cfg: PPOConfig, effects: dict[str, Any]) -> None:
-    """Refuse the certainty-equivalent estimate (a teacher, or the belief entries) on an env
-    whose ageing has effects beyond the source's model (a fitted log's): it follows the
-    source's ageing path (docs/plan.md)."""
+def _check_estimate_takes_the_model(
+    cfg: PPOConfig, effects: dict[str, Any], teacher_effects: dict[str, Any]
+) -> None:
+    """Refuse the certainty-equivalent estimate (a teacher, or the belief entries) on a model
+    whose ageing has effects beyond the source's (a fitted log's): it follows the source's
+    ageing path (docs/plan.md). The teacher's model is ``warm_start.teacher_env_kwargs``'s
+    where given (``teacher_effects``), the belief entries' always env_kwargs'."""
     from hislo.agents.dp import NAMES
     from hislo.sims.errors import HisloInputError
 
-    if not effects:
-        return
-    uses = []
-    if cfg.observe_belief:
+    uses, names = [], set()
+    if cfg.observe_belief and effects:
         uses.append("`observe_belief`")
-    if cfg.warm_start is not None and cfg.warm_start.teacher in NAMES:
+        names |= set(effects)
+    if cfg.warm_start is not None and cfg.warm_start.teacher in NAMES and teacher_effects:
         uses.append(f"`warm_start.teacher` {cfg.warm_start.teacher!r}")
+        names |= set(teacher_effects)
     if uses:
-        names = ", ".join(f"`{k}`" for k in effects)
+        listed = ", ".join(f"`{k}`" for k in sorted(names))
         raise HisloInputError(
             f"config: {' and '.join(uses)} read the certainty-equivalent estimate, which follows "
-            f"the source's ageing path; env_kwargs' ageing sets {names} (a fitted log's "
+            f"the source's ageing path; the model's ageing sets {listed} (a fitted log's "
             "effects): set observe_belief: false and warm_start: {teacher: dp-policy} (without "
-            "regret_scale and dagger_rounds), or warm_start: null"
+            "regret_scale and dagger_rounds), solve the teacher on a model without them "
+            "(warm_start.teacher_env_kwargs: {ageing: ...}), or warm_start: null"
         )
+
+
+def teacher_env_kwargs(cfg: PPOConfig, env_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The env arguments the warm start's teacher is solved on: ``env_kwargs`` (where it acts)
+    updated by ``warm_start.teacher_env_kwargs``."""
+    assert cfg.warm_start is not None
+    return env_kwargs | (cfg.warm_start.teacher_env_kwargs or {})
+
+
+def teacher_policy(cfg: PPOConfig, env_kwargs: dict[str, Any]) -> tuple[str, Any]:
+    """The warm start's teacher, solved on its own model (:func:`teacher_env_kwargs`) and
+    acting in the env of ``env_kwargs``; named ``"<teacher> (teacher's model)"`` where the
+    two models differ. A teacher that reads its env's true state is given this env."""
+    from hislo.agents.evaluate import make_env
+    from hislo.agents.policies import load_policy
+
+    assert cfg.warm_start is not None
+    if not cfg.warm_start.teacher_env_kwargs:
+        return load_policy(cfg.warm_start.teacher, env_kwargs, cfg.env_id)
+    name, teacher = load_policy(
+        cfg.warm_start.teacher, teacher_env_kwargs(cfg, env_kwargs), cfg.env_id
+    )
+    name = f"{name} (teacher's model)"
+    if getattr(teacher, "needs_env", False):  # the DP policy: its table, this env's true state
+        from hislo.agents.dp import DPPolicy
+
+        teacher = DPPolicy(teacher.solution, make_env(env_kwargs, cfg.env_id), name)
+    return name, teacher
 
 
 def make_run_dir(args: Args, cfg: PPOConfig) -> Path:
@@ -394,7 +434,6 @@ def warm_start(cfg: PPOConfig, model: PPO, run_dir: Path, observer: Any = None) 
     """
     from hislo.agents.dp import CARRIED, certainty_equivalent_policy, forget_action_costs
     from hislo.agents.evaluate import make_env
-    from hislo.agents.policies import load_policy
     from hislo.agents.warm_start import behaviour_clone, collect_demonstrations
     from hislo.sims.io import write_json
 
@@ -405,13 +444,13 @@ def warm_start(cfg: PPOConfig, model: PPO, run_dir: Path, observer: Any = None) 
     costed = ws.regret_scale is not None
     if costed:  # the teacher that prices its actions (checked at load: per shift, the CE)
         teacher = certainty_equivalent_policy(
-            make_env(cfg.training_env_kwargs(), cfg.env_id),
+            make_env(teacher_env_kwargs(cfg, cfg.training_env_kwargs()), cfg.env_id),
             name=ws.teacher,
             keep_action_costs=True,
             carry_over=ws.teacher == CARRIED,
         )
     else:
-        _, teacher = load_policy(ws.teacher, cfg.training_env_kwargs(), cfg.env_id)
+        _, teacher = teacher_policy(cfg, cfg.training_env_kwargs())
     rounds = []
     demos = None
     # Round 0: the teacher acts. Then DAgger: the clone acts, the teacher labels where it went.
@@ -612,9 +651,7 @@ def compare_with_baselines(
     tuned_name = getattr(tuned, "name", "tuned-fixed")
     policies = {**baselines_for(cfg.env_id, cfg.env_kwargs), tuned_name: tuned}
     if cfg.warm_start is not None:  # the teacher, beside its clone and PPO
-        from hislo.agents.policies import load_policy
-
-        name, teacher = load_policy(cfg.warm_start.teacher, cfg.env_kwargs, cfg.env_id)
+        name, teacher = teacher_policy(cfg, cfg.env_kwargs)
         policies.setdefault(name, teacher)
     if (run_dir / "bc_model.zip").exists():  # the warm start, before PPO trained it
         policies["behaviour clone (before PPO)"] = load_sb3_policy(run_dir / "bc_model.zip")[1]

@@ -106,6 +106,10 @@ class WarmStartConfig(ConfigModel):
     seed: int = Field(default=50_000, ge=0, lt=SEED_LIMIT)
     """First seed of the teacher's episodes (away from training, evaluation and comparison);
     DAgger round ``r`` uses ``seed + r * episodes``."""
+    teacher_env_kwargs: dict[str, Any] | None = None
+    """Env arguments the teacher is solved on over the env's own (e.g. ``ageing``: the model a
+    planner has today, when the training env is the fleet's truth); it still acts, labels and
+    is compared in the training env. None: the training env's model."""
 
 
 class PPOConfig(ConfigModel):
@@ -252,6 +256,11 @@ class PPOConfig(ConfigModel):
                 "policy acts on the "
                 "true state in its own env, one episode at a time, and its demonstrations "
                 "carry no belief; use teacher certainty-equivalent"
+            )
+        if self.warm_start is not None and self.warm_start.teacher_env_kwargs:
+            raise ValueError(
+                "`observe_belief` with `warm_start.teacher_env_kwargs`: the belief entries are "
+                "env_kwargs' model's estimate, not the teacher's; set observe_belief: false"
             )
         # The estimate is built from env_kwargs' model; the training envs must be that model.
         other = sorted(set(self.train_env_kwargs) - {"start_age_max_h"})

@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import json
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -298,3 +299,116 @@ def test_an_env_with_a_season_shows_its_phase_last_in_the_observation() -> None:
     cov = env.unwrapped.config.ageing.covariate
     expected = np.array([c[0] for c in season_columns(cov, age)], dtype=np.float32)
     np.testing.assert_array_equal(obs[-2:], expected)
+
+
+TEACHER_ON_THE_DECLARED_MODEL = """\
+env_id: hislo.envs:hislo/StrutMaintenance-v0
+env_kwargs: {horizon_h: 400, strut_model: linear, ageing: {sm_quality_drift_per_sm: -0.002}}
+observe_belief: false
+warm_start:
+  teacher: certainty-equivalent
+  episodes: 2
+  epochs: 1
+  dagger_rounds: 1
+  teacher_env_kwargs: {ageing: {}}
+normalize: false
+reward_scale: 0.01
+n_envs: 2
+n_timesteps: 256
+n_steps: 128
+batch_size: 128
+n_epochs: 1
+eval_freq: 256
+eval_episodes: 1
+checkpoint_freq: 256
+compare_episodes: 2
+"""
+
+
+def _train_script(monkeypatch: pytest.MonkeyPatch) -> Any:
+    import importlib.util
+    import sys
+
+    from tests.conftest import REPO
+
+    spec = importlib.util.spec_from_file_location("train_script", REPO / "train.py")
+    assert spec is not None and spec.loader is not None
+    train = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, spec.name, train)  # its dataclasses look themselves up
+    spec.loader.exec_module(train)
+    return train
+
+
+def test_ppo_on_a_fitted_effect_from_a_teacher_of_the_declared_model(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """PPO trained in an env whose ageing has a fitted effect (the truth), warm-started from
+    the certainty-equivalent teacher solved on the declared model (warm_start.teacher_env_kwargs:
+    what a planner has today): the run goes end to end, DAgger included, and the comparison
+    holds the teacher as it acts in the truth env (its costs those of that policy run there on
+    the same episodes)."""
+    from hislo.agents.dp.policies import certainty_equivalent_policy
+    from hislo.agents.evaluate import ENV_ID, evaluate
+    from hislo.agents.ppo_config import load_ppo_config
+
+    train = _train_script(monkeypatch)
+    config = tmp_path / "ppo.yaml"
+    config.write_text(TEACHER_ON_THE_DECLARED_MODEL)
+    run_dir = tmp_path / "run"
+    assert train.main(["--config", str(config), "--run-dir", str(run_dir)]) == 0, (
+        capsys.readouterr().err
+    )
+    report = json.loads((run_dir / "comparison" / "report.json").read_text())
+    name = "certainty-equivalent (teacher's model)"
+    assert name in report["per_episode"] and "behaviour clone (before PPO)" in report["per_episode"]
+    assert len(json.loads((run_dir / "warm_start.json").read_text())["rounds"]) == 2
+    truth = yaml.safe_load(TEACHER_ON_THE_DECLARED_MODEL)["env_kwargs"]
+    declared = truth | {"ageing": {}}
+    teacher = certainty_equivalent_policy(gym.make(ENV_ID, **declared))
+    compare_seed = load_ppo_config(config).compare_seed
+    again, _ = evaluate({name: teacher}, 2, compare_seed, truth, ENV_ID)
+    assert [e["total_cost"] for e in again["per_episode"][name]] == [
+        e["total_cost"] for e in report["per_episode"][name]
+    ]
+
+
+@pytest.mark.parametrize(
+    ("change", "named"),
+    [
+        ({"teacher_env_kwargs": {"ageing": {"shock_rate_per_hh": 1}}}, "teacher_env_kwargs"),
+        (
+            {"teacher_env_kwargs": {"ageing": {"sm_quality_drift_per_sm": -0.001}}},
+            "sm_quality_drift_per_sm",
+        ),
+    ],
+)
+def test_a_teacher_model_that_cannot_be_is_refused_by_name(
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+    change: dict[str, Any],
+    named: str,
+) -> None:
+    """A bad key in the teacher's env arguments, and a certainty-equivalent teacher on a
+    model with an effect, exit 2 naming them before the run directory exists."""
+    train = _train_script(monkeypatch)
+    cfg = yaml.safe_load(TEACHER_ON_THE_DECLARED_MODEL)
+    cfg["warm_start"] |= change
+    config = tmp_path / "ppo.yaml"
+    config.write_text(yaml.safe_dump(cfg))
+    run_dir = tmp_path / "run"
+    assert train.main(["--config", str(config), "--run-dir", str(run_dir)]) == 2
+    assert named in capsys.readouterr().err
+    assert not run_dir.exists()
+
+
+def test_belief_entries_with_a_teacher_of_another_model_are_refused() -> None:
+    """The belief entries are env_kwargs' model's estimate: beside a teacher solved on another
+    model they would not be the teacher's, so the config says so."""
+    from pydantic import ValidationError
+
+    from hislo.agents.ppo_config import PPOConfig
+
+    cfg = yaml.safe_load(TEACHER_ON_THE_DECLARED_MODEL) | {"observe_belief": True}
+    with pytest.raises(ValidationError, match="teacher_env_kwargs"):
+        PPOConfig.model_validate(cfg)
