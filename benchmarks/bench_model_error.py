@@ -26,7 +26,18 @@ the strut's first SM, the power law over the log's 15,000 h, the temperature as 
 maintenance before the CM (the fits' convention), the env's from the shock's arrival: both
 planners' fits read the log one way and are scored the other (docs/plan.md).
 
+Per truth, the summary over its logs: the median of each quantity with a 95 % bootstrap
+interval of the median (percentile, :func:`scipy.stats.bootstrap`, 10,000 resamples), the
+share discovery recovers over the logs whose declared plan cost more than the truth's (where
+there is something to recover), and the goals' checks (recovered median >= 80 % on an
+effect's truth; on the null truth the discovered plan within 0.2 % of the declared one).
+
+Logs can be run in parts and merged (each part a report; ``--merge`` recomputes the summaries
+from the logs of all, and refuses parts of other sizes):
+
     python benchmarks/bench_model_error.py --logs 5 --out docs/reports/plan/model-error.json
+    python benchmarks/bench_model_error.py --logs 15 --first-log 5 --truths null --out part.json
+    python benchmarks/bench_model_error.py --merge a.json part.json --out merged.json
     python benchmarks/bench_model_error.py --logs 1 --episodes 2 --horizon-h 400 --truths null
 """
 
@@ -113,7 +124,7 @@ def run_truth(name: str, args: argparse.Namespace) -> dict[str, Any]:
         "truth_without_effect": episode_costs(truth_ageing(truth, False), truth_kwargs, seeds),
     }
     logs = []
-    for seed in range(args.logs):
+    for seed in range(args.first_log, args.first_log + args.logs):
         with tempfile.TemporaryDirectory() as tmp:
             log = read_strut_log(write_csv(simulate(truth, seed), Path(tmp) / "log.csv"))
         loop = run_log_loop(log)
@@ -154,18 +165,119 @@ def run_truth(name: str, args: argparse.Namespace) -> dict[str, Any]:
         "truth": TRUTHS[name],
         "seconds": time.perf_counter() - t0,
         "logs": logs,
+        "summary": summarise(name, logs),
+    }
+
+
+RECOVERY_GOAL = 0.80
+NULL_GOAL = 0.002
+
+
+def median_ci(values: list[float]) -> dict[str, Any]:
+    """Median of ``values`` and a 95 % percentile-bootstrap interval of it (one value, or all
+    alike: the value itself)."""
+    from scipy import stats
+
+    x = np.asarray(values, dtype=float)
+    median = float(np.median(x))
+    if len(x) < 2 or np.allclose(x, x[0]):
+        return {"median": median, "ci95": [median, median], "n": len(x)}
+    res = stats.bootstrap(
+        (x,), np.median, confidence_level=0.95, n_resamples=10_000, method="percentile",
+        random_state=np.random.default_rng(0),
+    )  # fmt: skip
+    ci = res.confidence_interval
+    return {"median": median, "ci95": [float(ci.low), float(ci.high)], "n": len(x)}
+
+
+def summarise(name: str, logs: list[dict[str, Any]]) -> dict[str, Any]:
+    """The truth's summary over its logs (see the module docstring)."""
+    recovered = [r["recovered_share"] for r in logs if r["recovered_share"] is not None]
+    ratio = [r["discovered_vs_declared"] for r in logs]
+    out: dict[str, Any] = {
+        "logs": len(logs),
+        "effect_admitted": sum(bool(r["effects_added"]) for r in logs),
+        "model_error": median_ci([r["model_error"] for r in logs]),
+        "missed_effect": median_ci([r["missed_effect"] for r in logs]),
+        "declared_fit": median_ci([r["declared_fit"] for r in logs]),
+        "recovered_share": median_ci(recovered) if recovered else None,
+        "discovered_vs_declared": median_ci(ratio),
+    }
+    if name == "null":
+        ratio_ci = out["discovered_vs_declared"]
+        met = abs(ratio_ci["median"]) <= NULL_GOAL
+        held = max(abs(v) for v in ratio_ci["ci95"]) <= NULL_GOAL
+        out["goal"] = (
+            f"discovered within {NULL_GOAL:.1%} of declared: median "
+            f"{'met' if met else 'not met'}, its interval {'inside' if held else 'not inside'}"
+        )
+    else:
+        share = out["recovered_share"]
+        met = share is not None and share["median"] >= RECOVERY_GOAL
+        held = share is not None and share["ci95"][0] >= RECOVERY_GOAL
+        out["goal"] = (
+            f"discovery recovers >= {RECOVERY_GOAL:.0%}: median {'met' if met else 'not met'}, "
+            f"its interval's lower end {'above' if held else 'below'}"
+        )
+    return out
+
+
+SIZES = ("episodes", "horizon_h", "strut_model", "log_hours")
+
+
+def merge(paths: list[str]) -> dict[str, Any]:
+    """The reports at ``paths`` as one: each truth's logs together (by seed; a seed twice is
+    refused), its summary recomputed.
+
+    :raises SystemExit: for parts of other sizes, or a log seed in two parts.
+    """
+    import json
+
+    parts = [json.loads(Path(p).read_text(encoding="utf-8")) for p in paths]
+    first = parts[0]
+    for path, part in zip(paths, parts, strict=True):
+        other = [k for k in SIZES if part[k] != first[k]]
+        if other:
+            raise SystemExit(f"--merge: {path} differs from {paths[0]} in {', '.join(other)}")
+    truths: dict[str, dict[str, Any]] = {}
+    for part in parts:
+        for name, truth in part["truths"].items():
+            into = truths.setdefault(name, {"truth": truth["truth"], "seconds": 0.0, "logs": []})
+            seeds = {r["seed"] for r in into["logs"]} & {r["seed"] for r in truth["logs"]}
+            if seeds:
+                raise SystemExit(f"--merge: truth {name}: log seeds {sorted(seeds)} twice")
+            into["seconds"] += truth["seconds"]
+            into["logs"] = sorted(into["logs"] + truth["logs"], key=lambda r: r["seed"])
+    for name, truth in truths.items():
+        truth["summary"] = summarise(name, truth["logs"])
+    counts = {len(t["logs"]) for t in truths.values()}
+    return {
+        "what": "planners scored on each truth's env, paired episodes (bench_model_error.py), "
+        f"merged from {len(paths)} parts",
+        "logs_per_truth": counts.pop() if len(counts) == 1 else None,
+        **{k: first[k] for k in SIZES},
+        "truths": truths,
     }
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--logs", type=int, default=5, help="logs per truth (seeds 0, 1, ...)")
+    parser.add_argument("--logs", type=int, default=5, help="logs per truth")
+    parser.add_argument("--first-log", type=int, default=0, help="the first log's seed")
+    parser.add_argument("--merge", nargs="+", metavar="JSON", help="merge these reports")
     parser.add_argument("--episodes", type=int, default=10, help="paired episodes per planner")
     parser.add_argument("--horizon-h", type=int, default=9_900, help="episode working hours")
     parser.add_argument("--strut-model", default="hydropneumatic")
     parser.add_argument("--truths", nargs="+", choices=tuple(TRUTHS), default=list(TRUTHS))
     parser.add_argument("--out", help="write the report as JSON here")
     args = parser.parse_args()
+    if args.merge:
+        merged = merge(args.merge)
+        for name, truth in merged["truths"].items():
+            print(f"{name:>18}: {len(truth['logs'])} logs; {truth['summary']['goal']}")
+        if args.out:
+            write_json(args.out, merged)
+        return
     report = {
         "what": "planners scored on each truth's env, paired episodes (bench_model_error.py)",
         "logs_per_truth": args.logs,

@@ -21,8 +21,6 @@ import sys
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
@@ -112,53 +110,48 @@ def example() -> str:
     return text.replace("# Maintenance plan from", "#### Maintenance plan from", 1)
 
 
-def _money(values: list[float]) -> str:
-    """Median and range of per-log values in $k."""
-    v = sorted(values)
-    return f"{np.median(v) / 1e3:,.1f}k [{v[0] / 1e3:,.1f}k, {v[-1] / 1e3:,.1f}k]"
+def _k(stat: dict[str, Any]) -> str:
+    """A median and its interval, in $k."""
+    low, high = stat["ci95"]
+    return f"{stat['median'] / 1e3:,.1f}k [{low / 1e3:,.1f}k, {high / 1e3:,.1f}k]"
 
 
-def _share(logs: list[dict[str, Any]]) -> str:
-    """Median and range of the share of the model error discovery recovers, over the logs
-    whose declared plan cost more than the truth's (elsewhere there is nothing to recover)."""
-    known = sorted(
-        (r["mean"]["declared"] - r["mean"]["discovered"]) / r["model_error"]
-        for r in logs
-        if r["model_error"] > 0
-    )
-    if not known:
-        return f"- (0 of {len(logs)} logs with a model error)"
-    return (
-        f"{np.median(known):.0%} [{known[0]:.0%}, {known[-1]:.0%}] "
-        f"({len(known)} of {len(logs)} logs with a model error)"
-    )
+def _pct(stat: dict[str, Any] | None, signed: bool = False) -> str:
+    if stat is None:
+        return "- (no log with a model error)"
+    low, high = stat["ci95"]
+    f = "{:+.2%}" if signed else "{:.0%}"
+    return f"{f.format(stat['median'])} [{f.format(low)}, {f.format(high)}]"
 
 
 def model_error_table() -> str:
-    """The planners on each truth (bench_model_error.py's report): medians over logs, with
-    the range of the logs (the logs are few: no interval is claimed)."""
+    """The planners on each truth (bench_model_error.py's report): per truth, the medians over
+    its logs with their 95 % bootstrap intervals, as the benchmark summarised them."""
     report = _read("model-error.json")
     lines = [
         f"{report['logs_per_truth']} logs of {report['log_hours']:,} h per truth; "
         f"{report['episodes']} paired episodes of {report['horizon_h']:,} h per planner; "
-        "medians over the logs [their range], $ per episode.",
+        "medians over the logs [95 % percentile-bootstrap interval of the median], $ per episode.",
         "",
         "| truth | effect admitted | cost of model error (1 - 4) | effect missed, parameters "
         "right (E - 4) | the declared fit (1 - E) | discovery recovers (1 - 2) / (1 - 4) | "
-        "discovered vs declared (2 / 1 - 1) |",
-        "|---|---|---|---|---|---|---|",
+        "discovered vs declared (2 / 1 - 1) | goal |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for name, truth in report["truths"].items():
-        logs = truth["logs"]
-        admitted = sum(bool(row["effects_added"]) for row in logs)
-        ratio = sorted(row["discovered_vs_declared"] for row in logs)
+        if "summary" not in truth:
+            raise FileNotFoundError(
+                f"docs/reports/plan/model-error.json: truth {name} has no summary (written "
+                "before the summaries: python benchmarks/bench_model_error.py --merge "
+                "docs/reports/plan/model-error.json --out docs/reports/plan/model-error.json)"
+            )
+        sm = truth["summary"]
+        share = sm["recovered_share"]
         lines.append(
-            f"| {name} | {admitted} of {len(logs)} | "
-            f"{_money([r['model_error'] for r in logs])} | "
-            f"{_money([r['missed_effect'] for r in logs])} | "
-            f"{_money([r['declared_fit'] for r in logs])} | "
-            f"{_share(logs)} | "
-            f"{np.median(ratio):+.2%} [{ratio[0]:+.2%}, {ratio[-1]:+.2%}] |"
+            f"| {name} | {sm['effect_admitted']} of {sm['logs']} | {_k(sm['model_error'])} | "
+            f"{_k(sm['missed_effect'])} | {_k(sm['declared_fit'])} | {_pct(share)}"
+            + ("" if share is None else f" ({share['n']} logs with a model error)")
+            + f" | {_pct(sm['discovered_vs_declared'], signed=True)} | {sm['goal']} |"
         )
     return "\n".join(lines) + "\n"
 

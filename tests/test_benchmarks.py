@@ -77,10 +77,28 @@ def test_bench_dp_lives_prints_each_dp_and_its_paired_difference() -> None:
         assert re.search(rf"^ *{name} - lives: [-+][\d,]+ \$ \[", out, re.M), out
 
 
-def test_bench_model_error_prints_each_log_s_planners() -> None:
-    out = bench(
-        "bench_model_error.py",
-        *("--logs", "1", "--episodes", "2", "--horizon-h", "200"),
-        *("--truths", "null", "--strut-model", "linear"),
-    )
-    assert re.search(r"null log 0: added .+; model error [-\d,]+ \$", out), out
+def test_bench_model_error_prints_each_log_s_planners_and_merges_parts(tmp_path) -> None:
+    """Two parts of one log each (seeds 0 and 1) and their merge: both logs, the summary over
+    them with its goal; a part merged twice is refused (a seed twice)."""
+    import json
+
+    parts = []
+    for first in (0, 1):
+        parts.append(str(tmp_path / f"part{first}.json"))
+        out = bench(
+            "bench_model_error.py",
+            *("--logs", "1", "--first-log", str(first), "--episodes", "2", "--horizon-h", "200"),
+            *("--truths", "null", "--strut-model", "linear", "--out", parts[-1]),
+        )
+        assert re.search(rf"null log {first}: added .+; model error [-\d,]+ \$", out), out
+    merged = tmp_path / "merged.json"
+    out = bench("bench_model_error.py", "--merge", *parts, "--out", str(merged))
+    assert re.search(r"null: 2 logs; discovered within 0.2% of declared: median", out), out
+    truth = json.loads(merged.read_text())["truths"]["null"]
+    assert [r["seed"] for r in truth["logs"]] == [0, 1] and truth["summary"]["logs"] == 2
+    res = subprocess.run(
+        [sys.executable, str(REPO / "benchmarks" / "bench_model_error.py"), "--merge", *parts,
+         parts[0]],
+        capture_output=True, text=True, timeout=120, cwd=REPO,
+    )  # fmt: skip
+    assert res.returncode != 0 and "twice" in res.stderr
