@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -26,6 +27,21 @@ def numpy_is_the_c_librarys() -> bool:
         np.array_equal(t**b, [math.pow(x, y) for x, y in zip(t, b, strict=True)])
         and np.array_equal(np.exp(z), [math.exp(x) for x in z])
     )
+
+
+@pytest.fixture
+def train_script(monkeypatch: pytest.MonkeyPatch) -> Any:
+    """``train.py`` imported as a module (``train_script``), for its ``main`` and helpers in
+    this process."""
+    import importlib.util
+    import sys
+
+    spec = importlib.util.spec_from_file_location("train_script", REPO / "train.py")
+    assert spec is not None and spec.loader is not None
+    train = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, spec.name, train)  # its dataclasses look themselves up
+    spec.loader.exec_module(train)
+    return train
 
 
 @pytest.fixture

@@ -257,28 +257,23 @@ def _check(name: str, code: object, stderr: str, needle: str, out: Path) -> list
     return found
 
 
-def _entry_points(monkeypatch: pytest.MonkeyPatch) -> dict[tuple[str, ...], Any]:
+def _entry_points(train: Any) -> dict[tuple[str, ...], Any]:
     """The functions behind ``HISLO`` and ``TRAIN`` (what their processes run), by prefix."""
-    import importlib.util
-
     from hislo.agents.cli import main
 
-    spec = importlib.util.spec_from_file_location("train_script", REPO / "train.py")
-    assert spec is not None and spec.loader is not None
-    train = importlib.util.module_from_spec(spec)
-    monkeypatch.setitem(sys.modules, spec.name, train)  # its dataclasses look themselves up
-    spec.loader.exec_module(train)
     return {tuple(HISLO): main, tuple(TRAIN): train.main}
 
 
-def test_every_bad_input_exits_2_naming_it_and_writes_nothing(tmp_path, monkeypatch) -> None:
+def test_every_bad_input_exits_2_naming_it_and_writes_nothing(
+    tmp_path, monkeypatch, train_script
+) -> None:
     """Every case through the function its command runs (``hislo``'s ``main``, train.py's),
     in this process: a fresh interpreter per case would spend most of the test importing
     (:func:`test_the_commands_exit_2_in_a_fresh_interpreter` runs two as processes)."""
     import contextlib
     import io
 
-    entries = _entry_points(monkeypatch)
+    entries = _entry_points(train_script)
     monkeypatch.chdir(REPO)
     failures = []
     for i, (name, command, needle) in enumerate(cases(tmp_path)):

@@ -252,21 +252,14 @@ def test_hislo_plan_refuses_a_bad_log_and_an_env_config_with_ageing(
 
 
 def test_train_refuses_the_certainty_equivalent_estimate_on_a_fitted_effect(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], train_script: Any
 ) -> None:
     """The main job's teacher and belief entries are the certainty-equivalent estimate, which
     follows the source's ageing path: on an env config with a fitted effect train.py says so,
     naming the effect and what to set, exit 2, and makes no run directory."""
-    import importlib.util
-    import sys
-
     from tests.conftest import REPO
 
-    spec = importlib.util.spec_from_file_location("train_script", REPO / "train.py")
-    assert spec is not None and spec.loader is not None
-    train = importlib.util.module_from_spec(spec)
-    monkeypatch.setitem(sys.modules, spec.name, train)  # its dataclasses look themselves up
-    spec.loader.exec_module(train)
+    train = train_script
     env = tmp_path / "env.yaml"
     env.write_text("ageing: {sm_quality_drift_per_sm: -0.001}\n")
     run_dir = tmp_path / "run"
@@ -325,22 +318,8 @@ compare_episodes: 2
 """
 
 
-def _train_script(monkeypatch: pytest.MonkeyPatch) -> Any:
-    import importlib.util
-    import sys
-
-    from tests.conftest import REPO
-
-    spec = importlib.util.spec_from_file_location("train_script", REPO / "train.py")
-    assert spec is not None and spec.loader is not None
-    train = importlib.util.module_from_spec(spec)
-    monkeypatch.setitem(sys.modules, spec.name, train)  # its dataclasses look themselves up
-    spec.loader.exec_module(train)
-    return train
-
-
 def test_ppo_on_a_fitted_effect_from_a_teacher_of_the_declared_model(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path, train_script: Any, capsys: pytest.CaptureFixture[str]
 ) -> None:
     """PPO trained in an env whose ageing has a fitted effect (the truth), warm-started from
     the certainty-equivalent teacher solved on the declared model (warm_start.teacher_env_kwargs:
@@ -351,7 +330,7 @@ def test_ppo_on_a_fitted_effect_from_a_teacher_of_the_declared_model(
     from hislo.agents.evaluate import ENV_ID, evaluate
     from hislo.agents.ppo_config import load_ppo_config
 
-    train = _train_script(monkeypatch)
+    train = train_script
     config = tmp_path / "ppo.yaml"
     config.write_text(TEACHER_ON_THE_DECLARED_MODEL)
     run_dir = tmp_path / "run"
@@ -384,14 +363,14 @@ def test_ppo_on_a_fitted_effect_from_a_teacher_of_the_declared_model(
 )
 def test_a_teacher_model_that_cannot_be_is_refused_by_name(
     tmp_path: Path,
-    monkeypatch: pytest.MonkeyPatch,
+    train_script: Any,
     capsys: pytest.CaptureFixture[str],
     change: dict[str, Any],
     named: str,
 ) -> None:
     """A bad key in the teacher's env arguments, and a certainty-equivalent teacher on a
     model with an effect, exit 2 naming them before the run directory exists."""
-    train = _train_script(monkeypatch)
+    train = train_script
     cfg = yaml.safe_load(TEACHER_ON_THE_DECLARED_MODEL)
     cfg["warm_start"] |= change
     config = tmp_path / "ppo.yaml"

@@ -386,20 +386,14 @@ def test_critic_warmup_moves_the_critic_and_not_the_actor() -> None:
     assert moved(actor1, actor2) and not warmup.frozen
 
 
-def test_vec_env_switch_picks_the_batched_core_with_the_same_numbers(monkeypatch) -> None:
-    import importlib.util
-
+def test_vec_env_switch_picks_the_batched_core_with_the_same_numbers(train_script) -> None:
     import numpy as np
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     from hislo.agents.ppo_config import PPOConfig
     from hislo.envs.sb3_vec_env import StrutMaintenanceSB3VecEnv
 
-    spec = importlib.util.spec_from_file_location("train_script", REPO / "train.py")
-    assert spec is not None and spec.loader is not None
-    script = importlib.util.module_from_spec(spec)
-    monkeypatch.setitem(sys.modules, spec.name, script)  # its dataclasses look themselves up
-    spec.loader.exec_module(script)
+    script = train_script
     made = {}
     for vec_env in ("batched", "dummy"):
         cfg = PPOConfig(
