@@ -8,14 +8,15 @@ on the env of that truth and their policies run on the same episodes (seeds 1000
 - ``lives``: the DP as it is (a life per ``rebuild_block_h``: a rebuild restarts the clock);
 - ``one_life``: the same DP in one life (``rebuild_block_h`` beyond the horizon: after a
   rebuild the DP's power law runs on from the truck's age, as before lives were built);
-- ``constant_rate``: the DP that assumes the declared constant rate.
+- ``constant_rate``: the DP that assumes the declared constant rate;
+- with ``--refine H ...``: the lives at other ``rebuild_block_h`` (the default is 800 h).
 
 Each row: solve time and its ratio to ``one_life``'s, lives, peak memory, the DP's value,
 the mean simulated cost with its 95 % interval, value over cost; then each DP minus
 ``lives``, paired episode by episode, with its interval (Student's t). The report is JSON
 (``--out``), read by ``docs/gen_plan.py``.
 
-    python benchmarks/bench_dp_lives.py --out docs/reports/plan/dp-lives.json
+    python benchmarks/bench_dp_lives.py --refine 400 1600 --out docs/reports/plan/dp-lives.json
     python benchmarks/bench_dp_lives.py --horizon-h 400 --episodes 2 --strut-model linear
 """
 
@@ -55,6 +56,14 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=30, help="paired episodes")
     parser.add_argument("--horizon-h", type=int, default=9_900, help="episode working hours")
     parser.add_argument("--strut-model", default="hydropneumatic")
+    parser.add_argument(
+        "--refine",
+        type=int,
+        nargs="*",
+        default=[],
+        metavar="H",
+        help="also the lives at these rebuild_block_h (the grid's refinement)",
+    )
     args = parser.parse_args()
     truth = replace(Truth(), **TRUTHS["shock_rate_age"])
     base = {"horizon_h": args.horizon_h, "strut_model": args.strut_model}
@@ -66,6 +75,7 @@ def main() -> None:
         "lives": (truth_kwargs, DPGrid()),
         "one_life": (truth_kwargs, DPGrid(rebuild_block_h=ONE_LIFE_H)),
         "constant_rate": (declared_kwargs, DPGrid()),
+        **{f"lives {h} h": (truth_kwargs, DPGrid(rebuild_block_h=h)) for h in args.refine},
     }
     rows: dict[str, dict[str, Any]] = {}
     costs: dict[str, np.ndarray] = {}

@@ -5,7 +5,7 @@ file and the command that writes it), never a dropped row.
 
 - ``dp-effects.json``: ``python benchmarks/bench_dp_effects.py --out
   docs/reports/plan/dp-effects.json``
-- ``dp-lives.json``: ``python benchmarks/bench_dp_lives.py --out
+- ``dp-lives.json``: ``python benchmarks/bench_dp_lives.py --refine 400 1600 --out
   docs/reports/plan/dp-lives.json``
 - ``example/plan.json``: ``hislo plan data/logs/temperature-ageing.csv --out
   docs/reports/plan/example``
@@ -31,7 +31,8 @@ REPORTS = REPO / "docs" / "reports" / "plan"
 WRITERS = {
     "dp-effects.json": "python benchmarks/bench_dp_effects.py --out "
     "docs/reports/plan/dp-effects.json",
-    "dp-lives.json": "python benchmarks/bench_dp_lives.py --out docs/reports/plan/dp-lives.json",
+    "dp-lives.json": "python benchmarks/bench_dp_lives.py --refine 400 1600 --out "
+    "docs/reports/plan/dp-lives.json",
     "example/plan.json": "hislo plan data/logs/temperature-ageing.csv --out "
     "docs/reports/plan/example",
     "model-error.json": "python benchmarks/bench_model_error.py --logs 5 --out "
