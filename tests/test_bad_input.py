@@ -320,11 +320,25 @@ def test_gym_make_unknown_argument_lists_every_known_one() -> None:
     assert "decision_hours" in str(err.value) and "horizon_h" in str(err.value)
 
 
+def _in_a_compiled_call() -> SystemError:
+    """What a Ctrl-C inside a compiled loop's call comes out as (numba's dispatcher, seen in
+    CI): a SystemError whose cause is the KeyboardInterrupt."""
+    try:
+        raise KeyboardInterrupt
+    except KeyboardInterrupt as e:
+        error = SystemError("CPUDispatcher(<function line_points>) returned a result with an "
+                            "exception set")  # fmt: skip
+        error.__cause__ = e
+        return error
+
+
+@pytest.mark.parametrize("where", ["python", "compiled call"])
 def test_ctrl_c_mid_report_exits_130_with_one_line_and_no_partial_report(
-    tmp_path, monkeypatch, capsys
+    tmp_path, monkeypatch, capsys, where
 ) -> None:
-    # Ctrl-C lands as a KeyboardInterrupt wherever Python is; here, deterministically, while
-    # the second file of the report is being written (a real SIGINT's timing is the machine's).
+    # Ctrl-C lands as a KeyboardInterrupt wherever Python is (or, inside a compiled loop's call,
+    # as numba's SystemError from it); here, deterministically, while the second file of the
+    # report is being written (a real SIGINT's timing is the machine's).
     import hislo.sims.io as io
     from hislo.agents.cli import main
 
@@ -334,7 +348,7 @@ def test_ctrl_c_mid_report_exits_130_with_one_line_and_no_partial_report(
     def interrupted_on_second_write(path, write):  # type: ignore[no-untyped-def]
         calls["n"] += 1
         if calls["n"] == 2:
-            raise KeyboardInterrupt
+            raise KeyboardInterrupt if where == "python" else _in_a_compiled_call()
         return real(path, write)
 
     monkeypatch.setattr(io, "atomic_write", interrupted_on_second_write)
@@ -355,15 +369,30 @@ def test_ctrl_c_mid_report_exits_130_with_one_line_and_no_partial_report(
     assert not out.exists() and not list(tmp_path.iterdir())  # nothing half-written
 
 
-def test_sigint_ends_a_running_command_with_130(tmp_path) -> None:
-    # A real signal, sent while the tuned-fixed grid runs its Python-level episode loop. The
-    # child gets SIGINT's default disposition and an unblocked SIGINT first: a job started in
-    # the background by a non-interactive shell (as CI may be) inherits SIGINT ignored, and
-    # Python then installs no Ctrl-C handler at all; a blocked SIGINT would stay pending.
-    def ctrl_c_as_at_a_terminal() -> None:
-        signal.signal(signal.SIGINT, signal.SIG_DFL)
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+def test_a_system_error_that_is_not_an_interrupt_stays_a_crash(tmp_path, monkeypatch) -> None:
+    import hislo.sims.io as io
+    from hislo.agents.cli import main
 
+    def broken(path, write):  # type: ignore[no-untyped-def]
+        raise SystemError("a bug")
+
+    monkeypatch.setattr(io, "atomic_write", broken)
+    table = str(REPO / "data" / "source" / "table-5-1.csv")
+    with pytest.raises(SystemError, match="a bug"):
+        main(["fit-ageing", table, "--method", "least-squares", "--out", str(tmp_path / "f")])
+
+
+def _ctrl_c_as_at_a_terminal() -> None:
+    """A child's SIGINT as a terminal's foreground job has it: a job started in the background
+    by a non-interactive shell (as CI may be) inherits SIGINT ignored, and Python then installs
+    no Ctrl-C handler at all; a blocked SIGINT would stay pending."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
+def test_sigint_ends_a_running_command_with_130(tmp_path) -> None:
+    # A real signal, sent while the tuned-fixed grid runs its Python-level episode loop, to a
+    # child with SIGINT as at a terminal (_ctrl_c_as_at_a_terminal).
     def signal_state(pid: int) -> str:
         """The child's signal masks (for a failure's message; Linux only)."""
         try:
@@ -379,7 +408,7 @@ def test_sigint_ends_a_running_command_with_130(tmp_path) -> None:
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
-        preexec_fn=ctrl_c_as_at_a_terminal,
+        preexec_fn=_ctrl_c_as_at_a_terminal,
     )
     started = time.monotonic()
     deadline = started + 240
@@ -454,6 +483,8 @@ def test_ctrl_c_while_a_loop_compiles_arrives_after_the_compile(tmp_path) -> Non
         timeout=300,
         cwd=REPO,
         env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")},
+        # Run as a background job (SIGINT ignored), the child would drop its own Ctrl-C.
+        preexec_fn=_ctrl_c_as_at_a_terminal,
     )
     assert res.returncode == 0, res.stderr[-2000:]
     # Seen only in clean-clone runs under xdist, not explained:
