@@ -81,7 +81,7 @@ def _lives_note(env: Any, grid: DPGrid | None) -> str:
         return ""
     grid = DPGrid() if grid is None else grid
     h = config.decision_hours
-    starts, _ = rebuild_life_starts(-(-config.horizon_h // h), max(grid.rebuild_block_h // h, 1))
+    _, starts, _ = rebuild_life_starts(-(-config.horizon_h // h), h, grid)
     return (
         f" (a shock rate rising with age: {len(starts)} lives of {grid.rebuild_block_h} h, "
         f"about {max(len(starts) / 2, 1):.0f} times a plain solve; --grid rebuild_block_h=H "

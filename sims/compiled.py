@@ -112,7 +112,16 @@ class _EntryPoint:
         self.__name__ = function.__name__
 
     def __call__(self, *args: Any) -> Any:
-        return self.dispatcher(*args)
+        try:
+            return self.dispatcher(*args)
+        except SystemError as e:
+            # A Ctrl-C landing inside the dispatcher's call comes out as a SystemError
+            # ("returned a result with an exception set") caused by the KeyboardInterrupt:
+            # raised as itself, so every caller sees Ctrl-C as it would anywhere else.
+            interrupt = e.__cause__ or e.__context__
+            if isinstance(interrupt, KeyboardInterrupt):
+                raise interrupt from None
+            raise
 
 
 def entry_point(function: Callable[..., Any]) -> Any:

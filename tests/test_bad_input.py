@@ -320,16 +320,18 @@ def test_gym_make_unknown_argument_lists_every_known_one() -> None:
     assert "decision_hours" in str(err.value) and "horizon_h" in str(err.value)
 
 
-def _in_a_compiled_call() -> SystemError:
-    """What a Ctrl-C inside a compiled loop's call comes out as (numba's dispatcher, seen in
-    CI): a SystemError whose cause is the KeyboardInterrupt."""
-    try:
-        raise KeyboardInterrupt
-    except KeyboardInterrupt as e:
-        error = SystemError("CPUDispatcher(<function line_points>) returned a result with an "
-                            "exception set")  # fmt: skip
-        error.__cause__ = e
-        return error
+def _in_a_compiled_call(message: str, cause: BaseException | None) -> None:
+    """A compiled loop's call whose dispatcher gives ``SystemError(message)`` from ``cause``:
+    a Ctrl-C landing in it comes out of numba so, caused by the KeyboardInterrupt (seen in CI),
+    and the entry point raises that as itself."""
+    from hislo.sims.compiled import entry_point, jit
+
+    def dispatcher(*args):  # type: ignore[no-untyped-def]
+        raise SystemError(message) from cause
+
+    loop = entry_point(jit(lambda x: x))
+    loop.dispatcher = dispatcher
+    loop(1.0)
 
 
 @pytest.mark.parametrize("where", ["python", "compiled call"])
@@ -348,7 +350,9 @@ def test_ctrl_c_mid_report_exits_130_with_one_line_and_no_partial_report(
     def interrupted_on_second_write(path, write):  # type: ignore[no-untyped-def]
         calls["n"] += 1
         if calls["n"] == 2:
-            raise KeyboardInterrupt if where == "python" else _in_a_compiled_call()
+            if where == "python":
+                raise KeyboardInterrupt
+            _in_a_compiled_call("returned a result with an exception set", KeyboardInterrupt())
         return real(path, write)
 
     monkeypatch.setattr(io, "atomic_write", interrupted_on_second_write)
@@ -374,7 +378,7 @@ def test_a_system_error_that_is_not_an_interrupt_stays_a_crash(tmp_path, monkeyp
     from hislo.agents.cli import main
 
     def broken(path, write):  # type: ignore[no-untyped-def]
-        raise SystemError("a bug")
+        _in_a_compiled_call("a bug", ValueError("not an interrupt"))
 
     monkeypatch.setattr(io, "atomic_write", broken)
     table = str(REPO / "data" / "source" / "table-5-1.csv")

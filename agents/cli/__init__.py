@@ -122,13 +122,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 1
-    except (KeyboardInterrupt, SystemError) as e:
-        # A Ctrl-C landing inside a compiled loop's call comes out of numba's dispatcher as a
-        # SystemError ("returned a result with an exception set") whose cause is the
-        # KeyboardInterrupt; any other SystemError is a crash.
-        interrupt = e if isinstance(e, KeyboardInterrupt) else e.__cause__ or e.__context__
-        if not isinstance(interrupt, KeyboardInterrupt):
-            raise
+    except KeyboardInterrupt:
         # Every report is written to a temporary file and renamed: nothing half-written stays.
         print(
             f"hislo {args.command}: interrupted; files already complete were kept, none "

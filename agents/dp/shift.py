@@ -158,12 +158,16 @@ def pack_actions(policy: np.ndarray) -> np.ndarray:
     )
 
 
-def rebuild_life_starts(n_steps: int, life_steps: int) -> tuple[np.ndarray, np.ndarray]:
-    """The start and first solved step of each life (:class:`RebuildLives`): every step's
-    rebuild rounds to a life that has started by then."""
+def rebuild_life_starts(
+    n_steps: int, decision_hours: int, grid: DPGrid
+) -> tuple[int, np.ndarray, np.ndarray]:
+    """The steps between lives (:class:`RebuildLives`, the grid's ``rebuild_block_h``), and the
+    start and first solved step of each: every step's rebuild rounds to a life that has
+    started by then."""
+    life_steps = max(grid.rebuild_block_h // decision_hours, 1)
     n_lives = (n_steps - 1 + life_steps // 2) // life_steps + 1
     starts = np.arange(n_lives) * life_steps
-    return starts, np.maximum(starts - life_steps // 2, 0)
+    return life_steps, starts, np.maximum(starts - life_steps // 2, 0)
 
 
 @dataclass
@@ -798,8 +802,7 @@ def _solve_shift_once(
                 "a DP for a shock rate rising with the hours since the rebuild is solved in "
                 "lives and keeps no action costs: solve it with keep_action_costs=False"
             )
-        life_steps = max(grid.rebuild_block_h // h, 1)
-        starts, firsts = rebuild_life_starts(n_steps, life_steps)
+        life_steps, starts, firsts = rebuild_life_starts(n_steps, h, grid)
         lives = RebuildLives(life_steps, starts, firsts, states.n_states, [])
         life_blocks = [works.steps(float(start * h)) for start in starts]
     else:
@@ -807,11 +810,12 @@ def _solve_shift_once(
     # Later lives first: a rebuild in an earlier life continues in a later one's new state.
     fresh_post = np.zeros((len(starts), n_steps))
     policies: list[np.ndarray] = [np.empty(0, np.int8)] * len(starts)
+    life_of = None if lives is None else lives.life_of_step(np.arange(n_steps))
     for i in range(len(starts) - 1, -1, -1):
 
         def rebuilt_post(t: int, i: int = i) -> float | None:
-            assert lives is not None
-            life = int(lives.life_of_step(np.array(t)))
+            assert life_of is not None
+            life = int(life_of[t])
             return None if life == i else float(fresh_post[life, t])
 
         value, life_policy = backward_induction(
