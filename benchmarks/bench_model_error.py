@@ -229,23 +229,29 @@ def merge(paths: list[str]) -> dict[str, Any]:
     """The reports at ``paths`` as one: each truth's logs together (by seed; a seed twice is
     refused), its summary recomputed.
 
-    :raises SystemExit: for parts of other sizes, or a log seed in two parts.
+    :raises ValueError: for a part that cannot be read, parts of other sizes, or a log seed
+        in two parts.
     """
     import json
 
-    parts = [json.loads(Path(p).read_text(encoding="utf-8")) for p in paths]
+    parts = []
+    for path in paths:
+        try:
+            parts.append(json.loads(Path(path).read_text(encoding="utf-8")))
+        except (OSError, ValueError) as e:  # missing, a folder, not JSON
+            raise ValueError(f"--merge: {path}: cannot read a report ({e})") from None
     first = parts[0]
     for path, part in zip(paths, parts, strict=True):
         other = [k for k in SIZES if part[k] != first[k]]
         if other:
-            raise SystemExit(f"--merge: {path} differs from {paths[0]} in {', '.join(other)}")
+            raise ValueError(f"--merge: {path} differs from {paths[0]} in {', '.join(other)}")
     truths: dict[str, dict[str, Any]] = {}
     for part in parts:
         for name, truth in part["truths"].items():
             into = truths.setdefault(name, {"truth": truth["truth"], "seconds": 0.0, "logs": []})
             seeds = {r["seed"] for r in into["logs"]} & {r["seed"] for r in truth["logs"]}
             if seeds:
-                raise SystemExit(f"--merge: truth {name}: log seeds {sorted(seeds)} twice")
+                raise ValueError(f"--merge: truth {name}: log seeds {sorted(seeds)} twice")
             into["seconds"] += truth["seconds"]
             into["logs"] = sorted(into["logs"] + truth["logs"], key=lambda r: r["seed"])
     for name, truth in truths.items():
@@ -272,7 +278,10 @@ def main() -> None:
     parser.add_argument("--out", help="write the report as JSON here")
     args = parser.parse_args()
     if args.merge:
-        merged = merge(args.merge)
+        try:
+            merged = merge(args.merge)
+        except ValueError as e:
+            parser.error(str(e))  # exit 2, the message naming the part
         for name, truth in merged["truths"].items():
             print(f"{name:>18}: {len(truth['logs'])} logs; {truth['summary']['goal']}")
         if args.out:

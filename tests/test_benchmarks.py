@@ -101,4 +101,11 @@ def test_bench_model_error_prints_each_log_s_planners_and_merges_parts(tmp_path)
          parts[0]],
         capture_output=True, text=True, timeout=120, cwd=REPO,
     )  # fmt: skip
-    assert res.returncode != 0 and "twice" in res.stderr
+    assert res.returncode == 2 and "twice" in res.stderr
+    for bad in (tmp_path / "none.json", tmp_path):
+        res = subprocess.run(
+            [sys.executable, str(REPO / "benchmarks" / "bench_model_error.py"), "--merge",
+             str(bad)],
+            capture_output=True, text=True, timeout=120, cwd=REPO,
+        )  # fmt: skip
+        assert res.returncode == 2 and str(bad) in res.stderr and "Traceback" not in res.stderr
